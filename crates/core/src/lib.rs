@@ -1,0 +1,18 @@
+//! # pemlight-core
+//!
+//! The CPU half of pemlight, with no GPU dependency: the conventions of `DESIGN.md`
+//! (directions, cube faces, equirectangular maps), environment-map I/O, median-cut light
+//! extraction (Knuth et al. 2014, §3.1; Debevec 2008), the CPU reference of every GPU kernel
+//! (PEM pyramids, §3.2), the glossiness calibration, and mesh and scene loading.
+//!
+//! Every fallible function returns a typed error (`thiserror`); nothing here exits or panics
+//! on user input.
+
+pub mod cube;
+pub mod env;
+pub mod image_io;
+pub mod median_cut;
+pub mod scene;
+pub mod tonemap;
+
+pub use cube::{CubeMap, Face, Rgb};

@@ -1,0 +1,227 @@
+//! Scenes: triangle meshes with materials in world space, a camera, the environment, and the
+//! render settings shared by `pemlight render` and `pemlight reference`.
+//!
+//! The types here are the contract between the loaders (OBJ, PLY, glTF, scene files), the
+//! real-time renderer and the CPU reference renderer: both renderers read the same `Scene`,
+//! so that their images line up pixel for pixel.
+
+use glam::Vec3;
+use std::path::PathBuf;
+
+/// The material of DESIGN.md's shading model:
+/// `L_o = kd·∫L V (n·ω)/π dω + ks·∫L V K_s(r, ω) dω`, `K_s = (s+1)/(2π)·max(0, r·ω)^s`,
+/// `s = 1/(1 − g)`; `g = 1` is a perfect mirror.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Material {
+    /// Diffuse albedo, linear RGB in [0, 1].
+    pub kd: Vec3,
+    /// Glossy weight, linear RGB in [0, 1].
+    pub ks: Vec3,
+    /// Glossiness g ∈ [0, 1]; 1 means a perfect mirror.
+    pub gloss: f32,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material {
+            kd: Vec3::splat(0.5),
+            ks: Vec3::splat(0.0),
+            gloss: 0.0,
+        }
+    }
+}
+
+impl Material {
+    /// Phong exponent `s = 1/(1 − g)`; `f32::INFINITY` for the mirror.
+    pub fn phong_exponent(&self) -> f32 {
+        if self.gloss >= 1.0 {
+            f32::INFINITY
+        } else {
+            1.0 / (1.0 - self.gloss)
+        }
+    }
+}
+
+/// A triangle mesh in world space (its transform already applied).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mesh {
+    /// Where it came from, for messages.
+    pub name: String,
+    /// World-space vertex positions (metres).
+    pub positions: Vec<Vec3>,
+    /// Unit shading normals, one per vertex.
+    pub normals: Vec<Vec3>,
+    /// Counter-clockwise triangles as vertex indices.
+    pub indices: Vec<[u32; 3]>,
+    /// One material for the whole mesh.
+    pub material: Material,
+}
+
+/// Axis-aligned bounding box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Aabb {
+    /// The empty box (min = +∞, max = −∞), the identity of [`Aabb::union`].
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    /// Grows the box to hold `p`.
+    pub fn grow(&mut self, p: Vec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+
+    /// The smallest box holding both.
+    pub fn union(self, o: Aabb) -> Aabb {
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Whether no point was added.
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x
+    }
+
+    pub fn centre(&self) -> Vec3 {
+        0.5 * (self.min + self.max)
+    }
+
+    pub fn extent(&self) -> Vec3 {
+        self.max - self.min
+    }
+}
+
+impl Mesh {
+    /// Bounds of the positions.
+    pub fn bounds(&self) -> Aabb {
+        let mut b = Aabb::EMPTY;
+        for &p in &self.positions {
+            b.grow(p);
+        }
+        b
+    }
+}
+
+/// A pinhole camera: look-at, vertical field of view, image size (DESIGN.md "Camera").
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Camera {
+    pub origin: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view in degrees.
+    pub fov_y_deg: f32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Camera {
+    /// Orthonormal camera basis `(right, up, forward)`; +X of the camera is the image's right.
+    pub fn basis(&self) -> (Vec3, Vec3, Vec3) {
+        let forward = (self.target - self.origin).normalize();
+        let right = forward.cross(self.up).normalize();
+        let up = right.cross(forward);
+        (right, up, forward)
+    }
+
+    /// The primary ray through image position `(px, py)` in pixels from the top-left corner;
+    /// pixel `(i, j)` is shaded along `ray(i + 0.5, j + 0.5)`. Returns (origin, unit direction).
+    pub fn ray(&self, px: f32, py: f32) -> (Vec3, Vec3) {
+        let (right, up, forward) = self.basis();
+        let t = (0.5 * self.fov_y_deg.to_radians()).tan();
+        let aspect = self.width as f32 / self.height as f32;
+        let sx = (2.0 * px / self.width as f32 - 1.0) * t * aspect;
+        let sy = (1.0 - 2.0 * py / self.height as f32) * t;
+        (self.origin, (forward + sx * right + sy * up).normalize())
+    }
+
+    /// `view_from_world` as a right-handed look-at matrix (camera looks along −Z).
+    pub fn view_from_world(&self) -> glam::Mat4 {
+        glam::Mat4::look_at_rh(self.origin, self.target, self.up)
+    }
+
+    /// `clip_from_view` for wgpu's depth range [0, 1], with the given near and far planes.
+    pub fn clip_from_view(&self, near: f32, far: f32) -> glam::Mat4 {
+        glam::Mat4::perspective_rh(
+            self.fov_y_deg.to_radians(),
+            self.width as f32 / self.height as f32,
+            near,
+            far,
+        )
+    }
+}
+
+/// Where the environment comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvSource {
+    /// The built-in procedural environment (`--env default`).
+    Default,
+    /// A file: `.hdr`, `.exr`, or a folder of six faces.
+    File(PathBuf),
+    /// A constant radiance everywhere (white furnace tests).
+    Constant(Vec3),
+}
+
+/// The environment and how it is placed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvSpec {
+    pub source: EnvSource,
+    /// Rotation about +Y in degrees.
+    pub rotate_deg: f32,
+    /// Radiance scale.
+    pub scale: f32,
+}
+
+impl Default for EnvSpec {
+    fn default() -> Self {
+        EnvSpec {
+            source: EnvSource::Default,
+            rotate_deg: 0.0,
+            scale: 1.0,
+        }
+    }
+}
+
+/// Everything both renderers need to make the same picture. Loaders build it from files and
+/// flags; the ground plane, when asked for, is one more mesh in `meshes`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// World-space meshes, each with its material.
+    pub meshes: Vec<Mesh>,
+    pub camera: Camera,
+    pub env: EnvSpec,
+    /// Cube-map face size the environment is resampled to (power of two).
+    pub face_size: usize,
+}
+
+impl Scene {
+    /// A scene from its parts, with the default face size of 256. Other fields that later
+    /// issues add take their defaults here, so code that builds scenes keeps compiling.
+    pub fn new(meshes: Vec<Mesh>, camera: Camera, env: EnvSpec) -> Scene {
+        Scene {
+            meshes,
+            camera,
+            env,
+            face_size: 256,
+        }
+    }
+
+    /// Bounds of all meshes.
+    pub fn bounds(&self) -> Aabb {
+        self.meshes
+            .iter()
+            .fold(Aabb::EMPTY, |b, m| b.union(m.bounds()))
+    }
+
+    /// Total triangle count.
+    pub fn triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.indices.len()).sum()
+    }
+}
