@@ -53,8 +53,28 @@ pub struct Mesh {
     pub normals: Vec<Vec3>,
     /// Counter-clockwise triangles as vertex indices.
     pub indices: Vec<[u32; 3]>,
+    /// Texture coordinates, one per vertex, or empty when the mesh has none.
+    pub uvs: Vec<glam::Vec2>,
     /// One material for the whole mesh.
     pub material: Material,
+    /// Optional base-colour texture (linear RGB), multiplied onto `material.kd` at `uvs`.
+    pub kd_texture: Option<std::sync::Arc<crate::image_io::RgbImage>>,
+}
+
+/// Bilinear sample of a linear texture at `uv` with repeat wrapping; texel centres at
+/// `(i + 0.5)/W`. The GPU samples the same way (`AddressMode::Repeat`, linear filter).
+pub fn sample_texture_bilinear(tex: &crate::image_io::RgbImage, uv: glam::Vec2) -> Vec3 {
+    let (w, h) = (tex.width as f32, tex.height as f32);
+    let fx = uv.x * w - 0.5;
+    let fy = uv.y * h - 0.5;
+    let (x0, y0) = (fx.floor(), fy.floor());
+    let (tx, ty) = (fx - x0, fy - y0);
+    let wrap = |i: f32, n: usize| (i as i64).rem_euclid(n as i64) as usize;
+    let (xa, xb) = (wrap(x0, tex.width), wrap(x0 + 1.0, tex.width));
+    let (ya, yb) = (wrap(y0, tex.height), wrap(y0 + 1.0, tex.height));
+    let top = tex.get(xa, ya).lerp(tex.get(xb, ya), tx);
+    let bottom = tex.get(xa, yb).lerp(tex.get(xb, yb), tx);
+    top.lerp(bottom, ty)
 }
 
 /// Axis-aligned bounding box.
@@ -100,6 +120,41 @@ impl Aabb {
 }
 
 impl Mesh {
+    /// A mesh without texture coordinates or texture. Build meshes through this (or set the
+    /// optional fields afterwards) so that fields added later keep their defaults.
+    pub fn new(
+        name: impl Into<String>,
+        positions: Vec<Vec3>,
+        normals: Vec<Vec3>,
+        indices: Vec<[u32; 3]>,
+        material: Material,
+    ) -> Mesh {
+        Mesh {
+            name: name.into(),
+            positions,
+            normals,
+            indices,
+            uvs: Vec::new(),
+            material,
+            kd_texture: None,
+        }
+    }
+
+    /// Diffuse albedo at barycentric coordinates `(b1, b2)` of triangle `tri` (the point is
+    /// `(1 − b1 − b2)·p0 + b1·p1 + b2·p2`): `kd` times the texture, sampled bilinearly with
+    /// repeat wrapping at the interpolated texture coordinate (v down the image, as glTF).
+    pub fn kd_at(&self, tri: usize, b1: f32, b2: f32) -> Vec3 {
+        let kd = self.material.kd;
+        let (Some(tex), false) = (&self.kd_texture, self.uvs.is_empty()) else {
+            return kd;
+        };
+        let [i0, i1, i2] = self.indices[tri];
+        let uv = self.uvs[i0 as usize] * (1.0 - b1 - b2)
+            + self.uvs[i1 as usize] * b1
+            + self.uvs[i2 as usize] * b2;
+        kd * sample_texture_bilinear(tex, uv)
+    }
+
     /// Bounds of the positions.
     pub fn bounds(&self) -> Aabb {
         let mut b = Aabb::EMPTY;
