@@ -1,1 +1,57 @@
-fn main() {}
+//! `pemlight`: the command-line tool. It parses arguments, calls the libraries and reports;
+//! all the work lives in `pemlight-core`, `pemlight-gpu` and `pemlight-reference`.
+//!
+//! Every failure caused by input (a missing or corrupt file, a bad flag value, a request
+//! beyond the device's limits) is printed as `error: …` naming the file or flag, and the
+//! process exits with status 2 without leaving a partial output file.
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Image-based lighting with self-shadowing on glossy surfaces (Knuth et al., VMV 2014).
+#[derive(Parser, Debug)]
+#[command(name = "pemlight", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print the GPU adapter, backend, driver and the limits pemlight relies on.
+    Info(cmd::info::InfoArgs),
+    /// Cut an environment into N equal-energy regions by median cut and report their lights.
+    Lights(cmd::lights::LightsArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    init_logging();
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Info(a) => cmd::info::run(a),
+        Command::Lights(a) => cmd::lights::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+/// Warnings from every crate and progress information from pemlight's own, on stderr;
+/// `RUST_LOG` overrides (for example `RUST_LOG=debug`).
+fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        EnvFilter::new("warn,pemlight=info,pemlight_core=info,pemlight_gpu=info,pemlight_reference=info")
+    });
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .without_time()
+        .init();
+}

@@ -1,0 +1,80 @@
+//! Flags and helpers shared by several subcommands.
+
+use anyhow::Context;
+use pemlight_core::env::{load_environment, EnvOptions};
+use pemlight_core::scene::EnvSource;
+use pemlight_core::CubeMap;
+use std::path::{Path, PathBuf};
+
+/// Where the environment comes from and how it is placed.
+#[derive(clap::Args, Debug, Clone)]
+pub struct EnvArgs {
+    /// Environment map: an equirectangular `.hdr`/`.exr`, a folder of six faces
+    /// (px, nx, py, ny, pz, nz), or `default` for the built-in procedural environment.
+    #[arg(long, default_value = "default", value_name = "FILE|default")]
+    pub env: String,
+    /// Rotation of the environment about +Y, in degrees.
+    #[arg(long, default_value_t = 0.0, value_name = "DEG", allow_negative_numbers = true)]
+    pub env_rotate: f32,
+    /// Scale applied to the environment's radiance.
+    #[arg(long, default_value_t = 1.0, value_name = "X")]
+    pub env_scale: f32,
+    /// Cube-map face size in texels (a power of two).
+    #[arg(long, default_value_t = 256, value_name = "S")]
+    pub face: usize,
+    /// Replace NaN, infinite and negative texels by 0 (with a warning) instead of failing.
+    #[arg(long)]
+    pub sanitize: bool,
+}
+
+impl EnvArgs {
+    /// The environment source named by `--env`.
+    pub fn source(&self) -> EnvSource {
+        if self.env == "default" {
+            EnvSource::Default
+        } else {
+            EnvSource::File(PathBuf::from(&self.env))
+        }
+    }
+
+    /// Loads and resamples the environment to a cube map.
+    pub fn load(&self) -> anyhow::Result<CubeMap> {
+        let opts = EnvOptions {
+            face_size: self.face,
+            rotate_deg: self.env_rotate,
+            scale: self.env_scale,
+            sanitize: self.sanitize,
+        };
+        let (cube, _report) = load_environment(&self.source(), &opts)
+            .with_context(|| format!("cannot use --env {}", self.env))?;
+        Ok(cube)
+    }
+}
+
+/// Writes `value` as pretty JSON to `path` without leaving a partial file on failure.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    pemlight_core::image_io::write_atomically(path, |w| {
+        use std::io::Write;
+        w.write_all(text.as_bytes())
+            .and_then(|_| w.write_all(b"\n"))
+            .map_err(|source| pemlight_core::image_io::ImageWriteError::Io {
+                path: path.to_path_buf(),
+                source,
+            })
+    })
+    .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Fails early, before any work, when an output's folder does not exist, so that a long run
+/// does not end in a write error.
+pub fn check_output_dir(path: &Path, flag: &str) -> anyhow::Result<()> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => anyhow::bail!(
+            "{flag} {}: folder {} does not exist",
+            path.display(),
+            dir.display()
+        ),
+        _ => Ok(()),
+    }
+}
