@@ -110,7 +110,7 @@ pub fn texel_centre(i: usize, size: usize) -> f32 {
 
 /// Solid angle of the texel at face coordinates `(a, b)` on a face of `size` texels,
 /// `(2/R)² / (1 + a² + b²)^{3/2}` (DESIGN.md). Summed over a whole cube it approaches 4π
-/// to second order in 1/R; use [`texel_solid_angle_exact`] where sums must be exact.
+/// to second order in 1/R; use [`texel_solid_angle`] where sums must be exact.
 #[inline]
 pub fn texel_solid_angle_approx(a: f32, b: f32, size: usize) -> f32 {
     let d = 2.0 / size as f32;
@@ -254,8 +254,8 @@ impl CubeMap {
     }
 
     /// Bilinear value in direction `d`, interpolating between texel centres of the face hit;
-    /// at face borders the outermost texel is held (clamp-to-edge), as a plain GPU cube
-    /// sample without seamless filtering would.
+    /// at face borders the outermost texel is held (clamp-to-edge). Vulkan always filters
+    /// cube maps seamlessly; `env::sample_cube_seamless` is the twin of the GPU's lookup.
     pub fn sample_bilinear(&self, d: Vec3) -> Rgb {
         let (face, a, b) = Face::from_direction(d);
         let r = self.size as f32;
