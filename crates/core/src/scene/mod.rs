@@ -5,6 +5,27 @@
 //! real-time renderer and the CPU reference renderer: both renderers read the same `Scene`,
 //! so that their images line up pixel for pixel.
 
+pub mod camera;
+pub mod error;
+pub mod file;
+pub mod geometry;
+pub mod gltf_file;
+pub mod load;
+pub mod obj;
+pub mod ply;
+pub mod procedural;
+pub mod settings;
+
+#[cfg(test)]
+mod tests;
+
+pub use camera::auto_camera;
+pub use error::SceneError;
+pub use file::{build_scene, load_scene, resolve_scene, Overrides, SceneDesc};
+pub use load::{load_mesh_file, LoadReport};
+pub use procedural::default_scene;
+pub use settings::RenderSettings;
+
 use glam::Vec3;
 use std::path::PathBuf;
 
@@ -254,6 +275,9 @@ pub struct Scene {
     pub env: EnvSpec,
     /// Cube-map face size the environment is resampled to (power of two).
     pub face_size: usize,
+    /// What loading each mesh file did (skipped, repaired, unsupported), in load order;
+    /// empty for scenes built in code.
+    pub sources: Vec<load::LoadReport>,
 }
 
 impl Scene {
@@ -265,6 +289,7 @@ impl Scene {
             camera,
             env,
             face_size: 256,
+            sources: Vec::new(),
         }
     }
 

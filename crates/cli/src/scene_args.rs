@@ -1,0 +1,332 @@
+//! The scene flags shared by `pemlight render` and `pemlight reference`, so that both draw
+//! exactly the same scene from the same command line.
+//!
+//! Every flag is optional and, when given, wins over the scene file (`--scene`); without a
+//! scene file the flags alone describe the scene (`--mesh`, or the built-in animated knot
+//! without it). The meaning of each value, its range and its default are those of
+//! `pemlight_core::scene::file` (the scene-file schema) and
+//! `pemlight_core::scene::settings::RenderSettings`. A value that does not parse is
+//! refused by clap with a message naming the flag; a value out of range is refused by
+//! [`SceneArgs::resolve`], also naming the flag.
+
+use anyhow::Context;
+use pemlight_core::median_cut::SplitMode;
+use pemlight_core::pem::FilterKind;
+use pemlight_core::scene::file::{parse_rgb_or_scalar, parse_size, CameraOverride};
+use pemlight_core::scene::settings::{parse_name, RenderMode, ShadowFormat, ShadowMode};
+use pemlight_core::scene::{resolve_scene, EnvSource, Overrides, RenderSettings, Scene};
+use pemlight_core::tonemap::ToneMapper;
+use std::path::PathBuf;
+
+/// `--env`: `default` or a path.
+fn parse_env(s: &str) -> Result<EnvSource, String> {
+    if s.is_empty() {
+        return Err("expected a file, a folder of faces, or `default`".into());
+    }
+    Ok(if s == "default" {
+        EnvSource::Default
+    } else {
+        EnvSource::File(PathBuf::from(s))
+    })
+}
+
+fn parse_split(s: &str) -> Result<SplitMode, String> {
+    parse_name(s)
+}
+
+fn parse_filter(s: &str) -> Result<FilterKind, String> {
+    s.parse::<FilterKind>().map_err(|e| e.to_string())
+}
+
+fn parse_shadow_mode(s: &str) -> Result<ShadowMode, String> {
+    parse_name(s)
+}
+
+fn parse_shadow_format(s: &str) -> Result<ShadowFormat, String> {
+    parse_name(s)
+}
+
+fn parse_render_mode(s: &str) -> Result<RenderMode, String> {
+    parse_name(s)
+}
+
+fn parse_tonemap(s: &str) -> Result<ToneMapper, String> {
+    parse_name(s)
+}
+
+fn parse_camera(s: &str) -> Result<CameraOverride, String> {
+    s.parse()
+}
+
+/// The scene flags (module docs).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SceneArgs {
+    /// Scene file (TOML); the flags below override it.
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
+    /// Mesh file (.obj, .ply, .gltf, .glb), replacing the scene file's meshes.
+    #[arg(long, value_name = "FILE")]
+    pub mesh: Option<PathBuf>,
+    /// Environment: an equirectangular .hdr/.exr, a folder of six faces, or `default`.
+    #[arg(long, value_name = "FILE|default", value_parser = parse_env)]
+    pub env: Option<EnvSource>,
+    /// Rotation of the environment about +Y, degrees.
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+    pub env_rotate: Option<f32>,
+    /// Scale of the environment's radiance (> 0).
+    #[arg(long, value_name = "X")]
+    pub env_scale: Option<f32>,
+    /// Replace NaN, infinite and negative environment texels by 0 instead of failing.
+    #[arg(long)]
+    pub sanitize: bool,
+    /// Cube-map face size (a power of two).
+    #[arg(long, value_name = "S")]
+    pub face: Option<usize>,
+    /// Diffuse albedo of the meshes (not the ground), `R,G,B` or a grey `X`, in [0, 1].
+    #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
+    pub kd: Option<glam::Vec3>,
+    /// Glossy weight of the meshes (not the ground), `R,G,B` or a grey `X`, in [0, 1].
+    #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
+    pub ks: Option<glam::Vec3>,
+    /// Glossiness g in [0, 1] of the meshes (not the ground); 1 is a mirror.
+    #[arg(long, value_name = "G")]
+    pub gloss: Option<f32>,
+    /// Number of lights / PEMs.
+    #[arg(long, value_name = "N")]
+    pub lights: Option<usize>,
+    /// Median-cut scheme: `global` (any N) or `paper` (N = 6·2^k, per face).
+    #[arg(long, value_name = "global|paper", value_parser = parse_split)]
+    pub split: Option<SplitMode>,
+    /// PEM filter: none, gauss, gauss:SIGMA, box, cos, sqrtcos, fitted.
+    #[arg(long, value_name = "NAME", value_parser = parse_filter)]
+    pub filter: Option<FilterKind>,
+    /// Image size.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Camera `ox,oy,oz:tx,ty,tz` or `ox,oy,oz:tx,ty,tz:ux,uy,uz` (origin, target, up).
+    #[arg(long, value_name = "O:T[:U]", value_parser = parse_camera, allow_hyphen_values = true)]
+    pub camera: Option<CameraOverride>,
+    /// Vertical field of view, degrees.
+    #[arg(long, value_name = "DEG")]
+    pub fov: Option<f32>,
+    /// Add the ground plane (the default).
+    #[arg(long, overrides_with = "no_ground")]
+    pub ground: bool,
+    /// No ground plane.
+    #[arg(long, overrides_with = "ground")]
+    pub no_ground: bool,
+    /// Visibility: `pem` (the paper), `none`, `ao` (ambient occlusion), `lights`.
+    #[arg(long, value_name = "MODE", value_parser = parse_shadow_mode)]
+    pub shadows: Option<ShadowMode>,
+    /// Shadow-map size, texels per side.
+    #[arg(long, value_name = "N")]
+    pub shadow_map: Option<u32>,
+    /// Shadow-map format: `rg32f` or `rg16f`.
+    #[arg(long, value_name = "FORMAT", value_parser = parse_shadow_format)]
+    pub shadow_format: Option<ShadowFormat>,
+    /// Blur the shadow maps by each region's solid angle (the default).
+    #[arg(long, overrides_with = "no_blur")]
+    pub blur: bool,
+    /// Hard shadow maps.
+    #[arg(long, overrides_with = "blur")]
+    pub no_blur: bool,
+    /// Factor on the shadow blur kernel (> 0).
+    #[arg(long, value_name = "X")]
+    pub blur_scale: Option<f32>,
+    /// VSM light-bleeding reduction in [0, 1).
+    #[arg(long, value_name = "X")]
+    pub bleed: Option<f32>,
+    /// Render mode: `single` or `paper-multipass`.
+    #[arg(long, value_name = "MODE", value_parser = parse_render_mode)]
+    pub mode: Option<RenderMode>,
+    /// PEMs per pass in `paper-multipass` mode.
+    #[arg(long, value_name = "N")]
+    pub pems_per_pass: Option<usize>,
+    /// Show the environment behind the scene (the default).
+    #[arg(long, overrides_with = "no_background")]
+    pub background: bool,
+    /// Black behind the scene.
+    #[arg(long, overrides_with = "background")]
+    pub no_background: bool,
+    /// Exposure in stops.
+    #[arg(long, value_name = "EV", allow_negative_numbers = true)]
+    pub exposure: Option<f32>,
+    /// Tone map: `pbr-neutral`, `aces` or `clamp`.
+    #[arg(long, value_name = "NAME", value_parser = parse_tonemap)]
+    pub tonemap: Option<ToneMapper>,
+    /// Time in seconds for the built-in animated scene.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub time: Option<f32>,
+}
+
+/// `Some(true)` / `Some(false)` for a `--x` / `--no-x` pair, `None` when neither was given.
+fn pair(yes: bool, no: bool) -> Option<bool> {
+    match (yes, no) {
+        (true, _) => Some(true),
+        (false, true) => Some(false),
+        (false, false) => None,
+    }
+}
+
+impl SceneArgs {
+    /// The flags as scene overrides (every flag that was given).
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            mesh: self.mesh.clone(),
+            env: self.env.clone(),
+            env_rotate_deg: self.env_rotate,
+            env_scale: self.env_scale,
+            sanitize: self.sanitize.then_some(true),
+            face_size: self.face,
+            kd: self.kd,
+            ks: self.ks,
+            gloss: self.gloss,
+            lights: self.lights,
+            split: self.split,
+            filter: self.filter,
+            size: self.size,
+            camera: self.camera,
+            fov_y_deg: self.fov,
+            ground: pair(self.ground, self.no_ground),
+            shadows: self.shadows,
+            shadow_map_size: self.shadow_map,
+            shadow_format: self.shadow_format,
+            blur: pair(self.blur, self.no_blur),
+            blur_scale: self.blur_scale,
+            bleed_reduction: self.bleed,
+            mode: self.mode,
+            pems_per_pass: self.pems_per_pass,
+            background: pair(self.background, self.no_background),
+            exposure: self.exposure,
+            tonemap: self.tonemap,
+            time: self.time,
+        }
+    }
+
+    /// The scene and settings these flags describe: the scene file with the flags applied,
+    /// or without one the flags alone (no `--mesh` either: the built-in scene). Loads the
+    /// mesh files; the environment is named in `Scene::env`, loaded by the caller with
+    /// `pemlight_core::env::load_environment(&scene.env.source, &settings.env_options(&scene))`.
+    pub fn resolve(&self) -> anyhow::Result<(Scene, RenderSettings)> {
+        let what = match &self.scene {
+            Some(p) => format!("cannot load scene {}", p.display()),
+            None if self.mesh.is_some() => "cannot build the scene from --mesh".to_string(),
+            None => "cannot build the built-in scene".to_string(),
+        };
+        resolve_scene(self.scene.as_deref(), &self.overrides()).context(what)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser, Debug)]
+    struct Cli {
+        #[command(flatten)]
+        scene: SceneArgs,
+    }
+
+    fn parse(args: &[&str]) -> Result<SceneArgs, clap::Error> {
+        Cli::try_parse_from(std::iter::once("pemlight").chain(args.iter().copied()))
+            .map(|c| c.scene)
+    }
+
+    #[test]
+    fn no_flags_resolve_to_the_built_in_scene() {
+        let (scene, settings) = parse(&[]).unwrap().resolve().unwrap();
+        let expected = pemlight_core::scene::default_scene(0.0);
+        assert_eq!(scene.meshes, expected.meshes);
+        assert_eq!(scene.camera, expected.camera);
+        assert_eq!(settings, RenderSettings::default());
+    }
+
+    #[test]
+    fn flags_become_overrides() {
+        let a = parse(&[
+            "--kd",
+            "0.1,0.2,0.3",
+            "--ks",
+            "0.5",
+            "--no-ground",
+            "--size",
+            "64x32",
+            "--camera",
+            "-1,2,-3:0,0,0",
+            "--env-rotate",
+            "-90",
+            "--split",
+            "paper",
+            "--filter",
+            "gauss:2",
+            "--shadows",
+            "ao",
+            "--mode",
+            "paper-multipass",
+            "--tonemap",
+            "aces",
+            "--no-blur",
+            "--exposure",
+            "-1.5",
+            "--env",
+            "default",
+        ])
+        .unwrap();
+        let o = a.overrides();
+        assert_eq!(o.kd, Some(glam::Vec3::new(0.1, 0.2, 0.3)));
+        assert_eq!(o.ks, Some(glam::Vec3::splat(0.5)));
+        assert_eq!(
+            (o.ground, o.blur, o.background),
+            (Some(false), Some(false), None)
+        );
+        assert_eq!(o.size, Some((64, 32)));
+        assert_eq!(o.camera.unwrap().origin, glam::Vec3::new(-1.0, 2.0, -3.0));
+        assert_eq!(o.env_rotate_deg, Some(-90.0));
+        assert_eq!(o.split, Some(SplitMode::Paper));
+        assert_eq!(o.filter, Some(FilterKind::Gauss { sigma: 2.0 }));
+        assert_eq!(o.shadows, Some(ShadowMode::Ao));
+        assert_eq!(o.mode, Some(RenderMode::PaperMultipass));
+        assert_eq!(o.tonemap, Some(ToneMapper::Aces));
+        assert_eq!(o.exposure, Some(-1.5));
+        assert_eq!(o.env, Some(EnvSource::Default));
+        assert_eq!(o.sanitize, None, "not given: the scene file decides");
+        // The last of a --x / --no-x pair wins.
+        let a = parse(&["--no-ground", "--ground"]).unwrap();
+        assert_eq!(a.overrides().ground, Some(true));
+    }
+
+    #[test]
+    fn bad_values_name_the_flag() {
+        for (flag, value) in [
+            ("--size", "64"),
+            ("--kd", "red"),
+            ("--camera", "1,2,3"),
+            ("--split", "median"),
+            ("--filter", "triangle"),
+            ("--shadows", "soft"),
+            ("--tonemap", "reinhard"),
+            ("--lights", "many"),
+        ] {
+            let e = parse(&[flag, value]).unwrap_err().to_string();
+            assert!(e.contains(flag), "{flag} {value}: {e}");
+        }
+        // Range errors come from resolve and name the flag too.
+        let e = parse(&["--gloss", "2"]).unwrap().resolve().unwrap_err();
+        assert!(format!("{e:#}").contains("--gloss"), "{e:#}");
+        let e = parse(&["--face", "100"]).unwrap().resolve().unwrap_err();
+        assert!(format!("{e:#}").contains("--face"), "{e:#}");
+    }
+
+    #[test]
+    fn missing_scene_file_is_named() {
+        let e = parse(&["--scene", "/nonexistent/scene.toml"])
+            .unwrap()
+            .resolve()
+            .unwrap_err();
+        assert!(
+            format!("{e:#}").contains("/nonexistent/scene.toml"),
+            "{e:#}"
+        );
+    }
+}

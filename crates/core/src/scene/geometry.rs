@@ -1,0 +1,305 @@
+//! From what a file holds to a valid world-space [`Mesh`]: validation, the object-to-world
+//! transform, degenerate-triangle removal and vertex normals.
+//!
+//! Every loader fills a [`RawMesh`] and hands it to [`finish_mesh`], so that all formats are
+//! validated and repaired the same way:
+//! 1. non-finite positions or texture coordinates → error (count and first vertex);
+//! 2. an index outside the vertex array → error (triangle, index and vertex count);
+//! 3. positions are moved by `world_from_object`, file normals by its inverse transpose
+//!    (and a mirroring transform reverses the winding so triangles stay counter-clockwise);
+//! 4. degenerate triangles — a repeated index, or zero area in world space (see
+//!    [`is_degenerate`]) — are skipped, counted and warned about; vertices that no kept
+//!    triangle uses are dropped (counted; they would only distort the bounds), the others
+//!    keep their order;
+//! 5. vertex normals: the file's where present and valid (normalised); where the file has
+//!    none, or a normal is zero-length or non-finite, the angle-weighted normal of the
+//!    adjacent triangles (Thürmer & Wüthrich 1998, "Computing vertex normals from polygonal
+//!    facets").
+
+use super::load::LoadReport;
+use super::{Material, Mesh, SceneError};
+use crate::image_io::RgbImage;
+use glam::{Mat3, Mat4, Vec2, Vec3};
+use std::path::Path;
+use std::sync::Arc;
+
+/// A mesh as read from a file, before validation: indices are signed and unchecked so that
+/// an out-of-range or negative index can be reported as the file holds it.
+#[derive(Clone, Debug, Default)]
+pub struct RawMesh {
+    /// Name for messages (file and part).
+    pub name: String,
+    /// Object-space positions.
+    pub positions: Vec<Vec3>,
+    /// Object-space normals, one per position, when the file has them.
+    pub normals: Option<Vec<Vec3>>,
+    /// Texture coordinates, one per position, v down the image (glTF's convention).
+    pub uvs: Option<Vec<Vec2>>,
+    /// Triangles as the file holds them.
+    pub triangles: Vec<[i64; 3]>,
+    /// The file's material, or [`Material::default`] when it has none.
+    pub material: Material,
+    /// The file's base-colour texture (linear RGB).
+    pub kd_texture: Option<Arc<RgbImage>>,
+}
+
+/// Relative area threshold of [`is_degenerate`]: a triangle is zero-area when
+/// `|e1 × e2| ≤ DEGENERATE_REL_AREA · max|e|²`. 1e-7 is about `f32::EPSILON`: below it the
+/// cross product is rounding noise and its direction (the face normal) is meaningless.
+pub const DEGENERATE_REL_AREA: f32 = 1e-7;
+
+/// Whether the triangle `(a, b, c)` with indices `tri` is degenerate: a repeated index, or
+/// an area that is zero up to rounding (`|e1 × e2| ≤ DEGENERATE_REL_AREA · max|e|²`, which
+/// also catches coincident and collinear vertices).
+pub fn is_degenerate(tri: [u32; 3], a: Vec3, b: Vec3, c: Vec3) -> bool {
+    if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
+        return true;
+    }
+    let (e1, e2, e3) = (b - a, c - a, c - b);
+    let longest = e1
+        .length_squared()
+        .max(e2.length_squared())
+        .max(e3.length_squared());
+    let twice_area = e1.cross(e2).length();
+    // Written so that a NaN area (overflow) also counts as degenerate.
+    twice_area.is_nan() || twice_area <= DEGENERATE_REL_AREA * longest
+}
+
+/// Angle-weighted vertex normals (Thürmer & Wüthrich 1998): each triangle adds its unit face
+/// normal times its interior angle at the vertex. Where the sum cancels (for instance a
+/// triangle and its duplicate of opposite winding, as in the Stanford dragon), the normal of
+/// the largest adjacent triangle is used; a vertex no triangle uses gets +Y. Triangles must
+/// be valid (indices in range, not degenerate).
+pub fn angle_weighted_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    let mut sum = vec![Vec3::ZERO; positions.len()];
+    // Fallback per vertex: (twice the area, unit normal) of the largest adjacent triangle.
+    let mut largest = vec![(0.0f32, Vec3::Y); positions.len()];
+    for tri in triangles {
+        let p = tri.map(|i| positions[i as usize]);
+        let cross = (p[1] - p[0]).cross(p[2] - p[0]);
+        let twice_area = cross.length();
+        if twice_area.is_nan() || twice_area <= 0.0 {
+            continue;
+        }
+        let n = cross / twice_area;
+        for k in 0..3 {
+            let e1 = p[(k + 1) % 3] - p[k];
+            let e2 = p[(k + 2) % 3] - p[k];
+            let angle = e1.angle_between(e2);
+            let v = tri[k] as usize;
+            if angle.is_finite() {
+                sum[v] += angle * n;
+            }
+            if twice_area > largest[v].0 {
+                largest[v] = (twice_area, n);
+            }
+        }
+    }
+    sum.iter()
+        .zip(&largest)
+        .map(|(&s, &(_, fallback))| s.try_normalize().unwrap_or(fallback))
+        .collect()
+}
+
+/// The first non-finite element of `items` and how many there are.
+fn non_finite<T: Copy>(items: &[T], finite: impl Fn(T) -> bool) -> Option<(usize, usize)> {
+    let mut first = None;
+    let mut count = 0;
+    for (i, &x) in items.iter().enumerate() {
+        if !finite(x) {
+            first.get_or_insert(i);
+            count += 1;
+        }
+    }
+    first.map(|f| (count, f))
+}
+
+/// Validates `raw`, moves it to world space with `world_from_object` and gives it normals
+/// (module docs); counts what it did in `report`. `path` is the file, for errors.
+///
+/// Returns `Ok(None)` when every triangle is degenerate (the caller decides whether a file
+/// with no triangle left at all is an error: [`SceneError::NoTriangles`]).
+pub fn finish_mesh(
+    raw: RawMesh,
+    world_from_object: Mat4,
+    path: &Path,
+    report: &mut LoadReport,
+) -> Result<Option<Mesh>, SceneError> {
+    let n = raw.positions.len();
+    if let Some((count, first)) = non_finite(&raw.positions, |p: Vec3| p.is_finite()) {
+        return Err(SceneError::NonFiniteVertices {
+            path: path.to_path_buf(),
+            mesh: raw.name,
+            count,
+            first,
+        });
+    }
+    if let Some(uvs) = &raw.uvs {
+        if let Some((count, first)) = non_finite(uvs, |t: Vec2| t.is_finite()) {
+            return Err(SceneError::NonFiniteUvs {
+                path: path.to_path_buf(),
+                mesh: raw.name,
+                count,
+                first,
+            });
+        }
+    }
+    let mut checked = Vec::with_capacity(raw.triangles.len());
+    for (t, tri) in raw.triangles.iter().enumerate() {
+        if let Some(&bad) = tri.iter().find(|&&i| i < 0 || i as u64 >= n as u64) {
+            return Err(SceneError::IndexOutOfRange {
+                path: path.to_path_buf(),
+                mesh: raw.name,
+                triangle: t,
+                index: bad,
+                vertex_count: n,
+            });
+        }
+        checked.push(tri.map(|i| i as u32));
+    }
+
+    // World space. Normals transform by the inverse transpose of the linear part.
+    let linear = Mat3::from_mat4(world_from_object);
+    let mirrored = linear.determinant() < 0.0;
+    let normal_from_object = linear.inverse().transpose();
+    let positions: Vec<Vec3> = raw
+        .positions
+        .iter()
+        .map(|&p| world_from_object.transform_point3(p))
+        .collect();
+
+    let mut triangles = Vec::with_capacity(checked.len());
+    let mut degenerate = 0usize;
+    for tri in checked {
+        let [a, b, c] = tri.map(|i| positions[i as usize]);
+        if is_degenerate(tri, a, b, c) {
+            degenerate += 1;
+        } else if mirrored {
+            triangles.push([tri[0], tri[2], tri[1]]);
+        } else {
+            triangles.push(tri);
+        }
+    }
+    if degenerate > 0 {
+        tracing::warn!(
+            file = %path.display(),
+            mesh = %raw.name,
+            degenerate,
+            "skipped degenerate triangles (repeated index or zero area)"
+        );
+        report.degenerate_skipped += degenerate;
+    }
+    if triangles.is_empty() {
+        return Ok(None);
+    }
+
+    // Drop vertices no kept triangle uses (they would only distort the bounds).
+    let mut remap = vec![u32::MAX; n];
+    for tri in &triangles {
+        for &i in tri {
+            remap[i as usize] = 0;
+        }
+    }
+    let mut kept = 0u32;
+    for r in remap.iter_mut().filter(|r| **r == 0) {
+        *r = kept;
+        kept += 1;
+    }
+    if (kept as usize) < n {
+        for tri in &mut triangles {
+            *tri = tri.map(|i| remap[i as usize]);
+        }
+    }
+    let unused = n - kept as usize;
+    let (positions, file_normals, uvs) = if unused > 0 {
+        let k = kept as usize;
+        (
+            compact(positions, &remap, k),
+            raw.normals.map(|v| compact(v, &remap, k)),
+            raw.uvs.map(|v| compact(v, &remap, k)),
+        )
+    } else {
+        (positions, raw.normals, raw.uvs)
+    };
+    if unused > 0 {
+        tracing::info!(
+            file = %path.display(),
+            mesh = %raw.name,
+            unused,
+            "dropped vertices that no triangle uses"
+        );
+        report.unused_vertices_removed += unused;
+    }
+    let n = kept as usize;
+
+    let computed = angle_weighted_normals(&positions, &triangles);
+    let normals = match file_normals {
+        Some(file_normals) => {
+            let mut repaired = 0usize;
+            let normals: Vec<Vec3> = file_normals
+                .iter()
+                .zip(&computed)
+                .map(
+                    |(&nf, &nc)| match (normal_from_object * nf).try_normalize() {
+                        Some(v) => v,
+                        None => {
+                            repaired += 1;
+                            nc
+                        }
+                    },
+                )
+                .collect();
+            if repaired > 0 {
+                tracing::warn!(
+                    file = %path.display(),
+                    mesh = %raw.name,
+                    repaired,
+                    "replaced zero-length or non-finite normals by angle-weighted normals"
+                );
+            }
+            report.normals_repaired += repaired;
+            report.normals_from_file += n - repaired;
+            normals
+        }
+        None => {
+            report.normals_computed += n;
+            computed
+        }
+    };
+
+    report.meshes += 1;
+    report.vertices += n;
+    report.triangles += triangles.len();
+    let mut mesh = Mesh::new(raw.name, positions, normals, triangles, raw.material);
+    if let Some(uvs) = uvs {
+        mesh.uvs = uvs;
+    }
+    if raw.kd_texture.is_some() {
+        report.textured_meshes += 1;
+    }
+    mesh.kd_texture = raw.kd_texture;
+    Ok(Some(mesh))
+}
+
+/// `v` reordered so that element `i` moves to `remap[i]`; elements with `remap[i] ==
+/// u32::MAX` are dropped. `kept` is the number of the others.
+fn compact<T: Copy + Default>(v: Vec<T>, remap: &[u32], kept: usize) -> Vec<T> {
+    let mut out = vec![T::default(); kept];
+    for (x, &r) in v.into_iter().zip(remap) {
+        if r != u32::MAX {
+            out[r as usize] = x;
+        }
+    }
+    out
+}
+
+/// sRGB electro-optical transfer function: an encoded channel in [0, 1] to linear
+/// (IEC 61966-2-1; the inverse of [`crate::tonemap::srgb_encode`]).
+pub fn srgb_decode(c: f32) -> f32 {
+    let c = c.clamp(0.0, 1.0);
+    if c <= 0.040_45 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
