@@ -1,0 +1,28 @@
+//! # pemlight-reference
+//!
+//! The ground truth of pemlight (DESIGN.md "Ground truth"): a CPU Monte Carlo renderer of
+//! exactly DESIGN.md's shading model, with exact visibility by ray casting, and the image
+//! metrics that compare any render against it.
+//!
+//! - [`mod@render`]: the renderer ([`render()`](fn@render), [`Renderer`],
+//!   [`ReferenceSettings`]) with its AOVs and statistics;
+//! - [`sampling`]: environment, cosine and Phong-lobe sampling and the MIS weights;
+//! - [`accel`]: the BVH (`obvhs`) and the triangle test;
+//! - [`mod@compare`]: RMSE, relative MSE, PSNR and FLIP between two images, and image loading.
+//!
+//! Every fallible function returns a typed error naming the input at fault; nothing here
+//! panics or exits on user input.
+
+pub mod accel;
+pub mod compare;
+pub mod render;
+pub mod sampling;
+
+#[cfg(test)]
+mod test_scenes;
+
+pub use compare::{compare, CompareError, Comparison};
+pub use render::{
+    render, Aovs, Progress, ReferenceError, ReferenceImage, ReferenceSettings, RenderStats,
+    Renderer, Strategy,
+};
