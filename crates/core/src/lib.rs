@@ -11,7 +11,9 @@
 pub mod cube;
 pub mod env;
 pub mod image_io;
+pub mod lights_figure;
 pub mod median_cut;
+pub mod pem;
 pub mod scene;
 pub mod tonemap;
 
