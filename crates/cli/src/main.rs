@@ -6,6 +6,8 @@
 //! process exits with status 2 without leaving a partial output file.
 
 mod cmd;
+mod plot;
+mod scene_args;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +25,18 @@ enum Command {
     Info(cmd::info::InfoArgs),
     /// Cut an environment into N equal-energy regions by median cut and report their lights.
     Lights(cmd::lights::LightsArgs),
+    /// The filter study: how well each pyramid filter approximates the Phong lobe
+    /// (the paper's Figures 4 and 5), the calibration λ(g), and the fitted filter.
+    Lobes(cmd::lobes::LobesArgs),
+    /// Render a scene in real time on the GPU: PEM lighting with variance-shadow-map
+    /// visibility per region, or one of the baselines (`--shadows none|ao|lights`).
+    Render(cmd::render::RenderArgs),
+    /// Render the ground truth of the shading model on the CPU by Monte Carlo.
+    Reference(cmd::reference::ReferenceArgs),
+    /// Compare two images: RMSE, relative MSE, PSNR and FLIP, with a false-colour error image.
+    Compare(cmd::compare::CompareArgs),
+    /// Frame time against the number of lights, memory, PEM rebuild time.
+    Bench(cmd::bench::BenchArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -31,6 +45,11 @@ fn main() -> std::process::ExitCode {
     let result = match &cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Lights(a) => cmd::lights::run(a),
+        Command::Lobes(a) => cmd::lobes::run(a),
+        Command::Render(a) => cmd::render::run(a),
+        Command::Reference(a) => cmd::reference::run(a),
+        Command::Compare(a) => cmd::compare::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,384 @@
+//! `pemlight render`: the real-time renderer (Knuth et al. 2014; `pemlight_gpu::render`) on
+//! the scene of the shared scene flags, writing a linear OpenEXR and a tone-mapped PNG per
+//! frame.
+//!
+//! `--out` names the PNG or the EXR; the other is written beside it with the other
+//! extension. With `--frames K` (K > 1) `--out` must be a pattern with one `%d` or `%0Nd`
+//! (`seq_%04d.png`) that takes the frame index 0..K; frame k shows the scene at time
+//! `--time + k / --fps`. The built-in scene deforms over time: each frame replaces its
+//! meshes' vertices (`Renderer::update_mesh`) without rebuilding the PEMs or anything else;
+//! scenes from files are static.
+//!
+//! `--json` writes the render statistics (`RenderStats`: adapter and backend, N, resolution,
+//! triangles, per-pass times from GPU timestamps where the device has them, else labelled
+//! wall-clock times, and bytes per resource category), plus the time spent building the
+//! lights and PEMs and the files written.
+//!
+//! Every check that can fail on input (flags, output folders, the scene, the environment,
+//! the device's limits) runs before the first frame, so a bad request leaves no output.
+
+use super::common::{check_output_dir, write_json};
+use super::info::BackendArg;
+use crate::scene_args::SceneArgs;
+use anyhow::{bail, Context};
+use pemlight_core::env::load_environment;
+use pemlight_core::image_io::{write_exr, write_png_tonemapped};
+use pemlight_core::scene::{RenderSettings, Scene};
+use pemlight_gpu::context::{ContextOptions, GpuContext};
+use pemlight_gpu::render::{Frame, Lighting, Renderer, RendererOptions, ShadowStrategy};
+use pemlight_gpu::PemFormat;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Output image, `.png` or `.exr`; the other format is written beside it. With
+    /// `--frames` > 1, a pattern with `%d` or `%0Nd` for the frame index (`seq_%04d.png`).
+    #[arg(long, default_value = "render.png", value_name = "FILE")]
+    pub out: PathBuf,
+    /// Number of frames to render (a sequence of the scene over time).
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub frames: usize,
+    /// Frames per second of a sequence: frame k shows time `--time + k / fps`.
+    #[arg(long, default_value_t = 24.0, value_name = "F")]
+    pub fps: f32,
+    /// Write the render statistics as JSON.
+    #[arg(long, value_name = "OUT")]
+    pub json: Option<PathBuf>,
+    /// How the N shadow depth views are rendered: `atlas` (tiles of a few large pages, one
+    /// instanced draw per mesh and page; the default, fastest in the benchmark) or
+    /// `per-layer` (one render pass per shadow map).
+    #[arg(long, default_value = "atlas", value_name = "S", value_parser = parse_strategy)]
+    pub shadow_strategy: ShadowStrategy,
+    /// PEM texture format: `f16` (rgba16float, the default) or `f32` (rgba32float).
+    #[arg(long, default_value = "f16", value_name = "F", value_parser = parse_pem_format)]
+    pub pem_format: PemFormat,
+    /// Which graphics API to use.
+    #[arg(long, value_enum, default_value_t = BackendArg::Any)]
+    pub backend: BackendArg,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_strategy(s: &str) -> Result<ShadowStrategy, String> {
+    s.parse()
+        .map_err(|e: pemlight_gpu::render::RenderError| e.to_string())
+}
+
+fn parse_pem_format(s: &str) -> Result<PemFormat, String> {
+    s.parse().map_err(|e: pemlight_gpu::GpuError| e.to_string())
+}
+
+/// The output pattern of `--out`: the text before and after one `%d` / `%0Nd`, and the
+/// zero-padded width.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct OutPattern {
+    head: String,
+    tail: String,
+    width: usize,
+}
+
+/// Finds one `%d` or `%0Nd` in `s` (`%%` is a literal `%`); `Ok(None)` when there is none,
+/// `Err` for a second placeholder or a malformed one.
+fn parse_pattern(s: &str) -> Result<Option<OutPattern>, String> {
+    let mut found: Option<OutPattern> = None;
+    let mut head = String::new();
+    let mut chars = s.char_indices().peekable();
+    while let Some((i, c)) = chars.next() {
+        if c != '%' {
+            if let Some(p) = found.as_mut() {
+                p.tail.push(c);
+            } else {
+                head.push(c);
+            }
+            continue;
+        }
+        if chars.peek().map(|&(_, n)| n) == Some('%') {
+            chars.next();
+            match found.as_mut() {
+                Some(p) => p.tail.push('%'),
+                None => head.push('%'),
+            }
+            continue;
+        }
+        let rest = &s[i + 1..];
+        let digits: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
+        if !rest[digits.len()..].starts_with('d') {
+            return Err(format!(
+                "'%' at byte {i} is not %d or %0Nd (write %% for a literal %)"
+            ));
+        }
+        if found.is_some() {
+            return Err("more than one %d".into());
+        }
+        let width = if digits.is_empty() {
+            0
+        } else if digits.starts_with('0') {
+            digits.parse().map_err(|_| format!("bad width {digits}"))?
+        } else {
+            return Err(format!("%{digits}d pads with spaces; write %0{digits}d"));
+        };
+        for _ in 0..digits.len() + 1 {
+            chars.next();
+        }
+        found = Some(OutPattern {
+            head: std::mem::take(&mut head),
+            tail: String::new(),
+            width,
+        });
+    }
+    Ok(found)
+}
+
+/// The PNG and EXR paths of frame `k`.
+fn frame_paths(out: &Path, pattern: &Option<OutPattern>, k: usize) -> (PathBuf, PathBuf) {
+    let path = match pattern {
+        Some(p) => PathBuf::from(format!("{}{:0w$}{}", p.head, k, p.tail, w = p.width)),
+        None => out.to_path_buf(),
+    };
+    (path.with_extension("png"), path.with_extension("exr"))
+}
+
+/// Checks the flags of the render itself (the scene flags are checked by
+/// `SceneArgs::resolve`); returns the output pattern.
+fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
+    let ext = args
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("png" | "exr")) {
+        bail!(
+            "--out {}: name a .png or .exr file (both are written, one beside the other)",
+            args.out.display()
+        );
+    }
+    if args.frames == 0 {
+        bail!("--frames 0: render at least one frame");
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0) {
+        bail!(
+            "--fps {}: must be a positive number of frames per second",
+            args.fps
+        );
+    }
+    let text = args.out.to_string_lossy();
+    let pattern = parse_pattern(&text).map_err(|e| anyhow::anyhow!("--out {text}: {e}"))?;
+    if args.frames > 1 && pattern.is_none() {
+        bail!(
+            "--out {text}: with --frames {} name a pattern with %d or %0Nd for the frame \
+             index, such as seq_%04d.png",
+            args.frames
+        );
+    }
+    let (png, _) = frame_paths(&args.out, &pattern, 0);
+    check_output_dir(&png, "--out")?;
+    if let Some(p) = &args.json {
+        check_output_dir(p, "--json")?;
+    }
+    Ok(pattern)
+}
+
+/// Whether the scene flags name the built-in (animated) scene.
+fn is_builtin(scene: &SceneArgs) -> bool {
+    scene.scene.is_none() && scene.mesh.is_none()
+}
+
+/// The built-in scene at time `t` with the same flags.
+fn builtin_at(scene: &SceneArgs, t: f32) -> anyhow::Result<Scene> {
+    let mut at = scene.clone();
+    at.time = Some(t);
+    Ok(at.resolve()?.0)
+}
+
+fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, frames: &[Frame]) {
+    let stats = renderer.stats(ctx, lighting, frames);
+    println!(
+        "render: {}×{}, {} triangles, N = {} lights, --shadows {:?}, --mode {:?}, on {} ({})",
+        stats.width,
+        stats.height,
+        stats.triangles,
+        stats.lights,
+        stats.shadows,
+        stats.mode,
+        stats.adapter,
+        stats.backend
+    );
+    let per = if stats.frames > 1 {
+        " (mean of the frames)"
+    } else {
+        ""
+    };
+    println!("  per-pass times{per}:");
+    for p in &stats.passes {
+        println!(
+            "    {:<16} {:>9.3} ms  {:>4} pass{}  {}",
+            p.name,
+            p.ms,
+            p.passes,
+            if p.passes == 1 { " " } else { "es" },
+            match p.source {
+                pemlight_gpu::render::TimeSource::GpuTimestamp => "GPU timestamps",
+                pemlight_gpu::render::TimeSource::WallClock => "wall clock",
+            }
+        );
+    }
+    println!(
+        "    {:<16} {:>9.3} ms  (CPU wall time of a frame)",
+        "frame", stats.frame_wall_ms
+    );
+    let m = &stats.memory;
+    let mib = |b: u64| b as f64 / (1 << 20) as f64;
+    println!(
+        "  memory: PEMs {:.1} MiB, shadow maps {:.1} MiB, frame buffers {:.1} MiB, geometry \
+         {:.1} MiB, environment {:.1} MiB, uniforms {:.2} MiB; total {:.1} MiB",
+        mib(m.pems),
+        mib(m.shadow_maps),
+        mib(m.frame_buffers),
+        mib(m.geometry),
+        mib(m.environment),
+        mib(m.uniforms),
+        mib(m.total)
+    );
+}
+
+pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
+    let pattern = check_args(args)?;
+    let (mut scene, settings): (Scene, RenderSettings) = args.scene.resolve()?;
+    let builtin = is_builtin(&args.scene);
+    let t0 = args.scene.time.unwrap_or(0.0);
+    if builtin && t0 != 0.0 {
+        scene = builtin_at(&args.scene, t0)?;
+    }
+    let (cube, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
+        .with_context(|| format!("cannot load the environment {:?}", scene.env.source))?;
+
+    let ctx = GpuContext::new(&ContextOptions {
+        backend: args.backend.into(),
+    })
+    .context("no GPU adapter for pemlight render")?;
+    let build = Instant::now();
+    let lighting = Lighting::new(
+        &ctx,
+        cube,
+        settings.lights,
+        settings.split,
+        &settings.filter,
+        args.pem_format,
+    )
+    .context("cannot build the lights and PEMs")?;
+    ctx.wait().context("building the PEMs")?;
+    let lighting_ms = build.elapsed().as_secs_f64() * 1e3;
+    let options = RendererOptions {
+        strategy: args.shadow_strategy,
+        ..RendererOptions::from_settings(&settings)
+    };
+    let mut renderer =
+        Renderer::new(&ctx, &scene, &lighting, options).context("cannot set up the renderer")?;
+
+    let bar = if args.quiet || args.frames == 1 {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(args.frames as u64)
+    };
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("render {bar:40} {pos}/{len} frames, {eta} left")
+    {
+        bar.set_style(style);
+    }
+    let mut frames = Vec::with_capacity(args.frames);
+    let mut written = Vec::new();
+    for k in 0..args.frames {
+        if k > 0 && builtin {
+            let t = t0 + k as f32 / args.fps;
+            let next = builtin_at(&args.scene, t)?;
+            for (i, m) in next.meshes.iter().enumerate() {
+                renderer
+                    .update_mesh(i, &m.positions, &m.normals)
+                    .with_context(|| format!("frame {k} (t = {t} s)"))?;
+            }
+        }
+        let frame = renderer
+            .render(&ctx)
+            .with_context(|| format!("cannot render frame {k}"))?;
+        let (png, exr) = frame_paths(&args.out, &pattern, k);
+        write_exr(&exr, &frame.image).with_context(|| format!("cannot write {}", exr.display()))?;
+        write_png_tonemapped(&png, &frame.image, settings.tonemap, settings.exposure)
+            .with_context(|| format!("cannot write {}", png.display()))?;
+        written.push(png);
+        written.push(exr);
+        frames.push(frame);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+
+    print_summary(&ctx, &renderer, &lighting, &frames);
+    println!("  lights and PEMs built in {lighting_ms:.1} ms");
+    if written.len() <= 4 {
+        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+        println!("  wrote {}", names.join(", "));
+    } else {
+        println!(
+            "  wrote {} files, {} … {}",
+            written.len(),
+            written[0].display(),
+            written[written.len() - 1].display()
+        );
+    }
+    if let Some(p) = &args.json {
+        let stats = renderer.stats(&ctx, &lighting, &frames);
+        let mut value = serde_json::to_value(&stats)?;
+        if let Some(obj) = value.as_object_mut() {
+            obj.insert("lighting_build_ms".into(), lighting_ms.into());
+            obj.insert(
+                "outputs".into(),
+                written
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .into(),
+            );
+        }
+        write_json(p, &value)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn patterns_take_the_frame_index() {
+        let p = parse_pattern("out/seq_%04d.png").unwrap().unwrap();
+        assert_eq!(
+            frame_paths(Path::new("unused"), &Some(p.clone()), 7),
+            (
+                PathBuf::from("out/seq_0007.png"),
+                PathBuf::from("out/seq_0007.exr")
+            )
+        );
+        let p = parse_pattern("f%d.exr").unwrap().unwrap();
+        assert_eq!(
+            frame_paths(Path::new(""), &Some(p), 12).0,
+            PathBuf::from("f12.png")
+        );
+        assert_eq!(parse_pattern("plain.png").unwrap(), None);
+        assert_eq!(parse_pattern("100%%.png").unwrap(), None);
+        assert!(parse_pattern("a%d_%d.png").is_err());
+        assert!(parse_pattern("a%s.png").is_err());
+        assert!(parse_pattern("a%4d.png").unwrap_err().contains("%04d"));
+    }
+
+    #[test]
+    fn a_literal_percent_stays() {
+        let p = parse_pattern("50%%_%02d.png").unwrap().unwrap();
+        assert_eq!(
+            frame_paths(Path::new(""), &Some(p), 3).0,
+            PathBuf::from("50%_03.png")
+        );
+    }
+}

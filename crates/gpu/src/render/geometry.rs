@@ -1,0 +1,328 @@
+//! Meshes on the GPU: one vertex buffer per attribute (positions, normals, texture
+//! coordinates), an index buffer and the base-colour texture, per scene mesh.
+//!
+//! Positions and normals are separate buffers so that a deforming mesh
+//! ([`super::Renderer::update_mesh`]) replaces exactly those two with one
+//! `Queue::write_buffer` each and nothing else: no per-mesh precomputation exists to redo
+//! (DESIGN.md, "What the system does").
+
+use super::error::RenderError;
+use crate::context::GpuContext;
+use glam::Vec3;
+use pemlight_core::scene::{Aabb, Mesh};
+
+/// Bytes of one position or normal (three `f32`).
+pub(crate) const VEC3_BYTES: u64 = 12;
+/// Bytes of one texture coordinate (two `f32`).
+pub(crate) const VEC2_BYTES: u64 = 8;
+
+/// Vertex-buffer layouts of the mesh pipelines: slot 0 positions, 1 normals, 2 texture
+/// coordinates, each tightly packed `f32` vectors.
+pub(crate) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 3] {
+    const POSITION: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![0 => Float32x3];
+    const NORMAL: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![1 => Float32x3];
+    const UV: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![2 => Float32x2];
+    [
+        wgpu::VertexBufferLayout {
+            array_stride: VEC3_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &POSITION,
+        },
+        wgpu::VertexBufferLayout {
+            array_stride: VEC3_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &NORMAL,
+        },
+        wgpu::VertexBufferLayout {
+            array_stride: VEC2_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &UV,
+        },
+    ]
+}
+
+/// The base-colour texture of a mesh as uploaded: linear RGB in `Rgba32Float`, read with
+/// `textureLoad` and filtered in the shader exactly as
+/// [`pemlight_core::scene::sample_texture_bilinear`] does (so both renderers agree).
+pub(crate) struct KdTexture {
+    /// The texture (1×1 white for a mesh without one).
+    pub view: wgpu::TextureView,
+    /// Its size in texels.
+    pub size: [u32; 2],
+    /// Whether the mesh has a texture and texture coordinates.
+    pub present: bool,
+    /// Bytes on the device.
+    pub bytes: u64,
+}
+
+/// One scene mesh on the device.
+pub(crate) struct GpuMesh {
+    /// Where it came from, for messages.
+    pub name: String,
+    /// Vertices (positions, normals and texture coordinates each have this many).
+    pub vertex_count: usize,
+    /// Indices (three per triangle).
+    pub index_count: u32,
+    /// World-space positions, `vec3<f32>` per vertex.
+    pub positions: wgpu::Buffer,
+    /// Unit shading normals, `vec3<f32>` per vertex.
+    pub normals: wgpu::Buffer,
+    /// Texture coordinates, `vec2<f32>` per vertex (zeros without a texture).
+    pub uvs: wgpu::Buffer,
+    /// Triangle indices, `u32`.
+    pub indices: wgpu::Buffer,
+    /// Bounds of the current positions.
+    pub bounds: Aabb,
+    /// Base-colour texture.
+    pub kd: KdTexture,
+}
+
+impl GpuMesh {
+    /// Bytes of the mesh's buffers and texture on the device.
+    pub fn bytes(&self) -> u64 {
+        self.positions.size()
+            + self.normals.size()
+            + self.uvs.size()
+            + self.indices.size()
+            + self.kd.bytes
+    }
+}
+
+/// Checks that every value is finite, naming the first offender.
+fn check_finite(values: &[Vec3], what: &str) -> Result<(), String> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(format!("{what} {i} is {} (not finite)", values[i])),
+        None => Ok(()),
+    }
+}
+
+/// Checks a mesh's attributes and indices for upload; `Err` is the reason.
+pub(crate) fn validate_mesh(mesh: &Mesh) -> Result<(), String> {
+    let n = mesh.positions.len();
+    if mesh.normals.len() != n {
+        return Err(format!(
+            "{} normals for {n} positions (one normal per vertex expected)",
+            mesh.normals.len()
+        ));
+    }
+    if !mesh.uvs.is_empty() && mesh.uvs.len() != n {
+        return Err(format!(
+            "{} texture coordinates for {n} positions",
+            mesh.uvs.len()
+        ));
+    }
+    check_finite(&mesh.positions, "position")?;
+    check_finite(&mesh.normals, "normal")?;
+    if let Some((t, tri)) = mesh
+        .indices
+        .iter()
+        .enumerate()
+        .find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
+    {
+        return Err(format!(
+            "triangle {t} {tri:?} indexes beyond the {n} vertices"
+        ));
+    }
+    if let Some(tex) = &mesh.kd_texture {
+        if tex.width == 0 || tex.height == 0 || tex.data.len() != tex.width * tex.height {
+            return Err(format!(
+                "kd texture of {}x{} with {} texels",
+                tex.width,
+                tex.height,
+                tex.data.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Creates a buffer of `contents` with `usage | COPY_DST`, labelled, inside the context's
+/// error scopes (an allocation failure becomes [`crate::GpuError::OutOfMemory`]).
+pub(crate) fn upload_buffer(
+    ctx: &GpuContext,
+    label: &str,
+    contents: &[u8],
+    usage: wgpu::BufferUsages,
+) -> Result<wgpu::Buffer, RenderError> {
+    // wgpu requires sizes that are multiples of 4 and non-zero for mapped creation.
+    let size = (contents.len() as u64).max(4).div_ceil(4) * 4;
+    let buffer = ctx.checked(label, size, || {
+        ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: usage | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    })?;
+    if !contents.is_empty() {
+        let mut padded = contents.to_vec();
+        padded.resize(size as usize, 0);
+        ctx.queue.write_buffer(&buffer, 0, &padded);
+    }
+    Ok(buffer)
+}
+
+/// Uploads the base-colour texture of `mesh` (or a 1×1 white texel).
+fn upload_kd_texture(
+    ctx: &GpuContext,
+    index: usize,
+    mesh: &Mesh,
+) -> Result<KdTexture, RenderError> {
+    let tex = mesh.kd_texture.as_deref().filter(|_| !mesh.uvs.is_empty());
+    let (w, h, texels): (u32, u32, Vec<[f32; 4]>) = match tex {
+        Some(t) => (
+            t.width as u32,
+            t.height as u32,
+            t.data.iter().map(|c| [c.x, c.y, c.z, 1.0]).collect(),
+        ),
+        None => (1, 1, vec![[1.0; 4]]),
+    };
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    if w > max || h > max {
+        return Err(RenderError::Mesh {
+            index,
+            name: mesh.name.clone(),
+            reason: format!(
+                "kd texture of {w}x{h} texels is beyond the device's \
+                 max_texture_dimension_2d of {max}"
+            ),
+        });
+    }
+    let label = format!("mesh {index} kd texture");
+    let bytes = w as u64 * h as u64 * 16;
+    let texture = ctx.checked(&label, bytes, || {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(&label),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        })
+    })?;
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(&texels),
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(w * 16),
+            rows_per_image: Some(h),
+        },
+        wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor {
+        label: Some(&format!("mesh {index} kd texture view")),
+        ..Default::default()
+    });
+    Ok(KdTexture {
+        view,
+        size: [w, h],
+        present: tex.is_some(),
+        bytes,
+    })
+}
+
+impl GpuMesh {
+    /// Uploads scene mesh `index`.
+    pub fn new(ctx: &GpuContext, index: usize, mesh: &Mesh) -> Result<GpuMesh, RenderError> {
+        validate_mesh(mesh).map_err(|reason| RenderError::Mesh {
+            index,
+            name: mesh.name.clone(),
+            reason,
+        })?;
+        let vertex = wgpu::BufferUsages::VERTEX;
+        let label = |what: &str| format!("mesh {index} {what}");
+        let positions = upload_buffer(
+            ctx,
+            &label("positions"),
+            bytemuck::cast_slice(&mesh.positions),
+            vertex,
+        )?;
+        let normals = upload_buffer(
+            ctx,
+            &label("normals"),
+            bytemuck::cast_slice(&mesh.normals),
+            vertex,
+        )?;
+        let uvs_data = if mesh.uvs.is_empty() {
+            vec![glam::Vec2::ZERO; mesh.positions.len()]
+        } else {
+            mesh.uvs.clone()
+        };
+        let uvs = upload_buffer(
+            ctx,
+            &label("texture coordinates"),
+            bytemuck::cast_slice(&uvs_data),
+            vertex,
+        )?;
+        let indices = upload_buffer(
+            ctx,
+            &label("indices"),
+            bytemuck::cast_slice(&mesh.indices),
+            wgpu::BufferUsages::INDEX,
+        )?;
+        let kd = upload_kd_texture(ctx, index, mesh)?;
+        Ok(GpuMesh {
+            name: mesh.name.clone(),
+            vertex_count: mesh.positions.len(),
+            index_count: (mesh.indices.len() * 3) as u32,
+            positions,
+            normals,
+            uvs,
+            indices,
+            bounds: mesh.bounds(),
+            kd,
+        })
+    }
+
+    /// Replaces positions and normals (same vertex count), for the next frame.
+    pub fn update(
+        &mut self,
+        queue: &wgpu::Queue,
+        index: usize,
+        positions: &[Vec3],
+        normals: &[Vec3],
+    ) -> Result<(), RenderError> {
+        let bad = |reason: String| RenderError::Mesh {
+            index,
+            name: self.name.clone(),
+            reason: format!("update_mesh: {reason}"),
+        };
+        if positions.len() != self.vertex_count || normals.len() != self.vertex_count {
+            return Err(bad(format!(
+                "{} positions and {} normals, but the mesh has {} vertices (the topology \
+                 must stay the same)",
+                positions.len(),
+                normals.len(),
+                self.vertex_count
+            )));
+        }
+        check_finite(positions, "position").map_err(bad)?;
+        check_finite(normals, "normal").map_err(bad)?;
+        if self.vertex_count > 0 {
+            queue.write_buffer(&self.positions, 0, bytemuck::cast_slice(positions));
+            queue.write_buffer(&self.normals, 0, bytemuck::cast_slice(normals));
+        }
+        let mut b = Aabb::EMPTY;
+        for &p in positions {
+            b.grow(p);
+        }
+        self.bounds = b;
+        Ok(())
+    }
+}

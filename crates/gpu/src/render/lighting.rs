@@ -1,0 +1,84 @@
+//! The once-per-environment half of the pipeline (DESIGN.md "Pipeline" steps 1–2): the
+//! median-cut lights, their PEMs on the GPU and the calibration λ(g) of the pyramid, bundled
+//! so that several renderers (say, `--shadows pem` beside its baselines) share one build.
+
+use super::error::RenderError;
+use crate::context::GpuContext;
+use crate::pem::{pem_layout, GpuPemSet, PemFormat};
+use pemlight_core::median_cut::{median_cut, LightSet, SplitMode};
+use pemlight_core::pem::{calibrate, Calibration, FilterKind, PyramidSpec, Weighting};
+use pemlight_core::CubeMap;
+
+/// The texel weighting of the pyramids the renderer builds: solid-angle weights conserve
+/// each region's energy through the levels (`pemlight_core::pem::energy_drift`), where the
+/// paper's plain 2×2 mean lets a light at a cube corner gain energy.
+pub const WEIGHTING: Weighting = Weighting::SolidAngle;
+
+/// Lights, PEMs and calibration of one environment.
+pub struct Lighting {
+    /// The (unmasked) environment cube: what misses show, and the source of the PEMs.
+    pub cube: CubeMap,
+    /// The median-cut regions and their lights, in PEM order.
+    pub lights: LightSet,
+    /// The N PEMs (one cube array).
+    pub pems: GpuPemSet,
+    /// λ(g) of the pyramid: `calibration.level_for_gloss(g)` is the MIP level of glossiness g.
+    pub calibration: Calibration,
+    /// The pyramid's filter, weighting and precision.
+    pub spec: PyramidSpec,
+}
+
+impl std::fmt::Debug for Lighting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Lighting")
+            .field("face_size", &self.cube.size)
+            .field("lights", &self.lights.lights.len())
+            .field("spec", &self.spec)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Lighting {
+    /// Cuts `cube` into `n` regions (`split`), builds their PEMs with `filter` on the GPU in
+    /// `format`, and calibrates the pyramid at the cube's face size.
+    ///
+    /// The PEM set's device limits are checked before the median cut, so that `--lights`
+    /// beyond them fails at once with [`crate::GpuError::LightsExceedLimit`] naming the
+    /// limit and the largest N that fits.
+    pub fn new(
+        ctx: &GpuContext,
+        cube: CubeMap,
+        n: usize,
+        split: SplitMode,
+        filter: &FilterKind,
+        format: PemFormat,
+    ) -> Result<Lighting, RenderError> {
+        pem_layout(&ctx.device.limits(), cube.size, n, format)?;
+        let lights = median_cut(&cube, n, split)?;
+        let spec = PyramidSpec {
+            taps: filter.taps(),
+            weighting: WEIGHTING,
+            storage: format.storage(),
+        };
+        let mut pems = GpuPemSet::new(ctx, cube.size, n, format)?;
+        pems.build(ctx, &cube, &lights.region_map(), &spec)?;
+        let calibration = calibrate(cube.size, &spec.taps, spec.weighting);
+        Ok(Lighting {
+            cube,
+            lights,
+            pems,
+            calibration,
+            spec,
+        })
+    }
+
+    /// Number of lights (PEMs).
+    pub fn len(&self) -> usize {
+        self.lights.lights.len()
+    }
+
+    /// Whether there are no lights (never, after [`Lighting::new`]).
+    pub fn is_empty(&self) -> bool {
+        self.lights.lights.is_empty()
+    }
+}

@@ -1,0 +1,735 @@
+//! The real-time renderer: image-based lighting with self-shadowing on glossy surfaces
+//! (Knuth et al. 2014, §3.3–4; DESIGN.md "Pipeline" steps 3–4).
+//!
+//! Once per environment, [`Lighting::new`] cuts the environment into N regions (median cut),
+//! builds their partial environment maps (PEMs) on the GPU and calibrates λ(g). Once per
+//! frame, [`Renderer::render`]
+//! 1. fits an orthographic view to the scene bounds for every light, renders the N depth
+//!    views and blurs their moments into N variance shadow maps ([`shadow`]);
+//! 2. draws a depth pre-pass and shades every visible pixel once with
+//!    `c = kd · Σ_i VIS_i · PEM_i(n, λ(0)) + ks · Σ_i VIS_i · PEM_i(r, λ(g))` in one pass over
+//!    all N PEMs of the cube array ([`shade`]), or in the paper's multi-pass scheme;
+//! 3. reads the linear frame back ([`Frame`]).
+//!
+//! The baselines `--shadows none|ao|lights` run on the same code path (the same passes and
+//! shader, a different visibility or light term). Meshes may deform between frames
+//! ([`Renderer::update_mesh`]): nothing is precomputed per mesh, and the light views are
+//! refitted every frame.
+//!
+//! Conventions (DESIGN.md): the camera and its pixel centres are exactly those of
+//! [`pemlight_core::scene::Camera::ray`] (pixel (i, j) along the ray through (i + ½, j + ½),
+//! rows from the top, one sample per pixel), so images line up with the CPU reference
+//! renderer; surfaces are two-sided; shading normals are interpolated vertex normals; pixels
+//! that miss the geometry show the unmasked environment (optional, default on).
+
+pub mod bench;
+pub mod cpu_twin;
+mod error;
+pub mod fixtures;
+mod geometry;
+mod lighting;
+pub mod shade;
+pub mod shadow;
+mod stats;
+mod timing;
+
+pub use error::RenderError;
+pub use lighting::{Lighting, WEIGHTING};
+pub use shadow::ShadowStrategy;
+pub use stats::{MemoryReport, RenderStats};
+pub use timing::{PassTime, TimeSource};
+
+use crate::context::GpuContext;
+use crate::readback::map_read;
+use geometry::GpuMesh;
+use glam::{Mat4, Vec3};
+use pemlight_core::image_io::RgbImage;
+use pemlight_core::scene::settings::{RenderMode, RenderSettings, ShadowMode, ShadowSettings};
+use pemlight_core::scene::{Aabb, Camera, Scene};
+use pemlight_core::Rgb;
+use shade::{FrameUniforms, GpuLight, MeshUniforms, ShadeInputs, Shading};
+use shadow::ShadowMaps;
+use std::time::Instant;
+use timing::Timestamps;
+
+/// How a [`Renderer`] draws: the renderer's part of [`RenderSettings`] and the shadow
+/// strategy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RendererOptions {
+    /// Shadow mode, map size and format, blur, light-bleeding reduction.
+    pub shadows: ShadowSettings,
+    /// One shading pass, or the paper's multi-pass scheme.
+    pub mode: RenderMode,
+    /// PEMs per pass in [`RenderMode::PaperMultipass`] (12 in the paper).
+    pub pems_per_pass: usize,
+    /// Show the environment where no geometry is.
+    pub background: bool,
+    /// How the shadow depth views are rendered ([`ShadowStrategy::Atlas`] by default).
+    pub strategy: ShadowStrategy,
+}
+
+impl RendererOptions {
+    /// The options of `settings`, with the default shadow strategy.
+    pub fn from_settings(settings: &RenderSettings) -> RendererOptions {
+        RendererOptions {
+            shadows: settings.shadows,
+            mode: settings.mode,
+            pems_per_pass: settings.pems_per_pass,
+            background: settings.background,
+            strategy: ShadowStrategy::default(),
+        }
+    }
+
+    /// Checks the ranges: `--bleed` in [0, 1), `--blur-scale` finite and > 0,
+    /// `--pems-per-pass` ≥ 1.
+    pub fn validate(&self) -> Result<(), RenderError> {
+        let s = &self.shadows;
+        if !(s.bleed_reduction >= 0.0 && s.bleed_reduction < 1.0) {
+            return Err(RenderError::Setting {
+                flag: "--bleed",
+                value: s.bleed_reduction.to_string(),
+                reason: "the light-bleeding reduction must be in [0, 1)".into(),
+            });
+        }
+        if !(s.blur_scale.is_finite() && s.blur_scale > 0.0) {
+            return Err(RenderError::Setting {
+                flag: "--blur-scale",
+                value: s.blur_scale.to_string(),
+                reason: "the blur scale must be finite and positive".into(),
+            });
+        }
+        if self.pems_per_pass == 0 {
+            return Err(RenderError::Setting {
+                flag: "--pems-per-pass",
+                value: "0".into(),
+                reason: "a pass needs at least one PEM".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for RendererOptions {
+    fn default() -> Self {
+        RendererOptions::from_settings(&RenderSettings::default())
+    }
+}
+
+/// One rendered frame.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Linear radiance, rows from the top.
+    pub image: RgbImage,
+    /// Time of each category of passes, and of the read-back.
+    pub passes: Vec<PassTime>,
+    /// CPU wall time of the whole frame (update, encode, submit, wait, read-back), ms.
+    pub wall_ms: f64,
+}
+
+/// A light as the renderer uses it.
+#[derive(Clone, Copy, Debug)]
+struct LightInfo {
+    direction: Vec3,
+    solid_angle: f64,
+    power: [f32; 3],
+}
+
+/// The real-time renderer of one scene under one [`Lighting`] (module docs).
+pub struct Renderer {
+    options: RendererOptions,
+    camera: Camera,
+    queue: wgpu::Queue,
+    meshes: Vec<GpuMesh>,
+    mesh_groups: Vec<wgpu::BindGroup>,
+    lights: Vec<LightInfo>,
+    shadows: Option<ShadowMaps>,
+    shading: Shading,
+    timestamps: Option<Timestamps>,
+    color_view: wgpu::TextureView,
+    color: wgpu::Texture,
+    depth_view: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+    diffuse_level: f32,
+    env_face_size: u32,
+    memory: MemoryReport,
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer")
+            .field("options", &self.options)
+            .field("meshes", &self.meshes.len())
+            .field("lights", &self.lights.len())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Checks the image size against the device (`--size`).
+pub fn check_image_size(limits: &wgpu::Limits, width: u32, height: u32) -> Result<(), RenderError> {
+    if width == 0 || height == 0 {
+        return Err(RenderError::ImageSize {
+            width,
+            height,
+            reason: "the image needs at least one pixel in each direction".into(),
+        });
+    }
+    let max = limits.max_texture_dimension_2d;
+    if width > max || height > max {
+        return Err(RenderError::ImageSize {
+            width,
+            height,
+            reason: format!(
+                "beyond the device's max_texture_dimension_2d of {max}; at most {max}x{max} fits"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The camera's near and far planes for `bounds`: the bounding sphere's extent along the
+/// viewing axis, padded by 1 %, with the near plane kept at 10⁻⁴ of the far plane when the
+/// camera is inside the sphere.
+pub fn depth_range(camera: &Camera, bounds: Aabb) -> (f32, f32) {
+    let (_, _, forward) = camera.basis();
+    let radius = 0.5 * bounds.extent().length();
+    let d = (bounds.centre() - camera.origin).dot(forward);
+    let far = ((d + radius) * 1.01).max(1e-3);
+    let near = ((d - radius) * 0.99).max(far * 1e-4);
+    (near, far)
+}
+
+fn create_target(
+    ctx: &GpuContext,
+    label: &str,
+    width: u32,
+    height: u32,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> Result<wgpu::Texture, RenderError> {
+    let bytes = width as u64 * height as u64 * format.block_copy_size(None).unwrap_or(4) as u64;
+    Ok(ctx.checked(label, bytes, || {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    })?)
+}
+
+impl Renderer {
+    /// Uploads `scene`'s meshes and sets up every pass for `lighting` with `options`.
+    ///
+    /// Errors: [`RenderError::ImageSize`] (zero or too large `--size`),
+    /// [`RenderError::EmptyScene`], [`RenderError::Mesh`] (a mesh that cannot be uploaded),
+    /// the shadow limits of [`shadow::plan_shadows`] (`--shadow-map`, `--lights`), the ranges
+    /// of [`RendererOptions::validate`], and device errors.
+    pub fn new(
+        ctx: &GpuContext,
+        scene: &Scene,
+        lighting: &Lighting,
+        options: RendererOptions,
+    ) -> Result<Renderer, RenderError> {
+        options.validate()?;
+        let limits = ctx.device.limits();
+        let camera = scene.camera;
+        check_image_size(&limits, camera.width, camera.height)?;
+        if scene.triangle_count() == 0 {
+            return Err(RenderError::EmptyScene {
+                meshes: scene.meshes.len(),
+            });
+        }
+        let n = lighting.len();
+        let lights: Vec<LightInfo> = lighting
+            .lights
+            .lights
+            .iter()
+            .map(|l| LightInfo {
+                direction: l.direction,
+                solid_angle: l.solid_angle,
+                power: l.power.map(|p| p as f32),
+            })
+            .collect();
+
+        let shadows = match options.shadows.mode {
+            ShadowMode::None => None,
+            _ => Some(ShadowMaps::new(ctx, n, &options.shadows, options.strategy)?),
+        };
+        // Without shadows the moments binding still needs a texture: one texel.
+        let dummy_moments = match &shadows {
+            Some(_) => None,
+            None => {
+                let t = create_target(
+                    ctx,
+                    "unused shadow moments",
+                    1,
+                    1,
+                    wgpu::TextureFormat::Rg32Float,
+                    wgpu::TextureUsages::TEXTURE_BINDING,
+                )?;
+                Some(t.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some("unused shadow moments view"),
+                    dimension: Some(wgpu::TextureViewDimension::D2Array),
+                    ..Default::default()
+                }))
+            }
+        };
+        let moments = match (&shadows, &dummy_moments) {
+            (Some(s), _) => s.moments_view(),
+            (None, Some(v)) => v,
+            (None, None) => unreachable!("a dummy exists whenever the shadow maps do not"),
+        };
+        let shading = Shading::new(
+            ctx,
+            n,
+            options.mode,
+            options.pems_per_pass,
+            options.background,
+            &ShadeInputs {
+                pems: lighting.pems.cube_array_view(),
+                pem_scales: lighting.pems.scales_buffer(),
+                moments,
+                environment: &lighting.cube,
+            },
+        )?;
+
+        let mut meshes = Vec::with_capacity(scene.meshes.len());
+        let mut uniform_bytes = 0u64;
+        let mut mesh_groups = Vec::with_capacity(scene.meshes.len());
+        for (i, m) in scene.meshes.iter().enumerate() {
+            let gpu = GpuMesh::new(ctx, i, m)?;
+            let uniforms = MeshUniforms {
+                kd: m.material.kd.to_array(),
+                glossy_level: lighting.calibration.level_for_gloss(m.material.gloss),
+                ks: m.material.ks.to_array(),
+                phong_exponent: m.material.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
+                texture_size: gpu.kd.size,
+                has_texture: gpu.kd.present as u32,
+                _pad: 0,
+            };
+            let buffer = geometry::upload_buffer(
+                ctx,
+                &format!("mesh {i} uniforms"),
+                bytemuck::bytes_of(&uniforms),
+                wgpu::BufferUsages::UNIFORM,
+            )?;
+            // The bind group keeps the buffer alive.
+            mesh_groups.push(shading.mesh_bind_group(ctx, i, &buffer, &gpu));
+            uniform_bytes += buffer.size();
+            meshes.push(gpu);
+        }
+
+        let (w, h) = (camera.width, camera.height);
+        let color = create_target(
+            ctx,
+            "frame colour",
+            w,
+            h,
+            shading.color_format,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        )?;
+        let color_view = color.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("frame colour view"),
+            ..Default::default()
+        });
+        let depth = create_target(
+            ctx,
+            "frame depth",
+            w,
+            h,
+            shade::CAMERA_DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )?;
+        let depth_view = depth.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("frame depth view"),
+            ..Default::default()
+        });
+        let texel = shading.color_format.block_copy_size(None).unwrap_or(16);
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (w * texel).div_ceil(align) * align;
+        let readback_bytes = padded_row as u64 * h as u64;
+        let readback = ctx.checked("frame read-back", readback_bytes, || {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("frame read-back"),
+                size: readback_bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        })?;
+        let timestamps = Timestamps::new(ctx)?;
+
+        let pixels = w as u64 * h as u64;
+        let memory = MemoryReport::new(
+            lighting.pems.bytes(),
+            shadows.as_ref().map_or(0, |s| s.bytes()),
+            pixels * (texel as u64 + 4) + readback_bytes,
+            meshes.iter().map(GpuMesh::bytes).sum::<u64>() + uniform_bytes,
+            shading.env_bytes,
+            shading.buffer_bytes(),
+        );
+        Ok(Renderer {
+            options,
+            camera,
+            queue: ctx.queue.clone(),
+            meshes,
+            mesh_groups,
+            lights,
+            shadows,
+            shading,
+            timestamps,
+            color_view,
+            color,
+            depth_view,
+            readback,
+            padded_row,
+            diffuse_level: lighting.calibration.level_for_gloss(0.0),
+            env_face_size: lighting.cube.size as u32,
+            memory,
+        })
+    }
+
+    /// Replaces the vertex positions and normals of mesh `index` for the next frame (same
+    /// vertex count, same triangles). Nothing else is rebuilt: the PEMs are per environment,
+    /// and the light views are refitted to the new bounds by every [`Renderer::render`].
+    ///
+    /// Errors: [`RenderError::NoSuchMesh`]; [`RenderError::Mesh`] for a vertex count that
+    /// differs from the mesh's or a non-finite value.
+    pub fn update_mesh(
+        &mut self,
+        index: usize,
+        positions: &[Vec3],
+        normals: &[Vec3],
+    ) -> Result<(), RenderError> {
+        let meshes = self.meshes.len();
+        let mesh = self
+            .meshes
+            .get_mut(index)
+            .ok_or(RenderError::NoSuchMesh { index, meshes })?;
+        mesh.update(&self.queue, index, positions, normals)
+    }
+
+    /// The options the renderer was made with.
+    pub fn options(&self) -> &RendererOptions {
+        &self.options
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// Bounds of all meshes as they are now.
+    pub fn bounds(&self) -> Aabb {
+        self.meshes
+            .iter()
+            .fold(Aabb::EMPTY, |b, m| b.union(m.bounds))
+    }
+
+    /// The shadow maps (`None` with `--shadows none`), for tests and reports.
+    pub fn shadow_maps(&self) -> Option<&ShadowMaps> {
+        self.shadows.as_ref()
+    }
+
+    /// Bytes on the device by resource category.
+    pub fn memory(&self) -> &MemoryReport {
+        &self.memory
+    }
+
+    /// Triangles drawn per view.
+    pub fn triangles(&self) -> usize {
+        self.meshes.iter().map(|m| m.index_count as usize / 3).sum()
+    }
+
+    /// Number of lights.
+    pub fn light_count(&self) -> usize {
+        self.lights.len()
+    }
+
+    /// Renders one frame and reads it back.
+    pub fn render(&mut self, ctx: &GpuContext) -> Result<Frame, RenderError> {
+        let start = Instant::now();
+        let bounds = self.bounds();
+        let camera = self.camera;
+        let (near, far) = depth_range(&camera, bounds);
+        let clip_from_world = camera.clip_from_view(near, far) * camera.view_from_world();
+
+        let fits: Vec<(Mat4, u32)> = match &mut self.shadows {
+            Some(s) => {
+                let dirs: Vec<(Vec3, f64)> = self
+                    .lights
+                    .iter()
+                    .map(|l| (l.direction, l.solid_angle))
+                    .collect();
+                s.update(ctx, &dirs, bounds)
+                    .into_iter()
+                    .map(|(f, level)| (f.light_from_world, level))
+                    .collect()
+            }
+            None => vec![(Mat4::IDENTITY, 0); self.lights.len()],
+        };
+        let gpu_lights: Vec<GpuLight> = self
+            .lights
+            .iter()
+            .zip(&fits)
+            .map(|(l, (m, level))| GpuLight {
+                light_from_world: m.to_cols_array_2d(),
+                direction: l.direction.to_array(),
+                solid_angle: l.solid_angle as f32,
+                power: l.power,
+                shadow_level: *level,
+            })
+            .collect();
+        let (right, up, forward) = camera.basis();
+        let s = &self.options.shadows;
+        let uniforms = FrameUniforms {
+            clip_from_world: clip_from_world.to_cols_array_2d(),
+            camera_origin: camera.origin.to_array(),
+            n_lights: self.lights.len() as u32,
+            camera_right: right.to_array(),
+            tan_half_fov: (0.5 * camera.fov_y_deg.to_radians()).tan(),
+            camera_up: up.to_array(),
+            aspect: camera.width as f32 / camera.height as f32,
+            camera_forward: forward.to_array(),
+            shadow_mode: shade::shadow_mode_code(s.mode),
+            image_size: [camera.width as f32, camera.height as f32],
+            diffuse_level: self.diffuse_level,
+            bleed: s.bleed_reduction,
+            min_variance: shadow::min_variance(s.format),
+            depth_bias: shadow::DEPTH_BIAS,
+            shadow_map_size: s.map_size,
+            env_face_size: self.env_face_size,
+        };
+        ctx.queue
+            .write_buffer(&self.shading.frame_buffer, 0, bytemuck::bytes_of(&uniforms));
+        ctx.queue.write_buffer(
+            &self.shading.lights_buffer,
+            0,
+            bytemuck::cast_slice(&gpu_lights),
+        );
+
+        let ts = self.timestamps.as_ref();
+        let meshes: Vec<(&GpuMesh, &wgpu::BindGroup)> =
+            self.meshes.iter().zip(&self.mesh_groups).collect();
+        let encoder = |label: &str| {
+            ctx.device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+        };
+        let (w, h) = (camera.width, camera.height);
+        let mut categories: Vec<(&'static str, usize, wgpu::CommandBuffer)> = Vec::new();
+        ctx.checked("frame encoding", 0, || {
+            let mut k = 0u32;
+            if let Some(sh) = &self.shadows {
+                let mut e = encoder("shadow depth encoder");
+                let pages = sh.encode_depth(&mut e, &self.meshes, ts, k);
+                categories.push(("shadow render", pages, e.finish()));
+                k += 1;
+                let mut e = encoder("shadow blur encoder");
+                let batches = sh.encode_blur(&mut e, ts, k);
+                categories.push(("shadow blur", batches, e.finish()));
+                k += 1;
+            }
+            let mut e = encoder("depth pre-pass encoder");
+            self.shading
+                .encode_prepass(&mut e, &self.depth_view, &meshes, ts, k);
+            categories.push(("depth pre-pass", 1, e.finish()));
+            k += 1;
+            let mut e = encoder("shading encoder");
+            self.shading
+                .encode_shading(&mut e, &self.color_view, &self.depth_view, &meshes, ts, k);
+            categories.push(("shading", self.shading.pass_count(), e.finish()));
+        })?;
+
+        let mut final_encoder = encoder("frame read-back encoder");
+        if let Some(t) = ts {
+            t.resolve(&mut final_encoder, categories.len() as u32);
+        }
+        final_encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+
+        let mut passes = Vec::with_capacity(categories.len() + 1);
+        match ts {
+            Some(t) => {
+                let names: Vec<(&'static str, usize)> =
+                    categories.iter().map(|(n, p, _)| (*n, *p)).collect();
+                let buffers = categories.into_iter().map(|(_, _, b)| b);
+                ctx.checked("frame submission", 0, || {
+                    ctx.queue
+                        .submit(buffers.chain(std::iter::once(final_encoder.finish())));
+                })?;
+                ctx.wait()?;
+                let ms = t.read_ms(ctx, names.len() as u32)?;
+                for ((name, count), ms) in names.into_iter().zip(ms) {
+                    passes.push(PassTime {
+                        name: name.to_string(),
+                        passes: count,
+                        ms,
+                        source: TimeSource::GpuTimestamp,
+                    });
+                }
+            }
+            None => {
+                for (name, count, buffer) in categories {
+                    let t0 = Instant::now();
+                    ctx.checked("frame submission", 0, || {
+                        ctx.queue.submit([buffer]);
+                    })?;
+                    ctx.wait()?;
+                    passes.push(PassTime {
+                        name: name.to_string(),
+                        passes: count,
+                        ms: t0.elapsed().as_secs_f64() * 1e3,
+                        source: TimeSource::WallClock,
+                    });
+                }
+                ctx.queue.submit([final_encoder.finish()]);
+            }
+        }
+
+        let t0 = Instant::now();
+        let bytes = map_read(
+            ctx,
+            &self.readback,
+            self.padded_row as u64 * h as u64,
+            "frame read-back",
+        )?;
+        let image = self.decode(&bytes);
+        passes.push(PassTime {
+            name: "read-back".to_string(),
+            passes: 1,
+            ms: t0.elapsed().as_secs_f64() * 1e3,
+            source: TimeSource::WallClock,
+        });
+        Ok(Frame {
+            image,
+            passes,
+            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// The read-back rows as a linear image (alpha dropped).
+    fn decode(&self, bytes: &[u8]) -> RgbImage {
+        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
+        let row = self.padded_row as usize;
+        let mut img = RgbImage::filled(w, h, Rgb::ZERO);
+        let half = self.shading.color_format == wgpu::TextureFormat::Rgba16Float;
+        for y in 0..h {
+            let line = &bytes[y * row..];
+            for x in 0..w {
+                let c = if half {
+                    let t: &[half::f16] = bytemuck::cast_slice(&line[x * 8..x * 8 + 8]);
+                    Rgb::new(t[0].to_f32(), t[1].to_f32(), t[2].to_f32())
+                } else {
+                    let t: &[f32] = bytemuck::cast_slice(&line[x * 16..x * 16 + 16]);
+                    Rgb::new(t[0], t[1], t[2])
+                };
+                *img.get_mut(x, y) = c;
+            }
+        }
+        img
+    }
+
+    /// Statistics of `frames` rendered frames (per-pass times averaged over them) for
+    /// `pemlight render --json`.
+    pub fn stats(&self, ctx: &GpuContext, lighting: &Lighting, frames: &[Frame]) -> RenderStats {
+        RenderStats::new(ctx, self, lighting, frames)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_and_oversized_images_name_the_flag() {
+        let limits = wgpu::Limits::default();
+        let msg = check_image_size(&limits, 0, 10).unwrap_err().to_string();
+        assert!(msg.contains("--size 0x10"), "{msg}");
+        let max = limits.max_texture_dimension_2d;
+        let msg = check_image_size(&limits, max + 1, 10)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("max_texture_dimension_2d"), "{msg}");
+        assert!(check_image_size(&limits, 64, 64).is_ok());
+    }
+
+    #[test]
+    fn options_refuse_out_of_range_settings() {
+        let mut o = RendererOptions::default();
+        assert!(o.validate().is_ok());
+        o.shadows.bleed_reduction = 1.0;
+        assert!(o.validate().unwrap_err().to_string().contains("--bleed 1"));
+        o.shadows.bleed_reduction = 0.2;
+        o.shadows.blur_scale = -1.0;
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("--blur-scale"));
+        o.shadows.blur_scale = 1.0;
+        o.pems_per_pass = 0;
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("--pems-per-pass"));
+    }
+
+    /// The bounding sphere lies between the planes, and a camera inside it keeps a positive
+    /// near plane.
+    #[test]
+    fn depth_range_brackets_the_bounds() {
+        let bounds = Aabb {
+            min: Vec3::splat(-1.0),
+            max: Vec3::splat(1.0),
+        };
+        let camera = Camera {
+            origin: Vec3::new(0.0, 0.0, 10.0),
+            target: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_y_deg: 40.0,
+            width: 8,
+            height: 8,
+        };
+        let r = 3f32.sqrt();
+        let (near, far) = depth_range(&camera, bounds);
+        assert!(
+            near < 10.0 - r && near > 0.0 && far > 10.0 + r,
+            "{near} {far}"
+        );
+        let inside = Camera {
+            origin: Vec3::ZERO,
+            target: Vec3::Z,
+            ..camera
+        };
+        let (near, far) = depth_range(&inside, bounds);
+        assert!(near > 0.0 && near < 1e-3 && far > r, "{near} {far}");
+    }
+}

@@ -1,0 +1,732 @@
+//! Shading: the per-pixel PEM sum (Knuth et al. 2014, §3.4, Eq. 5; DESIGN.md "The shading
+//! model") and its baselines, drawn after a depth pre-pass (see `shade.wgsl` for the
+//! arithmetic).
+//!
+//! # Passes
+//!
+//! 1. **Depth pre-pass**: every mesh, depth only, with the camera's `clip_from_world`.
+//! 2. **Shading** (single-pass mode): one render pass that draws the environment where the
+//!    pre-pass left the far plane (a full-screen triangle at depth 1, depth test
+//!    `LessEqual`; optional, default on) and every mesh with depth test `Equal`, so each
+//!    pixel is shaded once, by a fragment shader that loops over all N PEMs of the cube
+//!    array: there is no per-pass limit on N.
+//! 3. **Paper multi-pass** (`--mode paper-multipass`, Knuth et al. §5 "Performance"): the
+//!    paper's implementation, `pems_per_pass` (12) PEMs and shadow maps per pass, each pass
+//!    re-drawing the geometry and *adding* its lights' share by blending (`One + One`). The
+//!    PEMs and maps of a pass are a range of the same arrays here (the paper bound twelve
+//!    separate textures, which GL's texture-unit count forced); what the mode reproduces is
+//!    the cost: ⌈N/12⌉ geometry passes and blending. The blended target is `Rgba32Float`
+//!    where the device can blend it (`FLOAT32_BLENDABLE`), else `Rgba16Float` (values beyond
+//!    65504 saturate to infinity there). The ambient-occlusion baseline needs all N
+//!    visibilities for its one factor, so each of its passes computes the factor over all N.
+//!
+//! The single-pass target is `Rgba32Float`; the frame is read back as linear radiance.
+
+use super::error::RenderError;
+use super::geometry::{vertex_layouts, GpuMesh};
+use super::timing::{render_writes, Timestamps};
+use crate::context::GpuContext;
+use pemlight_core::scene::settings::{RenderMode, ShadowMode};
+use pemlight_core::CubeMap;
+use std::num::NonZeroU64;
+use std::ops::Range;
+
+/// WGSL of the depth pre-pass, the shading pass and the background.
+pub const SHADE_WGSL: &str = include_str!("shade.wgsl");
+
+/// Depth format of the camera's depth buffer.
+pub const CAMERA_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// The largest Phong exponent of the directional-light baseline: the calibration grid's
+/// mirror end (`s = 10⁴`); a perfect mirror (`g = 1`, `s = ∞`) would reflect a directional
+/// light into a set of measure zero.
+pub const MAX_PHONG_EXPONENT: f32 = 1e4;
+
+/// Per-frame uniforms (`FrameUniforms` in `shade.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FrameUniforms {
+    /// Clip coordinates from world coordinates (column-major).
+    pub clip_from_world: [[f32; 4]; 4],
+    /// Camera position, world space.
+    pub camera_origin: [f32; 3],
+    /// Number of lights N.
+    pub n_lights: u32,
+    /// Camera right vector (image +x).
+    pub camera_right: [f32; 3],
+    /// `tan(fov_y / 2)`.
+    pub tan_half_fov: f32,
+    /// Camera up vector (image −y).
+    pub camera_up: [f32; 3],
+    /// Width / height.
+    pub aspect: f32,
+    /// Camera viewing direction.
+    pub camera_forward: [f32; 3],
+    /// 0 pem, 1 none, 2 ao, 3 lights ([`shadow_mode_code`]).
+    pub shadow_mode: u32,
+    /// Image size in pixels.
+    pub image_size: [f32; 2],
+    /// λ(0), the MIP level of the diffuse lobe.
+    pub diffuse_level: f32,
+    /// Light-bleeding reduction of the VSM test, in [0, 1).
+    pub bleed: f32,
+    /// Smallest variance of the VSM test.
+    pub min_variance: f32,
+    /// Receiver depth bias of the VSM test.
+    pub depth_bias: f32,
+    /// Shadow-map edge in texels.
+    pub shadow_map_size: u32,
+    /// Face size of the environment cube (background).
+    pub env_face_size: u32,
+}
+
+/// One light (`GpuLight` in `shade.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuLight {
+    /// World → light clip coordinates (column-major), from [`super::shadow::fit_light`].
+    pub light_from_world: [[f32; 4]; 4],
+    /// Unit direction towards the light.
+    pub direction: [f32; 3],
+    /// Solid angle of the region, sr.
+    pub solid_angle: f32,
+    /// RGB power of the region, Σ radiance × solid angle.
+    pub power: [f32; 3],
+    /// MIP level of the light's moments ([`super::shadow::blur_level`]).
+    pub shadow_level: u32,
+}
+
+/// Per-mesh uniforms (`MeshUniforms` in `shade.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct MeshUniforms {
+    /// Diffuse albedo (linear RGB), multiplied by the texture.
+    pub kd: [f32; 3],
+    /// λ(g), the MIP level of the glossy lobe.
+    pub glossy_level: f32,
+    /// Glossy weight (linear RGB).
+    pub ks: [f32; 3],
+    /// Phong exponent `min(1/(1 − g), MAX_PHONG_EXPONENT)` of the directional-light baseline.
+    pub phong_exponent: f32,
+    /// Size of the kd texture in texels.
+    pub texture_size: [u32; 2],
+    /// 1 when the mesh has a kd texture and texture coordinates.
+    pub has_texture: u32,
+    /// Padding to 48 bytes.
+    pub _pad: u32,
+}
+
+/// The lights of one shading pass (`PassRange` in `shade.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PassRange {
+    /// First light of the pass.
+    pub first_light: u32,
+    /// Lights in the pass.
+    pub light_count: u32,
+    /// Padding to 16 bytes.
+    pub _pad0: u32,
+    /// Padding to 16 bytes.
+    pub _pad1: u32,
+}
+
+/// The `shadow_mode` code of [`FrameUniforms`].
+pub fn shadow_mode_code(mode: ShadowMode) -> u32 {
+    match mode {
+        ShadowMode::Pem => 0,
+        ShadowMode::None => 1,
+        ShadowMode::Ao => 2,
+        ShadowMode::Lights => 3,
+    }
+}
+
+/// The light ranges of the shading passes: one range of all `n` lights, or ranges of
+/// `per_pass` lights in the paper's multi-pass mode.
+pub fn pass_ranges(mode: RenderMode, n: usize, per_pass: usize) -> Vec<Range<u32>> {
+    match mode {
+        RenderMode::Single => std::iter::once(0..n as u32).collect(),
+        RenderMode::PaperMultipass => {
+            let per = per_pass.max(1);
+            (0..n.div_ceil(per))
+                .map(|p| (p * per) as u32..((p + 1) * per).min(n) as u32)
+                .collect()
+        }
+    }
+}
+
+/// The colour format of the shading target for `mode` on a device with `features`.
+pub fn color_format(mode: RenderMode, features: wgpu::Features) -> wgpu::TextureFormat {
+    match mode {
+        RenderMode::Single => wgpu::TextureFormat::Rgba32Float,
+        RenderMode::PaperMultipass if features.contains(wgpu::Features::FLOAT32_BLENDABLE) => {
+            wgpu::TextureFormat::Rgba32Float
+        }
+        RenderMode::PaperMultipass => wgpu::TextureFormat::Rgba16Float,
+    }
+}
+
+/// What the shading passes bind besides the meshes.
+pub(crate) struct ShadeInputs<'a> {
+    /// The PEM cube array.
+    pub pems: &'a wgpu::TextureView,
+    /// The PEM scale factors (`array<f32>`).
+    pub pem_scales: &'a wgpu::Buffer,
+    /// The shadow moments array (any `D2Array` of an unfilterable float format when there
+    /// are no shadows).
+    pub moments: &'a wgpu::TextureView,
+    /// The unmasked environment for the background.
+    pub environment: &'a CubeMap,
+}
+
+/// Pipelines, bind groups and uniform buffers of the pre-pass and the shading passes.
+pub(crate) struct Shading {
+    pub frame_buffer: wgpu::Buffer,
+    pub lights_buffer: wgpu::Buffer,
+    range_stride: u64,
+    ranges: Vec<Range<u32>>,
+    global_group: wgpu::BindGroup,
+    range_group: wgpu::BindGroup,
+    mesh_layout: wgpu::BindGroupLayout,
+    prepass: wgpu::RenderPipeline,
+    background: wgpu::RenderPipeline,
+    shade: wgpu::RenderPipeline,
+    /// Format of the colour target.
+    pub color_format: wgpu::TextureFormat,
+    /// Bytes of the environment texture.
+    pub env_bytes: u64,
+    range_buffer: wgpu::Buffer,
+    /// Whether the first shading pass draws the environment behind the scene.
+    draw_background: bool,
+}
+
+fn uniform_entry(binding: u32, dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: dynamic,
+            min_binding_size: NonZeroU64::new(size),
+        },
+        count: None,
+    }
+}
+
+fn texture_entry(
+    binding: u32,
+    dimension: wgpu::TextureViewDimension,
+    filterable: bool,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable },
+            view_dimension: dimension,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+fn fragment_storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Uploads the environment cube as a 6-layer `Rgba32Float` array (face order of
+/// [`pemlight_core::Face`]).
+fn upload_environment(
+    ctx: &GpuContext,
+    cube: &CubeMap,
+) -> Result<(wgpu::TextureView, u64), RenderError> {
+    let s = cube.size as u32;
+    let bytes = 6 * s as u64 * s as u64 * 16;
+    let texture = ctx.checked("environment texture", bytes, || {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("environment texture"),
+            size: wgpu::Extent3d {
+                width: s,
+                height: s,
+                depth_or_array_layers: 6,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        })
+    })?;
+    let texels: Vec<[f32; 4]> = cube.data.iter().map(|c| [c.x, c.y, c.z, 1.0]).collect();
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(&texels),
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(s * 16),
+            rows_per_image: Some(s),
+        },
+        wgpu::Extent3d {
+            width: s,
+            height: s,
+            depth_or_array_layers: 6,
+        },
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor {
+        label: Some("environment texture view"),
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    });
+    Ok((view, bytes))
+}
+
+impl Shading {
+    /// Pipelines and bind groups for `n` lights in `mode` with `per_pass` lights a pass,
+    /// drawing the environment behind the scene when `draw_background`.
+    pub fn new(
+        ctx: &GpuContext,
+        n: usize,
+        mode: RenderMode,
+        per_pass: usize,
+        draw_background: bool,
+        inputs: &ShadeInputs<'_>,
+    ) -> Result<Shading, RenderError> {
+        let device = &ctx.device;
+        let color_format = color_format(mode, device.features());
+        let module = ctx.checked("shading shader", 0, || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("shading shader"),
+                source: wgpu::ShaderSource::Wgsl(SHADE_WGSL.into()),
+            })
+        })?;
+        let frame_size = std::mem::size_of::<FrameUniforms>() as u64;
+        let mesh_size = std::mem::size_of::<MeshUniforms>() as u64;
+        let range_size = std::mem::size_of::<PassRange>() as u64;
+        let d = wgpu::TextureViewDimension::D2Array;
+        let global_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shading global bind group layout"),
+            entries: &[
+                uniform_entry(0, false, frame_size),
+                fragment_storage_entry(1),
+                texture_entry(2, wgpu::TextureViewDimension::CubeArray, true),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+                fragment_storage_entry(4),
+                texture_entry(5, d, false),
+                texture_entry(6, d, false),
+            ],
+        });
+        let mesh_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shading mesh bind group layout"),
+            entries: &[
+                uniform_entry(0, false, mesh_size),
+                texture_entry(1, wgpu::TextureViewDimension::D2, false),
+            ],
+        });
+        let range_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shading pass-range bind group layout"),
+            entries: &[uniform_entry(0, true, range_size)],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("shading pipeline layout"),
+            bind_group_layouts: &[
+                Some(&global_layout),
+                Some(&mesh_layout),
+                Some(&range_layout),
+            ],
+            immediate_size: 0,
+        });
+
+        let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            ctx.checked(label, size, || {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: size.max(16),
+                    usage: usage | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            })
+        };
+        let frame_buffer = buffer(
+            "shading frame uniforms",
+            frame_size,
+            wgpu::BufferUsages::UNIFORM,
+        )?;
+        let lights_buffer = buffer(
+            "shading lights",
+            (n * std::mem::size_of::<GpuLight>()) as u64,
+            wgpu::BufferUsages::STORAGE,
+        )?;
+        let ranges = pass_ranges(mode, n, per_pass);
+        let align = device.limits().min_uniform_buffer_offset_alignment.max(1) as u64;
+        let range_stride = range_size.div_ceil(align) * align;
+        let range_buffer = buffer(
+            "shading pass ranges",
+            ranges.len() as u64 * range_stride,
+            wgpu::BufferUsages::UNIFORM,
+        )?;
+        let mut range_bytes = vec![0u8; (ranges.len() as u64 * range_stride) as usize];
+        for (p, r) in ranges.iter().enumerate() {
+            let entry = PassRange {
+                first_light: r.start,
+                light_count: r.end - r.start,
+                _pad0: 0,
+                _pad1: 0,
+            };
+            let at = p * range_stride as usize;
+            range_bytes[at..at + range_size as usize].copy_from_slice(bytemuck::bytes_of(&entry));
+        }
+        ctx.queue.write_buffer(&range_buffer, 0, &range_bytes);
+
+        let (env_view, env_bytes) = upload_environment(ctx, inputs.environment)?;
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("pem trilinear sampler"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let global_group = ctx.checked("shading global bind group", 0, || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("shading global bind group"),
+                layout: &global_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: frame_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: lights_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(inputs.pems),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::Sampler(&sampler),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: inputs.pem_scales.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: wgpu::BindingResource::TextureView(inputs.moments),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
+                        resource: wgpu::BindingResource::TextureView(&env_view),
+                    },
+                ],
+            })
+        })?;
+        let range_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("shading pass-range bind group"),
+            layout: &range_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &range_buffer,
+                    offset: 0,
+                    size: NonZeroU64::new(range_size),
+                }),
+            }],
+        });
+
+        let buffers = vertex_layouts().map(Some);
+        let depth = |compare, write| wgpu::DepthStencilState {
+            format: CAMERA_DEPTH_FORMAT,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
+            stencil: Default::default(),
+            bias: Default::default(),
+        };
+        let primitive = wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            // Two-sided surfaces: garments are open shells (DESIGN.md "Conventions").
+            cull_mode: None,
+            ..Default::default()
+        };
+        let blend = match mode {
+            RenderMode::Single => None,
+            RenderMode::PaperMultipass => Some(wgpu::BlendState {
+                color: wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::One,
+                    dst_factor: wgpu::BlendFactor::One,
+                    operation: wgpu::BlendOperation::Add,
+                },
+                alpha: wgpu::BlendComponent::REPLACE,
+            }),
+        };
+        let targets = [Some(wgpu::ColorTargetState {
+            format: color_format,
+            blend,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let pipeline = |label: &str,
+                        vs: &str,
+                        fs: Option<&str>,
+                        buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+                        depth_state: wgpu::DepthStencilState| {
+            ctx.checked(label, 0, || {
+                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some(label),
+                    layout: Some(&layout),
+                    vertex: wgpu::VertexState {
+                        module: &module,
+                        entry_point: Some(vs),
+                        compilation_options: Default::default(),
+                        buffers,
+                    },
+                    primitive,
+                    depth_stencil: Some(depth_state),
+                    multisample: Default::default(),
+                    fragment: fs.map(|fs| wgpu::FragmentState {
+                        module: &module,
+                        entry_point: Some(fs),
+                        compilation_options: Default::default(),
+                        targets: &targets,
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                })
+            })
+        };
+        let prepass = pipeline(
+            "depth pre-pass pipeline",
+            "vs_mesh",
+            None,
+            &buffers,
+            depth(wgpu::CompareFunction::Less, true),
+        )?;
+        let shade = pipeline(
+            "shading pipeline",
+            "vs_mesh",
+            Some("fs_shade"),
+            &buffers,
+            depth(wgpu::CompareFunction::Equal, false),
+        )?;
+        let background = pipeline(
+            "background pipeline",
+            "vs_background",
+            Some("fs_background"),
+            &[],
+            depth(wgpu::CompareFunction::LessEqual, false),
+        )?;
+        Ok(Shading {
+            frame_buffer,
+            lights_buffer,
+            range_stride,
+            ranges,
+            global_group,
+            range_group,
+            mesh_layout,
+            prepass,
+            background,
+            shade,
+            color_format,
+            env_bytes,
+            range_buffer,
+            draw_background,
+        })
+    }
+
+    /// The bind group of one mesh: its uniforms and kd texture.
+    pub fn mesh_bind_group(
+        &self,
+        ctx: &GpuContext,
+        index: usize,
+        uniforms: &wgpu::Buffer,
+        mesh: &GpuMesh,
+    ) -> wgpu::BindGroup {
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(&format!("mesh {index} shading bind group")),
+            layout: &self.mesh_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&mesh.kd.view),
+                },
+            ],
+        })
+    }
+
+    /// Bytes of the uniform and light buffers.
+    pub fn buffer_bytes(&self) -> u64 {
+        self.frame_buffer.size() + self.lights_buffer.size() + self.range_buffer.size()
+    }
+
+    /// Number of shading passes per frame.
+    pub fn pass_count(&self) -> usize {
+        self.ranges.len()
+    }
+
+    /// Records the depth pre-pass (timestamp category `k`).
+    pub fn encode_prepass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        depth: &wgpu::TextureView,
+        meshes: &[(&GpuMesh, &wgpu::BindGroup)],
+        ts: Option<&Timestamps>,
+        k: u32,
+    ) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("depth pre-pass"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: render_writes(ts, k, true, true),
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.prepass);
+        pass.set_bind_group(0, &self.global_group, &[]);
+        pass.set_bind_group(2, &self.range_group, &[0]);
+        for (mesh, group) in meshes {
+            if mesh.index_count == 0 {
+                continue;
+            }
+            pass.set_bind_group(1, *group, &[]);
+            bind_vertices(&mut pass, mesh);
+            pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+        }
+    }
+
+    /// Records the shading passes (timestamp category `k`): the background (when the
+    /// shading was made with it) and every mesh, once per light range.
+    pub fn encode_shading(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        color: &wgpu::TextureView,
+        depth: &wgpu::TextureView,
+        meshes: &[(&GpuMesh, &wgpu::BindGroup)],
+        ts: Option<&Timestamps>,
+        k: u32,
+    ) {
+        let passes = self.ranges.len();
+        for p in 0..passes {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(&format!("shading pass {p}")),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: color,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: if p == 0 {
+                            wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT)
+                        } else {
+                            wgpu::LoadOp::Load
+                        },
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: render_writes(ts, k, p == 0, p + 1 == passes),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.global_group, &[]);
+            pass.set_bind_group(
+                2,
+                &self.range_group,
+                &[(p as u64 * self.range_stride) as u32],
+            );
+            if p == 0 && self.draw_background {
+                if let Some((_, group)) = meshes.first() {
+                    pass.set_bind_group(1, *group, &[]);
+                    pass.set_pipeline(&self.background);
+                    pass.draw(0..3, 0..1);
+                }
+            }
+            pass.set_pipeline(&self.shade);
+            for (mesh, group) in meshes {
+                if mesh.index_count == 0 {
+                    continue;
+                }
+                pass.set_bind_group(1, *group, &[]);
+                bind_vertices(&mut pass, mesh);
+                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            }
+        }
+    }
+}
+
+fn bind_vertices(pass: &mut wgpu::RenderPass<'_>, mesh: &GpuMesh) {
+    pass.set_vertex_buffer(0, mesh.positions.slice(..));
+    pass.set_vertex_buffer(1, mesh.normals.slice(..));
+    pass.set_vertex_buffer(2, mesh.uvs.slice(..));
+    pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn multipass_ranges_cover_every_light_once() {
+        let r = pass_ranges(RenderMode::PaperMultipass, 30, 12);
+        assert_eq!(r, vec![0..12, 12..24, 24..30]);
+        assert_eq!(pass_ranges(RenderMode::Single, 30, 12), vec![0..30]);
+        assert_eq!(pass_ranges(RenderMode::PaperMultipass, 12, 12), vec![0..12]);
+    }
+
+    #[test]
+    fn multipass_blends_in_f32_only_where_the_device_can() {
+        let f = wgpu::Features::empty();
+        assert_eq!(
+            color_format(RenderMode::PaperMultipass, f),
+            wgpu::TextureFormat::Rgba16Float
+        );
+        assert_eq!(
+            color_format(
+                RenderMode::PaperMultipass,
+                wgpu::Features::FLOAT32_BLENDABLE
+            ),
+            wgpu::TextureFormat::Rgba32Float
+        );
+        assert_eq!(
+            color_format(RenderMode::Single, f),
+            wgpu::TextureFormat::Rgba32Float
+        );
+    }
+}

@@ -1,0 +1,304 @@
+// Shading: the PEM sum of Knuth et al. 2014, Eq. 5, with DESIGN.md's two lobes
+// (render/shade.rs):
+//
+//   c = kd · Σ_i VIS_i · PEM_i(n, λ(0)) / scale_i  +  ks · Σ_i VIS_i · PEM_i(r, λ(g)) / scale_i
+//
+// over lights first_light .. first_light + light_count (all N in the single-pass mode; twelve
+// per pass, added by blending, in the paper's multi-pass mode). n is the interpolated vertex
+// normal flipped towards the viewer where n·v < 0 (two-sided surfaces), r = reflect(−v, n),
+// λ(g) the calibrated MIP level of the PEM pyramid, scale_i the factor PEM i is stored
+// multiplied by (pemlight_gpu::pem). VIS_i is the variance-shadow-map test (render/shadow.rs).
+//
+// Baselines on the same code path (frame.shadow_mode):
+//   0 pem:    as above;
+//   1 none:   VIS_i = 1 (prefiltered environment lighting without occlusion);
+//   2 ao:     the unshadowed sum times one occlusion factor per pixel, the mean of the N
+//             visibilities weighted by solid angle × max(0, n·l_i) (paper Fig. 6's baseline);
+//   3 lights: no PEMs: the N lights as directional lights of their region's power Φ_i,
+//             c = Σ_i VIS_i Φ_i (kd (n·l_i)⁺/π + ks (s+1)/(2π) (r·l_i)⁺^s).
+//
+// Vertex stage `vs_mesh` is shared by the depth pre-pass and the shading pass (its position
+// is @invariant), so the shading pass can test depth for equality and shade every pixel once.
+// `vs_background`/`fs_background` draw the environment where no geometry was drawn, along the
+// ray of pemlight_core::scene::Camera::ray through the pixel centre, at the texel that
+// pemlight_core::CubeMap::texel_at picks (nearest: the environment is piecewise constant per
+// texel, as the reference renderer has it).
+
+const PI: f32 = 3.14159265358979;
+
+// Twin of the Rust `render::shade::FrameUniforms` (layout checked by tests/render_layout.rs).
+struct FrameUniforms {
+    // Clip coordinates from world coordinates (perspective, wgpu depth range).
+    clip_from_world: mat4x4<f32>,
+    // Camera position, world space.
+    camera_origin: vec3<f32>,
+    // Number of lights N.
+    n_lights: u32,
+    // Camera right vector (image +x).
+    camera_right: vec3<f32>,
+    // tan(fov_y / 2).
+    tan_half_fov: f32,
+    // Camera up vector (image −y).
+    camera_up: vec3<f32>,
+    // Width / height.
+    aspect: f32,
+    // Camera viewing direction.
+    camera_forward: vec3<f32>,
+    // 0 pem, 1 none, 2 ao, 3 lights.
+    shadow_mode: u32,
+    // Image size in pixels.
+    image_size: vec2<f32>,
+    // λ(0): the MIP level of the diffuse lobe.
+    diffuse_level: f32,
+    // Light-bleeding reduction of the VSM test, in [0, 1).
+    bleed: f32,
+    // Smallest variance of the VSM test.
+    min_variance: f32,
+    // Receiver depth bias of the VSM test.
+    depth_bias: f32,
+    // Shadow-map edge in texels.
+    shadow_map_size: u32,
+    // Face size of the environment cube (background).
+    env_face_size: u32,
+}
+
+// Twin of the Rust `render::shade::GpuLight`.
+struct GpuLight {
+    // World → light clip coordinates (x, y in [−1, 1], depth in [0, 1]).
+    light_from_world: mat4x4<f32>,
+    // Unit direction towards the light (the region's centroid).
+    direction: vec3<f32>,
+    // Solid angle of the region, sr.
+    solid_angle: f32,
+    // RGB power of the region, Σ radiance × solid angle.
+    power: vec3<f32>,
+    // MIP level of the light's moments (render::shadow::blur_level).
+    shadow_level: u32,
+}
+
+// Twin of the Rust `render::shade::MeshUniforms`.
+struct MeshUniforms {
+    // Diffuse albedo (linear RGB), multiplied by the texture.
+    kd: vec3<f32>,
+    // λ(g): the MIP level of the glossy lobe.
+    glossy_level: f32,
+    // Glossy weight (linear RGB).
+    ks: vec3<f32>,
+    // Phong exponent s = 1/(1 − g) for the directional-light baseline (capped).
+    phong_exponent: f32,
+    // Size of the kd texture in texels.
+    texture_size: vec2<u32>,
+    // 1 when the mesh has a kd texture and texture coordinates.
+    has_texture: u32,
+    // Padding to 48 bytes.
+    _pad: u32,
+}
+
+// Twin of the Rust `render::shade::PassRange`.
+struct PassRange {
+    // First light of the pass.
+    first_light: u32,
+    // Lights in the pass.
+    light_count: u32,
+    // Padding to 16 bytes.
+    _pad0: u32,
+    // Padding to 16 bytes.
+    _pad1: u32,
+}
+
+@group(0) @binding(0) var<uniform> frame: FrameUniforms;
+@group(0) @binding(1) var<storage, read> lights: array<GpuLight>;
+@group(0) @binding(2) var pems: texture_cube_array<f32>;
+@group(0) @binding(3) var pem_sampler: sampler;
+@group(0) @binding(4) var<storage, read> pem_scales: array<f32>;
+@group(0) @binding(5) var moments: texture_2d_array<f32>;
+@group(0) @binding(6) var environment: texture_2d_array<f32>;
+
+@group(1) @binding(0) var<uniform> mesh: MeshUniforms;
+@group(1) @binding(1) var kd_texture: texture_2d<f32>;
+
+@group(2) @binding(0) var<uniform> range: PassRange;
+
+struct VsOut {
+    @invariant @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+}
+
+@vertex
+fn vs_mesh(
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+) -> VsOut {
+    var out: VsOut;
+    out.clip = frame.clip_from_world * vec4<f32>(position, 1.0);
+    out.world = position;
+    out.normal = normal;
+    out.uv = uv;
+    return out;
+}
+
+// Bilinear texel fetch with repeat wrapping, texel centres at (i + 0.5)/W: the twin of
+// pemlight_core::scene::sample_texture_bilinear.
+fn kd_at(uv: vec2<f32>) -> vec3<f32> {
+    if (mesh.has_texture == 0u) {
+        return mesh.kd;
+    }
+    let size = vec2<f32>(mesh.texture_size);
+    let f = uv * size - 0.5;
+    let f0 = floor(f);
+    let t = f - f0;
+    let n = vec2<i32>(mesh.texture_size);
+    let a = vec2<i32>(f0);
+    let xa = ((a.x % n.x) + n.x) % n.x;
+    let xb = ((a.x + 1) % n.x + n.x) % n.x;
+    let ya = ((a.y % n.y) + n.y) % n.y;
+    let yb = ((a.y + 1) % n.y + n.y) % n.y;
+    let top = mix(textureLoad(kd_texture, vec2<i32>(xa, ya), 0).rgb,
+                  textureLoad(kd_texture, vec2<i32>(xb, ya), 0).rgb, t.x);
+    let bottom = mix(textureLoad(kd_texture, vec2<i32>(xa, yb), 0).rgb,
+                     textureLoad(kd_texture, vec2<i32>(xb, yb), 0).rgb, t.x);
+    return mesh.kd * mix(top, bottom, t.y);
+}
+
+// Chebyshev's one-sided bound with light-bleeding reduction (render/shadow.rs module docs;
+// CPU twin: render::cpu_twin::chebyshev).
+fn chebyshev(m: vec2<f32>, z: f32) -> f32 {
+    if (z <= m.x) {
+        return 1.0;
+    }
+    let variance = max(m.y - m.x * m.x, frame.min_variance);
+    let d = z - m.x;
+    let p = variance / (variance + d * d);
+    return clamp((p - frame.bleed) / (1.0 - frame.bleed), 0.0, 1.0);
+}
+
+// Visibility of light i at world point x: bilinear moments at the receiver's texel of the
+// light's level (texel centres at integers, clamped to the map), then the Chebyshev test.
+fn visibility(i: u32, x: vec3<f32>) -> f32 {
+    let p = lights[i].light_from_world * vec4<f32>(x, 1.0);
+    let level = lights[i].shadow_level;
+    let texels = frame.shadow_map_size >> level;
+    let size = f32(texels);
+    let st = vec2<f32>(p.x + 1.0, 1.0 - p.y) * 0.5 * size - 0.5;
+    let s0 = floor(st);
+    let t = st - s0;
+    let hi = i32(texels) - 1;
+    let a = clamp(vec2<i32>(s0), vec2<i32>(0), vec2<i32>(hi));
+    let b = clamp(vec2<i32>(s0) + 1, vec2<i32>(0), vec2<i32>(hi));
+    let layer = i32(i);
+    let l = i32(level);
+    let m00 = textureLoad(moments, vec2<i32>(a.x, a.y), layer, l).xy;
+    let m10 = textureLoad(moments, vec2<i32>(b.x, a.y), layer, l).xy;
+    let m01 = textureLoad(moments, vec2<i32>(a.x, b.y), layer, l).xy;
+    let m11 = textureLoad(moments, vec2<i32>(b.x, b.y), layer, l).xy;
+    let m = mix(mix(m00, m10, t.x), mix(m01, m11, t.x), t.y);
+    return chebyshev(m, p.z - frame.depth_bias);
+}
+
+fn pem(dir: vec3<f32>, i: u32, level: f32) -> vec3<f32> {
+    return textureSampleLevel(pems, pem_sampler, dir, i, level).rgb / pem_scales[i];
+}
+
+@fragment
+fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
+    let v = normalize(frame.camera_origin - in.world);
+    var n = normalize(in.normal);
+    if (dot(n, v) < 0.0) {
+        n = -n;
+    }
+    let r = reflect(-v, n);
+    let kd = kd_at(in.uv);
+    let mode = frame.shadow_mode;
+    let first = range.first_light;
+    let last = min(first + range.light_count, frame.n_lights);
+
+    var diffuse = vec3<f32>(0.0);
+    var glossy = vec3<f32>(0.0);
+    for (var i = first; i < last; i++) {
+        var vis = 1.0;
+        if (mode == 0u || mode == 3u) {
+            vis = visibility(i, in.world);
+        }
+        if (mode == 3u) {
+            let l = lights[i].direction;
+            let phi = lights[i].power * vis;
+            diffuse += phi * max(dot(n, l), 0.0) / PI;
+            let s = mesh.phong_exponent;
+            glossy += phi * (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
+        } else if (vis > 0.0) {
+            diffuse += vis * pem(n, i, frame.diffuse_level);
+            glossy += vis * pem(r, i, mesh.glossy_level);
+        }
+    }
+    var c = kd * diffuse + mesh.ks * glossy;
+
+    if (mode == 2u) {
+        // One occlusion factor from all N lights (not only this pass's).
+        var seen = 0.0;
+        var total = 0.0;
+        for (var i = 0u; i < frame.n_lights; i++) {
+            let w = lights[i].solid_angle * max(dot(n, lights[i].direction), 0.0);
+            if (w > 0.0) {
+                seen += w * visibility(i, in.world);
+                total += w;
+            }
+        }
+        if (total > 0.0) {
+            c *= seen / total;
+        }
+    }
+    return vec4<f32>(c, 1.0);
+}
+
+struct BgOut {
+    @builtin(position) clip: vec4<f32>,
+}
+
+// One triangle over the whole image at the far plane (depth 1).
+@vertex
+fn vs_background(@builtin(vertex_index) i: u32) -> BgOut {
+    let xy = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
+    var out: BgOut;
+    out.clip = vec4<f32>(xy, 1.0, 1.0);
+    return out;
+}
+
+// Face and face coordinates of direction d (pemlight_core::Face::from_direction; ties go to
+// X, then Y, then Z).
+fn cube_face(d: vec3<f32>) -> vec3<f32> {
+    let a = abs(d);
+    if (a.x >= a.y && a.x >= a.z) {
+        if (d.x >= 0.0) {
+            return vec3<f32>(-d.z / a.x, -d.y / a.x, 0.0);
+        }
+        return vec3<f32>(d.z / a.x, -d.y / a.x, 1.0);
+    }
+    if (a.y >= a.z) {
+        if (d.y >= 0.0) {
+            return vec3<f32>(d.x / a.y, d.z / a.y, 2.0);
+        }
+        return vec3<f32>(d.x / a.y, -d.z / a.y, 3.0);
+    }
+    if (d.z >= 0.0) {
+        return vec3<f32>(d.x / a.z, -d.y / a.z, 4.0);
+    }
+    return vec3<f32>(-d.x / a.z, -d.y / a.z, 5.0);
+}
+
+@fragment
+fn fs_background(in: BgOut) -> @location(0) vec4<f32> {
+    // pemlight_core::scene::Camera::ray at the pixel centre (frag coords are i + 0.5).
+    let sx = (2.0 * in.clip.x / frame.image_size.x - 1.0) * frame.tan_half_fov * frame.aspect;
+    let sy = (1.0 - 2.0 * in.clip.y / frame.image_size.y) * frame.tan_half_fov;
+    let d = normalize(frame.camera_forward + sx * frame.camera_right + sy * frame.camera_up);
+    let f = cube_face(d);
+    let size = i32(frame.env_face_size);
+    let r = f32(size);
+    let x = clamp(i32((f.x + 1.0) * 0.5 * r), 0, size - 1);
+    let y = clamp(i32((f.y + 1.0) * 0.5 * r), 0, size - 1);
+    let c = textureLoad(environment, vec2<i32>(x, y), i32(f.z), 0).rgb;
+    return vec4<f32>(c, 1.0);
+}

@@ -1,0 +1,1520 @@
+//! Visibility: one variance shadow map per light (Knuth et al. 2014, §3.3 and §4; Donnelly &
+//! Lauritzen 2006; DESIGN.md "Pipeline" step 3).
+//!
+//! # The light's view
+//!
+//! Light `i` looks along `−direction_i` (its direction points from the scene towards the
+//! region of the environment it stands for). [`fit_light`] builds an orthographic
+//! `light_from_world` whose window and depth range are fitted to the eight corners of the
+//! scene's bounding box, projected into the light's view, and padded by [`FIT_PADDING`] of
+//! their extent so that no vertex lands exactly on the border: x, y ∈ [−1, 1], depth
+//! z ∈ [0, 1] (wgpu's range), depth growing away from the light. The fit is recomputed
+//! every frame from the current mesh bounds, so deforming meshes stay inside.
+//!
+//! # Soft shadows from area lights
+//!
+//! A region is an area light, not a point: it is treated as a spherical cap of the same solid
+//! angle Ω, whose angular radius is `α = acos(1 − Ω/2π)` ([`cap_half_angle`]; a cap of
+//! half-angle α subtends `2π(1 − cos α)`). An occluder edge at distance `d` above a receiver
+//! facing the light casts a penumbra of half-width `R = d · tan α`: each receiver point sees a
+//! disc of radius `R` of the occluder's plane. The visibility across the penumbra is the
+//! fraction of that disc on the open side; [`penumbra_sigma`] replaces the disc by the
+//! Gaussian whose one-dimensional marginal has the same variance, `σ = R/2` (a uniform disc of
+//! radius `R` has variance `R²/4` along any axis), and the moments of the shadow map are
+//! blurred by it. The occluder–receiver distance is not known per texel; we take a typical
+//! one, `d = OCCLUDER_DISTANCE_FRACTION · |diagonal of the scene bounds|` with
+//! [`OCCLUDER_DISTANCE_FRACTION`] = 0.1 (self-shadows of an object are cast over a tenth of its
+//! size), so `σ = blur_scale · 0.1 · D · tan α / 2`. α is capped at [`MAX_CAP_ANGLE_DEG`]
+//! (a region of a hemisphere or more would otherwise blur without bound). In texels of the
+//! map, σ differs along x and y when the fitted window is not square.
+//!
+//! The blur runs on the moments (z, z²), as variance shadow maps allow, and is separable
+//! (rows, then columns). A wide penumbra needs no full-resolution map: each light's moments
+//! are kept at the MIP level `k` of its map where its σ is at most [`BLUR_LEVEL_SIGMA`]
+//! texels ([`blur_level`]; level sizes no smaller than [`MIN_LEVEL_SIZE`]). A level-k texel
+//! is the mean of the moments of the `2^k × 2^k` depth texels under it (a box prefilter of
+//! variance `(4^k − 1)/12` fine texels², exact for moments), followed by a Gaussian of
+//! `σ_k = √(σ² − (4^k − 1)/12) / 2^k` level texels, so that the total variance is σ² exactly;
+//! its radius is `⌈3σ_k⌉` capped at [`MAX_BLUR_RADIUS`]. The cost per light is then about one
+//! read of its depth map plus a few taps per level texel, whatever the penumbra's size, where
+//! a full-resolution Gaussian would cost `2·(6σ + 1)` taps per texel.
+//!
+//! # The test
+//!
+//! The shading pass reads the blurred moments `(μ, m₂)` bilinearly at the receiver's texel
+//! and applies Chebyshev's one-sided bound: `VIS = 1` where `z ≤ μ`, otherwise
+//! `p = σ²/(σ² + (z − μ)²)` with `σ² = max(m₂ − μ², min_variance)`; light bleeding is reduced by
+//! `VIS = linstep(bleed, 1, p)` (Lauritzen 2007), `bleed` the `--bleed` setting
+//! ([`crate::render::cpu_twin::chebyshev`] is the CPU twin of `shade.wgsl`'s test).
+//!
+//! # Storage and strategies
+//!
+//! The N maps live in ONE texture array of N layers (`Rg32Float`, or `Rg16Float` as in the
+//! paper's Fig. 8). Depth is rendered first, by one of two strategies
+//! ([`ShadowStrategy`]):
+//! * **per-layer**: N render passes, one per layer of an N-layer depth array, each drawing
+//!   every mesh once (`first_instance` = the light);
+//! * **atlas** (the default, fastest in `tests/render_bench.rs` on lavapipe): the maps are
+//!   tiles of a few large depth pages (as many tiles as the device's largest texture allows);
+//!   one render pass per page draws every mesh once, *instanced* over the page's lights, the
+//!   vertex shader mapping each instance into its tile. With 64 lights of 512² that is one
+//!   pass and one draw per mesh instead of 64 of each.
+//!
+//! Then one compute pass per batch of lights of one level (`blur.wgsl`) forms the moments,
+//! blurs rows, blurs columns, and one copy per light writes its level into its layer of the
+//! moments array (which has the MIP chain down to [`MIN_LEVEL_SIZE`]). A batch is as many
+//! layers as fit [`SCRATCH_BUDGET_BYTES`] and the storage-binding limit.
+
+use super::error::RenderError;
+use super::geometry::GpuMesh;
+use super::timing::{compute_writes, render_writes, Timestamps};
+use crate::context::GpuContext;
+use glam::{Mat4, Vec2, Vec3};
+use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
+use pemlight_core::scene::Aabb;
+use serde::Serialize;
+use std::num::NonZeroU64;
+
+/// WGSL of the depth pass.
+pub const SHADOW_WGSL: &str = include_str!("shadow.wgsl");
+/// WGSL of the moment blur.
+pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
+
+/// The largest blur radius in texels of the light's level (`MAX_RADIUS` in `blur.wgsl`,
+/// which sizes its workgroup memory by it).
+pub const MAX_BLUR_RADIUS: u32 = 32;
+/// The largest Gaussian σ, in texels of its level, that a light is blurred with at a level
+/// finer than its coarsest allowed one ([`blur_level`]): its kernel then has at most
+/// `⌈3 · 2⌉ = 6` taps a side. A light sent to level k > 0 has σ > 1 texel of that level,
+/// and the level's box prefilter has a variance below 1/12 of a level texel², so it carries
+/// under 1/12 ≈ 8 % of the total: the kernel stays close to a Gaussian (the bilinear lookup
+/// of the shading pass smooths it further).
+pub const BLUR_LEVEL_SIGMA: f32 = 2.0;
+/// The smallest edge in texels of the level a light's moments are kept at.
+pub const MIN_LEVEL_SIZE: u32 = 8;
+/// Texels per blur workgroup along the blurred axis (`WG` in `blur.wgsl`).
+const BLUR_WG: u32 = 64;
+/// Typical occluder–receiver distance as a fraction of the scene-bounds diagonal (module docs).
+pub const OCCLUDER_DISTANCE_FRACTION: f32 = 0.1;
+/// Largest cap half-angle used for the penumbra, in degrees (module docs).
+pub const MAX_CAP_ANGLE_DEG: f64 = 75.0;
+/// Relative padding of the fitted light window and depth range (module docs).
+pub const FIT_PADDING: f32 = 1e-3;
+/// Depth format of the shadow depth pass.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Bytes the blur's two scratch buffers may take together (they are sized for one batch).
+pub const SCRATCH_BUDGET_BYTES: u64 = 64 << 20;
+/// Receiver depth bias of the VSM test, in units of the light's [0, 1] depth range: one
+/// part in a thousand of the scene's depth extent along the light.
+pub const DEPTH_BIAS: f32 = 1e-3;
+
+/// The smallest variance of the VSM test (`σ²` in [0, 1]-depth units) for `format`: a
+/// standard deviation of 10⁻³ of the depth range in `f32`; in half precision the moments
+/// carry an error of about 2⁻¹¹ each, so `m₂ − μ²` is only good to about 10⁻³, and the floor
+/// is set there to keep lit surfaces from shadowing themselves.
+pub fn min_variance(format: ShadowFormat) -> f32 {
+    match format {
+        ShadowFormat::Rg32f => 1e-6,
+        ShadowFormat::Rg16f => 1e-3,
+    }
+}
+
+/// The texture format of `format`.
+pub fn texture_format(format: ShadowFormat) -> wgpu::TextureFormat {
+    match format {
+        ShadowFormat::Rg32f => wgpu::TextureFormat::Rg32Float,
+        ShadowFormat::Rg16f => wgpu::TextureFormat::Rg16Float,
+    }
+}
+
+/// Bytes per moments texel of `format`.
+pub fn texel_bytes(format: ShadowFormat) -> u64 {
+    match format {
+        ShadowFormat::Rg32f => 8,
+        ShadowFormat::Rg16f => 4,
+    }
+}
+
+/// Bytes of one row of a moments level of `size` texels, padded to the copy alignment.
+pub fn level_row_bytes(size: u32, format: ShadowFormat) -> u32 {
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    (size * texel_bytes(format) as u32).div_ceil(align) * align
+}
+
+/// How the depth of the N light views is rendered (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShadowStrategy {
+    /// Tiles of a few depth pages, one instanced draw per mesh and page.
+    #[default]
+    Atlas,
+    /// One render pass per layer.
+    PerLayer,
+}
+
+impl ShadowStrategy {
+    /// Both strategies, the default first.
+    pub const ALL: [ShadowStrategy; 2] = [ShadowStrategy::Atlas, ShadowStrategy::PerLayer];
+
+    /// The flag spelling: `atlas` or `per-layer`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadowStrategy::Atlas => "atlas",
+            ShadowStrategy::PerLayer => "per-layer",
+        }
+    }
+}
+
+impl std::str::FromStr for ShadowStrategy {
+    type Err = RenderError;
+
+    /// Parses `atlas` or `per-layer` (`--shadow-strategy`).
+    fn from_str(s: &str) -> Result<Self, RenderError> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "atlas" => Ok(ShadowStrategy::Atlas),
+            "per-layer" | "layers" => Ok(ShadowStrategy::PerLayer),
+            _ => Err(RenderError::Setting {
+                flag: "--shadow-strategy",
+                value: s.to_string(),
+                reason: "expected atlas or per-layer".into(),
+            }),
+        }
+    }
+}
+
+/// One light's entry of the depth pass (`ShadowView` in `shadow.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ShadowView {
+    /// Clip coordinates of the light's tile in its depth page, from world coordinates
+    /// (column-major): the tile map composed with `light_from_world`.
+    pub clip_from_world: [[f32; 4]; 4],
+}
+
+/// Per-batch parameters of the blur (`BlurBatch` in `blur.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BlurBatch {
+    /// Index in the light order of the batch's first light.
+    pub first: u32,
+    /// Layers (lights) in the batch.
+    pub layers: u32,
+    /// Edge in texels of the batch's level.
+    pub size: u32,
+    /// 1 when the output takes `rg16float` texels, 0 for `rg32float`.
+    pub packed_f16: u32,
+    /// 32-bit words per output row (the level's texture row padded to the copy alignment).
+    pub out_row_words: u32,
+    /// The batch's MIP level: a level texel covers `2^level` depth texels a side.
+    pub level: u32,
+    /// Padding to 32 bytes.
+    pub _pad0: u32,
+    /// Padding to 32 bytes.
+    pub _pad1: u32,
+}
+
+/// The level a light's moments are kept at and the Gaussian σ (texels of that level, per
+/// axis) that blurs them there ([`blur_level`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlurLevel {
+    /// MIP level of the moments.
+    pub level: u32,
+    /// σ along x and y in texels of the level.
+    pub sigma: [f32; 2],
+}
+
+/// Number of MIP levels of a moments map of `map_size` texels: down to [`MIN_LEVEL_SIZE`]
+/// (one level for smaller maps), and only levels that divide the map exactly (a level-k texel
+/// covers exactly `2^k` depth texels, so the levels cover the same window).
+pub fn moment_levels(map_size: u32) -> u32 {
+    if map_size < 2 * MIN_LEVEL_SIZE {
+        return 1;
+    }
+    let by_size = (map_size / MIN_LEVEL_SIZE).ilog2();
+    1 + by_size.min(map_size.trailing_zeros())
+}
+
+/// The level for a Gaussian of `sigma` depth texels per axis on a map of `map_size` texels
+/// (module docs): the finest level k with `max σ / 2^k ≤ BLUR_LEVEL_SIGMA` (at most the
+/// coarsest of [`moment_levels`]), and the σ at that level that keeps the total variance —
+/// the level's box prefilter, `(4^k − 1)/12`, plus the Gaussian — equal to σ² per axis.
+pub fn blur_level(sigma: [f32; 2], map_size: u32) -> BlurLevel {
+    let finite = |s: f32| if s.is_finite() { s.max(0.0) } else { 0.0 };
+    let sigma = sigma.map(finite);
+    let widest = sigma[0].max(sigma[1]);
+    let coarsest = moment_levels(map_size) - 1;
+    let mut level = 0;
+    while level < coarsest && widest / (1u32 << level) as f32 > BLUR_LEVEL_SIGMA {
+        level += 1;
+    }
+    let scale = (1u32 << level) as f32;
+    let box_variance = (scale * scale - 1.0) / 12.0;
+    BlurLevel {
+        level,
+        sigma: sigma.map(|s| (s * s - box_variance).max(0.0).sqrt() / scale),
+    }
+}
+
+/// Per-light parameters of the blur (`BlurLight` in `blur.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BlurLight {
+    /// Texel origin of the light's map in its depth page.
+    pub origin: [u32; 2],
+    /// Layer of the depth texture holding the light's map.
+    pub source_layer: u32,
+    /// Kernel radius along rows, texels of the light's level.
+    pub radius_x: u32,
+    /// Kernel radius along columns, texels of the light's level.
+    pub radius_y: u32,
+    /// Index in the weight buffer of w₀ of the row kernel.
+    pub weights_x: u32,
+    /// Index in the weight buffer of w₀ of the column kernel.
+    pub weights_y: u32,
+    /// Padding to 32 bytes.
+    pub _pad: u32,
+}
+
+/// A light's fitted orthographic view.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightFit {
+    /// World → light clip coordinates: x, y ∈ [−1, 1] over the window, depth in [0, 1].
+    pub light_from_world: Mat4,
+    /// World-space width and height of the window.
+    pub extent: Vec2,
+    /// World-space depth range.
+    pub depth_range: f32,
+}
+
+/// Fits the orthographic view of a light shining from `direction` (towards the light) to
+/// `bounds` (module docs). A degenerate extent (a flat scene seen edge-on) is widened to
+/// [`FIT_PADDING`] of the bounds' diagonal so the matrix stays invertible.
+pub fn fit_light(direction: Vec3, bounds: Aabb) -> LightFit {
+    let l = direction.normalize();
+    let up = if l.y.abs() < 0.99 { Vec3::Y } else { Vec3::X };
+    let centre = bounds.centre();
+    let view_from_world = Mat4::look_at_rh(centre + l, centre, up);
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for i in 0..8 {
+        let corner = Vec3::new(
+            if i & 1 == 0 {
+                bounds.min.x
+            } else {
+                bounds.max.x
+            },
+            if i & 2 == 0 {
+                bounds.min.y
+            } else {
+                bounds.max.y
+            },
+            if i & 4 == 0 {
+                bounds.min.z
+            } else {
+                bounds.max.z
+            },
+        );
+        let p = view_from_world.transform_point3(corner);
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    let floor = FIT_PADDING * bounds.extent().length().max(f32::MIN_POSITIVE);
+    let pad = (hi - lo).max(Vec3::splat(floor)) * FIT_PADDING;
+    lo -= pad;
+    hi += pad;
+    // View space looks along −z: the nearest point has the largest z.
+    let clip_from_view = Mat4::orthographic_rh(lo.x, hi.x, lo.y, hi.y, -hi.z, -lo.z);
+    LightFit {
+        light_from_world: clip_from_view * view_from_world,
+        extent: Vec2::new(hi.x - lo.x, hi.y - lo.y),
+        depth_range: hi.z - lo.z,
+    }
+}
+
+/// Angular radius α of the spherical cap of solid angle `solid_angle` (steradians):
+/// `acos(1 − Ω/2π)`, clamped to [0, π].
+pub fn cap_half_angle(solid_angle: f64) -> f64 {
+    (1.0 - solid_angle / std::f64::consts::TAU)
+        .clamp(-1.0, 1.0)
+        .acos()
+}
+
+/// World-space standard deviation of the penumbra blur of a region of `solid_angle`
+/// steradians in a scene of `bounds` (module docs):
+/// `σ = blur_scale · OCCLUDER_DISTANCE_FRACTION · |diagonal| · tan(min(α, 75°)) / 2`.
+pub fn penumbra_sigma(solid_angle: f64, bounds: Aabb, blur_scale: f32) -> f32 {
+    let alpha = cap_half_angle(solid_angle).min(MAX_CAP_ANGLE_DEG.to_radians());
+    let d = OCCLUDER_DISTANCE_FRACTION as f64 * bounds.extent().length() as f64;
+    (blur_scale as f64 * d * alpha.tan() / 2.0) as f32
+}
+
+/// The one-sided weights `w[0..=r]` of a Gaussian of `sigma` texels, `r = min(⌈3σ⌉,
+/// MAX_BLUR_RADIUS)`, normalised so that `w₀ + 2 Σ_{k≥1} w_k = 1`; `[1]` (no blur) for
+/// `σ < 1/3` texel or a non-finite σ.
+pub fn gaussian_half_kernel(sigma: f32) -> Vec<f32> {
+    if !(sigma.is_finite() && sigma >= 1.0 / 3.0) {
+        return vec![1.0];
+    }
+    let r = ((3.0 * sigma).ceil() as u32).min(MAX_BLUR_RADIUS);
+    let w: Vec<f64> = (0..=r)
+        .map(|k| (-(k as f64).powi(2) / (2.0 * (sigma as f64).powi(2))).exp())
+        .collect();
+    let total = w[0] + 2.0 * w[1..].iter().sum::<f64>();
+    w.iter().map(|x| (x / total) as f32).collect()
+}
+
+/// How the depth views of N lights are laid out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DepthLayout {
+    /// Tiles per row (and column) of a page: 1 for [`ShadowStrategy::PerLayer`].
+    pub tiles_per_row: u32,
+    /// Pages (layers of the depth texture): N for per-layer.
+    pub pages: u32,
+    /// Edge of a page in texels.
+    pub page_size: u32,
+}
+
+impl DepthLayout {
+    /// Lights per page.
+    pub fn lights_per_page(&self) -> u32 {
+        self.tiles_per_row * self.tiles_per_row
+    }
+
+    /// Page, and texel origin in it, of light `i`.
+    pub fn place(&self, i: u32, map_size: u32) -> (u32, [u32; 2]) {
+        let per = self.lights_per_page();
+        let t = i % per;
+        (
+            i / per,
+            [
+                (t % self.tiles_per_row) * map_size,
+                (t / self.tiles_per_row) * map_size,
+            ],
+        )
+    }
+
+    /// The map from light `i`'s clip coordinates to its tile's clip coordinates in its page:
+    /// `x' = x/T − 1 + (2·tx + 1)/T`, `y' = y/T + 1 − (2·ty + 1)/T` (rows from the top).
+    pub fn tile_from_light(&self, i: u32) -> Mat4 {
+        let t = self.tiles_per_row;
+        if t == 1 {
+            return Mat4::IDENTITY;
+        }
+        let k = i % self.lights_per_page();
+        let (tx, ty) = ((k % t) as f32, (k / t) as f32);
+        let tf = t as f32;
+        Mat4::from_translation(Vec3::new(
+            -1.0 + (2.0 * tx + 1.0) / tf,
+            1.0 - (2.0 * ty + 1.0) / tf,
+            0.0,
+        )) * Mat4::from_scale(Vec3::new(1.0 / tf, 1.0 / tf, 1.0))
+    }
+}
+
+/// Lays out `n` maps of `map_size` texels for `strategy` within `max_dim` and `max_layers`.
+pub fn depth_layout(strategy: ShadowStrategy, n: u32, map_size: u32, max_dim: u32) -> DepthLayout {
+    match strategy {
+        ShadowStrategy::PerLayer => DepthLayout {
+            tiles_per_row: 1,
+            pages: n,
+            page_size: map_size,
+        },
+        ShadowStrategy::Atlas => {
+            let fit = (max_dim / map_size.max(1)).max(1);
+            let need = (n as f64).sqrt().ceil() as u32;
+            let t = need.clamp(1, fit);
+            DepthLayout {
+                tiles_per_row: t,
+                pages: n.div_ceil(t * t),
+                page_size: t * map_size,
+            }
+        }
+    }
+}
+
+/// What the shadow maps of `n` lights need on a device with `limits`, checked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ShadowPlan {
+    /// Depth pages.
+    pub depth: DepthLayout,
+    /// Layers per blur batch.
+    pub batch: u32,
+    /// Bytes per row of the blur output (the texture row padded to 256).
+    pub out_row_bytes: u32,
+}
+
+/// Checks `n` shadow maps of `settings` against `limits` (pure: tested without a device).
+///
+/// Errors: [`RenderError::ShadowMapSize`] for a size of 0, beyond `max_texture_dimension_2d`,
+/// or whose scratch row does not fit `max_storage_buffer_binding_size` (naming the largest
+/// size that fits); [`RenderError::LightsExceedLimit`] when `n` layers exceed
+/// `max_texture_array_layers`.
+pub fn plan_shadows(
+    limits: &wgpu::Limits,
+    n: usize,
+    settings: &ShadowSettings,
+    strategy: ShadowStrategy,
+) -> Result<ShadowPlan, RenderError> {
+    let m = settings.map_size;
+    let max_dim = limits.max_texture_dimension_2d;
+    if m == 0 || m > max_dim {
+        return Err(RenderError::ShadowMapSize {
+            size: m,
+            reason: format!(
+                "must be between 1 and the device's max_texture_dimension_2d of {max_dim}"
+            ),
+        });
+    }
+    // One layer of the f32 scratch (and of the output) must fit one storage binding.
+    let max_binding = limits
+        .max_storage_buffer_binding_size
+        .min(limits.max_buffer_size);
+    let layer_scratch = m as u64 * m as u64 * 8;
+    if layer_scratch > max_binding {
+        let largest = ((max_binding / 8) as f64).sqrt() as u64;
+        return Err(RenderError::ShadowMapSize {
+            size: m,
+            reason: format!(
+                "one map's blur scratch needs {layer_scratch} bytes, but the device's \
+                 max_storage_buffer_binding_size is {max_binding}; at most --shadow-map \
+                 {largest} fits"
+            ),
+        });
+    }
+    let max_layers = limits.max_texture_array_layers as usize;
+    if n > max_layers {
+        return Err(RenderError::LightsExceedLimit {
+            lights: n,
+            what: "shadow-map layers",
+            needed: n as u64,
+            limit: "max_texture_array_layers",
+            value: max_layers as u64,
+            max_lights: max_layers,
+        });
+    }
+    let depth = depth_layout(strategy, n as u32, m, max_dim);
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
+    let out_row_bytes = (m as u64 * texel_bytes(settings.format)).div_ceil(align) * align;
+    let layer_bytes = layer_scratch + out_row_bytes * m as u64;
+    let by_budget = (SCRATCH_BUDGET_BYTES / layer_bytes).max(1);
+    let by_binding = max_binding / (layer_scratch.max(out_row_bytes * m as u64));
+    let by_dispatch = limits.max_compute_workgroups_per_dimension as u64;
+    let batch = by_budget
+        .min(by_binding)
+        .min(by_dispatch)
+        .clamp(1, n.max(1) as u64) as u32;
+    Ok(ShadowPlan {
+        depth,
+        batch,
+        out_row_bytes: out_row_bytes as u32,
+    })
+}
+
+/// Bytes of the shadow resources of a plan: (depth pages, moments array, blur scratch).
+pub fn plan_bytes(plan: &ShadowPlan, n: usize, settings: &ShadowSettings) -> (u64, u64, u64) {
+    let m = settings.map_size as u64;
+    let p = plan.depth.page_size as u64;
+    let depth = p * p * plan.depth.pages as u64 * 4;
+    let texels: u64 = (0..moment_levels(settings.map_size))
+        .map(|k| (m >> k) * (m >> k))
+        .sum();
+    let moments = texels * n as u64 * texel_bytes(settings.format);
+    let scratch = plan.batch as u64 * (m * m * 8 + plan.out_row_bytes as u64 * m);
+    (depth, moments, scratch)
+}
+
+/// One blur batch of a frame: lights `order[first..first + lights.len()]`, all at `level`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Batch {
+    first: u32,
+    lights: Vec<u32>,
+    level: u32,
+}
+
+/// Copies a `size²` region of one layer and level of `texture` into a buffer with rows of
+/// `row` bytes and reads it back.
+fn read_texture(
+    ctx: &GpuContext,
+    texture: &wgpu::Texture,
+    aspect: wgpu::TextureAspect,
+    level: u32,
+    origin: wgpu::Origin3d,
+    size: u32,
+    row: u32,
+) -> Result<Vec<u8>, RenderError> {
+    let bytes = row as u64 * size as u64;
+    let label = "shadow read-back";
+    let buffer = ctx.checked(label, bytes, || {
+        ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    })?;
+    ctx.checked(label, 0, || {
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level: level,
+                origin,
+                aspect,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(size),
+                },
+            },
+            wgpu::Extent3d {
+                width: size,
+                height: size,
+                depth_or_array_layers: 1,
+            },
+        );
+        ctx.queue.submit([encoder.finish()]);
+    })?;
+    Ok(crate::readback::map_read(ctx, &buffer, bytes, label)?)
+}
+
+/// The `size` texels of each of `size` rows of `row` bytes, as `T`s.
+fn unpad<T: bytemuck::Pod>(bytes: &[u8], size: usize, row: usize) -> Vec<T> {
+    let t = std::mem::size_of::<T>();
+    let mut out = vec![<T as bytemuck::Zeroable>::zeroed(); size * size];
+    let dst: &mut [u8] = bytemuck::cast_slice_mut(&mut out);
+    for y in 0..size {
+        dst[y * size * t..(y + 1) * size * t].copy_from_slice(&bytes[y * row..y * row + size * t]);
+    }
+    out
+}
+
+/// The N shadow maps of a frame, their passes and buffers.
+pub struct ShadowMaps {
+    n: usize,
+    settings: ShadowSettings,
+    strategy: ShadowStrategy,
+    plan: ShadowPlan,
+    /// Depth attachment views, one per page.
+    depth_targets: Vec<wgpu::TextureView>,
+    moments: wgpu::Texture,
+    moments_view: wgpu::TextureView,
+    views_buffer: wgpu::Buffer,
+    blur_lights_buffer: wgpu::Buffer,
+    weights_buffer: wgpu::Buffer,
+    batch_buffer: wgpu::Buffer,
+    batch_stride: u64,
+    order_buffer: wgpu::Buffer,
+    out_buffer: wgpu::Buffer,
+    /// This frame's batches, set by [`ShadowMaps::update`].
+    batches: Vec<Batch>,
+    /// This frame's level and row and column kernels per light, set by
+    /// [`ShadowMaps::update`].
+    kernels: Vec<(u32, Vec<f32>, Vec<f32>)>,
+    depth_texture: wgpu::Texture,
+    depth_pipeline: wgpu::RenderPipeline,
+    depth_bind_group: wgpu::BindGroup,
+    blur_h: wgpu::ComputePipeline,
+    blur_v: wgpu::ComputePipeline,
+    blur_bind_group: wgpu::BindGroup,
+    bytes: (u64, u64, u64),
+}
+
+/// Storage-buffer layout entry visible to `stages`.
+fn storage_entry(
+    binding: u32,
+    stages: wgpu::ShaderStages,
+    read_only: bool,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: stages,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl ShadowMaps {
+    /// Allocates the maps of `n` lights with `settings`, laid out by `strategy`, checked by
+    /// [`plan_shadows`]; the blur output format must be copyable into the texture format
+    /// (always true for `Rg32Float` and `Rg16Float`).
+    pub fn new(
+        ctx: &GpuContext,
+        n: usize,
+        settings: &ShadowSettings,
+        strategy: ShadowStrategy,
+    ) -> Result<ShadowMaps, RenderError> {
+        let device = &ctx.device;
+        let limits = device.limits();
+        let plan = plan_shadows(&limits, n, settings, strategy)?;
+        let bytes = plan_bytes(&plan, n, settings);
+        let m = settings.map_size;
+
+        let depth_texture = ctx.checked("shadow depth pages", bytes.0, || {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("shadow depth pages"),
+                size: wgpu::Extent3d {
+                    width: plan.depth.page_size,
+                    height: plan.depth.page_size,
+                    depth_or_array_layers: plan.depth.pages,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        })?;
+        let depth_targets = (0..plan.depth.pages)
+            .map(|p| {
+                depth_texture.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some(&format!("shadow depth page {p} target")),
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_array_layer: p,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        let depth_sampled = depth_texture.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("shadow depth pages sampled view"),
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            aspect: wgpu::TextureAspect::DepthOnly,
+            ..Default::default()
+        });
+
+        let moments = ctx.checked("shadow moments array", bytes.1, || {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("shadow moments array"),
+                size: wgpu::Extent3d {
+                    width: m,
+                    height: m,
+                    depth_or_array_layers: n as u32,
+                },
+                mip_level_count: moment_levels(m),
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: texture_format(settings.format),
+                usage: wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_DST
+                    | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        })?;
+        let moments_view = moments.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("shadow moments array view"),
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+
+        let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            ctx.checked(label, size, || {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: size.max(16),
+                    usage: usage | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            })
+        };
+        let storage = wgpu::BufferUsages::STORAGE;
+        let views_buffer = buffer(
+            "shadow views",
+            (n * std::mem::size_of::<ShadowView>()) as u64,
+            storage,
+        )?;
+        let blur_lights_buffer = buffer(
+            "shadow blur lights",
+            (n * std::mem::size_of::<BlurLight>()) as u64,
+            storage,
+        )?;
+        let weights_buffer = buffer(
+            "shadow blur weights",
+            (n * 2 * (MAX_BLUR_RADIUS as usize + 1) * 4) as u64,
+            storage,
+        )?;
+        let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
+        let batch_size = std::mem::size_of::<BlurBatch>() as u64;
+        let batch_stride = batch_size.div_ceil(align) * align;
+        // At most one batch per light (each level's lights are cut into batches).
+        let batch_buffer = buffer(
+            "shadow blur batches",
+            n as u64 * batch_stride,
+            wgpu::BufferUsages::UNIFORM,
+        )?;
+        let order_buffer = buffer("shadow blur light order", n as u64 * 4, storage)?;
+        let temp_bytes = plan.batch as u64 * m as u64 * m as u64 * 8;
+        let out_bytes = plan.batch as u64 * m as u64 * plan.out_row_bytes as u64;
+        let temp_buffer = buffer("shadow blur rows", temp_bytes, storage)?;
+        let out_buffer = buffer(
+            "shadow blur columns",
+            out_bytes,
+            storage | wgpu::BufferUsages::COPY_SRC,
+        )?;
+
+        // Depth pipeline.
+        let shadow_module = ctx.checked("shadow depth shader", 0, || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("shadow depth shader"),
+                source: wgpu::ShaderSource::Wgsl(SHADOW_WGSL.into()),
+            })
+        })?;
+        let depth_layout_bg = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shadow depth bind group layout"),
+            entries: &[storage_entry(0, wgpu::ShaderStages::VERTEX, true)],
+        });
+        let depth_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("shadow depth pipeline layout"),
+                bind_group_layouts: &[Some(&depth_layout_bg)],
+                immediate_size: 0,
+            });
+        let vertex_layouts = super::geometry::vertex_layouts();
+        let depth_pipeline = ctx.checked("shadow depth pipeline", 0, || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("shadow depth pipeline"),
+                layout: Some(&depth_pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &shadow_module,
+                    entry_point: Some("vs_shadow"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(vertex_layouts[0].clone())],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    // Two-sided surfaces (open shells) cast shadows from both sides.
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: None,
+                multiview_mask: None,
+                cache: None,
+            })
+        })?;
+        let depth_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("shadow depth bind group"),
+            layout: &depth_layout_bg,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: views_buffer.as_entire_binding(),
+            }],
+        });
+
+        // Blur pipelines (one layout for both entry points).
+        let blur_module = ctx.checked("shadow blur shader", 0, || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("shadow blur shader"),
+                source: wgpu::ShaderSource::Wgsl(BLUR_WGSL.into()),
+            })
+        })?;
+        let compute = wgpu::ShaderStages::COMPUTE;
+        let blur_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("shadow blur bind group layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: compute,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: true,
+                        min_binding_size: NonZeroU64::new(batch_size),
+                    },
+                    count: None,
+                },
+                storage_entry(1, compute, true),
+                storage_entry(2, compute, true),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: compute,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                storage_entry(4, compute, false),
+                storage_entry(5, compute, false),
+                storage_entry(6, compute, true),
+            ],
+        });
+        let blur_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("shadow blur pipeline layout"),
+            bind_group_layouts: &[Some(&blur_layout)],
+            immediate_size: 0,
+        });
+        let blur_pipeline = |entry: &str| {
+            let label = format!("shadow {entry} pipeline");
+            ctx.checked(&label, 0, || {
+                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(&label),
+                    layout: Some(&blur_pipeline_layout),
+                    module: &blur_module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+            })
+        };
+        let blur_h = blur_pipeline("blur_h")?;
+        let blur_v = blur_pipeline("blur_v")?;
+        let blur_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("shadow blur bind group"),
+            layout: &blur_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &batch_buffer,
+                        offset: 0,
+                        size: NonZeroU64::new(batch_size),
+                    }),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: blur_lights_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: weights_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&depth_sampled),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: temp_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: out_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: order_buffer.as_entire_binding(),
+                },
+            ],
+        });
+
+        Ok(ShadowMaps {
+            n,
+            settings: *settings,
+            strategy,
+            plan,
+            depth_targets,
+            moments,
+            moments_view,
+            views_buffer,
+            blur_lights_buffer,
+            weights_buffer,
+            batch_buffer,
+            batch_stride,
+            order_buffer,
+            out_buffer,
+            batches: Vec::new(),
+            kernels: Vec::new(),
+            depth_texture,
+            depth_pipeline,
+            depth_bind_group,
+            blur_h,
+            blur_v,
+            blur_bind_group,
+            bytes,
+        })
+    }
+
+    /// The moments array (`D2Array` of N layers) for the shading pass.
+    pub fn moments_view(&self) -> &wgpu::TextureView {
+        &self.moments_view
+    }
+
+    /// The moments texture (for read-back in tests).
+    pub fn moments_texture(&self) -> &wgpu::Texture {
+        &self.moments
+    }
+
+    /// The layout plan.
+    pub fn plan(&self) -> &ShadowPlan {
+        &self.plan
+    }
+
+    /// The strategy in use.
+    pub fn strategy(&self) -> ShadowStrategy {
+        self.strategy
+    }
+
+    /// Bytes on the device: depth pages, moments array, blur scratch, and the small
+    /// per-light buffers.
+    pub fn bytes(&self) -> u64 {
+        self.bytes.0
+            + self.bytes.1
+            + self.bytes.2
+            + self.views_buffer.size()
+            + self.blur_lights_buffer.size()
+            + self.weights_buffer.size()
+            + self.batch_buffer.size()
+    }
+
+    /// Fits every light to `bounds`, chooses its blur level and kernel, forms this frame's
+    /// batches and uploads it all. `lights` gives (direction towards the light, solid angle in
+    /// sr) per light. Returns each light's fit (its `light_from_world` is what the shading
+    /// pass tests against) and the MIP level its moments are kept at.
+    pub fn update(
+        &mut self,
+        ctx: &GpuContext,
+        lights: &[(Vec3, f64)],
+        bounds: Aabb,
+    ) -> Vec<(LightFit, u32)> {
+        let m = self.settings.map_size;
+        let stride = MAX_BLUR_RADIUS as usize + 1;
+        let mut views = Vec::with_capacity(self.n);
+        let mut blur = Vec::with_capacity(self.n);
+        let mut weights = vec![0.0f32; self.n * 2 * stride];
+        let mut out = Vec::with_capacity(self.n);
+        let mut kernels = Vec::with_capacity(self.n);
+        for (i, &(direction, solid_angle)) in lights.iter().enumerate().take(self.n) {
+            let fit = fit_light(direction, bounds);
+            let tile = self.plan.depth.tile_from_light(i as u32);
+            views.push(ShadowView {
+                clip_from_world: (tile * fit.light_from_world).to_cols_array_2d(),
+            });
+            let sigma = if self.settings.blur {
+                penumbra_sigma(solid_angle, bounds, self.settings.blur_scale)
+            } else {
+                0.0
+            };
+            let texel = fit.extent / m as f32;
+            let level = blur_level([sigma / texel.x, sigma / texel.y], m);
+            let kx = gaussian_half_kernel(level.sigma[0]);
+            let ky = gaussian_half_kernel(level.sigma[1]);
+            let (wx, wy) = (i * 2 * stride, i * 2 * stride + stride);
+            weights[wx..wx + kx.len()].copy_from_slice(&kx);
+            weights[wy..wy + ky.len()].copy_from_slice(&ky);
+            let (layer, origin) = self.plan.depth.place(i as u32, m);
+            blur.push(BlurLight {
+                origin,
+                source_layer: layer,
+                radius_x: kx.len() as u32 - 1,
+                radius_y: ky.len() as u32 - 1,
+                weights_x: wx as u32,
+                weights_y: wy as u32,
+                _pad: 0,
+            });
+            out.push((fit, level.level));
+            kernels.push((level.level, kx, ky));
+        }
+        self.kernels = kernels;
+
+        // Batches: the lights sorted by level (stable, so by index within a level), cut into
+        // runs of at most `plan.batch` lights of one level.
+        let mut order: Vec<u32> = (0..self.n as u32).collect();
+        order.sort_by_key(|&i| out[i as usize].1);
+        self.batches.clear();
+        for (at, &light) in order.iter().enumerate() {
+            let level = out[light as usize].1;
+            match self.batches.last_mut() {
+                Some(b) if b.level == level && (b.lights.len() as u32) < self.plan.batch => {
+                    b.lights.push(light)
+                }
+                _ => self.batches.push(Batch {
+                    first: at as u32,
+                    lights: vec![light],
+                    level,
+                }),
+            }
+        }
+        let entry_size = std::mem::size_of::<BlurBatch>();
+        let mut batch_bytes = vec![0u8; self.batches.len() * self.batch_stride as usize];
+        for (b, batch) in self.batches.iter().enumerate() {
+            let size = m >> batch.level;
+            let entry = BlurBatch {
+                first: batch.first,
+                layers: batch.lights.len() as u32,
+                size,
+                packed_f16: (self.settings.format == ShadowFormat::Rg16f) as u32,
+                out_row_words: level_row_bytes(size, self.settings.format) / 4,
+                level: batch.level,
+                _pad0: 0,
+                _pad1: 0,
+            };
+            let at = b * self.batch_stride as usize;
+            batch_bytes[at..at + entry_size].copy_from_slice(bytemuck::bytes_of(&entry));
+        }
+        let q = &ctx.queue;
+        q.write_buffer(&self.batch_buffer, 0, &batch_bytes);
+        q.write_buffer(&self.order_buffer, 0, bytemuck::cast_slice(&order));
+        q.write_buffer(&self.views_buffer, 0, bytemuck::cast_slice(&views));
+        q.write_buffer(&self.blur_lights_buffer, 0, bytemuck::cast_slice(&blur));
+        q.write_buffer(&self.weights_buffer, 0, bytemuck::cast_slice(&weights));
+        out
+    }
+
+    /// The level and the one-sided row and column kernels light `i` was blurred with in the
+    /// last frame (for tests: [`crate::render::cpu_twin::blur_moments`]).
+    pub fn kernel(&self, i: usize) -> Option<&(u32, Vec<f32>, Vec<f32>)> {
+        self.kernels.get(i)
+    }
+
+    /// Reads light `i`'s depth map of the last frame back (`map_size²` depths, rows from
+    /// the top), for tests. Depth formats copy only whole: the light's page is read and its
+    /// tile cut out.
+    pub fn read_depth(&self, ctx: &GpuContext, i: usize) -> Result<Vec<f32>, RenderError> {
+        let m = self.settings.map_size as usize;
+        let page_size = self.plan.depth.page_size;
+        let (page, origin) = self.plan.depth.place(i as u32, m as u32);
+        // Depth32Float: 4 bytes a texel, rows padded to the copy alignment.
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let row = (4 * page_size).div_ceil(align) * align;
+        let bytes = read_texture(
+            ctx,
+            &self.depth_texture,
+            wgpu::TextureAspect::DepthOnly,
+            0,
+            wgpu::Origin3d {
+                x: 0,
+                y: 0,
+                z: page,
+            },
+            page_size,
+            row,
+        )?;
+        let whole = unpad::<f32>(&bytes, page_size as usize, row as usize);
+        let p = page_size as usize;
+        let (ox, oy) = (origin[0] as usize, origin[1] as usize);
+        Ok((0..m)
+            .flat_map(|y| whole[(oy + y) * p + ox..(oy + y) * p + ox + m].to_vec())
+            .collect())
+    }
+
+    /// Reads level `level` of light `i`'s moments back as `(μ, m₂)` pairs, for tests.
+    pub fn read_moments(
+        &self,
+        ctx: &GpuContext,
+        i: usize,
+        level: u32,
+    ) -> Result<Vec<[f32; 2]>, RenderError> {
+        let size = self.settings.map_size >> level;
+        let row = level_row_bytes(size, self.settings.format);
+        let bytes = read_texture(
+            ctx,
+            &self.moments,
+            wgpu::TextureAspect::All,
+            level,
+            wgpu::Origin3d {
+                x: 0,
+                y: 0,
+                z: i as u32,
+            },
+            size,
+            row,
+        )?;
+        Ok(match self.settings.format {
+            ShadowFormat::Rg32f => unpad::<[f32; 2]>(&bytes, size as usize, row as usize),
+            ShadowFormat::Rg16f => unpad::<[half::f16; 2]>(&bytes, size as usize, row as usize)
+                .into_iter()
+                .map(|[a, b]| [a.to_f32(), b.to_f32()])
+                .collect(),
+        })
+    }
+
+    /// Records the depth passes (timestamp category `k`): one per page. Returns the number
+    /// of passes.
+    pub(crate) fn encode_depth(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        meshes: &[GpuMesh],
+        ts: Option<&Timestamps>,
+        k: u32,
+    ) -> usize {
+        let n = self.n as u32;
+        let pages = self.plan.depth.pages;
+        let per_page = self.plan.depth.lights_per_page();
+        for (p, target) in self.depth_targets.iter().enumerate() {
+            let p = p as u32;
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(&format!("shadow depth page {p} pass")),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: target,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: render_writes(ts, k, p == 0, p + 1 == pages),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.depth_pipeline);
+            pass.set_bind_group(0, &self.depth_bind_group, &[]);
+            let lights = p * per_page..((p + 1) * per_page).min(n);
+            for mesh in meshes.iter().filter(|m| m.index_count > 0) {
+                pass.set_vertex_buffer(0, mesh.positions.slice(..));
+                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh.index_count, 0, lights.clone());
+            }
+        }
+        pages as usize
+    }
+
+    /// Records the blur passes and the copies into the moments array (timestamp category
+    /// `k`): one compute pass per batch. Returns the number of passes.
+    pub(crate) fn encode_blur(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        ts: Option<&Timestamps>,
+        k: u32,
+    ) -> usize {
+        let m = self.settings.map_size;
+        let batches = self.batches.len();
+        for (b, batch) in self.batches.iter().enumerate() {
+            let size = m >> batch.level;
+            let groups = size.div_ceil(BLUR_WG);
+            let layers = batch.lights.len() as u32;
+            let offset = (b as u64 * self.batch_stride) as u32;
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some(&format!(
+                        "shadow blur batch {b} (level {}) pass",
+                        batch.level
+                    )),
+                    timestamp_writes: compute_writes(ts, k, b == 0, b + 1 == batches),
+                });
+                pass.set_bind_group(0, &self.blur_bind_group, &[offset]);
+                pass.set_pipeline(&self.blur_h);
+                pass.dispatch_workgroups(groups, size, layers);
+                pass.set_pipeline(&self.blur_v);
+                pass.dispatch_workgroups(size, groups, layers);
+            }
+            let row = level_row_bytes(size, self.settings.format);
+            for (j, &light) in batch.lights.iter().enumerate() {
+                encoder.copy_buffer_to_texture(
+                    wgpu::TexelCopyBufferInfo {
+                        buffer: &self.out_buffer,
+                        layout: wgpu::TexelCopyBufferLayout {
+                            offset: j as u64 * size as u64 * row as u64,
+                            bytes_per_row: Some(row),
+                            rows_per_image: Some(size),
+                        },
+                    },
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &self.moments,
+                        mip_level: batch.level,
+                        origin: wgpu::Origin3d {
+                            x: 0,
+                            y: 0,
+                            z: light,
+                        },
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    wgpu::Extent3d {
+                        width: size,
+                        height: size,
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
+        }
+        batches
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_box() -> Aabb {
+        Aabb {
+            min: Vec3::new(-1.0, -2.0, -0.5),
+            max: Vec3::new(3.0, 1.0, 0.5),
+        }
+    }
+
+    /// Tolerance on clip coordinates of the fit, in clip units: f32 rounding of a few
+    /// matrix products on values of order 1.
+    const CLIP_TOL: f32 = 1e-5;
+
+    /// Every corner of the box projects inside the window and depth range, and the extreme
+    /// corners touch the padded border: the fit is tight.
+    #[test]
+    fn fit_contains_the_box_tightly() {
+        let b = unit_box();
+        for d in [
+            Vec3::Y,
+            Vec3::new(0.3, 0.8, -0.5),
+            Vec3::new(-1.0, -0.2, 0.1),
+            Vec3::new(0.0, -1.0, 0.0),
+        ] {
+            let fit = fit_light(d, b);
+            let mut lo = Vec3::splat(f32::INFINITY);
+            let mut hi = Vec3::splat(f32::NEG_INFINITY);
+            for i in 0..8 {
+                let c = Vec3::new(
+                    if i & 1 == 0 { b.min.x } else { b.max.x },
+                    if i & 2 == 0 { b.min.y } else { b.max.y },
+                    if i & 4 == 0 { b.min.z } else { b.max.z },
+                );
+                let p = fit.light_from_world.project_point3(c);
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+            // Inside [−1, 1]² × [0, 1] …
+            assert!(lo.x >= -1.0 && lo.y >= -1.0 && lo.z >= 0.0, "{d}: {lo}");
+            assert!(hi.x <= 1.0 && hi.y <= 1.0 && hi.z <= 1.0, "{d}: {hi}");
+            // … and tight: the padding leaves 1/(1 + 2·FIT_PADDING) of the window used.
+            let used = 1.0 / (1.0 + 2.0 * FIT_PADDING);
+            assert!((hi.x - lo.x) / 2.0 > used - CLIP_TOL, "{d}");
+            assert!((hi.y - lo.y) / 2.0 > used - CLIP_TOL, "{d}");
+            assert!(hi.z - lo.z > used - CLIP_TOL, "{d}");
+        }
+    }
+
+    /// The light looks along −direction: a point moved towards the light gets nearer (smaller
+    /// depth), and a move across the direction leaves the depth alone.
+    #[test]
+    fn depth_grows_away_from_the_light() {
+        let b = unit_box();
+        let d = Vec3::new(0.2, 1.0, 0.3).normalize();
+        let fit = fit_light(d, b);
+        let p = b.centre();
+        let z = |q: Vec3| fit.light_from_world.project_point3(q).z;
+        assert!(z(p + 0.1 * d) < z(p));
+        let across = d.cross(Vec3::X).normalize();
+        assert!((z(p + 0.1 * across) - z(p)).abs() < CLIP_TOL);
+    }
+
+    /// α of a hemisphere is 90°, of the whole sphere 180°, of a small cap ≈ √(Ω/π).
+    #[test]
+    fn cap_angle_inverts_the_cap_area() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        assert!((cap_half_angle(2.0 * PI) - FRAC_PI_2).abs() < 1e-12);
+        assert!((cap_half_angle(4.0 * PI) - PI).abs() < 1e-12);
+        let omega = 1e-4;
+        assert!((cap_half_angle(omega) / (omega / PI).sqrt() - 1.0).abs() < 1e-4);
+        // Round trip through the cap area 2π(1 − cos α).
+        for alpha in [0.1f64, 0.7, 1.3] {
+            let omega = 2.0 * PI * (1.0 - alpha.cos());
+            assert!((cap_half_angle(omega) - alpha).abs() < 1e-12);
+        }
+    }
+
+    /// The penumbra σ follows the documented formula and grows with the solid angle.
+    #[test]
+    fn penumbra_follows_the_formula() {
+        let b = unit_box();
+        let omega = 0.2f64;
+        let alpha = cap_half_angle(omega);
+        let expect = 0.1 * b.extent().length() as f64 * alpha.tan() / 2.0;
+        assert!((penumbra_sigma(omega, b, 1.0) as f64 - expect).abs() < 1e-6 * expect);
+        assert!((penumbra_sigma(omega, b, 2.0) as f64 - 2.0 * expect).abs() < 2e-6 * expect);
+        assert!(penumbra_sigma(0.05, b, 1.0) < penumbra_sigma(0.5, b, 1.0));
+        // A region bigger than a hemisphere is capped, not negative or infinite.
+        let big = penumbra_sigma(3.0 * std::f64::consts::PI, b, 1.0);
+        let cap = 0.1 * b.extent().length() * (MAX_CAP_ANGLE_DEG.to_radians() as f32).tan() / 2.0;
+        assert!((big - cap).abs() < 1e-5 * cap, "{big} vs {cap}");
+    }
+
+    /// Kernel weights: normalised, symmetric by construction, radius ⌈3σ⌉ capped, and
+    /// variance σ² within the truncation error (truncation at 3σ removes 0.3 % of the mass
+    /// in the tails, which lowers the variance by about 3 % of σ²).
+    #[test]
+    fn gaussian_kernel_is_normalised_with_the_right_spread() {
+        const VARIANCE_TOL: f64 = 0.04;
+        assert_eq!(gaussian_half_kernel(0.0), vec![1.0]);
+        assert_eq!(gaussian_half_kernel(f32::NAN), vec![1.0]);
+        for sigma in [0.5f32, 2.0, 7.3] {
+            let w = gaussian_half_kernel(sigma);
+            assert_eq!(w.len() as u32 - 1, (3.0 * sigma).ceil() as u32);
+            let total: f64 = w[0] as f64 + 2.0 * w[1..].iter().map(|&x| x as f64).sum::<f64>();
+            assert!((total - 1.0).abs() < 1e-6);
+            let var: f64 = 2.0
+                * w.iter()
+                    .enumerate()
+                    .map(|(k, &x)| (k * k) as f64 * x as f64)
+                    .sum::<f64>();
+            let s2 = (sigma as f64).powi(2);
+            if sigma >= 2.0 {
+                assert!(
+                    (var / s2 - 1.0).abs() < VARIANCE_TOL,
+                    "σ {sigma}: {var} vs {s2}"
+                );
+            }
+        }
+        assert_eq!(
+            gaussian_half_kernel(1000.0).len() as u32,
+            MAX_BLUR_RADIUS + 1
+        );
+    }
+
+    /// Levels go down to MIN_LEVEL_SIZE and only where the map divides exactly.
+    #[test]
+    fn moment_levels_divide_the_map() {
+        assert_eq!(moment_levels(512), 7); // 512 … 8
+        assert_eq!(moment_levels(64), 4); // 64, 32, 16, 8
+        assert_eq!(moment_levels(600), 4); // 600 = 8 · 75: 600, 300, 150, 75
+        assert_eq!(moment_levels(16), 2);
+        assert_eq!(moment_levels(15), 1);
+        assert_eq!(moment_levels(8), 1);
+    }
+
+    /// The level keeps σ at most BLUR_LEVEL_SIGMA texels (unless at the coarsest level), and
+    /// box prefilter plus Gaussian have exactly the variance asked for.
+    #[test]
+    fn blur_level_keeps_the_variance() {
+        assert_eq!(
+            blur_level([1.0, 1.5], 512),
+            BlurLevel {
+                level: 0,
+                sigma: [1.0, 1.5]
+            }
+        );
+        for sigma in [4.5f32, 10.0, 33.0, 100.0] {
+            let b = blur_level([sigma, 0.5 * sigma], 512);
+            let f = (1u32 << b.level) as f32;
+            assert!(b.level > 0);
+            assert!(b.sigma[0] <= BLUR_LEVEL_SIGMA, "{sigma}: {b:?}");
+            assert!(
+                sigma / f * 2.0 > BLUR_LEVEL_SIGMA,
+                "{sigma}: a finer level would do"
+            );
+            let total = (b.sigma[0] * f).powi(2) + (f * f - 1.0) / 12.0;
+            assert!(
+                (total / (sigma * sigma) - 1.0).abs() < 1e-5,
+                "{sigma}: {total}"
+            );
+        }
+        // The coarsest level of a 64² map is 3 (8²); beyond it σ just grows.
+        let b = blur_level([1000.0, 0.0], 64);
+        assert_eq!(b.level, 3);
+        assert!(b.sigma[0] > 100.0 && b.sigma[1] == 0.0);
+        // A σ smaller than the box's own spread blurs no further.
+        assert_eq!(
+            blur_level([0.0, f32::NAN], 64),
+            BlurLevel {
+                level: 0,
+                sigma: [0.0, 0.0]
+            }
+        );
+    }
+
+    /// Atlas tiles cover the page without overlap and map the light's window onto them.
+    #[test]
+    fn atlas_tiles_partition_the_page() {
+        let layout = depth_layout(ShadowStrategy::Atlas, 10, 64, 16384);
+        assert_eq!(layout.tiles_per_row, 4);
+        assert_eq!(layout.pages, 1);
+        assert_eq!(layout.page_size, 256);
+        let mut seen = std::collections::HashSet::new();
+        for i in 0..10 {
+            let (page, origin) = layout.place(i, 64);
+            assert_eq!(page, 0);
+            assert!(seen.insert(origin));
+            // The window's corners (−1, 1) and (1, −1) land on the tile's top-left and
+            // bottom-right corners in pixels (x right, y down).
+            let m = layout.tile_from_light(i);
+            let to_px = |x: f32, y: f32| {
+                let p = m.transform_point3(Vec3::new(x, y, 0.5));
+                ((p.x + 1.0) / 2.0 * 256.0, (1.0 - p.y) / 2.0 * 256.0)
+            };
+            let (x0, y0) = to_px(-1.0, 1.0);
+            let (x1, y1) = to_px(1.0, -1.0);
+            assert!((x0 - origin[0] as f32).abs() < 1e-3 && (y0 - origin[1] as f32).abs() < 1e-3);
+            assert!((x1 - (origin[0] + 64) as f32).abs() < 1e-3);
+            assert!((y1 - (origin[1] + 64) as f32).abs() < 1e-3);
+        }
+        // A page limited by the device's largest texture spills into more pages.
+        let small = depth_layout(ShadowStrategy::Atlas, 10, 64, 128);
+        assert_eq!((small.tiles_per_row, small.pages), (2, 3));
+        let per_layer = depth_layout(ShadowStrategy::PerLayer, 10, 64, 16384);
+        assert_eq!((per_layer.tiles_per_row, per_layer.pages), (1, 10));
+        assert_eq!(per_layer.tile_from_light(3), Mat4::IDENTITY);
+    }
+
+    fn limits() -> wgpu::Limits {
+        wgpu::Limits {
+            max_texture_array_layers: 256,
+            max_texture_dimension_2d: 8192,
+            max_storage_buffer_binding_size: 128 << 20,
+            max_buffer_size: 256 << 20,
+            ..wgpu::Limits::default()
+        }
+    }
+
+    /// Bad sizes and counts name the flag, the limit and what fits.
+    #[test]
+    fn plan_refuses_what_the_device_cannot_hold() {
+        let s = ShadowSettings::default();
+        let e = plan_shadows(&limits(), 257, &s, ShadowStrategy::Atlas).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("--lights 257"), "{msg}");
+        assert!(msg.contains("max_texture_array_layers is 256"), "{msg}");
+        assert!(msg.contains("at most --lights 256"), "{msg}");
+        let zero = ShadowSettings { map_size: 0, ..s };
+        let msg = plan_shadows(&limits(), 4, &zero, ShadowStrategy::Atlas)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("--shadow-map 0"), "{msg}");
+        let huge = ShadowSettings {
+            map_size: 8192,
+            ..s
+        };
+        let msg = plan_shadows(&limits(), 4, &huge, ShadowStrategy::Atlas)
+            .unwrap_err()
+            .to_string();
+        // 8192² · 8 bytes = 512 MiB > 128 MiB: at most √(16 Mi) = 4096 fits.
+        assert!(msg.contains("max_storage_buffer_binding_size"), "{msg}");
+        assert!(msg.contains("at most --shadow-map 4096"), "{msg}");
+        let wide = ShadowSettings {
+            map_size: 9000,
+            ..s
+        };
+        let msg = plan_shadows(&limits(), 4, &wide, ShadowStrategy::Atlas)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("max_texture_dimension_2d of 8192"), "{msg}");
+    }
+
+    /// Batches respect the scratch budget and the binding limit; rows are padded to 256 bytes.
+    #[test]
+    fn plan_batches_fit_the_budget() {
+        let s = ShadowSettings {
+            map_size: 512,
+            ..ShadowSettings::default()
+        };
+        let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::PerLayer).unwrap();
+        assert_eq!(plan.out_row_bytes, 512 * 8);
+        let per_layer = 512 * 512 * 8 * 2;
+        assert_eq!(plan.batch as u64, SCRATCH_BUDGET_BYTES / per_layer);
+        let (_, _, scratch) = plan_bytes(&plan, 64, &s);
+        assert!(scratch <= SCRATCH_BUDGET_BYTES);
+        let small = ShadowSettings {
+            map_size: 20,
+            format: ShadowFormat::Rg16f,
+            ..s
+        };
+        let plan = plan_shadows(&limits(), 3, &small, ShadowStrategy::Atlas).unwrap();
+        assert_eq!(plan.out_row_bytes, 256);
+        assert_eq!(plan.batch, 3);
+    }
+}

@@ -1,0 +1,149 @@
+//! Statistics of a render for `pemlight render --json`: the adapter, the problem size, the
+//! per-pass times (GPU timestamps where the device has them, else labelled wall-clock times)
+//! and the bytes of every resource category.
+
+use super::lighting::Lighting;
+use super::timing::{PassTime, TimeSource};
+use super::{Frame, Renderer};
+use crate::context::GpuContext;
+use pemlight_core::scene::settings::{RenderMode, ShadowFormat, ShadowMode};
+use serde::Serialize;
+
+/// Bytes on the device by resource category.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct MemoryReport {
+    /// The PEM cube array (all N PEMs, all levels).
+    pub pems: u64,
+    /// Shadow depth pages, the moments array, the blur scratch and per-light buffers.
+    pub shadow_maps: u64,
+    /// Colour and depth targets of the frame and its read-back buffer.
+    pub frame_buffers: u64,
+    /// Vertex, index and uniform buffers and kd textures of the meshes.
+    pub geometry: u64,
+    /// The unmasked environment cube drawn behind the scene.
+    pub environment: u64,
+    /// Frame uniforms, the light buffer and the pass ranges.
+    pub uniforms: u64,
+    /// Sum of the above.
+    pub total: u64,
+}
+
+impl MemoryReport {
+    /// A report of the given categories, with their total.
+    pub fn new(
+        pems: u64,
+        shadow_maps: u64,
+        frame_buffers: u64,
+        geometry: u64,
+        environment: u64,
+        uniforms: u64,
+    ) -> MemoryReport {
+        MemoryReport {
+            pems,
+            shadow_maps,
+            frame_buffers,
+            geometry,
+            environment,
+            uniforms,
+            total: pems + shadow_maps + frame_buffers + geometry + environment + uniforms,
+        }
+    }
+}
+
+/// The statistics of a render.
+#[derive(Clone, Debug, Serialize)]
+pub struct RenderStats {
+    /// Adapter name.
+    pub adapter: String,
+    /// wgpu backend.
+    pub backend: String,
+    /// Device type (a software rasteriser shows as `CPU (software)`).
+    pub device_type: String,
+    /// Whether pass times come from GPU timestamps.
+    pub timestamps: bool,
+    /// Number of lights / PEMs N.
+    pub lights: usize,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Triangles per view.
+    pub triangles: usize,
+    /// Meshes in the scene.
+    pub meshes: usize,
+    /// Visibility mode.
+    pub shadows: ShadowMode,
+    /// Single or multi-pass shading.
+    pub mode: RenderMode,
+    /// Shading passes per frame.
+    pub shading_passes: usize,
+    /// Shadow depth strategy (`atlas` or `per-layer`).
+    pub shadow_strategy: super::ShadowStrategy,
+    /// Shadow map edge in texels.
+    pub shadow_map_size: u32,
+    /// Moments format.
+    pub shadow_format: ShadowFormat,
+    /// PEM face size.
+    pub pem_face_size: usize,
+    /// PEM texture format.
+    pub pem_format: crate::pem::PemFormat,
+    /// λ(0), the diffuse level.
+    pub diffuse_level: f32,
+    /// Frames rendered.
+    pub frames: usize,
+    /// Mean time of each category over the frames (ms); the source says how it was timed.
+    pub passes: Vec<PassTime>,
+    /// Mean CPU wall time of a whole frame, read-back included (ms).
+    pub frame_wall_ms: f64,
+    /// Bytes by resource category.
+    pub memory: MemoryReport,
+}
+
+impl RenderStats {
+    /// The statistics of `frames` rendered by `renderer`.
+    pub fn new(
+        ctx: &GpuContext,
+        renderer: &Renderer,
+        lighting: &Lighting,
+        frames: &[Frame],
+    ) -> RenderStats {
+        let options = renderer.options();
+        let mut passes: Vec<PassTime> = Vec::new();
+        for f in frames {
+            for p in &f.passes {
+                match passes.iter_mut().find(|q| q.name == p.name) {
+                    Some(q) => q.ms += p.ms,
+                    None => passes.push(p.clone()),
+                }
+            }
+        }
+        let count = frames.len().max(1) as f64;
+        for p in &mut passes {
+            p.ms /= count;
+        }
+        RenderStats {
+            adapter: ctx.info.name.clone(),
+            backend: ctx.info.backend.clone(),
+            device_type: ctx.info.device_type.clone(),
+            timestamps: passes.iter().any(|p| p.source == TimeSource::GpuTimestamp),
+            lights: renderer.light_count(),
+            width: renderer.camera().width,
+            height: renderer.camera().height,
+            triangles: renderer.triangles(),
+            meshes: renderer.meshes.len(),
+            shadows: options.shadows.mode,
+            mode: options.mode,
+            shading_passes: renderer.shading.pass_count(),
+            shadow_strategy: options.strategy,
+            shadow_map_size: options.shadows.map_size,
+            shadow_format: options.shadows.format,
+            pem_face_size: lighting.pems.face_size(),
+            pem_format: lighting.pems.format(),
+            diffuse_level: renderer.diffuse_level,
+            frames: frames.len(),
+            passes,
+            frame_wall_ms: frames.iter().map(|f| f.wall_ms).sum::<f64>() / count,
+            memory: renderer.memory().clone(),
+        }
+    }
+}

@@ -1,0 +1,164 @@
+//! CPU-only checks of the renderer's WGSL (no device needed): every struct shared with Rust
+//! has the size and member offsets of its `#[repr(C)]` `Pod` twin by naga's layouter, every
+//! bound struct is checked, and the constants the Rust side dispatches with are the shaders'.
+
+mod common;
+
+use common::check_layout;
+use pemlight_gpu::render::shade::{FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADE_WGSL};
+use pemlight_gpu::render::shadow::{
+    BlurBatch, BlurLight, ShadowView, BLUR_WGSL, MAX_BLUR_RADIUS, SHADOW_WGSL,
+};
+
+#[test]
+fn shade_structs_match_their_rust_twins() {
+    let module = common::validate("shade.wgsl", SHADE_WGSL);
+    let frame = check_layout!(
+        module,
+        "FrameUniforms",
+        FrameUniforms,
+        [
+            clip_from_world,
+            camera_origin,
+            n_lights,
+            camera_right,
+            tan_half_fov,
+            camera_up,
+            aspect,
+            camera_forward,
+            shadow_mode,
+            image_size,
+            diffuse_level,
+            bleed,
+            min_variance,
+            depth_bias,
+            shadow_map_size,
+            env_face_size,
+        ]
+    );
+    let light = check_layout!(
+        module,
+        "GpuLight",
+        GpuLight,
+        [
+            light_from_world,
+            direction,
+            solid_angle,
+            power,
+            shadow_level
+        ]
+    );
+    let mesh = check_layout!(
+        module,
+        "MeshUniforms",
+        MeshUniforms,
+        [
+            kd,
+            glossy_level,
+            ks,
+            phong_exponent,
+            texture_size,
+            has_texture,
+            _pad
+        ]
+    );
+    let range = check_layout!(
+        module,
+        "PassRange",
+        PassRange,
+        [first_light, light_count, _pad0, _pad1]
+    );
+    common::assert_bound_structs_checked(&module, &[frame, light, mesh, range]);
+}
+
+#[test]
+fn shadow_structs_match_their_rust_twins() {
+    let module = common::validate("shadow.wgsl", SHADOW_WGSL);
+    let view = check_layout!(module, "ShadowView", ShadowView, [clip_from_world]);
+    common::assert_bound_structs_checked(&module, &[view]);
+
+    let module = common::validate("blur.wgsl", BLUR_WGSL);
+    let batch = check_layout!(
+        module,
+        "BlurBatch",
+        BlurBatch,
+        [
+            first,
+            layers,
+            size,
+            packed_f16,
+            out_row_words,
+            level,
+            _pad0,
+            _pad1
+        ]
+    );
+    let light = check_layout!(
+        module,
+        "BlurLight",
+        BlurLight,
+        [
+            origin,
+            source_layer,
+            radius_x,
+            radius_y,
+            weights_x,
+            weights_y,
+            _pad
+        ]
+    );
+    common::assert_bound_structs_checked(&module, &[batch, light]);
+}
+
+/// The blur's radius cap and workgroup are what the Rust side sizes kernels and dispatches
+/// with; its workgroup memory holds a segment plus the reach on both sides.
+#[test]
+fn blur_constants_match_the_rust_side() {
+    let module = common::validate("blur.wgsl", BLUR_WGSL);
+    assert_eq!(
+        common::wgsl_u32_const(&module, "MAX_RADIUS"),
+        MAX_BLUR_RADIUS
+    );
+    let wg = common::wgsl_u32_const(&module, "WG");
+    assert_eq!(common::workgroup_size(&module, "blur_h"), [wg, 1, 1]);
+    assert_eq!(common::workgroup_size(&module, "blur_v"), [1, wg, 1]);
+    assert_eq!(
+        common::workgroup_bytes(&module),
+        (wg + 2 * MAX_BLUR_RADIUS) * 8,
+        "one vec2<f32> per texel of a segment and its reach"
+    );
+}
+
+/// The layout check is not vacuous for these structs: a swapped member is caught.
+#[test]
+fn a_drifted_member_is_caught() {
+    let drifted = SHADE_WGSL.replacen(
+        "    diffuse_level: f32,\n    // Light-bleeding reduction of the VSM test, in [0, 1).\n    bleed: f32,",
+        "    bleed: f32,\n    diffuse_level: f32,",
+        1,
+    );
+    assert_ne!(drifted, SHADE_WGSL, "the replacement applies");
+    let module = common::validate("drifted shade.wgsl", &drifted);
+    let (size, members) = common::rust_layout!(
+        FrameUniforms,
+        [
+            clip_from_world,
+            camera_origin,
+            n_lights,
+            camera_right,
+            tan_half_fov,
+            camera_up,
+            aspect,
+            camera_forward,
+            shadow_mode,
+            image_size,
+            diffuse_level,
+            bleed,
+            min_variance,
+            depth_bias,
+            shadow_map_size,
+            env_face_size,
+        ]
+    );
+    assert!(common::compare_layout(&module, "FrameUniforms", size, &members).is_err());
+}

@@ -1,0 +1,153 @@
+//! Bad input to the renderer, on a device: N beyond the device's limits (the limit and the
+//! largest N that fits named), a zero-size image, a shadow map beyond the device, an empty
+//! scene, and misuse of `update_mesh`. (The limit logic itself is also tested as pure
+//! functions in `render::shadow` and `render`.)
+
+mod render_support;
+
+use glam::Vec3;
+use pemlight_core::scene::settings::{ShadowMode, ShadowSettings};
+use pemlight_core::{CubeMap, Rgb};
+use pemlight_gpu::pem::max_lights;
+use pemlight_gpu::render::fixtures::uv_sphere;
+use pemlight_gpu::render::{Lighting, RenderError, Renderer, RendererOptions};
+use pemlight_gpu::PemFormat;
+use render_support::*;
+
+#[test]
+fn lights_beyond_the_device_name_the_limit_and_what_fits() {
+    let Some(ctx) = ctx() else { return };
+    let limits = ctx.device.limits();
+    let max = max_lights(&limits, FACE, PemFormat::Rgba16Float);
+    let n = max + 1;
+    let err = Lighting::new(
+        &ctx,
+        CubeMap::filled(FACE, Rgb::ONE),
+        n,
+        pemlight_core::median_cut::SplitMode::Global,
+        &pemlight_core::pem::FilterKind::SqrtCos,
+        PemFormat::Rgba16Float,
+    )
+    .unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains(&format!("--lights {n}")), "{msg}");
+    assert!(msg.contains(&format!("at most --lights {max}")), "{msg}");
+    // Where the 6·N layers are what binds (lavapipe: 2048 layers, 341 PEMs), the message
+    // names that limit and its value.
+    if max as u32 == limits.max_texture_array_layers / 6 {
+        let named = format!(
+            "max_texture_array_layers is {}",
+            limits.max_texture_array_layers
+        );
+        assert!(msg.contains(&named), "{msg}");
+    }
+}
+
+fn small_lighting(ctx: &pemlight_gpu::GpuContext) -> Lighting {
+    lighting(ctx, CubeMap::filled(FACE, Rgb::ONE), 6)
+}
+
+fn sphere_scene(width: u32, height: u32) -> pemlight_core::scene::Scene {
+    let mut cam = camera(Vec3::new(0.0, 0.0, 4.0), Vec3::ZERO, 40.0);
+    cam.width = width;
+    cam.height = height;
+    scene(
+        vec![uv_sphere(Vec3::ZERO, 1.0, 8, 12, material(0.5, 0.0, 0.0))],
+        cam,
+    )
+}
+
+#[test]
+fn zero_size_image_names_the_size_flag() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = small_lighting(&ctx);
+    let err = Renderer::new(
+        &ctx,
+        &sphere_scene(0, 10),
+        &lighting,
+        options(ShadowMode::Pem),
+    )
+    .unwrap_err();
+    assert!(matches!(err, RenderError::ImageSize { .. }), "{err:?}");
+    assert!(err.to_string().contains("--size 0x10"), "{err}");
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    let err = Renderer::new(
+        &ctx,
+        &sphere_scene(max + 1, 4),
+        &lighting,
+        options(ShadowMode::None),
+    )
+    .unwrap_err();
+    assert!(
+        err.to_string().contains("max_texture_dimension_2d"),
+        "{err}"
+    );
+}
+
+#[test]
+fn shadow_map_beyond_the_device_names_its_flag() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = small_lighting(&ctx);
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    for size in [0, max + 1] {
+        let o = RendererOptions {
+            shadows: ShadowSettings {
+                map_size: size,
+                ..options(ShadowMode::Pem).shadows
+            },
+            ..options(ShadowMode::Pem)
+        };
+        let err = Renderer::new(&ctx, &sphere_scene(8, 8), &lighting, o).unwrap_err();
+        assert!(
+            err.to_string().contains(&format!("--shadow-map {size}")),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn empty_scene_is_refused() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = small_lighting(&ctx);
+    let mut s = sphere_scene(8, 8);
+    s.meshes[0].indices.clear();
+    let err = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap_err();
+    assert!(
+        matches!(err, RenderError::EmptyScene { meshes: 1 }),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn update_mesh_refuses_what_does_not_fit_the_mesh() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = small_lighting(&ctx);
+    let s = sphere_scene(8, 8);
+    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap();
+    let m = &s.meshes[0];
+    let err = r.update_mesh(1, &m.positions, &m.normals).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            RenderError::NoSuchMesh {
+                index: 1,
+                meshes: 1
+            }
+        ),
+        "{err:?}"
+    );
+    let err = r
+        .update_mesh(0, &m.positions[1..], &m.normals[1..])
+        .unwrap_err();
+    assert!(
+        err.to_string().contains("the topology must stay the same"),
+        "{err}"
+    );
+    let mut bad = m.positions.clone();
+    bad[3] = Vec3::new(f32::NAN, 0.0, 0.0);
+    let err = r.update_mesh(0, &bad, &m.normals).unwrap_err();
+    assert!(err.to_string().contains("position 3"), "{err}");
+    // A valid update still works afterwards.
+    r.update_mesh(0, &m.positions, &m.normals).unwrap();
+    r.render(&ctx).unwrap();
+}
