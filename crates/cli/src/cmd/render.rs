@@ -373,6 +373,33 @@ mod tests {
         assert!(parse_pattern("a%4d.png").unwrap_err().contains("%04d"));
     }
 
+    fn args(extra: &[&str]) -> RenderArgs {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            render: RenderArgs,
+        }
+        Cli::try_parse_from(std::iter::once("pemlight").chain(extra.iter().copied()))
+            .expect("flags parse")
+            .render
+    }
+
+    /// Bad render flags are refused before any work, naming the flag.
+    #[test]
+    fn bad_flags_name_the_flag() {
+        let err = |a: &[&str]| check_args(&args(a)).unwrap_err().to_string();
+        assert!(err(&["--frames", "0"]).contains("--frames 0"));
+        assert!(err(&["--fps", "0"]).contains("--fps 0"));
+        assert!(err(&["--out", "x.jpg"]).contains("--out x.jpg"));
+        let e = err(&["--frames", "3", "--out", "seq.png"]);
+        assert!(e.contains("--out seq.png") && e.contains("%0Nd"), "{e}");
+        let e = err(&["--out", "/no/such/folder/x.png"]);
+        assert!(e.contains("--out") && e.contains("does not exist"), "{e}");
+        assert!(check_args(&args(&["--frames", "3", "--out", "seq_%03d.exr"])).is_ok());
+        assert!(check_args(&args(&[])).is_ok());
+    }
+
     #[test]
     fn a_literal_percent_stays() {
         let p = parse_pattern("50%%_%02d.png").unwrap().unwrap();
