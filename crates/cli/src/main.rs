@@ -65,7 +65,9 @@ fn main() -> std::process::ExitCode {
 fn init_logging() {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        EnvFilter::new("warn,pemlight=info,pemlight_core=info,pemlight_gpu=info,pemlight_reference=info")
+        EnvFilter::new(
+            "warn,pemlight=info,pemlight_core=info,pemlight_gpu=info,pemlight_reference=info",
+        )
     });
     tracing_subscriber::fmt()
         .with_env_filter(filter)

@@ -23,14 +23,23 @@ fn expect_failure(extra: &[&str], mentions: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("l.json");
     let png = dir.path().join("l.png");
-    let mut args = vec!["lights", "--json", json.to_str().unwrap(), "--png", png.to_str().unwrap()];
+    let mut args = vec![
+        "lights",
+        "--json",
+        json.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ];
     args.extend_from_slice(extra);
     let out = pemlight(&args);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "args {extra:?}: stderr {err}");
     assert!(!err.contains("panicked"), "panic: {err}");
     for m in mentions {
-        assert!(err.contains(m), "args {extra:?}: message should name {m:?}: {err}");
+        assert!(
+            err.contains(m),
+            "args {extra:?}: message should name {m:?}: {err}"
+        );
     }
     let left: Vec<PathBuf> = std::fs::read_dir(dir.path())
         .unwrap()
@@ -55,8 +64,17 @@ fn default_environment_gives_json_png_and_table() {
     let json = dir.path().join("l.json");
     let png = dir.path().join("l.png");
     let out = pemlight(&[
-        "lights", "--face", "32", "--lights", "24", "--json", json.to_str().unwrap(), "--png",
-        png.to_str().unwrap(), "--png-width", "128",
+        "lights",
+        "--face",
+        "32",
+        "--lights",
+        "24",
+        "--json",
+        json.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+        "--png-width",
+        "128",
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -67,13 +85,23 @@ fn default_environment_gives_json_png_and_table() {
     assert_eq!(v["split"], "global");
     let lights = v["lights"].as_array().unwrap();
     assert_eq!(lights.len(), 24);
-    for key in ["direction", "power", "solid_angle", "face", "rect", "energy_share"] {
+    for key in [
+        "direction",
+        "power",
+        "solid_angle",
+        "face",
+        "rect",
+        "energy_share",
+    ] {
         assert!(lights[0].get(key).is_some(), "light lacks {key}");
     }
     for key in ["total_power", "max_min_energy_ratio"] {
         assert!(v.get(key).is_some(), "report lacks {key}");
     }
-    let share: f64 = lights.iter().map(|l| l["energy_share"].as_f64().unwrap()).sum();
+    let share: f64 = lights
+        .iter()
+        .map(|l| l["energy_share"].as_f64().unwrap())
+        .sum();
     assert!((share - 1.0).abs() < 1e-9, "shares sum to {share}");
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
@@ -86,8 +114,17 @@ fn paper_split_on_exr_file() {
     write_exr(&env, 64, 32, |x, y| [1.0 + x as f32, 1.0 + y as f32, 0.5]);
     let json = dir.path().join("l.json");
     let out = pemlight(&[
-        "lights", "--env", env.to_str().unwrap(), "--face", "16", "--lights", "12", "--split",
-        "paper", "--json", json.to_str().unwrap(),
+        "lights",
+        "--env",
+        env.to_str().unwrap(),
+        "--face",
+        "16",
+        "--lights",
+        "12",
+        "--split",
+        "paper",
+        "--json",
+        json.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
@@ -97,7 +134,10 @@ fn paper_split_on_exr_file() {
 
 #[test]
 fn missing_file() {
-    expect_failure(&["--env", "/nonexistent/sky.hdr"], &["/nonexistent/sky.hdr"]);
+    expect_failure(
+        &["--env", "/nonexistent/sky.hdr"],
+        &["/nonexistent/sky.hdr"],
+    );
 }
 
 #[test]
@@ -123,7 +163,9 @@ fn truncated_hdr() {
 fn corrupt_exr() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("noise.exr");
-    let junk: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+    let junk: Vec<u8> = (0..4096u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
     std::fs::write(&p, junk).unwrap();
     expect_failure(&["--env", p.to_str().unwrap()], &["noise.exr"]);
 }
@@ -150,10 +192,26 @@ fn nan_texels_fail_then_sanitize_recovers() {
         }
     });
     // Count of bad texels and the first position are both reported.
-    expect_failure(&["--env", p.to_str().unwrap(), "--face", "8"], &["nan.exr", "--sanitize"]);
-    let out = pemlight(&["lights", "--env", p.to_str().unwrap(), "--face", "8", "--lights", "6", "--sanitize"]);
+    expect_failure(
+        &["--env", p.to_str().unwrap(), "--face", "8"],
+        &["nan.exr", "--sanitize"],
+    );
+    let out = pemlight(&[
+        "lights",
+        "--env",
+        p.to_str().unwrap(),
+        "--face",
+        "8",
+        "--lights",
+        "6",
+        "--sanitize",
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(stderr(&out).to_lowercase().contains("warn"), "sanitize should warn: {}", stderr(&out));
+    assert!(
+        stderr(&out).to_lowercase().contains("warn"),
+        "sanitize should warn: {}",
+        stderr(&out)
+    );
 }
 
 #[test]
@@ -161,7 +219,10 @@ fn all_black_map() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("black.exr");
     write_exr(&p, 32, 16, |_, _| [0.0, 0.0, 0.0]);
-    expect_failure(&["--env", p.to_str().unwrap(), "--face", "8"], &["black.exr"]);
+    expect_failure(
+        &["--env", p.to_str().unwrap(), "--face", "8"],
+        &["black.exr"],
+    );
 }
 
 #[test]
@@ -177,7 +238,10 @@ fn more_lights_than_texels() {
 
 #[test]
 fn paper_split_needs_six_times_power_of_two() {
-    expect_failure(&["--face", "8", "--lights", "13", "--split", "paper"], &["--lights", "paper"]);
+    expect_failure(
+        &["--face", "8", "--lights", "13", "--split", "paper"],
+        &["--lights", "paper"],
+    );
 }
 
 #[test]

@@ -369,7 +369,10 @@ mod tests {
         for face in Face::ALL {
             for y in 0..8 {
                 for x in 0..8 {
-                    assert_eq!(cube.texel_at(cube.texel_direction(face, x, y)), (face, x, y));
+                    assert_eq!(
+                        cube.texel_at(cube.texel_direction(face, x, y)),
+                        (face, x, y)
+                    );
                 }
             }
         }

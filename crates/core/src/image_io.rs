@@ -139,10 +139,11 @@ pub fn write_exr(path: &Path, img: &RgbImage) -> Result<(), ImageWriteError> {
                 path: path.to_path_buf(),
                 message: e.to_string(),
             })?;
-        out.write_all(buf.get_ref()).map_err(|source| ImageWriteError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
+        out.write_all(buf.get_ref())
+            .map_err(|source| ImageWriteError::Io {
+                path: path.to_path_buf(),
+                source,
+            })
     })
 }
 

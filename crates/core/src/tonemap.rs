@@ -57,7 +57,11 @@ impl ToneMapper {
     /// Linear radiance → display-referred sRGB bytes, after multiplying by `2^exposure`.
     /// Non-finite or negative input maps to black.
     pub fn to_srgb8(self, c: Rgb, exposure: f32) -> [u8; 3] {
-        let c = if c.is_finite() { c.max(Rgb::ZERO) } else { Rgb::ZERO };
+        let c = if c.is_finite() {
+            c.max(Rgb::ZERO)
+        } else {
+            Rgb::ZERO
+        };
         let c = c * exposure.exp2();
         let m = match self {
             ToneMapper::PbrNeutral => pbr_neutral(c),

@@ -14,7 +14,12 @@ pub struct EnvArgs {
     #[arg(long, default_value = "default", value_name = "FILE|default")]
     pub env: String,
     /// Rotation of the environment about +Y, in degrees.
-    #[arg(long, default_value_t = 0.0, value_name = "DEG", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "DEG",
+        allow_negative_numbers = true
+    )]
     pub env_rotate: f32,
     /// Scale applied to the environment's radiance.
     #[arg(long, default_value_t = 1.0, value_name = "X")]

@@ -37,7 +37,6 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
     }
     let opts = ContextOptions {
         backend: args.backend.into(),
-        ..ContextOptions::default()
     };
     let ctx = GpuContext::new(&opts).context("no GPU adapter for pemlight")?;
     println!("{}", ctx.info);
