@@ -563,6 +563,10 @@ fn shadow_strategies_render_the_same_picture() {
             .unwrap()
             .passes
     };
+    assert_eq!(
+        ShadowStrategy::ALL,
+        [ShadowStrategy::Atlas, ShadowStrategy::PerLayer]
+    );
     assert_eq!(depth(&frames[0]), 1, "atlas: one page for 12 maps");
     assert_eq!(depth(&frames[1]), 12, "per-layer: one pass per map");
     let mean = frames[0]

@@ -48,7 +48,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "OUT")]
     pub json: Option<PathBuf>,
     /// How the N shadow depth views are rendered: `atlas` (tiles of a few large pages, one
-    /// instanced draw per mesh and page; the default, fastest in the benchmark) or
+    /// instanced draw per mesh and page; the default, the faster in the benchmark) or
     /// `per-layer` (one render pass per shadow map).
     #[arg(long, default_value = "atlas", value_name = "S", value_parser = parse_strategy)]
     pub shadow_strategy: ShadowStrategy,

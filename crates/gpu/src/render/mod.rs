@@ -231,6 +231,7 @@ impl Renderer {
     ///
     /// Errors: [`RenderError::ImageSize`] (zero or too large `--size`),
     /// [`RenderError::EmptyScene`], [`RenderError::Mesh`] (a mesh that cannot be uploaded),
+    /// [`RenderError::Setting`] for `--pem-format f32` on a device that cannot filter it,
     /// the shadow limits of [`shadow::plan_shadows`] (`--shadow-map`, `--lights`), the ranges
     /// of [`RendererOptions::validate`], and device errors.
     pub fn new(
@@ -246,6 +247,22 @@ impl Renderer {
         if scene.triangle_count() == 0 {
             return Err(RenderError::EmptyScene {
                 meshes: scene.meshes.len(),
+            });
+        }
+        if lighting.pems.format() == crate::pem::PemFormat::Rgba32Float
+            && !ctx
+                .device
+                .features()
+                .contains(wgpu::Features::FLOAT32_FILTERABLE)
+        {
+            return Err(RenderError::Setting {
+                flag: "--pem-format",
+                value: "f32".into(),
+                reason: format!(
+                    "adapter {:?} cannot filter rgba32float textures (no FLOAT32_FILTERABLE), \
+                     which the trilinear PEM lookup needs; use --pem-format f16",
+                    ctx.info.name
+                ),
             });
         }
         let n = lighting.len();

@@ -52,13 +52,21 @@
 //! The N maps live in ONE texture array of N layers (`Rg32Float`, or `Rg16Float` as in the
 //! paper's Fig. 8). Depth is rendered first, by one of two strategies
 //! ([`ShadowStrategy`]):
+//! * **atlas** (the default): the maps are tiles of a few large depth pages (as many tiles as
+//!   the device's largest texture allows); one render pass per page draws every mesh once,
+//!   *instanced* over the page's lights, the vertex shader mapping each instance into its
+//!   tile. With 64 lights of 512² that is one pass and one draw per mesh instead of 64 of
+//!   each;
 //! * **per-layer**: N render passes, one per layer of an N-layer depth array, each drawing
-//!   every mesh once (`first_instance` = the light);
-//! * **atlas** (the default, fastest in `tests/render_bench.rs` on lavapipe): the maps are
-//!   tiles of a few large depth pages (as many tiles as the device's largest texture allows);
-//!   one render pass per page draws every mesh once, *instanced* over the page's lights, the
-//!   vertex shader mapping each instance into its tile. With 64 lights of 512² that is one
-//!   pass and one draw per mesh instead of 64 of each.
+//!   every mesh once (`first_instance` = the light).
+//!
+//! The benchmark (`tests/render_bench.rs`, [`crate::render::bench`]: the Stanford dragon,
+//! 47 794 triangles, 64 lights, 512² maps, the strategies interleaved frame by frame) on
+//! lavapipe with its two CPU cores otherwise idle measured the depth passes at 1.21 s for
+//! the atlas against 1.87 s per-layer (median of 7 frames; a second run of 5 gave the same
+//! to 1 %), so the atlas is the default. With the cores shared by other jobs (load 6–9) the
+//! order reversed, 2.92 s against 2.71 s: measure on the target device with
+//! `--shadow-strategy`.
 //!
 //! Then one compute pass per batch of lights of one level (`blur.wgsl`) forms the moments,
 //! blurs rows, blurs columns, and one copy per light writes its level into its layer of the
@@ -145,7 +153,8 @@ pub fn level_row_bytes(size: u32, format: ShadowFormat) -> u32 {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ShadowStrategy {
-    /// Tiles of a few depth pages, one instanced draw per mesh and page.
+    /// Tiles of a few depth pages, one instanced draw per mesh and page (the default: the
+    /// faster in the benchmark, module docs).
     #[default]
     Atlas,
     /// One render pass per layer.
