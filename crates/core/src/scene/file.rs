@@ -792,10 +792,28 @@ fn apply_material(
         m.gloss,
     );
     check_gloss(gloss, &w)?;
+    let gloss_set = flags.2.is_some() || desc.gloss.is_some();
+    let ks_set = flags.1.is_some() || desc.ks.is_some();
+    let ks = if gloss_set && !ks_set && ks == Vec3::ZERO {
+        tracing::info!(
+            mesh = key,
+            ks = GLOSS_ONLY_KS,
+            "a glossiness without a glossy weight: ks set so that it shows (give --ks to choose)"
+        );
+        Vec3::splat(GLOSS_ONLY_KS)
+    } else {
+        ks
+    };
     let kd_set = flags.0.is_some() || desc.kd.is_some();
     *m = Material { kd, ks, gloss };
     Ok(kd_set)
 }
+
+/// The glossy weight a mesh gets when a glossiness is asked for (`--gloss` or `gloss` in the
+/// scene file) but no `ks` is given anywhere and the mesh's own is zero: without it the
+/// glossiness would change nothing. 0.25 next to the default kd = 0.5 keeps kd + ks ≤ 1
+/// (energy conserving, DESIGN.md) and reads as a coated, plastic-like surface.
+pub const GLOSS_ONLY_KS: f32 = 0.25;
 
 /// Builds the scene a [`SceneDesc`] describes, with `overrides` applied (module docs).
 /// Relative paths in `desc` are taken from `base_dir`; paths in `overrides` as given.

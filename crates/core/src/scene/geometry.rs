@@ -14,7 +14,8 @@
 //! 5. vertex normals: the file's where present and valid (normalised); where the file has
 //!    none, or a normal is zero-length or non-finite, the angle-weighted normal of the
 //!    adjacent triangles (Thürmer & Wüthrich 1998, "Computing vertex normals from polygonal
-//!    facets").
+//!    facets"), repeated triangles counted once and, when repairing a file's normals, each
+//!    face oriented like its valid neighbours ([`repair_normals`]).
 
 use super::load::LoadReport;
 use super::{Material, Mesh, SceneError};
@@ -65,23 +66,50 @@ pub fn is_degenerate(tri: [u32; 3], a: Vec3, b: Vec3, c: Vec3) -> bool {
     twice_area.is_nan() || twice_area <= DEGENERATE_REL_AREA * longest
 }
 
+/// Below this fraction of the summed interior angles, an angle-weighted normal sum counts as
+/// cancelled: its direction is rounding noise (two triangles of opposite winding whose
+/// angles were computed in a different vertex order leave a residual of about
+/// `f32::EPSILON` of the angle), so it is replaced by a fallback rather than normalised.
+/// A genuine vertex, even a sharp cone tip, keeps a sum far above 1e-3 of its angles.
+pub const NORMAL_CANCEL_REL: f32 = 1e-3;
+
 /// Angle-weighted vertex normals (Thürmer & Wüthrich 1998): each triangle adds its unit face
-/// normal times its interior angle at the vertex. Where the sum cancels (for instance a
-/// triangle and its duplicate of opposite winding, as in the Stanford dragon), the normal of
-/// the largest adjacent triangle is used; a vertex no triangle uses gets +Y. Triangles must
-/// be valid (indices in range, not degenerate).
+/// normal times its interior angle at the vertex. A triangle that repeats an earlier one
+/// (the same three vertices, either winding — the Stanford dragon holds 1,254 such twins of
+/// opposite winding) counts once, so that the pair does not cancel. Where the sum still
+/// cancels (below [`NORMAL_CANCEL_REL`] of the angles), the normal of the largest adjacent
+/// triangle is used; a vertex no triangle uses gets +Y. Triangles must be valid (indices in
+/// range, not degenerate).
 pub fn angle_weighted_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    angle_weighted_normals_oriented(positions, triangles, |_, n| n)
+}
+
+/// [`angle_weighted_normals`] where `orient(triangle, unit face normal)` may flip each face
+/// normal before it is added (used to repair file normals consistently with the valid
+/// neighbours, [`repair_normals`]).
+fn angle_weighted_normals_oriented(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    orient: impl Fn(&[u32; 3], Vec3) -> Vec3,
+) -> Vec<Vec3> {
     let mut sum = vec![Vec3::ZERO; positions.len()];
+    let mut angles = vec![0.0f32; positions.len()];
     // Fallback per vertex: (twice the area, unit normal) of the largest adjacent triangle.
     let mut largest = vec![(0.0f32, Vec3::Y); positions.len()];
+    let mut seen = std::collections::HashSet::with_capacity(triangles.len());
     for tri in triangles {
+        let mut key = *tri;
+        key.sort_unstable();
+        if !seen.insert(key) {
+            continue;
+        }
         let p = tri.map(|i| positions[i as usize]);
         let cross = (p[1] - p[0]).cross(p[2] - p[0]);
         let twice_area = cross.length();
         if twice_area.is_nan() || twice_area <= 0.0 {
             continue;
         }
-        let n = cross / twice_area;
+        let n = orient(tri, cross / twice_area);
         for k in 0..3 {
             let e1 = p[(k + 1) % 3] - p[k];
             let e2 = p[(k + 2) % 3] - p[k];
@@ -89,6 +117,7 @@ pub fn angle_weighted_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec
             let v = tri[k] as usize;
             if angle.is_finite() {
                 sum[v] += angle * n;
+                angles[v] += angle;
             }
             if twice_area > largest[v].0 {
                 largest[v] = (twice_area, n);
@@ -96,8 +125,42 @@ pub fn angle_weighted_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec
         }
     }
     sum.iter()
+        .zip(&angles)
         .zip(&largest)
-        .map(|(&s, &(_, fallback))| s.try_normalize().unwrap_or(fallback))
+        .map(|((&s, &a), &(_, fallback))| {
+            if s.length() > NORMAL_CANCEL_REL * a {
+                s.try_normalize().unwrap_or(fallback)
+            } else {
+                fallback
+            }
+        })
+        .collect()
+}
+
+/// Vertex normals from a file's normals: the valid ones normalised, each invalid one
+/// (`None`: zero-length or non-finite) replaced by an angle-weighted normal whose face
+/// normals are first oriented to agree with the valid file normals of the same triangle (their
+/// sum), so that a repaired vertex points the way its neighbours do even where the winding
+/// is inconsistent (the dragon's zero normals sit where twins of opposite winding meet: a
+/// plain angle-weighted sum there is noise). A triangle without valid file normals keeps its
+/// winding's normal.
+pub fn repair_normals(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    file_normals: &[Option<Vec3>],
+) -> Vec<Vec3> {
+    let computed = angle_weighted_normals_oriented(positions, triangles, |tri, n| {
+        let hint: Vec3 = tri.iter().filter_map(|&i| file_normals[i as usize]).sum();
+        if hint.dot(n) < 0.0 {
+            -n
+        } else {
+            n
+        }
+    });
+    file_normals
+        .iter()
+        .zip(computed)
+        .map(|(f, c)| f.unwrap_or(c))
         .collect()
 }
 
@@ -232,23 +295,18 @@ pub fn finish_mesh(
     }
     let n = kept as usize;
 
-    let computed = angle_weighted_normals(&positions, &triangles);
     let normals = match file_normals {
         Some(file_normals) => {
-            let mut repaired = 0usize;
-            let normals: Vec<Vec3> = file_normals
+            let valid: Vec<Option<Vec3>> = file_normals
                 .iter()
-                .zip(&computed)
-                .map(
-                    |(&nf, &nc)| match (normal_from_object * nf).try_normalize() {
-                        Some(v) => v,
-                        None => {
-                            repaired += 1;
-                            nc
-                        }
-                    },
-                )
+                .map(|&nf| (normal_from_object * nf).try_normalize())
                 .collect();
+            let repaired = valid.iter().filter(|v| v.is_none()).count();
+            let normals = if repaired > 0 {
+                repair_normals(&positions, &triangles, &valid)
+            } else {
+                valid.into_iter().flatten().collect()
+            };
             if repaired > 0 {
                 tracing::warn!(
                     file = %path.display(),
@@ -263,7 +321,7 @@ pub fn finish_mesh(
         }
         None => {
             report.normals_computed += n;
-            computed
+            angle_weighted_normals(&positions, &triangles)
         }
     };
 

@@ -1248,3 +1248,128 @@ fn real_fox_glb_gets_computed_normals() {
     assert_eq!(r.normals_computed, r.vertices);
     assert!(r.unsupported_count("skins") >= 1);
 }
+
+/// A fan of four triangles around the origin in the plane y = 0, wound so that every face
+/// normal is +Y, plus a twin of opposite winding of each: the twins must not cancel the
+/// centre's normal into rounding noise (before, its direction was whatever the residual was).
+fn fan_with_twins() -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let positions = vec![
+        Vec3::ZERO,
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -1.0),
+        Vec3::new(-1.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    ];
+    let mut triangles = Vec::new();
+    for k in 0..4u32 {
+        let (a, b) = (1 + k, 1 + (k + 1) % 4);
+        triangles.push([0, a, b]); // (x, -z) → +Y by the right-hand rule
+        triangles.push([b, 0, a].map(|i| i)); // same winding, rotated: a repeat, not a twin
+        triangles.push([0, b, a]); // the twin of opposite winding
+    }
+    (positions, triangles)
+}
+
+#[test]
+fn twin_triangles_of_opposite_winding_do_not_cancel_the_normal() {
+    let (positions, triangles) = fan_with_twins();
+    // The first occurrence of each vertex triple (+Y winding) is the one counted.
+    let n = geometry::angle_weighted_normals(&positions, &triangles);
+    for (v, n) in n.iter().enumerate() {
+        assert!((*n - Vec3::Y).length() < EPS, "vertex {v}: {n}");
+    }
+}
+
+#[test]
+fn repaired_normals_follow_the_valid_neighbours_not_the_winding() {
+    let (positions, mut triangles) = fan_with_twins();
+    // Wind every first occurrence the other way: the plain angle-weighted normal is −Y.
+    for t in triangles.iter_mut() {
+        t.swap(1, 2);
+    }
+    assert!((geometry::angle_weighted_normals(&positions, &triangles)[0] + Vec3::Y).length() < EPS);
+    // The file says +Y at the rim and nothing usable at the centre: the repair agrees with
+    // the rim.
+    let file: Vec<Option<Vec3>> = (0..5).map(|v| (v > 0).then_some(Vec3::Y)).collect();
+    let n = geometry::repair_normals(&positions, &triangles, &file);
+    assert!((n[0] - Vec3::Y).length() < EPS, "{}", n[0]);
+    for v in 1..5 {
+        assert_eq!(n[v], Vec3::Y);
+    }
+}
+
+#[test]
+fn real_dragon_repaired_normals_agree_with_their_neighbours() {
+    let Some(dir) = data_dir() else { return };
+    let path = dir.join("dragon_vrip_res3.ply");
+    let (m, r) = load(&path);
+    assert_eq!(r.normals_repaired, 68);
+    let m = &m[0];
+    // The file's zero normals, found by reading the ASCII PLY here (x y z nx ny nz per
+    // vertex line), matched to the loaded vertices by position.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let body = text.split("end_header").nth(1).unwrap();
+    let zero_at: Vec<[u32; 3]> = body
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .take(22_998)
+        .filter_map(|l| {
+            let v: Vec<f32> = l.split_whitespace().map(|t| t.parse().unwrap()).collect();
+            (v[3] == 0.0 && v[4] == 0.0 && v[5] == 0.0).then(|| [v[0], v[1], v[2]].map(f32::to_bits))
+        })
+        .collect();
+    let index: std::collections::HashMap<[u32; 3], usize> = m
+        .positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (p.to_array().map(f32::to_bits), i))
+        .collect();
+    let repaired: Vec<usize> = zero_at.iter().filter_map(|k| index.get(k).copied()).collect();
+    assert_eq!(repaired.len(), 68, "every zero normal of the file is a loaded vertex");
+    // Each repaired normal against the mean normal of the vertices it shares a triangle with.
+    let mut mean = vec![Vec3::ZERO; m.positions.len()];
+    for t in &m.indices {
+        for k in 0..3 {
+            for j in 1..3 {
+                mean[t[k] as usize] += m.normals[t[(k + j) % 3] as usize];
+            }
+        }
+    }
+    // 0 = the same side as the neighbourhood. Not tighter: 12 of the 68 sit only on an
+    // isolated triangle and its twin (a flap), whose face normal is 60–80° from the file
+    // normals of its other corners. A normal from cancellation noise points anywhere and
+    // fails this for about half of the vertices (dark single-pixel dots in renders).
+    const MIN_COS_TO_NEIGHBOURS: f32 = 0.0;
+    let bad: Vec<usize> = repaired
+        .into_iter()
+        .filter(|&v| m.normals[v].dot(mean[v].normalize_or_zero()) < MIN_COS_TO_NEIGHBOURS)
+        .collect();
+    assert!(bad.is_empty(), "repaired normals unlike their neighbours at {bad:?}");
+}
+
+#[test]
+fn a_glossiness_without_a_glossy_weight_gets_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = write(dir.path(), "cube.obj", CUBE_OBJ);
+    let build = |ks: Option<Vec3>, gloss: Option<f32>| {
+        let o = Overrides {
+            mesh: Some(mesh.clone()),
+            env: Some(EnvSource::Default),
+            ks,
+            gloss,
+            ground: Some(false),
+            ..Overrides::default()
+        };
+        let (s, _) = file::build_scene(file::SceneDesc::default(), dir.path(), &o).unwrap();
+        s.meshes[0].material
+    };
+    // The OBJ has no material: ks = 0 (Material::default), so --gloss alone would show nothing.
+    assert_eq!(Material::default().ks, Vec3::ZERO);
+    assert_eq!(build(None, None).ks, Vec3::ZERO, "no gloss asked: ks stays 0");
+    let m = build(None, Some(0.9));
+    assert_eq!((m.ks, m.gloss), (Vec3::splat(file::GLOSS_ONLY_KS), 0.9));
+    assert!(m.kd.max_element() + file::GLOSS_ONLY_KS <= 1.0, "energy conserving");
+    let m = build(Some(Vec3::ZERO), Some(0.9));
+    assert_eq!(m.ks, Vec3::ZERO, "an explicit --ks 0 is kept");
+}
