@@ -1316,7 +1316,8 @@ fn real_dragon_repaired_normals_agree_with_their_neighbours() {
         .take(22_998)
         .filter_map(|l| {
             let v: Vec<f32> = l.split_whitespace().map(|t| t.parse().unwrap()).collect();
-            (v[3] == 0.0 && v[4] == 0.0 && v[5] == 0.0).then(|| [v[0], v[1], v[2]].map(f32::to_bits))
+            (v[3] == 0.0 && v[4] == 0.0 && v[5] == 0.0)
+                .then(|| [v[0], v[1], v[2]].map(f32::to_bits))
         })
         .collect();
     let index: std::collections::HashMap<[u32; 3], usize> = m
@@ -1325,8 +1326,15 @@ fn real_dragon_repaired_normals_agree_with_their_neighbours() {
         .enumerate()
         .map(|(i, p)| (p.to_array().map(f32::to_bits), i))
         .collect();
-    let repaired: Vec<usize> = zero_at.iter().filter_map(|k| index.get(k).copied()).collect();
-    assert_eq!(repaired.len(), 68, "every zero normal of the file is a loaded vertex");
+    let repaired: Vec<usize> = zero_at
+        .iter()
+        .filter_map(|k| index.get(k).copied())
+        .collect();
+    assert_eq!(
+        repaired.len(),
+        68,
+        "every zero normal of the file is a loaded vertex"
+    );
     // Each repaired normal against the mean normal of the vertices it shares a triangle with.
     let mut mean = vec![Vec3::ZERO; m.positions.len()];
     for t in &m.indices {
@@ -1345,7 +1353,10 @@ fn real_dragon_repaired_normals_agree_with_their_neighbours() {
         .into_iter()
         .filter(|&v| m.normals[v].dot(mean[v].normalize_or_zero()) < MIN_COS_TO_NEIGHBOURS)
         .collect();
-    assert!(bad.is_empty(), "repaired normals unlike their neighbours at {bad:?}");
+    assert!(
+        bad.is_empty(),
+        "repaired normals unlike their neighbours at {bad:?}"
+    );
 }
 
 #[test]
@@ -1366,10 +1377,17 @@ fn a_glossiness_without_a_glossy_weight_gets_one() {
     };
     // The OBJ has no material: ks = 0 (Material::default), so --gloss alone would show nothing.
     assert_eq!(Material::default().ks, Vec3::ZERO);
-    assert_eq!(build(None, None).ks, Vec3::ZERO, "no gloss asked: ks stays 0");
+    assert_eq!(
+        build(None, None).ks,
+        Vec3::ZERO,
+        "no gloss asked: ks stays 0"
+    );
     let m = build(None, Some(0.9));
     assert_eq!((m.ks, m.gloss), (Vec3::splat(file::GLOSS_ONLY_KS), 0.9));
-    assert!(m.kd.max_element() + file::GLOSS_ONLY_KS <= 1.0, "energy conserving");
+    assert!(
+        m.kd.max_element() + file::GLOSS_ONLY_KS <= 1.0,
+        "energy conserving"
+    );
     let m = build(Some(Vec3::ZERO), Some(0.9));
     assert_eq!(m.ks, Vec3::ZERO, "an explicit --ks 0 is kept");
 }
