@@ -62,7 +62,16 @@ impl Lighting {
         };
         let mut pems = GpuPemSet::new(ctx, cube.size, n, format)?;
         pems.build(ctx, &cube, &lights.region_map(), &spec)?;
-        let calibration = calibrate(cube.size, &spec.taps, spec.weighting);
+        // λ(g) depends only on the face size, the taps and the weighting (and the code, which
+        // the cache key's fingerprint covers): tens of seconds at face 256, so it is cached
+        // on disk (pemlight_core::cache).
+        let key = format!(
+            "face={} taps={:?} weighting={:?}",
+            cube.size, spec.taps, spec.weighting
+        );
+        let calibration = pemlight_core::cache::get_or_compute(None, "calibration", &key, || {
+            calibrate(cube.size, &spec.taps, spec.weighting)
+        });
         Ok(Lighting {
             cube,
             lights,
