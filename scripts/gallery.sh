@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The README's gallery: the Stanford dragon and a garment under the park environment with
+# --shadows pem|none|ao|lights side by side (docs/gallery/*.png). Needs the test data
+# ($PEMLIGHT_DATA, default ../shared/data); creates its own venv (scripts/gallery/.venv)
+# with the pinned Pillow that composes the panels.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+data="${PEMLIGHT_DATA:-../shared/data}"
+for f in mesh/dragon_vrip_res3.ply mesh/polo.obj env/park.hdr; do
+  [[ -f "$data/$f" ]] || { echo "error: $data/$f not found (set PEMLIGHT_DATA)" >&2; exit 2; }
+done
+venv=scripts/gallery/.venv
+if [[ ! -x "$venv/bin/python" ]]; then
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install -q -r scripts/gallery/requirements.txt
+fi
+cargo build --release -p pemlight
+bin=target/release/pemlight
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+mkdir -p docs/gallery
+render() { # name mesh size extra...
+  local name=$1 mesh=$2 size=$3; shift 3
+  local panels=()
+  for s in pem none ao lights; do
+    "$bin" render --mesh "$data/$mesh" --env "$data/env/park.hdr" --lights 64 --size "$size" \
+      --shadows "$s" "$@" --out "$tmp/${name}_$s.png" --json "$tmp/${name}_$s.json" 2>/dev/null
+    panels+=("--shadows $s=$tmp/${name}_$s.png")
+  done
+  "$venv/bin/python" scripts/gallery/compose.py "docs/gallery/$name.png" \
+    "$name, park.hdr, N = 64, $* (lavapipe)" "${panels[@]}"
+  echo "wrote docs/gallery/$name.png"
+}
+render dragon mesh/dragon_vrip_res3.ply 480x300 --gloss 0.95
+render polo mesh/polo.obj 300x340 --gloss 0.95
