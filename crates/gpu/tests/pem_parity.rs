@@ -1,9 +1,12 @@
 //! The GPU PEM builder against analytic answers and against its CPU twin
 //! `pemlight_core::pem::build_pems` (issue "PEM" items 2, 6, 7), on a small cube with a texel
-//! brighter than half-float's maximum, for both weightings and both formats. Skips without an
+//! brighter than half-float's maximum, for both weightings and both formats, with one tap set
+//! for all levels and with per-level tables (`fitted`, issue 3 item 5). Skips without an
 //! adapter unless `PEMLIGHT_REQUIRE_GPU=1`.
 
-use pemlight_core::pem::{build_pems, FilterKind, Pyramid, PyramidSpec, Storage, Weighting};
+use pemlight_core::pem::{
+    build_pems, FilterKind, LevelTaps, Pyramid, PyramidSpec, Storage, Weighting,
+};
 use pemlight_core::{CubeMap, Face, Rgb};
 use pemlight_gpu::pem::{max_lights, GpuPemSet, PemFormat, SCALE_TARGET};
 use pemlight_gpu::testing::{supported, test_context};
@@ -69,12 +72,34 @@ fn test_regions() -> Vec<u32> {
 /// taps, or swapped rows and columns of a face, would pass with any symmetric filter.
 const ASYMMETRIC_TAPS: [f32; 5] = [0.05, 0.2, 0.4, 0.25, 0.1];
 
+/// A different asymmetric set for each level of the 16² test cube, coarsest (the 1×1 level)
+/// first: a kernel that gave a level another level's taps would fail parity.
+const ASYMMETRIC_TABLE: [[f32; 5]; 4] = [
+    [0.3, 0.1, 0.2, 0.15, 0.25],
+    [0.0, 0.35, 0.3, 0.05, 0.3],
+    ASYMMETRIC_TAPS,
+    [0.1, 0.1, 0.5, 0.3, 0.0],
+];
+
 fn spec(weighting: Weighting, storage: Storage) -> PyramidSpec {
     PyramidSpec {
-        taps: ASYMMETRIC_TAPS,
+        taps: ASYMMETRIC_TAPS.into(),
         weighting,
         storage,
     }
+}
+
+/// The tap tables of the f32 parity test: one asymmetric set for all levels, one per level,
+/// and the `fitted` filter's per-level table.
+fn parity_taps() -> [(&'static str, LevelTaps); 3] {
+    [
+        ("asymmetric", ASYMMETRIC_TAPS.into()),
+        (
+            "asymmetric per level",
+            LevelTaps::from_coarsest(&ASYMMETRIC_TABLE).expect("four entries"),
+        ),
+        ("fitted", FilterKind::Fitted.taps()),
+    ]
 }
 
 fn max_abs(c: &CubeMap) -> f32 {
@@ -109,7 +134,8 @@ fn read_all(ctx: &GpuContext, set: &GpuPemSet) -> Vec<Vec<CubeMap>> {
     out
 }
 
-/// `Rgba32Float` against the CPU's f32 pyramids, both weightings, rebuilding the same set
+/// `Rgba32Float` against the CPU's f32 pyramids, both weightings, each tap table of
+/// [`parity_taps`] (one set for all levels, one per level, `fitted`), rebuilding the same set
 /// for a different cube each time (allocations reused, nothing left from the last build).
 #[test]
 fn f32_pems_match_the_cpu_twin() {
@@ -122,9 +148,19 @@ fn f32_pems_match_the_cpu_twin() {
         return;
     };
     let mut worst = 0.0f32;
-    for (seed, weighting) in [(1, Weighting::Uniform), (2, Weighting::SolidAngle)] {
+    let cases = parity_taps()
+        .into_iter()
+        .enumerate()
+        .flat_map(|(i, (name, taps))| {
+            [(Weighting::Uniform, 1), (Weighting::SolidAngle, 2)]
+                .map(move |(w, seed)| (name, taps, w, seed + 2 * i as u32))
+        });
+    for (name, taps, weighting, seed) in cases {
         let cube = test_cube(seed);
-        let spec = spec(weighting, Storage::F32);
+        let spec = PyramidSpec {
+            taps,
+            ..spec(weighting, Storage::F32)
+        };
         set.build(&ctx, &cube, &regions, &spec).expect("build");
         let cpu = build_pems(&cube, &regions, N, &spec);
         let gpu = read_all(&ctx, &set);
@@ -138,7 +174,7 @@ fn f32_pems_match_the_cpu_twin() {
                 }
                 assert!(
                     d <= F32_PARITY_TOL * m,
-                    "{weighting} PEM {p} level {l}: max |gpu − cpu| = {d}, level max {m}"
+                    "{name} {weighting} PEM {p} level {l}: max |gpu − cpu| = {d}, level max {m}"
                 );
             }
         }
@@ -430,7 +466,7 @@ fn device_refuses_bad_sets_and_inputs() {
     nan.data[5].y = f32::NAN;
     assert_eq!(parameter(set.build(&ctx, &nan, &regions, &half)), "cube");
     let negative = PyramidSpec {
-        taps: [0.5, -0.1, 0.2, 0.2, 0.2],
+        taps: [0.5, -0.1, 0.2, 0.2, 0.2].into(),
         ..half
     };
     assert_eq!(

@@ -1,14 +1,15 @@
 //! `pemlight lobes`: the filter study of the paper's §5 "Filter Quality" (Figs. 4, 5). For each
 //! filter it calibrates the pyramid (`pemlight_core::pem::calibrate`), prints the lobe errors
 //! and energy drift, and optionally writes the JSON tables and the two figures; `--fit` finds
-//! the fitted filter's taps.
+//! the fitted filter's per-level taps (`pemlight_core::pem::fit_level_taps`) and prints the
+//! table to store as `pemlight_core::pem::FITTED_TAPS`.
 
 use crate::plot::{self, Curve, Panel};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use pemlight_core::pem::{
-    self, phong_lobe, Calibration, EnergyDrift, FilterKind, Impulse, ImpulseResponse, LobeTargets,
-    Weighting, MAX_FIT_S,
+    self, phong_lobe, Calibration, EnergyDrift, FilterKind, FitOptions, FitProgress, Impulse,
+    ImpulseResponse, LevelTaps, LobeTargets, Weighting, MAX_FIT_S,
 };
 use plotters::style::RGBColor;
 use serde::Serialize;
@@ -34,17 +35,22 @@ pub struct LobesArgs {
     /// Write `lobes_s1.png` (Fig. 4) and `error_vs_s.png` (Fig. 5) into this folder.
     #[arg(long)]
     pub png: Option<PathBuf>,
-    /// Fit the symmetric 5-tap filter minimising the worst E(s) over s ∈ [1, 1000] and both
-    /// impulses (Nelder–Mead from --fit-start), print its taps and add it to the study as
-    /// `fit-result`.
+    /// Fit one symmetric normalised 5-tap set per level minimising the worst E(s) over
+    /// s ∈ [1, 1000] and both impulses (pattern search from each --fit-start), print the table
+    /// and add it to the study as `fit-result`.
     #[arg(long)]
     pub fit: bool,
-    /// Starting filter of the fit.
-    #[arg(long, default_value = "sqrtcos")]
+    /// Comma-separated starting filters of the fit (names as in --filters; `none` keeps the
+    /// result from being worse than the plain MIP pyramid).
+    #[arg(long, default_value = "none,box")]
     pub fit_start: String,
-    /// Nelder–Mead iterations of the fit.
-    #[arg(long, default_value_t = 60)]
-    pub fit_iterations: u64,
+    /// Entries of the fitted table, from the 1×1 level up (the finer levels share the last
+    /// one); default log2(--face), one per filtered level.
+    #[arg(long)]
+    pub fit_entries: Option<usize>,
+    /// Objective evaluations of the fit at most (each one calibration of both impulses).
+    #[arg(long, default_value_t = 3000)]
+    pub fit_evaluations: usize,
 }
 
 /// Parses `--filters`: a comma-separated list, `paper` or `all`; errors name `--filters`.
@@ -75,7 +81,8 @@ fn parse_filters(list: &str) -> Result<Vec<FilterKind>> {
 /// One filter's entry in the JSON output.
 #[derive(Serialize)]
 struct FilterReport<'a> {
-    weights: [f32; 5],
+    /// One 5-tap list, or one per level from the 1×1 level up ([`LevelTaps`]).
+    weights: LevelTaps,
     s: &'a [f64],
     lambda: &'a [f64],
     rel_l1: &'a [f64],
@@ -95,6 +102,7 @@ struct Summary {
     max_e_to_100: f64,
     max_e_to_1000: f64,
     max_e_to_1000_corner: f64,
+    max_e_to_1000_both: f64,
     max_e_to_1000_volume_matched: f64,
 }
 
@@ -117,17 +125,21 @@ fn summary(c: &Calibration) -> Summary {
         )),
         max_e_to_1000: max_up_to(&c.s, &c.rel_l1, MAX_FIT_S),
         max_e_to_1000_corner: max_up_to(&c.s, &c.rel_l1_corner, MAX_FIT_S),
+        max_e_to_1000_both: c.max_error_up_to(MAX_FIT_S),
         max_e_to_1000_volume_matched: max_up_to(&c.s, &c.rel_l1_volume_matched, MAX_FIT_S),
     }
 }
 
 #[derive(Serialize)]
 struct FitReport {
-    start: String,
-    taps: [f32; 5],
+    starts: Vec<String>,
+    entries: usize,
+    taps: LevelTaps,
     max_error: f64,
-    start_max_error: f64,
+    start_max_errors: Vec<f64>,
+    end_max_errors: Vec<f64>,
     evaluations: usize,
+    wall_seconds: f64,
 }
 
 #[derive(Serialize)]
@@ -143,56 +155,16 @@ struct Report<'a> {
 pub fn run(args: &LobesArgs) -> Result<()> {
     pem::check_face_size(args.face, 2)?;
     let weighting: Weighting = args.weighting.parse()?;
-    let mut filters: Vec<(String, [f32; 5])> = parse_filters(&args.filters)?
+    let mut filters: Vec<(String, LevelTaps)> = parse_filters(&args.filters)?
         .into_iter()
         .map(|f| (f.name(), f.taps()))
         .collect();
     let grid = pem::default_s_grid();
 
     let fit = if args.fit {
-        let start: FilterKind = args
-            .fit_start
-            .parse()
-            .map_err(|e: pem::FilterParseError| e.with_flag("--fit-start"))?;
-        let s_fit: Vec<f64> = grid.iter().copied().filter(|&s| s <= MAX_FIT_S).collect();
-        let targets = LobeTargets::new(args.face, &s_fit);
-        let bar = ProgressBar::new_spinner();
-        bar.set_message(format!("fitting from {start}"));
-        let best = std::sync::Mutex::new(f64::INFINITY);
-        let progress = |n: usize, taps: &[f32; 5], e: f64| {
-            let mut b = best.lock().unwrap_or_else(|p| p.into_inner());
-            if e < *b {
-                *b = e;
-            }
-            bar.set_message(format!(
-                "evaluation {n}: max E {e:.4} (best {:.4}) {taps:?}",
-                *b
-            ));
-            bar.tick();
-        };
-        let r = pem::fit_symmetric_taps(
-            &targets,
-            &start.taps(),
-            weighting,
-            MAX_FIT_S,
-            args.fit_iterations,
-            &progress,
-        )?;
-        bar.finish_and_clear();
-        println!(
-            "fit on {}² faces, {} weighting, from {start}: max E over s ∈ [1, {MAX_FIT_S}] and both \
-             impulses {:.4} (start {:.4}, {} evaluations)",
-            args.face, weighting, r.max_error, r.start_max_error, r.evaluations
-        );
-        println!("pub const FITTED_TAPS: [f32; 5] = {:?};", r.taps);
+        let r = run_fit(args, weighting, &grid)?;
         filters.push(("fit-result".to_string(), r.taps));
-        Some(FitReport {
-            start: start.name(),
-            taps: r.taps,
-            max_error: r.max_error,
-            start_max_error: r.start_max_error,
-            evaluations: r.evaluations,
-        })
+        Some(r)
     } else {
         None
     };
@@ -207,10 +179,7 @@ pub fn run(args: &LobesArgs) -> Result<()> {
         bar.set_message(name.clone());
         let mut c = pem::calibrate_with(&targets, taps, weighting);
         c.filter = name.clone();
-        let drift = |w| match FilterKind::from_taps(taps) {
-            Some(f) => pem::energy_drift(args.face, &f, w),
-            None => pem::energy_drift_taps(args.face, taps, w),
-        };
+        let drift = |w| pem::energy_drift_taps(args.face, taps, w);
         let energy = BTreeMap::from([
             ("uniform", drift(Weighting::Uniform)),
             ("solid-angle", drift(Weighting::SolidAngle)),
@@ -221,6 +190,7 @@ pub fn run(args: &LobesArgs) -> Result<()> {
     bar.finish_and_clear();
 
     print_tables(args.face, weighting, &results);
+    print_margin(&results);
 
     if let Some(path) = &args.json {
         let report = Report {
@@ -264,6 +234,83 @@ pub fn run(args: &LobesArgs) -> Result<()> {
     Ok(())
 }
 
+/// `--fit`: the per-level fit from every `--fit-start`, printed as the `FITTED_TAPS` table.
+fn run_fit(args: &LobesArgs, weighting: Weighting, grid: &[f64]) -> Result<FitReport> {
+    let starts = parse_filters(&args.fit_start)
+        .map_err(|e| anyhow::anyhow!(e.to_string().replacen("--filters", "--fit-start", 1)))?;
+    let entries = args.fit_entries.unwrap_or(args.face.ilog2() as usize);
+    let s_fit: Vec<f64> = grid.iter().copied().filter(|&s| s <= MAX_FIT_S).collect();
+    let clock = std::time::Instant::now();
+    let targets = LobeTargets::new(args.face, &s_fit);
+    let mut options = FitOptions::new(entries, MAX_FIT_S);
+    options.max_evaluations = args.fit_evaluations;
+    let bar = ProgressBar::new(options.max_evaluations as u64).with_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations {elapsed} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let names: Vec<String> = starts.iter().map(|f| f.name()).collect();
+    let mut progress = |p: &FitProgress| {
+        bar.set_position(p.evaluations as u64);
+        let stage = p.beta.map_or("max".to_string(), |b| format!("β = {b}"));
+        bar.set_message(format!(
+            "from {}, {stage}, step {:.4}: best max E {:.4}",
+            names[p.start], p.step, p.best_max_error
+        ));
+    };
+    let start_taps: Vec<LevelTaps> = starts.iter().map(|f| f.taps()).collect();
+    let r = pem::fit_level_taps(&targets, &start_taps, weighting, &options, &mut progress)?;
+    bar.finish_and_clear();
+    let wall_seconds = clock.elapsed().as_secs_f64();
+    println!(
+        "fit on {}² faces, {weighting} weighting, {entries} entries from the 1×1 level up: \
+         max E over s ∈ [1, {MAX_FIT_S}] and both impulses {:.4} ({} evaluations, {:.0} s)",
+        args.face, r.max_error, r.evaluations, wall_seconds
+    );
+    for ((name, a), b) in names.iter().zip(&r.start_max_errors).zip(&r.end_max_errors) {
+        println!("  from {name}: {a:.4} → {b:.4}");
+    }
+    let table = r.taps.entries();
+    println!("pub const FITTED_TAPS: [[f32; 5]; {}] = [", table.len());
+    for (k, t) in table.iter().enumerate() {
+        println!("    {t:?}, // {0}×{0} level", 1usize << k);
+    }
+    println!("];");
+    Ok(FitReport {
+        starts: names,
+        entries,
+        taps: r.taps,
+        max_error: r.max_error,
+        start_max_errors: r.start_max_errors,
+        end_max_errors: r.end_max_errors,
+        evaluations: r.evaluations,
+        wall_seconds,
+    })
+}
+
+/// Prints by how much the per-level filters of the study (`fitted`, `fit-result`) beat the
+/// best filter of the paper on the worst E over s ≤ 1000 and both impulses, when the study
+/// has both kinds.
+fn print_margin(results: &[(Calibration, BTreeMap<&str, EnergyDrift>)]) {
+    let paper: Vec<String> = FilterKind::ALL_PAPER.iter().map(|f| f.name()).collect();
+    let worst = |c: &Calibration| c.max_error_up_to(MAX_FIT_S);
+    let best_paper = results
+        .iter()
+        .filter(|(c, _)| paper.contains(&c.filter))
+        .min_by(|a, b| worst(&a.0).total_cmp(&worst(&b.0)));
+    let Some((best, _)) = best_paper else { return };
+    for (c, _) in results.iter().filter(|(c, _)| !paper.contains(&c.filter)) {
+        let (a, b) = (worst(c), worst(best));
+        println!(
+            "{}: max E over s ≤ {MAX_FIT_S}, both impulses, {a:.4} against {b:.4} for the best \
+             paper filter ({}): {:+.4} ({:+.1} %)",
+            c.filter,
+            best.filter,
+            a - b,
+            100.0 * (a - b) / b
+        );
+    }
+}
+
 fn print_tables(
     face: usize,
     weighting: Weighting,
@@ -271,26 +318,44 @@ fn print_tables(
 ) {
     println!("lobe error E = ∫|K_s − K̃_λ| dω, {face}² faces, {weighting} weighting");
     println!(
-        "(E(1): s = 1; both≤100: worst over s ≤ 100 and both impulses; ctr/crn≤1000: worst over \
-         s ≤ 1000 at the face centre / cube corner; vol≤1000: face centre at the volume-matched λ)"
+        "(E(1): s = 1 at the face centre / cube corner; both≤100, both≤1000: worst over s ≤ 100, \
+         s ≤ 1000 and both impulses; ctr/crn≤1000: worst over s ≤ 1000 at the face centre / cube \
+         corner; vol≤1000: face centre at the volume-matched λ)"
     );
     println!(
-        "{:<12} {:>8} {:>8} {:>10} {:>11} {:>11} {:>11} {:>7}",
-        "filter", "E(1)", "E(1)crn", "both≤100", "ctr≤1000", "crn≤1000", "vol≤1000", "λ(1)"
+        "{:<12} {:>8} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>7}",
+        "filter",
+        "E(1)",
+        "E(1)crn",
+        "both≤100",
+        "both≤1000",
+        "ctr≤1000",
+        "crn≤1000",
+        "vol≤1000",
+        "λ(1)"
     );
     for (c, _) in results {
         let s = summary(c);
         println!(
-            "{:<12} {:>8.4} {:>8.4} {:>10.4} {:>11.4} {:>11.4} {:>11.4} {:>7.3}",
+            "{:<12} {:>8.4} {:>8.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>7.3}",
             c.filter,
             s.e_s1,
             s.e_s1_corner,
             s.max_e_to_100,
+            s.max_e_to_1000_both,
             s.max_e_to_1000,
             s.max_e_to_1000_corner,
             s.max_e_to_1000_volume_matched,
             c.lambda[0]
         );
+    }
+    for (c, _) in results {
+        if c.taps.single().is_none() {
+            println!("{} taps per level, from the 1×1 level up:", c.filter);
+            for (k, t) in c.taps.entries().iter().enumerate() {
+                println!("  {0:>4}×{0:<4} {t:?}", 1usize << k);
+            }
+        }
     }
     println!();
     println!(
@@ -462,8 +527,9 @@ mod tests {
             json: None,
             png: None,
             fit: false,
-            fit_start: "sqrtcos".into(),
-            fit_iterations: 1,
+            fit_start: "none".into(),
+            fit_entries: None,
+            fit_evaluations: 1,
         }
     }
 
@@ -505,5 +571,37 @@ mod tests {
         }
         assert!(dir.path().join("figs/lobes_s1.png").exists());
         assert!(dir.path().join("figs/error_vs_s.png").exists());
+    }
+
+    /// `--fit` on a tiny face within its budget: the result joins the study, and the JSON
+    /// holds the fit and the per-level weights of `fitted` (a list of 5-tap lists).
+    #[test]
+    fn fit_joins_the_study_and_the_json() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut a = args(4, "none,fitted");
+        a.fit = true;
+        a.fit_evaluations = 12;
+        a.json = Some(dir.path().join("lobes.json"));
+        run(&a).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("lobes.json")).unwrap())
+                .unwrap();
+        let fit = &v["fit"];
+        assert!(fit["evaluations"].as_u64().unwrap() <= 12, "{fit}");
+        assert_eq!(fit["entries"], 2);
+        let (start, end) = (&fit["start_max_errors"][0], &fit["end_max_errors"][0]);
+        assert!(end.as_f64().unwrap() <= start.as_f64().unwrap(), "{fit}");
+        assert!(v["filters"]["fit-result"]["weights"].is_array());
+        let fitted = &v["filters"]["fitted"]["weights"];
+        assert_eq!(
+            fitted.as_array().unwrap().len(),
+            pemlight_core::pem::FITTED_TAPS.len()
+        );
+        assert!(fitted[0].is_array(), "{fitted}");
+        let mut bad = args(4, "none");
+        bad.fit = true;
+        bad.fit_start = "lanczos".into();
+        let e = run(&bad).unwrap_err().to_string();
+        assert!(e.starts_with("--fit-start"), "{e}");
     }
 }

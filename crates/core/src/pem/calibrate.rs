@@ -18,8 +18,12 @@
 //!   [`super::sample_bilinear_seamless`]), blended linearly, then divided by its integral on
 //!   the grid (the blend of the two levels' integrals), so that it is a unit-mass lobe.
 //! * **Error.** `E(s, λ) = ∫|K_s − K̃_λ| dω ∈ [0, 2]`, the L1 distance of two unit-mass lobes;
-//!   λ(s) minimises it over continuous `λ ∈ [0, L − 1]` (in each level interval a scan in
-//!   steps of 1/8 level, then a golden-section search around the interval's best step).
+//!   λ(s) minimises it over continuous `λ ∈ [0, L − 1]`, exactly: within a level interval
+//!   `[l, l + 1]` the normalised blend is `K̃ = (1 − u)·B_l/I_l + u·B_{l+1}/I_{l+1}` with
+//!   `u = t·I_{l+1} / ((1 − t)·I_l + t·I_{l+1})` increasing in `t = λ − l` (`I` the levels'
+//!   integrals), so `E` is a sum of `|affine(u)|` terms, convex and piecewise linear in `u`,
+//!   and its minimum is a weighted median of the terms' zeros ([`interval_minimum`]); the
+//!   best of the `L − 1` intervals wins.
 //! * **Impulses.** The 2×2 texels at the centre of +Z (the lobe axis is +Z), and the three
 //!   texels that meet at the cube corner `(1, 1, 1)/√3`; both stay aligned with the texel
 //!   grid at every level. The face-centre table is the one [`Calibration::level_for_gloss`]
@@ -27,7 +31,9 @@
 //! * **The paper's variant.** λ such that the volumes of the 3-D radial plots agree,
 //!   `∫K̃_λ³/3 dω = ∫K_s³/3 dω` (found by bisection from the mirror end), and `E` at that λ.
 
-use super::{build_pyramid_per_level, level_count, FilterKind, Pyramid, Storage, Weighting};
+use super::{
+    build_pyramid, level_count, FilterKind, LevelTaps, Pyramid, PyramidSpec, Storage, Weighting,
+};
 use crate::cube::{CubeMap, Face};
 use crate::Rgb;
 use glam::Vec3;
@@ -40,12 +46,8 @@ pub const MAX_FIT_S: f64 = 1000.0;
 /// Sub-texels per level-0 texel edge for the cell average of the target lobe.
 const TARGET_SUPERSAMPLING: usize = 4;
 
-/// Steps per MIP level of the coarse scan before the golden-section refinement.
+/// Steps per MIP level of the scan that brackets the volume match before the bisection.
 const SCAN_STEPS_PER_LEVEL: usize = 8;
-
-/// Golden-section iterations: the bracket of at most 2/8 level shrinks by 0.618 each time,
-/// to ~2·10⁻⁵ level after 20.
-const GOLDEN_ITERATIONS: usize = 20;
 
 /// Bisection iterations of the volume match (the 1/8-level bracket to ~10⁻⁹ level).
 const BISECTION_ITERATIONS: usize = 30;
@@ -309,20 +311,24 @@ pub struct ImpulseResponse {
 impl ImpulseResponse {
     /// The response of the pyramid with `taps` and `weighting` to `impulse` on faces of
     /// `face_size` texels (rounded as in [`LobeTargets::new`]).
-    pub fn new(face_size: usize, impulse: Impulse, taps: &[f32; 5], weighting: Weighting) -> Self {
+    pub fn new(face_size: usize, impulse: Impulse, taps: &LevelTaps, weighting: Weighting) -> Self {
         let size = usable_face_size(face_size);
-        Self::on_grid(&Grid::new(size), size, impulse, &[*taps], weighting)
+        Self::on_grid(&Grid::new(size), size, impulse, taps, weighting)
     }
 
     fn on_grid(
         grid: &Grid,
         size: usize,
         impulse: Impulse,
-        level_taps: &[[f32; 5]],
+        taps: &LevelTaps,
         weighting: Weighting,
     ) -> Self {
-        let pyramid =
-            build_pyramid_per_level(&impulse.cube(size), level_taps, weighting, Storage::F32);
+        let spec = PyramidSpec {
+            taps: *taps,
+            weighting,
+            storage: Storage::F32,
+        };
+        let pyramid = build_pyramid(&impulse.cube(size), &spec);
         let on_grid: Vec<Vec<f64>> = pyramid
             .levels
             .par_iter()
@@ -401,49 +407,165 @@ impl ImpulseResponse {
     }
 }
 
-/// Minimises `f` over `[0, hi]`. The lobe error is smooth within each integer level interval
-/// but has kinks at the integer levels (the trilinear blend switches level pairs), so each
-/// interval `[l, l + 1]` is searched on its own: a scan in steps of `1/SCAN_STEPS_PER_LEVEL`,
-/// then a golden-section search between the neighbours of the interval's best scan point,
-/// clipped to the interval. Returns `(argmin, min)`.
-fn minimise(f: impl Fn(f64) -> f64, hi: f64) -> (f64, f64) {
-    let n = (hi * SCAN_STEPS_PER_LEVEL as f64).round() as usize;
-    let step = 1.0 / SCAN_STEPS_PER_LEVEL as f64;
-    let xs: Vec<f64> = (0..=n).map(|j| (j as f64 * step).min(hi)).collect();
-    let vs: Vec<f64> = xs.iter().map(|&x| f(x)).collect();
-    let best_scan = (0..=n)
-        .min_by(|&a, &b| vs[a].total_cmp(&vs[b]))
-        .unwrap_or(0);
-    let (mut best_x, mut best_f) = (xs[best_scan], vs[best_scan]);
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    let levels = hi.ceil().max(1.0) as usize;
-    for l in 0..levels {
-        let (lo_x, hi_x) = (l as f64, ((l + 1) as f64).min(hi));
-        let in_interval = (0..=n).filter(|&j| xs[j] >= lo_x && xs[j] <= hi_x);
-        let Some(j) = in_interval.min_by(|&a, &b| vs[a].total_cmp(&vs[b])) else {
-            continue;
+/// One level interval `[l, l + 1]` of an impulse response on the grid, reduced to the texels
+/// where level `l` or `l + 1` is non-zero (elsewhere `K̃ = 0` and `|K − K̃| = K`).
+struct Interval {
+    /// The lower level `l`.
+    level: usize,
+    /// `I_l` and `I_{l+1}`, the levels' integrals.
+    integrals: (f64, f64),
+    /// Grid texel of each entry.
+    index: Vec<u32>,
+    /// `B_l / I_l` at the entry (the normalised lookup at `u = 0`).
+    p: Vec<f64>,
+    /// `B_{l+1} / I_{l+1} − B_l / I_l`, the change of the normalised lookup from `u = 0` to 1.
+    dq: Vec<f64>,
+    /// The texel's solid angle.
+    omega: Vec<f64>,
+}
+
+impl Interval {
+    /// Interval `[level, level + 1]` of `resp`.
+    fn new(resp: &ImpulseResponse, omega: &[f64], level: usize) -> Interval {
+        let (lo, hi) = (&resp.on_grid[level], &resp.on_grid[level + 1]);
+        let integrals = (resp.integrals[level], resp.integrals[level + 1]);
+        let mut iv = Interval {
+            level,
+            integrals,
+            index: Vec::new(),
+            p: Vec::new(),
+            dq: Vec::new(),
+            omega: Vec::new(),
         };
-        let (mut a, mut b) = ((xs[j] - step).max(lo_x), (xs[j] + step).min(hi_x));
-        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-        let (mut fc, mut fd) = (f(c), f(d));
-        for _ in 0..GOLDEN_ITERATIONS {
-            if fc < fd {
-                (b, d, fd) = (d, c, fc);
-                c = b - g * (b - a);
-                fc = f(c);
-            } else {
-                (a, c, fc) = (c, d, fd);
-                d = a + g * (b - a);
-                fd = f(d);
+        for (i, (&a, &b)) in lo.iter().zip(hi).enumerate() {
+            if a != 0.0 || b != 0.0 {
+                let p = a / integrals.0;
+                iv.index.push(i as u32);
+                iv.p.push(p);
+                iv.dq.push(b / integrals.1 - p);
+                iv.omega.push(omega[i]);
             }
         }
-        for (x, v) in [(c, fc), (d, fd)] {
-            if v < best_f {
-                (best_x, best_f) = (x, v);
-            }
+        iv
+    }
+
+    /// The fractional level of blend parameter `u` ([module docs](self), "Error").
+    fn lambda(&self, u: f64) -> f64 {
+        let (il, ih) = self.integrals;
+        let t = if u <= 0.0 {
+            0.0
+        } else if u >= 1.0 {
+            1.0
+        } else {
+            u * il / ((1.0 - u) * ih + u * il)
+        };
+        self.level as f64 + t
+    }
+}
+
+/// The minimum over `u ∈ [0, 1]` of `E(u) = Σ_j |K_j − p_j − u·dq_j| ω_j + (m − Σ_j K_j ω_j)`
+/// on `iv` against the target `k` of total mass `m` (`Σ_i K_i ω_i` over the grid): `(u, E)`,
+/// `E` clamped at 0 against rounding.
+///
+/// `E` is convex and piecewise linear: the terms with `dq_j ≠ 0` are
+/// `ω_j |dq_j| · |u − b_j|` with `b_j = (K_j − p_j) / dq_j`, the others are constant, so the
+/// minimiser is the weighted median of the `b_j` with weights `ω_j |dq_j|`, clipped to
+/// `[0, 1]` (at 0 when the zeros at or below 0 carry half the weight, at 1 likewise). The
+/// median is found by weighted quickselect, in expected linear time; `scratch` is reused.
+fn interval_minimum(
+    iv: &Interval,
+    k: &[f64],
+    k_mass: f64,
+    scratch: &mut Vec<(f64, f64)>,
+) -> (f64, f64) {
+    scratch.clear();
+    let (mut below, mut above) = (0.0f64, 0.0f64);
+    for j in 0..iv.index.len() {
+        let d = iv.dq[j];
+        if d == 0.0 {
+            continue;
+        }
+        let b = (k[iv.index[j] as usize] - iv.p[j]) / d;
+        let w = iv.omega[j] * d.abs();
+        if b <= 0.0 {
+            below += w;
+        } else if b >= 1.0 {
+            above += w;
+        } else {
+            scratch.push((b, w));
         }
     }
-    (best_x, best_f)
+    let inside: f64 = scratch.iter().map(|e| e.1).sum();
+    let half = 0.5 * (below + inside + above);
+    let u = if below >= half {
+        0.0
+    } else if above >= half || scratch.is_empty() {
+        1.0
+    } else {
+        weighted_quantile(scratch, half - below)
+    };
+    let mut e = k_mass;
+    for j in 0..iv.index.len() {
+        let kj = k[iv.index[j] as usize];
+        e += ((kj - iv.p[j] - u * iv.dq[j]).abs() - kj) * iv.omega[j];
+    }
+    // An L1 distance: only rounding (of a sum that cancels when K̃ = K) takes it below 0.
+    (u, e.max(0.0))
+}
+
+/// The smallest `b` among `items = (b, w)` (weights ≥ 0) whose cumulative weight, in order of
+/// `b`, reaches `need`: the weighted quantile, by quickselect. The largest `b` when rounding
+/// leaves the total short of `need`, NaN for no items. `items` is reordered.
+fn weighted_quantile(items: &mut [(f64, f64)], mut need: f64) -> f64 {
+    /// Below this many items, sort and scan.
+    const SMALL: usize = 32;
+    let by_b = |a: &(f64, f64), b: &(f64, f64)| a.0.total_cmp(&b.0);
+    let (mut lo, mut hi) = (0usize, items.len());
+    while hi - lo > SMALL {
+        let mid = lo + (hi - lo) / 2;
+        items[lo..hi].select_nth_unstable_by(mid - lo, by_b);
+        let left: f64 = items[lo..mid].iter().map(|e| e.1).sum();
+        if left >= need {
+            hi = mid;
+        } else if left + items[mid].1 >= need {
+            return items[mid].0;
+        } else {
+            need -= left + items[mid].1;
+            lo = mid + 1;
+        }
+    }
+    let rest = &mut items[lo..hi];
+    rest.sort_unstable_by(by_b);
+    for &(b, w) in rest.iter() {
+        need -= w;
+        if need <= 0.0 {
+            return b;
+        }
+    }
+    rest.last().map_or(f64::NAN, |e| e.0)
+}
+
+/// `(λ, E)` at the L1 optimum of one target lobe `k` over every level interval of `intervals`
+/// (the lowest λ of equal minima); `(0, E(0))` for a one-level pyramid.
+fn best_lambda(
+    resp: &ImpulseResponse,
+    intervals: &[Interval],
+    k: &[f64],
+    omega: &[f64],
+) -> (f64, f64) {
+    let k_mass: f64 = k.iter().zip(omega).map(|(a, w)| a * w).sum();
+    if intervals.is_empty() {
+        return (0.0, resp.error(k, omega, 0.0));
+    }
+    let mut scratch = Vec::new();
+    let mut best = (0.0, f64::INFINITY);
+    for iv in intervals {
+        let (u, e) = interval_minimum(iv, k, k_mass, &mut scratch);
+        if e < best.1 {
+            best = (iv.lambda(u), e);
+        }
+    }
+    best
 }
 
 /// The smallest λ in `[0, hi]` where the decreasing-from-the-mirror `g(λ)` reaches 0, by a scan
@@ -482,8 +604,8 @@ pub struct Calibration {
     pub face_size: usize,
     /// The filter's name ([`FilterKind::name`]), or `custom` for taps of no named filter.
     pub filter: String,
-    /// The filter taps.
-    pub taps: [f32; 5],
+    /// The filter taps, per level ([`LevelTaps`]).
+    pub taps: LevelTaps,
     /// Texel weighting of the pyramid.
     pub weighting: Weighting,
     /// The Phong exponents, increasing.
@@ -543,7 +665,7 @@ impl Calibration {
 /// Calibrates the pyramid with `taps` and `weighting` on faces of `face_size` texels over the
 /// default exponent grid ([`default_s_grid`]); `face_size` should be a power of two ≥ 2
 /// ([`super::check_face_size`], other sizes round down to one, at least 2).
-pub fn calibrate(face_size: usize, taps: &[f32; 5], weighting: Weighting) -> Calibration {
+pub fn calibrate(face_size: usize, taps: &LevelTaps, weighting: Weighting) -> Calibration {
     calibrate_with(
         &LobeTargets::new(face_size, &default_s_grid()),
         taps,
@@ -552,8 +674,12 @@ pub fn calibrate(face_size: usize, taps: &[f32; 5], weighting: Weighting) -> Cal
 }
 
 /// [`calibrate`] against prepared targets (shared across filters).
-pub fn calibrate_with(targets: &LobeTargets, taps: &[f32; 5], weighting: Weighting) -> Calibration {
-    let (fit, vol) = calibrate_parts(targets, &[*taps], weighting, true);
+pub fn calibrate_with(
+    targets: &LobeTargets,
+    taps: &LevelTaps,
+    weighting: Weighting,
+) -> Calibration {
+    let (fit, vol) = calibrate_parts(targets, taps, weighting, true);
     let mut c = Calibration {
         face_size: targets.face_size,
         filter: FilterKind::from_taps(taps).map_or_else(|| "custom".to_string(), |f| f.name()),
@@ -589,21 +715,25 @@ type CalibrationParts = ([LambdaError; 2], LambdaError);
 /// match left empty unless `volume_match`.
 pub(super) fn calibrate_parts(
     targets: &LobeTargets,
-    level_taps: &[[f32; 5]],
+    taps: &LevelTaps,
     weighting: Weighting,
     volume_match: bool,
 ) -> CalibrationParts {
     let size = targets.face_size;
     debug_assert_eq!(level_count(size), (size.ilog2() + 1) as usize);
     let omega = &targets.grid.omega;
-    let responses = Impulse::ALL
-        .map(|imp| ImpulseResponse::on_grid(&targets.grid, size, imp, level_taps, weighting));
+    let responses =
+        Impulse::ALL.map(|imp| ImpulseResponse::on_grid(&targets.grid, size, imp, taps, weighting));
     let fit = Impulse::ALL.map(|imp| {
         let resp = &responses[imp.index()];
+        let intervals: Vec<Interval> = (0..resp.pyramid.levels.len().saturating_sub(1))
+            .into_par_iter()
+            .map(|l| Interval::new(resp, omega, l))
+            .collect();
         let lobes = &targets.targets[imp.index()].lobes;
         lobes
             .par_iter()
-            .map(|k| minimise(|lambda| resp.error(k, omega, lambda), resp.max_level()))
+            .map(|k| best_lambda(resp, &intervals, k, omega))
             .collect::<Vec<_>>()
     });
     let vol = if volume_match {
@@ -691,7 +821,8 @@ mod tests {
     #[test]
     fn lambda_falls_from_diffuse_to_mirror() {
         // λ is a fit on a discrete grid: allow it to rise by this much between neighbouring
-        // exponents (a thousandth of a level; the golden-section resolution is ~2e-5).
+        // exponents (a thousandth of a level; near-equal minima in two level intervals can
+        // trade places by rounding).
         const MONOTONE_SLACK: f64 = 1e-3;
         for f in [FilterKind::SqrtCos, FilterKind::None, FilterKind::Fitted] {
             let c = small_calibration(f);
@@ -701,8 +832,15 @@ mod tests {
                 assert!(w[1] <= w[0] + MONOTONE_SLACK, "{f}: {:?}", c.lambda);
             }
             // λ → 0: at s = 10⁴ the lobe (width ~0.01 rad) is far narrower than a 16² texel
-            // (~0.12 rad), so the mirror level is the best match.
-            assert_eq!(*c.lambda.last().unwrap(), 0.0, "{f}");
+            // (~0.12 rad), so the mirror level is the best match. The minimiser may land on a
+            // zero of a term a rounding error away from λ = 0 (targets of ~1e-280 far out
+            // in the lobe's tail), hence a bound instead of equality.
+            const MIRROR_EPS: f64 = 1e-9; // levels
+            assert!(
+                *c.lambda.last().unwrap() < MIRROR_EPS,
+                "{f}: {:?}",
+                c.lambda
+            );
             // The diffuse lobe (s = 1) covers a hemisphere: it is matched near the 1×1 level.
             assert!(c.lambda[0] >= levels - 3.0, "{f}: λ(1) = {}", c.lambda[0]);
             for e in c
@@ -713,10 +851,12 @@ mod tests {
             {
                 assert!((0.0..=2.0).contains(e), "{f}: E = {e}");
             }
-            // The L1 optimum is no worse than the volume match at the same s.
-            // (up to the golden-section resolution: E changes by < 1e-4 over 2e-5 level).
+            // The L1 optimum is no worse than the volume match at the same s: the minimiser is
+            // exact, so only the f64 rounding of two sums over the grid in different orders
+            // (≲ 1e-13 for E ≤ 2) separates them.
+            const ROUNDING_SLACK: f64 = 1e-10;
             for (a, b) in c.rel_l1.iter().zip(&c.rel_l1_volume_matched) {
-                assert!(a <= &(b + 1e-4), "{f}: {a} > {b}");
+                assert!(a <= &(b + ROUNDING_SLACK), "{f}: {a} > {b}");
             }
         }
     }
@@ -726,7 +866,7 @@ mod tests {
         let c = Calibration {
             face_size: 4,
             filter: "custom".into(),
-            taps: [0.2; 5],
+            taps: LevelTaps::uniform([0.2; 5]),
             weighting: Weighting::Uniform,
             s: vec![1.0, 10.0, 100.0],
             lambda: vec![2.0, 1.0, 0.5],
@@ -751,15 +891,140 @@ mod tests {
         assert_eq!(serde_json::from_str::<Calibration>(&json).unwrap(), c);
     }
 
+    /// Deterministic pseudo-random numbers in [0, 1) (an integer hash).
+    fn hash01(i: u64) -> f64 {
+        let mut h = i.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5bd1_e995;
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h ^= h >> 32;
+        (h >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The weighted quantile against the definition: sort, accumulate, take the first item
+    /// whose cumulative weight reaches `need`. Sizes on both sides of the quickselect cut-off.
     #[test]
-    fn minimiser_finds_a_known_minimum() {
-        let (x, v) = minimise(|x| (x - 2.345).powi(2) + 0.5, 7.0);
-        assert!(
-            (x - 2.345).abs() < 1e-5 && (v - 0.5).abs() < 1e-9,
-            "{x} {v}"
-        );
-        let (x, _) = minimise(|x| x, 7.0);
-        assert_eq!(x, 0.0);
+    fn weighted_quantile_matches_a_sorted_scan() {
+        for n in [1usize, 5, 32, 33, 100, 1000] {
+            let items: Vec<(f64, f64)> = (0..n as u64)
+                .map(|i| (hash01(3 * i), hash01(3 * i + 1) + 0.01))
+                .collect();
+            let total: f64 = items.iter().map(|e| e.1).sum();
+            let mut sorted = items.clone();
+            sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for frac in [1e-9, 0.1, 0.5, 0.77, 1.0] {
+                let need = frac * total;
+                let mut acc = 0.0;
+                let want = sorted
+                    .iter()
+                    .find(|e| {
+                        acc += e.1;
+                        acc >= need
+                    })
+                    .map_or(sorted[n - 1].0, |e| e.0);
+                let got = weighted_quantile(&mut items.clone(), need);
+                assert_eq!(got, want, "n {n} fraction {frac}");
+            }
+        }
+    }
+
+    /// The interval minimiser against a dense scan of `E(u)`: its value is `E` at its `u`,
+    /// and no scanned `u` does better.
+    #[test]
+    fn interval_minimum_beats_a_dense_scan() {
+        // f64 rounding of sums of ≤ 200 terms of size ≤ 1.
+        const SUM_TOL: f64 = 1e-12;
+        for case in 0..20u64 {
+            let n = 200;
+            let k: Vec<f64> = (0..n).map(|i| hash01(case * 1000 + i)).collect();
+            let seed = |i: u64, j: u64| hash01(case * 7919 + 13 * i + j);
+            let mut iv = Interval {
+                level: 2,
+                integrals: (0.5 + seed(0, 0), 0.5 + seed(0, 1)),
+                index: Vec::new(),
+                p: Vec::new(),
+                dq: Vec::new(),
+                omega: Vec::new(),
+            };
+            // A subset of the texels, some with dq = 0.
+            for i in (0..n).filter(|i| i % 3 != 0) {
+                iv.index.push(i as u32);
+                iv.p.push(seed(i, 2));
+                iv.dq.push(if i % 7 == 0 { 0.0 } else { seed(i, 3) - 0.5 });
+                iv.omega.push(0.01 + seed(i, 4) * 0.02);
+            }
+            let omega_all: Vec<f64> = (0..n).map(|i| 0.01 + seed(i, 5) * 0.02).collect();
+            // Texels outside the interval's support use the grid's ω of the whole set.
+            let mut w_full = omega_all.clone();
+            for (j, &i) in iv.index.iter().enumerate() {
+                w_full[i as usize] = iv.omega[j];
+            }
+            let k_mass: f64 = k.iter().zip(&w_full).map(|(a, w)| a * w).sum();
+            let e_at = |u: f64| {
+                let mut e = 0.0;
+                let mut inside = vec![false; n as usize];
+                for j in 0..iv.index.len() {
+                    let i = iv.index[j] as usize;
+                    inside[i] = true;
+                    e += (k[i] - iv.p[j] - u * iv.dq[j]).abs() * iv.omega[j];
+                }
+                for i in 0..n as usize {
+                    if !inside[i] {
+                        e += k[i] * w_full[i];
+                    }
+                }
+                e
+            };
+            let (u, e) = interval_minimum(&iv, &k, k_mass, &mut Vec::new());
+            assert!((0.0..=1.0).contains(&u), "case {case}: u = {u}");
+            assert!(
+                (e - e_at(u)).abs() < SUM_TOL,
+                "case {case}: {e} vs {}",
+                e_at(u)
+            );
+            let scan = (0..=2000)
+                .map(|j| e_at(j as f64 / 2000.0))
+                .fold(f64::INFINITY, f64::min);
+            assert!(e <= scan + SUM_TOL, "case {case}: {e} > scanned {scan}");
+            // λ of the ends of the interval.
+            assert_eq!(iv.lambda(0.0), 2.0);
+            assert_eq!(iv.lambda(1.0), 3.0);
+        }
+    }
+
+    /// On a real impulse response the exact λ(s) is at least as good as any λ of a scan in
+    /// steps of 1/64 level.
+    #[test]
+    fn calibration_lambda_beats_a_level_scan() {
+        // f64 rounding of grid sums of E ≤ 2, and of λ → u when E is recomputed at λ.
+        const SUM_TOL: f64 = 1e-12;
+        let targets = LobeTargets::new(8, &[1.0, 5.0, 40.0, 300.0]);
+        let taps = FilterKind::SqrtCos.taps();
+        let (fit, _) = calibrate_parts(&targets, &taps, Weighting::SolidAngle, false);
+        for imp in Impulse::ALL {
+            let resp =
+                ImpulseResponse::on_grid(&targets.grid, 8, imp, &taps, Weighting::SolidAngle);
+            for (j, k) in targets.targets[imp.index()].lobes.iter().enumerate() {
+                let (lambda, e) = fit[imp.index()][j];
+                let direct = resp.error(k, &targets.grid.omega, lambda);
+                assert!(
+                    (direct - e).abs() < SUM_TOL,
+                    "{imp:?} s {}: {e} vs {direct}",
+                    targets.s[j]
+                );
+                let scan = (0..=64 * 3)
+                    .map(|i| resp.error(k, &targets.grid.omega, i as f64 / 64.0))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    e <= scan + SUM_TOL,
+                    "{imp:?} s {}: {e} > {scan}",
+                    targets.s[j]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn volume_match_root_finder_finds_known_roots() {
         let r = first_root(|x| 3.0 - x, 7.0);
         assert!((r - 3.0).abs() < 1e-6);
         assert_eq!(first_root(|x| -x, 7.0), 0.0);

@@ -2,7 +2,7 @@
 //! (the plain 2×2 mean ignores that corner texels subtend less solid angle than central
 //! ones), and how large the value steps across the 12 cube edges are.
 
-use super::{build_pyramid, pad_table, FilterKind, PyramidSpec, Weighting};
+use super::{build_pyramid, pad_table, FilterKind, LevelTaps, PyramidSpec, Weighting};
 use crate::cube::{CubeMap, Face};
 use crate::Rgb;
 use serde::Serialize;
@@ -24,13 +24,13 @@ pub struct EnergyDrift {
 /// With [`Weighting::Uniform`] the shrink keeps the mean value, so the power scales with
 /// `ω(parent) / Σ ω(children)`: above 1 at a corner (the corner child is the smallest), below
 /// 1 at a face centre. With [`Weighting::SolidAngle`] the shrink conserves power exactly and
-/// only the filter's normalised weights and corner pads move it.
+/// only the filter's normalisation moves it ([module docs](super), "Energy").
 pub fn energy_drift(face_size: usize, filter: &FilterKind, weighting: Weighting) -> EnergyDrift {
     energy_drift_taps(face_size, &filter.taps(), weighting)
 }
 
 /// [`energy_drift`] for arbitrary taps (such as a fit result).
-pub fn energy_drift_taps(face_size: usize, taps: &[f32; 5], weighting: Weighting) -> EnergyDrift {
+pub fn energy_drift_taps(face_size: usize, taps: &LevelTaps, weighting: Weighting) -> EnergyDrift {
     let spec = PyramidSpec {
         taps: *taps,
         weighting,
@@ -172,10 +172,9 @@ mod tests {
     /// at the 1×1 level of 16² faces, is what the shrink alone does; a uniform filter spreads
     /// the corner texel's value evenly over neighbours that subtend more solid angle, which
     /// adds power, so the drift is at least 1.40. With solid-angle weights the shrink is exact
-    /// (previous test), and power moves only through the normalisation of the filter (a
-    /// second-order effect of the curvature of ω across a footprint) and through the corner
-    /// pads, which repeat a texel next to the cube corner: together far less than the plain
-    /// mean's, which the test asks to be at least five times smaller.
+    /// (previous test), and power moves only through the normalisation of the filter (the
+    /// curvature of ω across a footprint, module docs "Energy"), far less than the plain
+    /// mean's: the test asks it to be at least five times smaller.
     #[test]
     fn solid_angle_weighting_beats_uniform_at_the_corner() {
         let size = 16;
@@ -226,8 +225,8 @@ mod tests {
     /// the 12 edges is at most `SEAM_K` times the 95th percentile of the interior steps.
     /// `SEAM_K = 1.5`: texel centres across an edge are as far apart in angle as interior
     /// neighbours near that edge, so a seamless pyramid of a smooth map has edge steps like
-    /// interior ones (≤ 1); the margin covers the corner pads, which repeat a texel and so
-    /// slightly sharpen the steps near the corners. A seam, a face read with the wrong
+    /// interior ones (≤ 1); the margin covers the corner pads, which read a mean of the three
+    /// texels at a cube corner and so slightly change the steps near the corners. A seam, a face read with the wrong
     /// orientation, or clamping instead of gathering breaks the bound by far (checked below
     /// with a map whose faces are constants).
     const SEAM_K: f32 = 1.5;

@@ -21,22 +21,57 @@
 //!   (2x, 2y), (2x+1, 2y), (2x, 2y+1), (2x+1, 2y+1), summed in that order in `f32`: the plain
 //!   2×2 mean when uniform. With exact solid angles the parent's ω is exactly `Σ_j ω_j`, so the
 //!   shrink conserves `Σ ω c` (energy).
-//! * **filter** ([`filter`]): a seamless separable 5-tap `t_0..t_4` on each face padded by two
-//!   texels on every side, the border gathered from the neighbouring faces through
-//!   [`pad_table`] (`p(px, py)` below, padded coordinates `0..S+4`). Row pass over all `S + 4`
-//!   padded rows `py` and the `S` output columns `x`:
+//! * **filter** ([`filter`]): a seamless separable 5-tap `t_0..t_4`, the taps of the level
+//!   written ([`LevelTaps::for_level`]: one set for the paper's filters, one per level for
+//!   `fitted`), on each face padded by two texels on every side, the border gathered from the
+//!   neighbouring faces through [`pad_table`] (`p(px, py)` below, padded coordinates
+//!   `0..S+4`). Row pass over all `S + 4` padded rows `py` and the `S` output columns `x`:
 //!   `w_k = t_k · ω(p(x+k, py))`, `R(x, py) = Σ_k w_k · c(p(x+k, py))`, `W(x, py) = Σ_k w_k`;
 //!   column pass: `out(x, y) = (Σ_k t_k · R(x, y+k)) / (Σ_k t_k · W(x, y+k))`; every sum runs
-//!   over `k = 0..5` in order in `f32`, and `ω(p)` is the weight of the *source* texel. With
-//!   uniform weights this is the plain normalised separable filter. Because the border rows
-//!   are gathered before the row pass, the column pass never reads a neighbouring face's
-//!   row-filtered texels, which would be filtered along the wrong axis where that face's rows
-//!   run across the edge.
+//!   over `k = 0..5` in order in `f32`, and `c(p)`, `ω(p)` are the value and weight of the
+//!   *source* texel, except at the **corner pads** (padded positions outside the face in both
+//!   x and y). Only three faces meet at a cube corner, so the fourth quadrant of the 5×5
+//!   footprint has no texel of its own; a corner pad reads the mean of the three texels that
+//!   meet at the corner, as the seamless bilinear lookup does (see "Sampling"): the x-pad at
+//!   the clamped row, the y-pad at the clamped column and the face's corner texel, with
+//!   `c = Σ ω_i c_i / Σ ω_i`, `ω = Σ ω_i / 3`. With uniform weights this is the plain
+//!   normalised separable filter. Because the border rows are gathered
+//!   before the row pass, the column pass never reads a neighbouring face's row-filtered
+//!   texels, which would be filtered along the wrong axis where that face's rows run across
+//!   the edge.
 //! * **Storage** ([`Storage::F16`]): every level, level 0 included, is rounded per channel to
 //!   half precision (`half::f16::from_f32(v).to_f32()`, round to nearest even) once built, and
 //!   the next level is built from the rounded one, as a GPU writing `rgba16float` does. Values
 //!   beyond 65504 become infinite: callers that store bright maps in half precision scale them
 //!   first (DESIGN.md, "Numbers worth knowing").
+//!
+//! # Energy
+//!
+//! With [`Weighting::SolidAngle`] the shrink conserves power (`Σ ω c`) exactly. The filter is
+//! a normalised gather: every output is a weighted mean, so constants stay constant exactly
+//! (the white furnace), but power is conserved only as far as the footprint's weight
+//! `W(x) = Σ t_a t_b ω` matches the texel's own `ω(x)`: a source texel `j` hands on
+//! `Σ_x T_xj ω(x) / W(x)` of its power, `T_xj` the tap product of the pair (symmetric for
+//! symmetric taps). That is exactly 1 where `ω` is constant — on faces of one and two
+//! texels, where every texel has the same solid angle (tested) — and 1 to first order where
+//! `ω` is linear across the footprint; its curvature leaves the rest. At fine levels that is
+//! a fraction of a percent (`3σ²(2/S)²` near a face centre, `σ²` the taps' variance), but a
+//! 5-tap footprint at the 8² … 2² levels spans 50° and more, where `ω` is far from linear:
+//! near a face centre `ω` peaks, `W < ω`, and a light gains power; next to a cube corner the
+//! reverse. `pemlight lobes --face 128` measures the drift of a one-texel light at the 1×1
+//! level: 1.18 (box) to 1.23 (gauss) at a face centre, 0.76 (gauss) to 1.04 (box) at a cube
+//! corner, and 1.28 and 0.72 with the wider coarse levels of `fitted`. This is inherent in a constant-preserving gather on the cube's non-uniform grid;
+//! keeping both constants and power exactly would take a symmetric, doubly stochastic
+//! normalisation of each level's tap matrix (a Sinkhorn scaling), which this pyramid does not
+//! do. The plain MIP pyramid (`none`) conserves power exactly.
+//!
+//! Corner pads used to repeat the x-neighbour's texel instead of the three-texel mean. That
+//! counted the faces that are the x-neighbours of others twice and the others not at all, an
+//! orientation-dependent gain that no geometry justifies: a one-texel light on ±X kept 1.64
+//! times its power through one box filter of 1² faces, one on ±Y 0.36 times, and a
+//! face-centre light on 128² faces ended at 1.31 (+Z) or 0.98 (+Y) of its power at the 1×1
+//! level with the paper's filter. Tests now check exact conservation at one and two texels a
+//! face and equal powers for lights at equivalent places.
 //!
 //! The GPU may contract `a + b·c` into a fused multiply-add, so parity with this reference
 //! holds to a few `f32` ulps per operation, not bit for bit.
@@ -61,11 +96,13 @@ pub use calibrate::{
     LobeTargets, MAX_FIT_S,
 };
 pub use energy::{energy_drift, energy_drift_taps, seam_statistics, EnergyDrift, SeamStatistics};
-pub use filters::{FilterKind, FilterParseError, FITTED_TAPS};
-pub use fit::{fit_symmetric_taps, max_error, max_error_per_level, taps_from_ratios, FitResult};
+pub use filters::{
+    FilterKind, FilterParseError, LevelTaps, FITTED_TAPS, IDENTITY_TAPS, MAX_LEVEL_TAPS,
+};
+pub use fit::{fit_level_taps, max_error, symmetric_taps, FitOptions, FitProgress, FitResult};
 pub use pyramid::{
-    build_pems, build_pyramid, build_pyramid_per_level, check_region_map, filter, level_count,
-    mask_region, pad_table, round_to_f16, shrink, solid_angle_table, texel_weights, Pyramid,
+    build_pems, build_pyramid, check_region_map, filter, level_count, mask_region, pad_table,
+    round_to_f16, shrink, solid_angle_table, texel_weights, Pyramid,
 };
 pub use sample::{sample_bilinear_seamless, seamless_bilinear_taps};
 
@@ -80,8 +117,8 @@ pub enum Weighting {
     /// ([`energy_drift`]).
     #[serde(rename = "uniform")]
     Uniform,
-    /// `ω` = the texel's exact solid angle at its level: the shrink conserves energy exactly
-    /// and the filter nearly so.
+    /// `ω` = the texel's exact solid angle at its level: the shrink conserves energy exactly,
+    /// the filter up to its normalisation (module docs, "Energy").
     #[serde(rename = "solid-angle")]
     SolidAngle,
 }
@@ -130,9 +167,9 @@ pub enum Storage {
 /// Everything that determines a pyramid besides its level 0.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PyramidSpec {
-    /// The 5-tap filter applied after every shrink ([`FilterKind::taps`]); non-negative with a
-    /// positive sum.
-    pub taps: [f32; 5],
+    /// The 5-tap filters applied after the shrinks, per level ([`FilterKind::taps`],
+    /// [`LevelTaps::for_level`]); each set non-negative with a positive sum.
+    pub taps: LevelTaps,
     /// Texel weighting of shrink and filter.
     pub weighting: Weighting,
     /// Precision of the stored levels.
@@ -172,6 +209,9 @@ pub enum PemError {
     /// The filter fit (`pemlight lobes --fit`) could not run.
     #[error("--fit: {0}")]
     Fit(String),
+    /// A per-level tap table ([`LevelTaps::from_coarsest`]) of a bad length.
+    #[error("level taps: a table of {len} entries (expected 1 to {max})")]
+    TapTable { len: usize, max: usize },
 }
 
 /// Checks that `face_size` is a power of two of at least `min` (the PEM pyramid needs a power

@@ -116,8 +116,10 @@ pub(super) fn pad_source_index(face: Face, x: i64, y: i64, size: usize) -> u32 {
 /// neighbouring face that touches this face across the edge (one step across: the
 /// neighbour's outermost row or column; two steps: the next one), derived with exact integer
 /// arithmetic from [`Face::direction`]. Corner pads, outside in both x and y, have no true
-/// neighbour: they clamp the row into the face and then step across the left or right edge,
-/// repeating the texel of the adjacent x-pad. At `S = 1` (where two steps would leave the
+/// neighbour (they lie past a cube corner): they clamp the row into the face and then step
+/// across the left or right edge (the texel of the adjacent x-pad); [`filter`] reads them as
+/// the mean of that texel, the y-pad at the clamped column and the face's corner texel. At
+/// `S = 1` (where two steps would leave the
 /// neighbouring face) the fold stops at the neighbour's far row; every entry is a valid index
 /// for all `S ≥ 1`.
 pub fn pad_table(size: usize) -> Vec<u32> {
@@ -169,10 +171,43 @@ pub fn shrink(level: &CubeMap, weighting: Weighting) -> CubeMap {
     CubeMap { size: h, data }
 }
 
-/// The seamless separable 5-tap filter of one level (module docs, "filter"): a row pass over
-/// all `S + 4` padded rows gathered through [`pad_table`], then a column pass, each tap
-/// weighted by the source texel's ω, normalised by the summed weights. `taps` must be
-/// non-negative with a positive sum (every [`super::FilterKind`] is).
+/// The value `c` and weight `ω` the filter reads at padded position `(px, py)` of one face
+/// (`table` is that face's part of [`pad_table`], `p = S + 4`): the source texel's, except at a
+/// corner pad (outside the face in both x and y, past a cube corner, where no fourth face
+/// exists), which reads the mean of the three texels that meet at the corner, as the seamless
+/// bilinear lookup does ([module docs](super), "Sampling"): the x-pad at the clamped row (the
+/// table's entry), the y-pad at the clamped column, and the face's own corner texel, with
+/// `c = Σ ω_i c_i / Σ ω_i` and `ω = Σ ω_i / 3`, each sum in that order in `f32`.
+fn padded_sample(
+    level: &CubeMap,
+    table: &[u32],
+    w: &[f32],
+    (px, py): (usize, usize),
+) -> (Rgb, f32) {
+    let s = level.size;
+    let p = s + 2 * PAD;
+    let n = s * s;
+    let inside = |v: usize| (PAD..s + PAD).contains(&v);
+    if inside(px) || inside(py) {
+        let src = table[py * p + px] as usize;
+        return (level.data[src], w[src % n]);
+    }
+    let (cx, cy) = (px.clamp(PAD, s + PAD - 1), py.clamp(PAD, s + PAD - 1));
+    let mut num = Rgb::ZERO;
+    let mut den = 0.0f32;
+    for src in [table[py * p + px], table[py * p + cx], table[cy * p + cx]] {
+        let wi = w[src as usize % n];
+        num += wi * level.data[src as usize];
+        den += wi;
+    }
+    (num / den, den / 3.0)
+}
+
+/// The seamless separable 5-tap filter of one level (module docs, "filter"): the padded face
+/// gathered through [`pad_table`] (corner pads as [`padded_sample`] reads them), a row pass
+/// over all `S + 4` padded rows, then a column pass, each tap weighted by the sample's ω,
+/// normalised by the summed weights. `taps` must be non-negative with a positive sum (every
+/// [`super::FilterKind`]'s are).
 pub fn filter(level: &CubeMap, taps: &[f32; 5], weighting: Weighting) -> CubeMap {
     let s = level.size;
     let p = s + 2 * PAD;
@@ -180,18 +215,24 @@ pub fn filter(level: &CubeMap, taps: &[f32; 5], weighting: Weighting) -> CubeMap
     let w = texel_weights(s, weighting);
     let n = s * s;
     let mut data = vec![Rgb::ZERO; 6 * n];
+    let mut padded = vec![(Rgb::ZERO, 0.0f32); p * p];
     let mut rows = vec![Rgb::ZERO; p * s];
     let mut row_w = vec![0.0f32; p * s];
     for f in 0..6 {
         let table = &pad[f * p * p..(f + 1) * p * p];
         for py in 0..p {
+            for px in 0..p {
+                padded[py * p + px] = padded_sample(level, table, &w, (px, py));
+            }
+        }
+        for py in 0..p {
             for x in 0..s {
                 let mut r = Rgb::ZERO;
                 let mut wsum = 0.0f32;
                 for (k, &t) in taps.iter().enumerate() {
-                    let src = table[py * p + x + k] as usize;
-                    let wk = t * w[src % n];
-                    r += wk * level.data[src];
+                    let (c, omega) = padded[py * p + x + k];
+                    let wk = t * omega;
+                    r += wk * c;
                     wsum += wk;
                 }
                 rows[py * s + x] = r;
@@ -261,38 +302,22 @@ impl Pyramid {
 }
 
 /// Builds the pyramid of `level0` (module docs): level `l + 1 = filter(shrink(level l))` down
-/// to one texel per face, rounding each level to half precision first when
-/// `spec.storage` is [`Storage::F16`]. The face size should be a power of two
-/// ([`super::check_face_size`]); otherwise the levels shrink by integer halving.
+/// to one texel per face, each level filtered with its own taps
+/// ([`super::LevelTaps::for_face_size`] of the level made), rounding each level to half
+/// precision first when `spec.storage` is [`Storage::F16`]. The face size should be a power of
+/// two ([`super::check_face_size`]); otherwise the levels shrink by integer halving.
 pub fn build_pyramid(level0: &CubeMap, spec: &PyramidSpec) -> Pyramid {
-    build_pyramid_per_level(level0, &[spec.taps], spec.weighting, spec.storage)
-}
-
-/// [`build_pyramid`] with taps chosen per level: level `l ≥ 1` is filtered with
-/// `level_taps[l − 1]`, the last entry repeating for the deeper levels (one entry gives
-/// [`build_pyramid`]; none gives the identity filter). On the GPU each level is its own pass,
-/// so per-level taps cost one uniform per pass.
-pub fn build_pyramid_per_level(
-    level0: &CubeMap,
-    level_taps: &[[f32; 5]],
-    weighting: Weighting,
-    storage: Storage,
-) -> Pyramid {
     let store = |mut c: CubeMap| {
-        if storage == Storage::F16 {
+        if spec.storage == Storage::F16 {
             round_to_f16(&mut c);
         }
         c
     };
-    let identity = [0.0, 0.0, 1.0, 0.0, 0.0];
     let mut levels = vec![store(level0.clone())];
     while let Some(prev) = levels.last().filter(|l| l.size > 1) {
-        let l = levels.len();
-        let taps = level_taps
-            .get(l - 1)
-            .or(level_taps.last())
-            .unwrap_or(&identity);
-        let next = filter(&shrink(prev, weighting), taps, weighting);
+        let shrunk = shrink(prev, spec.weighting);
+        let taps = spec.taps.for_face_size(shrunk.size);
+        let next = filter(&shrunk, &taps, spec.weighting);
         levels.push(store(next));
     }
     Pyramid { levels }
@@ -356,7 +381,7 @@ pub fn build_pems(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pem::FilterKind;
+    use crate::pem::{FilterKind, LevelTaps, IDENTITY_TAPS};
 
     /// The four corners of texel `i` (a `pad_table`-style index) on the cube of half-edge `S`
     /// in half-texel units: exact integer points, shared between texels that touch.
@@ -539,11 +564,8 @@ mod tests {
                 y as f32 + 0.25,
             )
         });
-        assert_eq!(
-            filter(&cube, &FilterKind::None.taps(), Weighting::Uniform),
-            cube
-        );
-        let sa = filter(&cube, &FilterKind::None.taps(), Weighting::SolidAngle);
+        assert_eq!(filter(&cube, &IDENTITY_TAPS, Weighting::Uniform), cube);
+        let sa = filter(&cube, &IDENTITY_TAPS, Weighting::SolidAngle);
         for (a, b) in sa.data.iter().zip(&cube.data) {
             assert!(
                 ((*a - *b) / *b).abs().max_element() <= ROUNDING_TOL,
@@ -559,7 +581,7 @@ mod tests {
         const PRODUCT_TOL: f32 = 1e-7; // products of two taps ≤ 1, a few ulps
         let mut cube = CubeMap::filled(16, Rgb::ZERO);
         *cube.get_mut(Face::PosZ, 7, 9) = Rgb::ONE;
-        let taps = FilterKind::Cos.taps();
+        let taps = FilterKind::Cos.taps().single().unwrap();
         let out = filter(&cube, &taps, Weighting::Uniform);
         for dy in 0..5 {
             for dx in 0..5 {
@@ -575,6 +597,112 @@ mod tests {
         assert!((total - 1.0).abs() < 1e-5);
     }
 
+    /// Power on the coarsest faces. At one and two texels a face every texel has the same
+    /// solid angle, and each texel reads every other with the same tap weight as it is read
+    /// by it (folding over an edge is its own inverse, and a corner pad reads the three
+    /// texels around its cube corner alike), so for symmetric taps the filter is doubly
+    /// stochastic and conserves power exactly, for every texel of every face. Repeating the
+    /// x-neighbour's texel into the corner pads instead (the old rule) gave a one-texel light
+    /// on ±X 1.64 times its power on 1² faces with the box filter: the faces that are the
+    /// x-neighbours of others were counted again in their corner pads.
+    #[test]
+    fn filter_conserves_power_on_the_coarsest_faces() {
+        // f32 rounding of ≤ 25 products of taps and weights, relative.
+        const CONSERVE_TOL: f64 = 1e-6;
+        for size in [1usize, 2] {
+            for f in FilterKind::ALL {
+                for taps in f.taps().entries() {
+                    for w in [Weighting::Uniform, Weighting::SolidAngle] {
+                        for i in 0..6 * size * size {
+                            let mut cube = CubeMap::filled(size, Rgb::ZERO);
+                            cube.data[i] = Rgb::ONE;
+                            let p0 = cube.total_power()[0];
+                            let p1 = filter(&cube, taps, w).total_power()[0];
+                            assert!(
+                                (p1 / p0 - 1.0).abs() < CONSERVE_TOL,
+                                "{f} {w} S = {size} texel {i}: power ratio {}",
+                                p1 / p0
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The cube's symmetries: the 2×2 texels at the centre of any face, or the three texels
+    /// at any cube corner, are mapped onto each other by rotations and reflections of the
+    /// cube that map the texel grid onto itself, and symmetric taps are unchanged by them,
+    /// so a light there keeps the same power at every level of the pyramid whichever face or
+    /// corner it is on. The old corner rule (repeating the x-neighbour into the corner pads)
+    /// broke this: on 16² faces a centre light on +Y ended at 0.99 of its power at the 1×1
+    /// level, one on +Z at 1.22 (Gauss, solid-angle weights).
+    #[test]
+    fn lights_at_equivalent_places_keep_equal_power() {
+        // Relative f32 rounding of sums over the ≤ 1536 texels of a level.
+        const SYMMETRY_TOL: f64 = 1e-5;
+        let size = 16;
+        let h = size / 2;
+        let centre = |f: Face| -> Vec<(Face, usize, usize)> {
+            vec![(f, h - 1, h - 1), (f, h, h - 1), (f, h - 1, h), (f, h, h)]
+        };
+        let corner = |sx: f32, sy: f32, sz: f32| -> Vec<(Face, usize, usize)> {
+            // The texel of each face whose centre direction has the signs of the corner.
+            let cube = CubeMap::filled(size, Rgb::ZERO);
+            let want = Vec3::new(sx, sy, sz);
+            Face::ALL
+                .into_iter()
+                .flat_map(|f| {
+                    [(0, 0), (size - 1, 0), (0, size - 1), (size - 1, size - 1)]
+                        .map(|(x, y)| (f, x, y))
+                })
+                .filter(|&(f, x, y)| {
+                    let d = cube.texel_direction(f, x, y);
+                    (d * want).min_element() > 0.0
+                })
+                .collect()
+        };
+        let mut groups: Vec<Vec<Vec<(Face, usize, usize)>>> =
+            vec![Face::ALL.into_iter().map(centre).collect(), Vec::new()];
+        for sx in [-1.0, 1.0] {
+            for sy in [-1.0, 1.0] {
+                for sz in [-1.0, 1.0] {
+                    groups[1].push(corner(sx, sy, sz));
+                }
+            }
+        }
+        assert!(groups[1].iter().all(|g| g.len() == 3));
+        for f in [
+            FilterKind::Gauss { sigma: 1.0 },
+            FilterKind::Box,
+            FilterKind::Fitted,
+        ] {
+            for w in [Weighting::Uniform, Weighting::SolidAngle] {
+                for group in &groups {
+                    let powers: Vec<Vec<f64>> = group
+                        .iter()
+                        .map(|texels| {
+                            let mut cube = CubeMap::filled(size, Rgb::ZERO);
+                            for &(face, x, y) in texels {
+                                *cube.get_mut(face, x, y) = Rgb::ONE;
+                            }
+                            let pyr = build_pyramid(&cube, &PyramidSpec::new(&f, w));
+                            pyr.levels.iter().map(|l| l.total_power()[0]).collect()
+                        })
+                        .collect();
+                    for p in &powers[1..] {
+                        for (l, (a, b)) in p.iter().zip(&powers[0]).enumerate() {
+                            assert!(
+                                ((a - b) / b).abs() < SYMMETRY_TOL,
+                                "{f} {w} level {l}: {a} vs {b}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// A texel next to a cube edge spreads onto the neighbouring face, at the texels that
     /// `pad_table` says touch it, with the cross-edge tap weight.
     #[test]
@@ -584,7 +712,7 @@ mod tests {
         // +Z, rightmost column: its right neighbour is +X's leftmost column (direction
         // (1, −b, 1) for a = 1 on +Z is a = −1 on +X).
         *cube.get_mut(Face::PosZ, size - 1, 3) = Rgb::ONE;
-        let taps = FilterKind::Box.taps();
+        let taps = FilterKind::Box.taps().single().unwrap();
         let out = filter(&cube, &taps, Weighting::Uniform);
         let v = out.get(Face::PosX, 0, 3).x;
         // One tap across in the row pass (1/5), the centre tap in the column pass (1/5).
@@ -658,23 +786,35 @@ mod tests {
         ));
     }
 
-    /// Per-level taps: one entry is `build_pyramid`; a list applies entry `l − 1` to level `l`.
+    /// Per-level taps: each level is filtered with the entry of its face size, counted from
+    /// the 1×1 end, the finer levels with the last entry.
     #[test]
     fn per_level_taps_apply_to_their_level() {
         let cube = CubeMap::from_fn(8, |f, x, y| Rgb::splat((f.index() * 64 + y * 8 + x) as f32));
         let w = Weighting::SolidAngle;
-        let sq = FilterKind::SqrtCos.taps();
-        let spec = PyramidSpec::new(&FilterKind::SqrtCos, w);
-        assert_eq!(
-            build_pyramid_per_level(&cube, &[sq], w, Storage::F32),
-            build_pyramid(&cube, &spec)
-        );
-        let none = FilterKind::None.taps();
-        let mixed = build_pyramid_per_level(&cube, &[none, sq], w, Storage::F32);
-        assert_eq!(mixed.levels[1], filter(&shrink(&cube, w), &none, w));
-        let l2 = filter(&shrink(&mixed.levels[1], w), &sq, w);
+        let sq = FilterKind::SqrtCos.taps().single().unwrap();
+        let none = FilterKind::None.taps().single().unwrap();
+        let bx = FilterKind::Box.taps().single().unwrap();
+        // Entry 0 makes the 1×1 level, entry 1 the 2×2 level, finer ones use entry 1 too.
+        let spec = PyramidSpec {
+            taps: LevelTaps::from_coarsest(&[bx, sq]).unwrap(),
+            weighting: w,
+            storage: Storage::F32,
+        };
+        let mixed = build_pyramid(&cube, &spec);
+        let l1 = filter(&shrink(&cube, w), &sq, w);
+        assert_eq!(mixed.levels[1], l1);
+        let l2 = filter(&shrink(&l1, w), &sq, w);
         assert_eq!(mixed.levels[2], l2);
-        assert_eq!(mixed.levels[3], filter(&shrink(&l2, w), &sq, w));
+        assert_eq!(mixed.levels[3], filter(&shrink(&l2, w), &bx, w));
+        // The entries really differ in effect: with `none` at the 1×1 level the top differs.
+        let other = PyramidSpec {
+            taps: LevelTaps::from_coarsest(&[none, sq]).unwrap(),
+            ..spec
+        };
+        let alt = build_pyramid(&cube, &other);
+        assert_eq!(alt.levels[2], mixed.levels[2]);
+        assert_ne!(alt.levels[3], mixed.levels[3]);
     }
 
     /// Half-precision storage: every stored value is a half, and each level is built from
@@ -693,6 +833,7 @@ mod tests {
             weighting: Weighting::SolidAngle,
             storage: Storage::F16,
         };
+        let sq = FilterKind::SqrtCos.taps().single().unwrap();
         let pyr = build_pyramid(&cube, &spec);
         let is_half = |v: f32| half::f16::from_f32(v).to_f32() == v;
         for level in &pyr.levels {
@@ -702,11 +843,7 @@ mod tests {
                 .all(|c| is_half(c.x) && is_half(c.y) && is_half(c.z)));
         }
         for l in 0..pyr.levels.len() - 1 {
-            let mut next = filter(
-                &shrink(&pyr.levels[l], spec.weighting),
-                &spec.taps,
-                spec.weighting,
-            );
+            let mut next = filter(&shrink(&pyr.levels[l], spec.weighting), &sq, spec.weighting);
             round_to_f16(&mut next);
             assert_eq!(next, pyr.levels[l + 1], "level {}", l + 1);
         }

@@ -1293,9 +1293,7 @@ fn repaired_normals_follow_the_valid_neighbours_not_the_winding() {
     let file: Vec<Option<Vec3>> = (0..5).map(|v| (v > 0).then_some(Vec3::Y)).collect();
     let n = geometry::repair_normals(&positions, &triangles, &file);
     assert!((n[0] - Vec3::Y).length() < EPS, "{}", n[0]);
-    for v in 1..5 {
-        assert_eq!(n[v], Vec3::Y);
-    }
+    assert!(n[1..].iter().all(|&v| v == Vec3::Y));
 }
 
 #[test]

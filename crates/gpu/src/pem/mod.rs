@@ -54,7 +54,7 @@ pub use layout::{
 use crate::context::GpuContext;
 use crate::error::GpuError;
 use crate::readback::read_buffer;
-use pemlight_core::pem::{check_region_map, pad_table, texel_weights, PyramidSpec};
+use pemlight_core::pem::{check_region_map, pad_table, texel_weights, LevelTaps, PyramidSpec};
 use pemlight_core::{CubeMap, Rgb};
 use std::num::NonZeroU64;
 
@@ -146,17 +146,20 @@ pub fn pem_scale(max_abs: f32) -> f32 {
     pow2(e)
 }
 
-/// Checks `taps` as the CPU twin requires them: finite, non-negative, positive sum.
-fn check_taps(taps: &[f32; 5]) -> Result<(), GpuError> {
+/// Checks every tap set of `taps` as the CPU twin requires them: finite, non-negative,
+/// positive sum.
+fn check_taps(taps: &LevelTaps) -> Result<(), GpuError> {
     let bad = |reason: String| GpuError::InvalidInput {
         parameter: "spec.taps",
         reason,
     };
-    if let Some(t) = taps.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
-        return Err(bad(format!("{taps:?}: tap {t} is negative or not finite")));
-    }
-    if taps.iter().sum::<f32>() <= 0.0 {
-        return Err(bad(format!("{taps:?}: the taps sum to zero")));
+    for set in taps.entries() {
+        if let Some(t) = set.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
+            return Err(bad(format!("{set:?}: tap {t} is negative or not finite")));
+        }
+        if set.iter().sum::<f32>() <= 0.0 {
+            return Err(bad(format!("{set:?}: the taps sum to zero")));
+        }
     }
     Ok(())
 }
@@ -623,9 +626,12 @@ impl GpuPemSet {
         }
         let mut params = vec![0u8; self.params_stride as usize * self.layout.levels];
         for l in 0..self.layout.levels {
+            // Each level's own taps, those of its face size as on the CPU twin (entry 0 drives
+            // write_level0, which does not filter).
+            let taps = spec.taps.for_face_size(self.layout.level_size(l));
             let p = LevelParams {
-                taps: [spec.taps[0], spec.taps[1], spec.taps[2], spec.taps[3]],
-                tap4: spec.taps[4],
+                taps: [taps[0], taps[1], taps[2], taps[3]],
+                tap4: taps[4],
                 size: self.layout.level_size(l) as u32,
                 layers: self.layout.layers,
                 pad_offset: self.layout.pad_offsets[l],
@@ -894,13 +900,18 @@ mod tests {
 
     #[test]
     fn taps_are_checked_like_the_cpu_twin() {
-        assert!(check_taps(&[0.1, 0.2, 0.4, 0.2, 0.1]).is_ok());
+        let good = [0.1, 0.2, 0.4, 0.2, 0.1];
+        assert!(check_taps(&good.into()).is_ok());
         for bad in [
             [0.0; 5],
             [-0.1, 0.3, 0.6, 0.1, 0.1],
             [f32::NAN, 0.2, 0.4, 0.2, 0.1],
         ] {
-            let e = check_taps(&bad).unwrap_err();
+            let e = check_taps(&bad.into()).unwrap_err();
+            assert!(e.to_string().contains("spec.taps"), "{e}");
+            // A bad set anywhere in a per-level table is refused too.
+            let table = LevelTaps::from_coarsest(&[good, bad, good]).unwrap();
+            let e = check_taps(&table).unwrap_err();
             assert!(e.to_string().contains("spec.taps"), "{e}");
         }
     }

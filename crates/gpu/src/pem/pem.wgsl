@@ -18,8 +18,9 @@
 //   shrink:  c' = Σ_j ω_j c_j / Σ_j ω_j over (2x,2y), (2x+1,2y), (2x,2y+1), (2x+1,2y+1);
 //   rows:    w_k = t_k ω(p(x+k, py)),  R = Σ_k w_k c(p(x+k, py)),  W = Σ_k w_k;
 //   columns: out = Σ_k t_k R(x, y+k) / Σ_k t_k W(x, y+k),
-// where ω is the texel weight of the level (1, or the texel's solid angle) and p the pad
-// table of the level being written. The storage format is rgba16float here; the Rust side
+// where t are the taps of the level being written (LevelParams, one set per level), ω is the
+// texel weight of the level (1, or the texel's solid angle) and p the pad table of the level
+// being written; a corner pad reads the mean of the three texels around its cube corner. The storage format is rgba16float here; the Rust side
 // substitutes rgba32float for PemFormat::Rgba32Float and sets ROUND_TO_HALF to false.
 //
 // Half precision (Storage::F16 of the CPU twin): every texel is rounded to the nearest half,
@@ -116,6 +117,13 @@ fn shrink(layer: u32, x: u32, y: u32) -> vec3<f32> {
     return sum / weight;
 }
 
+// (x, y, face) of texel index `source` (face · S² + y · S + x) of the level written.
+fn texel_of(source: u32) -> vec3<u32> {
+    let size = params.size;
+    let texels = size * size;
+    return vec3<u32>(source % size, (source % texels) / size, source / texels);
+}
+
 @compute @workgroup_size(16, 16, 1)
 fn build_level(
     @builtin(workgroup_id) wg: vec3<u32>,
@@ -131,18 +139,39 @@ fn build_level(
     let y0 = wg.y * TILE;
     var t = array<f32, 5>(params.taps.x, params.taps.y, params.taps.z, params.taps.w, params.tap4);
 
-    // 1. Gather the shrunk padded neighbourhood through the pad table.
+    // 1. Gather the shrunk padded neighbourhood through the pad table. A corner pad (outside
+    //    the face in both x and y) lies past a cube corner, where no fourth face exists: it
+    //    holds the mean of the three texels that meet at the corner, the x-pad at the clamped
+    //    row (the table's entry), the y-pad at the clamped column and the face's corner texel,
+    //    as c = Σ ω_i c_i / Σ ω_i with weight Σ ω_i / 3 (the CPU twin's padded_sample).
     for (var i = li; i < PADDED * PADDED; i += TILE * TILE) {
         let px = x0 + i % PADDED;
         let py = y0 + i / PADDED;
         if (px < edge && py < edge) {
-            let source = pad_table[params.pad_offset + (face * edge + py) * edge + px];
-            let texels = size * size;
-            let sf = source / texels;
-            let sy = (source % texels) / size;
-            let sx = source % size;
-            let c = shrink(first_layer + sf, sx, sy);
-            padded[i] = vec4<f32>(c, weights[params.weight_dst_offset + sy * size + sx]);
+            let row = (face * edge + py) * edge;
+            let corner = (px < 2u || px >= size + 2u) && (py < 2u || py >= size + 2u);
+            if (corner) {
+                let cx = clamp(px, 2u, size + 1u);
+                let cy = clamp(py, 2u, size + 1u);
+                var sources = array<u32, 3>(
+                    pad_table[params.pad_offset + row + px],
+                    pad_table[params.pad_offset + row + cx],
+                    pad_table[params.pad_offset + (face * edge + cy) * edge + cx],
+                );
+                var sum = vec3<f32>(0.0);
+                var weight = 0.0;
+                for (var j = 0u; j < 3u; j++) {
+                    let tex = texel_of(sources[j]);
+                    let w = weights[params.weight_dst_offset + tex.y * size + tex.x];
+                    sum += w * shrink(first_layer + tex.z, tex.x, tex.y);
+                    weight += w;
+                }
+                padded[i] = vec4<f32>(sum / weight, weight / 3.0);
+            } else {
+                let tex = texel_of(pad_table[params.pad_offset + row + px]);
+                let c = shrink(first_layer + tex.z, tex.x, tex.y);
+                padded[i] = vec4<f32>(c, weights[params.weight_dst_offset + tex.y * size + tex.x]);
+            }
         }
     }
     workgroupBarrier();
