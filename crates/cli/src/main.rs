@@ -37,6 +37,9 @@ enum Command {
     Compare(cmd::compare::CompareArgs),
     /// Frame time against the number of lights, memory, PEM rebuild time.
     Bench(cmd::bench::BenchArgs),
+    /// The quality matrix: every method against the reference over scenes, environments
+    /// and glossiness; a markdown table (FLIP and relative MSE), JSON, CSV and an image grid.
+    Eval(cmd::eval::EvalArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -50,6 +53,7 @@ fn main() -> std::process::ExitCode {
         Command::Reference(a) => cmd::reference::run(a),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod common;
 pub mod compare;
+pub mod eval;
 pub mod info;
 pub mod lights;
 pub mod lobes;

@@ -678,6 +678,74 @@ impl Renderer {
     pub fn stats(&self, ctx: &GpuContext, lighting: &Lighting, frames: &[Frame]) -> RenderStats {
         RenderStats::new(ctx, self, lighting, frames)
     }
+
+    /// Replaces the material of every mesh for the next frame: `materials[i]` becomes mesh
+    /// `i`'s (one per mesh of the scene, in scene order, the ground included). Nothing else
+    /// is rebuilt: the PEMs, the lights and the shadow maps do not depend on the materials
+    /// (DESIGN.md "Pipeline"), so a quality sweep over the glossiness g reuses one renderer.
+    /// `lighting` must be the one the renderer was made with: its calibration gives the
+    /// glossy MIP level λ(g) (DESIGN.md "Glossiness → level"). A mesh's kd texture stays and
+    /// is multiplied onto the new kd, as in [`Renderer::new`].
+    ///
+    /// Errors: [`RenderError::Setting`] (`materials`) when the count differs from the
+    /// meshes'; [`RenderError::Mesh`] for a kd or ks that is not finite and non-negative or a
+    /// gloss outside [0, 1]; device errors. On error no material has changed.
+    pub fn set_materials(
+        &mut self,
+        ctx: &GpuContext,
+        lighting: &Lighting,
+        materials: &[pemlight_core::scene::Material],
+    ) -> Result<(), RenderError> {
+        if materials.len() != self.meshes.len() {
+            return Err(RenderError::Setting {
+                flag: "materials",
+                value: materials.len().to_string(),
+                reason: format!(
+                    "set_materials needs one material per mesh, and the scene has {} meshes",
+                    self.meshes.len()
+                ),
+            });
+        }
+        for (i, (m, gpu)) in materials.iter().zip(&self.meshes).enumerate() {
+            let bad = |reason: String| RenderError::Mesh {
+                index: i,
+                name: gpu.name.clone(),
+                reason: format!("set_materials: {reason}"),
+            };
+            if !(m.kd.is_finite() && m.kd.min_element() >= 0.0) {
+                return Err(bad(format!("kd {} must be finite and non-negative", m.kd)));
+            }
+            if !(m.ks.is_finite() && m.ks.min_element() >= 0.0) {
+                return Err(bad(format!("ks {} must be finite and non-negative", m.ks)));
+            }
+            if !(0.0..=1.0).contains(&m.gloss) {
+                return Err(bad(format!("gloss {} must lie in [0, 1]", m.gloss)));
+            }
+        }
+        let mut groups = Vec::with_capacity(materials.len());
+        for (i, (m, gpu)) in materials.iter().zip(&self.meshes).enumerate() {
+            // The same uniforms as `Renderer::new` writes for a mesh of this material.
+            let uniforms = MeshUniforms {
+                kd: m.kd.to_array(),
+                glossy_level: lighting.calibration.level_for_gloss(m.gloss),
+                ks: m.ks.to_array(),
+                phong_exponent: m.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
+                texture_size: gpu.kd.size,
+                has_texture: gpu.kd.present as u32,
+                _pad: 0,
+            };
+            let buffer = geometry::upload_buffer(
+                ctx,
+                &format!("mesh {i} uniforms"),
+                bytemuck::bytes_of(&uniforms),
+                wgpu::BufferUsages::UNIFORM,
+            )?;
+            // The bind group keeps the buffer alive; the old group and buffer are freed.
+            groups.push(self.shading.mesh_bind_group(ctx, i, &buffer, gpu));
+        }
+        self.mesh_groups = groups;
+        Ok(())
+    }
 }
 
 #[cfg(test)]
