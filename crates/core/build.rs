@@ -3,15 +3,6 @@
 
 use std::path::Path;
 
-/// FNV-1a, 64 bit: a stable hash with no dependency (the fingerprint is a cache key, not a
-/// security measure).
-fn fnv1a(hash: &mut u64, bytes: &[u8]) {
-    for &b in bytes {
-        *hash ^= u64::from(b);
-        *hash = hash.wrapping_mul(0x0100_0000_01b3);
-    }
-}
-
 fn main() {
     let mut files: Vec<std::path::PathBuf> = std::fs::read_dir("src/pem")
         .expect("src/pem is part of the crate")
@@ -20,12 +11,15 @@ fn main() {
         .collect();
     files.push(Path::new("src/cube.rs").to_path_buf());
     files.sort();
-    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    // The fingerprint is a cache key, not a security measure: any stable hash will do.
+    use std::hash::{Hash, Hasher};
+    let mut hasher = std::hash::DefaultHasher::new();
     for f in &files {
-        fnv1a(&mut hash, f.to_string_lossy().as_bytes());
-        fnv1a(&mut hash, &std::fs::read(f).expect("readable source"));
+        f.to_string_lossy().hash(&mut hasher);
+        std::fs::read(f).expect("readable source").hash(&mut hasher);
         println!("cargo:rerun-if-changed={}", f.display());
     }
+    let hash = hasher.finish();
     println!("cargo:rerun-if-changed=src/pem");
     println!("cargo:rustc-env=PEMLIGHT_PEM_SOURCE_HASH={hash:016x}");
 }

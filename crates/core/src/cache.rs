@@ -40,21 +40,13 @@ struct Entry<T> {
     value: T,
 }
 
-/// FNV-1a, 64 bit, for file names.
-fn fnv1a(parts: &[&str]) -> u64 {
-    let mut hash = 0xcbf2_9ce4_8422_2325u64;
-    for p in parts {
-        for &b in p.as_bytes().iter().chain(&[0xff]) {
-            hash ^= u64::from(b);
-            hash = hash.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    hash
-}
-
 /// The entry file for `(namespace, key)` in `dir`.
 pub fn entry_path(dir: &Path, namespace: &str, key: &str) -> PathBuf {
-    let h = fnv1a(&[namespace, key, SOURCE_FINGERPRINT]);
+    // A file name only: the entry stores the full key, which is what is trusted.
+    use std::hash::{Hash, Hasher};
+    let mut hasher = std::hash::DefaultHasher::new();
+    (namespace, key, SOURCE_FINGERPRINT).hash(&mut hasher);
+    let h = hasher.finish();
     dir.join(format!("{namespace}-{h:016x}.json"))
 }
 

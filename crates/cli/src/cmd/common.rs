@@ -58,15 +58,21 @@ impl EnvArgs {
 
 /// Writes `value` as pretty JSON to `path` without leaving a partial file on failure.
 pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
-    let text = serde_json::to_string_pretty(value)?;
+    let mut text = serde_json::to_string_pretty(value)?;
+    text.push('\n');
+    write_text(path, &text)
+}
+
+/// Writes `text` to `path` without leaving a partial file on failure.
+pub fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
     pemlight_core::image_io::write_atomically(path, |w| {
         use std::io::Write;
-        w.write_all(text.as_bytes())
-            .and_then(|_| w.write_all(b"\n"))
-            .map_err(|source| pemlight_core::image_io::ImageWriteError::Io {
+        w.write_all(text.as_bytes()).map_err(|source| {
+            pemlight_core::image_io::ImageWriteError::Io {
                 path: path.to_path_buf(),
                 source,
-            })
+            }
+        })
     })
     .with_context(|| format!("cannot write {}", path.display()))
 }

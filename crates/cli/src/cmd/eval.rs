@@ -53,12 +53,12 @@
 use super::bench::{
     data_dir, load_bench_scene, SceneSpec, DATA_ENV, DEFAULT_DATA_DIR, DRAGON_MESH, TEAPOT_MESH,
 };
-use super::common::write_json;
+use super::common::{write_json, write_text};
 use super::info::BackendArg;
 use anyhow::{bail, Context};
 use glam::Vec3;
 use pemlight_core::env::{load_environment, EnvOptions};
-use pemlight_core::image_io::{write_atomically, write_exr, write_png_rgb8, ImageWriteError};
+use pemlight_core::image_io::{write_exr, write_png_rgb8};
 use pemlight_core::median_cut::SplitMode;
 use pemlight_core::scene::file::{
     parse_rgb_or_scalar, parse_size, GroundDesc, MaterialDesc, MeshDesc, ScalarOr3, TransformDesc,
@@ -1543,19 +1543,6 @@ pub fn csv_rows(report: &EvalReport) -> Vec<CsvRow> {
             }
         })
         .collect()
-}
-
-/// Writes `text` to `path` atomically.
-fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
-    write_atomically(path, |w| {
-        use std::io::Write;
-        w.write_all(text.as_bytes())
-            .map_err(|source| ImageWriteError::Io {
-                path: path.to_path_buf(),
-                source,
-            })
-    })
-    .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn write_csv(path: &Path, report: &EvalReport) -> anyhow::Result<()> {

@@ -303,18 +303,16 @@ pub fn finish_mesh(
                 .collect();
             let repaired = valid.iter().filter(|v| v.is_none()).count();
             let normals = if repaired > 0 {
-                repair_normals(&positions, &triangles, &valid)
-            } else {
-                valid.into_iter().flatten().collect()
-            };
-            if repaired > 0 {
                 tracing::warn!(
                     file = %path.display(),
                     mesh = %raw.name,
                     repaired,
                     "replaced zero-length or non-finite normals by angle-weighted normals"
                 );
-            }
+                repair_normals(&positions, &triangles, &valid)
+            } else {
+                valid.into_iter().flatten().collect()
+            };
             report.normals_repaired += repaired;
             report.normals_from_file += n - repaired;
             normals

@@ -324,24 +324,10 @@ impl Renderer {
         let mut mesh_groups = Vec::with_capacity(scene.meshes.len());
         for (i, m) in scene.meshes.iter().enumerate() {
             let gpu = GpuMesh::new(ctx, i, m)?;
-            let uniforms = MeshUniforms {
-                kd: m.material.kd.to_array(),
-                glossy_level: lighting.calibration.level_for_gloss(m.material.gloss),
-                ks: m.material.ks.to_array(),
-                phong_exponent: m.material.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
-                texture_size: gpu.kd.size,
-                has_texture: gpu.kd.present as u32,
-                _pad: 0,
-            };
-            let buffer = geometry::upload_buffer(
-                ctx,
-                &format!("mesh {i} uniforms"),
-                bytemuck::bytes_of(&uniforms),
-                wgpu::BufferUsages::UNIFORM,
-            )?;
-            // The bind group keeps the buffer alive.
-            mesh_groups.push(shading.mesh_bind_group(ctx, i, &buffer, &gpu));
-            uniform_bytes += buffer.size();
+            let (group, bytes) =
+                material_bind_group(ctx, &shading, lighting, i, &m.material, &gpu)?;
+            mesh_groups.push(group);
+            uniform_bytes += bytes;
             meshes.push(gpu);
         }
 
@@ -724,28 +710,44 @@ impl Renderer {
         }
         let mut groups = Vec::with_capacity(materials.len());
         for (i, (m, gpu)) in materials.iter().zip(&self.meshes).enumerate() {
-            // The same uniforms as `Renderer::new` writes for a mesh of this material.
-            let uniforms = MeshUniforms {
-                kd: m.kd.to_array(),
-                glossy_level: lighting.calibration.level_for_gloss(m.gloss),
-                ks: m.ks.to_array(),
-                phong_exponent: m.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
-                texture_size: gpu.kd.size,
-                has_texture: gpu.kd.present as u32,
-                _pad: 0,
-            };
-            let buffer = geometry::upload_buffer(
-                ctx,
-                &format!("mesh {i} uniforms"),
-                bytemuck::bytes_of(&uniforms),
-                wgpu::BufferUsages::UNIFORM,
-            )?;
-            // The bind group keeps the buffer alive; the old group and buffer are freed.
-            groups.push(self.shading.mesh_bind_group(ctx, i, &buffer, gpu));
+            // The old group and its buffer are freed when replaced.
+            groups.push(material_bind_group(ctx, &self.shading, lighting, i, m, gpu)?.0);
         }
         self.mesh_groups = groups;
         Ok(())
     }
+}
+
+/// The uniforms of mesh `index` with `material` (its glossiness mapped to a PEM level by the
+/// set's calibration, §3.2) in a new buffer, and the bind group that keeps that buffer alive;
+/// also the buffer's size in bytes. Used by [`Renderer::new`] and [`Renderer::set_materials`].
+fn material_bind_group(
+    ctx: &GpuContext,
+    shading: &Shading,
+    lighting: &Lighting,
+    index: usize,
+    material: &pemlight_core::scene::Material,
+    gpu: &GpuMesh,
+) -> Result<(wgpu::BindGroup, u64), RenderError> {
+    let uniforms = MeshUniforms {
+        kd: material.kd.to_array(),
+        glossy_level: lighting.calibration.level_for_gloss(material.gloss),
+        ks: material.ks.to_array(),
+        phong_exponent: material.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
+        texture_size: gpu.kd.size,
+        has_texture: gpu.kd.present as u32,
+        _pad: 0,
+    };
+    let buffer = geometry::upload_buffer(
+        ctx,
+        &format!("mesh {index} uniforms"),
+        bytemuck::bytes_of(&uniforms),
+        wgpu::BufferUsages::UNIFORM,
+    )?;
+    Ok((
+        shading.mesh_bind_group(ctx, index, &buffer, gpu),
+        buffer.size(),
+    ))
 }
 
 #[cfg(test)]
