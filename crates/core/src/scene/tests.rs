@@ -1272,11 +1272,21 @@ fn fan_with_twins() -> (Vec<Vec3>, Vec<[u32; 3]>) {
 
 #[test]
 fn twin_triangles_of_opposite_winding_do_not_cancel_the_normal() {
-    let (positions, triangles) = fan_with_twins();
-    // The first occurrence of each vertex triple (+Y winding) is the one counted.
-    let n = geometry::angle_weighted_normals(&positions, &triangles);
-    for (v, n) in n.iter().enumerate() {
-        assert!((*n - Vec3::Y).length() < EPS, "vertex {v}: {n}");
+    // Vertex 0 is the right-angled corner of A (normal +Y) and of B (normal +X): counted once
+    // each, its normal is (1, 1, 0)/√2. A twin of B (opposite winding) would cancel B and
+    // leave +Y; a repeat of B (same winding) counted twice would give (2, 1, 0)/√5.
+    let positions = vec![
+        Vec3::ZERO,
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -1.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    ];
+    let (a, b) = ([0, 1, 2], [0, 3, 4]);
+    let expected = Vec3::new(1.0, 1.0, 0.0).normalize();
+    for (what, extra) in [("twin", [0, 4, 3]), ("repeat", [3, 4, 0])] {
+        let n = geometry::angle_weighted_normals(&positions, &[a, b, extra]);
+        assert!((n[0] - expected).length() < EPS, "{what}: {}", n[0]);
     }
 }
 
