@@ -14,7 +14,9 @@ pub mod env;
 pub mod image_io;
 pub mod lights_figure;
 pub mod median_cut;
+pub mod model;
 pub mod pem;
+pub mod regions;
 pub mod scene;
 pub mod tonemap;
 

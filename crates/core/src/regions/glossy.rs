@@ -1,0 +1,211 @@
+//! The glossy term of the regions method: the exact unshadowed lobe integral, shared out
+//! among the regions by their PEMs.
+//!
+//! The unshadowed glossy integral `U_s(r) = ∫ L(ω) K_s(r, ω) dω` depends on the environment
+//! and the material's exponent only, so it is *prefiltered* once per exponent into a small
+//! cube map ([`prefilter_phong`]): a direct sum of the lobe over the environment's texels,
+//! normalised by the lobe's discrete mass, so that a constant environment comes out
+//! constant to rounding. The lobe's horizon is accounted for by the factor `H_s(n·r)` of
+//! [`crate::model::horizon_fraction`] (exact for an environment that is constant over the
+//! clipped part).
+//!
+//! Visibility is per region, and the PEM pyramid is what tells, for a lobe about r, how much
+//! of it falls in each region: `w_i = PEM_i(r, λ(g))`. The pyramid's lobes are only an
+//! approximation of `K_s` (and its coarse levels do not conserve a region's power exactly),
+//! but as *shares* `w_i / Σ_j w_j` those errors largely cancel, and the total is exact:
+//!
+//! `glossy = H_s(n·r) · U_s(r) · Σ_i VIS_i w_i / Σ_i w_i`.
+//!
+//! With every VIS_i = 1 this is `H_s U_s`, the exact unshadowed term up to the horizon
+//! approximation, whatever the pyramid's filter. The mirror (g = 1) uses the environment
+//! itself for U (the texel along r, as the reference has it).
+
+use crate::cube::{face_solid_angles, Face, Rgb};
+use crate::model::Lobe;
+use crate::CubeMap;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// The smallest face of a prefiltered cube.
+pub const MIN_PREFILTER_FACE: usize = 8;
+/// Prefiltered texels per lobe width `1/√s` (radians): the face is the power of two of at
+/// least `PREFILTER_TEXELS_PER_LOBE · √s` texels (a texel of a face of R spans about 2/R
+/// radians at its centre), so that bilinear interpolation of `U_s` between texel centres
+/// stays well inside the lobe's own smoothing.
+pub const PREFILTER_TEXELS_PER_LOBE: f64 = 6.0;
+/// The lobe is summed where it exceeds this fraction of its peak: `cos^s θ > 10⁻⁴`.
+pub const LOBE_CUTOFF: f64 = 1e-4;
+/// Source texels per tile edge of the culling grid.
+const TILE: usize = 8;
+
+/// The face size of the prefiltered cube of exponent `s` from an environment of faces of
+/// `env_face` texels.
+pub fn prefilter_face(s: f64, env_face: usize) -> usize {
+    let want = (PREFILTER_TEXELS_PER_LOBE * s.max(1.0).sqrt()).ceil() as usize;
+    want.next_power_of_two()
+        .max(MIN_PREFILTER_FACE)
+        .min(env_face.max(1))
+}
+
+/// `cube` box-filtered to faces of `size` texels (a divisor of its face size), each coarse
+/// texel the solid-angle-weighted mean of the fine texels under it, so that `Σ L Ω` is kept.
+pub fn downsample(cube: &CubeMap, size: usize) -> CubeMap {
+    if size >= cube.size || size == 0 || cube.size % size != 0 {
+        return cube.clone();
+    }
+    let k = cube.size / size;
+    let sa = face_solid_angles(cube.size);
+    CubeMap::from_fn(size, |face, x, y| {
+        let (mut sum, mut w) = (Rgb::ZERO, 0.0f64);
+        for yy in y * k..(y + 1) * k {
+            for xx in x * k..(x + 1) * k {
+                let a = sa[yy * cube.size + xx];
+                sum += cube.get(face, xx, yy) * a as f32;
+                w += a;
+            }
+        }
+        sum / w as f32
+    })
+}
+
+/// A square tile of source texels with its bounding cone.
+struct Tile {
+    face: Face,
+    x0: usize,
+    y0: usize,
+    size: usize,
+    axis: Vec3,
+    /// Angular radius of the cone about `axis` that holds the tile, radians.
+    radius: f32,
+}
+
+/// `U_s(r) = ∫ L(ω) K_s(r, ω) dω` at the texel centres of a cube of
+/// [`prefilter_face`]`(s, cube.size)` texels a face (module docs). For the mirror the
+/// environment itself is returned.
+///
+/// The source is `cube` box-filtered to twice the output face (at most its own), so that a
+/// lobe spans several source texels; a source texel contributes `K_s(r, ω_t) Ω_t`, and the
+/// sum is divided by `Σ_t K_s(r, ω_t) Ω_t` (→ 1 as the texels shrink), which keeps a constant
+/// environment constant. Tiles of 8×8 source texels whose bounding cone is farther from r
+/// than the lobe's cutoff angle ([`LOBE_CUTOFF`]) are skipped.
+pub fn prefilter_phong(cube: &CubeMap, lobe: Lobe) -> CubeMap {
+    let s = match lobe {
+        Lobe::Mirror => return cube.clone(),
+        Lobe::Phong { exponent } => exponent.max(1.0),
+    };
+    let out_face = prefilter_face(s, cube.size);
+    let src = downsample(cube, (2 * out_face).min(cube.size));
+    let sa = face_solid_angles(src.size);
+    let dirs: Vec<Vec3> = Face::ALL
+        .iter()
+        .flat_map(|&f| {
+            let src = &src;
+            (0..src.size)
+                .flat_map(move |y| (0..src.size).map(move |x| src.texel_direction(f, x, y)))
+        })
+        .collect();
+    let tile = TILE.min(src.size);
+    let mut tiles = Vec::new();
+    for face in Face::ALL {
+        for y0 in (0..src.size).step_by(tile) {
+            for x0 in (0..src.size).step_by(tile) {
+                let corners = super::rect_corners(face, [x0, y0, x0 + tile, y0 + tile], src.size);
+                let axis = corners
+                    .iter()
+                    .fold(glam::DVec3::ZERO, |a, &c| a + c)
+                    .normalize();
+                let radius = corners
+                    .iter()
+                    .map(|c| c.dot(axis).clamp(-1.0, 1.0).acos())
+                    .fold(0.0, f64::max);
+                tiles.push(Tile {
+                    face,
+                    x0,
+                    y0,
+                    size: tile,
+                    axis: axis.as_vec3(),
+                    // A small margin for rounding: a tile is never skipped by mistake.
+                    radius: (radius * 1.01 + 1e-4) as f32,
+                });
+            }
+        }
+    }
+    let cutoff = LOBE_CUTOFF.powf(1.0 / s).clamp(0.0, 1.0).acos() as f32;
+    let n = src.size * src.size;
+    let out_n = out_face * out_face;
+    let data: Vec<Rgb> = (0..6 * out_n)
+        .into_par_iter()
+        .map(|i| {
+            let face = Face::ALL[i / out_n];
+            let (x, y) = ((i % out_n) % out_face, (i % out_n) / out_face);
+            let r = face
+                .direction(
+                    crate::cube::texel_centre(x, out_face),
+                    crate::cube::texel_centre(y, out_face),
+                )
+                .normalize();
+            let (mut sum, mut mass) = ([0.0f64; 3], 0.0f64);
+            for t in &tiles {
+                let reach = t.radius + cutoff;
+                if reach < std::f32::consts::PI && r.dot(t.axis) < reach.cos() {
+                    continue;
+                }
+                let base = t.face.index() * n;
+                for yy in t.y0..t.y0 + t.size {
+                    for xx in t.x0..t.x0 + t.size {
+                        let k = base + yy * src.size + xx;
+                        let c = r.dot(dirs[k]);
+                        if c <= 0.0 {
+                            continue;
+                        }
+                        let w = (c as f64).powf(s) * sa[yy * src.size + xx];
+                        let l = src.data[k];
+                        sum[0] += w * l.x as f64;
+                        sum[1] += w * l.y as f64;
+                        sum[2] += w * l.z as f64;
+                        mass += w;
+                    }
+                }
+            }
+            if mass > 0.0 {
+                Rgb::new(
+                    (sum[0] / mass) as f32,
+                    (sum[1] / mass) as f32,
+                    (sum[2] / mass) as f32,
+                )
+            } else {
+                Rgb::ZERO
+            }
+        })
+        .collect();
+    CubeMap {
+        size: out_face,
+        data,
+    }
+}
+
+/// `H_s(n·r) · U_s(r) · Σ_i VIS_i w_i / Σ_i w_i` per channel (module docs): the glossy
+/// term of the regions method before `ks`, from the unshadowed lobe `unshadowed` (already
+/// multiplied by the horizon factor) and each region's `(VIS_i, w_i)`. Where a channel's
+/// shares vanish (no region has light along the lobe) the unshadowed value is kept, which
+/// is then itself about zero. The twin of the shader's share loop.
+pub fn shared_glossy(unshadowed: Rgb, shares: impl IntoIterator<Item = (f32, Rgb)>) -> Rgb {
+    let (mut seen, mut total) = (Rgb::ZERO, Rgb::ZERO);
+    for (vis, w) in shares {
+        seen += w * vis;
+        total += w;
+    }
+    let ratio = |s: f32, t: f32| {
+        if t > 0.0 {
+            (s / t).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    };
+    unshadowed
+        * Rgb::new(
+            ratio(seen.x, total.x),
+            ratio(seen.y, total.y),
+            ratio(seen.z, total.z),
+        )
+}

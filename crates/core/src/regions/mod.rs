@@ -1,0 +1,163 @@
+//! Per-region lighting computed exactly where it can be (the renderer's default method,
+//! `--shadows regions`): what each median-cut region contributes to a surface point, apart
+//! from its visibility.
+//!
+//! # Diffuse: exact above the horizon
+//!
+//! The environment is piecewise constant over texels, and a region R is a set of texels.
+//! Its diffuse contribution at normal n is `(1/π) ∫_R L(ω) (n·ω)⁺ dω`. Where R lies wholly
+//! above n's horizon the clamp is inactive and the integral is linear in n:
+//! `n · D_R / π` with the region's *vector irradiance* `D_R = ∫_R L(ω) ω dω = Σ_t L_t Φ_t`,
+//! `Φ_t` the vector solid angle of texel t ([`polygon::vector_solid_angle`], exact). So the
+//! diffuse term needs no lookup and no approximation for such regions: three dot products
+//! per region and channel. A region wholly below contributes nothing. Whether R is above or
+//! below is decided exactly from its corners: a great-circle polygon lies in the cone of its
+//! vertices, so it is above the horizon when every corner is.
+//!
+//! For a region that straddles the horizon,
+//! `∫_R L (n·ω)⁺ = n·D_R + ∫_{R, n·ω<0} L |n·ω|`, and only the second part, the light of R
+//! below the horizon, is approximated: by the region's mean radiance `L̄_R = P_R/Ω_R` times
+//! the clipped cosine integral of its polygon towards −n ([`polygon::clipped_cosine`]),
+//! exact for a region of constant radiance. Median cut makes bright regions small, so the
+//! straddling band is narrow where the radiance varies most. [`region_diffuse`] is the twin
+//! of the shader's `region_diffuse`.
+//!
+//! # Glossy: the exact unshadowed lobe, shared out by the PEMs
+//!
+//! See [`glossy`]: the unshadowed glossy integral `U_s(r) = ∫ L K_s(r, ·)` is prefiltered
+//! per material exponent, and the PEMs give each region's share of it for the visibility.
+
+pub mod glossy;
+pub mod polygon;
+
+use crate::cube::{Face, Rgb};
+use crate::median_cut::LightSet;
+use crate::CubeMap;
+use glam::{DVec3, Vec3};
+use std::f32::consts::PI;
+
+/// What the regions method knows of one region besides its light.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionLight {
+    /// `D_R = ∫_R L_c(ω) ω dω` for the channels c = red, green, blue (module docs).
+    pub vector_irradiance: [Vec3; 3],
+    /// `L̄_R = P_R / Ω_R`, the region's mean radiance (RGB).
+    pub mean_radiance: Rgb,
+    /// The region's spherical quadrilaterals: one per face it covers (one, except for
+    /// whole-face regions of N < 6), unit corner directions in order around the rectangle.
+    pub quads: Vec<[Vec3; 4]>,
+}
+
+/// Unit corner directions of texel rectangle `[x0, y0, x1, y1]` of `face` on faces of `size`
+/// texels, in order around it.
+pub fn rect_corners(face: Face, rect: [usize; 4], size: usize) -> [DVec3; 4] {
+    let [x0, y0, x1, y1] = rect;
+    let c = |i: usize| 2.0 * i as f64 / size as f64 - 1.0;
+    [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        .map(|(x, y)| f64_direction(face, c(x), c(y)).normalize())
+}
+
+/// [`Face::direction`] in `f64`.
+fn f64_direction(face: Face, a: f64, b: f64) -> DVec3 {
+    match face {
+        Face::PosX => DVec3::new(1.0, -b, -a),
+        Face::NegX => DVec3::new(-1.0, -b, a),
+        Face::PosY => DVec3::new(a, 1.0, b),
+        Face::NegY => DVec3::new(a, -1.0, -b),
+        Face::PosZ => DVec3::new(a, -b, 1.0),
+        Face::NegZ => DVec3::new(-a, -b, -1.0),
+    }
+}
+
+/// The [`RegionLight`] of every light of `lights`, in light order, from the cube they were
+/// cut from.
+pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
+    let size = cube.size;
+    lights
+        .lights
+        .iter()
+        .map(|light| {
+            let [x0, y0, x1, y1] = light.rect;
+            let mut d = [DVec3::ZERO; 3];
+            let mut quads = Vec::with_capacity(light.faces.len());
+            for &face in &light.faces {
+                for y in y0..y1 {
+                    for x in x0..x1 {
+                        let phi = polygon::vector_solid_angle(&rect_corners(
+                            face,
+                            [x, y, x + 1, y + 1],
+                            size,
+                        ));
+                        let l = cube.get(face, x, y);
+                        d[0] += phi * l.x as f64;
+                        d[1] += phi * l.y as f64;
+                        d[2] += phi * l.z as f64;
+                    }
+                }
+                quads.push(rect_corners(face, light.rect, size).map(|c| c.as_vec3()));
+            }
+            let omega = light.solid_angle.max(f64::MIN_POSITIVE);
+            RegionLight {
+                vector_irradiance: d.map(|v| v.as_vec3()),
+                mean_radiance: Rgb::from_array(light.power.map(|p| (p / omega) as f32)),
+                quads,
+            }
+        })
+        .collect()
+}
+
+/// Where a region lies relative to the horizon of n.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// Every corner at or above: the region is wholly above.
+    Above,
+    /// No corner above: the region is wholly below.
+    Below,
+    /// Corners on both sides.
+    Straddles,
+}
+
+/// The side of `quads` relative to the horizon of `n`.
+pub fn side(quads: &[[Vec3; 4]], n: Vec3) -> Side {
+    let (mut above, mut below) = (false, false);
+    for q in quads {
+        for c in q {
+            if n.dot(*c) > 0.0 {
+                above = true;
+            } else if n.dot(*c) < 0.0 {
+                below = true;
+            }
+        }
+    }
+    match (above, below) {
+        (true, false) => Side::Above,
+        (false, _) => Side::Below,
+        (true, true) => Side::Straddles,
+    }
+}
+
+/// The diffuse contribution of `region` at unit normal `n`, `(1/π) ∫_R L (n·ω)⁺ dω`, exact
+/// for a region above the horizon (module docs); the twin of `region_diffuse` in the
+/// renderer's `shade.wgsl`.
+pub fn region_diffuse(region: &RegionLight, n: Vec3) -> Rgb {
+    let d = Rgb::new(
+        n.dot(region.vector_irradiance[0]),
+        n.dot(region.vector_irradiance[1]),
+        n.dot(region.vector_irradiance[2]),
+    );
+    match side(&region.quads, n) {
+        Side::Below => Rgb::ZERO,
+        Side::Above => d.max(Rgb::ZERO) / PI,
+        Side::Straddles => {
+            let below: f32 = region
+                .quads
+                .iter()
+                .map(|q| polygon::clipped_cosine(q, -n))
+                .sum();
+            (d + region.mean_radiance * below).max(Rgb::ZERO) / PI
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
