@@ -115,9 +115,15 @@ pub struct SceneArgs {
     /// No ground plane.
     #[arg(long, overrides_with = "ground")]
     pub no_ground: bool,
-    /// Visibility: `pem` (the paper), `none`, `ao` (ambient occlusion), `lights`.
+    /// Lighting and visibility: `regions` (the default: exact per-region lighting, see the
+    /// README), `paper` (the paper's PEM pipeline; also `pem`), `none` (unshadowed PEMs),
+    /// `ao` (PEMs times ambient occlusion), `lights` (N directional lights).
     #[arg(long, value_name = "MODE", value_parser = parse_shadow_mode)]
     pub shadows: Option<ShadowMode>,
+    /// Ignore visibility: every region fully visible (the unshadowed image of the same
+    /// mode; with `reference`, the exact unshadowed image of the shading model).
+    #[arg(long)]
+    pub no_visibility: bool,
     /// Shadow-map size, texels per side.
     #[arg(long, value_name = "N")]
     pub shadow_map: Option<u32>,
@@ -189,6 +195,7 @@ impl SceneArgs {
             fov_y_deg: self.fov,
             ground: pair(self.ground, self.no_ground),
             shadows: self.shadows,
+            visibility: self.no_visibility.then_some(false),
             shadow_map_size: self.shadow_map,
             shadow_format: self.shadow_format,
             blur: pair(self.blur, self.no_blur),

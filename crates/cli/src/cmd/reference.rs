@@ -148,6 +148,7 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
         threads: args.threads,
         show_background: settings.background,
         strategy: args.strategy.into(),
+        visibility: settings.shadows.visibility,
     };
     let rows = scene.camera.height as u64;
     let bar = if args.quiet {

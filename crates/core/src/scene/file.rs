@@ -304,8 +304,10 @@ pub struct RenderDesc {
 #[derive(Clone, Copy, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShadowDesc {
-    /// Visibility mode.
+    /// Lighting and visibility mode.
     pub mode: Option<ShadowMode>,
+    /// Apply the shadow maps (`false`: every region fully visible).
+    pub visibility: Option<bool>,
     /// Shadow-map size, texels.
     pub map_size: Option<u32>,
     /// Moment format.
@@ -432,6 +434,8 @@ pub struct Overrides {
     pub ground: Option<bool>,
     /// `--shadows`.
     pub shadows: Option<ShadowMode>,
+    /// `--no-visibility` (`Some(false)`).
+    pub visibility: Option<bool>,
     /// `--shadow-map`.
     pub shadow_map_size: Option<u32>,
     /// `--shadow-format`.
@@ -621,6 +625,7 @@ fn resolve_settings(
         filter: o.filter.or(r.filter).unwrap_or(d.filter),
         shadows: super::settings::ShadowSettings {
             mode: o.shadows.or(s.mode).unwrap_or(ds.mode),
+            visibility: o.visibility.or(s.visibility).unwrap_or(ds.visibility),
             map_size,
             format: o.shadow_format.or(s.format).unwrap_or(ds.format),
             blur: o.blur.or(s.blur).unwrap_or(ds.blur),

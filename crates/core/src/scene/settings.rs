@@ -19,14 +19,21 @@ pub const DEFAULT_BLEED_REDUCTION: f32 = 0.2;
 /// "Performance": "12 PEMs and their corresponding shadow maps per pass").
 pub const DEFAULT_PEMS_PER_PASS: usize = 12;
 
-/// Which visibility the real-time renderer applies (`--shadows`).
+/// How the real-time renderer lights and shadows each region (`--shadows`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShadowMode {
-    /// The paper: one variance shadow map per region, blurred by the region's solid angle,
-    /// weighting that region's PEM (`c = Σ_i VIS_i · PEM_i`).
+    /// The default: each region's light computed exactly where it can be
+    /// ([`crate::regions`]): the diffuse term from the region's vector irradiance, the
+    /// glossy term as the exact unshadowed lobe shared out among the regions by their PEMs;
+    /// each region weighted by its variance shadow map.
     #[default]
-    Pem,
+    Regions,
+    /// The paper's pipeline exactly: one variance shadow map per region, blurred by the
+    /// region's solid angle, weighting that region's PEM looked up at the diffuse and the
+    /// glossy level (`c = Σ_i VIS_i · PEM_i`). Also accepted as `pem`.
+    #[serde(alias = "pem")]
+    Paper,
     /// No visibility: every PEM unshadowed (plain image-based lighting).
     None,
     /// One direction-independent visibility (ambient occlusion) scaling the unshadowed
@@ -35,6 +42,13 @@ pub enum ShadowMode {
     /// The N region lights as directional lights (power, direction) with their shadow maps,
     /// without PEMs: the classic many-lights approximation.
     Lights,
+}
+
+impl ShadowMode {
+    /// Whether the mode reads the per-region shadow maps.
+    pub fn uses_shadow_maps(self) -> bool {
+        !matches!(self, ShadowMode::None)
+    }
 }
 
 /// Texel format of the variance shadow maps (`--shadow-format`): the two moments
@@ -64,8 +78,11 @@ pub enum RenderMode {
 /// Shadow settings (`[shadows]` in a scene file).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadowSettings {
-    /// Visibility mode; default [`ShadowMode::Pem`].
+    /// Lighting and visibility mode; default [`ShadowMode::Regions`].
     pub mode: ShadowMode,
+    /// Apply the shadow maps (`--no-visibility` turns them off: every region fully visible,
+    /// to measure a mode's lighting error apart from its visibility error); default on.
+    pub visibility: bool,
     /// Shadow-map size per side in texels, 16..=16384; default [`DEFAULT_SHADOW_MAP_SIZE`].
     pub map_size: u32,
     /// Moment format; default [`ShadowFormat::Rg32f`].
@@ -82,7 +99,8 @@ pub struct ShadowSettings {
 impl Default for ShadowSettings {
     fn default() -> Self {
         ShadowSettings {
-            mode: ShadowMode::Pem,
+            mode: ShadowMode::Regions,
+            visibility: true,
             map_size: DEFAULT_SHADOW_MAP_SIZE,
             format: ShadowFormat::Rg32f,
             blur: true,

@@ -898,7 +898,7 @@ fn overrides_win_over_the_file() {
         lights: Some(8),
         split: Some(SplitMode::Global),
         filter: Some(FilterKind::SqrtCos),
-        shadows: Some(ShadowMode::Pem),
+        shadows: Some(ShadowMode::Paper),
         mode: Some(RenderMode::PaperMultipass),
         ground: Some(false),
         ..Overrides::default()
@@ -923,7 +923,7 @@ fn overrides_win_over_the_file() {
     );
     assert_eq!(
         (r.shadows.mode, r.mode),
-        (ShadowMode::Pem, RenderMode::PaperMultipass)
+        (ShadowMode::Paper, RenderMode::PaperMultipass)
     );
     assert_eq!(
         r.shadows.format,

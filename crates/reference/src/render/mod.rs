@@ -79,6 +79,10 @@ pub struct ReferenceSettings {
     pub show_background: bool,
     /// Sampling strategies.
     pub strategy: Strategy,
+    /// Trace shadow rays (binary visibility V); `false` renders the unshadowed image of the
+    /// same shading model (V ≡ 1), which separates a real-time method's lighting error from
+    /// its visibility error (`--no-visibility`).
+    pub visibility: bool,
 }
 
 impl Default for ReferenceSettings {
@@ -89,6 +93,7 @@ impl Default for ReferenceSettings {
             threads: 0,
             show_background: true,
             strategy: Strategy::Mis,
+            visibility: true,
         }
     }
 }
@@ -427,8 +432,8 @@ impl<'a> Renderer<'a> {
     /// Whether direction `w` is unoccluded from the surface point (a shadow ray to the
     /// distant environment, started off the surface).
     #[inline]
-    fn visible(&self, s: &Surface, w: Vec3) -> bool {
-        !self.accel.occluded(offset_origin(s.p, s.ng, w), w, 0.0)
+    fn visible(&self, s: &Surface, w: Vec3, settings: &ReferenceSettings) -> bool {
+        !settings.visibility || !self.accel.occluded(offset_origin(s.p, s.ng, w), w, 0.0)
     }
 
     /// The shading frame at a primary hit seen along `d`.
@@ -487,8 +492,8 @@ impl<'a> Renderer<'a> {
         let mut mirror = Vec3::ZERO;
         let is_mirror = s.gloss >= 1.0;
         if is_mirror && s.ks.max_element() > 0.0 && s.n.dot(s.r) > 0.0 {
-            out.shadow_rays += 1;
-            if self.visible(&s, s.r) {
+            out.shadow_rays += settings.visibility as u64;
+            if self.visible(&s, s.r, settings) {
                 mirror = s.ks * self.radiance(s.r);
             }
         }
@@ -497,7 +502,7 @@ impl<'a> Renderer<'a> {
         let mut sum = [0.0f64; 3];
         let mut sum_sq = [0.0f64; 3];
         for _ in 0..settings.spp {
-            let f = self.sample(&s, is_mirror, settings.strategy, &mut rng, &mut out);
+            let f = self.sample(&s, is_mirror, settings, &mut rng, &mut out);
             for c in 0..3 {
                 let x = f[c] as f64;
                 sum[c] += x;
@@ -523,7 +528,7 @@ impl<'a> Renderer<'a> {
         &self,
         s: &Surface,
         is_mirror: bool,
-        strategy: Strategy,
+        settings: &ReferenceSettings,
         rng: &mut Pcg32,
         out: &mut PixelOut,
     ) -> Vec3 {
@@ -532,7 +537,8 @@ impl<'a> Renderer<'a> {
         if !diffuse && !glossy {
             return Vec3::ZERO;
         }
-        let exponent = 1.0 / (1.0 - s.gloss);
+        let exponent = pemlight_core::model::Lobe::from_gloss(s.gloss).exponent() as f32;
+        let strategy = settings.strategy;
         let mis = strategy == Strategy::Mis;
         let mut f = Vec3::ZERO;
 
@@ -554,8 +560,8 @@ impl<'a> Renderer<'a> {
                     lobe += s.ks * (pp * wt);
                 }
                 if lobe != Vec3::ZERO {
-                    out.shadow_rays += 1;
-                    if self.visible(s, w) {
+                    out.shadow_rays += settings.visibility as u64;
+                    if self.visible(s, w, settings) {
                         f += le * lobe / pe;
                     }
                 }
@@ -573,8 +579,8 @@ impl<'a> Renderer<'a> {
                     } else {
                         1.0
                     };
-                    out.shadow_rays += 1;
-                    if self.visible(s, w) {
+                    out.shadow_rays += settings.visibility as u64;
+                    if self.visible(s, w, settings) {
                         f += le * s.kd * wt;
                     }
                 }
@@ -590,8 +596,8 @@ impl<'a> Renderer<'a> {
                     } else {
                         1.0
                     };
-                    out.shadow_rays += 1;
-                    if self.visible(s, w) {
+                    out.shadow_rays += settings.visibility as u64;
+                    if self.visible(s, w, settings) {
                         f += le * s.ks * wt;
                     }
                 }

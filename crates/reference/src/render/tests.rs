@@ -102,6 +102,7 @@ fn settings(spp: u32, strategy: Strategy) -> ReferenceSettings {
         threads: 0,
         show_background: true,
         strategy,
+        visibility: true,
     }
 }
 
@@ -482,6 +483,30 @@ fn occluder_casts_a_black_shadow() {
     }
     assert!(shadowed >= 30, "only {shadowed} fully shadowed pixels");
     check(&out, &lit, true, "lit around the occluder");
+
+    // Without visibility (`--no-visibility`) the shadow is gone: every ground pixel, under
+    // the occluder or not, is the unshadowed value on paper, and no shadow ray is traced.
+    let open = render(
+        &s,
+        &env,
+        &ReferenceSettings {
+            visibility: false,
+            ..settings(64, Strategy::Mis)
+        },
+    )
+    .unwrap();
+    let e = kd * l0 * (phi.y as f32 / std::f32::consts::PI);
+    let all: Vec<Expect> = hit_pixels(&open)
+        .filter(|&k| open.aovs.position.data[k].y < 0.5)
+        .map(|k| Expect {
+            pixel: k,
+            lo: e,
+            hi: e,
+        })
+        .collect();
+    assert!(all.len() > shadowed, "{} ground pixels", all.len());
+    check(&open, &all, true, "unshadowed ground");
+    assert_eq!(open.stats.shadow_rays, 0);
 }
 
 /// The same seed gives a bit-identical image (and AOVs) on any number of threads; another
