@@ -77,7 +77,7 @@ fn bench_shadow_map_strategies() {
     let lighting = lighting(&ctx, pemlight_core::env::default_environment(128), n);
     let options = RendererOptions {
         shadows: ShadowSettings {
-            mode: ShadowMode::Pem,
+            mode: ShadowMode::Paper,
             map_size: map,
             ..ShadowSettings::default()
         },

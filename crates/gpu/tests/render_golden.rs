@@ -140,7 +140,7 @@ fn golden_images_match() {
     let lighting = lighting(&ctx, test_environment(), 24);
     let s = golden_scene();
     for (name, mode, render_mode) in [
-        ("render_pem", ShadowMode::Pem, RenderMode::Single),
+        ("render_pem", ShadowMode::Paper, RenderMode::Single),
         ("render_none", ShadowMode::None, RenderMode::Single),
         ("render_ao", ShadowMode::Ao, RenderMode::Single),
         ("render_lights", ShadowMode::Lights, RenderMode::Single),

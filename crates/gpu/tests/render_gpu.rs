@@ -80,7 +80,7 @@ fn white_furnace_sphere_gives_kd_and_at_most_ks() {
             cam,
         );
         let cover = coverage(&s);
-        for mode in [ShadowMode::None, ShadowMode::Pem] {
+        for mode in [ShadowMode::None, ShadowMode::Paper] {
             let frame = render(&ctx, &s, &lighting, options(mode));
             let img = &frame.image;
             let mut hits = 0;
@@ -303,9 +303,9 @@ fn occluder_removes_its_regions_share_and_blur_softens_the_edge() {
         ..options(mode)
     };
     let none = render(&ctx, &s, &lighting, hard(ShadowMode::None)).image;
-    let pem = render(&ctx, &s, &lighting, hard(ShadowMode::Pem)).image;
+    let pem = render(&ctx, &s, &lighting, hard(ShadowMode::Paper)).image;
     let lights = render(&ctx, &s, &lighting, hard(ShadowMode::Lights)).image;
-    let soft = render(&ctx, &s, &lighting, options(ShadowMode::Pem)).image;
+    let soft = render(&ctx, &s, &lighting, options(ShadowMode::Paper)).image;
 
     // The +Y region's diffuse share at the ground, by the CPU twin of the lookup.
     let pyramids = read_pyramids(&ctx, &lighting.pems).unwrap();
@@ -400,7 +400,7 @@ fn baselines_differ_from_pem_where_they_should() {
         ..options(mode)
     };
     let none = render(&ctx, &s, &lighting, hard(ShadowMode::None)).image;
-    let pem = render(&ctx, &s, &lighting, hard(ShadowMode::Pem)).image;
+    let pem = render(&ctx, &s, &lighting, hard(ShadowMode::Paper)).image;
     let ao = render(&ctx, &s, &lighting, hard(ShadowMode::Ao)).image;
     let lights = render(&ctx, &s, &lighting, hard(ShadowMode::Lights)).image;
     let (mut umbra, mut lit) = (0, 0);
@@ -446,7 +446,7 @@ fn moments_blur_matches_its_cpu_twin() {
     let lighting = lighting(&ctx, test_environment(), 12);
     let s = sphere_on_ground();
     for format in [ShadowFormat::Rg32f, ShadowFormat::Rg16f] {
-        let mut o = options(ShadowMode::Pem);
+        let mut o = options(ShadowMode::Paper);
         // A wide blur sends some lights to coarser levels (64² maps: down to 8²).
         o.shadows.blur_scale = 4.0;
         o.shadows.format = format;
@@ -515,10 +515,10 @@ fn paper_multipass_adds_up_to_the_single_pass() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, test_environment(), 30);
     let s = sphere_on_ground();
-    let single = render(&ctx, &s, &lighting, options(ShadowMode::Pem));
+    let single = render(&ctx, &s, &lighting, options(ShadowMode::Paper));
     let multi_options = RendererOptions {
         mode: RenderMode::PaperMultipass,
-        ..options(ShadowMode::Pem)
+        ..options(ShadowMode::Paper)
     };
     let multi = render(&ctx, &s, &lighting, multi_options);
     let shading = |f: &Frame| {
@@ -552,7 +552,7 @@ fn shadow_strategies_render_the_same_picture() {
     for strategy in ShadowStrategy::ALL {
         let o = RendererOptions {
             strategy,
-            ..options(ShadowMode::Pem)
+            ..options(ShadowMode::Paper)
         };
         frames.push(render(&ctx, &s, &lighting, o));
     }
@@ -594,13 +594,13 @@ fn update_mesh_equals_building_the_deformed_scene() {
     };
     let s0 = small(pemlight_core::scene::default_scene(0.0));
     let s1 = small(pemlight_core::scene::default_scene(1.0));
-    let mut renderer = Renderer::new(&ctx, &s0, &lighting, options(ShadowMode::Pem)).unwrap();
+    let mut renderer = Renderer::new(&ctx, &s0, &lighting, options(ShadowMode::Paper)).unwrap();
     let f0 = renderer.render(&ctx).unwrap();
     for (i, m) in s1.meshes.iter().enumerate() {
         renderer.update_mesh(i, &m.positions, &m.normals).unwrap();
     }
     let f1 = renderer.render(&ctx).unwrap();
-    let direct = render(&ctx, &s1, &lighting, options(ShadowMode::Pem));
+    let direct = render(&ctx, &s1, &lighting, options(ShadowMode::Paper));
     assert_ne!(f0.image, f1.image, "the default scene deforms");
     assert_eq!(f1.image, direct.image, "updating equals rebuilding");
 }
@@ -610,10 +610,10 @@ fn output_is_deterministic() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, test_environment(), 12);
     let s = sphere_on_ground();
-    let mut renderer = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap();
+    let mut renderer = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Paper)).unwrap();
     let a = renderer.render(&ctx).unwrap().image;
     let b = renderer.render(&ctx).unwrap().image;
-    let c = render(&ctx, &s, &lighting, options(ShadowMode::Pem)).image;
+    let c = render(&ctx, &s, &lighting, options(ShadowMode::Paper)).image;
     assert_eq!(a, b, "same renderer, two frames");
     assert_eq!(a, c, "a second renderer");
     assert!(a.data.iter().all(|p| p.is_finite()));
@@ -624,7 +624,7 @@ fn stats_report_passes_and_memory() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, test_environment(), 12);
     let s = sphere_on_ground();
-    let mut renderer = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap();
+    let mut renderer = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Paper)).unwrap();
     let frames = vec![
         renderer.render(&ctx).unwrap(),
         renderer.render(&ctx).unwrap(),

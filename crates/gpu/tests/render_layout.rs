@@ -5,7 +5,11 @@
 mod common;
 
 use common::check_layout;
-use pemlight_gpu::render::shade::{FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADE_WGSL};
+use pemlight_gpu::render::regions::{GpuRegion, GLOSSY_MIRROR, GLOSSY_NONE, GLOSSY_PHONG};
+use pemlight_gpu::render::shade::{
+    FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADE_WGSL, SHADOW_MODE_AO,
+    SHADOW_MODE_LIGHTS, SHADOW_MODE_NONE, SHADOW_MODE_PAPER, SHADOW_MODE_REGIONS,
+};
 use pemlight_gpu::render::shadow::{
     BlurBatch, BlurLight, ShadowView, BLUR_WGSL, MAX_BLUR_RADIUS, SHADOW_WGSL,
 };
@@ -34,6 +38,10 @@ fn shade_structs_match_their_rust_twins() {
             depth_bias,
             shadow_map_size,
             env_face_size,
+            visibility,
+            _pad0,
+            _pad1,
+            _pad2,
         ]
     );
     let light = check_layout!(
@@ -59,8 +67,19 @@ fn shade_structs_match_their_rust_twins() {
             phong_exponent,
             texture_size,
             has_texture,
-            _pad
+            glossy_kind,
+            glossy_scale,
+            _pad0,
+            _pad1,
+            _pad2,
+            horizon
         ]
+    );
+    let region = check_layout!(
+        module,
+        "GpuRegion",
+        GpuRegion,
+        [red, green, blue, cone, first_quad, quad_count, _pad0, _pad1]
     );
     let range = check_layout!(
         module,
@@ -68,7 +87,30 @@ fn shade_structs_match_their_rust_twins() {
         PassRange,
         [first_light, light_count, _pad0, _pad1]
     );
-    common::assert_bound_structs_checked(&module, &[frame, light, mesh, range]);
+    common::assert_bound_structs_checked(&module, &[frame, light, mesh, range, region]);
+}
+
+/// The mode and glossy-kind codes the Rust side writes are the ones `shade.wgsl` tests for,
+/// and the horizon table has the length the shader interpolates over.
+#[test]
+fn shade_codes_match_the_rust_side() {
+    let module = common::validate("shade.wgsl", SHADE_WGSL);
+    for (name, value) in [
+        ("MODE_PAPER", SHADOW_MODE_PAPER),
+        ("MODE_NONE", SHADOW_MODE_NONE),
+        ("MODE_AO", SHADOW_MODE_AO),
+        ("MODE_LIGHTS", SHADOW_MODE_LIGHTS),
+        ("MODE_REGIONS", SHADOW_MODE_REGIONS),
+        ("GLOSSY_NONE", GLOSSY_NONE),
+        ("GLOSSY_PHONG", GLOSSY_PHONG),
+        ("GLOSSY_MIRROR", GLOSSY_MIRROR),
+        (
+            "HORIZON_TABLE_LEN",
+            pemlight_core::model::HORIZON_TABLE_LEN as u32,
+        ),
+    ] {
+        assert_eq!(common::wgsl_u32_const(&module, name), value, "{name}");
+    }
 }
 
 #[test]

@@ -65,7 +65,7 @@ fn zero_size_image_names_the_size_flag() {
         &ctx,
         &sphere_scene(0, 10),
         &lighting,
-        options(ShadowMode::Pem),
+        options(ShadowMode::Paper),
     )
     .unwrap_err();
     assert!(matches!(err, RenderError::ImageSize { .. }), "{err:?}");
@@ -93,9 +93,9 @@ fn shadow_map_beyond_the_device_names_its_flag() {
         let o = RendererOptions {
             shadows: ShadowSettings {
                 map_size: size,
-                ..options(ShadowMode::Pem).shadows
+                ..options(ShadowMode::Paper).shadows
             },
-            ..options(ShadowMode::Pem)
+            ..options(ShadowMode::Paper)
         };
         let err = Renderer::new(&ctx, &sphere_scene(8, 8), &lighting, o).unwrap_err();
         assert!(
@@ -111,7 +111,7 @@ fn empty_scene_is_refused() {
     let lighting = small_lighting(&ctx);
     let mut s = sphere_scene(8, 8);
     s.meshes[0].indices.clear();
-    let err = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap_err();
+    let err = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Paper)).unwrap_err();
     assert!(
         matches!(err, RenderError::EmptyScene { meshes: 1 }),
         "{err:?}"
@@ -123,7 +123,7 @@ fn update_mesh_refuses_what_does_not_fit_the_mesh() {
     let Some(ctx) = ctx() else { return };
     let lighting = small_lighting(&ctx);
     let s = sphere_scene(8, 8);
-    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap();
+    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Paper)).unwrap();
     let m = &s.meshes[0];
     let err = r.update_mesh(1, &m.positions, &m.normals).unwrap_err();
     assert!(

@@ -51,7 +51,7 @@ fn glossy() -> Material {
 fn new_materials_give_the_frame_of_a_renderer_built_with_them() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, test_environment(), LIGHTS);
-    for mode in [ShadowMode::Pem, ShadowMode::Lights] {
+    for mode in [ShadowMode::Paper, ShadowMode::Lights] {
         let before = sphere_on_ground(matte());
         let after = sphere_on_ground(glossy());
         let mut swapped = Renderer::new(&ctx, &before, &lighting, options(mode)).unwrap();
@@ -93,7 +93,7 @@ fn bad_materials_are_refused_and_change_nothing() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, test_environment(), LIGHTS);
     let s = sphere_on_ground(glossy());
-    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Pem)).unwrap();
+    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Paper)).unwrap();
     let first = r.render(&ctx).unwrap().image;
 
     let e = r.set_materials(&ctx, &lighting, &[matte()]).unwrap_err();

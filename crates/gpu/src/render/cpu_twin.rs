@@ -30,6 +30,58 @@ pub fn chebyshev(moments: [f32; 2], z: f32, min_variance: f32, bleed: f32) -> f3
     ((p - bleed) / (1.0 - bleed)).clamp(0.0, 1.0)
 }
 
+/// What [`contact_visibility`] needs of a light besides its two moment lookups.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactParams {
+    /// World-space depth range of the light's view (metres per unit of [0, 1] depth).
+    pub depth_range: f32,
+    /// Penumbra σ per metre of blocker-to-receiver distance (world units).
+    pub slope: f32,
+    /// World-space σ the fine moments were blurred with.
+    pub sigma_fine: f32,
+    /// World-space σ the wide moments were blurred with.
+    pub sigma_wide: f32,
+    /// Smallest variance of the test.
+    pub min_variance: f32,
+    /// Light-bleeding reduction.
+    pub bleed: f32,
+}
+
+/// Mean depth of the blockers in a moments window, for a receiver at depth `z` behind the
+/// window's mean: the window's unblocked fraction is estimated by Chebyshev's bound p (its
+/// lit samples taken at the receiver's depth), so `μ = p·z + (1 − p)·z_b` gives
+/// `z_b = (μ − p z)/(1 − p)` (Yang et al. 2010, variance soft shadow mapping). `None` when the
+/// receiver is not behind the window's mean (no blocker seen).
+pub fn blocker_depth(moments: [f32; 2], z: f32, min_variance: f32) -> Option<f32> {
+    let [mu, m2] = moments;
+    if z <= mu {
+        return None;
+    }
+    let variance = (m2 - mu * mu).max(min_variance);
+    let d = z - mu;
+    let p = variance / (variance + d * d);
+    Some(((mu - p * z) / (1.0 - p).max(1e-4)).min(z))
+}
+
+/// The contact-hardening visibility of `shade.wgsl`'s `contact_visibility`: the penumbra a
+/// region's light can cast grows with the distance from the receiver to its blockers
+/// (`σ = slope · d`), so the test blends the tests of the finely and the widely blurred
+/// moments by where σ lies between their blurs. The blockers' depth comes from the wide
+/// window (else the fine one); without a blocker the point is lit.
+pub fn contact_visibility(fine: [f32; 2], wide: [f32; 2], z: f32, c: &ContactParams) -> f32 {
+    let Some(zb) =
+        blocker_depth(wide, z, c.min_variance).or_else(|| blocker_depth(fine, z, c.min_variance))
+    else {
+        return 1.0;
+    };
+    let sigma = (z - zb).max(0.0) * c.depth_range * c.slope;
+    let span = (c.sigma_wide - c.sigma_fine).max(1e-9);
+    let t = ((sigma - c.sigma_fine) / span).clamp(0.0, 1.0);
+    let a = chebyshev(fine, z, c.min_variance, c.bleed);
+    let b = chebyshev(wide, z, c.min_variance, c.bleed);
+    a + t * (b - a)
+}
+
 /// The shading normal and reflected direction of `fs_shade`: `n` normalised and flipped
 /// towards the viewer where `n·v < 0`, and `r = reflect(−v, n) = 2(n·v)n − v`.
 pub fn shading_frame(normal: Vec3, v: Vec3) -> (Vec3, Vec3) {
@@ -58,6 +110,46 @@ pub fn shade_unshadowed(
     for p in pems {
         diffuse += p.sample(n, diffuse_level);
         glossy += p.sample(r, glossy_level);
+    }
+    kd * diffuse + material.ks * glossy
+}
+
+/// The unshadowed regions method of `fs_shade` (`--shadows regions --no-visibility`):
+/// `kd · Σ_i D_i(n) + ks · H_s(n·r) U_s(r) · Σ_i w_i / Σ_i w_i` (module docs of
+/// [`pemlight_core::regions`]), with `prefiltered` the material's `U_s` (unused for the
+/// mirror, which reads `env` along r) and `pems` the unscaled pyramids for the shares.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_regions_unshadowed(
+    regions: &[pemlight_core::regions::RegionLight],
+    pems: &[Pyramid],
+    prefiltered: &pemlight_core::CubeMap,
+    env: &pemlight_core::CubeMap,
+    normal: Vec3,
+    v: Vec3,
+    kd: Rgb,
+    material: &Material,
+    glossy_level: f32,
+) -> Rgb {
+    use pemlight_core::model::{HorizonTable, Lobe};
+    let (n, r) = shading_frame(normal, v);
+    let diffuse: Rgb = regions
+        .iter()
+        .map(|reg| pemlight_core::regions::region_diffuse(reg, n))
+        .sum();
+    let mut glossy = Rgb::ZERO;
+    if material.ks.max_element() > 0.0 {
+        let lobe = Lobe::from_gloss(material.gloss);
+        let u = match lobe {
+            Lobe::Mirror => env.sample_nearest(r),
+            Lobe::Phong { .. } => {
+                pemlight_core::env::sample_cube_seamless(prefiltered, r)
+                    * HorizonTable::new(lobe).lookup(n.dot(r))
+            }
+        };
+        glossy = pemlight_core::regions::glossy::shared_glossy(
+            u,
+            pems.iter().map(|p| (1.0, p.sample(r, glossy_level))),
+        );
     }
     kd * diffuse + material.ks * glossy
 }
@@ -234,6 +326,35 @@ mod tests {
         let flat = [mu, mu * mu];
         let p = chebyshev(flat, mu + 0.001, 1e-6, 0.0);
         assert!((p - 1e-6 / (1e-6 + 1e-6)).abs() < 1e-3, "{p}");
+    }
+
+    /// Known values: one blocker at depth 0.2 covering half of a window over a receiver at
+    /// 0.6 gives moments μ = 0.4, m₂ = (0.04 + 0.36)/2 = 0.2; Chebyshev's p =
+    /// σ²/(σ² + (z−μ)²) = 0.04/(0.04 + 0.04) = ½, so z_b = (0.4 − 0.3)/0.5 = 0.2, the true
+    /// depth. A receiver 0.4 in front of that blocker in a light of depth range 1 m and slope
+    /// 0.5 has σ = 0.2 m: between fine (0.1) and wide (0.3) it takes half of each test.
+    #[test]
+    fn contact_visibility_known_values() {
+        let b = blocker_depth([0.4, 0.2], 0.6, 1e-6).unwrap();
+        assert!((b - 0.2).abs() < 1e-6, "{b}");
+        assert_eq!(blocker_depth([0.5, 0.25], 0.4, 1e-6), None);
+        let c = ContactParams {
+            depth_range: 1.0,
+            slope: 0.5,
+            sigma_fine: 0.1,
+            sigma_wide: 0.3,
+            min_variance: 1e-6,
+            bleed: 0.0,
+        };
+        let (fine, wide) = ([0.2, 0.04], [0.4, 0.2]);
+        let v = contact_visibility(fine, wide, 0.6, &c);
+        let expect = 0.5 * chebyshev(fine, 0.6, 1e-6, 0.0) + 0.5 * chebyshev(wide, 0.6, 1e-6, 0.0);
+        assert!((v - expect).abs() < 1e-6, "{v} vs {expect}");
+        // A blocker touching the receiver: σ → 0, the fine test alone (here fully shadowed).
+        let touching = contact_visibility([0.59, 0.59 * 0.59], [0.595, 0.354], 0.6, &c);
+        assert!(touching < 0.05, "{touching}");
+        // Nothing in front: lit.
+        assert_eq!(contact_visibility([0.7, 0.49], [0.7, 0.49], 0.6, &c), 1.0);
     }
 
     #[test]

@@ -6,8 +6,12 @@ use super::error::RenderError;
 use crate::context::GpuContext;
 use crate::pem::{pem_layout, GpuPemSet, PemFormat};
 use pemlight_core::median_cut::{median_cut, LightSet, SplitMode};
+use pemlight_core::model::Lobe;
 use pemlight_core::pem::{calibrate, Calibration, FilterKind, PyramidSpec, Weighting};
+use pemlight_core::regions::{glossy::prefilter_phong, region_lights, RegionLight};
 use pemlight_core::CubeMap;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// The texel weighting of the pyramids the renderer builds: solid-angle weights conserve
 /// each region's energy through the levels (`pemlight_core::pem::energy_drift`), where the
@@ -26,6 +30,12 @@ pub struct Lighting {
     pub calibration: Calibration,
     /// The pyramid's filter, weighting and precision.
     pub spec: PyramidSpec,
+    /// Each region's vector irradiance, mean radiance and corners, in light order (the
+    /// regions method, [`pemlight_core::regions`]).
+    pub regions: Vec<RegionLight>,
+    /// Prefiltered unshadowed glossy lobes `U_s`, by the bits of the exponent s, made on
+    /// first use ([`Lighting::prefiltered`]).
+    prefiltered: Mutex<HashMap<u64, Arc<CubeMap>>>,
 }
 
 impl std::fmt::Debug for Lighting {
@@ -72,13 +82,36 @@ impl Lighting {
         let calibration = pemlight_core::cache::get_or_compute(None, "calibration", &key, || {
             calibrate(cube.size, &spec.taps, spec.weighting)
         });
+        let regions = region_lights(&cube, &lights);
         Ok(Lighting {
             cube,
             lights,
             pems,
             calibration,
             spec,
+            regions,
+            prefiltered: Mutex::new(HashMap::new()),
         })
+    }
+
+    /// `U_s`, the environment prefiltered with the Phong lobe of `lobe`
+    /// ([`prefilter_phong`]), computed once per exponent and shared by every renderer and
+    /// material of this lighting.
+    pub fn prefiltered(&self, lobe: Lobe) -> Arc<CubeMap> {
+        let key = lobe.exponent().to_bits();
+        let cached = self
+            .prefiltered
+            .lock()
+            .ok()
+            .and_then(|m| m.get(&key).cloned());
+        if let Some(c) = cached {
+            return c;
+        }
+        let cube = Arc::new(prefilter_phong(&self.cube, lobe));
+        if let Ok(mut m) = self.prefiltered.lock() {
+            m.insert(key, cube.clone());
+        }
+        cube
     }
 
     /// Number of lights (PEMs).

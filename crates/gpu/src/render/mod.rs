@@ -28,6 +28,7 @@ mod error;
 pub mod fixtures;
 mod geometry;
 mod lighting;
+pub mod regions;
 pub mod shade;
 pub mod shadow;
 mod stats;
@@ -277,9 +278,10 @@ impl Renderer {
             })
             .collect();
 
-        let shadows = match options.shadows.mode {
-            ShadowMode::None => None,
-            _ => Some(ShadowMaps::new(ctx, n, &options.shadows, options.strategy)?),
+        let shadows = if options.shadows.mode.uses_shadow_maps() && options.shadows.visibility {
+            Some(ShadowMaps::new(ctx, n, &options.shadows, options.strategy)?)
+        } else {
+            None
         };
         // Without shadows the moments binding still needs a texture: one texel.
         let dummy_moments = match &shadows {
@@ -305,6 +307,7 @@ impl Renderer {
             (None, Some(v)) => v,
             (None, None) => unreachable!("a dummy exists whenever the shadow maps do not"),
         };
+        let (gpu_regions, corners) = regions::region_data(&lighting.regions);
         let shading = Shading::new(
             ctx,
             n,
@@ -316,6 +319,8 @@ impl Renderer {
                 pem_scales: lighting.pems.scales_buffer(),
                 moments,
                 environment: &lighting.cube,
+                regions: &gpu_regions,
+                corners: &corners,
             },
         )?;
 
@@ -324,8 +329,15 @@ impl Renderer {
         let mut mesh_groups = Vec::with_capacity(scene.meshes.len());
         for (i, m) in scene.meshes.iter().enumerate() {
             let gpu = GpuMesh::new(ctx, i, m)?;
-            let (group, bytes) =
-                material_bind_group(ctx, &shading, lighting, i, &m.material, &gpu)?;
+            let (group, bytes) = material_bind_group(
+                ctx,
+                &shading,
+                lighting,
+                options.shadows.mode,
+                i,
+                &m.material,
+                &gpu,
+            )?;
             mesh_groups.push(group);
             uniform_bytes += bytes;
             meshes.push(gpu);
@@ -510,6 +522,10 @@ impl Renderer {
             depth_bias: shadow::DEPTH_BIAS,
             shadow_map_size: s.map_size,
             env_face_size: self.env_face_size,
+            visibility: (s.visibility && self.shadows.is_some()) as u32,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
         };
         ctx.queue
             .write_buffer(&self.shading.frame_buffer, 0, bytemuck::bytes_of(&uniforms));
@@ -711,7 +727,8 @@ impl Renderer {
         let mut groups = Vec::with_capacity(materials.len());
         for (i, (m, gpu)) in materials.iter().zip(&self.meshes).enumerate() {
             // The old group and its buffer are freed when replaced.
-            groups.push(material_bind_group(ctx, &self.shading, lighting, i, m, gpu)?.0);
+            let mode = self.options.shadows.mode;
+            groups.push(material_bind_group(ctx, &self.shading, lighting, mode, i, m, gpu)?.0);
         }
         self.mesh_groups = groups;
         Ok(())
@@ -719,16 +736,33 @@ impl Renderer {
 }
 
 /// The uniforms of mesh `index` with `material` (its glossiness mapped to a PEM level by the
-/// set's calibration, §3.2) in a new buffer, and the bind group that keeps that buffer alive;
-/// also the buffer's size in bytes. Used by [`Renderer::new`] and [`Renderer::set_materials`].
+/// set's calibration, §3.2) in a new buffer, and the bind group that keeps that buffer alive
+/// (with, in the regions method, the material's prefiltered glossy cube); also the bytes of
+/// the buffer and the cube. Used by [`Renderer::new`] and [`Renderer::set_materials`].
 fn material_bind_group(
     ctx: &GpuContext,
     shading: &Shading,
     lighting: &Lighting,
+    mode: ShadowMode,
     index: usize,
     material: &pemlight_core::scene::Material,
     gpu: &GpuMesh,
 ) -> Result<(wgpu::BindGroup, u64), RenderError> {
+    let lobe = pemlight_core::model::Lobe::from_gloss(material.gloss);
+    let kind = match mode {
+        ShadowMode::Regions => regions::glossy_kind(lobe, material.ks.max_element() > 0.0),
+        _ => regions::GLOSSY_NONE,
+    };
+    let glossy = if kind == regions::GLOSSY_PHONG {
+        Some(regions::upload_glossy_cube(
+            ctx,
+            &format!("mesh {index} prefiltered glossy cube"),
+            &lighting.prefiltered(lobe),
+        )?)
+    } else {
+        None
+    };
+    let horizon = pemlight_core::model::HorizonTable::new(lobe).values;
     let uniforms = MeshUniforms {
         kd: material.kd.to_array(),
         glossy_level: lighting.calibration.level_for_gloss(material.gloss),
@@ -736,7 +770,12 @@ fn material_bind_group(
         phong_exponent: material.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
         texture_size: gpu.kd.size,
         has_texture: gpu.kd.present as u32,
-        _pad: 0,
+        glossy_kind: kind,
+        glossy_scale: glossy.as_ref().map_or(1.0, |g| g.scale),
+        _pad0: 0,
+        _pad1: 0,
+        _pad2: 0,
+        horizon: std::array::from_fn(|k| std::array::from_fn(|j| horizon[4 * k + j])),
     };
     let buffer = geometry::upload_buffer(
         ctx,
@@ -744,9 +783,10 @@ fn material_bind_group(
         bytemuck::bytes_of(&uniforms),
         wgpu::BufferUsages::UNIFORM,
     )?;
+    let view = glossy.as_ref().map_or(&shading.no_glossy, |g| &g.view);
     Ok((
-        shading.mesh_bind_group(ctx, index, &buffer, gpu),
-        buffer.size(),
+        shading.mesh_bind_group(ctx, index, &buffer, gpu, view),
+        buffer.size() + glossy.as_ref().map_or(0, |g| g.bytes),
     ))
 }
 

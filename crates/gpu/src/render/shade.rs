@@ -62,7 +62,7 @@ pub struct FrameUniforms {
     pub aspect: f32,
     /// Camera viewing direction.
     pub camera_forward: [f32; 3],
-    /// 0 pem, 1 none, 2 ao, 3 lights ([`shadow_mode_code`]).
+    /// 0 paper, 1 none, 2 ao, 3 lights, 4 regions ([`shadow_mode_code`]).
     pub shadow_mode: u32,
     /// Image size in pixels.
     pub image_size: [f32; 2],
@@ -76,8 +76,17 @@ pub struct FrameUniforms {
     pub depth_bias: f32,
     /// Shadow-map edge in texels.
     pub shadow_map_size: u32,
-    /// Face size of the environment cube (background).
+    /// Face size of the environment cube (background, and the mirror of the regions
+    /// method).
     pub env_face_size: u32,
+    /// 1 to apply the shadow maps, 0 for every region fully visible (`--no-visibility`).
+    pub visibility: u32,
+    /// Padding to 176 bytes.
+    pub _pad0: u32,
+    /// Padding to 176 bytes.
+    pub _pad1: u32,
+    /// Padding to 176 bytes.
+    pub _pad2: u32,
 }
 
 /// One light (`GpuLight` in `shade.wgsl`).
@@ -112,8 +121,21 @@ pub struct MeshUniforms {
     pub texture_size: [u32; 2],
     /// 1 when the mesh has a kd texture and texture coordinates.
     pub has_texture: u32,
-    /// Padding to 48 bytes.
-    pub _pad: u32,
+    /// The regions method's glossy lookup: [`super::regions::GLOSSY_NONE`],
+    /// [`super::regions::GLOSSY_PHONG`] (the mesh's prefiltered cube) or
+    /// [`super::regions::GLOSSY_MIRROR`] (the environment along r).
+    pub glossy_kind: u32,
+    /// The factor the mesh's prefiltered glossy cube is stored multiplied by.
+    pub glossy_scale: f32,
+    /// Padding to a 16-byte boundary.
+    pub _pad0: u32,
+    /// Padding to a 16-byte boundary.
+    pub _pad1: u32,
+    /// Padding to a 16-byte boundary.
+    pub _pad2: u32,
+    /// The lobe's fraction above the horizon `H_s(μ)` at `√μ = k/63`, k = 0 … 63
+    /// ([`pemlight_core::model::HorizonTable`]), four to a vector.
+    pub horizon: [[f32; 4]; 16],
 }
 
 /// The lights of one shading pass (`PassRange` in `shade.wgsl`).
@@ -130,13 +152,25 @@ pub struct PassRange {
     pub _pad1: u32,
 }
 
+/// `shadow_mode` of the paper's PEM sum (`MODE_PAPER` in `shade.wgsl`).
+pub const SHADOW_MODE_PAPER: u32 = 0;
+/// `shadow_mode` of the unshadowed PEM sum (`MODE_NONE`).
+pub const SHADOW_MODE_NONE: u32 = 1;
+/// `shadow_mode` of the PEMs times ambient occlusion (`MODE_AO`).
+pub const SHADOW_MODE_AO: u32 = 2;
+/// `shadow_mode` of the directional lights (`MODE_LIGHTS`).
+pub const SHADOW_MODE_LIGHTS: u32 = 3;
+/// `shadow_mode` of the regions method (`MODE_REGIONS`).
+pub const SHADOW_MODE_REGIONS: u32 = 4;
+
 /// The `shadow_mode` code of [`FrameUniforms`].
 pub fn shadow_mode_code(mode: ShadowMode) -> u32 {
     match mode {
-        ShadowMode::Pem => 0,
-        ShadowMode::None => 1,
-        ShadowMode::Ao => 2,
-        ShadowMode::Lights => 3,
+        ShadowMode::Paper => SHADOW_MODE_PAPER,
+        ShadowMode::None => SHADOW_MODE_NONE,
+        ShadowMode::Ao => SHADOW_MODE_AO,
+        ShadowMode::Lights => SHADOW_MODE_LIGHTS,
+        ShadowMode::Regions => SHADOW_MODE_REGIONS,
     }
 }
 
@@ -176,6 +210,10 @@ pub(crate) struct ShadeInputs<'a> {
     pub moments: &'a wgpu::TextureView,
     /// The unmasked environment for the background.
     pub environment: &'a CubeMap,
+    /// The regions of the regions method.
+    pub regions: &'a [super::regions::GpuRegion],
+    /// Their quadrilaterals' corners.
+    pub corners: &'a [[f32; 4]],
 }
 
 /// Pipelines, bind groups and uniform buffers of the pre-pass and the shading passes.
@@ -195,6 +233,10 @@ pub(crate) struct Shading {
     /// Bytes of the environment texture.
     pub env_bytes: u64,
     range_buffer: wgpu::Buffer,
+    regions_buffer: wgpu::Buffer,
+    corners_buffer: wgpu::Buffer,
+    /// A 1×1 cube bound by meshes that have no prefiltered glossy cube.
+    pub no_glossy: wgpu::TextureView,
     /// Whether the first shading pass draws the environment behind the scene.
     draw_background: bool,
 }
@@ -332,6 +374,8 @@ impl Shading {
                 fragment_storage_entry(4),
                 texture_entry(5, d, false),
                 texture_entry(6, d, false),
+                fragment_storage_entry(7),
+                fragment_storage_entry(8),
             ],
         });
         let mesh_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -339,6 +383,7 @@ impl Shading {
             entries: &[
                 uniform_entry(0, false, mesh_size),
                 texture_entry(1, wgpu::TextureViewDimension::D2, false),
+                texture_entry(2, wgpu::TextureViewDimension::Cube, true),
             ],
         });
         let range_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -397,6 +442,24 @@ impl Shading {
         ctx.queue.write_buffer(&range_buffer, 0, &range_bytes);
 
         let (env_view, env_bytes) = upload_environment(ctx, inputs.environment)?;
+        let regions_buffer = super::geometry::upload_buffer(
+            ctx,
+            "shading regions",
+            bytemuck::cast_slice(inputs.regions),
+            wgpu::BufferUsages::STORAGE,
+        )?;
+        let corners_buffer = super::geometry::upload_buffer(
+            ctx,
+            "shading region corners",
+            bytemuck::cast_slice(inputs.corners),
+            wgpu::BufferUsages::STORAGE,
+        )?;
+        let no_glossy = super::regions::upload_glossy_cube(
+            ctx,
+            "unused glossy cube",
+            &CubeMap::filled(1, pemlight_core::Rgb::ZERO),
+        )?
+        .view;
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("pem trilinear sampler"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
@@ -439,6 +502,14 @@ impl Shading {
                     wgpu::BindGroupEntry {
                         binding: 6,
                         resource: wgpu::BindingResource::TextureView(&env_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 7,
+                        resource: regions_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 8,
+                        resource: corners_buffer.as_entire_binding(),
                     },
                 ],
             })
@@ -550,17 +621,22 @@ impl Shading {
             color_format,
             env_bytes,
             range_buffer,
+            regions_buffer,
+            corners_buffer,
+            no_glossy,
             draw_background,
         })
     }
 
-    /// The bind group of one mesh: its uniforms and kd texture.
+    /// The bind group of one mesh: its uniforms, kd texture and prefiltered glossy cube
+    /// ([`Shading::no_glossy`] when it has none).
     pub fn mesh_bind_group(
         &self,
         ctx: &GpuContext,
         index: usize,
         uniforms: &wgpu::Buffer,
         mesh: &GpuMesh,
+        glossy: &wgpu::TextureView,
     ) -> wgpu::BindGroup {
         ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(&format!("mesh {index} shading bind group")),
@@ -574,13 +650,21 @@ impl Shading {
                     binding: 1,
                     resource: wgpu::BindingResource::TextureView(&mesh.kd.view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(glossy),
+                },
             ],
         })
     }
 
     /// Bytes of the uniform and light buffers.
     pub fn buffer_bytes(&self) -> u64 {
-        self.frame_buffer.size() + self.lights_buffer.size() + self.range_buffer.size()
+        self.frame_buffer.size()
+            + self.lights_buffer.size()
+            + self.range_buffer.size()
+            + self.regions_buffer.size()
+            + self.corners_buffer.size()
     }
 
     /// Number of shading passes per frame.

@@ -9,13 +9,25 @@
 // λ(g) the calibrated MIP level of the PEM pyramid, scale_i the factor PEM i is stored
 // multiplied by (pemlight_gpu::pem). VIS_i is the variance-shadow-map test (render/shadow.rs).
 //
-// Baselines on the same code path (frame.shadow_mode):
-//   0 pem:    as above;
+// The default, the regions method (mode 4, render/regions.rs, pemlight_core::regions), shades
+//
+//   c = kd · Σ_i VIS_i · D_i(n)  +  ks · H_s(n·r) · U_s(r) · Σ_i VIS_i w_i / Σ_i w_i
+//
+// with D_i(n) = (1/π) ∫_{R_i} L (n·ω)⁺ dω from the region's vector irradiance (exact for a
+// region above the horizon, `region_diffuse`), U_s the environment prefiltered with the
+// material's Phong lobe (the mesh's glossy cube; the environment texel along r for a mirror),
+// H_s the lobe's fraction above the horizon (the mesh's table) and w_i = PEM_i(r, λ(g)) each
+// region's share of the lobe.
+//
+// The paper's pipeline and the baselines on the same code path (frame.shadow_mode):
+//   0 paper:  as above;
 //   1 none:   VIS_i = 1 (prefiltered environment lighting without occlusion);
 //   2 ao:     the unshadowed sum times one occlusion factor per pixel, the mean of the N
 //             visibilities weighted by solid angle × max(0, n·l_i) (paper Fig. 6's baseline);
 //   3 lights: no PEMs: the N lights as directional lights of their region's power Φ_i,
-//             c = Σ_i VIS_i Φ_i (kd (n·l_i)⁺/π + ks (s+1)/(2π) (r·l_i)⁺^s).
+//             c = Σ_i VIS_i Φ_i (kd (n·l_i)⁺/π + ks (s+1)/(2π) (r·l_i)⁺^s);
+//   4 regions: the default, above.
+// frame.visibility = 0 (`--no-visibility`) sets every VIS_i to 1.
 //
 // Vertex stage `vs_mesh` is shared by the depth pre-pass and the shading pass (its position
 // is @invariant), so the shading pass can test depth for equality and shade every pixel once.
@@ -25,6 +37,19 @@
 // texel, as the reference renderer has it).
 
 const PI: f32 = 3.14159265358979;
+
+// Codes of frame.shadow_mode (render::shade::SHADOW_MODE_*, checked by tests/render_layout.rs).
+const MODE_PAPER: u32 = 0u;
+const MODE_NONE: u32 = 1u;
+const MODE_AO: u32 = 2u;
+const MODE_LIGHTS: u32 = 3u;
+const MODE_REGIONS: u32 = 4u;
+// Codes of mesh.glossy_kind (render::regions::GLOSSY_*).
+const GLOSSY_NONE: u32 = 0u;
+const GLOSSY_PHONG: u32 = 1u;
+const GLOSSY_MIRROR: u32 = 2u;
+// Entries of mesh.horizon (pemlight_core::model::HORIZON_TABLE_LEN).
+const HORIZON_TABLE_LEN: u32 = 64u;
 
 // Twin of the Rust `render::shade::FrameUniforms` (layout checked by tests/render_layout.rs).
 struct FrameUniforms {
@@ -44,7 +69,7 @@ struct FrameUniforms {
     aspect: f32,
     // Camera viewing direction.
     camera_forward: vec3<f32>,
-    // 0 pem, 1 none, 2 ao, 3 lights.
+    // MODE_PAPER, MODE_NONE, MODE_AO, MODE_LIGHTS or MODE_REGIONS.
     shadow_mode: u32,
     // Image size in pixels.
     image_size: vec2<f32>,
@@ -58,8 +83,14 @@ struct FrameUniforms {
     depth_bias: f32,
     // Shadow-map edge in texels.
     shadow_map_size: u32,
-    // Face size of the environment cube (background).
+    // Face size of the environment cube (background, mirror of the regions method).
     env_face_size: u32,
+    // 1 to apply the shadow maps, 0 for every region fully visible.
+    visibility: u32,
+    // Padding to 176 bytes.
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Twin of the Rust `render::shade::GpuLight`.
@@ -90,8 +121,35 @@ struct MeshUniforms {
     texture_size: vec2<u32>,
     // 1 when the mesh has a kd texture and texture coordinates.
     has_texture: u32,
-    // Padding to 48 bytes.
-    _pad: u32,
+    // GLOSSY_NONE, GLOSSY_PHONG (glossy_env) or GLOSSY_MIRROR (the environment along r).
+    glossy_kind: u32,
+    // The factor glossy_env's texels are stored multiplied by.
+    glossy_scale: f32,
+    // Padding to a 16-byte boundary.
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+    // H_s(μ), the lobe's fraction above the horizon, at √μ = k/63, four to a vector.
+    horizon: array<vec4<f32>, 16>,
+}
+
+// Twin of the Rust `render::regions::GpuRegion`.
+struct GpuRegion {
+    // ∫_R L_red ω dω (xyz) and the mean red radiance (w).
+    red: vec4<f32>,
+    // The same for green.
+    green: vec4<f32>,
+    // The same for blue.
+    blue: vec4<f32>,
+    // Axis (xyz) and sin of the radius (w) of a cone holding the region.
+    cone: vec4<f32>,
+    // First quadrilateral in `corners` (four corners each).
+    first_quad: u32,
+    // Quadrilaterals (one per face the region covers).
+    quad_count: u32,
+    // Padding to 80 bytes.
+    _pad0: u32,
+    _pad1: u32,
 }
 
 // Twin of the Rust `render::shade::PassRange`.
@@ -113,9 +171,12 @@ struct PassRange {
 @group(0) @binding(4) var<storage, read> pem_scales: array<f32>;
 @group(0) @binding(5) var moments: texture_2d_array<f32>;
 @group(0) @binding(6) var environment: texture_2d_array<f32>;
+@group(0) @binding(7) var<storage, read> regions: array<GpuRegion>;
+@group(0) @binding(8) var<storage, read> corners: array<vec4<f32>>;
 
 @group(1) @binding(0) var<uniform> mesh: MeshUniforms;
 @group(1) @binding(1) var kd_texture: texture_2d<f32>;
+@group(1) @binding(2) var glossy_env: texture_cube<f32>;
 
 @group(2) @binding(0) var<uniform> range: PassRange;
 
@@ -202,6 +263,120 @@ fn pem(dir: vec3<f32>, i: u32, level: f32) -> vec3<f32> {
     return textureSampleLevel(pems, pem_sampler, dir, i, level).rgb / pem_scales[i];
 }
 
+// ∫_{Q ∩ {m·ω>0}} m·ω dω over quadrilateral q of `corners`: the quad clipped to m's
+// hemisphere, then Lambert's formula (twin: pemlight_core::regions::polygon::clipped_cosine).
+fn clipped_cosine(q: u32, m: vec3<f32>) -> f32 {
+    var poly: array<vec3<f32>, 5>;
+    var count = 0u;
+    for (var k = 0u; k < 4u; k++) {
+        let a = corners[4u * q + k].xyz;
+        let b = corners[4u * q + (k + 1u) % 4u].xyz;
+        let da = dot(m, a);
+        let db = dot(m, b);
+        if (da >= 0.0 && count < 5u) {
+            poly[count] = a;
+            count++;
+        }
+        if ((da >= 0.0) != (db >= 0.0) && count < 5u) {
+            let t = da / (da - db);
+            poly[count] = normalize(a + t * (b - a));
+            count++;
+        }
+    }
+    if (count < 3u) {
+        return 0.0;
+    }
+    var sum = 0.0;
+    for (var k = 0u; k < count; k++) {
+        let a = poly[k];
+        let b = poly[(k + 1u) % count];
+        let c = cross(a, b);
+        let len = length(c);
+        if (len > 1e-9) {
+            sum += atan2(len, dot(a, b)) * dot(m, c) / len;
+        }
+    }
+    return 0.5 * abs(sum);
+}
+
+// (1/π) ∫_{R_i} L (n·ω)⁺ dω: n·D_i/π for a region above the horizon (exact), 0 below, and
+// for a straddling region the part below the horizon added back at the region's mean
+// radiance (twin: pemlight_core::regions::region_diffuse).
+fn region_diffuse(i: u32, n: vec3<f32>) -> vec3<f32> {
+    let reg = regions[i];
+    let d = vec3<f32>(dot(n, reg.red.xyz), dot(n, reg.green.xyz), dot(n, reg.blue.xyz));
+    let c = dot(n, reg.cone.xyz);
+    if (c >= reg.cone.w) {
+        return max(d, vec3<f32>(0.0)) / PI;
+    }
+    if (c <= -reg.cone.w) {
+        return vec3<f32>(0.0);
+    }
+    var above = false;
+    var below = false;
+    let first = reg.first_quad;
+    let last = first + reg.quad_count;
+    for (var q = first; q < last; q++) {
+        for (var k = 0u; k < 4u; k++) {
+            let e = dot(n, corners[4u * q + k].xyz);
+            if (e > 0.0) {
+                above = true;
+            } else if (e < 0.0) {
+                below = true;
+            }
+        }
+    }
+    if (!above) {
+        return vec3<f32>(0.0);
+    }
+    if (!below) {
+        return max(d, vec3<f32>(0.0)) / PI;
+    }
+    var under = 0.0;
+    for (var q = first; q < last; q++) {
+        under += clipped_cosine(q, -n);
+    }
+    let mean = vec3<f32>(reg.red.w, reg.green.w, reg.blue.w);
+    return max(d + mean * under, vec3<f32>(0.0)) / PI;
+}
+
+// H_s(μ) by linear interpolation in √μ (twin: pemlight_core::model::HorizonTable::lookup).
+fn horizon_fraction(mu: f32) -> f32 {
+    let x = sqrt(clamp(mu, 0.0, 1.0)) * f32(HORIZON_TABLE_LEN - 1u);
+    let k = min(u32(floor(x)), HORIZON_TABLE_LEN - 2u);
+    let t = x - f32(k);
+    let a = mesh.horizon[k / 4u][k % 4u];
+    let b = mesh.horizon[(k + 1u) / 4u][(k + 1u) % 4u];
+    return a * (1.0 - t) + b * t;
+}
+
+// The environment texel along d (what misses show, and the mirror's U).
+fn environment_texel(d: vec3<f32>) -> vec3<f32> {
+    let f = cube_face(d);
+    let size = i32(frame.env_face_size);
+    let r = f32(size);
+    let x = clamp(i32((f.x + 1.0) * 0.5 * r), 0, size - 1);
+    let y = clamp(i32((f.y + 1.0) * 0.5 * r), 0, size - 1);
+    return textureLoad(environment, vec2<i32>(x, y), i32(f.z), 0).rgb;
+}
+
+// The unshadowed glossy term of the regions method before ks: H_s(n·r) U_s(r).
+fn unshadowed_glossy(n: vec3<f32>, r: vec3<f32>) -> vec3<f32> {
+    if (mesh.glossy_kind == GLOSSY_MIRROR) {
+        return environment_texel(r);
+    }
+    let u = textureSampleLevel(glossy_env, pem_sampler, r, 0.0).rgb / mesh.glossy_scale;
+    return u * horizon_fraction(dot(n, r));
+}
+
+// Σ seen / Σ total per channel, 1 where a channel has no share (twin:
+// pemlight_core::regions::glossy::shared_glossy).
+fn share_ratio(seen: vec3<f32>, total: vec3<f32>) -> vec3<f32> {
+    let safe = max(total, vec3<f32>(1e-30));
+    return select(vec3<f32>(1.0), clamp(seen / safe, vec3<f32>(0.0), vec3<f32>(1.0)),
+                  total > vec3<f32>(0.0));
+}
+
 @fragment
 fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
     let v = normalize(frame.camera_origin - in.world);
@@ -214,40 +389,65 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
     let mode = frame.shadow_mode;
     let first = range.first_light;
     let last = min(first + range.light_count, frame.n_lights);
+    let shadowed = frame.visibility == 1u
+        && (mode == MODE_PAPER || mode == MODE_LIGHTS || mode == MODE_REGIONS);
+    let shares = mode == MODE_REGIONS && mesh.glossy_kind != GLOSSY_NONE;
 
     var diffuse = vec3<f32>(0.0);
     var glossy = vec3<f32>(0.0);
+    var seen = vec3<f32>(0.0);
+    var total = vec3<f32>(0.0);
     for (var i = first; i < last; i++) {
         var vis = 1.0;
-        if (mode == 0u || mode == 3u) {
+        if (shadowed) {
             vis = visibility(i, in.world);
         }
-        if (mode == 3u) {
+        if (mode == MODE_LIGHTS) {
             let l = lights[i].direction;
             let phi = lights[i].power * vis;
             diffuse += phi * max(dot(n, l), 0.0) / PI;
             let s = mesh.phong_exponent;
             glossy += phi * (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
+        } else if (mode == MODE_REGIONS) {
+            if (vis > 0.0) {
+                diffuse += vis * region_diffuse(i, n);
+            }
+            if (shares) {
+                let w = pem(r, i, mesh.glossy_level);
+                seen += vis * w;
+                total += w;
+            }
         } else if (vis > 0.0) {
             diffuse += vis * pem(n, i, frame.diffuse_level);
             glossy += vis * pem(r, i, mesh.glossy_level);
         }
     }
+    if (shares) {
+        // A pass of the paper's multi-pass mode covers some of the lights: its share is of
+        // the lobe over all N.
+        if (first != 0u || last != frame.n_lights) {
+            total = vec3<f32>(0.0);
+            for (var i = 0u; i < frame.n_lights; i++) {
+                total += pem(r, i, mesh.glossy_level);
+            }
+        }
+        glossy = unshadowed_glossy(n, r) * share_ratio(seen, total);
+    }
     var c = kd * diffuse + mesh.ks * glossy;
 
-    if (mode == 2u) {
+    if (mode == MODE_AO && frame.visibility == 1u) {
         // One occlusion factor from all N lights (not only this pass's).
-        var seen = 0.0;
-        var total = 0.0;
+        var lit = 0.0;
+        var weight = 0.0;
         for (var i = 0u; i < frame.n_lights; i++) {
             let w = lights[i].solid_angle * max(dot(n, lights[i].direction), 0.0);
             if (w > 0.0) {
-                seen += w * visibility(i, in.world);
-                total += w;
+                lit += w * visibility(i, in.world);
+                weight += w;
             }
         }
-        if (total > 0.0) {
-            c *= seen / total;
+        if (weight > 0.0) {
+            c *= lit / weight;
         }
     }
     return vec4<f32>(c, 1.0);
@@ -294,11 +494,5 @@ fn fs_background(in: BgOut) -> @location(0) vec4<f32> {
     let sx = (2.0 * in.clip.x / frame.image_size.x - 1.0) * frame.tan_half_fov * frame.aspect;
     let sy = (1.0 - 2.0 * in.clip.y / frame.image_size.y) * frame.tan_half_fov;
     let d = normalize(frame.camera_forward + sx * frame.camera_right + sy * frame.camera_up);
-    let f = cube_face(d);
-    let size = i32(frame.env_face_size);
-    let r = f32(size);
-    let x = clamp(i32((f.x + 1.0) * 0.5 * r), 0, size - 1);
-    let y = clamp(i32((f.y + 1.0) * 0.5 * r), 0, size - 1);
-    let c = textureLoad(environment, vec2<i32>(x, y), i32(f.z), 0).rgb;
-    return vec4<f32>(c, 1.0);
+    return vec4<f32>(environment_texel(d), 1.0);
 }

@@ -1,0 +1,231 @@
+//! GPU data of the regions method (`--shadows regions`, the default; the maths is
+//! [`pemlight_core::regions`]): one [`GpuRegion`] per region with its vector irradiance,
+//! the corners of its spherical quadrilaterals, and per material the prefiltered unshadowed
+//! glossy lobe `U_s` as a small cube texture.
+
+use super::error::RenderError;
+use crate::context::GpuContext;
+use pemlight_core::model::Lobe;
+use pemlight_core::regions::RegionLight;
+use pemlight_core::CubeMap;
+
+/// One region (`GpuRegion` in `shade.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuRegion {
+    /// `∫_R L_red(ω) ω dω` (xyz) and the region's mean red radiance (w).
+    pub red: [f32; 4],
+    /// The same for green.
+    pub green: [f32; 4],
+    /// The same for blue.
+    pub blue: [f32; 4],
+    /// Axis (xyz) and `sin` of the angular radius (w) of a cone holding the region: the
+    /// region is wholly above n's horizon when `n·axis ≥ w`, wholly below when `≤ −w`.
+    pub cone: [f32; 4],
+    /// Index of the region's first quadrilateral in the corner buffer (4 corners each).
+    pub first_quad: u32,
+    /// Number of quadrilaterals (one per face the region covers).
+    pub quad_count: u32,
+    /// Padding to 80 bytes.
+    pub _pad0: u32,
+    /// Padding to 80 bytes.
+    pub _pad1: u32,
+}
+
+/// The glossy lookup of a material (`MeshUniforms::glossy_kind`).
+pub const GLOSSY_NONE: u32 = 0;
+/// Prefiltered Phong lobe from the mesh's glossy cube.
+pub const GLOSSY_PHONG: u32 = 1;
+/// Perfect mirror: the environment texel along r.
+pub const GLOSSY_MIRROR: u32 = 2;
+
+/// The region buffer and the corner buffer (`vec4` per corner, w = 0) of `regions`.
+pub fn region_data(regions: &[RegionLight]) -> (Vec<GpuRegion>, Vec<[f32; 4]>) {
+    let mut corners = Vec::new();
+    let gpu = regions
+        .iter()
+        .map(|r| {
+            let first_quad = (corners.len() / 4) as u32;
+            for q in &r.quads {
+                corners.extend(q.iter().map(|c| [c.x, c.y, c.z, 0.0]));
+            }
+            let all: Vec<glam::Vec3> = r.quads.iter().flatten().copied().collect();
+            let mut axis = all.iter().fold(glam::Vec3::ZERO, |a, &c| a + c);
+            axis = if axis.length_squared() > 1e-12 {
+                axis.normalize()
+            } else {
+                glam::Vec3::Y
+            };
+            let min_cos = all
+                .iter()
+                .map(|c| c.dot(axis))
+                .fold(1.0f32, f32::min)
+                .clamp(-1.0, 1.0);
+            // sin of the radius, padded so the cone test never claims more than the corners
+            // would; a cone of radius ≥ 90° (min_cos ≤ 0) decides nothing (w > 1).
+            let sin_radius = if min_cos > 0.0 {
+                ((1.0 - min_cos * min_cos).sqrt() + 1e-5).min(1.0)
+            } else {
+                2.0
+            };
+            let v = r.vector_irradiance;
+            let m = r.mean_radiance;
+            GpuRegion {
+                red: [v[0].x, v[0].y, v[0].z, m.x],
+                green: [v[1].x, v[1].y, v[1].z, m.y],
+                blue: [v[2].x, v[2].y, v[2].z, m.z],
+                cone: [axis.x, axis.y, axis.z, sin_radius],
+                first_quad,
+                quad_count: r.quads.len() as u32,
+                _pad0: 0,
+                _pad1: 0,
+            }
+        })
+        .collect();
+    (gpu, corners)
+}
+
+/// The largest value stored unscaled in the half-float glossy cube.
+const HALF_HEADROOM: f32 = 32768.0;
+
+/// A material's prefiltered glossy cube on the device.
+pub(crate) struct GlossyCube {
+    /// Cube view of the texture.
+    pub view: wgpu::TextureView,
+    /// The factor the texels are stored multiplied by (a power of two, so that the
+    /// brightest stays below half-float's maximum).
+    pub scale: f32,
+    /// Bytes on the device.
+    pub bytes: u64,
+}
+
+/// The factor a cube of largest component `max` is stored multiplied by in half floats.
+pub fn half_scale(max: f32) -> f32 {
+    if max > HALF_HEADROOM {
+        (2f32).powi(-((max / HALF_HEADROOM).log2().ceil() as i32))
+    } else {
+        1.0
+    }
+}
+
+/// Uploads `cube` as an `Rgba16Float` cube texture (labelled `label`).
+pub(crate) fn upload_glossy_cube(
+    ctx: &GpuContext,
+    label: &str,
+    cube: &CubeMap,
+) -> Result<GlossyCube, RenderError> {
+    let s = cube.size as u32;
+    let bytes = 6 * s as u64 * s as u64 * 8;
+    let texture = ctx.checked(label, bytes, || {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: s,
+                height: s,
+                depth_or_array_layers: 6,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba16Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        })
+    })?;
+    let max = cube
+        .data
+        .iter()
+        .map(|c| c.max_element())
+        .fold(0.0f32, f32::max);
+    let scale = half_scale(max);
+    let texels: Vec<[half::f16; 4]> = cube
+        .data
+        .iter()
+        .map(|c| {
+            let c = *c * scale;
+            [
+                half::f16::from_f32(c.x),
+                half::f16::from_f32(c.y),
+                half::f16::from_f32(c.z),
+                half::f16::ONE,
+            ]
+        })
+        .collect();
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(&texels),
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(s * 8),
+            rows_per_image: Some(s),
+        },
+        wgpu::Extent3d {
+            width: s,
+            height: s,
+            depth_or_array_layers: 6,
+        },
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor {
+        label: Some(&format!("{label} view")),
+        dimension: Some(wgpu::TextureViewDimension::Cube),
+        ..Default::default()
+    });
+    Ok(GlossyCube { view, scale, bytes })
+}
+
+/// The glossy kind of a material with lobe `lobe` and glossy weight `ks` in the regions
+/// method.
+pub fn glossy_kind(lobe: Lobe, has_glossy: bool) -> u32 {
+    match (has_glossy, lobe) {
+        (false, _) => GLOSSY_NONE,
+        (true, Lobe::Mirror) => GLOSSY_MIRROR,
+        (true, Lobe::Phong { .. }) => GLOSSY_PHONG,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_scale_keeps_the_brightest_texel_finite() {
+        assert_eq!(half_scale(100.0), 1.0);
+        for max in [4e4f32, 1.4e5, 3e6] {
+            let s = half_scale(max);
+            assert!(
+                max * s <= HALF_HEADROOM && max * s > HALF_HEADROOM / 2.0,
+                "{max}: {s}"
+            );
+            assert_eq!(s.log2().fract(), 0.0);
+        }
+    }
+
+    #[test]
+    fn region_cone_holds_every_corner() {
+        use pemlight_core::median_cut::{median_cut, SplitMode};
+        use pemlight_core::Rgb;
+        let cube = CubeMap::from_fn(8, |f, x, y| Rgb::splat(1.0 + (f.index() * x + y) as f32));
+        for n in [3, 6, 40] {
+            let set = median_cut(&cube, n, SplitMode::Global).unwrap();
+            let regions = pemlight_core::regions::region_lights(&cube, &set);
+            let (gpu, corners) = region_data(&regions);
+            assert_eq!(
+                corners.len(),
+                4 * regions.iter().map(|r| r.quads.len()).sum::<usize>()
+            );
+            for (g, r) in gpu.iter().zip(&regions) {
+                let axis = glam::Vec3::from_slice(&g.cone[..3]);
+                for c in r.quads.iter().flatten() {
+                    // Every corner within the cone: cos(angle) ≥ cos(radius).
+                    let cos_r = (1.0 - g.cone[3].min(1.0).powi(2)).sqrt();
+                    assert!(g.cone[3] > 1.0 || c.dot(axis) >= cos_r - 1e-6);
+                }
+            }
+        }
+    }
+}
