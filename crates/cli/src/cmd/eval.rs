@@ -95,8 +95,19 @@ pub const DEFAULT_SCENES: [&str; 3] = ["garment", "dragon", "teapot"];
 pub const DEFAULT_ENVS: [&str; 2] = ["sunny", "studio"];
 /// Default `--gloss`: the issue's glossiness values, diffuse to mirror.
 pub const DEFAULT_GLOSS: [f32; 6] = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0];
-/// Default `--methods`.
-pub const DEFAULT_METHODS: [&str; 7] = ["pem6", "pem24", "pem64", "pem256", "none", "ao", "lights"];
+/// Default `--methods`: the default method (`regionsN`) over N, the paper's pipeline at the
+/// baseline N and at 256, and the three baselines.
+pub const DEFAULT_METHODS: [&str; 9] = [
+    "regions6",
+    "regions24",
+    "regions64",
+    "regions256",
+    "paper64",
+    "paper256",
+    "none",
+    "ao",
+    "lights",
+];
 /// Default `--baseline-lights`: the N of the `none`, `ao` and `lights` baselines (the
 /// renderer's default number of lights).
 pub const BASELINE_LIGHTS: usize = 64;
@@ -161,7 +172,7 @@ pub const QUICK: QuickPreset = QuickPreset {
     scenes: &["built-in"],
     envs: &["default"],
     gloss: &[0.0, 0.9],
-    methods: &["pem6", "none", "ao"],
+    methods: &["regions6", "paper6", "none", "ao"],
     size: (40, 30),
     spp: 16,
     face: 32,
@@ -185,8 +196,10 @@ pub struct EvalArgs {
     /// Default: 0,0.5,0.9,0.95,0.99,1 (0,0.9 with --quick).
     #[arg(long, value_name = "G,…", value_delimiter = ',')]
     pub gloss: Option<Vec<f32>>,
-    /// Methods: `pemN` (N ≥ 1), `none`, `ao`, `lights`; comma separated.
-    /// Default: pem6,pem24,pem64,pem256,none,ao,lights (pem6,none,ao with --quick).
+    /// Methods: `regionsN` (the default method), `paperN` (the paper's pipeline; also
+    /// `pemN`), N ≥ 1, `none`, `ao`, `lights`; comma separated. Default:
+    /// regions6,regions24,regions64,regions256,paper64,paper256,none,ao,lights
+    /// (regions6,paper6,none,ao with --quick).
     #[arg(long, value_name = "M,…", value_delimiter = ',')]
     pub methods: Option<Vec<String>>,
     /// Number of lights N of the baselines `none`, `ao` and `lights`. Default: 64.
@@ -227,6 +240,10 @@ pub struct EvalArgs {
     /// Also write every image (EXR, PNG and a FLIP error PNG per cell) under DIR/images/.
     #[arg(long)]
     pub keep_images: bool,
+    /// Measure the lighting alone: the references without shadow rays (the exact unshadowed
+    /// image of the shading model) and every method with every region fully visible.
+    #[arg(long)]
+    pub no_visibility: bool,
     /// A smoke-sized run: the built-in scene and environment, g = 0,0.9, methods
     /// pem6,none,ao, 40x30, 16 spp, faces of 32, shadow maps of 64.
     #[arg(long)]
@@ -245,6 +262,8 @@ pub struct EvalArgs {
 /// A column of the matrix: a real-time method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Method {
+    /// The default method (`--shadows regions`) with N regions.
+    Regions(usize),
     /// The paper: N PEMs weighted by their variance shadow maps.
     Pem(usize),
     /// Unshadowed PEMs (N = `--baseline-lights`).
@@ -256,7 +275,8 @@ pub enum Method {
 }
 
 impl Method {
-    /// Parses a `--methods` value: `pemN` with N ≥ 1, `none`, `ao` or `lights`.
+    /// Parses a `--methods` value: `regionsN` or `paperN` (also `pemN`) with N ≥ 1, `none`,
+    /// `ao` or `lights`.
     pub fn parse(s: &str) -> Result<Method, String> {
         match s {
             "none" => return Ok(Method::None),
@@ -264,19 +284,27 @@ impl Method {
             "lights" => return Ok(Method::Lights),
             _ => {}
         }
-        match s.strip_prefix("pem").map(str::parse::<usize>) {
-            Some(Ok(n)) if n >= 1 => Ok(Method::Pem(n)),
-            _ => Err(format!(
-                "--methods {s}: unknown method; expected pemN (N ≥ 1, such as pem64), none, ao \
-                 or lights"
+        let count = |prefix: &str| match s.strip_prefix(prefix).map(str::parse::<usize>) {
+            Some(Ok(n)) if n >= 1 => Some(n),
+            _ => None,
+        };
+        if let Some(n) = count("regions") {
+            return Ok(Method::Regions(n));
+        }
+        match count("paper").or_else(|| count("pem")) {
+            Some(n) => Ok(Method::Pem(n)),
+            None => Err(format!(
+                "--methods {s}: unknown method; expected regionsN or paperN (N ≥ 1, such as \
+                 regions64; pemN is paperN), none, ao or lights"
             )),
         }
     }
 
-    /// The name used in the tables and files (`pem64`, `none`, `ao`, `lights`).
+    /// The name used in the tables and files (`regions64`, `paper64`, `none`, `ao`, `lights`).
     pub fn name(self) -> String {
         match self {
-            Method::Pem(n) => format!("pem{n}"),
+            Method::Regions(n) => format!("regions{n}"),
+            Method::Pem(n) => format!("paper{n}"),
             Method::None => "none".into(),
             Method::Ao => "ao".into(),
             Method::Lights => "lights".into(),
@@ -286,7 +314,7 @@ impl Method {
     /// Number of lights the method renders with.
     pub fn lights(self, baseline: usize) -> usize {
         match self {
-            Method::Pem(n) => n,
+            Method::Regions(n) | Method::Pem(n) => n,
             Method::None | Method::Ao | Method::Lights => baseline,
         }
     }
@@ -294,7 +322,8 @@ impl Method {
     /// The renderer's visibility mode (`--shadows`).
     pub fn shadow_mode(self) -> ShadowMode {
         match self {
-            Method::Pem(_) => ShadowMode::Pem,
+            Method::Regions(_) => ShadowMode::Regions,
+            Method::Pem(_) => ShadowMode::Paper,
             Method::None => ShadowMode::None,
             Method::Ao => ShadowMode::Ao,
             Method::Lights => ShadowMode::Lights,
@@ -482,6 +511,8 @@ pub struct EvalSettings {
     pub out: PathBuf,
     /// Whether every image is kept.
     pub keep_images: bool,
+    /// Whether visibility is on (off: `--no-visibility`, the lighting error alone).
+    pub visibility: bool,
     /// Reference threads (0: every core).
     pub threads: usize,
     /// The data folder the named scenes and environments come from.
@@ -739,6 +770,7 @@ impl EvalArgs {
                 .clone()
                 .unwrap_or_else(|| PathBuf::from(DEFAULT_OUT)),
             keep_images: self.keep_images,
+            visibility: !self.no_visibility,
             threads: self.threads,
             data_dir: data.to_path_buf(),
         };
@@ -792,6 +824,9 @@ impl EvalSettings {
         );
         if self.keep_images {
             cmd.push_str(" --keep-images");
+        }
+        if !self.visibility {
+            cmd.push_str(" --no-visibility");
         }
         cmd
     }
@@ -1839,6 +1874,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                             seed,
                             threads: s.threads,
                             show_background: true,
+                            visibility: s.visibility,
                             ..ReferenceSettings::default()
                         })
                         .with_context(|| {
@@ -1936,6 +1972,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                     let options = RendererOptions {
                         shadows: ShadowSettings {
                             mode: method.shadow_mode(),
+                            visibility: s.visibility,
                             map_size: s.shadow_map,
                             ..ShadowSettings::default()
                         },
