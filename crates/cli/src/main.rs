@@ -45,6 +45,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     init_logging();
     let cli = Cli::parse();
+    ensure_runtime_dir();
     let result = match &cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Lights(a) => cmd::lights::run(a),
@@ -79,4 +80,53 @@ fn init_logging() {
         .with_target(false)
         .without_time()
         .init();
+}
+
+/// Gives the Vulkan drivers a valid `XDG_RUNTIME_DIR` when the environment has none (a CI
+/// job, `sudo`, a container, an ssh session without a login manager).
+///
+/// Mesa installs an implicit Vulkan layer, `VK_LAYER_MESA_device_select`, that the loader puts
+/// under every Vulkan application. In `vkEnumeratePhysicalDevices` (which wgpu calls twice,
+/// for the count and for the list) it asks the Wayland client library for a compositor, to
+/// put the display's GPU first; without a valid `XDG_RUNTIME_DIR` that library prints
+/// `error: XDG_RUNTIME_DIR is invalid or not set in the environment.` on stderr, although no
+/// window is wanted and the run succeeds, while our own `error:` lines mean a failed run
+/// (exit 2). With a valid folder and no compositor in it the probe fails silently. So when
+/// the variable is unset, empty, relative or not a folder, it is pointed at a private one,
+/// `$TMPDIR/pemlight-runtime-<uid>` (mode 0700, created if missing, used only if it is a real
+/// folder of ours that nobody else can enter), before any wgpu instance exists and before any
+/// thread starts. A valid value is left alone, and so is the layer (disabling it with
+/// `NODEVICE_SELECT=1` would also silence it, but would override a user's
+/// `MESA_VK_DEVICE_SELECT`).
+fn ensure_runtime_dir() {
+    #[cfg(target_os = "linux")]
+    {
+        let valid = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|v| {
+            let p = std::path::Path::new(&v);
+            p.is_absolute() && p.is_dir()
+        });
+        if !valid {
+            if let Some(dir) = private_runtime_dir() {
+                std::env::set_var("XDG_RUNTIME_DIR", dir);
+            }
+        }
+    }
+}
+
+/// `$TMPDIR/pemlight-runtime-<uid>`, created with mode 0700 if missing; `None` when it cannot
+/// be created or is not a folder owned by this user with no access for others (then the
+/// environment is left as it is).
+#[cfg(target_os = "linux")]
+fn private_runtime_dir() -> Option<std::path::PathBuf> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    // /proc/self belongs to the process's effective user.
+    let uid = std::fs::metadata("/proc/self").ok()?.uid();
+    let dir = std::env::temp_dir().join(format!("pemlight-runtime-{uid}"));
+    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(_) => return None,
+    }
+    let meta = std::fs::symlink_metadata(&dir).ok()?;
+    (meta.is_dir() && meta.uid() == uid && meta.mode() & 0o077 == 0).then_some(dir)
 }
