@@ -59,7 +59,7 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_message(&e));
             std::process::ExitCode::from(2)
         }
     }
@@ -80,6 +80,24 @@ fn init_logging() {
         .with_target(false)
         .without_time()
         .init();
+}
+
+/// The error and its causes on one line, `outer: cause: …`, each cause once. Many error types
+/// both print their source in their own message (`cannot read x: No such file …`) and return
+/// it as `source()`, so anyhow's `{:#}` would print the OS error twice; a cause whose text is
+/// already in the line is left out.
+fn error_message(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.is_empty() {
+            line = text;
+        } else if !text.is_empty() && !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
 }
 
 /// Gives the Vulkan drivers a valid `XDG_RUNTIME_DIR` when the environment has none (a CI
@@ -129,4 +147,52 @@ fn private_runtime_dir() -> Option<std::path::PathBuf> {
     }
     let meta = std::fs::symlink_metadata(&dir).ok()?;
     (meta.is_dir() && meta.uid() == uid && meta.mode() & 0o077 == 0).then_some(dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_message;
+    use std::fmt;
+
+    /// An error that prints its source in its own message and also returns it, as the
+    /// loaders' `cannot read {path}: {source}` variants do.
+    #[derive(Debug)]
+    struct CannotRead(std::io::Error);
+
+    impl fmt::Display for CannotRead {
+        fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "cannot read /x.obj: {}", self.0)
+        }
+    }
+
+    impl std::error::Error for CannotRead {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    fn not_found() -> std::io::Error {
+        std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory")
+    }
+
+    #[test]
+    fn a_cause_already_in_the_message_is_printed_once() {
+        let e = anyhow::Error::new(CannotRead(not_found())).context("--mesh");
+        assert_eq!(
+            error_message(&e),
+            "--mesh: cannot read /x.obj: No such file or directory"
+        );
+    }
+
+    #[test]
+    fn causes_not_in_the_message_are_all_printed() {
+        let e = anyhow::Error::new(not_found())
+            .context("cannot read /x.obj")
+            .context("--mesh");
+        assert_eq!(
+            error_message(&e),
+            "--mesh: cannot read /x.obj: No such file or directory"
+        );
+        assert_eq!(error_message(&anyhow::anyhow!("plain")), "plain");
+    }
 }

@@ -1,4 +1,5 @@
-//! What a run prints on stderr: `error:` only for a failed run (exit 2), never on success.
+//! What a run prints on stderr: `error:` only for a failed run (exit 2), never on success,
+//! and each OS error once.
 //!
 //! The `info` tests need a GPU adapter (lavapipe in CI); without one they print why and
 //! pass, unless `PEMLIGHT_REQUIRE_GPU` is set.
@@ -89,4 +90,31 @@ fn the_substitute_runtime_dir_is_private() {
         "{}",
         dir.display()
     );
+}
+
+#[test]
+fn a_missing_mesh_prints_its_os_error_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("nonexistent.obj");
+    let png = dir.path().join("r.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_pemlight"))
+        .args(["render", "--mesh", mesh.to_str().unwrap()])
+        .args(["--out", png.to_str().unwrap()])
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("the pemlight binary runs");
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error:"))
+        .unwrap_or_else(|| panic!("no error line: {err}"));
+    assert!(line.contains("nonexistent.obj"), "{line}");
+    let os_error = std::io::Error::from_raw_os_error(2).to_string();
+    assert_eq!(
+        line.matches(&os_error).count(),
+        1,
+        "the OS error {os_error:?} should appear once: {line}"
+    );
+    assert!(!png.exists());
 }
