@@ -16,6 +16,7 @@ pub mod lights_figure;
 pub mod median_cut;
 pub mod pem;
 pub mod scene;
+pub mod test_data;
 pub mod tonemap;
 
 pub use cube::{CubeMap, Face, Rgb};

@@ -540,11 +540,14 @@ fn default_source_is_the_procedural_map() {
     );
 }
 
-/// The shared data folder: `PEMLIGHT_DATA`, or `../shared/data` next to the workspace root.
-fn data_dir() -> PathBuf {
-    std::env::var_os("PEMLIGHT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
+/// The environment folder of the data, when `files` are in it; else `None` after the skip is
+/// recorded (or the test fails, with `PEMLIGHT_REQUIRE_DATA=1`):
+/// [`crate::test_data::require`].
+fn data_dir(test: &str, files: &[&str]) -> Option<PathBuf> {
+    let files: Vec<String> = files.iter().map(|f| format!("env/{f}")).collect();
+    let files: Vec<&str> = files.iter().map(String::as_str).collect();
+    crate::test_data::require(&format!("pemlight-core::env::tests::{test}"), &files)
+        .map(|d| d.join("env"))
 }
 
 /// `Σ Y·ΔΩ` of an equirect image with `ΔΩ = (2π/W)(π/H) sin θ` at pixel centres.
@@ -570,14 +573,13 @@ const REAL_POWER_REL_TOL: f64 = 0.01;
 
 #[test]
 fn real_environment_maps_load() {
-    let env = data_dir().join("env");
-    if !env.is_dir() {
-        eprintln!(
-            "skipping: no test data at {} (set PEMLIGHT_DATA)",
-            env.display()
-        );
-        return;
-    }
+    const TEST: &str = "real_environment_maps_load";
+    const EQUIRECT: [&str; 2] = ["park.hdr", "studio_small_09_1k.exr"];
+    let pisa_faces = ["px", "nx", "py", "ny", "pz", "nz"].map(|f| format!("cube/pisa/{f}.hdr"));
+    let pisa_faces: Vec<&str> = pisa_faces.iter().map(String::as_str).collect();
+    // Two parts that skip (or fail) independently: the equirectangular maps and the six faces.
+    let equirect = data_dir(TEST, &EQUIRECT);
+    let faces = data_dir(TEST, &pisa_faces);
     let check = |cube: &CubeMap, what: &str| {
         assert_eq!(cube.data.len(), 6 * cube.size * cube.size, "{what}");
         assert!(
@@ -587,34 +589,37 @@ fn real_environment_maps_load() {
             "{what}"
         );
     };
-    for name in ["park.hdr", "studio_small_09_1k.exr"] {
-        let path = env.join(name);
-        let (img, _) = load_equirect(&path, false).unwrap();
-        let (cube, report) = load_environment(&file(&path), &opts(128)).unwrap();
-        assert_eq!(
-            report.layout,
-            SourceLayout::Equirect {
-                width: 1024,
-                height: 512
-            },
-            "{name}"
-        );
-        assert_eq!(cube.size, 128);
-        check(&cube, name);
-        // Power survives resampling, even park's sun (69 % of its power in 0.1 % of texels),
-        // at the face size used and at a small one.
-        let want = luminous_power(&img);
-        let small = resample::equirect_to_cube(&img, 32, 0.0, 1.0);
-        for cube in [&cube, &small] {
-            let size = cube.size;
-            let p = cube.total_power();
-            let got = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-            assert!(
-                (got / want - 1.0).abs() < REAL_POWER_REL_TOL,
-                "{name} at {size}: {got} vs {want}"
+    if let Some(env) = &equirect {
+        for name in EQUIRECT {
+            let path = env.join(name);
+            let (img, _) = load_equirect(&path, false).unwrap();
+            let (cube, report) = load_environment(&file(&path), &opts(128)).unwrap();
+            assert_eq!(
+                report.layout,
+                SourceLayout::Equirect {
+                    width: 1024,
+                    height: 512
+                },
+                "{name}"
             );
+            assert_eq!(cube.size, 128);
+            check(&cube, name);
+            // Power survives resampling, even park's sun (69 % of its power in 0.1 % of texels),
+            // at the face size used and at a small one.
+            let want = luminous_power(&img);
+            let small = resample::equirect_to_cube(&img, 32, 0.0, 1.0);
+            for cube in [&cube, &small] {
+                let size = cube.size;
+                let p = cube.total_power();
+                let got = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+                assert!(
+                    (got / want - 1.0).abs() < REAL_POWER_REL_TOL,
+                    "{name} at {size}: {got} vs {want}"
+                );
+            }
         }
     }
+    let Some(env) = faces else { return };
     let pisa = env.join("cube/pisa");
     let (cube, report) = load_environment(&file(&pisa), &opts(256)).unwrap();
     assert_eq!(report.layout, SourceLayout::CubeFaces { size: 256 });

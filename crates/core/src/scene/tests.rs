@@ -1,6 +1,7 @@
 //! Tests of mesh loading, scene files, automatic framing and the built-in scene. Inputs are
-//! written to temporary folders; tests with real data read `PEMLIGHT_DATA` (default
-//! `../shared/data` from the workspace root) and skip with a printed reason when absent.
+//! written to temporary folders; tests with real data take it from the data folder given by
+//! `PEMLIGHT_DATA` (`docs/data.md`) through [`crate::test_data::require`], which records a
+//! skip when a file is absent, or fails the test with `PEMLIGHT_REQUIRE_DATA=1`.
 
 use super::camera::{auto_view_direction, narrow_half_fov, AUTO_MARGIN};
 use super::file::{parse_rgb_or_scalar, parse_size, CameraOverride};
@@ -1168,25 +1169,21 @@ fn no_scene_file_and_no_mesh_is_the_default_scene() {
 // ---------------------------------------------------------------------------------------
 // Real data (skipped when absent)
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("PEMLIGHT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    let mesh = dir.join("mesh");
-    if mesh.is_dir() {
-        Some(mesh)
-    } else {
-        eprintln!(
-            "skipped: no test data at {} (set PEMLIGHT_DATA)",
-            mesh.display()
-        );
-        None
-    }
+/// The mesh folder of the data, when `file` is in it; else `None` after the skip is recorded
+/// (or the test fails, with `PEMLIGHT_REQUIRE_DATA=1`): [`crate::test_data::require`].
+fn data_dir(test: &str, file: &str) -> Option<PathBuf> {
+    crate::test_data::require(
+        &format!("pemlight-core::scene::tests::{test}"),
+        &[&format!("mesh/{file}")],
+    )
+    .map(|d| d.join("mesh"))
 }
 
 #[test]
 fn real_teapot_obj() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = data_dir("real_teapot_obj", "teapot.obj") else {
+        return;
+    };
     let (m, r) = load(&dir.join("teapot.obj"));
     // The data README: 6,320 triangles, no normals.
     assert_eq!(r.triangles + r.degenerate_skipped, 6320);
@@ -1196,7 +1193,12 @@ fn real_teapot_obj() {
 
 #[test]
 fn real_dragon_ply_repairs_zero_normals() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = data_dir(
+        "real_dragon_ply_repairs_zero_normals",
+        "dragon_vrip_res3.ply",
+    ) else {
+        return;
+    };
     let (m, r) = load(&dir.join("dragon_vrip_res3.ply"));
     // The data README: 47,794 triangles, normals in the file, 68 of them zero-length.
     assert_eq!(r.triangles + r.degenerate_skipped, 47_794);
@@ -1207,7 +1209,9 @@ fn real_dragon_ply_repairs_zero_normals() {
 
 #[test]
 fn real_poncho_obj_with_separate_normal_indices() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = data_dir("real_poncho_obj_with_separate_normal_indices", "poncho.obj") else {
+        return;
+    };
     let (m, r) = load(&dir.join("poncho.obj"));
     assert_eq!(r.triangles + r.degenerate_skipped, 16_822);
     assert_eq!(r.normals_from_file + r.normals_repaired, r.vertices);
@@ -1216,7 +1220,12 @@ fn real_poncho_obj_with_separate_normal_indices() {
 
 #[test]
 fn real_cesium_man_glb_warns_skin_and_animation_and_loads_its_texture() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = data_dir(
+        "real_cesium_man_glb_warns_skin_and_animation_and_loads_its_texture",
+        "CesiumMan.glb",
+    ) else {
+        return;
+    };
     let (m, r) = load(&dir.join("CesiumMan.glb"));
     assert!(r.unsupported_count("skins") >= 1, "{:?}", r.unsupported);
     assert!(
@@ -1242,7 +1251,9 @@ fn real_cesium_man_glb_warns_skin_and_animation_and_loads_its_texture() {
 
 #[test]
 fn real_fox_glb_gets_computed_normals() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = data_dir("real_fox_glb_gets_computed_normals", "Fox.glb") else {
+        return;
+    };
     let (_, r) = load(&dir.join("Fox.glb"));
     assert_eq!(r.triangles + r.degenerate_skipped, 576);
     assert_eq!(r.normals_computed, r.vertices);
@@ -1308,7 +1319,12 @@ fn repaired_normals_follow_the_valid_neighbours_not_the_winding() {
 
 #[test]
 fn real_dragon_repaired_normals_agree_with_their_neighbours() {
-    let Some(dir) = data_dir() else { return };
+    let Some(dir) = data_dir(
+        "real_dragon_repaired_normals_agree_with_their_neighbours",
+        "dragon_vrip_res3.ply",
+    ) else {
+        return;
+    };
     let path = dir.join("dragon_vrip_res3.ply");
     let (m, r) = load(&path);
     assert_eq!(r.normals_repaired, 68);
