@@ -9,5 +9,10 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 export PEMLIGHT_REQUIRE_GPU=1
 export PEMLIGHT_DATA="${PEMLIGHT_DATA:-$(pwd)/../shared/data}"
+# Tests that skip for lack of data append a line to this log (docs/data.md); the run's last
+# lines say how many and which (also when a test fails).
+PEMLIGHT_SKIP_LOG="$(mktemp "${TMPDIR:-/tmp}/pemlight-skips.XXXXXX")"
+export PEMLIGHT_SKIP_LOG
+trap 'bash scripts/skip-summary.sh "$PEMLIGHT_SKIP_LOG"; rm -f "$PEMLIGHT_SKIP_LOG"' EXIT
 cargo test --workspace --no-fail-fast "$@"
 bash validation/mitsuba/run.sh "${CARGO_TARGET_DIR:-target}/debug/pemlight"
