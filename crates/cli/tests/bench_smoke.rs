@@ -4,22 +4,20 @@
 //!
 //! The run needs a GPU adapter (lavapipe in CI). Without one the test prints why and passes,
 //! unless `PEMLIGHT_REQUIRE_GPU` is set (`pemlight_gpu::testing::test_context`). The data
-//! folder comes from `PEMLIGHT_DATA` (default `../shared/data` beside the workspace); without
-//! it `--quick` benches the built-in scene instead of the teapot, which the test checks too.
+//! folder is the one given by `PEMLIGHT_DATA` (`docs/data.md`,
+//! `pemlight_core::test_data`); without it `--quick` benches the built-in scene instead of
+//! the teapot, which the test checks too, and records the teapot part as skipped (a failure
+//! with `PEMLIGHT_REQUIRE_DATA=1`).
 
-use std::path::{Path, PathBuf};
+use pemlight_core::test_data;
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// The eight bytes every PNG file starts with.
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
 
-/// The data folder of the tests: `PEMLIGHT_DATA`, else `../shared/data` beside the workspace.
-fn data_dir() -> PathBuf {
-    match std::env::var_os("PEMLIGHT_DATA") {
-        Some(v) if !v.is_empty() => PathBuf::from(v),
-        _ => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-    }
-}
+/// The teapot of the paper's benchmark, relative to the data folder.
+const TEAPOT: &str = "mesh/teapot.obj";
 
 fn pemlight(dir: &Path, data: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pemlight"))
@@ -41,7 +39,19 @@ fn quick_bench_writes_well_formed_json_csv_and_png() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let data = data_dir();
+    let data = test_data::data_dir();
+    let teapot = data.join(TEAPOT).is_file();
+    if !teapot {
+        test_data::skip(
+            "pemlight::bench_smoke::quick_bench_writes_well_formed_json_csv_and_png",
+            &format!(
+                "no test data: {} missing, so the built-in scene was benched instead of the \
+                 teapot (set {} to the data folder, see docs/data.md)",
+                data.join(TEAPOT).display(),
+                test_data::DATA_ENV
+            ),
+        );
+    }
     let out = pemlight(
         dir.path(),
         &data,
@@ -65,7 +75,6 @@ fn quick_bench_writes_well_formed_json_csv_and_png() {
         assert!(v.get(key).is_some(), "report lacks {key}");
     }
     let scene = v["scenes"][0]["name"].as_str().unwrap();
-    let teapot = data.join("mesh/teapot.obj").is_file();
     assert_eq!(scene, if teapot { "teapot" } else { "built-in" });
     // Two N × two modes of one scene, each measured or skipped with a reason.
     let frames = v["frames"].as_array().unwrap();

@@ -7,9 +7,10 @@
 //!
 //! Environment: `PEMLIGHT_BENCH_LIGHTS` (default 64), `PEMLIGHT_BENCH_MAP` (shadow-map size,
 //! default 512), `PEMLIGHT_BENCH_RUNS` (default 5), `PEMLIGHT_BENCH_JSON` (write the report
-//! there instead of stdout). With `PEMLIGHT_DATA` (default `/work/shared/data`) holding
-//! `mesh/dragon_vrip_res3.ply` the scene is the dragon on the default environment, else a
-//! sphere on a ground plane.
+//! there instead of stdout). When the data folder given by `PEMLIGHT_DATA` (`docs/data.md`)
+//! holds `mesh/dragon_vrip_res3.ply` the scene is the dragon on the default environment, else
+//! a sphere on a ground plane, and the dragon is recorded as skipped
+//! (`pemlight_core::test_data::skip`).
 
 mod render_support;
 
@@ -19,19 +20,12 @@ use pemlight_gpu::render::bench::bench_shadow_strategies;
 use pemlight_gpu::render::fixtures::{quad, uv_sphere};
 use pemlight_gpu::render::RendererOptions;
 use render_support::*;
-use std::path::PathBuf;
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
-}
-
-fn data_dir() -> PathBuf {
-    std::env::var_os("PEMLIGHT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
 }
 
 #[test]
@@ -41,7 +35,7 @@ fn bench_shadow_map_strategies() {
     let n: usize = env_or("PEMLIGHT_BENCH_LIGHTS", 64);
     let map: u32 = env_or("PEMLIGHT_BENCH_MAP", 512);
     let runs: usize = env_or("PEMLIGHT_BENCH_RUNS", 5);
-    let dragon = data_dir().join("mesh/dragon_vrip_res3.ply");
+    let dragon = pemlight_core::test_data::data_dir().join("mesh/dragon_vrip_res3.ply");
     let (mut s, what) = if dragon.is_file() {
         let (meshes, _) = pemlight_core::scene::load_mesh_file(&dragon, glam::Mat4::IDENTITY)
             .expect("dragon loads");
@@ -53,9 +47,14 @@ fn bench_shadow_map_strategies() {
         let cam = pemlight_core::scene::auto_camera(b, 40.0, 256, 256);
         (scene(meshes, cam), "dragon_vrip_res3.ply")
     } else {
-        eprintln!(
-            "no {} (set PEMLIGHT_DATA): benchmarking a sphere",
-            dragon.display()
+        pemlight_core::test_data::skip(
+            "pemlight-gpu::render_bench::bench_shadow_map_strategies",
+            &format!(
+                "no test data: {} missing, benchmarking a sphere instead (set {} to the data \
+                 folder, see docs/data.md)",
+                dragon.display(),
+                pemlight_core::test_data::DATA_ENV
+            ),
         );
         let meshes = vec![
             uv_sphere(
