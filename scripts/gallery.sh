@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The README's gallery: the Stanford dragon and a garment under the park environment with
-# --shadows pem|none|ao|lights side by side (docs/gallery/*.png). Needs the test data
-# ($PEMLIGHT_DATA, default ../shared/data); creates its own venv (scripts/gallery/.venv)
-# with the pinned Pillow that composes the panels.
+# --shadows pem|none|ao|lights side by side (docs/gallery/*.png). Needs the test data (the
+# data folder given by $PEMLIGHT_DATA, docs/data.md); creates its own venv
+# (scripts/gallery/.venv) with the pinned Pillow that composes the panels.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${PEMLIGHT_DATA:-../shared/data}"
