@@ -1,13 +1,13 @@
 """Mitsuba 3 renders of the validation scene with pemlight's conventions.
 
-- Materials (DESIGN.md "Ground truth"): the kd term is Mitsuba's `diffuse`, the mirror (g = 1)
+- Materials (docs/design.md "Ground truth"): the kd term is Mitsuba's `diffuse`, the mirror (g = 1)
   its `conductor` with `material = "none"` (reflectance 1) scaled by `specular_reflectance = ks`,
   the glossy lobe our `pemlight_phong` plugin (phong.py); each wrapped in `twosided`, which
-  evaluates the back side with the shading frame flipped towards the viewer, as DESIGN.md's
+  evaluates the back side with the shading frame flipped towards the viewer, as docs/design.md's
   two-sided shading does.
 - Light transport: the `path` integrator with `max_depth = 2`, i.e. emitter light reaching the
   first hit only (one emitter sample and one BSDF sample per path, combined by MIS): a BSDF or
-  shadow ray that hits geometry contributes nothing, exactly DESIGN.md's "occluded directions
+  shadow ray that hits geometry contributes nothing, exactly docs/design.md's "occluded directions
   are black". `hide_emitters` blacks out camera rays that miss (pemlight's background off).
 - Camera: `perspective` with `fov_axis = "y"` and a look-at `to_world`. Mitsuba's `render()`
   jitters every sample inside its pixel (the `independent` sampler has no pixel-centre mode),
@@ -43,7 +43,7 @@ def bsdf_dict(material):
 
 
 def sensor_dict(camera):
-    """`perspective` sensor matching DESIGN.md's camera (look-at, vertical fov)."""
+    """`perspective` sensor matching docs/design.md's camera (look-at, vertical fov)."""
     import mitsuba as mi
 
     return {
@@ -95,7 +95,7 @@ def direct_integrator(show_background=False, max_depth=2):
 
 
 def design_camera_rays(camera):
-    """DESIGN.md's primary rays (crates/core/src/scene/mod.rs `Camera::ray` at pixel centres),
+    """docs/design.md's primary rays (crates/core/src/scene/mod.rs `Camera::ray` at pixel centres),
     computed here independently of both renderers: unit directions, shape (H, W, 3)."""
     o = np.asarray(camera["origin"], float)
     forward = np.asarray(camera["target"], float) - o

@@ -1,6 +1,6 @@
 """The glossy lobe of pemlight's shading model as a Mitsuba 3 BSDF plugin.
 
-DESIGN.md "The shading model": the glossy term of
+docs/design.md "The shading model": the glossy term of
 
     L_o = kd · ∫ L V (n·ω)/π dω  +  ks · ∫_{n·ω>0} L V K_s(r, ω) dω,
     K_s(r, ω) = (s+1)/(2π) · max(0, r·ω)^s,   s = 1/(1 − g),
@@ -18,7 +18,7 @@ Sampling is exact for the lobe about r: `cos α = u₁^{1/(s+1)}`, `φ = 2π u�
 integrates to 1 over the half-space r·ω > 0.
 
 The plugin is one-sided (FrontSide) like Mitsuba's `diffuse` and `conductor`; scenes wrap it
-in `twosided`, which flips the shading frame towards the viewer as DESIGN.md's two-sided
+in `twosided`, which flips the shading frame towards the viewer as docs/design.md's two-sided
 shading does.
 
 Call `register()` after `mitsuba.set_variant(...)`: the class derives from the variant's
@@ -29,7 +29,7 @@ PLUGIN_NAME = "pemlight_phong"
 
 
 def phong_exponent(gloss):
-    """Phong exponent `s = 1/(1 − g)` of DESIGN.md for glossiness `g ∈ [0, 1)`.
+    """Phong exponent `s = 1/(1 − g)` of docs/design.md for glossiness `g ∈ [0, 1)`.
 
     Raises ValueError naming the parameter for `g` outside [0, 1) (g = 1 is the mirror,
     which the scenes give to Mitsuba's `conductor`, not to this plugin).

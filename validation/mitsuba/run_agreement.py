@@ -32,14 +32,14 @@ relative change (~3e-5), and that times the pixel value is the floor of those ca
 mirror is a pure lookup L(r), deterministic on both sides, so the first-order difference
 shows per pixel (~0.3 % mean): it is predicted exactly, E = M̄·(1 − L_cube(r)/L_mitsuba(r))
 where r is unoccluded (r and the visibility from Mitsuba's own pixel-centre hits, L_cube from
-DESIGN.md's cube convention emulated in scenes.py, L_mitsuba from Mitsuba's envmap), and what
+docs/design.md's cube convention emulated in scenes.py, L_mitsuba from Mitsuba's envmap), and what
 remains must be below MIRROR_RESIDUAL_REL of the image mean. Both residuals are reported.
 
 Two more checks:
 - convention: one shared EXR with two small bright patches, the mirror scene with the background
   on: the patches appear at the same place in both images (centroid of the bright pixels within
   MAX_PATCH_SHIFT_PX, in the background and in the mirror reflections), which confirms that
-  pemlight's equirect convention is Mitsuba 3's (DESIGN.md): no rotation, no mirroring.
+  pemlight's equirect convention is Mitsuba 3's (docs/design.md): no rotation, no mirroring.
 - power: the diffuse case rendered by Mitsuba with max_depth = 3 (one bounce of
   interreflection) must FAIL the agreement against pemlight, showing that the statistics see
   interreflection and that max_depth = 2 is what removes it; and the glossy case rendered by
@@ -331,14 +331,14 @@ def run(args):
     }
     ok = True
 
-    # Camera conventions: Mitsuba's pixel-centre rays against DESIGN.md's (mitsuba_render.py).
+    # Camera conventions: Mitsuba's pixel-centre rays against docs/design.md's (mitsuba_render.py).
     probe = mr.load_scene({}, {}, scenes.CAMERA, constant=[1.0, 1.0, 1.0])
     _, d_mi = mr.sensor_rays(probe)
     chord = float(np.linalg.norm(d_mi - mr.design_camera_rays(scenes.CAMERA), axis=-1).max())
     camera_ok = chord <= 1e-5  # float32 unit vectors; any convention error is ≥ 1e-2
     summary["camera"] = {"max_chord": chord, "pass": camera_ok}
     ok &= camera_ok
-    print(f"{verdict(camera_ok)} camera   Mitsuba's pixel-centre rays vs DESIGN.md's: max chord {chord:.2g}", file=sys.stderr)
+    print(f"{verdict(camera_ok)} camera   Mitsuba's pixel-centre rays vs docs/design.md's: max chord {chord:.2g}", file=sys.stderr)
 
     # Representation residuals (module docs).
     t0 = time.time()

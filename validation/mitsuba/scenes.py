@@ -1,6 +1,6 @@
 """The validation scene, written as files both renderers read.
 
-One small scene with self-occlusion (DESIGN.md "Ground truth"): a ground plane, a box standing
+One small scene with self-occlusion (docs/design.md "Ground truth"): a ground plane, a box standing
 on it and a smooth sphere floating just above it beside the box, so that the box shadows the
 plane and the sphere, the sphere shadows the plane, and the plane hides the lower half of every
 lobe. All geometry is written as OBJ files (the same files for Mitsuba and pemlight); the box
@@ -10,9 +10,9 @@ The environment is an analytic, smooth, low-frequency radiance L(ω) (a sky grad
 broad coloured lobes `a·exp(κ(ω·c − 1))`), written as an equirectangular EXR for each renderer
 at that renderer's own texel centres:
 
-- columns at u = (i + ½)/W on both sides (DESIGN.md; Mitsuba 3's envmap shifts by half a texel
+- columns at u = (i + ½)/W on both sides (docs/design.md; Mitsuba 3's envmap shifts by half a texel
   so that its columns are centred there too);
-- rows at v = (j + ½)/H for pemlight (DESIGN.md) but at v = j/(H − 1) for Mitsuba, whose envmap
+- rows at v = (j + ½)/H for pemlight (docs/design.md) but at v = j/(H − 1) for Mitsuba, whose envmap
   puts the first and last rows on the poles (its `eval_spectrum` scales v by H − 1).
 
 Sampling the same function at each side's centres removes the half-texel row offset that a
@@ -73,7 +73,7 @@ def env_radiance(d):
 
 def equirect_directions(width, height, convention):
     """Directions of the texel centres of a `width × height` equirectangular image:
-    φ = 2πu, θ = πv, d = (sin φ sin θ, cos θ, −cos φ sin θ) (DESIGN.md = Mitsuba 3), with
+    φ = 2πu, θ = πv, d = (sin φ sin θ, cos θ, −cos φ sin θ) (docs/design.md = Mitsuba 3), with
     u = (i + ½)/W and v = (j + ½)/H for `convention="pemlight"`, v = j/(H − 1) for
     `convention="mitsuba"` (module docs). Shape (H, W, 3)."""
     u = (np.arange(width) + 0.5) / width
@@ -123,7 +123,7 @@ def patch_radiance(d):
 
 
 def cube_face_coords(d):
-    """DESIGN.md's cube convention (crates/core/src/cube.rs `Face::from_direction`, Vulkan
+    """docs/design.md's cube convention (crates/core/src/cube.rs `Face::from_direction`, Vulkan
     §16.5.4): face index (+X, −X, +Y, −Y, +Z, −Z = 0..5) and face coordinates (a, b) ∈ [−1, 1]²
     of unit directions `d` (..., 3). Ties go to X, then Y, then Z."""
     d = np.asarray(d, dtype=np.float64)
@@ -305,7 +305,7 @@ MESHES = {
     "sphere": sphere_mesh([0.45, 0.47, 0.15], 0.45),
 }
 
-# Camera (DESIGN.md "Camera"): look-at, vertical field of view, rows from the top.
+# Camera (docs/design.md "Camera"): look-at, vertical field of view, rows from the top.
 CAMERA = {
     "origin": [0.9, 1.5, 3.4],
     "target": [-0.15, 0.35, 0.0],

@@ -65,7 +65,7 @@ EVAL_REL_TOL = 1e-5
 
 
 def test_eval_matches_the_formula_of_design():
-    """eval(wo) = ks·(s+1)/(2π)·cos^s α with α the angle between wo and r (DESIGN.md), computed
+    """eval(wo) = ks·(s+1)/(2π)·cos^s α with α the angle between wo and r (docs/design.md), computed
     here by hand for wi at 40°, wo 30° from r in the plane of incidence, s = 1/(1 − 0.9) = 10."""
     ks = [0.2, 0.5, 0.9]
     bsdf = _phong(ks, 0.9)
@@ -95,7 +95,7 @@ def test_one_sided_below_the_horizon_is_black():
 
 def test_twosided_back_side_equals_front_side():
     """Seen from the back, `twosided` evaluates the plugin in the mirrored frame: the value at
-    (wi, wo) with both z flipped equals the front value (DESIGN.md two-sided shading)."""
+    (wi, wo) with both z flipped equals the front value (docs/design.md two-sided shading)."""
     bsdf = mi.load_dict({"type": "twosided", "bsdf": {"type": PLUGIN_NAME, "ks": 0.7, "gloss": 0.8}})
     wi, wo = _local(35.0, 20.0), np.array([_local(25.0, 190.0)])
     front = _eval_many(bsdf, wi, wo)[0]
@@ -111,7 +111,7 @@ ALBEDO_QUADRATURE_TOL = 1e-4
 
 def test_normal_incidence_lobe_integrates_to_ks():
     """At normal incidence r = n and the whole lobe is above the horizon, so
-    ∫ eval dω = ks·∫ K_s dω = ks exactly (DESIGN.md white furnace: 'ks when r = n')."""
+    ∫ eval dω = ks·∫ K_s dω = ks exactly (docs/design.md white furnace: 'ks when r = n')."""
     ks = [0.25, 0.5, 1.0]
     d, w = _hemisphere_grid(4000, 64)
     for gloss in (0.0, 0.9):
@@ -128,7 +128,7 @@ HORIZON_QUADRATURE_TOL = 1e-4
 
 @pytest.mark.parametrize("gloss,theta_i", [(0.0, 70.0), (0.5, 80.0), (0.9, 85.0)])
 def test_sampled_albedo_equals_clipped_lobe(gloss, theta_i):
-    """At grazing incidence part of the lobe about r lies below the horizon; DESIGN.md clips it
+    """At grazing incidence part of the lobe about r lies below the horizon; docs/design.md clips it
     there. The mean sample weight (sample()) must equal ks·∫_{n·ω>0} K_s dω, computed by
     quadrature of DESIGN's formula in numpy (not by the plugin), and the plugin's pdf must
     integrate to the same fraction."""
@@ -245,7 +245,7 @@ MIRROR_ABS_TOL = 1e-5
 def test_furnace_mirror_and_diffuse_sphere():
     """Under L = 1 with nothing else in the scene, a diffuse sphere shows kd and a mirror
     sphere (conductor, material none, specular_reflectance ks) shows ks, at every pixel the
-    pixel-centre rays hit (DESIGN.md white furnace)."""
+    pixel-centre rays hit (docs/design.md white furnace)."""
     camera = {"origin": [0.0, 0.0, 4.0], "target": [0.0, 0.0, 0.0], "up": [0, 1, 0], "fov_y_deg": 30.0, "width": 12, "height": 10}
     for material, expected in (
         (((0.0, 0.0, 0.0), (0.3, 0.6, 0.9), 1.0), np.array([0.3, 0.6, 0.9])),
@@ -265,14 +265,14 @@ def test_furnace_mirror_and_diffuse_sphere():
             assert np.all(np.abs(vals.mean(axis=0) - expected) <= FURNACE_SIGMAS * se + 1e-6)
 
 
-# Angular agreement of Mitsuba's and DESIGN.md's primary rays: float32 rounding of unit
+# Angular agreement of Mitsuba's and docs/design.md's primary rays: float32 rounding of unit
 # vectors (≤ ~2e-7 per component): 1e-6 as a chord length (radians).
 CAMERA_CHORD_TOL = 1e-6
 
 
 def test_camera_rays_follow_design():
     """`perspective` with fov_axis = y and look_at gives, through each pixel centre, exactly
-    DESIGN.md's ray (image rows from the top, camera +X to the right)."""
+    docs/design.md's ray (image rows from the top, camera +X to the right)."""
     import scenes
 
     scene = mr.load_scene({}, {}, scenes.CAMERA, constant=[1.0, 1.0, 1.0])

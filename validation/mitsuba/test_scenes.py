@@ -1,4 +1,4 @@
-"""Tests of scenes.py's conventions against DESIGN.md (no Mitsuba rendering)."""
+"""Tests of scenes.py's conventions against docs/design.md (no Mitsuba rendering)."""
 
 import math
 
@@ -11,7 +11,7 @@ DIR_TOL = 1e-12
 
 
 def test_equirect_directions_follow_design():
-    """u = 0.25, v = 0.5 looks at +X; u = 0 at −Z; u = 0.5 at +Z; v = 0 at +Y (DESIGN.md)."""
+    """u = 0.25, v = 0.5 looks at +X; u = 0 at −Z; u = 0.5 at +Z; v = 0 at +Y (docs/design.md)."""
     for conv in ("pemlight", "mitsuba"):
         d = scenes.equirect_directions(8, 5, conv)
         assert np.all(np.abs(np.linalg.norm(d, axis=-1) - 1.0) < DIR_TOL)

@@ -1,4 +1,4 @@
-"""Choice of the Mitsuba 3 variant for the validation (DESIGN.md "Ground truth").
+"""Choice of the Mitsuba 3 variant for the validation (docs/design.md "Ground truth").
 
 `llvm_ad_rgb` needs an LLVM shared library that Dr.Jit can load at run time; the project
 uses Debian's `libllvm19` (which `setup_venv.sh` installs when it is missing, as root or with

@@ -1,5 +1,5 @@
 //! Median cut of an environment into N equal-importance regions (Knuth et al. 2014, §3.1;
-//! Debevec 2008; DESIGN.md "Pipeline" step 1): `cargo bench -p pemlight-core --bench
+//! Debevec 2008; docs/design.md "Pipeline" step 1): `cargo bench -p pemlight-core --bench
 //! median_cut`.
 //!
 //! The input is the built-in default environment ([`default_environment`]) on a cube of 256²
@@ -7,7 +7,7 @@
 //! [`SplitMode::Global`] (the default split). The cube is built once, outside the timed
 //! loop; what is timed is [`median_cut`] alone (summed-area tables, the splits, the lights).
 //! Sample counts are kept small so that `cargo bench` finishes in minutes on two cores.
-//! Timings are reported, never asserted (DESIGN.md "Testing without a GPU").
+//! Timings are reported, never asserted (docs/design.md "Testing without a GPU").
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use pemlight_core::env::default_environment;

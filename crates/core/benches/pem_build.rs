@@ -1,4 +1,4 @@
-//! CPU PEM build (Knuth et al. 2014, §3.2, Fig. 2; DESIGN.md "Pipeline" step 2), the CPU
+//! CPU PEM build (Knuth et al. 2014, §3.2, Fig. 2; docs/design.md "Pipeline" step 2), the CPU
 //! twin of the GPU builder: `cargo bench -p pemlight-core --bench pem_build`.
 //!
 //! For N = 6 and 24 regions of the built-in default environment at faces of 64² and 128²,

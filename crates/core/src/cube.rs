@@ -1,4 +1,4 @@
-//! Cube maps in the Vulkan/OpenGL convention, and the direction conventions of `DESIGN.md`.
+//! Cube maps in the Vulkan/OpenGL convention, and the direction conventions of `docs/design.md`.
 //!
 //! Faces are stored in the order +X, −X, +Y, −Y, +Z, −Z. Texel `(x, y)` of a face of size `R`
 //! (row `y` counted from the top) has face coordinates
@@ -109,7 +109,7 @@ pub fn texel_centre(i: usize, size: usize) -> f32 {
 }
 
 /// Solid angle of the texel at face coordinates `(a, b)` on a face of `size` texels,
-/// `(2/R)² / (1 + a² + b²)^{3/2}` (DESIGN.md). Summed over a whole cube it approaches 4π
+/// `(2/R)² / (1 + a² + b²)^{3/2}` (docs/design.md). Summed over a whole cube it approaches 4π
 /// to second order in 1/R; use [`texel_solid_angle`] where sums must be exact.
 #[inline]
 pub fn texel_solid_angle_approx(a: f32, b: f32, size: usize) -> f32 {
@@ -144,7 +144,7 @@ pub fn face_solid_angles(size: usize) -> Vec<f64> {
     out
 }
 
-/// Equirectangular direction of `DESIGN.md` (Mitsuba 3's convention): `u` to the right, `v`
+/// Equirectangular direction of `docs/design.md` (Mitsuba 3's convention): `u` to the right, `v`
 /// down, `φ = 2πu`, `θ = πv`, `d = (sin φ sin θ, cos θ, −cos φ sin θ)`.
 #[inline]
 pub fn equirect_direction(u: f32, v: f32) -> Vec3 {
@@ -337,7 +337,7 @@ mod tests {
         assert!((texel_solid_angle(0, 0, 1) - 4.0 * PI / 6.0).abs() < 1e-12);
     }
 
-    /// The DESIGN.md formula is the first-order approximation of the exact area.
+    /// The docs/design.md formula is the first-order approximation of the exact area.
     #[test]
     fn approximate_solid_angle_matches_exact_for_fine_faces() {
         let size = 256;

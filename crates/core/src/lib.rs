@@ -1,6 +1,6 @@
 //! # pemlight-core
 //!
-//! The CPU half of pemlight, with no GPU dependency: the conventions of `DESIGN.md`
+//! The CPU half of pemlight, with no GPU dependency: the conventions of `docs/design.md`
 //! (directions, cube faces, equirectangular maps), environment-map I/O, median-cut light
 //! extraction (Knuth et al. 2014, §3.1; Debevec 2008), the CPU reference of every GPU kernel
 //! (PEM pyramids, §3.2), the glossiness calibration, and mesh and scene loading.

@@ -17,7 +17,7 @@ pub const SUBSAMPLES: usize = 2;
 pub const MID_GREY: f32 = 0.18;
 
 /// Draws `lights` over `cube` as an equirectangular image of `width × width/2` pixels
-/// (DESIGN.md's convention, [`equirect_direction`]).
+/// (docs/design.md's convention, [`equirect_direction`]).
 ///
 /// - Background: each pixel is the mean of `SUBSAMPLES²` bilinear cube samples on a
 ///   stratified grid, tone-mapped with [`ToneMapper::PbrNeutral`] at an automatic exposure

@@ -6,7 +6,7 @@
 //! *importance*, its solid-angle-weighted luminance `Y·ω` with
 //! `Y = 0.2126 R + 0.7152 G + 0.0722 B` ([`luminance`]) and exact texel solid angles
 //! ([`texel_solid_angle`](crate::cube::texel_solid_angle)). Each region becomes one
-//! directional [`Light`] (DESIGN.md, pipeline step 1).
+//! directional [`Light`] (docs/design.md, pipeline step 1).
 //!
 //! # The cut
 //!
@@ -90,7 +90,7 @@ impl Region {
     }
 }
 
-/// The directional light that stands for one region (DESIGN.md, pipeline step 1).
+/// The directional light that stands for one region (docs/design.md, pipeline step 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Light {
     /// Unit direction towards the light: the importance-weighted centroid of the region's

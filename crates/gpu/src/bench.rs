@@ -2,7 +2,7 @@
 //! GPU ([`GpuPemSet::build`], including the wait for the device to finish), and the bytes
 //! they occupy (`crates/gpu/benches/pem_build.rs`; the CLI may call [`bench_pem_build`] too).
 //!
-//! Timings are reported, never asserted (DESIGN.md, "Testing without a GPU").
+//! Timings are reported, never asserted (docs/design.md, "Testing without a GPU").
 
 use crate::context::{AdapterReport, GpuContext};
 use crate::error::GpuError;

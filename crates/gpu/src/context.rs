@@ -1,7 +1,7 @@
 //! Headless device setup: one [`GpuContext`] holds the wgpu instance, the chosen adapter, its
 //! device and queue, and an [`AdapterReport`] of what the project relies on.
 //!
-//! Adapter choice (DESIGN.md, "Testing without a GPU"): among the adapters of the requested
+//! Adapter choice (docs/design.md, "Testing without a GPU"): among the adapters of the requested
 //! backends, a discrete GPU wins over an integrated one, then a virtual one, then any other,
 //! and a software rasteriser (Mesa's lavapipe on Vulkan, llvmpipe on GL) comes last; at equal
 //! type, Vulkan/Metal/DX12 win over GL. So the same code runs on a workstation GPU and on a CI

@@ -2,7 +2,7 @@
 //!
 //! Every variant names what the user can change: the command-line flag (`--backend`,
 //! `--face`, `--lights`), the parameter of the call, or the device limit and its value, so
-//! that the binary can print it as is (DESIGN.md: libraries return typed errors and never
+//! that the binary can print it as is (docs/design.md: libraries return typed errors and never
 //! exit or panic on user input).
 
 /// How to get an adapter on Debian, quoted by [`GpuError::NoAdapter`].

@@ -5,7 +5,7 @@
 //! self-test). Every GPU kernel has a CPU twin in `pemlight-core` and a parity test, every
 //! WGSL module is validated by naga in a CPU-only test (`tests/wgsl_valid.rs`), and every
 //! struct shared with WGSL is a `#[repr(C)]` `Pod` struct whose layout that test checks
-//! against naga's (DESIGN.md, "Shape of the code").
+//! against naga's (docs/design.md, "Shape of the code").
 //!
 //! Errors are [`GpuError`]; nothing here exits or panics on user input.
 

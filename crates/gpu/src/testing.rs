@@ -1,5 +1,5 @@
 //! Support for GPU tests: one place that decides whether a test without an adapter skips or
-//! fails (DESIGN.md, "Testing without a GPU").
+//! fails (docs/design.md, "Testing without a GPU").
 //!
 //! CI runs every GPU test on Mesa's lavapipe and sets `PEMLIGHT_REQUIRE_GPU=1`, so that a
 //! missing driver fails the run instead of skipping every GPU test silently. On a developer

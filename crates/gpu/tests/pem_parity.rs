@@ -17,7 +17,7 @@ use pemlight_gpu::{GpuContext, GpuError};
 const FACE: usize = 16;
 /// PEMs in the set; the last region is given no texel (an all-black PEM).
 const N: usize = 5;
-/// The bright texel: a sun of sunrise.hdr, above half-float's 65504 (DESIGN.md).
+/// The bright texel: a sun of sunrise.hdr, above half-float's 65504 (docs/design.md).
 const SUN: f32 = 1.4e5;
 
 /// f32 parity, relative to the level's maximum (the bound). Both sides sum the same

@@ -1,4 +1,4 @@
-//! CPU-only checks of every WGSL module (DESIGN.md, "Shape of the code"): each `.wgsl` file
+//! CPU-only checks of every WGSL module (docs/design.md, "Shape of the code"): each `.wgsl` file
 //! under `crates/gpu/src/` parses and validates with naga, and every struct the PEM and smoke
 //! kernels share with Rust has the size and member offsets of its `#[repr(C)]` `Pod` twin,
 //! computed by naga's `proc::Layouter` — so the Rust struct is the one source of truth and a

@@ -1,4 +1,4 @@
-//! Rays per second of the CPU reference renderer (DESIGN.md "Ground truth"):
+//! Rays per second of the CPU reference renderer (docs/design.md "Ground truth"):
 //! `cargo bench -p pemlight-reference --bench rays`.
 //!
 //! The scene is the built-in one (the glossy trefoil-knot tube on its ground plane,

@@ -8,7 +8,7 @@
 //! copy of glam (a newer version than the workspace's), so vectors cross the boundary as
 //! plain `[f32; 3]` arrays.
 //!
-//! Robustness (DESIGN.md asks for exact visibility):
+//! Robustness (docs/design.md asks for exact visibility):
 //! - The barycentric test accepts a margin of [`EDGE_TOLERANCE`], so that a ray through a
 //!   shared edge or vertex hits at least one of the triangles that meet there even after
 //!   rounding: "watertight enough" for shadow rays, where a crack would leak light. Hitting

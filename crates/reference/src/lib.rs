@@ -1,7 +1,7 @@
 //! # pemlight-reference
 //!
-//! The ground truth of pemlight (DESIGN.md "Ground truth"): a CPU Monte Carlo renderer of
-//! exactly DESIGN.md's shading model, with exact visibility by ray casting, and the image
+//! The ground truth of pemlight (docs/design.md "Ground truth"): a CPU Monte Carlo renderer of
+//! exactly docs/design.md's shading model, with exact visibility by ray casting, and the image
 //! metrics that compare any render against it.
 //!
 //! - [`mod@render`]: the renderer ([`render()`](fn@render), [`Renderer`],

@@ -128,7 +128,7 @@ pub fn sample_phong(r: Vec3, s: f32, u1: f32, u2: f32) -> (Vec3, f32) {
     (w, phong_pdf(r, s, w))
 }
 
-/// The Phong lobe `K_s(r, ω) = (s+1)/(2π)·max(0, r·ω)^s` of DESIGN.md (sr⁻¹), which is
+/// The Phong lobe `K_s(r, ω) = (s+1)/(2π)·max(0, r·ω)^s` of docs/design.md (sr⁻¹), which is
 /// also the density of [`sample_phong`]; it integrates to 1 over the sphere.
 #[inline]
 pub fn phong_pdf(r: Vec3, s: f32, w: Vec3) -> f32 {

@@ -1,4 +1,4 @@
-//! `pemlight reference`: the ground-truth image of a scene (DESIGN.md "Ground truth"), by
+//! `pemlight reference`: the ground-truth image of a scene (docs/design.md "Ground truth"), by
 //! Monte Carlo with exact visibility, from exactly the scene flags of `pemlight render`.
 //!
 //! Writes the linear radiance as OpenEXR (`--out`), a tone-mapped PNG preview beside it

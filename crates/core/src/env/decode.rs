@@ -254,7 +254,7 @@ fn read_image_file(path: &Path) -> Result<RgbImage, EnvError> {
     }
 }
 
-/// Loads an equirectangular `.hdr` or `.exr` environment map (`DESIGN.md`'s Mitsuba 3
+/// Loads an equirectangular `.hdr` or `.exr` environment map (`docs/design.md`'s Mitsuba 3
 /// lat-long convention: `u = 0` looks at −Z, `u = 0.25` at +X, the top row at +Y).
 ///
 /// Validates the texels: with `sanitize` off, any NaN, infinite or negative texel is an
@@ -311,7 +311,7 @@ fn face_file(dir: &Path, face: Face) -> Result<PathBuf, EnvError> {
 /// Loads a folder of six cube faces `px, nx, py, ny, pz, nz` (extension `.hdr`, `.exr` or
 /// `.png`, looked for in that order). Each face image is used as it is: its pixel `(x, y)`
 /// is texel `(x, y)` of that face in the Vulkan orientation of [`Face::direction`]
-/// (`DESIGN.md`), so the top-left pixel of `px` looks towards `(1, 1, 1)`.
+/// (`docs/design.md`), so the top-left pixel of `px` looks towards `(1, 1, 1)`.
 ///
 /// All faces must be square and of one size; texels are validated as in [`load_equirect`],
 /// with the face named in the position of the first bad texel.

@@ -1,7 +1,7 @@
 //! Environment maps in, cube maps out.
 //!
 //! Every command of pemlight lights its scene with a distant environment held as a
-//! [`CubeMap`] in the conventions of `DESIGN.md` (Vulkan face order and orientation, linear
+//! [`CubeMap`] in the conventions of `docs/design.md` (Vulkan face order and orientation, linear
 //! Rec.709 radiance). This module makes that cube map from
 //! - an equirectangular Radiance `.hdr` or OpenEXR `.exr` file (Mitsuba 3's lat-long
 //!   convention, [`crate::cube::equirect_direction`]),
@@ -11,7 +11,7 @@
 //! - a constant radiance (white-furnace tests),
 //!
 //! applying the rotation about +Y and the radiance scale that every command offers
-//! (`DESIGN.md`, "Conventions"). Resampling is area-correct ([`resample`]): each target texel
+//! (`docs/design.md`, "Conventions"). Resampling is area-correct ([`resample`]): each target texel
 //! is the solid-angle-weighted mean of a stratified grid of bilinear source samples, never a
 //! nearest-texel lookup, so that the map's power survives the change of layout.
 //!

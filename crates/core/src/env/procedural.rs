@@ -16,7 +16,7 @@ pub struct DiscLight {
     pub name: &'static str,
     /// Angle above the horizon (the XZ plane), degrees.
     pub elevation_deg: f32,
-    /// Azimuth in degrees, measured as the equirectangular `u` of `DESIGN.md`
+    /// Azimuth in degrees, measured as the equirectangular `u` of `docs/design.md`
     /// (`φ = 360°·u`): 0° looks at −Z, 90° at +X, 180° at +Z, 270° at −X.
     pub azimuth_deg: f32,
     /// Angular radius, degrees.
@@ -188,7 +188,7 @@ pub(super) fn default_environment_placed(face_size: usize, rotate_deg: f32, scal
 /// | fill, blue  | 20° | 240° (−X side, towards +Z) | (−0.8138, 0.3420, 0.4698) | 6° | (12, 22, 45) |
 /// | rim, magenta | 8° | 20° (behind, towards −Z) | (0.3387, 0.1392, −0.9306) | 3° | (160, 50, 110) |
 ///
-/// Azimuth is measured as the equirectangular `u` of `DESIGN.md` (0° = −Z, 90° = +X). With
+/// Azimuth is measured as the equirectangular `u` of `docs/design.md` (0° = −Z, 90° = +X). With
 /// a camera on +Z looking towards −Z, the key is high at the front right, the fill low at
 /// the front left and the rim low behind the subject. The lights carry about three
 /// quarters of the luminous power (key 3.2, fill 0.74, rim 0.67 against 1.5 for the

@@ -3,7 +3,7 @@
 //! A target texel is given the mean radiance over its solid angle, estimated by a `k × k`
 //! stratified grid of sub-samples over the texel, each a bilinear sample of the source and
 //! each weighted by its solid-angle density (`(1 + a² + b²)^{−3/2}` on a cube face,
-//! `DESIGN.md`; `sin θ` on an equirectangular image). `k` is at least 2 and large enough that
+//! `docs/design.md`; `sin θ` on an equirectangular image). `k` is at least 2 and large enough that
 //! neighbouring sub-samples are no more than half a source texel apart (see
 //! [`supersampling`]), so every source texel contributes and none is skipped, and the
 //! power `Σ L·Ω` of the map is kept up to the bilinear reconstruction error.
@@ -56,7 +56,7 @@ pub fn source_from_target(rotate_deg: f32) -> Quat {
     Quat::from_rotation_y(-rotate_deg.to_radians())
 }
 
-/// Bilinear sample of an equirectangular image in unit direction `d` (`DESIGN.md`'s
+/// Bilinear sample of an equirectangular image in unit direction `d` (`docs/design.md`'s
 /// convention, texel centres at `(i + ½)/W`, `(j + ½)/H`), wrapping in `u` and clamping in
 /// `v` (the rows nearest the poles are held). An empty image gives black.
 pub fn sample_equirect_bilinear(img: &RgbImage, d: Vec3) -> Rgb {
@@ -211,7 +211,7 @@ pub fn resample_cube(src: &CubeMap, face_size: usize, rotate_deg: f32, scale: f3
     cube
 }
 
-/// Resamples a cube map to an equirectangular image of `width × height` (`DESIGN.md`'s
+/// Resamples a cube map to an equirectangular image of `width × height` (`docs/design.md`'s
 /// convention), for viewing and for tools that want a lat-long map.
 ///
 /// Area-correct: each pixel averages a `k × k` stratified grid over its `(u, v)` rectangle,

@@ -1,4 +1,4 @@
-//! Glossiness → MIP level calibration (DESIGN.md "Conventions": λ(g) comes from the impulse
+//! Glossiness → MIP level calibration (docs/design.md "Conventions": λ(g) comes from the impulse
 //! response of the pyramid fitted to `K_s`, never from a hand-tuned formula; paper §5 "Filter
 //! Quality", Figs. 4, 5).
 //!

@@ -1,6 +1,6 @@
 //! Partial environment maps (PEMs) on the CPU: the reference of the GPU pyramid kernel, the
 //! glossiness calibration and the filter study (Knuth et al. 2014, §3.2 and §5 "Filter
-//! Quality", Figs. 2, 4, 5; DESIGN.md "Pipeline" step 2).
+//! Quality", Figs. 2, 4, 5; docs/design.md "Pipeline" step 2).
 //!
 //! A PEM is the environment cube with every texel outside one median-cut region set to zero
 //! ([`mask_region`]), followed by a MIP pyramid ([`build_pyramid`]) whose level 0 is the mirror
@@ -43,7 +43,7 @@
 //!   half precision (`half::f16::from_f32(v).to_f32()`, round to nearest even) once built, and
 //!   the next level is built from the rounded one, as a GPU writing `rgba16float` does. Values
 //!   beyond 65504 become infinite: callers that store bright maps in half precision scale them
-//!   first (DESIGN.md, "Numbers worth knowing").
+//!   first (docs/design.md, "Numbers worth knowing").
 //!
 //! # Energy
 //!

@@ -2,7 +2,7 @@
 //!
 //! Default view direction: from the front-right and slightly above — azimuth
 //! [`AUTO_AZIMUTH_DEG`] = 30° from +Z towards +X, elevation [`AUTO_ELEVATION_DEG`] = 20°
-//! above the horizon, +Y up (DESIGN.md: right-handed, +Y up; glTF models face +Z). The eye
+//! above the horizon, +Y up (docs/design.md: right-handed, +Y up; glTF models face +Z). The eye
 //! sits at the distance where the bounding sphere, enlarged by [`AUTO_MARGIN`], touches the
 //! narrower of the vertical and horizontal half fields of view.
 

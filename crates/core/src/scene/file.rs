@@ -812,7 +812,7 @@ fn apply_material(
 /// The glossy weight a mesh gets when a glossiness is asked for (`--gloss` or `gloss` in the
 /// scene file) but no `ks` is given anywhere and the mesh's own is zero: without it the
 /// glossiness would change nothing. 0.25 next to the default kd = 0.5 keeps kd + ks ≤ 1
-/// (energy conserving, DESIGN.md) and reads as a coated, plastic-like surface.
+/// (energy conserving, docs/design.md) and reads as a coated, plastic-like surface.
 pub const GLOSS_ONLY_KS: f32 = 0.25;
 
 /// Builds the scene a [`SceneDesc`] describes, with `overrides` applied (module docs).

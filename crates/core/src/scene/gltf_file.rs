@@ -6,7 +6,7 @@
 //! `world_from_object`; every primitive of every mesh instance in triangle mode (one
 //! [`Mesh`] each), with `POSITION`, `NORMAL` and the texture coordinates of the base-colour
 //! texture; the material's base colour (factor and texture) and metallic/roughness factors,
-//! mapped to the model of DESIGN.md by [`material_from_metallic_roughness`].
+//! mapped to the model of docs/design.md by [`material_from_metallic_roughness`].
 //!
 //! Everything else is named in a `tracing::warn!` and counted in the [`LoadReport`]
 //! (`unsupported`), never dropped silently: skins (skinned meshes are drawn in their bind
@@ -47,13 +47,13 @@ fn required_extension_is_harmless(name: &str) -> bool {
         )
 }
 
-/// glTF metallic-roughness → DESIGN.md's (kd, ks, g):
+/// glTF metallic-roughness → docs/design.md's (kd, ks, g):
 /// - `kd = baseColour · (1 − metallic)` (metals have no diffuse term);
 /// - `ks = lerp(F0, baseColour, metallic)` with `F0 = 0.04` ([`DIELECTRIC_F0`]): the
 ///   normal-incidence Fresnel reflectance of the glTF BRDF (spec Appendix B);
 /// - `g` from roughness via the Phong–Beckmann relation: Beckmann `α = roughness²`
 ///   (glTF's perceptual roughness), Phong exponent `s = 2/α² − 2` (Walter et al. 2007,
-///   §5.2), and since DESIGN.md's `s = 1/(1 − g)`, `g = 1 − 1/s`, clamped to [0, 1]
+///   §5.2), and since docs/design.md's `s = 1/(1 − g)`, `g = 1 − 1/s`, clamped to [0, 1]
 ///   (`s ≤ 1`, i.e. roughness ≥ 0.76, gives the broadest lobe `g = 0`; roughness 0 a mirror).
 ///
 /// Inputs are clamped to [0, 1]. With a base-colour texture, `kd` is further multiplied by

@@ -29,7 +29,7 @@ pub use settings::RenderSettings;
 use glam::Vec3;
 use std::path::PathBuf;
 
-/// The material of DESIGN.md's shading model:
+/// The material of docs/design.md's shading model:
 /// `L_o = kd·∫L V (n·ω)/π dω + ks·∫L V K_s(r, ω) dω`, `K_s = (s+1)/(2π)·max(0, r·ω)^s`,
 /// `s = 1/(1 − g)`; `g = 1` is a perfect mirror.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -186,7 +186,7 @@ impl Mesh {
     }
 }
 
-/// A pinhole camera: look-at, vertical field of view, image size (DESIGN.md "Camera").
+/// A pinhole camera: look-at, vertical field of view, image size (docs/design.md "Camera").
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Camera {
     pub origin: Vec3,

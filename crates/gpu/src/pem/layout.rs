@@ -352,7 +352,7 @@ mod tests {
     fn bytes_per_pem_sums_the_mip_chain() {
         assert_eq!(bytes_per_pem(4, PemFormat::Rgba16Float), 126 * 8);
         assert_eq!(bytes_per_pem(4, PemFormat::Rgba32Float), 126 * 16);
-        // DESIGN.md: one full-MIP cube of 512² faces in RGBA16F is 16 MiB (4/3 of 12 MiB,
+        // docs/design.md: one full-MIP cube of 512² faces in RGBA16F is 16 MiB (4/3 of 12 MiB,
         // minus the geometric tail).
         let b = bytes_per_pem(512, PemFormat::Rgba16Float);
         assert!(b < 16 << 20 && b > (16 << 20) - (1 << 10), "{b}");

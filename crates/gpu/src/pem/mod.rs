@@ -1,5 +1,5 @@
 //! The GPU PEM builder: the twin of [`pemlight_core::pem::build_pems`] (Knuth et al. 2014,
-//! §3.2, Fig. 2; DESIGN.md "Pipeline" step 2), with the same arithmetic (see `pem.wgsl` and
+//! §3.2, Fig. 2; docs/design.md "Pipeline" step 2), with the same arithmetic (see `pem.wgsl` and
 //! the module docs of `pemlight_core::pem`).
 //!
 //! # Storage
@@ -13,7 +13,7 @@
 //!
 //! # Per-PEM scale factors
 //!
-//! Environment texels exceed half-float's 65504 (suns reach 1.4·10⁵, DESIGN.md), and a
+//! Environment texels exceed half-float's 65504 (suns reach 1.4·10⁵, docs/design.md), and a
 //! half-float store would clip them to infinity. So PEM `i` is stored **multiplied by its own
 //! factor** `scales()[i]`: the power of two that brings its level-0 maximum (the largest
 //! channel of any of its texels) into `(SCALE_TARGET/2, SCALE_TARGET]`, `SCALE_TARGET = 4096`

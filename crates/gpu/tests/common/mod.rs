@@ -1,5 +1,5 @@
 //! Shared helpers of the GPU crate's integration tests: naga validation of WGSL and the check
-//! of a WGSL struct against its `#[repr(C)]` `Pod` Rust twin (DESIGN.md: shared Rust/WGSL
+//! of a WGSL struct against its `#[repr(C)]` `Pod` Rust twin (docs/design.md: shared Rust/WGSL
 //! structs have one source of truth, checked against the WGSL layout in a test).
 //!
 //! Use from a test file with `mod common;` and, for the layout check,

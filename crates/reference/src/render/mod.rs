@@ -1,4 +1,4 @@
-//! The Monte Carlo reference renderer of DESIGN.md's shading model.
+//! The Monte Carlo reference renderer of docs/design.md's shading model.
 //!
 //! For the first surface point `x` seen through each pixel, with shading normal `n`, view
 //! direction `v` and mirror direction `r = reflect(−v, n)`, it estimates
@@ -12,7 +12,7 @@
 //! interreflection: occluded directions are black, as in the paper. `g = 1` is the perfect
 //! mirror `ks·L(r)·V(x, r)` where `n·r > 0`, evaluated with one deterministic ray.
 //!
-//! Conventions (DESIGN.md "Conventions"):
+//! Conventions (docs/design.md "Conventions"):
 //! - pixel `(i, j)` is shaded along `camera.ray(i + 0.5, j + 0.5)`, one primary ray per
 //!   pixel (no anti-aliasing), so that images line up with the real-time renderer's;
 //! - shading normals are the interpolated vertex normals (renormalised; where they cancel
