@@ -45,8 +45,8 @@ fn quick_bench_writes_well_formed_json_csv_and_png() {
         test_data::skip(
             "pemlight::bench_smoke::quick_bench_writes_well_formed_json_csv_and_png",
             &format!(
-                "no test data: {} missing, so the built-in scene was benched instead of the \
-                 teapot (set {} to the data folder, see docs/data.md)",
+                "no test data: {} missing, so `bench --quick` benches the built-in scene \
+                 instead of the teapot (set {} to the data folder, see docs/data.md)",
                 data.join(TEAPOT).display(),
                 test_data::DATA_ENV
             ),
