@@ -77,8 +77,8 @@ use std::time::Instant;
 
 /// Environment variable naming the data folder (`mesh/teapot.obj`, `mesh/dragon_vrip_res3.ply`).
 pub const DATA_ENV: &str = "PEMLIGHT_DATA";
-/// The data folder when [`DATA_ENV`] is unset, relative to the working directory (the
-/// project's root sits beside `shared/`).
+/// The data folder when [`DATA_ENV`] is unset, relative to the working directory
+/// (docs/data.md says what it holds and how to get it).
 pub const DEFAULT_DATA_DIR: &str = "../shared/data";
 /// The teapot of the paper's Fig. 7, inside the data folder.
 pub const TEAPOT_MESH: &str = "mesh/teapot.obj";

@@ -1,5 +1,5 @@
 //! `pemlight eval`: the quality matrix (issue 5, item 4). Every method of the real-time
-//! renderer is compared with the CPU Monte Carlo reference (DESIGN.md "Ground truth") over
+//! renderer is compared with the CPU Monte Carlo reference (docs/design.md "Ground truth") over
 //! scenes × environments × glossiness g, and the result is written as a markdown table, JSON,
 //! CSV and an image grid.
 //!
@@ -86,7 +86,7 @@ pub const SUNNY_ENV: &str = "env/park.hdr";
 pub const STUDIO_ENV: &str = "env/studio.hdr";
 /// The garment inside the data folder (an open shell, units cm).
 pub const GARMENT_MESH: &str = "mesh/polo.obj";
-/// Scale from the garment's centimetres to the world's metres (DESIGN.md "Conventions").
+/// Scale from the garment's centimetres to the world's metres (docs/design.md "Conventions").
 pub const GARMENT_SCALE: f32 = 0.01;
 
 /// Default `--scenes`.
@@ -946,7 +946,7 @@ fn load_eval_scene(choice: &SceneChoice, size: (u32, u32)) -> anyhow::Result<Eva
     })
 }
 
-/// Per pixel (row-major): whether the primary ray through its centre (DESIGN.md "Camera")
+/// Per pixel (row-major): whether the primary ray through its centre (docs/design.md "Camera")
 /// hits a mesh other than the ground (the last mesh when `ground`), by the reference
 /// renderer's own BVH.
 fn object_pixels(scene: &Scene, ground: bool) -> anyhow::Result<Vec<bool>> {

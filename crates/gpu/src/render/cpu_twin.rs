@@ -1,4 +1,4 @@
-//! CPU twins of the renderer's shader arithmetic, for parity tests (DESIGN.md: every GPU
+//! CPU twins of the renderer's shader arithmetic, for parity tests (docs/design.md: every GPU
 //! kernel has a CPU twin).
 //!
 //! The trilinear, seamless cube-array lookup itself is

@@ -3,7 +3,7 @@
 //! Every variant names what the user can change — the command-line flag (`--size`,
 //! `--lights`, `--shadow-map`, `--bleed`, …), the parameter of the call, or the device limit
 //! with its value and the largest value that fits — so that the binary can print it as is
-//! (DESIGN.md: libraries return typed errors and never exit or panic on user input).
+//! (docs/design.md: libraries return typed errors and never exit or panic on user input).
 
 use crate::error::GpuError;
 use pemlight_core::median_cut::MedianCutError;

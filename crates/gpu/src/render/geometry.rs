@@ -4,7 +4,7 @@
 //! Positions and normals are separate buffers so that a deforming mesh
 //! ([`super::Renderer::update_mesh`]) replaces exactly those two with one
 //! `Queue::write_buffer` each and nothing else: no per-mesh precomputation exists to redo
-//! (DESIGN.md, "What the system does").
+//! (docs/design.md, "What the system does").
 
 use super::error::RenderError;
 use crate::context::GpuContext;

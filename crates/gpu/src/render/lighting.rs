@@ -1,4 +1,4 @@
-//! The once-per-environment half of the pipeline (DESIGN.md "Pipeline" steps 1–2): the
+//! The once-per-environment half of the pipeline (docs/design.md "Pipeline" steps 1–2): the
 //! median-cut lights, their PEMs on the GPU and the calibration λ(g) of the pyramid, bundled
 //! so that several renderers (say, `--shadows pem` beside its baselines) share one build.
 

@@ -1,5 +1,5 @@
 //! The real-time renderer: image-based lighting with self-shadowing on glossy surfaces
-//! (Knuth et al. 2014, §3.3–4; DESIGN.md "Pipeline" steps 3–4).
+//! (Knuth et al. 2014, §3.3–4; docs/design.md "Pipeline" steps 3–4).
 //!
 //! Once per environment, [`Lighting::new`] cuts the environment into N regions (median cut),
 //! builds their partial environment maps (PEMs) on the GPU and calibrates λ(g). Once per
@@ -16,7 +16,7 @@
 //! ([`Renderer::update_mesh`]): nothing is precomputed per mesh, and the light views are
 //! refitted every frame.
 //!
-//! Conventions (DESIGN.md): the camera and its pixel centres are exactly those of
+//! Conventions (docs/design.md): the camera and its pixel centres are exactly those of
 //! [`pemlight_core::scene::Camera::ray`] (pixel (i, j) along the ray through (i + ½, j + ½),
 //! rows from the top, one sample per pixel), so images line up with the CPU reference
 //! renderer; surfaces are two-sided; shading normals are interpolated vertex normals; pixels
@@ -684,9 +684,9 @@ impl Renderer {
     /// Replaces the material of every mesh for the next frame: `materials[i]` becomes mesh
     /// `i`'s (one per mesh of the scene, in scene order, the ground included). Nothing else
     /// is rebuilt: the PEMs, the lights and the shadow maps do not depend on the materials
-    /// (DESIGN.md "Pipeline"), so a quality sweep over the glossiness g reuses one renderer.
+    /// (docs/design.md "Pipeline"), so a quality sweep over the glossiness g reuses one renderer.
     /// `lighting` must be the one the renderer was made with: its calibration gives the
-    /// glossy MIP level λ(g) (DESIGN.md "Glossiness → level"). A mesh's kd texture stays and
+    /// glossy MIP level λ(g) (docs/design.md "Glossiness → level"). A mesh's kd texture stays and
     /// is multiplied onto the new kd, as in [`Renderer::new`].
     ///
     /// Errors: [`RenderError::Setting`] (`materials`) when the count differs from the

@@ -1,4 +1,4 @@
-//! Shading: the per-pixel PEM sum (Knuth et al. 2014, §3.4, Eq. 5; DESIGN.md "The shading
+//! Shading: the per-pixel PEM sum (Knuth et al. 2014, §3.4, Eq. 5; docs/design.md "The shading
 //! model") and its baselines, drawn after a depth pre-pass (see `shade.wgsl` for the
 //! arithmetic).
 //!
@@ -537,7 +537,7 @@ impl Shading {
         };
         let primitive = wgpu::PrimitiveState {
             topology: wgpu::PrimitiveTopology::TriangleList,
-            // Two-sided surfaces: garments are open shells (DESIGN.md "Conventions").
+            // Two-sided surfaces: garments are open shells (docs/design.md "Conventions").
             cull_mode: None,
             ..Default::default()
         };

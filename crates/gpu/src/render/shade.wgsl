@@ -1,4 +1,4 @@
-// Shading: the PEM sum of Knuth et al. 2014, Eq. 5, with DESIGN.md's two lobes
+// Shading: the PEM sum of Knuth et al. 2014, Eq. 5, with docs/design.md's two lobes
 // (render/shade.rs):
 //
 //   c = kd · Σ_i VIS_i · PEM_i(n, λ(0)) / scale_i  +  ks · Σ_i VIS_i · PEM_i(r, λ(g)) / scale_i

@@ -1,5 +1,5 @@
 //! Visibility: one variance shadow map per light (Knuth et al. 2014, §3.3 and §4; Donnelly &
-//! Lauritzen 2006; DESIGN.md "Pipeline" step 3).
+//! Lauritzen 2006; docs/design.md "Pipeline" step 3).
 //!
 //! # The light's view
 //!

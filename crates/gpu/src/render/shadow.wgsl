@@ -1,5 +1,5 @@
 // Variance shadow maps, step 1 of 2: the depth of every light's orthographic view
-// (render/shadow.rs; Knuth et al. 2014 §3.3; DESIGN.md "Pipeline" step 3).
+// (render/shadow.rs; Knuth et al. 2014 §3.3; docs/design.md "Pipeline" step 3).
 //
 // One depth-only pipeline serves both layout strategies. Instance `i` of a draw renders the
 // mesh as light `i` sees it, through `views[i]`: the light's `light_from_world` (orthographic,
