@@ -139,6 +139,10 @@ pub struct SceneArgs {
     /// Factor on the shadow blur kernel (> 0).
     #[arg(long, value_name = "X")]
     pub blur_scale: Option<f32>,
+    /// One blur per region's shadow map whatever the blocker's distance (the regions method
+    /// otherwise hardens its penumbrae where blockers touch the receiver).
+    #[arg(long)]
+    pub no_contact_shadows: bool,
     /// VSM light-bleeding reduction in [0, 1).
     #[arg(long, value_name = "X")]
     pub bleed: Option<f32>,
@@ -200,6 +204,7 @@ impl SceneArgs {
             shadow_format: self.shadow_format,
             blur: pair(self.blur, self.no_blur),
             blur_scale: self.blur_scale,
+            contact: self.no_contact_shadows.then_some(false),
             bleed_reduction: self.bleed,
             mode: self.mode,
             pems_per_pass: self.pems_per_pass,

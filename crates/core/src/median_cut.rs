@@ -37,7 +37,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// How [`median_cut`] chooses the regions it cuts.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SplitMode {
     /// The paper's scheme: classic median cut on each face independently, `N = 6·2^k`.
@@ -45,7 +45,17 @@ pub enum SplitMode {
     /// Any `N ≥ 1` over the whole sphere: always split the region with the most importance.
     #[default]
     Global,
+    /// As [`SplitMode::Global`], but a region's claim to be split is its share of the
+    /// importance *plus* its share of the sphere's solid angle ([`AREA_WEIGHT`] × Ω/4π), so
+    /// that large dim regions are cut too: a region's one shadow map stands for its mean
+    /// visibility, which a region spanning a quarter of the sky cannot.
+    Bounded,
 }
+
+/// Weight of a region's solid-angle share against its importance share in
+/// [`SplitMode::Bounded`]: at 1, a region holding a tenth of the sphere is split before any
+/// region holding less than a tenth of the importance.
+pub const AREA_WEIGHT: f64 = 1.0;
 
 impl SplitMode {
     /// The lower-case name used by `--split` and in JSON: `paper` or `global`.
@@ -53,6 +63,7 @@ impl SplitMode {
         match self {
             SplitMode::Paper => "paper",
             SplitMode::Global => "global",
+            SplitMode::Bounded => "bounded",
         }
     }
 }
@@ -268,11 +279,6 @@ impl Importance {
         self.rect(face, [0, 0, self.size, self.size])
     }
 
-    /// Importance of a region.
-    fn region(&self, r: &Region) -> f64 {
-        r.faces.iter().map(|&f| self.rect(f, r.rect)).sum()
-    }
-
     /// Median cut of a rectangle of one face (module docs): along its longer side, at the cut
     /// whose first part is closest to half the importance; ties go to the cut nearest the
     /// middle, then to the lower one. `None` for a single texel.
@@ -389,13 +395,18 @@ pub fn median_cut(cube: &CubeMap, n: usize, mode: SplitMode) -> Result<LightSet,
     }
     let regions = match mode {
         SplitMode::Paper => paper_regions(&importance, n),
-        SplitMode::Global if n < 6 => face_set_regions(&importance, n),
-        SplitMode::Global => {
+        SplitMode::Global | SplitMode::Bounded if n < 6 => face_set_regions(&importance, n),
+        SplitMode::Global | SplitMode::Bounded => {
             let mut regions: Vec<Region> = Face::ALL
                 .iter()
                 .map(|&f| Region::whole_face(f, size))
                 .collect();
-            greedy_split(&importance, &mut regions, n);
+            let area = if mode == SplitMode::Bounded {
+                AREA_WEIGHT
+            } else {
+                0.0
+            };
+            greedy_split(&importance, &mut regions, n, area);
             regions
         }
     };
@@ -423,16 +434,35 @@ fn check_paper_count(n: usize, texels: usize) -> Result<(), MedianCutError> {
     Err(MedianCutError::PaperCount { lights: n, nearest })
 }
 
-/// The greedy rule: until there are `n` regions, split the region with the most importance
+/// Solid angle of texel rectangle `[x0, y0, x1, y1]` on a face of `size` texels (the corner
+/// formula of [`crate::cube::texel_solid_angle`] over the whole rectangle).
+pub fn rect_solid_angle(rect: [usize; 4], size: usize) -> f64 {
+    fn corner(a: f64, b: f64) -> f64 {
+        (a * b).atan2((1.0 + a * a + b * b).sqrt())
+    }
+    let c = |i: usize| 2.0 * i as f64 / size as f64 - 1.0;
+    let [x0, y0, x1, y1] = rect;
+    corner(c(x1), c(y1)) - corner(c(x0), c(y1)) - corner(c(x1), c(y0)) + corner(c(x0), c(y0))
+}
+
+/// The greedy rule: until there are `n` regions, split the region with the largest claim
 /// among those of more than one texel (ties to the lowest index), keeping its first part at
-/// its index and appending its second. All regions must be rectangles of one face.
-fn greedy_split(importance: &Importance, regions: &mut Vec<Region>, n: usize) {
+/// its index and appending its second. A region's claim is its importance, plus
+/// `area_weight` times its solid-angle share of the sphere in units of the total importance
+/// ([`SplitMode::Bounded`]). All regions must be rectangles of one face.
+fn greedy_split(importance: &Importance, regions: &mut Vec<Region>, n: usize, area_weight: f64) {
+    let total: f64 = Face::ALL.iter().map(|&f| importance.face(f)).sum();
+    let size = importance.size;
+    let claim = |face: Face, rect: [usize; 4]| {
+        importance.rect(face, rect)
+            + area_weight * total * rect_solid_angle(rect, size) / (4.0 * std::f64::consts::PI)
+    };
     let mut queue: BinaryHeap<Candidate> = regions
         .iter()
         .enumerate()
         .filter(|(_, r)| r.texel_count() > 1)
         .map(|(index, r)| Candidate {
-            energy: importance.region(r),
+            energy: claim(r.faces[0], r.rect),
             index,
         })
         .collect();
@@ -453,7 +483,7 @@ fn greedy_split(importance: &Importance, regions: &mut Vec<Region>, n: usize) {
         for (index, rect) in parts {
             if regions[index].texel_count() > 1 {
                 queue.push(Candidate {
-                    energy: importance.rect(face, rect),
+                    energy: claim(face, rect),
                     index,
                 });
             }
@@ -488,7 +518,7 @@ fn paper_regions(importance: &Importance, n: usize) -> Vec<Region> {
             }
             level = next;
         }
-        greedy_split(importance, &mut level, per_face);
+        greedy_split(importance, &mut level, per_face, 0.0);
         out.extend(level);
     }
     out

@@ -53,7 +53,15 @@ fn shade_structs_match_their_rust_twins() {
             direction,
             solid_angle,
             power,
-            shadow_level
+            shadow_level,
+            fine_level,
+            depth_range,
+            penumbra_slope,
+            sigma_fine,
+            sigma_wide,
+            contact,
+            _pad0,
+            _pad1
         ]
     );
     let mesh = check_layout!(

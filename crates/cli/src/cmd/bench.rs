@@ -58,8 +58,8 @@ use pemlight_core::median_cut::{median_cut, MedianCutError, SplitMode};
 use pemlight_core::pem::{build_pems, level_count, PyramidSpec};
 use pemlight_core::scene::file::{parse_size, MAX_IMAGE_SIDE, MIN_SHADOW_MAP_SIZE};
 use pemlight_core::scene::settings::{
-    parse_name, RenderMode, RenderSettings, ShadowFormat, ShadowSettings, DEFAULT_PEMS_PER_PASS,
-    DEFAULT_SHADOW_MAP_SIZE,
+    parse_name, RenderMode, RenderSettings, ShadowFormat, ShadowMode, ShadowSettings,
+    DEFAULT_PEMS_PER_PASS, DEFAULT_SHADOW_MAP_SIZE,
 };
 use pemlight_core::scene::{load_scene, resolve_scene, EnvSource, Overrides, Scene};
 use pemlight_core::CubeMap;
@@ -166,6 +166,32 @@ fn parse_shadow_format(s: &str) -> Result<ShadowFormat, String> {
     parse_name(s)
 }
 
+fn parse_shadow_mode(s: &str) -> Result<ShadowMode, String> {
+    parse_name(s)
+}
+
+/// `v` without repeats, in first-seen order.
+fn dedup<T: PartialEq>(v: Vec<T>) -> Vec<T> {
+    let mut out = Vec::with_capacity(v.len());
+    for x in v {
+        if !out.contains(&x) {
+            out.push(x);
+        }
+    }
+    out
+}
+
+/// Default `--shadows`.
+pub const DEFAULT_SHADOWS: [ShadowMode; 2] = [ShadowMode::Regions, ShadowMode::Lights];
+
+/// The serde name of a shadow mode (`regions`, `paper`, …).
+pub fn shadows_name(m: ShadowMode) -> String {
+    serde_json::to_value(m)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
 /// The flags of `pemlight bench` (module docs). Every flag left out takes the value of
 /// [`QUICK`] under `--quick`, else its documented default.
 #[derive(clap::Args, Debug)]
@@ -192,6 +218,11 @@ pub struct BenchArgs {
     /// Untimed frames before the timed ones. Default: 2.
     #[arg(long, value_name = "W")]
     pub warmup: Option<usize>,
+    /// Lighting and shadow modes to time, comma separated (`regions`, `paper`, `none`, `ao`,
+    /// `lights`). Default: regions,lights (the default method and its cheapest baseline, so
+    /// that their frame-time ratio comes from one run).
+    #[arg(long, value_name = "MODE,…", value_delimiter = ',', value_parser = parse_shadow_mode)]
+    pub shadows: Option<Vec<ShadowMode>>,
     /// Render mode: `single`, `paper-multipass` or `both` (the default).
     #[arg(long, value_enum, value_name = "MODE")]
     pub mode: Option<ModeArg>,
@@ -290,6 +321,8 @@ pub struct BenchSettings {
     pub warmup: usize,
     /// Render modes, in run order.
     pub modes: Vec<RenderMode>,
+    /// Lighting and shadow modes, in run order.
+    pub shadows: Vec<ShadowMode>,
     /// The environment: a path or `default`.
     pub env: String,
     /// Face size of the environment cube and the PEMs.
@@ -393,6 +426,11 @@ impl BenchArgs {
             frames,
             warmup: pick(self.warmup, QUICK.warmup, DEFAULT_WARMUP),
             modes: self.mode.unwrap_or(ModeArg::Both).modes(),
+            shadows: dedup(
+                self.shadows
+                    .clone()
+                    .unwrap_or_else(|| DEFAULT_SHADOWS.to_vec()),
+            ),
             env: self.env.clone().unwrap_or_else(|| "default".into()),
             face: pick(self.face, QUICK.face, DEFAULT_FACE),
             pem_format: self.pem_format.unwrap_or_default(),
@@ -624,6 +662,8 @@ pub struct FrameRow {
     pub scene: String,
     /// Render mode.
     pub mode: RenderMode,
+    /// Lighting and shadow mode.
+    pub shadows: ShadowMode,
     /// Number of lights N.
     pub lights: usize,
     /// Why the case was not measured (a device limit, out of memory); `None` when it was.
@@ -649,6 +689,8 @@ pub struct FrameRow {
 pub struct RatioRow {
     /// Scene name.
     pub scene: String,
+    /// Lighting and shadow mode of both.
+    pub shadows: ShadowMode,
     /// Number of lights.
     pub lights: usize,
     /// Median frame time in single mode, ms.
@@ -656,6 +698,25 @@ pub struct RatioRow {
     /// Median frame time in paper-multipass mode, ms.
     pub paper_multipass_ms: f64,
     /// `single_ms / paper_multipass_ms` (below 1: one pass is faster).
+    pub ratio: f64,
+}
+
+/// A shadow mode's frame time against the `lights` baseline's in the same run.
+#[derive(Clone, Debug, Serialize)]
+pub struct LightsRatioRow {
+    /// Scene name.
+    pub scene: String,
+    /// Number of lights.
+    pub lights: usize,
+    /// Render mode of both.
+    pub mode: RenderMode,
+    /// The shadow mode compared.
+    pub shadows: ShadowMode,
+    /// Its median frame time, ms.
+    pub frame_ms: f64,
+    /// The median frame time of `lights`, ms.
+    pub lights_ms: f64,
+    /// `frame_ms / lights_ms`.
     pub ratio: f64,
 }
 
@@ -900,6 +961,9 @@ pub struct BenchReport {
     pub frames: Vec<FrameRow>,
     /// Single against paper-multipass, where both were measured.
     pub ratios: Vec<RatioRow>,
+    /// Each shadow mode against `lights` (same scene, N and render mode), where both were
+    /// measured.
+    pub against_lights: Vec<LightsRatioRow>,
     /// The memory table.
     pub memory: MemoryTable,
     /// PEM rebuild times, per N.
@@ -953,14 +1017,43 @@ pub fn ratios(frames: &[FrameRow]) -> Vec<RatioRow> {
             r.mode == RenderMode::PaperMultipass
                 && r.scene == single.scene
                 && r.lights == single.lights
+                && r.shadows == single.shadows
         });
         if let (Some(s), Some(m)) = (frame_ms(single), multi.and_then(frame_ms)) {
             out.push(RatioRow {
                 scene: single.scene.clone(),
+                shadows: single.shadows,
                 lights: single.lights,
                 single_ms: s,
                 paper_multipass_ms: m,
                 ratio: s / m,
+            });
+        }
+    }
+    out
+}
+
+/// Every measured shadow mode but `lights` against `lights` of the same scene, N and render
+/// mode.
+pub fn lights_ratios(frames: &[FrameRow]) -> Vec<LightsRatioRow> {
+    let frame_ms = |r: &FrameRow| r.median.map(|m| m.frame_ms);
+    let mut out = Vec::new();
+    for f in frames.iter().filter(|r| r.shadows != ShadowMode::Lights) {
+        let base = frames.iter().find(|r| {
+            r.shadows == ShadowMode::Lights
+                && r.scene == f.scene
+                && r.lights == f.lights
+                && r.mode == f.mode
+        });
+        if let (Some(a), Some(b)) = (frame_ms(f), base.and_then(frame_ms)) {
+            out.push(LightsRatioRow {
+                scene: f.scene.clone(),
+                lights: f.lights,
+                mode: f.mode,
+                shadows: f.shadows,
+                frame_ms: a,
+                lights_ms: b,
+                ratio: a / b,
             });
         }
     }
@@ -1018,7 +1111,7 @@ fn measure(
 
 fn frame_row(
     scene: &str,
-    mode: RenderMode,
+    (mode, shadows): (RenderMode, ShadowMode),
     lights: usize,
     m: Result<Measured, String>,
 ) -> FrameRow {
@@ -1028,6 +1121,7 @@ fn frame_row(
             FrameRow {
                 scene: scene.to_string(),
                 mode,
+                shadows,
                 lights,
                 skipped: None,
                 fps: median.map(|b| 1e3 / b.frame_ms),
@@ -1042,6 +1136,7 @@ fn frame_row(
         Err(reason) => FrameRow {
             scene: scene.to_string(),
             mode,
+            shadows,
             lights,
             skipped: Some(reason),
             median: None,
@@ -1179,8 +1274,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         weighting: WEIGHTING,
         storage: s.pem_format.storage(),
     };
-    let options = |mode: RenderMode| RendererOptions {
+    let options = |mode: RenderMode, shadows: ShadowMode| RendererOptions {
         shadows: ShadowSettings {
+            mode: shadows,
             map_size: s.shadow_map,
             format: s.shadow_format,
             ..ShadowSettings::default()
@@ -1191,7 +1287,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         strategy: s.shadow_strategy,
     };
 
-    let runs = s.lights.len() * (scenes.len() * s.modes.len() + 1);
+    let runs = s.lights.len() * (scenes.len() * s.modes.len() * s.shadows.len() + 1);
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -1219,27 +1315,36 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 }
             };
         for b in &scenes {
-            for &mode in &s.modes {
-                bar.set_message(format!("{} N = {n} {}", b.name, mode_name(mode)));
-                let m = match &lighting {
-                    Ok(l) => measure(&ctx, &b.scene, l, options(mode), &s)
-                        .with_context(|| {
-                            format!("scene {}, --lights {n}, --mode {}", b.name, mode_name(mode))
-                        })?
-                        .map_err(|e| e.to_string()),
-                    Err(reason) => Err(reason.clone()),
-                };
-                if let Err(reason) = &m {
-                    if lighting.is_ok() {
-                        bar.println(format!(
-                            "{} N = {n} {}: skipped: {reason}",
-                            b.name,
-                            mode_name(mode)
-                        ));
+            for &shadows in &s.shadows {
+                for &mode in &s.modes {
+                    let case = format!(
+                        "{} N = {n} {} {}",
+                        b.name,
+                        shadows_name(shadows),
+                        mode_name(mode)
+                    );
+                    bar.set_message(case.clone());
+                    let m = match &lighting {
+                        Ok(l) => measure(&ctx, &b.scene, l, options(mode, shadows), &s)
+                            .with_context(|| {
+                                format!(
+                                    "scene {}, --lights {n}, --shadows {}, --mode {}",
+                                    b.name,
+                                    shadows_name(shadows),
+                                    mode_name(mode)
+                                )
+                            })?
+                            .map_err(|e| e.to_string()),
+                        Err(reason) => Err(reason.clone()),
+                    };
+                    if let Err(reason) = &m {
+                        if lighting.is_ok() {
+                            bar.println(format!("{case}: skipped: {reason}"));
+                        }
                     }
+                    frames.push(frame_row(&b.name, (mode, shadows), n, m));
+                    bar.inc(1);
                 }
-                frames.push(frame_row(&b.name, mode, n, m));
-                bar.inc(1);
             }
         }
         bar.set_message(format!("N = {n}: PEM rebuild"));
@@ -1272,6 +1377,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             })
             .collect(),
         ratios: ratios(&frames),
+        against_lights: lights_ratios(&frames),
         frames,
         memory,
         rebuild: rebuilds,
@@ -1338,16 +1444,27 @@ pub fn text_report(r: &BenchReport) -> String {
     let _ = writeln!(out, "\nframe time (ms)");
     let _ = writeln!(
         out,
-        "{:<10} {:<16} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
-        "scene", "mode", "N", "passes", "frame", "shadow", "blur", "shading", "other", "fps"
+        "{:<10} {:<8} {:<16} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "scene",
+        "shadows",
+        "mode",
+        "N",
+        "passes",
+        "frame",
+        "shadow",
+        "blur",
+        "shading",
+        "other",
+        "fps"
     );
     for f in &r.frames {
         match (&f.median, &f.skipped) {
             (Some(m), _) => {
                 let _ = writeln!(
                     out,
-                    "{:<10} {:<16} {:>5} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.1}",
+                    "{:<10} {:<8} {:<16} {:>5} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8.1}",
                     f.scene,
+                    shadows_name(f.shadows),
                     mode_name(f.mode),
                     f.lights,
                     f.shading_passes.unwrap_or(0),
@@ -1362,8 +1479,9 @@ pub fn text_report(r: &BenchReport) -> String {
             (None, reason) => {
                 let _ = writeln!(
                     out,
-                    "{:<10} {:<16} {:>5}  does not fit: {}",
+                    "{:<10} {:<8} {:<16} {:>5}  does not fit: {}",
                     f.scene,
+                    shadows_name(f.shadows),
                     mode_name(f.mode),
                     f.lights,
                     reason.as_deref().unwrap_or("not measured")
@@ -1376,8 +1494,29 @@ pub fn text_report(r: &BenchReport) -> String {
         for q in &r.ratios {
             let _ = writeln!(
                 out,
-                "{:<10} N = {:>4}: {:>9.2} / {:>9.2} ms = {:.3}",
-                q.scene, q.lights, q.single_ms, q.paper_multipass_ms, q.ratio
+                "{:<10} {:<8} N = {:>4}: {:>9.2} / {:>9.2} ms = {:.3}",
+                q.scene,
+                shadows_name(q.shadows),
+                q.lights,
+                q.single_ms,
+                q.paper_multipass_ms,
+                q.ratio
+            );
+        }
+    }
+    if !r.against_lights.is_empty() {
+        let _ = writeln!(out, "\nframe time against lights (same scene, N and mode)");
+        for q in &r.against_lights {
+            let _ = writeln!(
+                out,
+                "{:<10} {:<8} {:<16} N = {:>4}: {:>9.2} / {:>9.2} ms = {:.3}",
+                q.scene,
+                shadows_name(q.shadows),
+                mode_name(q.mode),
+                q.lights,
+                q.frame_ms,
+                q.lights_ms,
+                q.ratio
             );
         }
     }
@@ -1510,7 +1649,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
     for f in &r.frames {
         let row = |quantity, value, unit| CsvRow {
             scene: f.scene.clone(),
-            mode: mode_name(f.mode).into(),
+            mode: format!("{}/{}", shadows_name(f.shadows), mode_name(f.mode)),
             quantity,
             value,
             unit,
@@ -1542,10 +1681,24 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
             None => rows.push(row("frame_ms", None, "ms")),
         }
     }
+    for q in &r.against_lights {
+        rows.push(CsvRow {
+            scene: q.scene.clone(),
+            mode: format!(
+                "{}/{} vs lights",
+                shadows_name(q.shadows),
+                mode_name(q.mode)
+            ),
+            quantity: "frame_time_ratio",
+            value: Some(q.ratio),
+            unit: "1",
+            ..base("ratio", q.lights)
+        });
+    }
     for q in &r.ratios {
         rows.push(CsvRow {
             scene: q.scene.clone(),
-            mode: "single/paper-multipass".into(),
+            mode: format!("{} single/paper-multipass", shadows_name(q.shadows)),
             quantity: "frame_time_ratio",
             value: Some(q.ratio),
             unit: "1",
@@ -1659,23 +1812,32 @@ fn scene_colour(i: usize) -> plotters::style::RGBColor {
 /// paper-multipass), over the cases that were measured.
 pub fn plot_curves(r: &BenchReport) -> Vec<Curve> {
     let mut curves = Vec::new();
-    for (i, sc) in r.scenes.iter().enumerate() {
-        for &mode in &r.settings.modes {
-            let points: Vec<(f64, f64)> = r
-                .frames
-                .iter()
-                .filter(|f| f.scene == sc.name && f.mode == mode)
-                .filter_map(|f| f.median.map(|m| (f.lights as f64, m.frame_ms)))
-                .collect();
-            if points.is_empty() {
-                continue;
+    let mut k = 0;
+    for sc in &r.scenes {
+        for &shadows in &r.settings.shadows {
+            for &mode in &r.settings.modes {
+                let points: Vec<(f64, f64)> = r
+                    .frames
+                    .iter()
+                    .filter(|f| f.scene == sc.name && f.mode == mode && f.shadows == shadows)
+                    .filter_map(|f| f.median.map(|m| (f.lights as f64, m.frame_ms)))
+                    .collect();
+                if points.is_empty() {
+                    continue;
+                }
+                curves.push(Curve {
+                    label: format!(
+                        "{}, {}, {}",
+                        sc.name,
+                        shadows_name(shadows),
+                        mode_name(mode)
+                    ),
+                    points,
+                    color: scene_colour(k),
+                    dashed: mode == RenderMode::PaperMultipass,
+                });
             }
-            curves.push(Curve {
-                label: format!("{}, {}", sc.name, mode_name(mode)),
-                points,
-                color: scene_colour(i),
-                dashed: mode == RenderMode::PaperMultipass,
-            });
+            k += 1;
         }
     }
     curves
@@ -1968,7 +2130,12 @@ mod tests {
     }
 
     fn measured_row(scene: &str, mode: RenderMode, lights: usize, frame_ms: f64) -> FrameRow {
-        let mut r = frame_row(scene, mode, lights, Err(String::new()));
+        let mut r = frame_row(
+            scene,
+            (mode, ShadowMode::Regions),
+            lights,
+            Err(String::new()),
+        );
         r.skipped = None;
         r.median = Some(PassBreakdown {
             frame_ms,
@@ -1986,7 +2153,7 @@ mod tests {
             measured_row("teapot", RenderMode::Single, 24, 5.0),
             frame_row(
                 "teapot",
-                RenderMode::PaperMultipass,
+                (RenderMode::PaperMultipass, ShadowMode::Regions),
                 24,
                 Err("too big".into()),
             ),
@@ -2006,7 +2173,7 @@ mod tests {
             measured_row("teapot", RenderMode::PaperMultipass, 6, 4.0),
             frame_row(
                 "teapot",
-                RenderMode::Single,
+                (RenderMode::Single, ShadowMode::Regions),
                 24,
                 Err("does not fit, really".into()),
             ),

@@ -259,11 +259,44 @@ pub struct EvalArgs {
     pub quiet: bool,
 }
 
+/// The parts of the regions method that an ablation can switch off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct RegionsVariant {
+    /// Contact-hardening penumbrae (`-nocontact` turns them off).
+    pub contact: bool,
+    /// The median-cut split (`-global`, `-bounded`; the renderer's default without a
+    /// suffix).
+    pub split: SplitMode,
+}
+
+impl RegionsVariant {
+    /// Everything as the renderer's defaults have it: the default method.
+    pub fn default_method() -> RegionsVariant {
+        RegionsVariant {
+            contact: true,
+            split: RenderSettings::default().split,
+        }
+    }
+
+    /// The name suffix of the variant (empty for the default method).
+    fn suffix(self) -> String {
+        let mut out = String::new();
+        if self.split != RenderSettings::default().split {
+            out.push('-');
+            out.push_str(self.split.name());
+        }
+        if !self.contact {
+            out.push_str("-nocontact");
+        }
+        out
+    }
+}
+
 /// A column of the matrix: a real-time method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Method {
     /// The default method (`--shadows regions`) with N regions.
-    Regions(usize),
+    Regions(usize, RegionsVariant),
     /// The paper: N PEMs weighted by their variance shadow maps.
     Pem(usize),
     /// Unshadowed PEMs (N = `--baseline-lights`).
@@ -275,9 +308,22 @@ pub enum Method {
 }
 
 impl Method {
-    /// Parses a `--methods` value: `regionsN` or `paperN` (also `pemN`) with N ≥ 1, `none`,
-    /// `ao` or `lights`.
+    /// Parses a `--methods` value: `regionsN` (optionally `-nocontact`) or `paperN` (also
+    /// `pemN`) with N ≥ 1, `none`, `ao` or `lights`.
     pub fn parse(s: &str) -> Result<Method, String> {
+        let full = s;
+        let mut variant = RegionsVariant::default_method();
+        let mut s = s;
+        if s.starts_with("regions") {
+            if let Some(base) = s.strip_suffix("-nocontact") {
+                (s, variant.contact) = (base, false);
+            }
+            for split in [SplitMode::Global, SplitMode::Bounded] {
+                if let Some(base) = s.strip_suffix(&format!("-{}", split.name())) {
+                    (s, variant.split) = (base, split);
+                }
+            }
+        }
         match s {
             "none" => return Ok(Method::None),
             "ao" => return Ok(Method::Ao),
@@ -289,13 +335,14 @@ impl Method {
             _ => None,
         };
         if let Some(n) = count("regions") {
-            return Ok(Method::Regions(n));
+            return Ok(Method::Regions(n, variant));
         }
         match count("paper").or_else(|| count("pem")) {
             Some(n) => Ok(Method::Pem(n)),
             None => Err(format!(
-                "--methods {s}: unknown method; expected regionsN or paperN (N ≥ 1, such as \
-                 regions64; pemN is paperN), none, ao or lights"
+                "--methods {full}: unknown method; expected regionsN (with optional suffixes \
+                 -global or -bounded and -nocontact) or paperN (N ≥ 1, such as regions64; pemN \
+                 is paperN), none, ao or lights"
             )),
         }
     }
@@ -303,7 +350,7 @@ impl Method {
     /// The name used in the tables and files (`regions64`, `paper64`, `none`, `ao`, `lights`).
     pub fn name(self) -> String {
         match self {
-            Method::Regions(n) => format!("regions{n}"),
+            Method::Regions(n, v) => format!("regions{n}{}", v.suffix()),
             Method::Pem(n) => format!("paper{n}"),
             Method::None => "none".into(),
             Method::Ao => "ao".into(),
@@ -314,15 +361,23 @@ impl Method {
     /// Number of lights the method renders with.
     pub fn lights(self, baseline: usize) -> usize {
         match self {
-            Method::Regions(n) | Method::Pem(n) => n,
+            Method::Regions(n, _) | Method::Pem(n) => n,
             Method::None | Method::Ao | Method::Lights => baseline,
+        }
+    }
+
+    /// The median-cut split the method's lights come from.
+    pub fn split(self) -> SplitMode {
+        match self {
+            Method::Regions(_, v) => v.split,
+            _ => RenderSettings::default().split,
         }
     }
 
     /// The renderer's visibility mode (`--shadows`).
     pub fn shadow_mode(self) -> ShadowMode {
         match self {
-            Method::Regions(_) => ShadowMode::Regions,
+            Method::Regions(..) => ShadowMode::Regions,
             Method::Pem(_) => ShadowMode::Paper,
             Method::None => ShadowMode::None,
             Method::Ao => ShadowMode::Ao,
@@ -1843,12 +1898,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let mut cells = Vec::new();
     let mut grid_rows = Vec::new();
     let (mut rays, mut ray_seconds) = (0u64, 0f64);
-    let mut ns: Vec<usize> = plan
+    let mut ns: Vec<(usize, SplitMode)> = plan
         .methods
         .iter()
-        .map(|m| m.lights(s.baseline_lights))
+        .map(|m| (m.lights(s.baseline_lights), m.split()))
         .collect();
-    ns.sort_unstable();
+    ns.sort_unstable_by_key(|&(n, split)| (n, split.name()));
     ns.dedup();
 
     let defaults = RenderSettings::default();
@@ -1949,23 +2004,19 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         let mut env_cells: Vec<(usize, usize, usize, Cell, Thumb)> = Vec::new();
 
         // The GPU methods: one Lighting per N, one Renderer per (scene, method).
-        for &n in &ns {
+        for &(n, split) in &ns {
             bar.set_message(format!("lights and PEMs, N = {n}, {}", env.name));
             let t = Instant::now();
-            let lighting = Lighting::new(
-                &ctx,
-                cube.clone(),
-                n,
-                defaults.split,
-                &defaults.filter,
-                s.pem_format,
-            )
-            .with_context(|| format!("cannot build N = {n} lights and PEMs of {}", env.name))?;
+            let lighting =
+                Lighting::new(&ctx, cube.clone(), n, split, &defaults.filter, s.pem_format)
+                    .with_context(|| {
+                        format!("cannot build N = {n} lights and PEMs of {}", env.name)
+                    })?;
             ctx.wait().context("building the PEMs")?;
             timing.lighting_s += t.elapsed().as_secs_f64();
             for (si, scene) in scenes.iter().enumerate() {
                 for (mi, method) in plan.methods.iter().enumerate() {
-                    if method.lights(s.baseline_lights) != n {
+                    if method.lights(s.baseline_lights) != n || method.split() != split {
                         continue;
                     }
                     let t = Instant::now();
@@ -1973,6 +2024,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                         shadows: ShadowSettings {
                             mode: method.shadow_mode(),
                             visibility: s.visibility,
+                            contact: !matches!(
+                                method,
+                                Method::Regions(_, RegionsVariant { contact: false, .. })
+                            ),
                             map_size: s.shadow_map,
                             ..ShadowSettings::default()
                         },

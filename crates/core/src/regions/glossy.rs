@@ -14,11 +14,20 @@
 //! approximation of `K_s` (and its coarse levels do not conserve a region's power exactly),
 //! but as *shares* `w_i / Σ_j w_j` those errors largely cancel, and the total is exact:
 //!
-//! `glossy = H_s(n·r) · U_s(r) · Σ_i VIS_i w_i / Σ_i w_i`.
+//! `glossy = H_s(n·r) · U_s(r) · (Σ_i VIS_i a_i w_i / Σ_i w_i) / ρ₁`,
 //!
-//! With every VIS_i = 1 this is `H_s U_s`, the exact unshadowed term up to the horizon
-//! approximation, whatever the pyramid's filter. The mirror (g = 1) uses the environment
-//! itself for U (the texel along r, as the reference has it).
+//! where `a_i` is region i's fraction above the horizon of n
+//! ([`super::RegionTerms::above`]) and `ρ₁ = Σ_i a_i w_i/L̄_i / Σ_i w_i/L̄_i` is what the
+//! same clipped shares would be under a constant environment (`w_i / L̄_i`, the share
+//! divided by the region's mean radiance, is the region's share of the lobe at unit
+//! radiance). `H_s` alone assumes the radiance is the same on both sides of the horizon; the
+//! factor `ρ_L/ρ₁` (with `ρ_L = Σ a_i w_i / Σ w_i`) corrects that at the regions'
+//! granularity, so that a sun just above (or below) the horizon of a grazing reflection is
+//! kept (or dropped). Under a constant environment the factor is exactly 1 whatever the
+//! pyramid's lobes, so the white furnace gives `ks · H_s(n·r)`; with every VIS_i = 1 the term
+//! is the exact unshadowed lobe up to that horizon approximation. It never exceeds the
+//! visible part of the unclipped lobe, `U_s · Σ_i VIS_i w_i / Σ_i w_i`. The mirror (g = 1)
+//! uses the environment itself for U (the texel along r, as the reference has it).
 
 use crate::cube::{face_solid_angles, Face, Rgb};
 use crate::model::Lobe;
@@ -184,28 +193,80 @@ pub fn prefilter_phong(cube: &CubeMap, lobe: Lobe) -> CubeMap {
     }
 }
 
-/// `H_s(n·r) · U_s(r) · Σ_i VIS_i w_i / Σ_i w_i` per channel (module docs): the glossy
-/// term of the regions method before `ks`, from the unshadowed lobe `unshadowed` (already
-/// multiplied by the horizon factor) and each region's `(VIS_i, w_i)`. Where a channel's
-/// shares vanish (no region has light along the lobe) the unshadowed value is kept, which
-/// is then itself about zero. The twin of the shader's share loop.
-pub fn shared_glossy(unshadowed: Rgb, shares: impl IntoIterator<Item = (f32, Rgb)>) -> Rgb {
-    let (mut seen, mut total) = (Rgb::ZERO, Rgb::ZERO);
-    for (vis, w) in shares {
-        seen += w * vis;
-        total += w;
+/// One region's part in [`shared_glossy`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Share {
+    /// The region's visibility VIS_i.
+    pub visibility: f32,
+    /// Its fraction above the horizon, `a_i`.
+    pub above: f32,
+    /// Its share of the lobe, `w_i = PEM_i(r, λ(g))`.
+    pub weight: Rgb,
+    /// Its mean radiance `L̄_i`.
+    pub mean_radiance: Rgb,
+}
+
+/// Running sums of [`shared_glossy`], per channel (the shader's accumulators).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ShareSums {
+    /// `Σ VIS_i a_i w_i`.
+    pub seen: Rgb,
+    /// `Σ VIS_i w_i`.
+    pub visible: Rgb,
+    /// `Σ w_i`.
+    pub total: Rgb,
+    /// `Σ a_i w_i / L̄_i`.
+    pub above_unit: Rgb,
+    /// `Σ w_i / L̄_i`.
+    pub total_unit: Rgb,
+}
+
+impl ShareSums {
+    /// Adds one region.
+    pub fn add(&mut self, s: &Share) {
+        self.seen += s.weight * (s.visibility * s.above);
+        self.visible += s.weight * s.visibility;
+        self.total += s.weight;
+        let unit = Rgb::from_array(std::array::from_fn(|c| {
+            let l = s.mean_radiance[c];
+            if l > 0.0 {
+                s.weight[c] / l
+            } else {
+                0.0
+            }
+        }));
+        self.above_unit += unit * s.above;
+        self.total_unit += unit;
     }
-    let ratio = |s: f32, t: f32| {
-        if t > 0.0 {
-            (s / t).clamp(0.0, 1.0)
-        } else {
-            1.0
-        }
-    };
-    unshadowed
-        * Rgb::new(
-            ratio(seen.x, total.x),
-            ratio(seen.y, total.y),
-            ratio(seen.z, total.z),
-        )
+
+    /// `H_s U_s · (Σ VIS a w / Σ w) / ρ₁`, at most `U_s · Σ VIS w / Σ w`, from
+    /// `lobe = U_s` and `horizon = H_s(n·r)` (module docs). A channel without shares keeps
+    /// `H_s U_s` (it is then about zero).
+    pub fn glossy(&self, lobe: Rgb, horizon: f32) -> Rgb {
+        Rgb::from_array(std::array::from_fn(|c| {
+            let (seen, total) = (self.seen[c], self.total[c]);
+            if total <= 0.0 {
+                return lobe[c] * horizon;
+            }
+            let share = (seen / total).clamp(0.0, 1.0);
+            let visible = (self.visible[c] / total).clamp(0.0, 1.0);
+            let rho = if self.total_unit[c] > 0.0 {
+                self.above_unit[c] / self.total_unit[c]
+            } else {
+                1.0
+            };
+            (lobe[c] * horizon * share / rho.max(1e-4)).min(lobe[c] * visible)
+        }))
+    }
+}
+
+/// The glossy term of the regions method before `ks` (module docs) from the unshadowed lobe
+/// `lobe = U_s(r)`, the horizon factor `horizon = H_s(n·r)` and every region's [`Share`]. The
+/// twin of the shader's share loop.
+pub fn shared_glossy(lobe: Rgb, horizon: f32, shares: impl IntoIterator<Item = Share>) -> Rgb {
+    let mut sums = ShareSums::default();
+    for s in shares {
+        sums.add(&s);
+    }
+    sums.glossy(lobe, horizon)
 }

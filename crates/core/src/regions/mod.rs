@@ -136,27 +136,58 @@ pub fn side(quads: &[[Vec3; 4]], n: Vec3) -> Side {
     }
 }
 
-/// The diffuse contribution of `region` at unit normal `n`, `(1/π) ∫_R L (n·ω)⁺ dω`, exact
-/// for a region above the horizon (module docs); the twin of `region_diffuse` in the
+/// What a region gives a surface point of normal n apart from the glossy lobe: its diffuse
+/// term and the part of it above the horizon ([`region_terms`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegionTerms {
+    /// `(1/π) ∫_R L (n·ω)⁺ dω` (module docs).
+    pub diffuse: Rgb,
+    /// The region's fraction above n's horizon, 1 above, 0 below; for a straddling region
+    /// the cosine-weighted fraction `A / (A + B)` with A, B the clipped cosine integrals of
+    /// its polygon towards n and −n. It clips each region's share of the glossy lobe
+    /// ([`glossy`]).
+    pub above: f32,
+}
+
+/// The diffuse term and horizon fraction of `region` at unit normal `n`; the diffuse term
+/// is exact for a region above the horizon (module docs). The twin of `region_terms` in the
 /// renderer's `shade.wgsl`.
-pub fn region_diffuse(region: &RegionLight, n: Vec3) -> Rgb {
+pub fn region_terms(region: &RegionLight, n: Vec3) -> RegionTerms {
     let d = Rgb::new(
         n.dot(region.vector_irradiance[0]),
         n.dot(region.vector_irradiance[1]),
         n.dot(region.vector_irradiance[2]),
     );
     match side(&region.quads, n) {
-        Side::Below => Rgb::ZERO,
-        Side::Above => d.max(Rgb::ZERO) / PI,
+        Side::Below => RegionTerms {
+            diffuse: Rgb::ZERO,
+            above: 0.0,
+        },
+        Side::Above => RegionTerms {
+            diffuse: d.max(Rgb::ZERO) / PI,
+            above: 1.0,
+        },
         Side::Straddles => {
-            let below: f32 = region
-                .quads
-                .iter()
-                .map(|q| polygon::clipped_cosine(q, -n))
-                .sum();
-            (d + region.mean_radiance * below).max(Rgb::ZERO) / PI
+            let (mut up, mut down) = (0.0f32, 0.0f32);
+            for q in &region.quads {
+                up += polygon::clipped_cosine(q, n);
+                down += polygon::clipped_cosine(q, -n);
+            }
+            RegionTerms {
+                diffuse: (d + region.mean_radiance * down).max(Rgb::ZERO) / PI,
+                above: if up + down > 0.0 {
+                    up / (up + down)
+                } else {
+                    0.5
+                },
+            }
         }
     }
+}
+
+/// The diffuse term of `region` at unit normal `n` ([`region_terms`]).
+pub fn region_diffuse(region: &RegionLight, n: Vec3) -> Rgb {
+    region_terms(region, n).diffuse
 }
 
 #[cfg(test)]

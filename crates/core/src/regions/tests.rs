@@ -198,14 +198,94 @@ fn downsample_keeps_power() {
     }
 }
 
+fn share(visibility: f32, above: f32, w: f32, l: f32) -> super::glossy::Share {
+    super::glossy::Share {
+        visibility,
+        above,
+        weight: Rgb::splat(w),
+        mean_radiance: Rgb::splat(l),
+    }
+}
+
 #[test]
 fn shares_weight_the_unshadowed_lobe() {
     let u = Rgb::new(2.0, 4.0, 0.0);
-    let all_lit = shared_glossy(u, [(1.0, Rgb::splat(0.3)), (1.0, Rgb::splat(0.7))]);
-    assert_eq!(all_lit, u);
-    let half = shared_glossy(u, [(0.0, Rgb::splat(0.5)), (1.0, Rgb::splat(0.5))]);
+    // All visible and above: the lobe times the horizon factor.
+    let all_lit = shared_glossy(
+        u,
+        0.8,
+        [share(1.0, 1.0, 0.3, 1.0), share(1.0, 1.0, 0.7, 2.0)],
+    );
+    assert!((all_lit - u * 0.8).abs().max_element() < 1e-6, "{all_lit}");
+    // Half the lobe's light in a shadowed region.
+    let half = shared_glossy(
+        u,
+        1.0,
+        [share(0.0, 1.0, 0.5, 1.0), share(1.0, 1.0, 0.5, 1.0)],
+    );
     assert!((half - u * 0.5).abs().max_element() < 1e-6, "{half}");
     // A channel without shares keeps its (zero) value; no NaN.
-    let none = shared_glossy(u, [(0.0, Rgb::new(1.0, 1.0, 0.0))]);
+    let none = shared_glossy(
+        u,
+        1.0,
+        [super::glossy::Share {
+            weight: Rgb::new(1.0, 1.0, 0.0),
+            ..share(0.0, 1.0, 0.0, 1.0)
+        }],
+    );
     assert_eq!(none, Rgb::ZERO);
+}
+
+/// Derived on paper: two regions of equal unit-radiance share, one above the horizon and
+/// one below. Under a constant environment (equal radiance) ρ_L = ρ₁ = ½ and the term is
+/// `H·U` whatever H is; with the upper region four times as bright, ρ_L = 4/5 against
+/// ρ₁ = ½, and the term is `H·U·(4/5)/(1/2) = 1.6·H·U` (capped at the visible unclipped
+/// lobe, U).
+#[test]
+fn horizon_ratio_keeps_the_bright_side() {
+    let u = Rgb::ONE;
+    let constant = shared_glossy(
+        u,
+        0.5,
+        [share(1.0, 1.0, 1.0, 1.0), share(1.0, 0.0, 1.0, 1.0)],
+    );
+    assert!(
+        (constant - Rgb::splat(0.5)).abs().max_element() < 1e-6,
+        "{constant}"
+    );
+    let bright = shared_glossy(
+        u,
+        0.4,
+        [share(1.0, 1.0, 4.0, 4.0), share(1.0, 0.0, 1.0, 1.0)],
+    );
+    assert!(
+        (bright - Rgb::splat(0.64)).abs().max_element() < 1e-6,
+        "{bright}"
+    );
+    let capped = shared_glossy(
+        u,
+        0.7,
+        [share(1.0, 1.0, 4.0, 4.0), share(1.0, 0.0, 1.0, 1.0)],
+    );
+    assert!((capped - Rgb::ONE).abs().max_element() < 1e-6, "{capped}");
+    // With the bright region shadowed the cap is the dim region's part of the lobe, 1/5.
+    let dark = shared_glossy(
+        u,
+        0.7,
+        [share(0.0, 1.0, 4.0, 4.0), share(1.0, 0.0, 1.0, 1.0)],
+    );
+    assert!(dark.max_element() <= 0.2 + 1e-6, "{dark}");
+}
+
+/// The horizon fraction of a straddling region is its cosine-weighted fraction: the +Y face
+/// seen from a normal along +X is cut in half by the plane x = 0.
+#[test]
+fn straddling_face_is_half_above() {
+    let cube = CubeMap::filled(8, Rgb::ONE);
+    let set = one_face_set(&cube, Face::PosY);
+    let region = &region_lights(&cube, &set)[0];
+    let t = region_terms(region, Vec3::X);
+    assert!((t.above - 0.5).abs() < 1e-5, "{}", t.above);
+    assert_eq!(region_terms(region, Vec3::Y).above, 1.0);
+    assert_eq!(region_terms(region, -Vec3::Y).above, 0.0);
 }

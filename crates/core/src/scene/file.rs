@@ -316,6 +316,8 @@ pub struct ShadowDesc {
     pub blur: Option<bool>,
     /// Blur kernel factor.
     pub blur_scale: Option<f32>,
+    /// Contact-hardening penumbrae (regions method).
+    pub contact: Option<bool>,
     /// VSM light-bleeding reduction.
     pub bleed_reduction: Option<f32>,
 }
@@ -444,6 +446,8 @@ pub struct Overrides {
     pub blur: Option<bool>,
     /// `--blur-scale`.
     pub blur_scale: Option<f32>,
+    /// `--no-contact-shadows` (`Some(false)`).
+    pub contact: Option<bool>,
     /// `--bleed`.
     pub bleed_reduction: Option<f32>,
     /// `--mode`.
@@ -630,6 +634,7 @@ fn resolve_settings(
             format: o.shadow_format.or(s.format).unwrap_or(ds.format),
             blur: o.blur.or(s.blur).unwrap_or(ds.blur),
             blur_scale,
+            contact: o.contact.or(s.contact).unwrap_or(ds.contact),
             bleed_reduction: bleed,
         },
         mode: o.mode.or(r.mode).unwrap_or(d.mode),

@@ -91,6 +91,10 @@ pub struct ShadowSettings {
     pub blur: bool,
     /// Factor on the blur kernel derived from the solid angle, > 0; default 1.
     pub blur_scale: f32,
+    /// Contact-hardening penumbrae in the regions method: sharp where the blocker touches
+    /// the receiver, the full blur where it is far (`--no-contact-shadows` turns it off);
+    /// default on.
+    pub contact: bool,
     /// Light-bleeding reduction of the VSM test (the amount cut off the Chebyshev bound and
     /// rescaled, Lauritzen 2007), in [0, 1); default [`DEFAULT_BLEED_REDUCTION`].
     pub bleed_reduction: f32,
@@ -105,6 +109,7 @@ impl Default for ShadowSettings {
             format: ShadowFormat::Rg32f,
             blur: true,
             blur_scale: 1.0,
+            contact: true,
             bleed_reduction: DEFAULT_BLEED_REDUCTION,
         }
     }

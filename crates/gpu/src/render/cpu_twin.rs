@@ -131,25 +131,33 @@ pub fn shade_regions_unshadowed(
     glossy_level: f32,
 ) -> Rgb {
     use pemlight_core::model::{HorizonTable, Lobe};
+    use pemlight_core::regions::glossy::{shared_glossy, Share};
     let (n, r) = shading_frame(normal, v);
-    let diffuse: Rgb = regions
+    let terms: Vec<_> = regions
         .iter()
-        .map(|reg| pemlight_core::regions::region_diffuse(reg, n))
-        .sum();
+        .map(|reg| pemlight_core::regions::region_terms(reg, n))
+        .collect();
+    let diffuse: Rgb = terms.iter().map(|t| t.diffuse).sum();
     let mut glossy = Rgb::ZERO;
     if material.ks.max_element() > 0.0 {
         let lobe = Lobe::from_gloss(material.gloss);
-        let u = match lobe {
-            Lobe::Mirror => env.sample_nearest(r),
-            Lobe::Phong { .. } => {
-                pemlight_core::env::sample_cube_seamless(prefiltered, r)
-                    * HorizonTable::new(lobe).lookup(n.dot(r))
-            }
+        let (u, horizon) = match lobe {
+            Lobe::Mirror => (env.sample_nearest(r), 1.0),
+            Lobe::Phong { .. } => (
+                pemlight_core::env::sample_cube_seamless(prefiltered, r),
+                HorizonTable::new(lobe).lookup(n.dot(r)),
+            ),
         };
-        glossy = pemlight_core::regions::glossy::shared_glossy(
-            u,
-            pems.iter().map(|p| (1.0, p.sample(r, glossy_level))),
-        );
+        let shares = pems
+            .iter()
+            .zip(regions.iter().zip(&terms))
+            .map(|(p, (reg, t))| Share {
+                visibility: 1.0,
+                above: t.above,
+                weight: p.sample(r, glossy_level),
+                mean_radiance: reg.mean_radiance,
+            });
+        glossy = shared_glossy(u, horizon, shares);
     }
     kd * diffuse + material.ks * glossy
 }

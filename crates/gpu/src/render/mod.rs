@@ -279,7 +279,13 @@ impl Renderer {
             .collect();
 
         let shadows = if options.shadows.mode.uses_shadow_maps() && options.shadows.visibility {
-            Some(ShadowMaps::new(ctx, n, &options.shadows, options.strategy)?)
+            // Only the regions method blends fine and wide moments (contact hardening): the
+            // paper's pipeline and the baselines keep one blur per light.
+            let settings = ShadowSettings {
+                contact: options.shadows.contact && options.shadows.mode == ShadowMode::Regions,
+                ..options.shadows
+            };
+            Some(ShadowMaps::new(ctx, n, &settings, options.strategy)?)
         } else {
             None
         };
@@ -477,7 +483,16 @@ impl Renderer {
         let (near, far) = depth_range(&camera, bounds);
         let clip_from_world = camera.clip_from_view(near, far) * camera.view_from_world();
 
-        let fits: Vec<(Mat4, u32)> = match &mut self.shadows {
+        let unshadowed = shadow::LightShadow {
+            level: 0,
+            fine_level: 0,
+            sigma_wide: 0.0,
+            sigma_fine: 0.0,
+            slope: 0.0,
+            depth_range: 1.0,
+            contact: false,
+        };
+        let fits: Vec<(Mat4, shadow::LightShadow)> = match &mut self.shadows {
             Some(s) => {
                 let dirs: Vec<(Vec3, f64)> = self
                     .lights
@@ -486,21 +501,29 @@ impl Renderer {
                     .collect();
                 s.update(ctx, &dirs, bounds)
                     .into_iter()
-                    .map(|(f, level)| (f.light_from_world, level))
+                    .map(|(f, shadow)| (f.light_from_world, shadow))
                     .collect()
             }
-            None => vec![(Mat4::IDENTITY, 0); self.lights.len()],
+            None => vec![(Mat4::IDENTITY, unshadowed); self.lights.len()],
         };
         let gpu_lights: Vec<GpuLight> = self
             .lights
             .iter()
             .zip(&fits)
-            .map(|(l, (m, level))| GpuLight {
+            .map(|(l, (m, sh))| GpuLight {
                 light_from_world: m.to_cols_array_2d(),
                 direction: l.direction.to_array(),
                 solid_angle: l.solid_angle as f32,
                 power: l.power,
-                shadow_level: *level,
+                shadow_level: sh.level,
+                fine_level: sh.fine_level,
+                depth_range: sh.depth_range,
+                penumbra_slope: sh.slope,
+                sigma_fine: sh.sigma_fine,
+                sigma_wide: sh.sigma_wide,
+                contact: sh.contact as u32,
+                _pad0: 0,
+                _pad1: 0,
             })
             .collect();
         let (right, up, forward) = camera.basis();

@@ -103,6 +103,22 @@ pub struct GpuLight {
     pub power: [f32; 3],
     /// MIP level of the light's moments ([`super::shadow::blur_level`]).
     pub shadow_level: u32,
+    /// MIP level of its fine moments (contact hardening; `shadow_level` without).
+    pub fine_level: u32,
+    /// World-space depth range of its view, metres per unit of light depth.
+    pub depth_range: f32,
+    /// Penumbra σ per metre of blocker distance ([`super::shadow::penumbra_slope`]).
+    pub penumbra_slope: f32,
+    /// World-space σ of the fine moments' blur.
+    pub sigma_fine: f32,
+    /// World-space σ of the wide moments' blur.
+    pub sigma_wide: f32,
+    /// 1 to blend the fine and wide tests by the blockers' distance (contact hardening).
+    pub contact: u32,
+    /// Padding to 128 bytes.
+    pub _pad0: u32,
+    /// Padding to 128 bytes.
+    pub _pad1: u32,
 }
 
 /// Per-mesh uniforms (`MeshUniforms` in `shade.wgsl`).

@@ -14,10 +14,12 @@
 //   c = kd · Σ_i VIS_i · D_i(n)  +  ks · H_s(n·r) · U_s(r) · Σ_i VIS_i w_i / Σ_i w_i
 //
 // with D_i(n) = (1/π) ∫_{R_i} L (n·ω)⁺ dω from the region's vector irradiance (exact for a
-// region above the horizon, `region_diffuse`), U_s the environment prefiltered with the
+// region above the horizon, `region_terms`), U_s the environment prefiltered with the
 // material's Phong lobe (the mesh's glossy cube; the environment texel along r for a mirror),
 // H_s the lobe's fraction above the horizon (the mesh's table) and w_i = PEM_i(r, λ(g)) each
-// region's share of the lobe.
+// region's share of the lobe; each share is clipped by the region's part above the horizon,
+// a_i, and renormalised by what the clipped shares would be under constant radiance
+// (`shared_glossy`, pemlight_core::regions::glossy).
 //
 // The paper's pipeline and the baselines on the same code path (frame.shadow_mode):
 //   0 paper:  as above;
@@ -105,6 +107,21 @@ struct GpuLight {
     power: vec3<f32>,
     // MIP level of the light's moments (render::shadow::blur_level).
     shadow_level: u32,
+    // MIP level of its fine moments (contact hardening; shadow_level without).
+    fine_level: u32,
+    // World-space depth range of its view, metres per unit of light depth.
+    depth_range: f32,
+    // Penumbra σ per metre of blocker distance.
+    penumbra_slope: f32,
+    // World-space σ of the fine moments' blur.
+    sigma_fine: f32,
+    // World-space σ of the wide moments' blur.
+    sigma_wide: f32,
+    // 1 to blend the fine and wide tests by the blockers' distance.
+    contact: u32,
+    // Padding to 128 bytes.
+    _pad0: u32,
+    _pad1: u32,
 }
 
 // Twin of the Rust `render::shade::MeshUniforms`.
@@ -236,11 +253,9 @@ fn chebyshev(m: vec2<f32>, z: f32) -> f32 {
     return clamp((p - frame.bleed) / (1.0 - frame.bleed), 0.0, 1.0);
 }
 
-// Visibility of light i at world point x: bilinear moments at the receiver's texel of the
-// light's level (texel centres at integers, clamped to the map), then the Chebyshev test.
-fn visibility(i: u32, x: vec3<f32>) -> f32 {
-    let p = lights[i].light_from_world * vec4<f32>(x, 1.0);
-    let level = lights[i].shadow_level;
+// Bilinear moments of light i at `level` for light-clip position p (texel centres at
+// integers, clamped to the map).
+fn moments_at(i: u32, p: vec3<f32>, level: u32) -> vec2<f32> {
     let texels = frame.shadow_map_size >> level;
     let size = f32(texels);
     let st = vec2<f32>(p.x + 1.0, 1.0 - p.y) * 0.5 * size - 0.5;
@@ -255,8 +270,44 @@ fn visibility(i: u32, x: vec3<f32>) -> f32 {
     let m10 = textureLoad(moments, vec2<i32>(b.x, a.y), layer, l).xy;
     let m01 = textureLoad(moments, vec2<i32>(a.x, b.y), layer, l).xy;
     let m11 = textureLoad(moments, vec2<i32>(b.x, b.y), layer, l).xy;
-    let m = mix(mix(m00, m10, t.x), mix(m01, m11, t.x), t.y);
-    return chebyshev(m, p.z - frame.depth_bias);
+    return mix(mix(m00, m10, t.x), mix(m01, m11, t.x), t.y);
+}
+
+// Mean depth of the blockers in a moments window for a receiver at z, or −1 when the
+// receiver is not behind the window's mean (twin: render::cpu_twin::blocker_depth).
+fn blocker_depth(m: vec2<f32>, z: f32) -> f32 {
+    if (z <= m.x) {
+        return -1.0;
+    }
+    let variance = max(m.y - m.x * m.x, frame.min_variance);
+    let d = z - m.x;
+    let p = variance / (variance + d * d);
+    return min((m.x - p * z) / max(1.0 - p, 1e-4), z);
+}
+
+// Visibility of light i at world point x (render/shadow.rs): the VSM test of the wide
+// moments, or with contact hardening the fine and wide tests blended by the σ the blockers'
+// distance would cast (twin: render::cpu_twin::contact_visibility).
+fn visibility(i: u32, x: vec3<f32>) -> f32 {
+    let light = lights[i];
+    let p = (light.light_from_world * vec4<f32>(x, 1.0)).xyz;
+    let z = p.z - frame.depth_bias;
+    let wide = moments_at(i, p, light.shadow_level);
+    if (light.contact == 0u) {
+        return chebyshev(wide, z);
+    }
+    let fine = moments_at(i, p, light.fine_level);
+    var zb = blocker_depth(wide, z);
+    if (zb < 0.0) {
+        zb = blocker_depth(fine, z);
+    }
+    if (zb < 0.0) {
+        return 1.0;
+    }
+    let sigma = max(z - zb, 0.0) * light.depth_range * light.penumbra_slope;
+    let span = max(light.sigma_wide - light.sigma_fine, 1e-9);
+    let t = clamp((sigma - light.sigma_fine) / span, 0.0, 1.0);
+    return mix(chebyshev(fine, z), chebyshev(wide, z), t);
 }
 
 fn pem(dir: vec3<f32>, i: u32, level: f32) -> vec3<f32> {
@@ -299,18 +350,20 @@ fn clipped_cosine(q: u32, m: vec3<f32>) -> f32 {
     return 0.5 * abs(sum);
 }
 
-// (1/π) ∫_{R_i} L (n·ω)⁺ dω: n·D_i/π for a region above the horizon (exact), 0 below, and
-// for a straddling region the part below the horizon added back at the region's mean
-// radiance (twin: pemlight_core::regions::region_diffuse).
-fn region_diffuse(i: u32, n: vec3<f32>) -> vec3<f32> {
+// Region i at normal n: xyz = (1/π) ∫_{R_i} L (n·ω)⁺ dω, n·D_i/π for a region above the
+// horizon (exact), 0 below, and for a straddling region the part below the horizon added
+// back at the region's mean radiance; w = the region's fraction above the horizon (1, 0, or
+// the cosine-weighted fraction of a straddling region). Twin:
+// pemlight_core::regions::region_terms.
+fn region_terms(i: u32, n: vec3<f32>) -> vec4<f32> {
     let reg = regions[i];
     let d = vec3<f32>(dot(n, reg.red.xyz), dot(n, reg.green.xyz), dot(n, reg.blue.xyz));
     let c = dot(n, reg.cone.xyz);
     if (c >= reg.cone.w) {
-        return max(d, vec3<f32>(0.0)) / PI;
+        return vec4<f32>(max(d, vec3<f32>(0.0)) / PI, 1.0);
     }
     if (c <= -reg.cone.w) {
-        return vec3<f32>(0.0);
+        return vec4<f32>(0.0);
     }
     var above = false;
     var below = false;
@@ -327,17 +380,23 @@ fn region_diffuse(i: u32, n: vec3<f32>) -> vec3<f32> {
         }
     }
     if (!above) {
-        return vec3<f32>(0.0);
+        return vec4<f32>(0.0);
     }
     if (!below) {
-        return max(d, vec3<f32>(0.0)) / PI;
+        return vec4<f32>(max(d, vec3<f32>(0.0)) / PI, 1.0);
     }
-    var under = 0.0;
+    var up = 0.0;
+    var down = 0.0;
     for (var q = first; q < last; q++) {
-        under += clipped_cosine(q, -n);
+        up += clipped_cosine(q, n);
+        down += clipped_cosine(q, -n);
     }
     let mean = vec3<f32>(reg.red.w, reg.green.w, reg.blue.w);
-    return max(d + mean * under, vec3<f32>(0.0)) / PI;
+    var fraction = 0.5;
+    if (up + down > 0.0) {
+        fraction = up / (up + down);
+    }
+    return vec4<f32>(max(d + mean * down, vec3<f32>(0.0)) / PI, fraction);
 }
 
 // H_s(μ) by linear interpolation in √μ (twin: pemlight_core::model::HorizonTable::lookup).
@@ -360,21 +419,31 @@ fn environment_texel(d: vec3<f32>) -> vec3<f32> {
     return textureLoad(environment, vec2<i32>(x, y), i32(f.z), 0).rgb;
 }
 
-// The unshadowed glossy term of the regions method before ks: H_s(n·r) U_s(r).
-fn unshadowed_glossy(n: vec3<f32>, r: vec3<f32>) -> vec3<f32> {
+// U_s(r): the environment prefiltered with the material's lobe, or for a mirror the
+// environment texel along r.
+fn unshadowed_lobe(r: vec3<f32>) -> vec3<f32> {
     if (mesh.glossy_kind == GLOSSY_MIRROR) {
         return environment_texel(r);
     }
-    let u = textureSampleLevel(glossy_env, pem_sampler, r, 0.0).rgb / mesh.glossy_scale;
-    return u * horizon_fraction(dot(n, r));
+    return textureSampleLevel(glossy_env, pem_sampler, r, 0.0).rgb / mesh.glossy_scale;
 }
 
-// Σ seen / Σ total per channel, 1 where a channel has no share (twin:
-// pemlight_core::regions::glossy::shared_glossy).
-fn share_ratio(seen: vec3<f32>, total: vec3<f32>) -> vec3<f32> {
+// w / L̄ per channel, 0 where the region's mean radiance is 0.
+fn unit_share(w: vec3<f32>, mean: vec3<f32>) -> vec3<f32> {
+    return select(vec3<f32>(0.0), w / max(mean, vec3<f32>(1e-30)), mean > vec3<f32>(0.0));
+}
+
+// H_s U_s · (Σ VIS a w / Σ w) / ρ₁, at most U_s · Σ VIS w / Σ w, with ρ₁ = Σ a w/L̄ / Σ w/L̄
+// (twin: pemlight_core::regions::glossy::ShareSums::glossy).
+fn shared_glossy(lobe: vec3<f32>, horizon: f32, seen: vec3<f32>, visible: vec3<f32>,
+                 total: vec3<f32>, above_unit: vec3<f32>, total_unit: vec3<f32>) -> vec3<f32> {
     let safe = max(total, vec3<f32>(1e-30));
-    return select(vec3<f32>(1.0), clamp(seen / safe, vec3<f32>(0.0), vec3<f32>(1.0)),
-                  total > vec3<f32>(0.0));
+    let share = clamp(seen / safe, vec3<f32>(0.0), vec3<f32>(1.0));
+    let lit = clamp(visible / safe, vec3<f32>(0.0), vec3<f32>(1.0));
+    let rho = select(vec3<f32>(1.0), above_unit / max(total_unit, vec3<f32>(1e-30)),
+                     total_unit > vec3<f32>(0.0));
+    let clipped = min(lobe * horizon * share / max(rho, vec3<f32>(1e-4)), lobe * lit);
+    return select(lobe * horizon, clipped, total > vec3<f32>(0.0));
 }
 
 @fragment
@@ -395,8 +464,12 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
 
     var diffuse = vec3<f32>(0.0);
     var glossy = vec3<f32>(0.0);
+    // Share sums of the regions method (shared_glossy).
     var seen = vec3<f32>(0.0);
+    var visible = vec3<f32>(0.0);
     var total = vec3<f32>(0.0);
+    var above_unit = vec3<f32>(0.0);
+    var total_unit = vec3<f32>(0.0);
     for (var i = first; i < last; i++) {
         var vis = 1.0;
         if (shadowed) {
@@ -409,13 +482,17 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
             let s = mesh.phong_exponent;
             glossy += phi * (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
         } else if (mode == MODE_REGIONS) {
-            if (vis > 0.0) {
-                diffuse += vis * region_diffuse(i, n);
-            }
+            let t = region_terms(i, n);
+            diffuse += vis * t.xyz;
             if (shares) {
                 let w = pem(r, i, mesh.glossy_level);
-                seen += vis * w;
+                let reg = regions[i];
+                let unit = unit_share(w, vec3<f32>(reg.red.w, reg.green.w, reg.blue.w));
+                seen += vis * t.w * w;
+                visible += vis * w;
                 total += w;
+                above_unit += t.w * unit;
+                total_unit += unit;
             }
         } else if (vis > 0.0) {
             diffuse += vis * pem(n, i, frame.diffuse_level);
@@ -427,11 +504,23 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
         // the lobe over all N.
         if (first != 0u || last != frame.n_lights) {
             total = vec3<f32>(0.0);
+            above_unit = vec3<f32>(0.0);
+            total_unit = vec3<f32>(0.0);
             for (var i = 0u; i < frame.n_lights; i++) {
-                total += pem(r, i, mesh.glossy_level);
+                let w = pem(r, i, mesh.glossy_level);
+                let reg = regions[i];
+                let unit = unit_share(w, vec3<f32>(reg.red.w, reg.green.w, reg.blue.w));
+                total += w;
+                above_unit += region_terms(i, n).w * unit;
+                total_unit += unit;
             }
         }
-        glossy = unshadowed_glossy(n, r) * share_ratio(seen, total);
+        var horizon = 1.0;
+        if (mesh.glossy_kind == GLOSSY_PHONG) {
+            horizon = horizon_fraction(dot(n, r));
+        }
+        glossy = shared_glossy(unshadowed_lobe(r), horizon, seen, visible, total, above_unit,
+                               total_unit);
     }
     var c = kd * diffuse + mesh.ks * glossy;
 

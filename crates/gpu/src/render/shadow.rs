@@ -39,6 +39,20 @@
 //! read of its depth map plus a few taps per level texel, whatever the penumbra's size, where
 //! a full-resolution Gaussian would cost `2·(6σ + 1)` taps per texel.
 //!
+//! # Contact hardening
+//!
+//! A penumbra is as wide as the blocker is far from the receiver: σ = d · tan α / 2. The
+//! single blur above assumes a typical d for the whole map, which fills the shadow where an
+//! object touches the ground. With contact hardening (the regions method's default,
+//! `--no-contact-shadows` turns it off) each light keeps a second, *fine* copy of its
+//! moments, at level 0 blurred by [`FINE_SIGMA_TEXELS`], beside the wide one. The shading
+//! pass estimates the mean depth of the blockers from the wide moments (Yang et al. 2010:
+//! with Chebyshev's bound p as the unblocked fraction, `μ = p z + (1 − p) z_b`), turns the
+//! receiver–blocker distance into the σ it would cast, and blends the fine and the wide test
+//! by where that σ lies between their two blurs ([`crate::render::cpu_twin::contact_visibility`]).
+//! A blocker touching the receiver gets the fine, sharp test; one at the typical distance or
+//! beyond, the wide test of before.
+//!
 //! # The test
 //!
 //! The shading pass reads the blurred moments `(μ, m₂)` bilinearly at the receiver's texel
@@ -102,6 +116,10 @@ pub const BLUR_LEVEL_SIGMA: f32 = 2.0;
 pub const MIN_LEVEL_SIZE: u32 = 8;
 /// Texels per blur workgroup along the blurred axis (`WG` in `blur.wgsl`).
 const BLUR_WG: u32 = 64;
+/// σ, in depth texels of the full map, of the fine moments that contact-hardening shadows
+/// blend with the wide ones (module docs, "Contact hardening"): just enough to smooth the
+/// texel staircase.
+pub const FINE_SIGMA_TEXELS: f32 = 0.75;
 /// Typical occluder–receiver distance as a fraction of the scene-bounds diagonal (module docs).
 pub const OCCLUDER_DISTANCE_FRACTION: f32 = 0.1;
 /// Largest cap half-angle used for the penumbra, in degrees (module docs).
@@ -357,6 +375,14 @@ pub fn penumbra_sigma(solid_angle: f64, bounds: Aabb, blur_scale: f32) -> f32 {
     (blur_scale as f64 * d * alpha.tan() / 2.0) as f32
 }
 
+/// Penumbra σ per metre of blocker-to-receiver distance of a region of `solid_angle`
+/// steradians: `blur_scale · tan(min(α, 75°)) / 2` ([`penumbra_sigma`] without the typical
+/// distance).
+pub fn penumbra_slope(solid_angle: f64, blur_scale: f32) -> f32 {
+    let alpha = cap_half_angle(solid_angle).min(MAX_CAP_ANGLE_DEG.to_radians());
+    (blur_scale as f64 * alpha.tan() / 2.0) as f32
+}
+
 /// The one-sided weights `w[0..=r]` of a Gaussian of `sigma` texels, `r = min(⌈3σ⌉,
 /// MAX_BLUR_RADIUS)`, normalised so that `w₀ + 2 Σ_{k≥1} w_k = 1`; `[1]` (no blur) for
 /// `σ < 1/3` texel or a non-finite σ.
@@ -532,7 +558,27 @@ pub fn plan_bytes(plan: &ShadowPlan, n: usize, settings: &ShadowSettings) -> (u6
     (depth, moments, scratch)
 }
 
-/// One blur batch of a frame: lights `order[first..first + lights.len()]`, all at `level`.
+/// How a light's moments were kept this frame ([`ShadowMaps::update`]), for the shading
+/// pass.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightShadow {
+    /// MIP level of the wide moments.
+    pub level: u32,
+    /// MIP level of the fine moments (the wide level without contact hardening).
+    pub fine_level: u32,
+    /// World-space σ of the wide blur.
+    pub sigma_wide: f32,
+    /// World-space σ of the fine blur.
+    pub sigma_fine: f32,
+    /// Penumbra σ per metre of blocker distance ([`penumbra_slope`]).
+    pub slope: f32,
+    /// World-space depth range of the light's view.
+    pub depth_range: f32,
+    /// Whether the light has fine moments to harden contacts with.
+    pub contact: bool,
+}
+
+/// One blur batch of a frame: entries `order[first..first + lights.len()]`, all at `level`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 struct Batch {
     first: u32,
@@ -605,6 +651,8 @@ fn unpad<T: bytemuck::Pod>(bytes: &[u8], size: usize, row: usize) -> Vec<T> {
 /// The N shadow maps of a frame, their passes and buffers.
 pub struct ShadowMaps {
     n: usize,
+    /// Blur entries: `n` wide ones, and with contact hardening `n` fine ones after them.
+    entries: usize,
     settings: ShadowSettings,
     strategy: ShadowStrategy,
     plan: ShadowPlan,
@@ -743,26 +791,27 @@ impl ShadowMaps {
             (n * std::mem::size_of::<ShadowView>()) as u64,
             storage,
         )?;
+        let entries = if settings.contact { 2 * n } else { n };
         let blur_lights_buffer = buffer(
             "shadow blur lights",
-            (n * std::mem::size_of::<BlurLight>()) as u64,
+            (entries * std::mem::size_of::<BlurLight>()) as u64,
             storage,
         )?;
         let weights_buffer = buffer(
             "shadow blur weights",
-            (n * 2 * (MAX_BLUR_RADIUS as usize + 1) * 4) as u64,
+            (entries * 2 * (MAX_BLUR_RADIUS as usize + 1) * 4) as u64,
             storage,
         )?;
         let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
         let batch_size = std::mem::size_of::<BlurBatch>() as u64;
         let batch_stride = batch_size.div_ceil(align) * align;
-        // At most one batch per light (each level's lights are cut into batches).
+        // At most one batch per entry (each level's entries are cut into batches).
         let batch_buffer = buffer(
             "shadow blur batches",
-            n as u64 * batch_stride,
+            entries as u64 * batch_stride,
             wgpu::BufferUsages::UNIFORM,
         )?;
-        let order_buffer = buffer("shadow blur light order", n as u64 * 4, storage)?;
+        let order_buffer = buffer("shadow blur light order", entries as u64 * 4, storage)?;
         let temp_bytes = plan.batch as u64 * m as u64 * m as u64 * 8;
         let out_bytes = plan.batch as u64 * m as u64 * plan.out_row_bytes as u64;
         let temp_buffer = buffer("shadow blur rows", temp_bytes, storage)?;
@@ -934,6 +983,7 @@ impl ShadowMaps {
             moments,
             moments_view,
             views_buffer,
+            entries,
             blur_lights_buffer,
             weights_buffer,
             batch_buffer,
@@ -987,21 +1037,42 @@ impl ShadowMaps {
     /// Fits every light to `bounds`, chooses its blur level and kernel, forms this frame's
     /// batches and uploads it all. `lights` gives (direction towards the light, solid angle in
     /// sr) per light. Returns each light's fit (its `light_from_world` is what the shading
-    /// pass tests against) and the MIP level its moments are kept at.
+    /// pass tests against) and its [`LightShadow`].
     pub fn update(
         &mut self,
         ctx: &GpuContext,
         lights: &[(Vec3, f64)],
         bounds: Aabb,
-    ) -> Vec<(LightFit, u32)> {
+    ) -> Vec<(LightFit, LightShadow)> {
         let m = self.settings.map_size;
+        let n = self.n;
         let stride = MAX_BLUR_RADIUS as usize + 1;
-        let mut views = Vec::with_capacity(self.n);
-        let mut blur = Vec::with_capacity(self.n);
-        let mut weights = vec![0.0f32; self.n * 2 * stride];
-        let mut out = Vec::with_capacity(self.n);
-        let mut kernels = Vec::with_capacity(self.n);
-        for (i, &(direction, solid_angle)) in lights.iter().enumerate().take(self.n) {
+        let mut views = Vec::with_capacity(n);
+        let mut blur = vec![<BlurLight as bytemuck::Zeroable>::zeroed(); self.entries];
+        let mut weights = vec![0.0f32; self.entries * 2 * stride];
+        let mut out = Vec::with_capacity(n);
+        let mut kernels = Vec::with_capacity(n);
+        // (entry, level) of every blur to run: the wide ones, and the fine ones that land on
+        // a finer level than their light's wide one.
+        let mut runs: Vec<(u32, u32)> = Vec::with_capacity(self.entries);
+        let mut set_entry = |e: usize, level: &BlurLevel, layer: u32, origin: [u32; 2]| {
+            let kx = gaussian_half_kernel(level.sigma[0]);
+            let ky = gaussian_half_kernel(level.sigma[1]);
+            let (wx, wy) = (e * 2 * stride, e * 2 * stride + stride);
+            weights[wx..wx + kx.len()].copy_from_slice(&kx);
+            weights[wy..wy + ky.len()].copy_from_slice(&ky);
+            blur[e] = BlurLight {
+                origin,
+                source_layer: layer,
+                radius_x: kx.len() as u32 - 1,
+                radius_y: ky.len() as u32 - 1,
+                weights_x: wx as u32,
+                weights_y: wy as u32,
+                _pad: 0,
+            };
+            (kx, ky)
+        };
+        for (i, &(direction, solid_angle)) in lights.iter().enumerate().take(n) {
             let fit = fit_light(direction, bounds);
             let tile = self.plan.depth.tile_from_light(i as u32);
             views.push(ShadowView {
@@ -1014,40 +1085,46 @@ impl ShadowMaps {
             };
             let texel = fit.extent / m as f32;
             let level = blur_level([sigma / texel.x, sigma / texel.y], m);
-            let kx = gaussian_half_kernel(level.sigma[0]);
-            let ky = gaussian_half_kernel(level.sigma[1]);
-            let (wx, wy) = (i * 2 * stride, i * 2 * stride + stride);
-            weights[wx..wx + kx.len()].copy_from_slice(&kx);
-            weights[wy..wy + ky.len()].copy_from_slice(&ky);
             let (layer, origin) = self.plan.depth.place(i as u32, m);
-            blur.push(BlurLight {
-                origin,
-                source_layer: layer,
-                radius_x: kx.len() as u32 - 1,
-                radius_y: ky.len() as u32 - 1,
-                weights_x: wx as u32,
-                weights_y: wy as u32,
-                _pad: 0,
-            });
-            out.push((fit, level.level));
+            let (kx, ky) = set_entry(i, &level, layer, origin);
+            runs.push((i as u32, level.level));
             kernels.push((level.level, kx, ky));
+            let mut shadow = LightShadow {
+                level: level.level,
+                fine_level: level.level,
+                sigma_wide: sigma,
+                sigma_fine: sigma,
+                slope: penumbra_slope(solid_angle, self.settings.blur_scale),
+                depth_range: fit.depth_range,
+                contact: false,
+            };
+            if self.entries > n && self.settings.blur {
+                let fine = blur_level([FINE_SIGMA_TEXELS; 2], m);
+                if fine.level < level.level {
+                    set_entry(n + i, &fine, layer, origin);
+                    runs.push(((n + i) as u32, fine.level));
+                    shadow.fine_level = fine.level;
+                    shadow.sigma_fine = FINE_SIGMA_TEXELS * texel.x.max(texel.y);
+                    shadow.contact = true;
+                }
+            }
+            out.push((fit, shadow));
         }
         self.kernels = kernels;
 
-        // Batches: the lights sorted by level (stable, so by index within a level), cut into
-        // runs of at most `plan.batch` lights of one level.
-        let mut order: Vec<u32> = (0..self.n as u32).collect();
-        order.sort_by_key(|&i| out[i as usize].1);
+        // Batches: the entries sorted by level (stable, so by index within a level), cut
+        // into runs of at most `plan.batch` entries of one level.
+        runs.sort_by_key(|&(_, level)| level);
+        let order: Vec<u32> = runs.iter().map(|&(e, _)| e).collect();
         self.batches.clear();
-        for (at, &light) in order.iter().enumerate() {
-            let level = out[light as usize].1;
+        for (at, &(entry, level)) in runs.iter().enumerate() {
             match self.batches.last_mut() {
                 Some(b) if b.level == level && (b.lights.len() as u32) < self.plan.batch => {
-                    b.lights.push(light)
+                    b.lights.push(entry)
                 }
                 _ => self.batches.push(Batch {
                     first: at as u32,
-                    lights: vec![light],
+                    lights: vec![entry],
                     level,
                 }),
             }
@@ -1217,7 +1294,9 @@ impl ShadowMaps {
                 pass.dispatch_workgroups(size, groups, layers);
             }
             let row = level_row_bytes(size, self.settings.format);
-            for (j, &light) in batch.lights.iter().enumerate() {
+            for (j, &entry) in batch.lights.iter().enumerate() {
+                // A fine entry (n + i) writes the fine level of light i's layer.
+                let light = entry % self.n as u32;
                 encoder.copy_buffer_to_texture(
                     wgpu::TexelCopyBufferInfo {
                         buffer: &self.out_buffer,
