@@ -12,6 +12,7 @@ pub mod cache;
 pub mod cube;
 pub mod env;
 pub mod image_io;
+pub mod input;
 pub mod lights_figure;
 pub mod median_cut;
 pub mod pem;

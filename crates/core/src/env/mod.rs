@@ -95,6 +95,16 @@ impl TexelIssues {
     }
 }
 
+impl From<crate::input::InputError> for EnvError {
+    /// A read failure stays [`EnvError::Io`]; a refusal is [`EnvError::Input`].
+    fn from(e: crate::input::InputError) -> EnvError {
+        match e {
+            crate::input::InputError::Io { path, source } => EnvError::Io { path, source },
+            other => EnvError::Input(other),
+        }
+    }
+}
+
 impl fmt::Display for TexelIssues {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
@@ -133,6 +143,10 @@ pub enum EnvError {
     /// The decoder rejected the file (truncated, corrupt, or a layout it cannot read).
     #[error("environment map {} is truncated or corrupt: {message}", path.display())]
     Decode { path: PathBuf, message: String },
+    /// The file is not a regular file, or larger than the input budget
+    /// ([`crate::input::MAX_INPUT_BYTES`]); refused before reading.
+    #[error("environment map: {0}")]
+    Input(crate::input::InputError),
     /// The image has no pixels.
     #[error("environment map {} has zero size ({width}x{height})", path.display())]
     ZeroSize {

@@ -15,6 +15,19 @@ pub enum SceneError {
         #[source]
         source: std::io::Error,
     },
+    /// The file (or a file it refers to) is not a regular file, or larger than the input
+    /// budget ([`crate::input::MAX_INPUT_BYTES`]); refused before reading.
+    #[error(transparent)]
+    Input(crate::input::InputError),
+    /// A file refers to another outside its own folder (a glTF buffer or image URI with
+    /// `..`, an absolute path or `file:` URI); `reference` names what it refers to.
+    #[error("{path}: {what} refused: {source}")]
+    Confined {
+        path: PathBuf,
+        what: String,
+        #[source]
+        source: crate::input::ConfineError,
+    },
     /// The mesh file's extension is not one we read.
     #[error("{path}: unknown mesh format '{extension}' (supported: .obj, .ply, .gltf, .glb)")]
     UnknownFormat { path: PathBuf, extension: String },
@@ -90,10 +103,12 @@ pub enum SceneError {
     Invalid { what: String, message: String },
 }
 
-impl SceneError {
-    /// A [`SceneError::Io`] for `path`.
-    pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> SceneError {
-        let path = path.into();
-        move |source| SceneError::Io { path, source }
+impl From<crate::input::InputError> for SceneError {
+    /// A read failure stays [`SceneError::Io`]; a refusal is [`SceneError::Input`].
+    fn from(e: crate::input::InputError) -> SceneError {
+        match e {
+            crate::input::InputError::Io { path, source } => SceneError::Io { path, source },
+            other => SceneError::Input(other),
+        }
     }
 }

@@ -463,7 +463,14 @@ pub fn load_scene(
     path: &Path,
     overrides: &Overrides,
 ) -> Result<(Scene, RenderSettings), SceneError> {
-    let text = std::fs::read_to_string(path).map_err(SceneError::io(path))?;
+    /// A scene file is a few kilobytes of TOML; 16 MiB leaves room for any hand-written or
+    /// generated one while bounding what a wrong path (a device, a mesh) makes us read.
+    const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
+    let bytes = crate::input::read_bounded(path, MAX_SCENE_FILE_BYTES)?;
+    let text = String::from_utf8(bytes).map_err(|e| SceneError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })?;
     let mut desc = parse_scene_toml(&text, path)?;
     desc.source = Some(path.to_path_buf());
     let base = match path.parent() {

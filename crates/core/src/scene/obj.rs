@@ -11,6 +11,7 @@
 use super::geometry::{finish_mesh, RawMesh};
 use super::load::LoadReport;
 use super::{Material, Mesh, SceneError};
+use crate::input::{read_bounded, MAX_INPUT_BYTES};
 use glam::{Mat4, Vec2, Vec3};
 use std::cell::RefCell;
 use std::path::Path;
@@ -21,7 +22,7 @@ pub fn load_obj(
     world_from_object: Mat4,
     report: &mut LoadReport,
 ) -> Result<Vec<Mesh>, SceneError> {
-    let bytes = std::fs::read(path).map_err(SceneError::io(path))?;
+    let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,

@@ -1,0 +1,215 @@
+//! Reading untrusted input files within a budget: every loader reads its file (and every file
+//! that file refers to) through [`read_bounded`], which refuses anything that is not a regular
+//! file (a device such as `/dev/zero`, a pipe, a folder) and any file larger than the budget
+//! *before* reading it, so that no declared or actual size can make a loader allocate without
+//! bound. [`confined`] resolves a reference made by one file (a glTF buffer or image URI) and
+//! refuses it when it leaves the referencing file's folder.
+
+use std::io::Read;
+use std::path::{Component, Path, PathBuf};
+
+/// Largest input file read into memory, in bytes (1 GiB): far above every real mesh or
+/// environment map we read (the Stanford dragon PLY is 1.7 MiB, a 4k EXR about 100 MiB), and
+/// small enough that reading the file cannot exhaust memory on its own.
+pub const MAX_INPUT_BYTES: u64 = 1 << 30;
+
+/// Why an input file was not read.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// Not a regular file: a device, pipe, socket or folder.
+    #[error("{}: not a regular file (a device, pipe or folder); refused", path.display())]
+    NotAFile { path: PathBuf },
+    /// Larger than the budget.
+    #[error("{}: {size} bytes is more than the {max} bytes an input file may have", path.display())]
+    TooLarge { path: PathBuf, size: u64, max: u64 },
+    /// Opening or reading failed.
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl InputError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            InputError::NotAFile { path }
+            | InputError::TooLarge { path, .. }
+            | InputError::Io { path, .. } => path,
+        }
+    }
+}
+
+/// The whole of the regular file `path`, refused before reading when it is not a regular file
+/// or holds more than `max` bytes (also when it grows past `max` while being read).
+pub fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>, InputError> {
+    let io = |source| InputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let not_a_file = || InputError::NotAFile {
+        path: path.to_path_buf(),
+    };
+    // Looked at before opening: opening a FIFO would block until a writer comes.
+    if !std::fs::metadata(path).map_err(io)?.is_file() {
+        return Err(not_a_file());
+    }
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if !meta.is_file() {
+        return Err(not_a_file());
+    }
+    let too_large = |size| InputError::TooLarge {
+        path: path.to_path_buf(),
+        size,
+        max,
+    };
+    if meta.len() > max {
+        return Err(too_large(meta.len()));
+    }
+    // The length is only a hint (the file may change): read at most one byte past the budget.
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(max + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > max {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// Largest ratio of decoded to compressed bytes of deflate (RFC 1951: a 258-byte match in
+/// about 2 bits), the bound of [`check_png_size`].
+pub const DEFLATE_MAX_RATIO: usize = 1032;
+
+/// Checks a PNG's declared `width × height` against the `len` bytes of the file before any
+/// pixel storage is allocated: its rows are at least `1 + ⌈width / 8⌉` bytes each (a filter
+/// byte and 1-bit samples) after inflating, which deflate shrinks by at most
+/// [`DEFLATE_MAX_RATIO`].
+pub fn check_png_size(width: usize, height: usize, len: usize) -> Result<(), String> {
+    let raw = height.saturating_mul(1 + width.div_ceil(8));
+    if raw / DEFLATE_MAX_RATIO > len {
+        return Err(format!(
+            "the header declares {width}x{height} pixels, at least {raw} bytes of rows, which \
+             {len} bytes cannot hold even at deflate's largest ratio"
+        ));
+    }
+    Ok(())
+}
+
+/// Why a reference from one file to another was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ConfineError {
+    /// An absolute path (or `file:` URI with one).
+    #[error("'{reference}' is an absolute path; only files in {} may be read", dir.display())]
+    Absolute { reference: String, dir: PathBuf },
+    /// A relative path that leaves the folder (`..`), directly or through a link.
+    #[error("'{reference}' leads outside {}; only files in that folder may be read", dir.display())]
+    Escapes { reference: String, dir: PathBuf },
+}
+
+/// The file that `reference` (a relative path, already percent-decoded) names inside `dir`,
+/// refused when it is absolute or leaves `dir`: by `..` components, or through a symbolic
+/// link (checked on the canonical paths when the file exists; a file that does not exist is
+/// returned as joined, for the caller's "does not exist" error).
+pub fn confined(dir: &Path, reference: &str) -> Result<PathBuf, ConfineError> {
+    let rel = Path::new(reference);
+    let absolute = || ConfineError::Absolute {
+        reference: reference.to_string(),
+        dir: dir.to_path_buf(),
+    };
+    let escapes = || ConfineError::Escapes {
+        reference: reference.to_string(),
+        dir: dir.to_path_buf(),
+    };
+    if rel.is_absolute() || rel.has_root() {
+        return Err(absolute());
+    }
+    let mut depth = 0i64;
+    for c in rel.components() {
+        match c {
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+            Component::ParentDir => {
+                depth -= 1;
+                if depth < 0 {
+                    return Err(escapes());
+                }
+            }
+            Component::RootDir | Component::Prefix(_) => return Err(absolute()),
+        }
+    }
+    let joined = dir.join(rel);
+    if let (Ok(real_dir), Ok(real)) = (dir.canonicalize(), joined.canonicalize()) {
+        if !real.starts_with(&real_dir) {
+            return Err(escapes());
+        }
+    }
+    Ok(joined)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_and_folders_are_refused_before_reading() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(matches!(
+            read_bounded(dir.path(), MAX_INPUT_BYTES),
+            Err(InputError::NotAFile { .. })
+        ));
+        #[cfg(unix)]
+        assert!(matches!(
+            read_bounded(Path::new("/dev/zero"), MAX_INPUT_BYTES),
+            Err(InputError::NotAFile { .. })
+        ));
+    }
+
+    #[test]
+    fn files_over_the_budget_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.bin");
+        std::fs::write(&path, [7u8; 10]).unwrap();
+        assert_eq!(read_bounded(&path, 10).unwrap(), vec![7u8; 10]);
+        match read_bounded(&path, 9) {
+            Err(InputError::TooLarge {
+                size: 10, max: 9, ..
+            }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn references_stay_in_their_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("sub")).unwrap();
+        std::fs::write(dir.path().join("sub/a.bin"), b"x").unwrap();
+        let d = dir.path();
+        assert_eq!(confined(d, "sub/a.bin").unwrap(), d.join("sub/a.bin"));
+        assert_eq!(
+            confined(d, "sub/../sub/a.bin").unwrap(),
+            d.join("sub/../sub/a.bin")
+        );
+        assert!(matches!(
+            confined(d, "../a.bin"),
+            Err(ConfineError::Escapes { .. })
+        ));
+        assert!(matches!(
+            confined(d, "sub/../../a.bin"),
+            Err(ConfineError::Escapes { .. })
+        ));
+        assert!(matches!(
+            confined(d, "/etc/passwd"),
+            Err(ConfineError::Absolute { .. })
+        ));
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink("/dev/zero", d.join("zero.bin")).unwrap();
+            assert!(matches!(
+                confined(d, "zero.bin"),
+                Err(ConfineError::Escapes { .. })
+            ));
+        }
+    }
+}
