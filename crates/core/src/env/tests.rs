@@ -623,3 +623,186 @@ fn real_environment_maps_load() {
     assert_eq!(small.size, 32);
     check(&small, "pisa at 32");
 }
+
+// ---------------------------------------------------------------------------------------
+// Hostile headers (issue 14): declared sizes are checked against the bytes present before
+// anything is allocated for them. Each built in a few bytes; the shared files are in
+// `tests/bad_input.rs`.
+
+/// Time a refused hostile header may take to load, in seconds: the refusals happen before any
+/// pixel is decoded (microseconds); before the fix these took 0.2 s to 3.4 s in a release build
+/// and allocated gigabytes, and a debug test run beside others on two cores needs slack.
+const HOSTILE_TIME_BUDGET: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Loads `path` as an environment map, expecting a [`EnvError::Decode`] naming it within
+/// [`HOSTILE_TIME_BUDGET`]; returns the message.
+fn refused_quickly(path: &Path) -> String {
+    let start = std::time::Instant::now();
+    let (e, m) = message(load_equirect(path, false));
+    assert!(
+        start.elapsed() < HOSTILE_TIME_BUDGET,
+        "took {:?}",
+        start.elapsed()
+    );
+    assert!(matches!(e, EnvError::Decode { .. }), "{e:?}");
+    assert!(
+        m.contains(&*path.file_name().unwrap().to_string_lossy()),
+        "{m}"
+    );
+    m
+}
+
+/// A scan-line OpenEXR file of three half-float channels with `compression` (the OpenEXR
+/// code: 0 none, 2 ZIPS, 6 B44) and the data window `(x_min, y_min, x_max, y_max)` stored as
+/// given, followed by `tail`.
+fn exr_bytes(compression: u8, window: [i32; 4], tail: &[u8]) -> Vec<u8> {
+    let mut b = vec![0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0];
+    let mut attr = |name: &str, kind: &str, value: &[u8]| {
+        for s in [name, kind] {
+            b.extend_from_slice(s.as_bytes());
+            b.push(0);
+        }
+        b.extend_from_slice(&(value.len() as i32).to_le_bytes());
+        b.extend_from_slice(value);
+    };
+    let mut channels = Vec::new();
+    for name in ["B", "G", "R"] {
+        channels.extend_from_slice(name.as_bytes());
+        channels.push(0);
+        channels.extend_from_slice(&1i32.to_le_bytes()); // half
+        channels.extend_from_slice(&[0, 0, 0, 0]); // pLinear, reserved
+        channels.extend_from_slice(&1i32.to_le_bytes());
+        channels.extend_from_slice(&1i32.to_le_bytes());
+    }
+    channels.push(0);
+    let window: Vec<u8> = window.iter().flat_map(|v| v.to_le_bytes()).collect();
+    attr("channels", "chlist", &channels);
+    attr("compression", "compression", &[compression]);
+    attr("dataWindow", "box2i", &window);
+    attr("displayWindow", "box2i", &window);
+    attr("lineOrder", "lineOrder", &[0]);
+    attr("pixelAspectRatio", "float", &1f32.to_le_bytes());
+    attr("screenWindowCenter", "v2f", &[0; 8]);
+    attr("screenWindowWidth", "float", &1f32.to_le_bytes());
+    b.push(0);
+    b.extend_from_slice(tail);
+    b
+}
+
+#[test]
+fn exr_header_without_its_pixels_is_refused_before_decoding() {
+    let dir = tempfile::tempdir().unwrap();
+    // 16384² uncompressed: 16384 chunks need a 128 KiB offset table alone (was: 3 GiB filled).
+    let path = dir.path().join("big.exr");
+    std::fs::write(&path, exr_bytes(0, [0, 0, 16383, 16383], &[0; 64])).unwrap();
+    let m = refused_quickly(&path);
+    assert!(m.contains("bytes"), "{m}");
+    // A 2²⁸-pixel-wide ZIPS line needs at least 1.5 GiB / 1032 bytes (was: 908 MiB resident).
+    let wide = dir.path().join("wide.exr");
+    std::fs::write(&wide, exr_bytes(2, [0, 0, (1 << 28) - 1, 0], &[0; 64])).unwrap();
+    refused_quickly(&wide);
+}
+
+#[test]
+fn inverted_exr_data_window_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // The exr crate swaps the corners into a 4096² window (a B44 file like this asked for
+    // 16 GiB); OpenEXR refuses min > max, and so do we.
+    let path = dir.path().join("inverted.exr");
+    std::fs::write(&path, exr_bytes(6, [4095, 4095, 0, 0], &[0; 256])).unwrap();
+    let m = refused_quickly(&path);
+    assert!(m.contains("inverted"), "{m}");
+    // The same header the right way round and small, with its pixels, loads: the checks do
+    // not refuse what a real file holds.
+    let ok = dir.path().join("ok.exr");
+    let img = image_of(8, 4, pattern);
+    write_exr(&ok, &img).unwrap();
+    assert_eq!(load_equirect(&ok, false).unwrap().0.data, img.data);
+}
+
+#[test]
+fn hdr_header_without_its_scanlines_is_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    // 30 bytes declaring 16384² (was: 3 GiB allocated and filled before the error).
+    let path = dir.path().join("big.hdr");
+    std::fs::write(&path, "#?RADIANCE\n\n-Y 16384 +X 16384\n").unwrap();
+    let m = refused_quickly(&path);
+    assert!(m.contains("scanline 0"), "{m}");
+}
+
+#[test]
+fn hdr_run_length_chain_that_overflows_is_an_error() {
+    // Old-style RLE: a pixel, then eight chained run markers (1, 1, 1, 0): the `image` crate's
+    // run multiplier reaches 256⁸ and overflows (a panic in a debug build).
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("chain.hdr");
+    let mut bytes = b"#?RADIANCE\n\n-Y 1 +X 16\n".to_vec();
+    bytes.extend_from_slice(&[10, 10, 10, 128]);
+    for _ in 0..8 {
+        bytes.extend_from_slice(&[1, 1, 1, 0]);
+    }
+    std::fs::write(&path, bytes).unwrap();
+    refused_quickly(&path);
+}
+
+/// CRC-32 of PNG chunks (ISO 3309, polynomial 0xEDB88320).
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+#[test]
+fn png_face_declaring_more_than_it_holds_is_refused() {
+    // An 8-bit RGB PNG header of 16384² with an empty zlib stream: 768 MiB of rows that
+    // deflate cannot fit in 70 bytes.
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |kind: &[u8], data: &[u8]| {
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        png.extend_from_slice(&body);
+        png.extend_from_slice(&crc32(&body).to_be_bytes());
+    };
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&16384u32.to_be_bytes());
+    ihdr.extend_from_slice(&16384u32.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
+    chunk(b"IHDR", &ihdr);
+    chunk(b"IDAT", &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01]);
+    chunk(b"IEND", &[]);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("px.png");
+    std::fs::write(&path, png).unwrap();
+    let start = std::time::Instant::now();
+    let (e, m) = message(load_cube_faces(dir.path(), false));
+    assert!(
+        start.elapsed() < HOSTILE_TIME_BUDGET,
+        "took {:?}",
+        start.elapsed()
+    );
+    assert!(matches!(e, EnvError::Decode { .. }), "{e:?}");
+    assert!(m.contains("px.png") && m.contains("16384x16384"), "{m}");
+}
+
+#[test]
+fn devices_are_refused_as_environment_maps() {
+    #[cfg(unix)]
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("zero.hdr");
+        std::os::unix::fs::symlink("/dev/zero", &path).unwrap();
+        let (e, m) = message(load_equirect(&path, false));
+        assert!(matches!(e, EnvError::Input(_)), "{e:?}");
+        assert!(m.contains("zero.hdr"), "{m}");
+    }
+}
