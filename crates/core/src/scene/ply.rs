@@ -11,10 +11,130 @@
 use super::geometry::{finish_mesh, RawMesh};
 use super::load::LoadReport;
 use super::{Material, Mesh, SceneError};
+use crate::input::{read_bounded, MAX_INPUT_BYTES};
 use glam::{Mat4, Vec2, Vec3};
 use ply_rs_bw::parser::Parser;
-use ply_rs_bw::ply::{DefaultElement, Property};
+use ply_rs_bw::ply::{DefaultElement, Encoding, Header, Property, PropertyType, ScalarType};
 use std::path::Path;
+
+/// Bytes of one binary sample of `t`.
+fn scalar_size(t: &ScalarType) -> usize {
+    match t {
+        ScalarType::Char | ScalarType::UChar => 1,
+        ScalarType::Short | ScalarType::UShort => 2,
+        ScalarType::Int | ScalarType::UInt | ScalarType::Float => 4,
+        ScalarType::Double => 8,
+    }
+}
+
+/// Where the payload starts: after the line `end_header` (`\n` or `\r\n`).
+fn payload_start(bytes: &[u8]) -> Option<usize> {
+    let key = b"\nend_header";
+    let at = bytes.windows(key.len()).position(|w| w == key)? + key.len();
+    let rest = &bytes[at..];
+    match rest {
+        [b'\n', ..] => Some(at + 1),
+        [b'\r', b'\n', ..] => Some(at + 2),
+        [] => Some(at),
+        _ => None,
+    }
+}
+
+/// Checks what the header declares against the payload actually present, before `ply-rs-bw`
+/// allocates anything for it (it reads `count` elements of an element even when each takes
+/// no bytes: a property-less element of count 4·10⁹ in a 242-byte file allocated 8.9 GB):
+/// an element with instances but no properties is refused; in a binary file every element
+/// instance is walked (scalars by size, lists by their stored length), so that a count or a
+/// list length the remaining bytes cannot hold is refused where it occurs; in an ASCII file
+/// each property of each instance takes at least one byte. Allocates nothing, and each step
+/// consumes at least one byte of the file.
+fn check_payload(header: &Header, payload: &[u8]) -> Result<(), String> {
+    let big_endian = match header.encoding {
+        Encoding::Ascii => {
+            let mut needed = 0usize;
+            for (name, def) in &header.elements {
+                if def.count > 0 && def.properties.is_empty() {
+                    return Err(format!(
+                        "element '{name}' has {} instances but no properties",
+                        def.count
+                    ));
+                }
+                needed = needed.saturating_add(def.count.saturating_mul(def.properties.len()));
+            }
+            if needed > payload.len() {
+                return Err(format!(
+                    "the header declares at least {needed} values, but the payload has only {} bytes",
+                    payload.len()
+                ));
+            }
+            return Ok(());
+        }
+        Encoding::BinaryBigEndian => true,
+        Encoding::BinaryLittleEndian => false,
+    };
+    let mut pos = 0usize;
+    for (name, def) in &header.elements {
+        if def.count > 0 && def.properties.is_empty() {
+            return Err(format!(
+                "element '{name}' has {} instances but no properties",
+                def.count
+            ));
+        }
+        let short = |i: usize| {
+            format!(
+                "the payload ends in element '{name}' {i} of {} (file truncated or counts wrong)",
+                def.count
+            )
+        };
+        for i in 0..def.count {
+            for prop in def.properties.values() {
+                match &prop.data_type {
+                    PropertyType::Scalar(t) => pos += scalar_size(t),
+                    PropertyType::List(count_type, item) => {
+                        let n = scalar_size(count_type);
+                        let b = payload.get(pos..pos + n).ok_or_else(|| short(i))?;
+                        let mut v = [0u8; 8];
+                        if big_endian {
+                            v[8 - n..].copy_from_slice(b);
+                        } else {
+                            v[..n].copy_from_slice(b);
+                        }
+                        let raw = if big_endian {
+                            u64::from_be_bytes(v)
+                        } else {
+                            u64::from_le_bytes(v)
+                        };
+                        let len = match count_type {
+                            ScalarType::Char => raw as u8 as i8 as i64,
+                            ScalarType::Short => raw as u16 as i16 as i64,
+                            ScalarType::Int => raw as u32 as i32 as i64,
+                            ScalarType::UChar | ScalarType::UShort | ScalarType::UInt => {
+                                raw as i64
+                            }
+                            ScalarType::Float | ScalarType::Double => {
+                                return Err(format!(
+                                    "property '{}' of element '{name}' has a non-integer list length type",
+                                    prop.name
+                                ))
+                            }
+                        };
+                        let len = usize::try_from(len).map_err(|_| {
+                            format!("element '{name}' {i}: negative list length {len}")
+                        })?;
+                        pos = len
+                            .checked_mul(scalar_size(item))
+                            .and_then(|b| b.checked_add(pos + n))
+                            .ok_or_else(|| short(i))?;
+                    }
+                }
+                if pos > payload.len() {
+                    return Err(short(i));
+                }
+            }
+        }
+    }
+    Ok(())
+}
 
 /// A scalar property as f64, or `None` for lists.
 fn scalar(p: &Property) -> Option<f64> {
@@ -54,8 +174,14 @@ pub fn load_ply(
         path: path.to_path_buf(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(SceneError::io(path))?;
-    let ply = Parser::<DefaultElement>::new()
+    let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
+    let parser = Parser::<DefaultElement>::new();
+    let header = parser
+        .read_ply_header(&mut bytes.as_slice())
+        .map_err(|e| err(e.to_string()))?;
+    let start = payload_start(&bytes).ok_or_else(|| err("no 'end_header' line".into()))?;
+    check_payload(&header, &bytes[start..]).map_err(err)?;
+    let ply = parser
         .read_ply(&mut bytes.as_slice())
         .map_err(|e| err(e.to_string()))?;
 
