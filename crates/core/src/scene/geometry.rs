@@ -62,8 +62,25 @@ pub fn is_degenerate(tri: [u32; 3], a: Vec3, b: Vec3, c: Vec3) -> bool {
         .max(e2.length_squared())
         .max(e3.length_squared());
     let twice_area = e1.cross(e2).length();
-    // Written so that a NaN area (overflow) also counts as degenerate.
-    twice_area.is_nan() || twice_area <= DEGENERATE_REL_AREA * longest
+    // A non-finite area or edge (finite coordinates whose products overflow f32, such as
+    // `v 922036854775807 1 0`) leaves no usable face normal: degenerate too. Written so that
+    // NaN also counts.
+    !(twice_area.is_finite() && longest.is_finite() && twice_area > DEGENERATE_REL_AREA * longest)
+}
+
+/// `v` scaled to unit length, or `None` when it is zero or not finite. Scales by the largest
+/// component first, so that vectors whose squared length underflows (components below about
+/// 1e-19, where `length_squared` loses precision in subnormals and `normalize` comes out
+/// several percent long) or overflows come out unit length too.
+pub fn unit(v: Vec3) -> Option<Vec3> {
+    if !v.is_finite() {
+        return None;
+    }
+    let m = v.abs().max_element();
+    if m == 0.0 {
+        return None;
+    }
+    (v / m).try_normalize()
 }
 
 /// Below this fraction of the summed interior angles, an angle-weighted normal sum counts as
@@ -106,10 +123,10 @@ fn angle_weighted_normals_oriented(
         let p = tri.map(|i| positions[i as usize]);
         let cross = (p[1] - p[0]).cross(p[2] - p[0]);
         let twice_area = cross.length();
-        if twice_area.is_nan() || twice_area <= 0.0 {
+        let Some(n) = unit(cross).filter(|_| twice_area.is_finite()) else {
             continue;
-        }
-        let n = orient(tri, cross / twice_area);
+        };
+        let n = orient(tri, n);
         for k in 0..3 {
             let e1 = p[(k + 1) % 3] - p[k];
             let e2 = p[(k + 2) % 3] - p[k];
@@ -129,7 +146,7 @@ fn angle_weighted_normals_oriented(
         .zip(&largest)
         .map(|((&s, &a), &(_, fallback))| {
             if s.length() > NORMAL_CANCEL_REL * a {
-                s.try_normalize().unwrap_or(fallback)
+                unit(s).unwrap_or(fallback)
             } else {
                 fallback
             }
@@ -299,7 +316,7 @@ pub fn finish_mesh(
         Some(file_normals) => {
             let valid: Vec<Option<Vec3>> = file_normals
                 .iter()
-                .map(|&nf| (normal_from_object * nf).try_normalize())
+                .map(|&nf| unit(normal_from_object * unit(nf)?))
                 .collect();
             let repaired = valid.iter().filter(|v| v.is_none()).count();
             let normals = if repaired > 0 {
