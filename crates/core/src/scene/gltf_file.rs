@@ -22,6 +22,7 @@ use super::geometry::{finish_mesh, srgb_decode, RawMesh};
 use super::load::LoadReport;
 use super::{Material, Mesh, SceneError};
 use crate::image_io::RgbImage;
+use crate::input::{read_bounded, MAX_INPUT_BYTES};
 use crate::Rgb;
 use glam::{Mat4, Vec2, Vec3};
 use std::collections::HashMap;
@@ -35,6 +36,11 @@ pub const DIELECTRIC_F0: f32 = 0.04;
 /// Node nesting deeper than this is treated as a cycle (the glTF validator rejects cycles;
 /// this guards against files that were not validated).
 const MAX_NODE_DEPTH: usize = 256;
+
+/// Most mesh instances a scene may place (nodes reached through the hierarchy, each of which
+/// copies its mesh): a node list that names the same children many times at each of many
+/// levels otherwise grows exponentially. 2¹⁶ is far above real scenes (hundreds).
+const MAX_NODE_VISITS: usize = 1 << 16;
 
 /// Required extensions that only change appearance in ways this renderer ignores anyway;
 /// a file requiring them still loads (with a warning). Any other required extension can
@@ -80,73 +86,312 @@ pub fn material_from_metallic_roughness(base: Rgb, metallic: f32, roughness: f32
     }
 }
 
-/// A glTF image decoded to linear RGB: 8- and 16-bit channels are sRGB-decoded (glTF
-/// stores base colour in sRGB), float channels are taken as linear; grey images are
-/// replicated and alpha is dropped.
-fn linear_image(data: &gltf::image::Data) -> Result<RgbImage, String> {
-    use gltf::image::Format;
-    let (channels, bytes_per) = match data.format {
-        Format::R8 => (1, 1),
-        Format::R8G8 => (2, 1),
-        Format::R8G8B8 => (3, 1),
-        Format::R8G8B8A8 => (4, 1),
-        Format::R16 => (1, 2),
-        Format::R16G16 => (2, 2),
-        Format::R16G16B16 => (3, 2),
-        Format::R16G16B16A16 => (4, 2),
-        Format::R32G32B32FLOAT => (3, 4),
-        Format::R32G32B32A32FLOAT => (4, 4),
-    };
-    let (w, h) = (data.width as usize, data.height as usize);
-    let texel = channels * bytes_per;
-    if w == 0 || h == 0 || data.pixels.len() < w * h * texel {
-        return Err(format!(
-            "{}×{} image with {} bytes of pixels",
-            w,
-            h,
-            data.pixels.len()
-        ));
-    }
-    let lut: Vec<f32> = (0..256).map(|i| srgb_decode(i as f32 / 255.0)).collect();
-    let channel = |px: &[u8], c: usize| -> f32 {
-        let c = if channels < 3 { 0 } else { c };
-        let b = &px[c * bytes_per..(c + 1) * bytes_per];
-        match bytes_per {
-            1 => lut[b[0] as usize],
-            2 => srgb_decode(u16::from_le_bytes([b[0], b[1]]) as f32 / 65535.0),
-            _ => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+/// A decoded glTF image → linear RGB: 8- and 16-bit channels are sRGB-decoded (glTF stores
+/// base colour in sRGB), float channels are taken as linear; grey images are replicated and
+/// alpha is dropped.
+fn linear_image(img: image::DynamicImage) -> RgbImage {
+    use image::DynamicImage as D;
+    let (width, height) = (img.width() as usize, img.height() as usize);
+    let data = match img {
+        D::ImageRgb32F(_) | D::ImageRgba32F(_) => img
+            .to_rgb32f()
+            .pixels()
+            .map(|p| Rgb::new(p[0], p[1], p[2]))
+            .collect(),
+        D::ImageLuma16(_) | D::ImageLumaA16(_) | D::ImageRgb16(_) | D::ImageRgba16(_) => {
+            let c = |v: u16| srgb_decode(v as f32 / 65535.0);
+            img.to_rgb16()
+                .pixels()
+                .map(|p| Rgb::new(c(p[0]), c(p[1]), c(p[2])))
+                .collect()
+        }
+        _ => {
+            let lut: Vec<f32> = (0..256).map(|i| srgb_decode(i as f32 / 255.0)).collect();
+            let c = |v: u8| lut[v as usize];
+            img.to_rgb8()
+                .pixels()
+                .map(|p| Rgb::new(c(p[0]), c(p[1]), c(p[2])))
+                .collect()
         }
     };
-    let pixels = data.pixels[..w * h * texel]
-        .chunks_exact(texel)
-        .map(|px| Rgb::new(channel(px, 0), channel(px, 1), channel(px, 2)))
-        .collect();
-    Ok(RgbImage {
-        width: w,
-        height: h,
-        data: pixels,
+    RgbImage {
+        width,
+        height,
+        data,
+    }
+}
+
+/// Decodes an embedded or referenced image (PNG or JPEG, by `mime` or else by its bytes)
+/// within the pixel budget of environment maps ([`crate::env::MAX_PIXELS`]): the header's
+/// size is checked against the budget and, for PNG, against the bytes present
+/// ([`crate::input::check_png_size`]) before any pixel storage is allocated.
+fn decode_image_bytes(bytes: &[u8], mime: Option<&str>) -> Result<RgbImage, String> {
+    use image::ImageFormat;
+    let format = match mime {
+        Some("image/png") => ImageFormat::Png,
+        Some("image/jpeg") => ImageFormat::Jpeg,
+        Some(other) => return Err(format!("unsupported image type {other:?}")),
+        None => image::guess_format(bytes).map_err(|e| e.to_string())?,
+    };
+    let max = crate::env::MAX_PIXELS;
+    let reader = || {
+        let mut r = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
+        let mut limits = image::Limits::default();
+        limits.max_alloc = Some((max * 16) as u64);
+        r.limits(limits);
+        r
+    };
+    let (w, h) = reader().into_dimensions().map_err(|e| e.to_string())?;
+    let (w, h) = (w as usize, h as usize);
+    if w == 0 || h == 0 || w.saturating_mul(h) > max {
+        return Err(format!("{w}×{h} pixels (at most {max}, none zero)"));
+    }
+    if format == ImageFormat::Png {
+        crate::input::check_png_size(w, h, bytes.len())?;
+    }
+    let img = reader().decode().map_err(|e| e.to_string())?;
+    Ok(linear_image(img))
+}
+
+/// A `data:` URI's bytes, or `None` when `uri` is not one.
+fn data_uri(uri: &str) -> Option<Result<Vec<u8>, String>> {
+    let rest = uri.strip_prefix("data:")?;
+    Some(match rest.split_once(";base64,") {
+        Some((_, b64)) => base64::decode(b64).map_err(|e| format!("invalid base64: {e}")),
+        None => Err("a data URI without ';base64,'".into()),
     })
 }
 
-/// The local file a relative or `file:` URI names, percent-decoded; `None` for `data:` URIs
-/// and other schemes.
-fn uri_file(base: &Path, uri: &str) -> Option<PathBuf> {
-    if uri.starts_with("data:") {
-        return None;
-    }
-    if let Some(rest) = uri
+/// The file a relative or `file:` URI names inside `base` (percent-decoded), refused with
+/// [`SceneError::Confined`] when it is absolute or leaves `base` ([`crate::input::confined`]);
+/// an error for other schemes. `what` names the reference for messages.
+fn uri_file(base: &Path, uri: &str, path: &Path, what: &str) -> Result<PathBuf, SceneError> {
+    let rest = uri
         .strip_prefix("file://")
-        .or_else(|| uri.strip_prefix("file:"))
-    {
-        return Some(PathBuf::from(rest));
+        .or_else(|| uri.strip_prefix("file:"));
+    if rest.is_none() && uri.contains(':') {
+        return Err(SceneError::Gltf {
+            path: path.to_path_buf(),
+            message: format!("{what}: unsupported URI scheme in {uri:?}"),
+        });
     }
-    if uri.contains(':') {
-        return None;
-    }
-    let decoded = urlencoding::decode(uri)
+    let raw = rest.unwrap_or(uri);
+    let decoded = urlencoding::decode(raw)
         .map(|c| c.into_owned())
-        .unwrap_or_else(|_| uri.to_string());
-    Some(base.join(decoded))
+        .unwrap_or_else(|_| raw.to_string());
+    crate::input::confined(base, &decoded).map_err(|source| SceneError::Confined {
+        path: path.to_path_buf(),
+        what: format!("{what} URI {uri:?}"),
+        source,
+    })
+}
+
+/// The buffers of `document`: the GLB binary chunk, `data:` URIs, or files inside `base`
+/// ([`uri_file`], read within [`MAX_INPUT_BYTES`]); each must hold at least its declared
+/// `byteLength` (replaces `gltf::import_buffers`, which follows any path and reads devices
+/// such as `/dev/zero` without bound).
+fn load_buffers(
+    document: &gltf::Document,
+    mut blob: Option<Vec<u8>>,
+    base: &Path,
+    path: &Path,
+) -> Result<Vec<gltf::buffer::Data>, SceneError> {
+    let gerr = |message: String| SceneError::Gltf {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut out = Vec::new();
+    for buffer in document.buffers() {
+        let what = format!("buffer {}", buffer.index());
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
+                gerr(format!(
+                    "{what} refers to a GLB binary chunk the file lacks"
+                ))
+            })?,
+            gltf::buffer::Source::Uri(uri) => match data_uri(uri) {
+                Some(data) => data.map_err(|e| gerr(format!("{what}: {e}")))?,
+                None => {
+                    let file = uri_file(base, uri, path, &what)?;
+                    if !file.exists() {
+                        return Err(gerr(format!(
+                            "{what} file {} does not exist",
+                            file.display()
+                        )));
+                    }
+                    read_bounded(&file, MAX_INPUT_BYTES)?
+                }
+            },
+        };
+        if data.len() < buffer.length() {
+            return Err(gerr(format!(
+                "{what} declares {} bytes but holds {}",
+                buffer.length(),
+                data.len()
+            )));
+        }
+        out.push(gltf::buffer::Data(data));
+    }
+    Ok(out)
+}
+
+/// Checks every accessor index of every primitive attribute before the `gltf` crate's
+/// validation runs (it looks up the `POSITION` accessor without a bounds check and panics).
+fn check_attribute_indices(root: &gltf::json::Root) -> Result<(), String> {
+    let n = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            for (semantic, index) in &primitive.attributes {
+                if index.value() >= n {
+                    let name = match semantic {
+                        gltf::json::validation::Checked::Valid(s) => format!("{s:?}"),
+                        gltf::json::validation::Checked::Invalid => "(invalid)".into(),
+                    };
+                    return Err(format!(
+                        "mesh {m} primitive {p}: attribute {name} refers to accessor {}, but \
+                         there are {n}",
+                        index.value()
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `start + stride · (count − 1) + size ≤ limit`, without overflow (`count ≥ 1`).
+fn fits(start: usize, stride: usize, count: usize, size: usize, limit: usize) -> bool {
+    count
+        .checked_sub(1)
+        .and_then(|c| c.checked_mul(stride))
+        .and_then(|x| x.checked_add(start))
+        .and_then(|x| x.checked_add(size))
+        .is_some_and(|end| end <= limit)
+}
+
+/// What the `gltf` crate's validation leaves to the reader, checked before anything is read
+/// (the crate's readers slice and index with these numbers unchecked, or panic on them):
+/// every buffer view inside its buffer's data; every accessor at least one element, its
+/// stride no shorter than an element, its elements inside its view (or, without a view,
+/// no more zero bytes than the buffers hold), its sparse indices of an integer type and
+/// sparse indices and values inside their views; every image with exactly one of `uri` and
+/// `bufferView`, and a `mimeType` with the latter.
+fn check_layout(root: &gltf::json::Root, buffers: &[gltf::buffer::Data]) -> Result<(), String> {
+    use gltf::json::accessor::ComponentType;
+    use gltf::json::validation::Checked;
+    let view_len = |i: usize| root.buffer_views.get(i).map(|v| v.byte_length.0 as usize);
+    for (i, view) in root.buffer_views.iter().enumerate() {
+        let data = buffers.get(view.buffer.value()).map_or(0, |d| d.0.len());
+        let start = view.byte_offset.map_or(0, |o| o.0 as usize);
+        if !fits(start, 0, 1, view.byte_length.0 as usize, data) {
+            return Err(format!(
+                "bufferView {i} (bytes {start} + {}) lies outside buffer {} ({data} bytes)",
+                view.byte_length.0,
+                view.buffer.value()
+            ));
+        }
+    }
+    let component_size = |c: ComponentType| match c {
+        ComponentType::I8 | ComponentType::U8 => 1,
+        ComponentType::I16 | ComponentType::U16 => 2,
+        ComponentType::U32 | ComponentType::F32 => 4,
+    };
+    let total: usize = buffers.iter().map(|d| d.0.len()).sum();
+    for (i, a) in root.accessors.iter().enumerate() {
+        let (Checked::Valid(ct), Checked::Valid(ty)) = (&a.component_type, &a.type_) else {
+            return Err(format!("accessor {i}: invalid componentType or type"));
+        };
+        let elem = component_size(ct.0) * ty.multiplicity();
+        let count = a.count.0 as usize;
+        if count == 0 {
+            return Err(format!("accessor {i} has count 0"));
+        }
+        let stride_of = |view: usize, size: usize| {
+            root.buffer_views
+                .get(view)
+                .and_then(|v| v.byte_stride)
+                .map_or(size, |s| s.0)
+        };
+        match a.buffer_view {
+            Some(v) => {
+                let stride = stride_of(v.value(), elem);
+                let start = a.byte_offset.map_or(0, |o| o.0 as usize);
+                if stride < elem {
+                    return Err(format!(
+                        "accessor {i}: stride {stride} is shorter than its {elem}-byte elements"
+                    ));
+                }
+                if !fits(start, stride, count, elem, view_len(v.value()).unwrap_or(0)) {
+                    return Err(format!(
+                        "accessor {i} ({count} elements of {elem} bytes from byte {start}, \
+                         stride {stride}) lies outside bufferView {}",
+                        v.value()
+                    ));
+                }
+            }
+            None => {
+                if count.saturating_mul(elem) > total {
+                    return Err(format!(
+                        "accessor {i} without a bufferView declares {count} elements, more \
+                         than the file's buffers hold"
+                    ));
+                }
+            }
+        }
+        if let Some(sparse) = &a.sparse {
+            let n = sparse.count.0 as usize;
+            let idx_size = match &sparse.indices.component_type {
+                Checked::Valid(t) => match t.0 {
+                    ComponentType::U8 => 1,
+                    ComponentType::U16 => 2,
+                    ComponentType::U32 => 4,
+                    other => return Err(format!("accessor {i}: sparse indices of type {other:?}")),
+                },
+                Checked::Invalid => return Err(format!("accessor {i}: invalid sparse indices")),
+            };
+            let parts = [
+                (
+                    "indices",
+                    sparse.indices.buffer_view.value(),
+                    sparse.indices.byte_offset.0,
+                    idx_size,
+                ),
+                (
+                    "values",
+                    sparse.values.buffer_view.value(),
+                    sparse.values.byte_offset.0,
+                    elem,
+                ),
+            ];
+            for (what, v, offset, size) in parts {
+                let stride = stride_of(v, size);
+                if n == 0
+                    || n > count
+                    || stride < size
+                    || !fits(offset as usize, stride, n, size, view_len(v).unwrap_or(0))
+                {
+                    return Err(format!(
+                        "accessor {i}: sparse {what} ({n} of {size} bytes) lie outside \
+                         bufferView {v} or exceed the accessor's count"
+                    ));
+                }
+            }
+        }
+    }
+    for (i, image) in root.images.iter().enumerate() {
+        match (&image.uri, &image.buffer_view, &image.mime_type) {
+            (Some(_), None, _) | (None, Some(_), Some(_)) => {}
+            (None, Some(_), None) => {
+                return Err(format!("image {i} has a bufferView but no mimeType"))
+            }
+            _ => {
+                return Err(format!(
+                    "image {i} must have exactly one of uri and bufferView"
+                ))
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Loads a `.gltf` or `.glb` file (see the module docs).
@@ -159,7 +404,7 @@ pub fn load_gltf(
         path: path.to_path_buf(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(SceneError::io(path))?;
+    let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| gerr(e.to_string()))?;
 
@@ -177,24 +422,15 @@ pub fn load_gltf(
     for ext in document.extensions_used() {
         report.unsupported(&format!("extension {ext}"), 1, "ignored");
     }
+    check_attribute_indices(document.as_json()).map_err(gerr)?;
     validate(&document).map_err(gerr)?;
 
-    let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-    for buffer in document.buffers() {
-        if let gltf::buffer::Source::Uri(uri) = buffer.source() {
-            if let Some(file) = uri_file(&base, uri) {
-                if !file.exists() {
-                    return Err(gerr(format!(
-                        "buffer {} file {} does not exist",
-                        buffer.index(),
-                        file.display()
-                    )));
-                }
-            }
-        }
-    }
-    let buffers =
-        gltf::import_buffers(&document, Some(&base), blob).map_err(|e| gerr(e.to_string()))?;
+    let base = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let buffers = load_buffers(&document, blob, &base, path)?;
+    check_layout(document.as_json(), &buffers).map_err(gerr)?;
 
     // File-level features we do not support.
     report.unsupported(
@@ -231,7 +467,15 @@ pub fn load_gltf(
             let mut stack: Vec<(gltf::Node, Mat4, usize)> =
                 scene.nodes().map(|n| (n, world_from_object, 0)).collect();
             stack.reverse();
+            let mut visits = 0usize;
             while let Some((node, parent, depth)) = stack.pop() {
+                visits += 1;
+                if visits > MAX_NODE_VISITS {
+                    return Err(gerr(format!(
+                        "the scene reaches more than {MAX_NODE_VISITS} nodes (nodes listed as \
+                         children many times?)"
+                    )));
+                }
                 if depth > MAX_NODE_DEPTH {
                     return Err(gerr(format!(
                         "node hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?) at node {}",
@@ -258,6 +502,11 @@ pub fn load_gltf(
         }
     }
 
+    let files = Files {
+        root: document.as_json(),
+        buffers: &buffers,
+        base: &base,
+    };
     let mut textures: HashMap<usize, Arc<RgbImage>> = HashMap::new();
     let mut meshes = Vec::new();
     for (mesh, world) in instances {
@@ -280,15 +529,7 @@ pub fn load_gltf(
                 );
                 continue;
             }
-            let raw = read_primitive(
-                &primitive,
-                label,
-                &buffers,
-                &base,
-                path,
-                &mut textures,
-                report,
-            )?;
+            let raw = read_primitive(&primitive, label, &files, path, &mut textures, report)?;
             let Some(raw) = raw else { continue };
             if let Some(m) = finish_mesh(raw, world, path, report)? {
                 meshes.push(m);
@@ -317,12 +558,20 @@ fn validate(document: &gltf::Document) -> Result<(), String> {
     }
 }
 
+/// Where a primitive's data comes from: the glTF JSON, the loaded buffers, and the folder
+/// that relative URIs are resolved (and confined) in.
+#[derive(Clone, Copy)]
+struct Files<'a> {
+    root: &'a gltf::json::Root,
+    buffers: &'a [gltf::buffer::Data],
+    base: &'a Path,
+}
+
 /// One triangle primitive → a [`RawMesh`], or `None` when it has no positions (warned).
 fn read_primitive(
     primitive: &gltf::Primitive,
     label: String,
-    buffers: &[gltf::buffer::Data],
-    base: &Path,
+    files: &Files,
     path: &Path,
     textures: &mut HashMap<usize, Arc<RgbImage>>,
     report: &mut LoadReport,
@@ -333,6 +582,7 @@ fn read_primitive(
         path: path.to_path_buf(),
         message,
     };
+    let buffers = files.buffers;
     let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.0.as_slice()));
 
     let Some(pos_accessor) = primitive.get(&Semantic::Positions) else {
@@ -368,6 +618,16 @@ fn read_primitive(
         None => None,
     };
 
+    if let Some(a) = primitive.indices() {
+        let integer = matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::U32);
+        if !integer || a.dimensions() != Dimensions::Scalar {
+            return Err(gerr(format!(
+                "{label}: indices are {:?} {:?}, expected an unsigned integer SCALAR",
+                a.data_type(),
+                a.dimensions()
+            )));
+        }
+    }
     let triangles: Vec<[i64; 3]> = match reader.read_indices() {
         Some(indices) => {
             let flat: Vec<i64> = indices.into_u32().map(|i| i as i64).collect();
@@ -460,14 +720,20 @@ fn read_primitive(
         let tex = match textures.get(&image.index()) {
             Some(t) => t.clone(),
             None => {
-                let t = Arc::new(decode_image(&image, buffers, base, path)?);
+                let t = Arc::new(decode_image(&image, files, path)?);
                 textures.insert(image.index(), t.clone());
                 t
             }
         };
         kd_texture = Some(tex);
     }
-    let uvs = match reader.read_tex_coords(uv_set) {
+    let uv_accessor_ok = primitive
+        .get(&Semantic::TexCoords(uv_set))
+        .is_some_and(|a| {
+            a.dimensions() == Dimensions::Vec2
+                && matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::F32)
+        });
+    let uvs = match reader.read_tex_coords(uv_set).filter(|_| uv_accessor_ok) {
         Some(t) => {
             let t: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
             (t.len() == positions.len()).then_some(t)
@@ -494,40 +760,67 @@ fn read_primitive(
     }))
 }
 
-/// Decodes one glTF image (embedded in a buffer view, a `data:` URI or a file next to the
-/// glTF file) to linear RGB. A file that does not exist is [`SceneError::MissingTexture`].
-fn decode_image(
-    image: &gltf::Image,
-    buffers: &[gltf::buffer::Data],
-    base: &Path,
-    path: &Path,
-) -> Result<RgbImage, SceneError> {
-    let label = image
+/// Decodes one glTF image (embedded in a buffer view, a `data:` URI or a file inside the
+/// glTF file's folder, read within [`MAX_INPUT_BYTES`]) to linear RGB ([`decode_image_bytes`]).
+/// A file that does not exist is [`SceneError::MissingTexture`]; one outside the folder is
+/// [`SceneError::Confined`].
+fn decode_image(image: &gltf::Image, files: &Files, path: &Path) -> Result<RgbImage, SceneError> {
+    let Files {
+        root,
+        buffers,
+        base,
+    } = *files;
+    let json = root
+        .images
+        .get(image.index())
+        .ok_or_else(|| SceneError::Gltf {
+            path: path.to_path_buf(),
+            message: format!("image {} does not exist", image.index()),
+        })?;
+    let mut label = image
         .name()
         .map(str::to_string)
         .unwrap_or_else(|| format!("image {}", image.index()));
-    let label = match image.source() {
-        gltf::image::Source::Uri { uri, .. } => {
-            if let Some(file) = uri_file(base, uri) {
+    let terr = |label: &str, message: String| SceneError::Texture {
+        path: path.to_path_buf(),
+        texture: label.to_string(),
+        message,
+    };
+    let bytes: Vec<u8>;
+    let slice: &[u8] = match (&json.uri, json.buffer_view) {
+        (Some(uri), _) => match data_uri(uri) {
+            Some(data) => {
+                bytes = data.map_err(|e| terr(&label, e))?;
+                &bytes
+            }
+            None => {
+                let file = uri_file(base, uri, path, &format!("image {}", image.index()))?;
                 if !file.exists() {
                     return Err(SceneError::MissingTexture {
                         path: path.to_path_buf(),
                         texture: file,
                     });
                 }
-                file.display().to_string()
-            } else {
-                label
+                label = file.display().to_string();
+                bytes = read_bounded(&file, MAX_INPUT_BYTES)?;
+                &bytes
             }
+        },
+        (None, Some(view)) => {
+            // check_layout has placed every buffer view inside its buffer's data.
+            let view = root
+                .buffer_views
+                .get(view.value())
+                .ok_or_else(|| terr(&label, "bufferView does not exist".into()))?;
+            let start = view.byte_offset.map_or(0, |o| o.0 as usize);
+            let end = start.saturating_add(view.byte_length.0 as usize);
+            buffers
+                .get(view.buffer.value())
+                .and_then(|d| d.0.get(start..end))
+                .ok_or_else(|| terr(&label, "bufferView lies outside its buffer".into()))?
         }
-        gltf::image::Source::View { .. } => label,
+        (None, None) => return Err(terr(&label, "neither uri nor bufferView".into())),
     };
-    let terr = |message: String| SceneError::Texture {
-        path: path.to_path_buf(),
-        texture: label.clone(),
-        message,
-    };
-    let data = gltf::image::Data::from_source(image.source(), Some(base), buffers)
-        .map_err(|e| terr(e.to_string()))?;
-    linear_image(&data).map_err(terr)
+    let mime = json.mime_type.as_ref().map(|m| m.0.as_str());
+    decode_image_bytes(slice, mime).map_err(|e| terr(&label, e))
 }
