@@ -1399,3 +1399,321 @@ fn a_glossiness_without_a_glossy_weight_gets_one() {
     let m = build(Some(Vec3::ZERO), Some(0.9));
     assert_eq!(m.ks, Vec3::ZERO, "an explicit --ks 0 is kept");
 }
+
+// ---------------------------------------------------------------------------------------
+// Hostile files (issue 14), each built in a few bytes; the shared files themselves are in
+// `tests/bad_input.rs`.
+
+/// Time a hostile file may take to be refused, in seconds: the checks run before anything
+/// is allocated for what the file declares (microseconds); before the fix these took from
+/// seconds to minutes, or aborted, and a debug test beside others on two cores needs slack.
+const HOSTILE_TIME_BUDGET: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Loads `path`, expecting an error that names it, within [`HOSTILE_TIME_BUDGET`].
+fn refused(path: &Path) -> SceneError {
+    let start = std::time::Instant::now();
+    let e = match load_mesh_file(path, Mat4::IDENTITY) {
+        Ok((m, _)) => panic!("{}: loaded {} mesh(es)", path.display(), m.len()),
+        Err(e) => e,
+    };
+    assert!(
+        start.elapsed() < HOSTILE_TIME_BUDGET,
+        "took {:?}",
+        start.elapsed()
+    );
+    assert!(
+        e.to_string().contains(&*path.to_string_lossy()),
+        "the message should name the file: {e}"
+    );
+    e
+}
+
+#[test]
+fn overflowing_cross_product_is_degenerate() {
+    // Finite coordinates whose cross product overflows f32: no usable face normal (before
+    // the fix: loaded with all normals (0, −0, 0)).
+    let a = Vec3::new(1.0, 0.0, 0.0);
+    let b = Vec3::new(922_036_854_775_807.0, 1.0, 0.0);
+    let c = Vec3::new(0.0, 84467.0, 0.0);
+    assert!(geometry::is_degenerate([0, 1, 2], a, b, c));
+    assert!(!geometry::is_degenerate(
+        [0, 1, 2],
+        Vec3::ZERO,
+        Vec3::X,
+        Vec3::Y
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(
+        dir.path(),
+        "huge.obj",
+        "v 1 0 0\nv 922036854775807 1 0\nv 0 84467 0\nf 1 2 3",
+    );
+    match refused(&path) {
+        SceneError::NoTriangles { degenerate: 1, .. } => {}
+        e => panic!("{e:?}"),
+    }
+}
+
+#[test]
+fn tiny_file_normals_come_out_unit_length() {
+    // A normal whose squared length is subnormal (1e-44): plain normalisation comes out about
+    // 1 % long (the bad glTF of issue 14 had normals 5.8 % long).
+    assert!(((Vec3::Z * 1e-22).normalize().length() - 1.0).abs() > 1e-3);
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(
+        dir.path(),
+        "tiny.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 1e-23 1e-22\nf 1//1 2//1 3//1",
+    );
+    let (m, _) = load(&path);
+    for n in &m[0].normals {
+        assert!(
+            (n.length() - 1.0).abs() < EPS,
+            "{n} has length {}",
+            n.length()
+        );
+    }
+    assert_eq!(geometry::unit(Vec3::ZERO), None);
+    assert_eq!(geometry::unit(Vec3::new(f32::INFINITY, 0.0, 0.0)), None);
+    assert_eq!(
+        geometry::unit(Vec3::splat(f32::MAX)),
+        Some(Vec3::splat(1.0 / 3f32.sqrt()))
+    );
+}
+
+#[test]
+fn ply_counts_the_payload_cannot_hold_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n\
+                property float y\nproperty float z\nelement face 1\n\
+                property list uchar int vertex_indices\n";
+    let mut body = Vec::new();
+    for v in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in v {
+            body.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    body.push(3);
+    for i in 0..3i32 {
+        body.extend_from_slice(&i.to_le_bytes());
+    }
+    let file = |extra: &str, body: &[u8]| {
+        let mut b = format!("{head}{extra}end_header\n").into_bytes();
+        b.extend_from_slice(body);
+        b
+    };
+    // The same file without the hostile element loads: the check refuses only what it must.
+    load(&write(dir.path(), "ok.ply", file("", &body)));
+    // A property-less element of count 4·10⁹ (was: 8.9 GB allocated, then SIGABRT).
+    let e = refused(&write(
+        dir.path(),
+        "noprop.ply",
+        file("element junk 4000000000\n", &body),
+    ));
+    assert!(e.to_string().contains("junk"), "{e}");
+    // More vertices than bytes, and a list longer than the file.
+    let e = refused(&write(
+        dir.path(),
+        "count.ply",
+        file("", &body).replace_slice("vertex 3", "vertex 3000000000"),
+    ));
+    assert!(matches!(e, SceneError::Ply { .. }), "{e:?}");
+    let mut long = body.clone();
+    long[36] = 255;
+    refused(&write(dir.path(), "list.ply", file("", &long[..40])));
+    // ASCII: more values declared than bytes present.
+    let ascii = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\n\
+                 property float y\nproperty float z\nend_header\n0 0 0\n";
+    refused(&write(dir.path(), "ascii.ply", ascii));
+}
+
+/// `replace` on bytes, for patching a header in place.
+trait ReplaceSlice {
+    fn replace_slice(&self, from: &str, to: &str) -> Vec<u8>;
+}
+impl ReplaceSlice for Vec<u8> {
+    fn replace_slice(&self, from: &str, to: &str) -> Vec<u8> {
+        let at = self
+            .windows(from.len())
+            .position(|w| w == from.as_bytes())
+            .unwrap();
+        let mut out = self[..at].to_vec();
+        out.extend_from_slice(to.as_bytes());
+        out.extend_from_slice(&self[at + from.len()..]);
+        out
+    }
+}
+
+/// The tetrahedron glTF with an embedded buffer, `edit` applied to its JSON, written as
+/// `name` in `dir`.
+fn hostile_gltf(
+    dir: &Path,
+    name: &str,
+    material: &str,
+    extra: &str,
+    edit: &[(&str, &str)],
+) -> PathBuf {
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64(&tetra_buffer())
+    );
+    let mut json = tetra_gltf_json(Some(&uri), material, extra);
+    for (from, to) in edit {
+        assert!(json.contains(from), "{from}");
+        json = json.replace(from, to);
+    }
+    write(dir, name, json)
+}
+
+/// A material with a base-colour texture, and the texture and image members for `image`.
+const TEXTURED: &str = r#"{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}"#;
+fn texture_extra(image: &str) -> String {
+    format!(",\n  \"textures\": [{{\"source\": 0}}],\n  \"images\": [{image}]")
+}
+
+#[test]
+fn gltf_panics_of_issue_14_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // The unedited file loads: each case below differs from it by its one fault.
+    load(&hostile_gltf(d, "ok.gltf", "{}", "", &[]));
+    // POSITION refers to accessor 4 of 3 (panicked in gltf-json's validation).
+    let e = refused(&hostile_gltf(
+        d,
+        "a.gltf",
+        "{}",
+        "",
+        &[(r#""POSITION": 0"#, r#""POSITION": 4"#)],
+    ));
+    assert!(e.to_string().contains("accessor 4"), "{e}");
+    // An image with neither uri nor bufferView, and one with a bufferView but no mimeType.
+    let e = refused(&hostile_gltf(
+        d,
+        "b.gltf",
+        TEXTURED,
+        &texture_extra("{}"),
+        &[],
+    ));
+    assert!(
+        e.to_string().contains("exactly one of uri and bufferView"),
+        "{e}"
+    );
+    let e = refused(&hostile_gltf(
+        d,
+        "c.gltf",
+        TEXTURED,
+        &texture_extra(r#"{"bufferView": 0}"#),
+        &[],
+    ));
+    assert!(e.to_string().contains("mimeType"), "{e}");
+    // A buffer view at byte 2³¹ of a 104-byte buffer.
+    let e = refused(&hostile_gltf(
+        d,
+        "d.gltf",
+        TEXTURED,
+        &texture_extra(r#"{"bufferView": 3, "mimeType": "image/png"}"#),
+        &[(
+            r#"{"buffer": 0, "byteOffset": 72, "byteLength": 32}"#,
+            r#"{"buffer": 0, "byteOffset": 72, "byteLength": 32},
+    {"buffer": 0, "byteOffset": 2147483648, "byteLength": 4}"#,
+        )],
+    ));
+    assert!(e.to_string().contains("bufferView 3"), "{e}");
+    // Indices of type float MAT4 (`unreachable!()` in the gltf crate's index reader).
+    let e = refused(&hostile_gltf(
+        d,
+        "e.gltf",
+        "{}",
+        "",
+        &[
+            (r#""indices": 1"#, r#""indices": 3"#),
+            (
+                r#"{"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"}"#,
+                r#"{"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
+    {"bufferView": 3, "componentType": 5126, "count": 1, "type": "MAT4"}"#,
+            ),
+            (
+                r#"{"buffer": 0, "byteOffset": 72, "byteLength": 32}"#,
+                r#"{"buffer": 0, "byteOffset": 72, "byteLength": 32},
+    {"buffer": 0, "byteOffset": 0, "byteLength": 104}"#,
+            ),
+        ],
+    ));
+    assert!(e.to_string().contains("indices"), "{e}");
+    // An accessor reaching past its view.
+    let e = refused(&hostile_gltf(
+        d,
+        "f.gltf",
+        "{}",
+        "",
+        &[(
+            r#""count": 4, "type": "VEC3""#,
+            r#""count": 400, "type": "VEC3""#,
+        )],
+    ));
+    assert!(e.to_string().contains("accessor 0"), "{e}");
+    // Children listed many times at each of 40 levels: 2⁴⁰ instances without a budget.
+    let nodes: Vec<String> = (0..40)
+        .map(|i| format!(r#"{{"children": [{0}, {0}]}}"#, i + 1))
+        .chain([r#"{"mesh": 0}"#.to_string()])
+        .collect();
+    let e = refused(&hostile_gltf(
+        d,
+        "g.gltf",
+        "{}",
+        "",
+        &[(
+            r#"{"translation": [1.0, 2.0, 3.0], "children": [1]},
+    {"scale": [2.0, 2.0, 2.0], "mesh": 0}"#,
+            &nodes.join(",\n"),
+        )],
+    ));
+    assert!(e.to_string().contains("nodes"), "{e}");
+}
+
+#[test]
+fn gltf_references_outside_the_folder_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let inner = dir.path().join("scene");
+    std::fs::create_dir(&inner).unwrap();
+    write(dir.path(), "outside.bin", tetra_buffer());
+    write(&inner, "inside.bin", tetra_buffer());
+    let with_buffer =
+        |name: &str, uri: &str| write(&inner, name, tetra_gltf_json(Some(uri), "{}", ""));
+    // Inside the folder: loads.
+    load(&with_buffer("ok.gltf", "inside.bin"));
+    for (name, uri) in [
+        ("up.gltf", "../outside.bin"),
+        ("up-encoded.gltf", "sub/..%2F..%2Foutside.bin"),
+        ("absolute.gltf", "file:///dev/zero"),
+        ("file-up.gltf", "file:../outside.bin"),
+    ] {
+        let e = refused(&with_buffer(name, uri));
+        assert!(matches!(e, SceneError::Confined { .. }), "{uri}: {e:?}");
+        assert!(e.to_string().contains(uri), "{uri}: {e}");
+    }
+    // A link inside the folder to a device, and an image URI that leaves the folder.
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink("/dev/zero", inner.join("zero.bin")).unwrap();
+        let e = refused(&with_buffer("link.gltf", "zero.bin"));
+        assert!(matches!(e, SceneError::Confined { .. }), "{e:?}");
+    }
+    write(dir.path(), "t.png", tiny_png());
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64(&tetra_buffer())
+    );
+    let path = write(
+        &inner,
+        "img.gltf",
+        tetra_gltf_json(
+            Some(&uri),
+            TEXTURED,
+            &texture_extra(r#"{"uri": "../t.png"}"#),
+        ),
+    );
+    let e = refused(&path);
+    assert!(matches!(e, SceneError::Confined { .. }), "{e:?}");
+    assert!(e.to_string().contains("../t.png"), "{e}");
+}
