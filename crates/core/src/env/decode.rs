@@ -353,7 +353,8 @@ fn check_exr_bytes(path: &Path, bytes: &[u8]) -> Result<(), EnvError> {
         let (w, h) = (header.layer_size.width(), header.layer_size.height());
         check_size(path, w, h)?;
         if header.deep {
-            return Err(decode("deep data is not supported".into()));
+            // Deep parts are skipped by the reader (`no_deep_data`), never decoded.
+            continue;
         }
         let chunk_header = match header.blocks {
             exr::meta::BlockDescription::ScanLines => 8,

@@ -745,41 +745,11 @@ fn hdr_run_length_chain_that_overflows_is_an_error() {
     refused_quickly(&path);
 }
 
-/// CRC-32 of PNG chunks (ISO 3309, polynomial 0xEDB88320).
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= b as u32;
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0xEDB8_8320
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    !crc
-}
-
 #[test]
 fn png_face_declaring_more_than_it_holds_is_refused() {
     // An 8-bit RGB PNG header of 16384² with an empty zlib stream: 768 MiB of rows that
     // deflate cannot fit in 70 bytes.
-    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
-    let mut chunk = |kind: &[u8], data: &[u8]| {
-        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
-        let mut body = kind.to_vec();
-        body.extend_from_slice(data);
-        png.extend_from_slice(&body);
-        png.extend_from_slice(&crc32(&body).to_be_bytes());
-    };
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&16384u32.to_be_bytes());
-    ihdr.extend_from_slice(&16384u32.to_be_bytes());
-    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
-    chunk(b"IHDR", &ihdr);
-    chunk(b"IDAT", &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01]);
-    chunk(b"IEND", &[]);
+    let png = crate::input::png_declaring(16384, 16384);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("px.png");
     std::fs::write(&path, png).unwrap();

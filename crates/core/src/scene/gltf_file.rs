@@ -123,8 +123,9 @@ fn linear_image(img: image::DynamicImage) -> RgbImage {
 
 /// Decodes an embedded or referenced image (PNG or JPEG, by `mime` or else by its bytes)
 /// within the pixel budget of environment maps ([`crate::env::MAX_PIXELS`]): the header's
-/// size is checked against the budget and, for PNG, against the bytes present
-/// ([`crate::input::check_png_size`]) before any pixel storage is allocated.
+/// size is checked against the budget and against the bytes present (PNG:
+/// [`crate::input::check_png_size`]; JPEG: at least one bit per 8×8 block) before any pixel
+/// storage is allocated.
 fn decode_image_bytes(bytes: &[u8], mime: Option<&str>) -> Result<RgbImage, String> {
     use image::ImageFormat;
     let format = match mime {
@@ -146,8 +147,21 @@ fn decode_image_bytes(bytes: &[u8], mime: Option<&str>) -> Result<RgbImage, Stri
     if w == 0 || h == 0 || w.saturating_mul(h) > max {
         return Err(format!("{w}×{h} pixels (at most {max}, none zero)"));
     }
-    if format == ImageFormat::Png {
-        crate::input::check_png_size(w, h, bytes.len())?;
+    match format {
+        ImageFormat::Png => crate::input::check_png_size(w, h, bytes.len())?,
+        ImageFormat::Jpeg => {
+            // Every 8×8 block of every component takes at least one bit (its DC code, also
+            // in a progressive first scan): with 4:2:0 subsampling six blocks per 16×16
+            // pixels, at most 1024 bytes of RGB out per byte in; 2048 leaves slack.
+            const JPEG_MAX_RATIO: usize = 2048;
+            if w.saturating_mul(h).saturating_mul(3) / JPEG_MAX_RATIO > bytes.len() {
+                return Err(format!(
+                    "the header declares {w}×{h} pixels, more than {} bytes of JPEG can hold",
+                    bytes.len()
+                ));
+            }
+        }
+        _ => {}
     }
     let img = reader().decode().map_err(|e| e.to_string())?;
     Ok(linear_image(img))

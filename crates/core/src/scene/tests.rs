@@ -1619,6 +1619,18 @@ fn gltf_panics_of_issue_14_are_errors() {
         )],
     ));
     assert!(e.to_string().contains("bufferView 3"), "{e}");
+    // An embedded PNG declaring 16384² in 70 bytes: refused before its pixels are allocated.
+    let png = crate::input::png_declaring(16384, 16384);
+    let uri = format!("data:image/png;base64,{}", base64(&png));
+    let e = refused(&hostile_gltf(
+        d,
+        "png.gltf",
+        TEXTURED,
+        &texture_extra(&format!(r#"{{"uri": "{uri}"}}"#)),
+        &[],
+    ));
+    assert!(matches!(e, SceneError::Texture { .. }), "{e:?}");
+    assert!(e.to_string().contains("16384"), "{e}");
     // Indices of type float MAT4 (`unreachable!()` in the gltf crate's index reader).
     let e = refused(&hostile_gltf(
         d,
