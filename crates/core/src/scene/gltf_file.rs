@@ -419,6 +419,16 @@ pub fn load_gltf(
         message,
     };
     let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
+    // The gltf crate subtracts the 12-byte header from the GLB's declared length unchecked
+    // (an overflow panic in debug builds).
+    if let Some(h) = bytes.get(..12).filter(|h| h.starts_with(b"glTF")) {
+        let length = u32::from_le_bytes([h[8], h[9], h[10], h[11]]);
+        if length < 12 {
+            return Err(gerr(format!(
+                "the GLB header declares a length of {length} bytes, less than the header"
+            )));
+        }
+    }
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| gerr(e.to_string()))?;
 

@@ -16,6 +16,56 @@ use glam::{Mat4, Vec2, Vec3};
 use std::cell::RefCell;
 use std::path::Path;
 
+/// Checks every face index of an OBJ file before `tobj` uses it: `tobj` turns an index of 0,
+/// or a relative (negative) index past the start, into a huge `usize` and multiplies it
+/// unchecked for texture coordinates and normals (an overflow panic in debug builds, a
+/// wrapped index otherwise). An index must lie in `1..=total` (the file's count of `v`, `vt`
+/// or `vn`) or, relative, in `-so_far..=-1` (the count before the face). Tokens that do not
+/// parse are left to `tobj`, which refuses them. Allocates nothing.
+fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
+    let kinds = ["v", "vt", "vn"];
+    let mut total = [0i64; 3];
+    for line in bytes.split(|&b| b == b'\n') {
+        let first = line
+            .split(|b| b.is_ascii_whitespace())
+            .find(|w| !w.is_empty());
+        if let Some(k) = kinds.iter().position(|k| first == Some(k.as_bytes())) {
+            total[k] += 1;
+        }
+    }
+    let mut so_far = [0i64; 3];
+    for (n, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let Ok(text) = std::str::from_utf8(line) else {
+            continue;
+        };
+        let mut words = text.split_whitespace();
+        let Some(first) = words.next() else { continue };
+        if let Some(k) = kinds.iter().position(|k| *k == first) {
+            so_far[k] += 1;
+            continue;
+        }
+        if first != "f" {
+            continue;
+        }
+        for token in words {
+            for (k, part) in token.split('/').take(3).enumerate() {
+                let Ok(i) = part.parse::<i64>() else { continue };
+                if !((1..=total[k]).contains(&i) || (-so_far[k]..=-1).contains(&i)) {
+                    return Err(format!(
+                        "line {}: face index {token} refers to {} {i}, but the file has {} ({} \
+                         before this line)",
+                        n + 1,
+                        kinds[k],
+                        total[k],
+                        so_far[k]
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Loads the OBJ file at `path` (see the module docs).
 pub fn load_obj(
     path: &Path,
@@ -23,6 +73,10 @@ pub fn load_obj(
     report: &mut LoadReport,
 ) -> Result<Vec<Mesh>, SceneError> {
     let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
+    check_face_indices(&bytes).map_err(|message| SceneError::Obj {
+        path: path.to_path_buf(),
+        message,
+    })?;
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,

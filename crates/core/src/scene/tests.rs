@@ -1455,6 +1455,29 @@ fn overflowing_cross_product_is_degenerate() {
 }
 
 #[test]
+fn obj_face_indices_out_of_range_are_errors() {
+    // tobj multiplies a wrapped normal or texture-coordinate index unchecked (an overflow
+    // panic in a debug build): 0, a relative index before the first, or past the end.
+    let dir = tempfile::tempdir().unwrap();
+    let head = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n";
+    load(&write(
+        dir.path(),
+        "ok.obj",
+        format!("{head}f 1/1/1 2/-1/1 -1//-1\n"),
+    ));
+    for (name, face) in [
+        ("zero.obj", "f 1//1 2//0 3//1"),
+        ("before.obj", "f 1//1 3//1 2//-11"),
+        ("past.obj", "f 1/9223372036854775807 2/1 3/1"),
+        ("vertex.obj", "f 1 2 -4"),
+    ] {
+        let e = refused(&write(dir.path(), name, format!("{head}{face}\n")));
+        assert!(matches!(e, SceneError::Obj { .. }), "{face}: {e:?}");
+        assert!(e.to_string().contains("line 6"), "{face}: {e}");
+    }
+}
+
+#[test]
 fn tiny_file_normals_come_out_unit_length() {
     // A normal whose squared length is subnormal (1e-44): plain normalisation comes out about
     // 1 % long (the bad glTF of issue 14 had normals 5.8 % long).
@@ -1631,6 +1654,11 @@ fn gltf_panics_of_issue_14_are_errors() {
     ));
     assert!(matches!(e, SceneError::Texture { .. }), "{e:?}");
     assert!(e.to_string().contains("16384"), "{e}");
+    // A GLB whose header declares a length shorter than the header itself.
+    let mut short = glb(&tetra_gltf_json(None, "{}", ""), &tetra_buffer());
+    short[8..12].copy_from_slice(&4u32.to_le_bytes());
+    let e = refused(&write(d, "short.glb", short));
+    assert!(e.to_string().contains("GLB header"), "{e}");
     // Indices of type float MAT4 (`unreachable!()` in the gltf crate's index reader).
     let e = refused(&hostile_gltf(
         d,
