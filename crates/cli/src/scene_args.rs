@@ -213,6 +213,17 @@ impl SceneArgs {
             None if self.mesh.is_some() => "cannot build the scene from --mesh".to_string(),
             None => "cannot build the built-in scene".to_string(),
         };
+        // Files named here may be referred to by the others from outside their folders.
+        let env_file = match &self.env {
+            Some(EnvSource::File(p)) => Some(p.as_path()),
+            _ => None,
+        };
+        for p in [self.scene.as_deref(), self.mesh.as_deref(), env_file]
+            .into_iter()
+            .flatten()
+        {
+            pemlight_core::input::allow_named(p);
+        }
         resolve_scene(self.scene.as_deref(), &self.overrides()).context(what)
     }
 }

@@ -108,11 +108,43 @@ pub enum ConfineError {
     Escapes { reference: String, dir: PathBuf },
 }
 
+/// Canonical paths of the files named on the command line ([`allow_named`]).
+static NAMED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Lets references made by other files ([`confined`]) reach `path`, a file the user named on
+/// the command line, wherever it lies. Its canonical path is recorded; a path that does not
+/// exist is ignored (nothing can refer to it then).
+pub fn allow_named(path: &Path) {
+    if let (Ok(real), Ok(mut named)) = (path.canonicalize(), NAMED.lock()) {
+        if !named.contains(&real) {
+            named.push(real);
+        }
+    }
+}
+
+/// Whether `path` is a file named on the command line ([`allow_named`]).
+fn is_named(path: &Path) -> bool {
+    match (path.canonicalize(), NAMED.lock()) {
+        (Ok(real), Ok(named)) => named.contains(&real),
+        _ => false,
+    }
+}
+
 /// The file that `reference` (a relative path, already percent-decoded) names inside `dir`,
 /// refused when it is absolute or leaves `dir`: by `..` components, or through a symbolic
 /// link (checked on the canonical paths when the file exists; a file that does not exist is
-/// returned as joined, for the caller's "does not exist" error).
+/// returned as joined, for the caller's "does not exist" error). A file named on the command
+/// line ([`allow_named`]) may be referred to from anywhere.
 pub fn confined(dir: &Path, reference: &str) -> Result<PathBuf, ConfineError> {
+    let joined = dir.join(reference);
+    match confined_strictly(dir, reference) {
+        Err(_) if is_named(&joined) => Ok(joined),
+        result => result,
+    }
+}
+
+/// [`confined`] without the files named on the command line.
+fn confined_strictly(dir: &Path, reference: &str) -> Result<PathBuf, ConfineError> {
     let rel = Path::new(reference);
     let absolute = || ConfineError::Absolute {
         reference: reference.to_string(),
@@ -248,5 +280,28 @@ mod tests {
                 Err(ConfineError::Escapes { .. })
             ));
         }
+    }
+
+    #[test]
+    fn files_named_on_the_command_line_may_be_referred_to_from_anywhere() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("sub")).unwrap();
+        let named = dir.path().join("named.bin");
+        let other = dir.path().join("other.bin");
+        std::fs::write(&named, b"x").unwrap();
+        std::fs::write(&other, b"x").unwrap();
+        let sub = dir.path().join("sub");
+        assert!(confined(&sub, "../named.bin").is_err());
+        allow_named(&named);
+        assert_eq!(
+            confined(&sub, "../named.bin").unwrap(),
+            sub.join("../named.bin")
+        );
+        let absolute = named.to_string_lossy().into_owned();
+        assert_eq!(confined(&sub, &absolute).unwrap(), named);
+        assert!(
+            confined(&sub, "../other.bin").is_err(),
+            "only the named file"
+        );
     }
 }
