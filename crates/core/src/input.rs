@@ -82,12 +82,27 @@ pub fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>, InputError> {
 /// about 2 bits), the bound of [`check_png_size`].
 pub const DEFLATE_MAX_RATIO: usize = 1032;
 
-/// Checks a PNG's declared `width × height` against the `len` bytes of the file before any
-/// pixel storage is allocated: its rows are at least `1 + ⌈width / 8⌉` bytes each (a filter
-/// byte and 1-bit samples) after inflating, which deflate shrinks by at most
-/// [`DEFLATE_MAX_RATIO`].
-pub fn check_png_size(width: usize, height: usize, len: usize) -> Result<(), String> {
-    let raw = height.saturating_mul(1 + width.div_ceil(8));
+/// Checks a PNG's declared `width × height` against its `bytes` before any pixel storage is
+/// allocated: its rows are at least `1 + ⌈width · channels · depth / 8⌉` bytes each (a filter
+/// byte and the samples; channels and bit depth from the IHDR chunk when it is where the
+/// PNG specification puts it, else 1-bit grey) after inflating, which deflate shrinks by at
+/// most [`DEFLATE_MAX_RATIO`]. (Interlacing only adds bytes.)
+pub fn check_png_size(width: usize, height: usize, bytes: &[u8]) -> Result<(), String> {
+    let bits_per_pixel = match bytes.get(12..26) {
+        Some([b'I', b'H', b'D', b'R', .., depth, colour]) => {
+            let channels = match colour {
+                2 => 3,
+                4 => 2,
+                6 => 4,
+                _ => 1,
+            };
+            channels * (*depth).max(1) as usize
+        }
+        _ => 1,
+    };
+    let row = 1 + width.saturating_mul(bits_per_pixel).div_ceil(8);
+    let raw = height.saturating_mul(row);
+    let len = bytes.len();
     if raw / DEFLATE_MAX_RATIO > len {
         return Err(format!(
             "the header declares {width}x{height} pixels, at least {raw} bytes of rows, which \
@@ -233,6 +248,19 @@ mod tests {
             read_bounded(Path::new("/dev/zero"), MAX_INPUT_BYTES),
             Err(InputError::NotAFile { .. })
         ));
+    }
+
+    #[test]
+    fn png_rows_are_bounded_by_the_bytes_present() {
+        // 8-bit RGB (IHDR depth 8, colour 2): 16384 rows of 1 + 3·4096 bytes, 201 MB, need
+        // at least 195 KB of deflate; a 1-bit-grey reading would have let 8 KB pass.
+        let png = png_declaring(4096, 16384);
+        let mut padded = png.clone();
+        padded.resize(100_000, 0);
+        assert!(check_png_size(4096, 16384, &padded).is_err());
+        padded.resize(200_000, 0);
+        assert!(check_png_size(4096, 16384, &padded).is_ok());
+        assert!(check_png_size(2, 1, &png_declaring(2, 1)).is_ok());
     }
 
     #[test]

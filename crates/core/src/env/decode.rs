@@ -471,11 +471,9 @@ fn read_png(path: &Path) -> Result<RgbImage, EnvError> {
     let (w, h) = reader().into_dimensions().map_err(decode)?;
     let (width, height) = (w as usize, h as usize);
     check_size(path, width, height)?;
-    crate::input::check_png_size(width, height, bytes.len()).map_err(|message| {
-        EnvError::Decode {
-            path: path.to_path_buf(),
-            message,
-        }
+    crate::input::check_png_size(width, height, &bytes).map_err(|message| EnvError::Decode {
+        path: path.to_path_buf(),
+        message,
     })?;
     let img = reader().decode().map_err(decode)?;
     if (img.width() as usize, img.height() as usize) != (width, height) {

@@ -148,7 +148,7 @@ fn decode_image_bytes(bytes: &[u8], mime: Option<&str>) -> Result<RgbImage, Stri
         return Err(format!("{w}×{h} pixels (at most {max}, none zero)"));
     }
     match format {
-        ImageFormat::Png => crate::input::check_png_size(w, h, bytes.len())?,
+        ImageFormat::Png => crate::input::check_png_size(w, h, bytes)?,
         ImageFormat::Jpeg => {
             // Every 8×8 block of every component takes at least one bit (its DC code, also
             // in a progressive first scan): with 4:2:0 subsampling six blocks per 16×16
