@@ -42,6 +42,12 @@ const MAX_NODE_DEPTH: usize = 256;
 /// levels otherwise grows exponentially. 2¹⁶ is far above real scenes (hundreds).
 const MAX_NODE_VISITS: usize = 1 << 16;
 
+/// Most vertices plus indices all mesh instances of a scene may hold together (2²⁶, about
+/// 3 GB once read, normals computed and uploaded): each instance is read and stored on its
+/// own, so a small mesh placed by thousands of nodes could otherwise take gigabytes from a
+/// file of kilobytes. Far above real scenes (the Stanford dragon: 0.2 M).
+const MAX_INSTANCED_ELEMENTS: usize = 1 << 26;
+
 /// Required extensions that only change appearance in ways this renderer ignores anyway;
 /// a file requiring them still loads (with a warning). Any other required extension can
 /// change how geometry is stored, so the file is refused.
@@ -533,6 +539,23 @@ pub fn load_gltf(
     };
     let mut textures: HashMap<usize, Arc<RgbImage>> = HashMap::new();
     let mut meshes = Vec::new();
+    // Vertices and indices all instances will read, checked before any is read: instancing
+    // multiplies what the file's buffers hold.
+    let mut elements = 0usize;
+    for (mesh, _) in &instances {
+        for primitive in mesh.primitives() {
+            let count = |a: Option<gltf::Accessor>| a.map_or(0, |a| a.count());
+            elements = elements
+                .saturating_add(count(primitive.get(&gltf::mesh::Semantic::Positions)))
+                .saturating_add(count(primitive.indices()));
+        }
+    }
+    if elements > MAX_INSTANCED_ELEMENTS {
+        return Err(gerr(format!(
+            "the scene's mesh instances hold {elements} vertices and indices in all, more than \
+             the {MAX_INSTANCED_ELEMENTS} budget"
+        )));
+    }
     for (mesh, world) in instances {
         let mesh_name = mesh
             .name()

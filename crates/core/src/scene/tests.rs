@@ -1709,6 +1709,34 @@ fn gltf_panics_of_issue_14_are_errors() {
         )],
     ));
     assert!(e.to_string().contains("nodes"), "{e}");
+    // 2¹⁵ instances (15 levels of doubled children, 65,535 nodes: within the node budget) of
+    // a 4096-vertex mesh: 1.3·10⁸ vertices from a 64 KB buffer, over the element budget.
+    let n = 4096;
+    let positions: Vec<u8> = (0..n)
+        .flat_map(|i| {
+            let t = i as f32;
+            [t, (t * 0.37).sin(), (t * 0.73).cos()]
+        })
+        .flat_map(f32::to_le_bytes)
+        .collect();
+    let nodes: Vec<String> = (0..15)
+        .map(|i| format!(r#"{{"children": [{0}, {0}]}}"#, i + 1))
+        .chain([r#"{"mesh": 0}"#.to_string()])
+        .collect();
+    let json = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scenes": [{{"nodes": [0]}}], "nodes": [{}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}}}]}}],
+  "buffers": [{{"uri": "data:application/octet-stream;base64,{}", "byteLength": {}}}],
+  "bufferViews": [{{"buffer": 0, "byteLength": {}}}],
+  "accessors": [{{"bufferView": 0, "componentType": 5126, "count": {n}, "type": "VEC3",
+    "min": [0, -1, -1], "max": [4096, 1, 1]}}]}}"#,
+        nodes.join(", "),
+        base64(&positions),
+        positions.len(),
+        positions.len()
+    );
+    let e = refused(&write(d, "instances.gltf", json));
+    assert!(e.to_string().contains("budget"), "{e}");
 }
 
 #[test]
