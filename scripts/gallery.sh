@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The README's gallery: the Stanford dragon and a garment under the park environment with
-# --shadows pem|none|ao|lights side by side (docs/gallery/*.png). Needs the test data (the
+# --shadows pem|none|ao|lights side by side, and the default method beside the reference
+# (docs/gallery/*.png). Needs the test data (the
 # data folder given by $PEMLIGHT_DATA, docs/data.md); creates its own venv
 # (scripts/gallery/.venv) with the pinned Pillow that composes the panels.
 set -euo pipefail
@@ -33,3 +34,10 @@ render() { # name mesh size extra...
 }
 render dragon mesh/dragon_vrip_res3.ply 480x300 --gloss 0.95
 render polo mesh/polo.obj 300x340 --gloss 0.95
+
+# The default method beside the reference and the paper's pipeline: dragon and teapot under
+# both environments at g = 0, 0.9 and 1 (an eval run; its grid is the picture).
+"$bin" eval --scenes dragon,teapot --envs sunny,studio --gloss 0,0.9,1 \
+  --methods regions64,paper64,lights --thumb 120 --out "$tmp/against_reference" --quiet
+cp "$tmp/against_reference/grid.png" docs/gallery/against_reference.png
+echo "wrote docs/gallery/against_reference.png"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: tests the install step against fake folders, installs what is
-# missing (the software Vulkan driver when there is no GPU driver), runs every test of the
-# workspace, then the independent validation of the
+# missing (the software Vulkan driver when there is no GPU driver), checks formatting and
+# lints, runs every test of the workspace, then the independent validation of the
 # CPU reference renderer against Mitsuba 3 (its own Python venv with pinned packages).
 # GPU tests are required to find an adapter here (PEMLIGHT_REQUIRE_GPU=1), so a missing
 # driver fails instead of skipping.
@@ -16,5 +16,18 @@ export PEMLIGHT_DATA="${PEMLIGHT_DATA:-$(pwd)/../shared/data}"
 PEMLIGHT_SKIP_LOG="$(mktemp "${TMPDIR:-/tmp}/pemlight-skips.XXXXXX")"
 export PEMLIGHT_SKIP_LOG
 trap 'bash scripts/skip-summary.sh "$PEMLIGHT_SKIP_LOG"; rm -f "$PEMLIGHT_SKIP_LOG"' EXIT
+# Formatting and lints are part of the suite: unformatted code or a clippy warning fails it.
+# (rustfmt and clippy come with rustup's default profile; a toolchain without them cannot
+# get them from the package registries, so the step says so and goes on.)
+if cargo fmt --version >/dev/null 2>&1; then
+  cargo fmt --all -- --check
+else
+  echo "pemlight: rustfmt is not installed; formatting not checked" >&2
+fi
+if cargo clippy --version >/dev/null 2>&1; then
+  cargo clippy --workspace --all-targets -- -D warnings
+else
+  echo "pemlight: clippy is not installed; lints not checked" >&2
+fi
 cargo test --workspace --no-fail-fast "$@"
 bash validation/mitsuba/run.sh "${CARGO_TARGET_DIR:-target}/debug/pemlight"

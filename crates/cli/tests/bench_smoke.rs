@@ -70,15 +70,24 @@ fn quick_bench_writes_well_formed_json_csv_and_png() {
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("b.json")).unwrap()).unwrap();
     for key in [
-        "device", "settings", "scenes", "frames", "ratios", "memory", "rebuild", "notes",
+        "device",
+        "settings",
+        "scenes",
+        "frames",
+        "ratios",
+        "against_lights",
+        "memory",
+        "rebuild",
+        "notes",
     ] {
         assert!(v.get(key).is_some(), "report lacks {key}");
     }
     let scene = v["scenes"][0]["name"].as_str().unwrap();
     assert_eq!(scene, if teapot { "teapot" } else { "built-in" });
-    // Two N × two modes of one scene, each measured or skipped with a reason.
+    // Two N × two modes × two shadow modes (regions, lights) of one scene, each measured or
+    // skipped with a reason.
     let frames = v["frames"].as_array().unwrap();
-    assert_eq!(frames.len(), 4, "{frames:?}");
+    assert_eq!(frames.len(), 8, "{frames:?}");
     for f in frames {
         let measured = f["median"].is_object();
         assert!(measured || f["skipped"].is_string(), "{f}");

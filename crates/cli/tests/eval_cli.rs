@@ -127,7 +127,7 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
     assert_eq!(scenes, ["built-in"]);
     assert_eq!(envs, ["default"]);
     assert_eq!(gloss.len(), 2);
-    assert_eq!(methods.len(), 3);
+    assert_eq!(methods, ["regions6", "paper6", "none", "ao"]);
     let cells = v["cells"].as_array().unwrap();
     let cases = scenes.len() * envs.len() * gloss.len() * methods.len();
     assert_eq!(cells.len(), cases);

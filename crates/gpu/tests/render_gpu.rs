@@ -657,7 +657,7 @@ fn stats_report_passes_and_memory() {
         m.pems + m.shadow_maps + m.frame_buffers + m.geometry + m.environment + m.uniforms
     );
     let json = serde_json::to_value(&stats).unwrap();
-    assert_eq!(json["shadows"], "pem");
+    assert_eq!(json["shadows"], "paper");
     let source = json["passes"][0]["source"].as_str();
     assert!(
         matches!(source, Some("gpu-timestamp" | "wall-clock")),

@@ -103,6 +103,10 @@ fn unshadowed_regions_match_the_cpu_twin() {
     let lighting = lighting(&ctx, test_environment(), 12);
     let pyramids = read_pyramids(&ctx, &lighting.pems).expect("read PEMs back");
     for g in [0.0f32, 0.9, 1.0] {
+        let tables = [
+            pemlight_core::model::HorizonTable::new(Lobe::from_gloss(g)),
+            pemlight_core::model::HorizonTable::new(Lobe::from_gloss(0.5)),
+        ];
         let s = scene(
             vec![
                 uv_sphere(Vec3::ZERO, 1.0, 48, 64, material(0.3, 0.6, g)),
@@ -144,12 +148,16 @@ fn unshadowed_regions_match_the_cpu_twin() {
                     &lighting.regions,
                     &pyramids,
                     &lighting.prefiltered(lobe),
+                    &tables[hit.mesh],
                     &lighting.cube,
                     n,
                     (cam.origin - p).normalize(),
                     mesh.kd_at(hit.triangle, hit.b1, hit.b2),
                     &mesh.material,
-                    lighting.calibration.level_for_gloss(mesh.material.gloss),
+                    pemlight_gpu::render::regions::share_level(
+                        lighting.calibration.level_for_gloss(mesh.material.gloss),
+                        lobe,
+                    ),
                 );
                 let got = frame.image.get(i, j);
                 *expected.get_mut(i, j) = expect;

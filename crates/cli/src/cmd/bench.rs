@@ -2144,6 +2144,31 @@ mod tests {
         r
     }
 
+    /// Each shadow mode is paired with `lights` of the same scene, N and render mode, and
+    /// only where both were measured: 6 ms against 4 ms is 1.5.
+    #[test]
+    fn lights_ratios_pair_each_mode_with_the_baseline() {
+        let row = |shadows, mode, n, ms| {
+            let mut r = measured_row("teapot", mode, n, ms);
+            r.shadows = shadows;
+            r
+        };
+        let rows = vec![
+            row(ShadowMode::Regions, RenderMode::Single, 64, 6.0),
+            row(ShadowMode::Lights, RenderMode::Single, 64, 4.0),
+            row(ShadowMode::Paper, RenderMode::Single, 64, 10.0),
+            row(ShadowMode::Regions, RenderMode::PaperMultipass, 64, 9.0),
+            row(ShadowMode::Regions, RenderMode::Single, 6, 1.0),
+        ];
+        let q = lights_ratios(&rows);
+        assert_eq!(q.len(), 2, "{q:?}");
+        assert_eq!(
+            (q[0].shadows, q[0].lights, q[0].ratio),
+            (ShadowMode::Regions, 64, 1.5)
+        );
+        assert_eq!((q[1].shadows, q[1].ratio), (ShadowMode::Paper, 2.5));
+    }
+
     #[test]
     fn ratios_pair_the_modes_of_one_scene_and_n() {
         let rows = vec![
@@ -2209,6 +2234,7 @@ mod tests {
                 fallback: None,
             }],
             ratios: ratios(&frames),
+            against_lights: lights_ratios(&frames),
             frames,
             memory: memory_table(&small_limits()),
             rebuild: vec![],

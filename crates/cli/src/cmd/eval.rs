@@ -2454,7 +2454,7 @@ mod tests {
     #[test]
     fn markdown_bolds_the_best_of_each_metric() {
         let dir = Path::new("/unused");
-        let mut settings = parse(&["--quick", "--methods", "pem6,ao"])
+        let mut settings = parse(&["--quick", "--methods", "paper6,ao"])
             .plan(dir)
             .unwrap()
             .settings;
@@ -2462,7 +2462,7 @@ mod tests {
         settings.envs = vec!["sunny".into()];
         settings.gloss = vec![0.9];
         let cells = vec![
-            cell("a", 0.9, "pem6", 0.10, 0.5),
+            cell("a", 0.9, "paper6", 0.10, 0.5),
             cell("a", 0.9, "ao", 0.20, 0.1),
         ];
         let references = vec![reference("a", 0.9, 0.01)];

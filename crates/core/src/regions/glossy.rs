@@ -59,7 +59,7 @@ pub fn prefilter_face(s: f64, env_face: usize) -> usize {
 /// `cube` box-filtered to faces of `size` texels (a divisor of its face size), each coarse
 /// texel the solid-angle-weighted mean of the fine texels under it, so that `Σ L Ω` is kept.
 pub fn downsample(cube: &CubeMap, size: usize) -> CubeMap {
-    if size >= cube.size || size == 0 || cube.size % size != 0 {
+    if size >= cube.size || size == 0 || !cube.size.is_multiple_of(size) {
         return cube.clone();
     }
     let k = cube.size / size;

@@ -117,12 +117,14 @@ pub fn shade_unshadowed(
 /// The unshadowed regions method of `fs_shade` (`--shadows regions --no-visibility`):
 /// `kd · Σ_i D_i(n) + ks · H_s(n·r) U_s(r) · Σ_i w_i / Σ_i w_i` (module docs of
 /// [`pemlight_core::regions`]), with `prefiltered` the material's `U_s` (unused for the
-/// mirror, which reads `env` along r) and `pems` the unscaled pyramids for the shares.
+/// mirror, which reads `env` along r), `horizon` its table of `H_s` and `pems` the unscaled
+/// pyramids for the shares.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_regions_unshadowed(
     regions: &[pemlight_core::regions::RegionLight],
     pems: &[Pyramid],
     prefiltered: &pemlight_core::CubeMap,
+    horizon: &pemlight_core::model::HorizonTable,
     env: &pemlight_core::CubeMap,
     normal: Vec3,
     v: Vec3,
@@ -130,7 +132,7 @@ pub fn shade_regions_unshadowed(
     material: &Material,
     glossy_level: f32,
 ) -> Rgb {
-    use pemlight_core::model::{HorizonTable, Lobe};
+    use pemlight_core::model::Lobe;
     use pemlight_core::regions::glossy::{shared_glossy, Share};
     let (n, r) = shading_frame(normal, v);
     let terms: Vec<_> = regions
@@ -145,7 +147,7 @@ pub fn shade_regions_unshadowed(
             Lobe::Mirror => (env.sample_nearest(r), 1.0),
             Lobe::Phong { .. } => (
                 pemlight_core::env::sample_cube_seamless(prefiltered, r),
-                HorizonTable::new(lobe).lookup(n.dot(r)),
+                horizon.lookup(n.dot(r)),
             ),
         };
         let shares = pems

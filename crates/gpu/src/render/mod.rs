@@ -788,7 +788,12 @@ fn material_bind_group(
     let horizon = pemlight_core::model::HorizonTable::new(lobe).values;
     let uniforms = MeshUniforms {
         kd: material.kd.to_array(),
-        glossy_level: lighting.calibration.level_for_gloss(material.gloss),
+        glossy_level: match mode {
+            ShadowMode::Regions => {
+                regions::share_level(lighting.calibration.level_for_gloss(material.gloss), lobe)
+            }
+            _ => lighting.calibration.level_for_gloss(material.gloss),
+        },
         ks: material.ks.to_array(),
         phong_exponent: material.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
         texture_size: gpu.kd.size,

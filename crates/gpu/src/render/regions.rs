@@ -85,6 +85,21 @@ pub fn region_data(regions: &[RegionLight]) -> (Vec<GpuRegion>, Vec<[f32; 4]>) {
     (gpu, corners)
 }
 
+/// MIP levels the regions method reads the glossy shares of narrow lobes above the
+/// calibrated λ(g): a share lookup a level wider than the lobe spreads a small bright
+/// region's (a sun's) share over the whole of the lobe's tail, where the exact lobe `U_s`
+/// still sees it, so that the sun's shadow takes its highlight's tail with it. Wide lobes read
+/// the pyramid's coarse levels, whose footprints already cover their tails, and keep λ(g).
+pub const SHARE_LEVEL_OFFSET: f32 = 1.0;
+
+/// The PEM level of the glossy shares of `lobe` for its calibrated level `level` (the
+/// sampler clamps it to the pyramid): `level + SHARE_LEVEL_OFFSET · t` with t rising from 0 at
+/// s ≤ 10 (g ≤ 0.9) to 1 at s ≥ 100 (g ≥ 0.99) linearly in log s, and 1 for the mirror.
+pub fn share_level(level: f32, lobe: Lobe) -> f32 {
+    let t = (lobe.exponent().log10() - 1.0).clamp(0.0, 1.0) as f32;
+    level + SHARE_LEVEL_OFFSET * t
+}
+
 /// The largest value stored unscaled in the half-float glossy cube.
 const HALF_HEADROOM: f32 = 32768.0;
 
@@ -191,6 +206,21 @@ pub fn glossy_kind(lobe: Lobe, has_glossy: bool) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn share_level_widens_only_narrow_lobes() {
+        assert_eq!(share_level(3.0, Lobe::from_gloss(0.0)), 3.0);
+        assert_eq!(share_level(3.0, Lobe::Phong { exponent: 10.0 }), 3.0);
+        assert!((share_level(1.0, Lobe::Phong { exponent: 100.0 }) - 2.0).abs() < 1e-6);
+        assert_eq!(share_level(0.0, Lobe::Mirror), 1.0);
+        let mid = share_level(
+            0.0,
+            Lobe::Phong {
+                exponent: 10f64.powf(1.5),
+            },
+        );
+        assert!((mid - 0.5).abs() < 1e-6, "{mid}");
+    }
 
     #[test]
     fn half_scale_keeps_the_brightest_texel_finite() {
