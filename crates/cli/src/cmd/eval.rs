@@ -1,4 +1,4 @@
-//! `pemlight eval`: the quality matrix (issue 5, item 4). Every method of the real-time
+//! `pemlight eval`: the quality matrix. Every method of the real-time
 //! renderer is compared with the CPU Monte Carlo reference (docs/design.md "Ground truth") over
 //! scenes × environments × glossiness g, and the result is written as a markdown table, JSON,
 //! CSV and an image grid.
@@ -12,8 +12,10 @@
 //! `default` (the built-in procedural one) or a file; named data comes from the folder of
 //! `PEMLIGHT_DATA` (default `../shared/data`). Every mesh but the ground gets the material
 //! `kd = --kd`, `ks = --ks` and the glossiness g of the row (`--gloss`); the ground stays the
-//! default matte grey. Methods (`--methods`): `pemN` (the paper, N regions and PEMs with
-//! their variance shadow maps), and the baselines `none` (unshadowed PEMs), `ao` (ambient
+//! default matte grey. Methods (`--methods`): `regionsN` (the default method, N regions;
+//! suffixes `-nocontact`, `-bounded`, `-global` switch its parts for ablations), `paperN`
+//! (the paper, N regions and PEMs with their variance shadow maps; `pemN` is accepted), and
+//! the baselines `none` (unshadowed PEMs), `ao` (ambient
 //! occlusion) and `lights` (the N region lights as directional lights with shadow maps), all
 //! three with N = `--baseline-lights` (default [`BASELINE_LIGHTS`] = 64).
 //!
@@ -44,8 +46,10 @@
 //! writes every image (EXR and PNG, and a FLIP error PNG per cell) under `DIR/images/`.
 //!
 //! `--quick` is the smoke-sized run the CLI test uses: [`QUICK`] (the built-in scene and
-//! environment, g ∈ {0, 0.9}, methods pem6, none, ao, 40×30 pixels, 16 spp, faces of 32²,
-//! shadow maps of 64²). Flags given explicitly win over it.
+//! environment, g ∈ {0, 0.9}, methods regions6, paper6, none, ao, 40×30 pixels, 16 spp,
+//! faces of 32², shadow maps of 64²). `--no-visibility` measures the lighting alone: the
+//! references without shadow rays and every method with every region visible. Flags given
+//! explicitly win over it.
 //!
 //! Every flag and every input file is checked before any rendering, so a bad request fails
 //! at once naming the flag or file and writes nothing.
@@ -245,7 +249,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub no_visibility: bool,
     /// A smoke-sized run: the built-in scene and environment, g = 0,0.9, methods
-    /// pem6,none,ao, 40x30, 16 spp, faces of 32, shadow maps of 64.
+    /// regions6,paper6,none,ao, 40x30, 16 spp, faces of 32, shadow maps of 64.
     #[arg(long)]
     pub quick: bool,
     /// Worker threads of the reference renderer; 0 uses every core.
@@ -2502,7 +2506,7 @@ mod tests {
         );
         assert!(md.contains("## a · sunny · whole hit mask"), "{md}");
         assert!(md.contains("## a · sunny · object only"), "{md}");
-        assert!(md.contains("| 0.9 | pem6 | ao |"), "{md}");
+        assert!(md.contains("| 0.9 | paper6 | ao |"), "{md}");
         let rows = csv_rows(&report);
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[1].noise_flip, Some(0.01));
