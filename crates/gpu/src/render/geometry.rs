@@ -162,6 +162,55 @@ pub(crate) fn upload_buffer(
     Ok(buffer)
 }
 
+/// A `size = [width, height, layers]` 2-D texture of `format` (one MIP level, sampled and a
+/// copy destination) labelled `label`, created inside an error scope and filled with `texels`:
+/// tightly packed rows of `width` texels of `texel_bytes` bytes, layer after layer. Used for
+/// every texture the renderer uploads from the CPU (kd textures, the environment, the
+/// prefiltered glossy cubes).
+pub(crate) fn upload_texture(
+    ctx: &GpuContext,
+    label: &str,
+    format: wgpu::TextureFormat,
+    size: [u32; 3],
+    texel_bytes: u32,
+    texels: &[u8],
+) -> Result<wgpu::Texture, RenderError> {
+    let [width, height, layers] = size;
+    let extent = wgpu::Extent3d {
+        width,
+        height,
+        depth_or_array_layers: layers,
+    };
+    let texture = ctx.checked(label, texels.len() as u64, || {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: extent,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        })
+    })?;
+    ctx.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        texels,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(width * texel_bytes),
+            rows_per_image: Some(height),
+        },
+        extent,
+    );
+    Ok(texture)
+}
+
 /// Uploads the base-colour texture of `mesh` (or a 1×1 white texel).
 fn upload_kd_texture(
     ctx: &GpuContext,
@@ -190,41 +239,14 @@ fn upload_kd_texture(
     }
     let label = format!("mesh {index} kd texture");
     let bytes = w as u64 * h as u64 * 16;
-    let texture = ctx.checked(&label, bytes, || {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(&label),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        })
-    })?;
-    ctx.queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
+    let texture = upload_texture(
+        ctx,
+        &label,
+        wgpu::TextureFormat::Rgba32Float,
+        [w, h, 1],
+        16,
         bytemuck::cast_slice(&texels),
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(w * 16),
-            rows_per_image: Some(h),
-        },
-        wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: 1,
-        },
-    );
+    )?;
     let view = texture.create_view(&wgpu::TextureViewDescriptor {
         label: Some(&format!("mesh {index} kd texture view")),
         ..Default::default()

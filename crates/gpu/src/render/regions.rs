@@ -131,22 +131,6 @@ pub(crate) fn upload_glossy_cube(
 ) -> Result<GlossyCube, RenderError> {
     let s = cube.size as u32;
     let bytes = 6 * s as u64 * s as u64 * 8;
-    let texture = ctx.checked(label, bytes, || {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width: s,
-                height: s,
-                depth_or_array_layers: 6,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba16Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        })
-    })?;
     let max = cube
         .data
         .iter()
@@ -166,25 +150,14 @@ pub(crate) fn upload_glossy_cube(
             ]
         })
         .collect();
-    ctx.queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
+    let texture = super::geometry::upload_texture(
+        ctx,
+        label,
+        wgpu::TextureFormat::Rgba16Float,
+        [s, s, 6],
+        8,
         bytemuck::cast_slice(&texels),
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(s * 8),
-            rows_per_image: Some(s),
-        },
-        wgpu::Extent3d {
-            width: s,
-            height: s,
-            depth_or_array_layers: 6,
-        },
-    );
+    )?;
     let view = texture.create_view(&wgpu::TextureViewDescriptor {
         label: Some(&format!("{label} view")),
         dimension: Some(wgpu::TextureViewDimension::Cube),

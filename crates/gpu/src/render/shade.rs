@@ -308,42 +308,15 @@ fn upload_environment(
 ) -> Result<(wgpu::TextureView, u64), RenderError> {
     let s = cube.size as u32;
     let bytes = 6 * s as u64 * s as u64 * 16;
-    let texture = ctx.checked("environment texture", bytes, || {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("environment texture"),
-            size: wgpu::Extent3d {
-                width: s,
-                height: s,
-                depth_or_array_layers: 6,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        })
-    })?;
     let texels: Vec<[f32; 4]> = cube.data.iter().map(|c| [c.x, c.y, c.z, 1.0]).collect();
-    ctx.queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
+    let texture = super::geometry::upload_texture(
+        ctx,
+        "environment texture",
+        wgpu::TextureFormat::Rgba32Float,
+        [s, s, 6],
+        16,
         bytemuck::cast_slice(&texels),
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(s * 16),
-            rows_per_image: Some(s),
-        },
-        wgpu::Extent3d {
-            width: s,
-            height: s,
-            depth_or_array_layers: 6,
-        },
-    );
+    )?;
     let view = texture.create_view(&wgpu::TextureViewDescriptor {
         label: Some("environment texture view"),
         dimension: Some(wgpu::TextureViewDimension::D2Array),
