@@ -28,8 +28,9 @@ enum Command {
     /// The filter study: how well each pyramid filter approximates the Phong lobe
     /// (the paper's Figures 4 and 5), the calibration λ(g), and the fitted filter.
     Lobes(cmd::lobes::LobesArgs),
-    /// Render a scene in real time on the GPU: PEM lighting with variance-shadow-map
-    /// visibility per region, or one of the baselines (`--shadows none|ao|lights`).
+    /// Render a scene in real time on the GPU: by default each median-cut region's light
+    /// computed exactly where it can be, with its variance shadow map (`--shadows regions`);
+    /// the paper's PEM pipeline (`--shadows paper`) or a baseline (`none`, `ao`, `lights`).
     Render(cmd::render::RenderArgs),
     /// Render the ground truth of the shading model on the CPU by Monte Carlo.
     Reference(cmd::reference::ReferenceArgs),

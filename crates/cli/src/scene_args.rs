@@ -68,45 +68,50 @@ pub struct SceneArgs {
     #[arg(long, value_name = "FILE")]
     pub mesh: Option<PathBuf>,
     /// Environment: an equirectangular .hdr/.exr, a folder of six faces, or `default`.
+    /// Default: `default` (the built-in procedural environment).
     #[arg(long, value_name = "FILE|default", value_parser = parse_env)]
     pub env: Option<EnvSource>,
-    /// Rotation of the environment about +Y, degrees.
+    /// Rotation of the environment about +Y, degrees. Default: 0.
     #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     pub env_rotate: Option<f32>,
-    /// Scale of the environment's radiance (> 0).
+    /// Scale of the environment's radiance (> 0). Default: 1.
     #[arg(long, value_name = "X")]
     pub env_scale: Option<f32>,
     /// Replace NaN, infinite and negative environment texels by 0 instead of failing.
     #[arg(long)]
     pub sanitize: bool,
-    /// Cube-map face size (a power of two).
+    /// Cube-map face size (a power of two). Default: 256.
     #[arg(long, value_name = "S")]
     pub face: Option<usize>,
     /// Diffuse albedo of the meshes (not the ground), `R,G,B` or a grey `X`, in [0, 1].
+    /// Default: 0.5 (the scene file's materials when it has them).
     #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
     pub kd: Option<glam::Vec3>,
     /// Glossy weight of the meshes (not the ground), `R,G,B` or a grey `X`, in [0, 1].
+    /// Default: 0, or 0.25 when `--gloss` is given without it.
     #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
     pub ks: Option<glam::Vec3>,
-    /// Glossiness g in [0, 1] of the meshes (not the ground); 1 is a mirror.
+    /// Glossiness g in [0, 1] of the meshes (not the ground); 1 is a mirror. Default: 0.
     #[arg(long, value_name = "G")]
     pub gloss: Option<f32>,
-    /// Number of lights / PEMs.
+    /// Number of lights / PEMs (regions). Default: 64.
     #[arg(long, value_name = "N")]
     pub lights: Option<usize>,
-    /// Median-cut scheme: `global` (any N) or `paper` (N = 6·2^k, per face).
-    #[arg(long, value_name = "global|paper", value_parser = parse_split)]
+    /// Median-cut scheme: `global` (any N), `bounded` (global, with large regions split
+    /// too) or `paper` (N = 6·2^k, per face). Default: global.
+    #[arg(long, value_name = "global|bounded|paper", value_parser = parse_split)]
     pub split: Option<SplitMode>,
-    /// PEM filter: none, gauss, gauss:SIGMA, box, cos, sqrtcos, fitted.
+    /// PEM filter: none, gauss, gauss:SIGMA, box, cos, sqrtcos, fitted. Default: sqrtcos.
     #[arg(long, value_name = "NAME", value_parser = parse_filter)]
     pub filter: Option<FilterKind>,
-    /// Image size.
+    /// Image size. Default: 960x540.
     #[arg(long, value_name = "WxH", value_parser = parse_size)]
     pub size: Option<(u32, u32)>,
     /// Camera `ox,oy,oz:tx,ty,tz` or `ox,oy,oz:tx,ty,tz:ux,uy,uz` (origin, target, up).
+    /// Default: framed automatically on the meshes.
     #[arg(long, value_name = "O:T[:U]", value_parser = parse_camera, allow_hyphen_values = true)]
     pub camera: Option<CameraOverride>,
-    /// Vertical field of view, degrees.
+    /// Vertical field of view, degrees. Default: 40.
     #[arg(long, value_name = "DEG")]
     pub fov: Option<f32>,
     /// Add the ground plane (the default).
@@ -117,17 +122,17 @@ pub struct SceneArgs {
     pub no_ground: bool,
     /// Lighting and visibility: `regions` (the default: exact per-region lighting, see the
     /// README), `paper` (the paper's PEM pipeline; also `pem`), `none` (unshadowed PEMs),
-    /// `ao` (PEMs times ambient occlusion), `lights` (N directional lights).
+    /// `ao` (PEMs times ambient occlusion), `lights` (N directional lights). Default: regions.
     #[arg(long, value_name = "MODE", value_parser = parse_shadow_mode)]
     pub shadows: Option<ShadowMode>,
     /// Ignore visibility: every region fully visible (the unshadowed image of the same
     /// mode; with `reference`, the exact unshadowed image of the shading model).
     #[arg(long)]
     pub no_visibility: bool,
-    /// Shadow-map size, texels per side.
+    /// Shadow-map size, texels per side. Default: 512.
     #[arg(long, value_name = "N")]
     pub shadow_map: Option<u32>,
-    /// Shadow-map format: `rg32f` or `rg16f`.
+    /// Shadow-map format: `rg32f` or `rg16f`. Default: rg32f.
     #[arg(long, value_name = "FORMAT", value_parser = parse_shadow_format)]
     pub shadow_format: Option<ShadowFormat>,
     /// Blur the shadow maps by each region's solid angle (the default).
@@ -136,20 +141,20 @@ pub struct SceneArgs {
     /// Hard shadow maps.
     #[arg(long, overrides_with = "blur")]
     pub no_blur: bool,
-    /// Factor on the shadow blur kernel (> 0).
+    /// Factor on the shadow blur kernel (> 0). Default: 1.
     #[arg(long, value_name = "X")]
     pub blur_scale: Option<f32>,
     /// One blur per region's shadow map whatever the blocker's distance (the regions method
     /// otherwise hardens its penumbrae where blockers touch the receiver).
     #[arg(long)]
     pub no_contact_shadows: bool,
-    /// VSM light-bleeding reduction in [0, 1).
+    /// VSM light-bleeding reduction in [0, 1). Default: 0.2.
     #[arg(long, value_name = "X")]
     pub bleed: Option<f32>,
-    /// Render mode: `single` or `paper-multipass`.
+    /// Render mode: `single` or `paper-multipass`. Default: single.
     #[arg(long, value_name = "MODE", value_parser = parse_render_mode)]
     pub mode: Option<RenderMode>,
-    /// PEMs per pass in `paper-multipass` mode.
+    /// PEMs per pass in `paper-multipass` mode. Default: 12 (the paper's).
     #[arg(long, value_name = "N")]
     pub pems_per_pass: Option<usize>,
     /// Show the environment behind the scene (the default).
@@ -158,13 +163,13 @@ pub struct SceneArgs {
     /// Black behind the scene.
     #[arg(long, overrides_with = "background")]
     pub no_background: bool,
-    /// Exposure in stops.
+    /// Exposure in stops. Default: 0.
     #[arg(long, value_name = "EV", allow_negative_numbers = true)]
     pub exposure: Option<f32>,
-    /// Tone map: `pbr-neutral`, `aces` or `clamp`.
+    /// Tone map: `pbr-neutral`, `aces` or `clamp`. Default: pbr-neutral.
     #[arg(long, value_name = "NAME", value_parser = parse_tonemap)]
     pub tonemap: Option<ToneMapper>,
-    /// Time in seconds for the built-in animated scene.
+    /// Time in seconds for the built-in animated scene. Default: 0.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub time: Option<f32>,
 }
@@ -243,6 +248,45 @@ impl SceneArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every scene flag that takes a value states its default in `--help` (the flags
+    /// without one are files or have no default: a scene file, a mesh); a switch says which
+    /// of its pair is the default.
+    #[test]
+    fn every_value_flag_states_its_default() {
+        use clap::CommandFactory;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            scene: SceneArgs,
+        }
+        let cmd = Cli::command();
+        let exempt = [
+            "scene",
+            "mesh",
+            "sanitize",
+            "no_visibility",
+            "no_contact_shadows",
+        ];
+        let mut checked = 0;
+        for arg in cmd.get_arguments() {
+            let id = arg.get_id().as_str();
+            if exempt.contains(&id) || id.starts_with("no_") {
+                continue;
+            }
+            let help = arg
+                .get_long_help()
+                .or(arg.get_help())
+                .map(|h| h.to_string())
+                .unwrap_or_default();
+            assert!(
+                help.contains("Default: ") || help.contains("(the default)"),
+                "--{id}: help does not state the default: {help}"
+            );
+            checked += 1;
+        }
+        assert!(checked > 20, "{checked} flags checked");
+    }
     use clap::Parser;
 
     #[derive(Parser, Debug)]
