@@ -225,6 +225,16 @@ fn all_black_map() {
     );
 }
 
+/// A figure width beyond the limit is refused by name before anything is allocated (it
+/// used to abort the process trying to allocate the image).
+#[test]
+fn huge_png_width() {
+    expect_failure(
+        &["--face", "8", "--lights", "6", "--png-width", "1000000000"],
+        &["--png-width", "16384"],
+    );
+}
+
 #[test]
 fn zero_lights() {
     expect_failure(&["--face", "8", "--lights", "0"], &["--lights"]);

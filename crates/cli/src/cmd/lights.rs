@@ -24,15 +24,23 @@ pub struct LightsArgs {
     /// Write the environment with region boundaries and light positions as a PNG.
     #[arg(long, value_name = "OUT")]
     pub png: Option<PathBuf>,
-    /// Width of the PNG in pixels (its height is half of it).
+    /// Width of the PNG in pixels (its height is half of it), 2 to 16384.
     #[arg(long, default_value_t = 1024, value_name = "W")]
     pub png_width: usize,
 }
 
+/// The widest `--png-width`: a 16384 × 8192 figure (512 MiB of RGB8 at most) is checked
+/// before anything is allocated.
+pub const MAX_PNG_WIDTH: usize = 16384;
+
 /// `--split` values.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SplitArg {
+    /// Always split the region with the most importance (any N).
     Global,
+    /// Global, with a region's solid angle counted in its claim to be split.
+    Bounded,
+    /// The paper's per-face median cut (N = 6·2^k).
     Paper,
 }
 
@@ -40,6 +48,7 @@ impl From<SplitArg> for SplitMode {
     fn from(s: SplitArg) -> Self {
         match s {
             SplitArg::Global => SplitMode::Global,
+            SplitArg::Bounded => SplitMode::Bounded,
             SplitArg::Paper => SplitMode::Paper,
         }
     }
@@ -52,8 +61,11 @@ pub fn run(args: &LightsArgs) -> anyhow::Result<()> {
     if let Some(p) = &args.png {
         check_output_dir(p, "--png")?;
     }
-    if args.png_width < 2 {
-        anyhow::bail!("--png-width {} is too small (at least 2)", args.png_width);
+    if !(2..=MAX_PNG_WIDTH).contains(&args.png_width) {
+        anyhow::bail!(
+            "--png-width {}: the figure's width must be between 2 and {MAX_PNG_WIDTH} pixels",
+            args.png_width
+        );
     }
     let cube = args.env.load()?;
     let t0 = Instant::now();
