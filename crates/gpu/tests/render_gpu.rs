@@ -26,34 +26,6 @@ fn render(ctx: &GpuContext, scene: &Scene, lighting: &Lighting, options: Rendere
         .expect("frame")
 }
 
-/// Which mesh pixel (i, j) shows (by the CPU ray cast through its centre), or `None` for the
-/// background.
-fn coverage(scene: &Scene) -> Vec<Option<usize>> {
-    let cam = scene.camera;
-    let mut out = Vec::new();
-    for j in 0..cam.height {
-        for i in 0..cam.width {
-            let (o, d) = pixel_ray(&cam, i, j);
-            out.push(cast(scene, o, d).map(|h| h.mesh));
-        }
-    }
-    out
-}
-
-/// Pixels whose 3×3 neighbourhood all shows the same thing: away from silhouettes and mesh
-/// boundaries, where the rasteriser and the ray cast may disagree about coverage.
-fn interior(cover: &[Option<usize>], w: usize, h: usize) -> Vec<bool> {
-    let mut out = vec![false; w * h];
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let c = cover[y * w + x];
-            out[y * w + x] =
-                (0..3).all(|dy| (0..3).all(|dx| cover[(y + dy - 1) * w + x + dx - 1] == c));
-        }
-    }
-    out
-}
-
 // ---------------------------------------------------------------------------------------
 // White furnace
 

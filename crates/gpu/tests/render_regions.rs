@@ -126,17 +126,12 @@ fn unshadowed_regions_match_the_cpu_twin() {
             / (w * h) as f32;
         let mut expected = RgbImage::filled(w, h, Rgb::ZERO);
         let (mut checked, mut failures) = (0, Vec::new());
+        let cover = coverage(&s);
+        let inside = interior(&cover, w, h);
         for j in 1..h - 1 {
             for i in 1..w - 1 {
-                // Interior pixels only: all 3×3 neighbours show the same mesh.
-                let hit_of = |i: usize, j: usize| {
-                    let (o, d) = pixel_ray(&cam, i as u32, j as u32);
-                    cast(&s, o, d).map(|h| h.mesh)
-                };
-                let c = hit_of(i, j);
-                if c.is_none()
-                    || !(0..3).all(|dy| (0..3).all(|dx| hit_of(i + dx - 1, j + dy - 1) == c))
-                {
+                // Interior mesh pixels only: all 3×3 neighbours show the same mesh.
+                if cover[j * w + i].is_none() || !inside[j * w + i] {
                     continue;
                 }
                 let (o, d) = pixel_ray(&cam, i as u32, j as u32);

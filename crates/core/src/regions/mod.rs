@@ -53,20 +53,13 @@ pub struct RegionLight {
 pub fn rect_corners(face: Face, rect: [usize; 4], size: usize) -> [DVec3; 4] {
     let [x0, y0, x1, y1] = rect;
     let c = |i: usize| 2.0 * i as f64 / size as f64 - 1.0;
-    [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-        .map(|(x, y)| f64_direction(face, c(x), c(y)).normalize())
-}
-
-/// [`Face::direction`] in `f64`.
-fn f64_direction(face: Face, a: f64, b: f64) -> DVec3 {
-    match face {
-        Face::PosX => DVec3::new(1.0, -b, -a),
-        Face::NegX => DVec3::new(-1.0, -b, a),
-        Face::PosY => DVec3::new(a, 1.0, b),
-        Face::NegY => DVec3::new(a, -1.0, -b),
-        Face::PosZ => DVec3::new(a, -b, 1.0),
-        Face::NegZ => DVec3::new(-a, -b, -1.0),
-    }
+    // Face coordinates 2i/R − 1 are exact in f32 (R a power of two), and Face::direction is
+    // a signed permutation, so only the normalisation needs f64.
+    [(x0, y0), (x1, y0), (x1, y1), (x0, y1)].map(|(x, y)| {
+        face.direction(c(x) as f32, c(y) as f32)
+            .as_dvec3()
+            .normalize()
+    })
 }
 
 /// The [`RegionLight`] of every light of `lights`, in light order, from the cube they were

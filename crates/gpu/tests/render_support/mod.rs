@@ -11,6 +11,7 @@ use pemlight_core::pem::FilterKind;
 use pemlight_core::scene::settings::{ShadowMode, ShadowSettings};
 use pemlight_core::scene::{Camera, EnvSource, EnvSpec, Material, Mesh, Scene};
 use pemlight_core::{CubeMap, Face, Rgb};
+use pemlight_gpu::render::cpu_twin::{cast, pixel_ray};
 use pemlight_gpu::render::{Lighting, RendererOptions};
 use pemlight_gpu::{GpuContext, PemFormat};
 use std::path::PathBuf;
@@ -160,4 +161,32 @@ pub fn mean_abs_difference(a: &RgbImage, b: &RgbImage) -> f32 {
         .map(|(x, y)| (*x - *y).abs().max_element())
         .sum::<f32>()
         / a.data.len() as f32
+}
+
+/// Which mesh pixel (i, j) shows (by the CPU ray cast through its centre), or `None` for the
+/// background.
+pub fn coverage(scene: &Scene) -> Vec<Option<usize>> {
+    let cam = scene.camera;
+    let mut out = Vec::new();
+    for j in 0..cam.height {
+        for i in 0..cam.width {
+            let (o, d) = pixel_ray(&cam, i, j);
+            out.push(cast(scene, o, d).map(|h| h.mesh));
+        }
+    }
+    out
+}
+
+/// Pixels whose 3×3 neighbourhood all shows the same thing: away from silhouettes and mesh
+/// boundaries, where the rasteriser and the ray cast may disagree about coverage.
+pub fn interior(cover: &[Option<usize>], w: usize, h: usize) -> Vec<bool> {
+    let mut out = vec![false; w * h];
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let c = cover[y * w + x];
+            out[y * w + x] =
+                (0..3).all(|dy| (0..3).all(|dx| cover[(y + dy - 1) * w + x + dx - 1] == c));
+        }
+    }
+    out
 }
