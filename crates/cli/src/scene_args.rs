@@ -14,7 +14,9 @@ use pemlight_core::median_cut::SplitMode;
 use pemlight_core::pem::FilterKind;
 use pemlight_core::scene::file::{parse_rgb_or_scalar, parse_size, CameraOverride};
 use pemlight_core::scene::settings::{parse_name, RenderMode, ShadowFormat, ShadowMode};
-use pemlight_core::scene::{resolve_scene, EnvSource, Overrides, RenderSettings, Scene};
+use pemlight_core::scene::{
+    resolve_scene, EnvSource, Overrides, RenderSettings, Scene, ShadowRole,
+};
 use pemlight_core::tonemap::ToneMapper;
 use std::path::PathBuf;
 
@@ -98,8 +100,9 @@ pub struct SceneArgs {
     #[arg(long, value_name = "N")]
     pub lights: Option<usize>,
     /// Median-cut scheme: `global` (any N), `bounded` (global, with large regions split
-    /// too) or `paper` (N = 6·2^k, per face). Default: global.
-    #[arg(long, value_name = "global|bounded|paper", value_parser = parse_split)]
+    /// too), `horizon` (global, no region crossing the horizon; N ≥ 10) or `paper`
+    /// (N = 6·2^k, per face). Default: global.
+    #[arg(long, value_name = "global|bounded|horizon|paper", value_parser = parse_split)]
     pub split: Option<SplitMode>,
     /// PEM filter: none, gauss, gauss:SIGMA, box, cos, sqrtcos, fitted. Default: sqrtcos.
     #[arg(long, value_name = "NAME", value_parser = parse_filter)]
@@ -120,6 +123,15 @@ pub struct SceneArgs {
     /// No ground plane.
     #[arg(long, overrides_with = "ground")]
     pub no_ground: bool,
+    /// Shadow role of every mesh but the ground: `both` (casts and receives), `caster`
+    /// (casts, is lit as if unshadowed) or `receiver` (receives, casts none). Default: both,
+    /// or the scene file's `shadows` key.
+    #[arg(long, value_name = "both|caster|receiver")]
+    pub shadow_role: Option<ShadowRole>,
+    /// Shadow role of the ground (as `--shadow-role`). Default: both (a flat ground casts
+    /// only onto what lies below it, so it costs the shadow maps nothing).
+    #[arg(long, value_name = "both|caster|receiver")]
+    pub ground_shadow_role: Option<ShadowRole>,
     /// Lighting and visibility: `regions` (the default: exact per-region lighting, see the
     /// README), `paper` (the paper's PEM pipeline; also `pem`), `none` (unshadowed PEMs),
     /// `ao` (PEMs times ambient occlusion), `lights` (N directional lights). Default: regions.
@@ -203,6 +215,8 @@ impl SceneArgs {
             camera: self.camera,
             fov_y_deg: self.fov,
             ground: pair(self.ground, self.no_ground),
+            shadow_role: self.shadow_role,
+            ground_shadow_role: self.ground_shadow_role,
             shadows: self.shadows,
             visibility: self.no_visibility.then_some(false),
             shadow_map_size: self.shadow_map,

@@ -19,6 +19,7 @@ pub mod model;
 pub mod pem;
 pub mod regions;
 pub mod scene;
+pub mod shadow_fit;
 pub mod test_data;
 pub mod tonemap;
 

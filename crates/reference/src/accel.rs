@@ -138,11 +138,23 @@ impl Accel {
     /// mesh as the renderer does (indices in range, finite positions, one normal per
     /// vertex, a valid material); an error names the mesh.
     pub fn new(scene: &Scene) -> Result<Accel, ReferenceError> {
+        Accel::of_meshes(scene, |_| true)
+    }
+
+    /// The BVH over the triangles of the meshes for which `keep` holds (hits keep their
+    /// scene mesh indices): the shadow casters, when some mesh casts no shadow.
+    pub fn of_meshes(
+        scene: &Scene,
+        keep: impl Fn(&pemlight_core::scene::Mesh) -> bool,
+    ) -> Result<Accel, ReferenceError> {
         for mesh in &scene.meshes {
             validate_mesh(mesh)?;
         }
         let mut prepared = Vec::with_capacity(scene.triangle_count());
         for (mi, mesh) in scene.meshes.iter().enumerate() {
+            if !keep(mesh) {
+                continue;
+            }
             for (ti, idx) in mesh.indices.iter().enumerate() {
                 let [p0, p1, p2] = idx.map(|i| mesh.positions[i as usize]);
                 prepared.push(PreparedTriangle {

@@ -13,7 +13,7 @@
 //! `PEMLIGHT_DATA` (default `../shared/data`). Every mesh but the ground gets the material
 //! `kd = --kd`, `ks = --ks` and the glossiness g of the row (`--gloss`); the ground stays the
 //! default matte grey. Methods (`--methods`): `regionsN` (the default method, N regions;
-//! suffixes `-nocontact`, `-bounded`, `-global` switch its parts for ablations), `paperN`
+//! suffixes `-nocontact`, `-bounded`, `-global`, `-horizon` switch its parts for ablations), `paperN`
 //! (the paper, N regions and PEMs with their variance shadow maps; `pemN` is accepted), and
 //! the baselines `none` (unshadowed PEMs), `ao` (ambient
 //! occlusion) and `lights` (the N region lights as directional lights with shadow maps), all
@@ -268,7 +268,7 @@ pub struct EvalArgs {
 pub struct RegionsVariant {
     /// Contact-hardening penumbrae (`-nocontact` turns them off).
     pub contact: bool,
-    /// The median-cut split (`-global`, `-bounded`; the renderer's default without a
+    /// The median-cut split (`-global`, `-bounded`, `-horizon`; the renderer's default without a
     /// suffix).
     pub split: SplitMode,
 }
@@ -322,7 +322,7 @@ impl Method {
             if let Some(base) = s.strip_suffix("-nocontact") {
                 (s, variant.contact) = (base, false);
             }
-            for split in [SplitMode::Global, SplitMode::Bounded] {
+            for split in [SplitMode::Global, SplitMode::Bounded, SplitMode::Horizon] {
                 if let Some(base) = s.strip_suffix(&format!("-{}", split.name())) {
                     (s, variant.split) = (base, split);
                 }
@@ -345,7 +345,7 @@ impl Method {
             Some(n) => Ok(Method::Pem(n)),
             None => Err(format!(
                 "--methods {full}: unknown method; expected regionsN (with optional suffixes \
-                 -global or -bounded and -nocontact) or paperN (N ≥ 1, such as regions64; pemN \
+                 -global, -bounded or -horizon and -nocontact) or paperN (N ≥ 1, such as regions64; pemN \
                  is paperN), none, ao or lights"
             )),
         }
@@ -964,6 +964,7 @@ fn load_eval_scene(choice: &SceneChoice, size: (u32, u32)) -> anyhow::Result<Eva
                         ..TransformDesc::default()
                     },
                     material: MaterialDesc::default(),
+                    shadows: None,
                 }],
                 ground: Some(GroundDesc {
                     enabled: Some(false),

@@ -24,9 +24,12 @@
 //!   [`super::Material::default`].
 //!   **No `[[mesh]]` at all** (and no `--mesh`) means the built-in animated knot of
 //!   [`super::procedural`], which `pemlight render` without arguments shows.
+//! - `[[mesh]]` also takes `shadows`: `"both"` (the default), `"caster"` (casts shadows, is
+//!   lit as if unshadowed) or `"receiver"` (receives shadows, casts none).
 //! - `[ground]`: `enabled` (true); `height` (`"auto"`: right under the meshes' bounds, or
 //!   metres); `size` (> 0, side = size × the diagonal of the meshes' bounds; 2); `material`
-//!   (matte grey 0.5). The ground is **on by default** — also without a `[ground]` table —
+//!   (matte grey 0.5); `shadows` (`"both"`: being flat, it casts only onto what lies below
+//!   it, so it costs the shadow maps nothing; see [`crate::shadow_fit`]). The ground is **on by default** — also without a `[ground]` table —
 //!   so that shadows have somewhere to fall; `enabled = false` or `--no-ground` removes it.
 //! - `[camera]`: `origin`, `target` (`"auto"` or `[x, y, z]`; auto frames the bounding
 //!   sphere of the meshes — the ground excluded — from [`super::camera`]'s default
@@ -56,7 +59,7 @@ use super::procedural::{
     KNOT_BOUND_RADIUS, KNOT_CENTRE,
 };
 use super::settings::{RenderMode, RenderSettings, ShadowFormat, ShadowMode};
-use super::{Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, Scene, SceneError};
+use super::{Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, Scene, SceneError, ShadowRole};
 use crate::median_cut::SplitMode;
 use crate::pem::FilterKind;
 use crate::tonemap::ToneMapper;
@@ -216,6 +219,9 @@ pub struct MeshDesc {
     /// Material keys replacing the file's.
     #[serde(default)]
     pub material: MaterialDesc,
+    /// Casts and receives shadows (`"both"`, the default), only casts (`"caster"`) or only
+    /// receives (`"receiver"`).
+    pub shadows: Option<ShadowRole>,
 }
 
 /// A mesh's `transform`: `world_from_object = T · R · S`.
@@ -257,6 +263,9 @@ pub struct GroundDesc {
     /// Its material.
     #[serde(default)]
     pub material: MaterialDesc,
+    /// Its shadow role (`"both"` by default: as a flat mesh it casts only onto what lies
+    /// below it, see [`crate::shadow_fit`]).
+    pub shadows: Option<ShadowRole>,
 }
 
 /// `[camera]`.
@@ -434,6 +443,10 @@ pub struct Overrides {
     pub fov_y_deg: Option<f32>,
     /// `--ground` / `--no-ground`.
     pub ground: Option<bool>,
+    /// `--shadow-role`: the shadow role of every mesh except the ground.
+    pub shadow_role: Option<ShadowRole>,
+    /// `--ground-shadow-role`.
+    pub ground_shadow_role: Option<ShadowRole>,
     /// `--shadows`.
     pub shadows: Option<ShadowMode>,
     /// `--no-visibility` (`Some(false)`).
@@ -855,6 +868,7 @@ pub fn build_scene(
                 path: p.clone(),
                 transform: TransformDesc::default(),
                 material: MaterialDesc::default(),
+                shadows: None,
             },
             p.clone(),
             "--mesh".to_string(),
@@ -876,6 +890,7 @@ pub fn build_scene(
             format!("must be finite, found {t}")
         })?;
         let mut knot = default_knot(t);
+        knot.shadows = o.shadow_role.unwrap_or_default();
         apply_material(
             &mut knot.material,
             &MaterialDesc::default(),
@@ -902,6 +917,7 @@ pub fn build_scene(
                 if kd_set {
                     m.kd_texture = None;
                 }
+                m.shadows = o.shadow_role.or(entry.shadows).unwrap_or_default();
             }
             meshes.extend(loaded);
             sources.push(report);
@@ -940,11 +956,13 @@ pub fn build_scene(
             &n,
             "ground.material",
         )?;
-        if builtin && desc.ground.is_none() {
-            meshes.push(default_ground());
+        let mut ground = if builtin && desc.ground.is_none() {
+            default_ground()
         } else {
-            meshes.push(ground_plane(bounds, height, size, material));
-        }
+            ground_plane(bounds, height, size, material)
+        };
+        ground.shadows = o.ground_shadow_role.or(gd.shadows).unwrap_or_default();
+        meshes.push(ground);
     }
 
     let camera = resolve_camera(&desc.camera, o, &n, sphere)?;

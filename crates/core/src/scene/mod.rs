@@ -80,6 +80,57 @@ pub struct Mesh {
     pub material: Material,
     /// Optional base-colour texture (linear RGB), multiplied onto `material.kd` at `uvs`.
     pub kd_texture: Option<std::sync::Arc<crate::image_io::RgbImage>>,
+    /// Whether it casts shadows, receives them, or both (the default).
+    pub shadows: ShadowRole,
+}
+
+/// Whether a mesh casts shadows, receives them, or both (scene key `shadows`, flags
+/// `--shadow-role` and `--ground-shadow-role`; [`crate::shadow_fit`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShadowRole {
+    /// Casts and receives.
+    #[default]
+    Both,
+    /// Casts shadows but is lit as if nothing stood in its way.
+    Caster,
+    /// Receives shadows but casts none (it is left out of the shadow maps).
+    Receiver,
+}
+
+impl ShadowRole {
+    /// Every role, in the order `--help` lists them.
+    pub const ALL: [ShadowRole; 3] = [ShadowRole::Both, ShadowRole::Caster, ShadowRole::Receiver];
+
+    /// Whether a mesh of this role is drawn into the shadow maps.
+    pub fn casts(self) -> bool {
+        self != ShadowRole::Receiver
+    }
+
+    /// Whether a mesh of this role is shaded with the shadow maps' visibility.
+    pub fn receives(self) -> bool {
+        self != ShadowRole::Caster
+    }
+
+    /// The name scene files and flags use.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadowRole::Both => "both",
+            ShadowRole::Caster => "caster",
+            ShadowRole::Receiver => "receiver",
+        }
+    }
+}
+
+impl std::str::FromStr for ShadowRole {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        ShadowRole::ALL
+            .into_iter()
+            .find(|r| r.name() == s)
+            .ok_or_else(|| format!("expected both, caster or receiver, found '{s}'"))
+    }
 }
 
 /// Bilinear sample of a linear texture at `uv` with repeat wrapping; texel centres at
@@ -158,6 +209,7 @@ impl Mesh {
             uvs: Vec::new(),
             material,
             kd_texture: None,
+            shadows: ShadowRole::Both,
         }
     }
 

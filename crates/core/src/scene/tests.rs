@@ -962,6 +962,11 @@ fn documented_example_parses_and_builds() {
     assert_eq!(s.meshes.len(), 3, "two meshes and the ground");
     assert_eq!(s.meshes[0].material.kd, Vec3::new(0.7, 0.2, 0.1));
     assert_eq!(s.meshes[0].material.ks, Vec3::splat(0.3));
+    assert_eq!(
+        s.meshes.iter().map(|m| m.shadows).collect::<Vec<_>>(),
+        [ShadowRole::Both, ShadowRole::Caster, ShadowRole::Both],
+        "roles as the example sets them"
+    );
     // The teapot entry is the unit cube scaled by 0.1 and turned 30° about +Y.
     let e = s.meshes[0].bounds().extent();
     assert!(e.y > 0.1 - EPS && e.y < 0.1 + EPS, "{e}");

@@ -183,6 +183,8 @@ pub struct Renderer<'a> {
     scene: &'a Scene,
     env: &'a CubeMap,
     accel: Accel,
+    /// The shadow casters alone, when some mesh is receiver-only (else `accel` serves).
+    casters: Option<Accel>,
     sampler: EnvSampler,
     setup_seconds: f64,
 }
@@ -304,6 +306,8 @@ struct Surface {
     kd: Vec3,
     ks: Vec3,
     gloss: f32,
+    /// Whether shadows fall on it (false for a caster-only mesh).
+    receives: bool,
 }
 
 impl<'a> Renderer<'a> {
@@ -329,10 +333,17 @@ impl<'a> Renderer<'a> {
         let start = Instant::now();
         let sampler = EnvSampler::new(env)?;
         let accel = Accel::new(scene)?;
+        // Shadow rays see only the casters (a receiver-only mesh casts no shadow).
+        let casters = if scene.meshes.iter().all(|m| m.shadows.casts()) {
+            None
+        } else {
+            Some(Accel::of_meshes(scene, |m| m.shadows.casts())?)
+        };
         Ok(Renderer {
             scene,
             env,
             accel,
+            casters,
             sampler,
             setup_seconds: start.elapsed().as_secs_f64(),
         })
@@ -433,7 +444,10 @@ impl<'a> Renderer<'a> {
     /// distant environment, started off the surface).
     #[inline]
     fn visible(&self, s: &Surface, w: Vec3, settings: &ReferenceSettings) -> bool {
-        !settings.visibility || !self.accel.occluded(offset_origin(s.p, s.ng, w), w, 0.0)
+        let casters = self.casters.as_ref().unwrap_or(&self.accel);
+        !settings.visibility
+            || !s.receives
+            || !casters.occluded(offset_origin(s.p, s.ng, w), w, 0.0)
     }
 
     /// The shading frame at a primary hit seen along `d`.
@@ -462,6 +476,7 @@ impl<'a> Renderer<'a> {
             kd: mesh.kd_at(hit.tri, b1, b2),
             ks: mesh.material.ks,
             gloss: mesh.material.gloss,
+            receives: mesh.shadows.receives(),
         }
     }
 

@@ -5,6 +5,7 @@ use super::*;
 use crate::test_scenes::{camera, floor, material, scene, sphere};
 use pemlight_core::cube::Face;
 use pemlight_core::scene::Camera;
+use pemlight_core::scene::ShadowRole;
 
 /// Standard errors of the mean allowed between a Monte Carlo mean over many pixels and its
 /// known answer. Such a mean is Gaussian to good accuracy (hundreds of independent pixels);
@@ -507,6 +508,32 @@ fn occluder_casts_a_black_shadow() {
     assert!(all.len() > shadowed, "{} ground pixels", all.len());
     check(&open, &all, true, "unshadowed ground");
     assert_eq!(open.stats.shadow_rays, 0);
+
+    // Shadow roles: a receiver-only occluder casts nothing, and a caster-only ground
+    // receives nothing; either way the ground is the unshadowed value everywhere.
+    for (occluder_role, ground_role) in [
+        (ShadowRole::Receiver, ShadowRole::Both),
+        (ShadowRole::Both, ShadowRole::Caster),
+    ] {
+        let mut s = s.clone();
+        s.meshes[0].shadows = occluder_role;
+        s.meshes[1].shadows = ground_role;
+        let out = render(&s, &env, &settings(64, Strategy::Mis)).unwrap();
+        let all: Vec<Expect> = hit_pixels(&out)
+            .filter(|&k| out.aovs.position.data[k].y < 0.5)
+            .map(|k| Expect {
+                pixel: k,
+                lo: e,
+                hi: e,
+            })
+            .collect();
+        check(
+            &out,
+            &all,
+            true,
+            &format!("ground with roles {occluder_role:?}, {ground_role:?}"),
+        );
+    }
 }
 
 /// The same seed gives a bit-identical image (and AOVs) on any number of threads; another
