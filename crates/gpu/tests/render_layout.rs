@@ -77,7 +77,7 @@ fn shade_structs_match_their_rust_twins() {
             has_texture,
             glossy_kind,
             glossy_scale,
-            _pad0,
+            receives_shadows,
             _pad1,
             _pad2,
             horizon

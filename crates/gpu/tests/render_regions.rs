@@ -9,7 +9,7 @@ use glam::Vec3;
 use pemlight_core::image_io::RgbImage;
 use pemlight_core::model::{horizon_fraction, Lobe};
 use pemlight_core::scene::settings::ShadowMode;
-use pemlight_core::scene::Scene;
+use pemlight_core::scene::{Scene, ShadowRole};
 use pemlight_core::{CubeMap, Face, Rgb};
 use pemlight_gpu::render::cpu_twin::{
     cast, pixel_ray, read_pyramids, shade_regions_unshadowed, shading_frame, surface_at,
@@ -243,4 +243,32 @@ fn occluded_region_is_removed_and_visibility_can_be_switched_off() {
         }
     }
     assert!(under > 20 && beside > 200, "{under} under, {beside} beside");
+
+    // Shadow roles: a receiver-only slab casts nothing and a caster-only ground receives
+    // nothing, so either way the ground under the slab is lit as if unshadowed.
+    for (ground_role, slab_role) in [
+        (ShadowRole::Both, ShadowRole::Receiver),
+        (ShadowRole::Caster, ShadowRole::Both),
+    ] {
+        let mut s = s.clone();
+        s.meshes[0].shadows = ground_role;
+        s.meshes[1].shadows = slab_role;
+        let mut hard = options(ShadowMode::Regions);
+        hard.shadows.blur = false;
+        let img = render(&ctx, &s, &lighting, hard).image;
+        for j in 0..cam.height {
+            for i in 0..cam.width {
+                let (o, d) = pixel_ray(&cam, i, j);
+                let Some(hit) = cast(&s, o, d) else { continue };
+                let p = o + d * hit.t;
+                if hit.mesh == 0 && p.x.abs() < 0.3 && p.z.abs() < 0.3 {
+                    let v = img.get(i as usize, j as usize).x;
+                    assert!(
+                        (v - lit).abs() < 0.02 * lit,
+                        "roles {ground_role:?}/{slab_role:?}, under the slab ({i}, {j}): {v} vs {lit}"
+                    );
+                }
+            }
+        }
+    }
 }

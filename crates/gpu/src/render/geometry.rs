@@ -9,7 +9,8 @@
 use super::error::RenderError;
 use crate::context::GpuContext;
 use glam::Vec3;
-use pemlight_core::scene::{Aabb, Mesh};
+use pemlight_core::scene::{Aabb, Mesh, ShadowRole};
+use pemlight_core::shadow_fit::{flat_plane, FitMesh, Plane};
 
 /// Bytes of one position or normal (three `f32`).
 pub(crate) const VEC3_BYTES: u64 = 12;
@@ -75,9 +76,22 @@ pub(crate) struct GpuMesh {
     pub bounds: Aabb,
     /// Base-colour texture.
     pub kd: KdTexture,
+    /// Whether it casts shadows, receives them, or both.
+    pub shadows: ShadowRole,
+    /// Its plane while all its vertices lie in one (the shadow fit's flat casters).
+    pub plane: Option<Plane>,
 }
 
 impl GpuMesh {
+    /// What the shadow fit needs of it.
+    pub fn fit_mesh(&self) -> FitMesh {
+        FitMesh {
+            bounds: self.bounds,
+            role: self.shadows,
+            plane: self.plane,
+        }
+    }
+
     /// Bytes of the mesh's buffers and texture on the device.
     pub fn bytes(&self) -> u64 {
         self.positions.size()
@@ -309,6 +323,8 @@ impl GpuMesh {
             indices,
             bounds: mesh.bounds(),
             kd,
+            shadows: mesh.shadows,
+            plane: flat_plane(&mesh.positions),
         })
     }
 
@@ -345,6 +361,7 @@ impl GpuMesh {
             b.grow(p);
         }
         self.bounds = b;
+        self.plane = flat_plane(positions);
         Ok(())
     }
 }

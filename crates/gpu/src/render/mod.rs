@@ -4,8 +4,9 @@
 //! Once per environment, [`Lighting::new`] cuts the environment into N regions (median cut),
 //! builds their partial environment maps (PEMs) on the GPU and calibrates λ(g). Once per
 //! frame, [`Renderer::render`]
-//! 1. fits an orthographic view to the scene bounds for every light, renders the N depth
-//!    views and blurs their moments into N variance shadow maps ([`shadow`]);
+//! 1. fits an orthographic view for every light to the casters whose shadows the camera can
+//!    see ([`pemlight_core::shadow_fit`]), renders the N depth views and blurs their moments
+//!    into N variance shadow maps ([`shadow`]);
 //! 2. draws a depth pre-pass and shades every visible pixel once with
 //!    `c = kd · Σ_i VIS_i · PEM_i(n, λ(0)) + ks · Σ_i VIS_i · PEM_i(r, λ(g))` in one pass over
 //!    all N PEMs of the cube array ([`shade`]), or in the paper's multi-pass scheme;
@@ -47,6 +48,7 @@ use glam::{Mat4, Vec3};
 use pemlight_core::image_io::RgbImage;
 use pemlight_core::scene::settings::{RenderMode, RenderSettings, ShadowMode, ShadowSettings};
 use pemlight_core::scene::{Aabb, Camera, Scene};
+use pemlight_core::shadow_fit::Hexahedron;
 use pemlight_core::Rgb;
 use shade::{FrameUniforms, GpuLight, MeshUniforms, ShadeInputs, Shading};
 use shadow::ShadowMaps;
@@ -499,7 +501,9 @@ impl Renderer {
                     .iter()
                     .map(|l| (l.direction, l.solid_angle))
                     .collect();
-                s.update(ctx, &dirs, bounds)
+                let fit_meshes: Vec<_> = self.meshes.iter().map(GpuMesh::fit_mesh).collect();
+                let frustum = Hexahedron::from_clip(clip_from_world);
+                s.update(ctx, &dirs, &fit_meshes, Some(&frustum))
                     .into_iter()
                     .map(|(f, shadow)| (f.light_from_world, shadow))
                     .collect()
@@ -800,7 +804,7 @@ fn material_bind_group(
         has_texture: gpu.kd.present as u32,
         glossy_kind: kind,
         glossy_scale: glossy.as_ref().map_or(1.0, |g| g.scale),
-        _pad0: 0,
+        receives_shadows: gpu.shadows.receives() as u32,
         _pad1: 0,
         _pad2: 0,
         horizon: std::array::from_fn(|k| std::array::from_fn(|j| horizon[4 * k + j])),

@@ -93,7 +93,8 @@ pub struct FrameUniforms {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GpuLight {
-    /// World → light clip coordinates (column-major), from [`super::shadow::fit_light`].
+    /// World → light clip coordinates (column-major), from
+    /// [`pemlight_core::shadow_fit::fit_light`].
     pub light_from_world: [[f32; 4]; 4],
     /// Unit direction towards the light.
     pub direction: [f32; 3],
@@ -143,8 +144,9 @@ pub struct MeshUniforms {
     pub glossy_kind: u32,
     /// The factor the mesh's prefiltered glossy cube is stored multiplied by.
     pub glossy_scale: f32,
-    /// Padding to a 16-byte boundary.
-    pub _pad0: u32,
+    /// 1 when the shadow maps' visibility applies to the mesh; 0 for a caster-only mesh,
+    /// which is lit as if nothing stood in its way.
+    pub receives_shadows: u32,
     /// Padding to a 16-byte boundary.
     pub _pad1: u32,
     /// Padding to a 16-byte boundary.

@@ -142,8 +142,9 @@ struct MeshUniforms {
     glossy_kind: u32,
     // The factor glossy_env's texels are stored multiplied by.
     glossy_scale: f32,
+    // 1 when the shadow maps' visibility applies (0: a caster-only mesh, lit unshadowed).
+    receives_shadows: u32,
     // Padding to a 16-byte boundary.
-    _pad0: u32,
     _pad1: u32,
     _pad2: u32,
     // H_s(μ), the lobe's fraction above the horizon, at √μ = k/63, four to a vector.
@@ -291,7 +292,13 @@ fn blocker_depth(m: vec2<f32>, z: f32) -> f32 {
 fn visibility(i: u32, x: vec3<f32>) -> f32 {
     let light = lights[i];
     let p = (light.light_from_world * vec4<f32>(x, 1.0)).xyz;
-    let z = p.z - frame.depth_bias;
+    // Outside the light's window no caster can shadow the point (the fit's promise:
+    // pemlight_core::shadow_fit); beyond the far plane it is tested at the far plane, where
+    // an empty texel lies.
+    if (mesh.receives_shadows == 0u || abs(p.x) > 1.0 || abs(p.y) > 1.0) {
+        return 1.0;
+    }
+    let z = min(p.z, 1.0) - frame.depth_bias;
     let wide = moments_at(i, p, light.shadow_level);
     if (light.contact == 0u) {
         return chebyshev(wide, z);

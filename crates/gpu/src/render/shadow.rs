@@ -4,12 +4,14 @@
 //! # The light's view
 //!
 //! Light `i` looks along `−direction_i` (its direction points from the scene towards the
-//! region of the environment it stands for). [`fit_light`] builds an orthographic
-//! `light_from_world` whose window and depth range are fitted to the eight corners of the
-//! scene's bounding box, projected into the light's view, and padded by [`FIT_PADDING`] of
-//! their extent so that no vertex lands exactly on the border: x, y ∈ [−1, 1], depth
-//! z ∈ [0, 1] (wgpu's range), depth growing away from the light. The fit is recomputed
-//! every frame from the current mesh bounds, so deforming meshes stay inside.
+//! region of the environment it stands for). Its orthographic `light_from_world` is fitted
+//! every frame by [`pemlight_core::shadow_fit::fit_light`] to the casters that can shadow a
+//! receiver the camera sees (a flat ground is no caster for the lights above it), padded by
+//! the blur's reach and snapped to its texel grid so that shadows do not shimmer: x, y ∈
+//! [−1, 1], depth z ∈ [0, 1] (wgpu's range), depth growing away from the light. Each light is
+//! drawn into its own viewport, so geometry outside its window is clipped there; the
+//! shading pass treats points outside the window as lit and clamps depths beyond the far
+//! plane to it (an empty texel lies there too).
 //!
 //! # Soft shadows from area lights
 //!
@@ -22,7 +24,9 @@
 //! Gaussian whose one-dimensional marginal has the same variance, `σ = R/2` (a uniform disc of
 //! radius `R` has variance `R²/4` along any axis), and the moments of the shadow map are
 //! blurred by it. The occluder–receiver distance is not known per texel; we take a typical
-//! one, `d = OCCLUDER_DISTANCE_FRACTION · |diagonal of the scene bounds|` with
+//! one, `d = OCCLUDER_DISTANCE_FRACTION · |diagonal of the occluders' bounds|` (the casters
+//! that are not flat: [`pemlight_core::shadow_fit::occluder_bounds`]; a ground's size says
+//! nothing about how far an object's shadows are cast) with
 //! [`OCCLUDER_DISTANCE_FRACTION`] = 0.1 (self-shadows of an object are cast over a tenth of its
 //! size), so `σ = blur_scale · 0.1 · D · tan α / 2`. α is capped at [`MAX_CAP_ANGLE_DEG`]
 //! (a region of a hemisphere or more would otherwise blur without bound). In texels of the
@@ -91,9 +95,10 @@ use super::error::RenderError;
 use super::geometry::GpuMesh;
 use super::timing::{compute_writes, render_writes, Timestamps};
 use crate::context::GpuContext;
-use glam::{Mat4, Vec2, Vec3};
+use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
 use pemlight_core::scene::Aabb;
+use pemlight_core::shadow_fit::{fit_light, occluder_bounds, FitMesh, Hexahedron, ShadowFit};
 use serde::Serialize;
 use std::num::NonZeroU64;
 
@@ -120,12 +125,13 @@ const BLUR_WG: u32 = 64;
 /// blend with the wide ones (module docs, "Contact hardening"): just enough to smooth the
 /// texel staircase.
 pub const FINE_SIGMA_TEXELS: f32 = 0.75;
-/// Typical occluder–receiver distance as a fraction of the scene-bounds diagonal (module docs).
+/// The window of a light's map reaches this many σ of its widest blur past the casters'
+/// shadows (a Gaussian's tail beyond 3σ holds 0.1 % of its weight).
+pub const BLUR_REACH_SIGMAS: f32 = 3.0;
+/// Typical occluder–receiver distance as a fraction of the occluders' diagonal (module docs).
 pub const OCCLUDER_DISTANCE_FRACTION: f32 = 0.1;
 /// Largest cap half-angle used for the penumbra, in degrees (module docs).
 pub const MAX_CAP_ANGLE_DEG: f64 = 75.0;
-/// Relative padding of the fitted light window and depth range (module docs).
-pub const FIT_PADDING: f32 = 1e-3;
 /// Depth format of the shadow depth pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Bytes the blur's two scratch buffers may take together (they are sized for one batch).
@@ -213,8 +219,8 @@ impl std::str::FromStr for ShadowStrategy {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ShadowView {
-    /// Clip coordinates of the light's tile in its depth page, from world coordinates
-    /// (column-major): the tile map composed with `light_from_world`.
+    /// The light's clip coordinates from world coordinates (column-major): its
+    /// `light_from_world`; the draw's viewport places it in its tile.
     pub clip_from_world: [[f32; 4]; 4],
 }
 
@@ -302,62 +308,6 @@ pub struct BlurLight {
     pub _pad: u32,
 }
 
-/// A light's fitted orthographic view.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LightFit {
-    /// World → light clip coordinates: x, y ∈ [−1, 1] over the window, depth in [0, 1].
-    pub light_from_world: Mat4,
-    /// World-space width and height of the window.
-    pub extent: Vec2,
-    /// World-space depth range.
-    pub depth_range: f32,
-}
-
-/// Fits the orthographic view of a light shining from `direction` (towards the light) to
-/// `bounds` (module docs). A degenerate extent (a flat scene seen edge-on) is widened to
-/// [`FIT_PADDING`] of the bounds' diagonal so the matrix stays invertible.
-pub fn fit_light(direction: Vec3, bounds: Aabb) -> LightFit {
-    let l = direction.normalize();
-    let up = if l.y.abs() < 0.99 { Vec3::Y } else { Vec3::X };
-    let centre = bounds.centre();
-    let view_from_world = Mat4::look_at_rh(centre + l, centre, up);
-    let mut lo = Vec3::splat(f32::INFINITY);
-    let mut hi = Vec3::splat(f32::NEG_INFINITY);
-    for i in 0..8 {
-        let corner = Vec3::new(
-            if i & 1 == 0 {
-                bounds.min.x
-            } else {
-                bounds.max.x
-            },
-            if i & 2 == 0 {
-                bounds.min.y
-            } else {
-                bounds.max.y
-            },
-            if i & 4 == 0 {
-                bounds.min.z
-            } else {
-                bounds.max.z
-            },
-        );
-        let p = view_from_world.transform_point3(corner);
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    let floor = FIT_PADDING * bounds.extent().length().max(f32::MIN_POSITIVE);
-    let pad = (hi - lo).max(Vec3::splat(floor)) * FIT_PADDING;
-    lo -= pad;
-    hi += pad;
-    // View space looks along −z: the nearest point has the largest z.
-    let clip_from_view = Mat4::orthographic_rh(lo.x, hi.x, lo.y, hi.y, -hi.z, -lo.z);
-    LightFit {
-        light_from_world: clip_from_view * view_from_world,
-        extent: Vec2::new(hi.x - lo.x, hi.y - lo.y),
-        depth_range: hi.z - lo.z,
-    }
-}
-
 /// Angular radius α of the spherical cap of solid angle `solid_angle` (steradians):
 /// `acos(1 − Ω/2π)`, clamped to [0, π].
 pub fn cap_half_angle(solid_angle: f64) -> f64 {
@@ -367,7 +317,7 @@ pub fn cap_half_angle(solid_angle: f64) -> f64 {
 }
 
 /// World-space standard deviation of the penumbra blur of a region of `solid_angle`
-/// steradians in a scene of `bounds` (module docs):
+/// steradians cast by occluders of `bounds` (module docs):
 /// `σ = blur_scale · OCCLUDER_DISTANCE_FRACTION · |diagonal| · tan(min(α, 75°)) / 2`.
 pub fn penumbra_sigma(solid_angle: f64, bounds: Aabb, blur_scale: f32) -> f32 {
     let alpha = cap_half_angle(solid_angle).min(MAX_CAP_ANGLE_DEG.to_radians());
@@ -426,23 +376,6 @@ impl DepthLayout {
                 (t / self.tiles_per_row) * map_size,
             ],
         )
-    }
-
-    /// The map from light `i`'s clip coordinates to its tile's clip coordinates in its page:
-    /// `x' = x/T − 1 + (2·tx + 1)/T`, `y' = y/T + 1 − (2·ty + 1)/T` (rows from the top).
-    pub fn tile_from_light(&self, i: u32) -> Mat4 {
-        let t = self.tiles_per_row;
-        if t == 1 {
-            return Mat4::IDENTITY;
-        }
-        let k = i % self.lights_per_page();
-        let (tx, ty) = ((k % t) as f32, (k / t) as f32);
-        let tf = t as f32;
-        Mat4::from_translation(Vec3::new(
-            -1.0 + (2.0 * tx + 1.0) / tf,
-            1.0 - (2.0 * ty + 1.0) / tf,
-            0.0,
-        )) * Mat4::from_scale(Vec3::new(1.0 / tf, 1.0 / tf, 1.0))
     }
 }
 
@@ -672,6 +605,8 @@ pub struct ShadowMaps {
     /// This frame's level and row and column kernels per light, set by
     /// [`ShadowMaps::update`].
     kernels: Vec<(u32, Vec<f32>, Vec<f32>)>,
+    /// Per light, per mesh: whether this frame draws the mesh into the light's map.
+    draw: Vec<Vec<bool>>,
     depth_texture: wgpu::Texture,
     depth_pipeline: wgpu::RenderPipeline,
     depth_bind_group: wgpu::BindGroup,
@@ -992,6 +927,7 @@ impl ShadowMaps {
             out_buffer,
             batches: Vec::new(),
             kernels: Vec::new(),
+            draw: Vec::new(),
             depth_texture,
             depth_pipeline,
             depth_bind_group,
@@ -1034,16 +970,20 @@ impl ShadowMaps {
             + self.batch_buffer.size()
     }
 
-    /// Fits every light to `bounds`, chooses its blur level and kernel, forms this frame's
-    /// batches and uploads it all. `lights` gives (direction towards the light, solid angle in
-    /// sr) per light. Returns each light's fit (its `light_from_world` is what the shading
-    /// pass tests against) and its [`LightShadow`].
+    /// Fits every light to the `meshes` as the camera's `frustum` sees them (module docs),
+    /// chooses its blur level and kernel, forms this frame's batches and uploads it all.
+    /// `lights` gives (direction towards the light, solid angle in sr) per light; `meshes`
+    /// are in the order [`ShadowMaps::encode_depth`] gets them. Returns each light's fit
+    /// (its `light_from_world` is what the shading pass tests against) and its
+    /// [`LightShadow`].
     pub fn update(
         &mut self,
         ctx: &GpuContext,
         lights: &[(Vec3, f64)],
-        bounds: Aabb,
-    ) -> Vec<(LightFit, LightShadow)> {
+        meshes: &[FitMesh],
+        frustum: Option<&Hexahedron>,
+    ) -> Vec<(ShadowFit, LightShadow)> {
+        let occluders = occluder_bounds(meshes);
         let m = self.settings.map_size;
         let n = self.n;
         let stride = MAX_BLUR_RADIUS as usize + 1;
@@ -1072,17 +1012,22 @@ impl ShadowMaps {
             };
             (kx, ky)
         };
+        self.draw.clear();
         for (i, &(direction, solid_angle)) in lights.iter().enumerate().take(n) {
-            let fit = fit_light(direction, bounds);
-            let tile = self.plan.depth.tile_from_light(i as u32);
-            views.push(ShadowView {
-                clip_from_world: (tile * fit.light_from_world).to_cols_array_2d(),
-            });
             let sigma = if self.settings.blur {
-                penumbra_sigma(solid_angle, bounds, self.settings.blur_scale)
+                penumbra_sigma(solid_angle, occluders, self.settings.blur_scale)
             } else {
                 0.0
             };
+            let mut fit = fit_light(direction, meshes, frustum, m, BLUR_REACH_SIGMAS * sigma);
+            if !fit.casts {
+                // Nothing it could cast is seen: leave its map empty (every point lit).
+                fit.draw.iter_mut().for_each(|d| *d = false);
+            }
+            self.draw.push(fit.draw.clone());
+            views.push(ShadowView {
+                clip_from_world: fit.light_from_world.to_cols_array_2d(),
+            });
             let texel = fit.extent / m as f32;
             let level = blur_level([sigma / texel.x, sigma / texel.y], m);
             let (layer, origin) = self.plan.depth.place(i as u32, m);
@@ -1233,6 +1178,7 @@ impl ShadowMaps {
         k: u32,
     ) -> usize {
         let n = self.n as u32;
+        let m = self.settings.map_size;
         let pages = self.plan.depth.pages;
         let per_page = self.plan.depth.lights_per_page();
         for (p, target) in self.depth_targets.iter().enumerate() {
@@ -1254,11 +1200,29 @@ impl ShadowMaps {
             });
             pass.set_pipeline(&self.depth_pipeline);
             pass.set_bind_group(0, &self.depth_bind_group, &[]);
-            let lights = p * per_page..((p + 1) * per_page).min(n);
-            for mesh in meshes.iter().filter(|m| m.index_count > 0) {
-                pass.set_vertex_buffer(0, mesh.positions.slice(..));
-                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..mesh.index_count, 0, lights.clone());
+            // Each light draws into its own tile's viewport, which clips what lies outside
+            // its window (the fit need not hold every caster).
+            for light in p * per_page..((p + 1) * per_page).min(n) {
+                let (_, origin) = self.plan.depth.place(light, m);
+                pass.set_viewport(
+                    origin[0] as f32,
+                    origin[1] as f32,
+                    m as f32,
+                    m as f32,
+                    0.0,
+                    1.0,
+                );
+                pass.set_scissor_rect(origin[0], origin[1], m, m);
+                let draw = self.draw.get(light as usize);
+                for (k, mesh) in meshes.iter().enumerate() {
+                    let wanted = draw.and_then(|d| d.get(k)).copied().unwrap_or(false);
+                    if mesh.index_count == 0 || !wanted {
+                        continue;
+                    }
+                    pass.set_vertex_buffer(0, mesh.positions.slice(..));
+                    pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(0..mesh.index_count, 0, light..light + 1);
+                }
             }
         }
         pages as usize
@@ -1332,66 +1296,6 @@ impl ShadowMaps {
 mod tests {
     use super::*;
 
-    fn unit_box() -> Aabb {
-        Aabb {
-            min: Vec3::new(-1.0, -2.0, -0.5),
-            max: Vec3::new(3.0, 1.0, 0.5),
-        }
-    }
-
-    /// Tolerance on clip coordinates of the fit, in clip units: f32 rounding of a few
-    /// matrix products on values of order 1.
-    const CLIP_TOL: f32 = 1e-5;
-
-    /// Every corner of the box projects inside the window and depth range, and the extreme
-    /// corners touch the padded border: the fit is tight.
-    #[test]
-    fn fit_contains_the_box_tightly() {
-        let b = unit_box();
-        for d in [
-            Vec3::Y,
-            Vec3::new(0.3, 0.8, -0.5),
-            Vec3::new(-1.0, -0.2, 0.1),
-            Vec3::new(0.0, -1.0, 0.0),
-        ] {
-            let fit = fit_light(d, b);
-            let mut lo = Vec3::splat(f32::INFINITY);
-            let mut hi = Vec3::splat(f32::NEG_INFINITY);
-            for i in 0..8 {
-                let c = Vec3::new(
-                    if i & 1 == 0 { b.min.x } else { b.max.x },
-                    if i & 2 == 0 { b.min.y } else { b.max.y },
-                    if i & 4 == 0 { b.min.z } else { b.max.z },
-                );
-                let p = fit.light_from_world.project_point3(c);
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-            // Inside [−1, 1]² × [0, 1] …
-            assert!(lo.x >= -1.0 && lo.y >= -1.0 && lo.z >= 0.0, "{d}: {lo}");
-            assert!(hi.x <= 1.0 && hi.y <= 1.0 && hi.z <= 1.0, "{d}: {hi}");
-            // … and tight: the padding leaves 1/(1 + 2·FIT_PADDING) of the window used.
-            let used = 1.0 / (1.0 + 2.0 * FIT_PADDING);
-            assert!((hi.x - lo.x) / 2.0 > used - CLIP_TOL, "{d}");
-            assert!((hi.y - lo.y) / 2.0 > used - CLIP_TOL, "{d}");
-            assert!(hi.z - lo.z > used - CLIP_TOL, "{d}");
-        }
-    }
-
-    /// The light looks along −direction: a point moved towards the light gets nearer (smaller
-    /// depth), and a move across the direction leaves the depth alone.
-    #[test]
-    fn depth_grows_away_from_the_light() {
-        let b = unit_box();
-        let d = Vec3::new(0.2, 1.0, 0.3).normalize();
-        let fit = fit_light(d, b);
-        let p = b.centre();
-        let z = |q: Vec3| fit.light_from_world.project_point3(q).z;
-        assert!(z(p + 0.1 * d) < z(p));
-        let across = d.cross(Vec3::X).normalize();
-        assert!((z(p + 0.1 * across) - z(p)).abs() < CLIP_TOL);
-    }
-
     /// α of a hemisphere is 90°, of the whole sphere 180°, of a small cap ≈ √(Ω/π).
     #[test]
     fn cap_angle_inverts_the_cap_area() {
@@ -1410,7 +1314,10 @@ mod tests {
     /// The penumbra σ follows the documented formula and grows with the solid angle.
     #[test]
     fn penumbra_follows_the_formula() {
-        let b = unit_box();
+        let b = Aabb {
+            min: Vec3::new(-1.0, -2.0, -0.5),
+            max: Vec3::new(3.0, 1.0, 0.5),
+        };
         let omega = 0.2f64;
         let alpha = cap_half_angle(omega);
         let expect = 0.1 * b.extent().length() as f64 * alpha.tan() / 2.0;
@@ -1506,7 +1413,7 @@ mod tests {
         );
     }
 
-    /// Atlas tiles cover the page without overlap and map the light's window onto them.
+    /// Atlas tiles cover the page without overlap and lie inside it.
     #[test]
     fn atlas_tiles_partition_the_page() {
         let layout = depth_layout(ShadowStrategy::Atlas, 10, 64, 16384);
@@ -1518,25 +1425,15 @@ mod tests {
             let (page, origin) = layout.place(i, 64);
             assert_eq!(page, 0);
             assert!(seen.insert(origin));
-            // The window's corners (−1, 1) and (1, −1) land on the tile's top-left and
-            // bottom-right corners in pixels (x right, y down).
-            let m = layout.tile_from_light(i);
-            let to_px = |x: f32, y: f32| {
-                let p = m.transform_point3(Vec3::new(x, y, 0.5));
-                ((p.x + 1.0) / 2.0 * 256.0, (1.0 - p.y) / 2.0 * 256.0)
-            };
-            let (x0, y0) = to_px(-1.0, 1.0);
-            let (x1, y1) = to_px(1.0, -1.0);
-            assert!((x0 - origin[0] as f32).abs() < 1e-3 && (y0 - origin[1] as f32).abs() < 1e-3);
-            assert!((x1 - (origin[0] + 64) as f32).abs() < 1e-3);
-            assert!((y1 - (origin[1] + 64) as f32).abs() < 1e-3);
+            assert!(origin[0] % 64 == 0 && origin[1] % 64 == 0, "{origin:?}");
+            assert!(origin[0] + 64 <= 256 && origin[1] + 64 <= 256, "{origin:?}");
         }
         // A page limited by the device's largest texture spills into more pages.
         let small = depth_layout(ShadowStrategy::Atlas, 10, 64, 128);
         assert_eq!((small.tiles_per_row, small.pages), (2, 3));
         let per_layer = depth_layout(ShadowStrategy::PerLayer, 10, 64, 16384);
         assert_eq!((per_layer.tiles_per_row, per_layer.pages), (1, 10));
-        assert_eq!(per_layer.tile_from_light(3), Mat4::IDENTITY);
+        assert_eq!(per_layer.place(3, 64), (3, [0, 0]));
     }
 
     fn limits() -> wgpu::Limits {

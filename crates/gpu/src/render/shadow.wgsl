@@ -3,13 +3,13 @@
 //
 // One depth-only pipeline serves both layout strategies. Instance `i` of a draw renders the
 // mesh as light `i` sees it, through `views[i]`: the light's `light_from_world` (orthographic,
-// fitted to the scene bounds, depth in [0, 1]) followed, for the atlas strategy, by the affine
-// map of its [-1, 1]² window onto the light's tile of the atlas page (identity for the
-// per-layer strategy). The blur pass (blur.wgsl) turns these depths into moments.
+// fitted to the casters whose shadows the camera sees, depth in [0, 1]). The draw's viewport
+// is the light's tile of its depth page, which clips what lies outside the light's window.
+// The blur pass (blur.wgsl) turns these depths into moments.
 
 // Twin of the Rust `render::shadow::ShadowView` (layout checked by tests/render_layout.rs).
 struct ShadowView {
-    // Clip coordinates of the light's tile in its depth page, from world coordinates.
+    // The light's clip coordinates from world coordinates (its `light_from_world`).
     clip_from_world: mat4x4<f32>,
 }
 
