@@ -50,6 +50,12 @@ pub enum SplitMode {
     /// that large dim regions are cut too: a region's one shadow map stands for its mean
     /// visibility, which a region spanning a quarter of the sky cannot.
     Bounded,
+    /// As [`SplitMode::Global`], but no region crosses the horizon (y = 0): the four side
+    /// faces are first cut at their middle row, so that a receiver facing up (a ground)
+    /// has every region wholly above or wholly below its horizon, and a region's one shadow
+    /// map never stands for light from both sides of it. Needs `N ≥ 10`; below that it is
+    /// [`SplitMode::Global`].
+    Horizon,
 }
 
 /// Weight of a region's solid-angle share against its importance share in
@@ -64,6 +70,7 @@ impl SplitMode {
             SplitMode::Paper => "paper",
             SplitMode::Global => "global",
             SplitMode::Bounded => "bounded",
+            SplitMode::Horizon => "horizon",
         }
     }
 }
@@ -395,12 +402,17 @@ pub fn median_cut(cube: &CubeMap, n: usize, mode: SplitMode) -> Result<LightSet,
     }
     let regions = match mode {
         SplitMode::Paper => paper_regions(&importance, n),
-        SplitMode::Global | SplitMode::Bounded if n < 6 => face_set_regions(&importance, n),
-        SplitMode::Global | SplitMode::Bounded => {
+        SplitMode::Global | SplitMode::Bounded | SplitMode::Horizon if n < 6 => {
+            face_set_regions(&importance, n)
+        }
+        SplitMode::Global | SplitMode::Bounded | SplitMode::Horizon => {
             let mut regions: Vec<Region> = Face::ALL
                 .iter()
                 .map(|&f| Region::whole_face(f, size))
                 .collect();
+            if mode == SplitMode::Horizon && n >= HORIZON_REGIONS && size >= 2 {
+                regions = horizon_regions(size);
+            }
             let area = if mode == SplitMode::Bounded {
                 AREA_WEIGHT
             } else {
@@ -412,6 +424,29 @@ pub fn median_cut(cube: &CubeMap, n: usize, mode: SplitMode) -> Result<LightSet,
     };
     debug_assert_eq!(regions.len(), n);
     Ok(build_lights(cube, &regions, mode))
+}
+
+/// Regions of [`SplitMode::Horizon`] before any split by importance: the two polar faces
+/// and the upper and lower halves of the four side faces.
+pub const HORIZON_REGIONS: usize = 10;
+
+/// The [`HORIZON_REGIONS`] starting regions of [`SplitMode::Horizon`]: on a side face, row
+/// `y` of `size` looks at height `−(2(y + ½)/size − 1)` (`Face::direction`), so rows
+/// `0..size/2` lie above the horizon and the rest below.
+fn horizon_regions(size: usize) -> Vec<Region> {
+    let half = size / 2;
+    let mut out = Vec::with_capacity(HORIZON_REGIONS);
+    for face in Face::ALL {
+        let rects: Vec<[usize; 4]> = match face {
+            Face::PosY | Face::NegY => vec![[0, 0, size, size]],
+            _ => vec![[0, 0, size, half], [0, half, size, size]],
+        };
+        out.extend(rects.into_iter().map(|rect| Region {
+            faces: vec![face],
+            rect,
+        }));
+    }
+    out
 }
 
 /// `n` must be `6·2^k` for the paper split; otherwise the error lists the valid counts just
@@ -790,6 +825,47 @@ mod tests {
             area_sum, texels,
             "rectangle areas do not add up to the texels"
         );
+    }
+
+    /// With the horizon split no region has texels on both sides of y = 0 (texel centres'
+    /// directions), it is still a partition, and below 10 lights it is the global split.
+    #[test]
+    fn horizon_split_keeps_every_region_on_one_side() {
+        let size = 16;
+        let cube = test_map(size);
+        for n in [10usize, 11, 37, 64] {
+            let set = median_cut(&cube, n, SplitMode::Horizon).unwrap();
+            assert_eq!(set.lights.len(), n);
+            assert_partition(&set, size);
+            for (i, l) in set.lights.iter().enumerate() {
+                let [x0, y0, x1, y1] = l.rect;
+                let ys: Vec<f32> = (y0..y1)
+                    .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                    .map(|(x, y)| {
+                        let a = 2.0 * (x as f32 + 0.5) / size as f32 - 1.0;
+                        let b = 2.0 * (y as f32 + 0.5) / size as f32 - 1.0;
+                        l.face.direction(a, b).y
+                    })
+                    .collect();
+                let above = ys.iter().all(|&y| y > 0.0);
+                let below = ys.iter().all(|&y| y < 0.0);
+                assert!(
+                    above || below,
+                    "n = {n}: light {i} ({:?} {:?}) crosses",
+                    l.face,
+                    l.rect
+                );
+            }
+        }
+        let global = median_cut(&cube, 9, SplitMode::Global).unwrap();
+        let horizon = median_cut(&cube, 9, SplitMode::Horizon).unwrap();
+        let rects = |s: &LightSet| {
+            s.lights
+                .iter()
+                .map(|l| (l.face, l.rect))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(rects(&global), rects(&horizon));
     }
 
     fn assert_sums(set: &LightSet, cube: &CubeMap) {

@@ -40,6 +40,8 @@ pub enum SplitArg {
     Global,
     /// Global, with a region's solid angle counted in its claim to be split.
     Bounded,
+    /// Global, with no region crossing the horizon (N ≥ 10).
+    Horizon,
     /// The paper's per-face median cut (N = 6·2^k).
     Paper,
 }
@@ -49,6 +51,7 @@ impl From<SplitArg> for SplitMode {
         match s {
             SplitArg::Global => SplitMode::Global,
             SplitArg::Bounded => SplitMode::Bounded,
+            SplitArg::Horizon => SplitMode::Horizon,
             SplitArg::Paper => SplitMode::Paper,
         }
     }
