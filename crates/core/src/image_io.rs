@@ -1,8 +1,13 @@
 //! Writing images without ever leaving a half-written file behind, and the small RGB image
 //! types the tools pass around.
 //!
-//! Every writer renders into a temporary file in the destination's folder and renames it into
-//! place only once the encoder has succeeded, so that a failed run leaves no output file.
+//! Every writer renders into a temporary file in the destination's folder,
+//! `.NAME.PID.partial`, and renames it into place only once the encoder has succeeded, so that
+//! a failed run leaves no output file. The temporary file is removed on every error path (a
+//! panic in the encoder included); one left by a process that was killed is removed by the
+//! next write to the same path (a file whose PID is no longer running). An image and its
+//! companion in the other format ([`write_image_pair`]) are both written to temporary files
+//! first and renamed together, so that the two never disagree.
 
 use crate::Rgb;
 use std::io::Write;
@@ -55,16 +60,8 @@ impl RgbImage {
     }
 }
 
-/// Runs `write` on a temporary file next to `path`, then renames the result onto `path`.
-/// On any error the temporary file is removed and `path` is left as it was.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError>,
-) -> Result<(), ImageWriteError> {
-    let io = |source| ImageWriteError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+/// The folder of `path` (`.` for a bare file name) and its file name.
+fn dir_and_name(path: &Path) -> (PathBuf, String) {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -73,19 +70,163 @@ pub fn write_atomically(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.{}.partial", std::process::id()));
-    let result = (|| {
-        let file = std::fs::File::create(&tmp).map_err(io)?;
-        let mut w = std::io::BufWriter::new(file);
-        write(&mut w)?;
-        w.flush().map_err(io)?;
-        drop(w);
-        std::fs::rename(&tmp, path).map_err(io)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    (dir, name)
+}
+
+/// The temporary file of `path` written by process `pid`.
+fn partial_path(path: &Path, pid: u32) -> PathBuf {
+    let (dir, name) = dir_and_name(path);
+    dir.join(format!(".{name}.{pid}.partial"))
+}
+
+/// Whether process `pid` is running; `None` where the system cannot tell (no `/proc`).
+fn process_alive(pid: u32) -> Option<bool> {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return None;
     }
-    result
+    Some(proc.join(pid.to_string()).exists())
+}
+
+/// Removes the temporary files of `path` left by processes that are no longer running (a run
+/// killed during a write). Those of running processes (another write to the same path right
+/// now) and files that do not have the exact `.NAME.PID.partial` form are left alone, and so
+/// is everything where liveness cannot be told. Returns how many were removed.
+pub fn remove_stale_partials(path: &Path) -> usize {
+    let (dir, name) = dir_and_name(path);
+    let prefix = format!(".{name}.");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(file_name) = file_name.to_str() else {
+            continue;
+        };
+        let Some(pid) = file_name
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(".partial"))
+            .filter(|pid| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file
+            && pid != std::process::id()
+            && process_alive(pid) == Some(false)
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// A finished temporary file waiting to be renamed onto its destination; dropped without
+/// [`Staged::commit`] (an error, a panic), it removes the temporary file.
+struct Staged {
+    tmp: PathBuf,
+    path: PathBuf,
+    armed: bool,
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if self.armed {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+impl Staged {
+    fn commit(mut self) -> Result<(), ImageWriteError> {
+        std::fs::rename(&self.tmp, &self.path).map_err(|source| ImageWriteError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        self.armed = false;
+        Ok(())
+    }
+}
+
+/// Writes a temporary file next to `path` with `write` (stale ones of `path` removed first).
+fn stage(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError>,
+) -> Result<Staged, ImageWriteError> {
+    let io = |source| ImageWriteError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    remove_stale_partials(path);
+    let tmp = partial_path(path, std::process::id());
+    let file = std::fs::File::create(&tmp).map_err(io)?;
+    // From here on the guard removes the temporary file on any early return or unwinding.
+    let staged = Staged {
+        tmp,
+        path: path.to_path_buf(),
+        armed: true,
+    };
+    let mut w = std::io::BufWriter::new(file);
+    write(&mut w)?;
+    w.flush().map_err(io)?;
+    drop(w);
+    Ok(staged)
+}
+
+/// Runs `write` on a temporary file next to `path`, then renames the result onto `path`.
+/// On any error the temporary file is removed and `path` is left as it was.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError>,
+) -> Result<(), ImageWriteError> {
+    stage(path, write)?.commit()
+}
+
+/// Writes several files that belong together (an image in two formats): every one to its
+/// temporary file first; only when all of them are complete are the old destinations removed
+/// and the new files renamed into place. So the set is either all new, or (a failure or a
+/// kill between the renames) some files are missing; never an old file beside a new one. On a
+/// failure before the renames nothing at the destinations changes; on one during them, the
+/// files of the set already renamed are removed too.
+pub fn write_together(
+    files: Vec<(
+        &Path,
+        Box<dyn FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError> + '_>,
+    )>,
+) -> Result<(), ImageWriteError> {
+    let mut staged = Vec::with_capacity(files.len());
+    for (path, write) in files {
+        staged.push(stage(path, write)?);
+    }
+    let destinations: Vec<PathBuf> = staged.iter().map(|s| s.path.clone()).collect();
+    let remove_all = |paths: &[PathBuf]| {
+        for p in paths {
+            let _ = std::fs::remove_file(p);
+        }
+    };
+    for p in &destinations {
+        match std::fs::remove_file(p) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(source) => {
+                remove_all(&destinations);
+                return Err(ImageWriteError::Io {
+                    path: p.clone(),
+                    source,
+                });
+            }
+        }
+    }
+    for s in staged {
+        if let Err(e) = s.commit() {
+            remove_all(&destinations);
+            return Err(e);
+        }
+    }
+    Ok(())
 }
 
 /// Writes 8-bit sRGB pixels (`width · height · 3` bytes) as a PNG.
@@ -95,17 +236,34 @@ pub fn write_png_rgb8(
     height: u32,
     rgb: &[u8],
 ) -> Result<(), ImageWriteError> {
-    write_atomically(path, |w| {
-        image::codecs::png::PngEncoder::new(w)
-            .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
-            .map_err(|e| ImageWriteError::Encode {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })
-    })
+    write_atomically(path, |w| encode_png_rgb8(w, path, width, height, rgb))
+}
+
+fn encode_png_rgb8(
+    w: &mut impl Write,
+    path: &Path,
+    width: u32,
+    height: u32,
+    rgb: &[u8],
+) -> Result<(), ImageWriteError> {
+    image::codecs::png::PngEncoder::new(w)
+        .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| ImageWriteError::Encode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
 }
 
 use image::ImageEncoder;
+
+/// The sRGB bytes of a linear image under a tone map.
+fn tonemapped_bytes(img: &RgbImage, tonemap: crate::tonemap::ToneMapper, exposure: f32) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(img.data.len() * 3);
+    for &c in &img.data {
+        bytes.extend_from_slice(&tonemap.to_srgb8(c, exposure));
+    }
+    bytes
+}
 
 /// Tone-maps a linear image and writes it as an sRGB PNG.
 pub fn write_png_tonemapped(
@@ -114,37 +272,64 @@ pub fn write_png_tonemapped(
     tonemap: crate::tonemap::ToneMapper,
     exposure: f32,
 ) -> Result<(), ImageWriteError> {
-    let mut bytes = Vec::with_capacity(img.data.len() * 3);
-    for &c in &img.data {
-        bytes.extend_from_slice(&tonemap.to_srgb8(c, exposure));
-    }
+    let bytes = tonemapped_bytes(img, tonemap, exposure);
     write_png_rgb8(path, img.width as u32, img.height as u32, &bytes)
 }
 
-/// Writes a linear image as a 32-bit float RGB OpenEXR file.
-pub fn write_exr(path: &Path, img: &RgbImage) -> Result<(), ImageWriteError> {
+/// The encoding of every EXR file written here: the exr crate's default (RLE, tiles of 64²)
+/// with the tiles stored in increasing order. The crate compresses tiles on several threads
+/// and, with an unspecified line order, writes them in the order they finish, so two runs on
+/// the same image gave different bytes; in increasing order it sorts them first, and the same
+/// image always gives the same file.
+pub const EXR_ENCODING: exr::prelude::Encoding = exr::prelude::Encoding {
+    line_order: exr::prelude::LineOrder::Increasing,
+    ..exr::prelude::Encoding::FAST_LOSSLESS
+};
+
+/// Encodes a linear image as a 32-bit float RGB OpenEXR file into `out`.
+fn encode_exr(out: &mut impl Write, path: &Path, img: &RgbImage) -> Result<(), ImageWriteError> {
     use exr::prelude::*;
     let (w, h) = (img.width, img.height);
     let pixels = SpecificChannels::rgb(|p: Vec2<usize>| {
         let c = img.data[p.y() * w + p.x()];
         (c.x, c.y, c.z)
     });
-    let image = Image::from_channels((w, h), pixels);
-    write_atomically(path, |out| {
-        let mut buf = std::io::Cursor::new(Vec::new());
-        image
-            .write()
-            .to_buffered(&mut buf)
-            .map_err(|e| ImageWriteError::Encode {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
-        out.write_all(buf.get_ref())
-            .map_err(|source| ImageWriteError::Io {
-                path: path.to_path_buf(),
-                source,
-            })
-    })
+    let image = Image::from_encoded_channels((w, h), EXR_ENCODING, pixels);
+    let mut buf = std::io::Cursor::new(Vec::new());
+    image
+        .write()
+        .to_buffered(&mut buf)
+        .map_err(|e| ImageWriteError::Encode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    out.write_all(buf.get_ref())
+        .map_err(|source| ImageWriteError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+/// Writes a linear image as a 32-bit float RGB OpenEXR file ([`EXR_ENCODING`]).
+pub fn write_exr(path: &Path, img: &RgbImage) -> Result<(), ImageWriteError> {
+    write_atomically(path, |out| encode_exr(out, path, img))
+}
+
+/// Writes a linear image as an EXR at `exr` and its tone-mapped sRGB PNG at `png`, together
+/// ([`write_together`]): the two files always show the same image.
+pub fn write_image_pair(
+    png: &Path,
+    exr: &Path,
+    img: &RgbImage,
+    tonemap: crate::tonemap::ToneMapper,
+    exposure: f32,
+) -> Result<(), ImageWriteError> {
+    let bytes = tonemapped_bytes(img, tonemap, exposure);
+    let (w, h) = (img.width as u32, img.height as u32);
+    write_together(vec![
+        (exr, Box::new(|out| encode_exr(out, exr, img))),
+        (png, Box::new(|out| encode_png_rgb8(out, png, w, h, &bytes))),
+    ])
 }
 
 #[cfg(test)]
@@ -181,5 +366,142 @@ mod tests {
         )
         .unwrap();
         assert_eq!(back.layer_data.channel_data.pixels[5], [1.5, 2.5, 1e5]);
+    }
+
+    /// The `.partial` files in `dir`.
+    fn partials(dir: &Path) -> Vec<String> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".partial"))
+            .collect()
+    }
+
+    /// The PID of a process that has exited (a child that ran `true`).
+    fn dead_pid() -> u32 {
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let pid = child.id();
+        child.wait().unwrap();
+        pid
+    }
+
+    #[test]
+    fn a_killed_writers_partial_is_removed_by_the_next_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.png");
+        let stale = partial_path(&path, dead_pid());
+        std::fs::write(&stale, b"half").unwrap();
+        // A running process's partial (PID 1 always runs) and another output's are kept.
+        let live = partial_path(&path, 1);
+        std::fs::write(&live, b"busy").unwrap();
+        let other = partial_path(&dir.path().join("y.png"), dead_pid());
+        std::fs::write(&other, b"other").unwrap();
+        write_png_rgb8(&path, 1, 1, &[1, 2, 3]).unwrap();
+        assert!(!stale.exists(), "the stale partial stayed");
+        assert!(live.exists() && other.exists());
+        assert!(path.exists());
+    }
+
+    #[test]
+    fn a_panicking_encoder_leaves_no_partial() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.exr");
+        let r = std::panic::catch_unwind(|| {
+            let _ = write_atomically(&path, |w| {
+                w.write_all(b"some bytes").unwrap();
+                panic!("encoder bug")
+            });
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn a_pair_is_replaced_together_or_not_at_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let (png, exr) = (dir.path().join("a.png"), dir.path().join("a.exr"));
+        let tm = crate::tonemap::ToneMapper::Clamp;
+        let old = RgbImage::filled(2, 2, Rgb::splat(0.25));
+        write_image_pair(&png, &exr, &old, tm, 0.0).unwrap();
+        let (old_png, old_exr) = (std::fs::read(&png).unwrap(), std::fs::read(&exr).unwrap());
+        // The second file's encoder fails: both old files stay, no partial is left.
+        let r = write_together(vec![
+            (
+                exr.as_path(),
+                Box::new(|w| {
+                    w.write_all(b"new exr").unwrap();
+                    Ok(())
+                }),
+            ),
+            (
+                png.as_path(),
+                Box::new(|_| {
+                    Err(ImageWriteError::Encode {
+                        path: png.clone(),
+                        message: "refused".into(),
+                    })
+                }),
+            ),
+        ]);
+        assert!(r.is_err());
+        assert_eq!(std::fs::read(&png).unwrap(), old_png);
+        assert_eq!(std::fs::read(&exr).unwrap(), old_exr);
+        assert!(
+            partials(dir.path()).is_empty(),
+            "{:?}",
+            partials(dir.path())
+        );
+        // A rename that fails (the PNG's destination is a non-empty folder) removes both.
+        std::fs::remove_file(&png).unwrap();
+        std::fs::create_dir(&png).unwrap();
+        std::fs::write(png.join("keep"), b"").unwrap();
+        let new = RgbImage::filled(2, 2, Rgb::splat(0.75));
+        assert!(write_image_pair(&png, &exr, &new, tm, 0.0).is_err());
+        assert!(!exr.exists(), "a new EXR stayed without its PNG");
+        assert!(
+            partials(dir.path()).is_empty(),
+            "{:?}",
+            partials(dir.path())
+        );
+        // And a successful write replaces both.
+        std::fs::remove_dir_all(&png).unwrap();
+        write_image_pair(&png, &exr, &old, tm, 0.0).unwrap();
+        write_image_pair(&png, &exr, &new, tm, 0.0).unwrap();
+        assert_ne!(std::fs::read(&png).unwrap(), old_png);
+        assert_ne!(std::fs::read(&exr).unwrap(), old_exr);
+    }
+
+    /// The same image gives the same EXR bytes, run after run. The image has many tiles of
+    /// different content, so that the encoder's threads finish them in varying order.
+    #[test]
+    fn exr_bytes_are_the_same_for_the_same_image() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = (640, 384);
+        let mut img = RgbImage::filled(w, h, Rgb::ZERO);
+        let mut state = 0x2545_f491_u32;
+        for (i, px) in img.data.iter_mut().enumerate() {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            // Noisy tiles (slow to compress) beside flat ones (fast).
+            let noisy = (i % w / 64 + i / w / 64) % 2 == 0;
+            *px = if noisy {
+                Rgb::splat(state as f32 / u32::MAX as f32)
+            } else {
+                Rgb::ONE
+            };
+        }
+        let path = dir.path().join("x.exr");
+        write_exr(&path, &img).unwrap();
+        let first = std::fs::read(&path).unwrap();
+        let meta = exr::meta::MetaData::read_from_file(&path, false).unwrap();
+        assert_eq!(
+            meta.headers[0].line_order,
+            exr::meta::attribute::LineOrder::Increasing
+        );
+        for run in 1..6 {
+            write_exr(&path, &img).unwrap();
+            assert!(std::fs::read(&path).unwrap() == first, "run {run} differs");
+        }
     }
 }

@@ -67,8 +67,8 @@ use pemlight_gpu::context::{AdapterReport, ContextOptions, GpuContext};
 use pemlight_gpu::pem::{bytes_per_pem, pem_layout, GpuPemSet, PemFormat};
 use pemlight_gpu::render::shadow::{plan_bytes, plan_shadows, texel_bytes};
 use pemlight_gpu::render::{
-    Frame, Lighting, MemoryReport, RenderError, RenderStats, Renderer, RendererOptions,
-    ShadowStrategy, TimeSource, WEIGHTING,
+    Frame, FrameTotals, Lighting, MemoryReport, RenderError, RenderStats, Renderer,
+    RendererOptions, ShadowStrategy, TimeSource, WEIGHTING,
 };
 use pemlight_gpu::GpuError;
 use serde::Serialize;
@@ -1089,23 +1089,28 @@ fn measure(
     for _ in 0..s.warmup {
         renderer.render(ctx)?;
     }
-    let mut timed = Vec::with_capacity(s.frames);
+    // Each frame's image is dropped as soon as its times are taken: only the breakdowns (a
+    // few numbers per frame) and the running totals are kept.
+    let mut per_frame = Vec::with_capacity(s.frames);
+    let mut totals = FrameTotals::new();
+    let mut time_source = None;
     for _ in 0..s.frames {
-        timed.push(renderer.render(ctx)?);
+        let frame = renderer.render(ctx)?;
+        per_frame.push(PassBreakdown::of(&frame)?);
+        if time_source.is_none() {
+            time_source = frame
+                .passes
+                .iter()
+                .find(|p| p.name == SHADING)
+                .map(|p| p.source);
+        }
+        totals.add(&frame);
     }
-    let per_frame = timed
-        .iter()
-        .map(PassBreakdown::of)
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let time_source = timed
-        .first()
-        .and_then(|f| f.passes.iter().find(|p| p.name == SHADING))
-        .map(|p| p.source);
     Ok(Ok(Measured {
         per_frame,
         time_source,
         memory: renderer.memory().clone(),
-        stats: renderer.stats(ctx, lighting, &timed),
+        stats: renderer.stats_of(ctx, lighting, &totals),
     }))
 }
 

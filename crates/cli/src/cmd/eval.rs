@@ -62,7 +62,7 @@ use super::info::BackendArg;
 use anyhow::{bail, Context};
 use glam::Vec3;
 use pemlight_core::env::{load_environment, EnvOptions};
-use pemlight_core::image_io::{write_exr, write_png_rgb8};
+use pemlight_core::image_io::write_png_rgb8;
 use pemlight_core::median_cut::SplitMode;
 use pemlight_core::scene::file::{
     parse_rgb_or_scalar, parse_size, GroundDesc, MaterialDesc, MeshDesc, ScalarOr3, TransformDesc,
@@ -1784,10 +1784,9 @@ fn keep_image(
     img: &pemlight_core::image_io::RgbImage,
 ) -> anyhow::Result<()> {
     let exr = dir.join(format!("{name}.exr"));
-    write_exr(&exr, img).with_context(|| format!("cannot write {}", exr.display()))?;
     let png = dir.join(format!("{name}.png"));
-    pemlight_core::image_io::write_png_tonemapped(&png, img, EVAL_TONEMAP, EVAL_EXPOSURE)
-        .with_context(|| format!("cannot write {}", png.display()))
+    pemlight_core::image_io::write_image_pair(&png, &exr, img, EVAL_TONEMAP, EVAL_EXPOSURE)
+        .with_context(|| format!("cannot write {} and {}", exr.display(), png.display()))
 }
 
 /// The comparison of `test` with `reference` over the hit mask, and the metrics over the

@@ -11,7 +11,7 @@ use super::common::{check_output_dir, write_json};
 use crate::scene_args::SceneArgs;
 use anyhow::{bail, Context};
 use pemlight_core::env::load_environment;
-use pemlight_core::image_io::{write_exr, write_png_rgb8, write_png_tonemapped};
+use pemlight_core::image_io::{write_exr, write_image_pair, write_png_rgb8};
 use pemlight_reference::{ReferenceImage, ReferenceSettings, Renderer, Strategy};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -169,10 +169,20 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
 
     let preview = args.out.with_extension("png");
-    write_exr(&args.out, &out.image)
-        .with_context(|| format!("cannot write --out {}", args.out.display()))?;
-    write_png_tonemapped(&preview, &out.image, settings.tonemap, settings.exposure)
-        .with_context(|| format!("cannot write the preview {}", preview.display()))?;
+    write_image_pair(
+        &preview,
+        &args.out,
+        &out.image,
+        settings.tonemap,
+        settings.exposure,
+    )
+    .with_context(|| {
+        format!(
+            "cannot write --out {} and its preview {}",
+            args.out.display(),
+            preview.display()
+        )
+    })?;
     if let Some(p) = &args.aov_prefix {
         write_aovs(p, &out)?;
     }

@@ -22,10 +22,10 @@ use super::info::BackendArg;
 use crate::scene_args::SceneArgs;
 use anyhow::{bail, Context};
 use pemlight_core::env::load_environment;
-use pemlight_core::image_io::{write_exr, write_png_tonemapped};
+use pemlight_core::image_io::write_image_pair;
 use pemlight_core::scene::{RenderSettings, Scene};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
-use pemlight_gpu::render::{Frame, Lighting, Renderer, RendererOptions, ShadowStrategy};
+use pemlight_gpu::render::{FrameTotals, Lighting, Renderer, RendererOptions, ShadowStrategy};
 use pemlight_gpu::PemFormat;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -194,8 +194,8 @@ fn builtin_at(scene: &SceneArgs, t: f32) -> anyhow::Result<Scene> {
     Ok(at.resolve()?.0)
 }
 
-fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, frames: &[Frame]) {
-    let stats = renderer.stats(ctx, lighting, frames);
+fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, totals: &FrameTotals) {
+    let stats = renderer.stats_of(ctx, lighting, totals);
     println!(
         "render: {}×{}, {} triangles, N = {} lights, --shadows {:?}, --mode {:?}, on {} ({})",
         stats.width,
@@ -245,6 +245,95 @@ fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, fra
     );
 }
 
+/// The files a sequence wrote, kept in constant memory: the first four paths and the last
+/// two, and the count. With up to four files `--json` lists them all; beyond, the first and
+/// last pairs and the pattern's count.
+#[derive(Default)]
+struct Written {
+    first: Vec<PathBuf>,
+    last: Vec<PathBuf>,
+    count: usize,
+}
+
+impl Written {
+    fn push(&mut self, p: PathBuf) {
+        self.count += 1;
+        if self.first.len() < 4 {
+            self.first.push(p);
+        } else {
+            if self.last.len() == 2 {
+                self.last.remove(0);
+            }
+            self.last.push(p);
+        }
+    }
+
+    fn names(&self) -> Vec<String> {
+        self.first
+            .iter()
+            .chain(&self.last)
+            .map(|p| p.display().to_string())
+            .collect()
+    }
+
+    /// `a.png, a.exr` or `N files, FIRST … LAST`.
+    fn describe(&self) -> String {
+        let names = self.names();
+        match (self.count, names.first(), names.last()) {
+            (0..=4, _, _) => names.join(", "),
+            (n, Some(first), Some(last)) => format!("{n} files, {first} … {last}"),
+            _ => String::new(),
+        }
+    }
+
+    /// The paths when there are at most four, else `{count, first, last}`.
+    fn to_json(&self) -> serde_json::Value {
+        let names = self.names();
+        if self.count <= 4 {
+            names.into()
+        } else {
+            serde_json::json!({
+                "count": self.count,
+                "first": names[..2],
+                "last": names[names.len() - 2..],
+            })
+        }
+    }
+}
+
+/// The process's resident memory (`VmRSS` of `/proc/self/status`, KiB) after frames 1, 2, 4,
+/// 8, … and after the last: a sequence whose memory grows shows it as rising samples. Empty
+/// where the system has no `/proc`.
+#[derive(Default)]
+struct ResidentSamples {
+    samples: Vec<(usize, u64)>,
+}
+
+impl ResidentSamples {
+    fn after_frame(&mut self, done: usize, total: usize) {
+        if done.is_power_of_two() || done == total {
+            if let Some(kib) = resident_kib() {
+                self.samples.push((done, kib));
+            }
+        }
+    }
+
+    fn to_json(&self) -> serde_json::Value {
+        self.samples
+            .iter()
+            .map(|&(frames, kib)| serde_json::json!({ "frames": frames, "kib": kib }))
+            .collect::<Vec<_>>()
+            .into()
+    }
+}
+
+/// `VmRSS` of this process in KiB, from `/proc/self/status`.
+fn resident_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let pattern = check_args(args)?;
     let (mut scene, settings): (Scene, RenderSettings) = args.scene.resolve()?;
@@ -289,8 +378,11 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     {
         bar.set_style(style);
     }
-    let mut frames = Vec::with_capacity(args.frames);
-    let mut written = Vec::new();
+    // Each frame is written as soon as it is rendered and only its times are kept, so that
+    // memory stays flat however long the sequence.
+    let mut totals = FrameTotals::new();
+    let mut written = Written::default();
+    let mut resident = ResidentSamples::default();
     for k in 0..args.frames {
         if k > 0 && builtin {
             let t = t0 + k as f32 / args.fps;
@@ -305,42 +397,33 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             .render(&ctx)
             .with_context(|| format!("cannot render frame {k}"))?;
         let (png, exr) = frame_paths(&args.out, &pattern, k);
-        write_exr(&exr, &frame.image).with_context(|| format!("cannot write {}", exr.display()))?;
-        write_png_tonemapped(&png, &frame.image, settings.tonemap, settings.exposure)
-            .with_context(|| format!("cannot write {}", png.display()))?;
+        write_image_pair(
+            &png,
+            &exr,
+            &frame.image,
+            settings.tonemap,
+            settings.exposure,
+        )
+        .with_context(|| format!("cannot write {} and {}", exr.display(), png.display()))?;
+        totals.add(&frame);
+        drop(frame);
         written.push(png);
         written.push(exr);
-        frames.push(frame);
+        resident.after_frame(k + 1, args.frames);
         bar.inc(1);
     }
     bar.finish_and_clear();
 
-    print_summary(&ctx, &renderer, &lighting, &frames);
+    print_summary(&ctx, &renderer, &lighting, &totals);
     println!("  lights and PEMs built in {lighting_ms:.1} ms");
-    if written.len() <= 4 {
-        let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
-        println!("  wrote {}", names.join(", "));
-    } else {
-        println!(
-            "  wrote {} files, {} … {}",
-            written.len(),
-            written[0].display(),
-            written[written.len() - 1].display()
-        );
-    }
+    println!("  wrote {}", written.describe());
     if let Some(p) = &args.json {
-        let stats = renderer.stats(&ctx, &lighting, &frames);
+        let stats = renderer.stats_of(&ctx, &lighting, &totals);
         let mut value = serde_json::to_value(&stats)?;
         if let Some(obj) = value.as_object_mut() {
             obj.insert("lighting_build_ms".into(), lighting_ms.into());
-            obj.insert(
-                "outputs".into(),
-                written
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .into(),
-            );
+            obj.insert("outputs".into(), written.to_json());
+            obj.insert("resident_kib".into(), resident.to_json());
         }
         write_json(p, &value)?;
     }

@@ -37,7 +37,7 @@ mod timing;
 pub use error::RenderError;
 pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
-pub use stats::{MemoryReport, RenderStats};
+pub use stats::{FrameTotals, MemoryReport, RenderStats};
 pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;
@@ -701,7 +701,18 @@ impl Renderer {
     /// Statistics of `frames` rendered frames (per-pass times averaged over them) for
     /// `pemlight render --json`.
     pub fn stats(&self, ctx: &GpuContext, lighting: &Lighting, frames: &[Frame]) -> RenderStats {
-        RenderStats::new(ctx, self, lighting, frames)
+        RenderStats::new(ctx, self, lighting, &frames.iter().collect())
+    }
+
+    /// The statistics of the frames summed in `totals` (a long sequence keeps those instead
+    /// of its frames).
+    pub fn stats_of(
+        &self,
+        ctx: &GpuContext,
+        lighting: &Lighting,
+        totals: &FrameTotals,
+    ) -> RenderStats {
+        RenderStats::new(ctx, self, lighting, totals)
     }
 
     /// Replaces the material of every mesh for the next frame: `materials[i]` becomes mesh

@@ -99,28 +99,75 @@ pub struct RenderStats {
     pub memory: MemoryReport,
 }
 
+/// What a sequence of frames leaves for its statistics once their images are gone: each pass
+/// category's summed time, the summed wall time of the frames and their count. Its size does
+/// not grow with the number of frames, so a long sequence keeps this instead of its frames.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameTotals {
+    passes: Vec<PassTime>,
+    wall_ms: f64,
+    frames: usize,
+}
+
+impl FrameTotals {
+    /// No frames yet.
+    pub fn new() -> FrameTotals {
+        FrameTotals::default()
+    }
+
+    /// Adds one frame's times.
+    pub fn add(&mut self, frame: &Frame) {
+        for p in &frame.passes {
+            match self.passes.iter_mut().find(|q| q.name == p.name) {
+                Some(q) => q.ms += p.ms,
+                None => self.passes.push(p.clone()),
+            }
+        }
+        self.wall_ms += frame.wall_ms;
+        self.frames += 1;
+    }
+
+    /// Frames added.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Mean time of each category over the frames (ms).
+    pub fn mean_passes(&self) -> Vec<PassTime> {
+        let count = self.frames.max(1) as f64;
+        let mut passes = self.passes.clone();
+        for p in &mut passes {
+            p.ms /= count;
+        }
+        passes
+    }
+
+    /// Mean CPU wall time of a frame (ms; 0 without frames).
+    pub fn mean_wall_ms(&self) -> f64 {
+        self.wall_ms / self.frames.max(1) as f64
+    }
+}
+
+impl<'a> FromIterator<&'a Frame> for FrameTotals {
+    fn from_iter<I: IntoIterator<Item = &'a Frame>>(frames: I) -> FrameTotals {
+        let mut totals = FrameTotals::new();
+        for f in frames {
+            totals.add(f);
+        }
+        totals
+    }
+}
+
 impl RenderStats {
-    /// The statistics of `frames` rendered by `renderer`.
+    /// The statistics of the frames summed in `totals`, rendered by `renderer`.
     pub fn new(
         ctx: &GpuContext,
         renderer: &Renderer,
         lighting: &Lighting,
-        frames: &[Frame],
+        totals: &FrameTotals,
     ) -> RenderStats {
         let options = renderer.options();
-        let mut passes: Vec<PassTime> = Vec::new();
-        for f in frames {
-            for p in &f.passes {
-                match passes.iter_mut().find(|q| q.name == p.name) {
-                    Some(q) => q.ms += p.ms,
-                    None => passes.push(p.clone()),
-                }
-            }
-        }
-        let count = frames.len().max(1) as f64;
-        for p in &mut passes {
-            p.ms /= count;
-        }
+        let passes = totals.mean_passes();
         RenderStats {
             adapter: ctx.info.name.clone(),
             backend: ctx.info.backend.clone(),
@@ -140,9 +187,9 @@ impl RenderStats {
             pem_face_size: lighting.pems.face_size(),
             pem_format: lighting.pems.format(),
             diffuse_level: renderer.diffuse_level,
-            frames: frames.len(),
+            frames: totals.frames(),
             passes,
-            frame_wall_ms: frames.iter().map(|f| f.wall_ms).sum::<f64>() / count,
+            frame_wall_ms: totals.mean_wall_ms(),
             memory: renderer.memory().clone(),
         }
     }
