@@ -89,6 +89,20 @@ pub const DRAGON_MESH: &str = "mesh/dragon_vrip_res3.ply";
 pub const DEFAULT_LIGHTS: [usize; 8] = [6, 12, 24, 48, 96, 192, 384, 768];
 /// Default `--frames`: timed frames per case.
 pub const DEFAULT_FRAMES: usize = 10;
+/// Most `--frames` and `--warmup` per case: at the renderer's slowest (seconds per frame
+/// on a software rasteriser at full size) a day's run; a larger count is a typo.
+pub const MAX_FRAMES: usize = 100_000;
+
+/// Most `--rebuild-runs`.
+pub const MAX_REBUILD_RUNS: usize = 10_000;
+
+/// Most `--pems-per-pass` (and most `--lights` of one case): no device binds more than
+/// 2¹⁶ array layers, so larger values can only fail later.
+pub const MAX_PEMS_PER_PASS: usize = 1 << 16;
+
+/// Most lights of one case ([`MAX_PEMS_PER_PASS`]'s reason).
+pub const MAX_LIGHTS: usize = 1 << 16;
+
 /// Default `--warmup`: untimed frames before the timed ones (pipeline caches, first-use
 /// allocations).
 pub const DEFAULT_WARMUP: usize = 2;
@@ -354,7 +368,8 @@ impl BenchArgs {
     /// else the default; `data_dir` resolves `teapot` and `dragon`.
     ///
     /// Errors name the flag: `--lights` empty or with a 0, `--frames 0`, `--rebuild-runs 0`,
-    /// `--pems-per-pass 0`, `--shadow-map` outside 16..=16384, and `--png` with fewer than two
+    /// `--pems-per-pass 0`, `--shadow-map` outside 16..=16384, a count beyond its bound
+    /// ([`MAX_FRAMES`], [`MAX_REBUILD_RUNS`], [`MAX_PEMS_PER_PASS`], [`MAX_LIGHTS`]), and `--png` with fewer than two
     /// light counts (a line needs two points).
     pub fn settings(&self, data_dir: &Path) -> anyhow::Result<BenchSettings> {
         let q = self.quick;
@@ -380,13 +395,31 @@ impl BenchArgs {
         if frames == 0 {
             bail!("--frames 0: at least one timed frame is needed for a median");
         }
+        if frames > MAX_FRAMES {
+            bail!("--frames {frames}: at most {MAX_FRAMES} timed frames per case");
+        }
+        let warmup = pick(self.warmup, QUICK.warmup, DEFAULT_WARMUP);
+        if warmup > MAX_FRAMES {
+            bail!("--warmup {warmup}: at most {MAX_FRAMES} untimed frames per case");
+        }
         let rebuild_runs = pick(self.rebuild_runs, QUICK.rebuild_runs, DEFAULT_REBUILD_RUNS);
         if rebuild_runs == 0 {
             bail!("--rebuild-runs 0: at least one timed rebuild is needed for a median");
         }
+        if rebuild_runs > MAX_REBUILD_RUNS {
+            bail!("--rebuild-runs {rebuild_runs}: at most {MAX_REBUILD_RUNS} timed rebuilds");
+        }
         let pems_per_pass = self.pems_per_pass.unwrap_or(DEFAULT_PEMS_PER_PASS);
         if pems_per_pass == 0 {
             bail!("--pems-per-pass 0: a pass needs at least one PEM");
+        }
+        if pems_per_pass > MAX_PEMS_PER_PASS {
+            bail!("--pems-per-pass {pems_per_pass}: at most {MAX_PEMS_PER_PASS}");
+        }
+        if let Some(&n) = lights.last() {
+            if n > MAX_LIGHTS {
+                bail!("--lights {n}: at most {MAX_LIGHTS} lights");
+            }
         }
         let shadow_map = self.shadow_map.unwrap_or(if q {
             QUICK.shadow_map
@@ -424,7 +457,7 @@ impl BenchArgs {
             width,
             height,
             frames,
-            warmup: pick(self.warmup, QUICK.warmup, DEFAULT_WARMUP),
+            warmup,
             modes: self.mode.unwrap_or(ModeArg::Both).modes(),
             shadows: dedup(
                 self.shadows

@@ -2,7 +2,7 @@
 //! on linear values, PSNR and mean FLIP on the tone-mapped images), optionally inside a
 //! mask, with a JSON report and a false-colour FLIP image.
 
-use super::common::{check_output_dir, write_json};
+use super::common::{check_exposure, check_output_dir, write_json};
 use anyhow::{bail, Context};
 use pemlight_core::tonemap::ToneMapper;
 use pemlight_reference::compare::{
@@ -86,6 +86,7 @@ fn report(args: &CompareArgs, c: &Comparison) -> serde_json::Value {
 }
 
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
+    check_exposure("--exposure", args.exposure)?;
     if let Some(p) = &args.json {
         check_output_dir(p, "--json")?;
     }

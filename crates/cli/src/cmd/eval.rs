@@ -666,6 +666,8 @@ impl EvalArgs {
         if spp == 0 {
             bail!("--spp 0: each reference needs at least one sample per pixel");
         }
+        super::common::check_range("--spp", spp, 1, super::common::MAX_SPP)?;
+        super::common::check_range("--threads", self.threads, 0, super::common::MAX_THREADS)?;
         let seed = self.seed.unwrap_or(DEFAULT_SEED);
         let Some(seed2) = seed.checked_add(1) else {
             bail!("--seed {seed}: the second reference needs seed + 1; give a smaller seed");

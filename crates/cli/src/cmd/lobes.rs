@@ -16,6 +16,15 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// Largest `--face` of the study: every filter's impulse responses are computed on the CPU
+/// for the whole s grid, which at 2048² faces already takes hours (the paper's study used
+/// 128²); a larger face is a typo that would allocate gigabytes.
+pub const MAX_STUDY_FACE: usize = 2048;
+
+/// Most `--fit-evaluations`: the default fit converges in 3,000, and each evaluation is one
+/// calibration of both impulses.
+pub const MAX_FIT_EVALUATIONS: usize = 1_000_000;
+
 /// Arguments of `pemlight lobes`.
 #[derive(clap::Args, Debug)]
 pub struct LobesArgs {
@@ -154,6 +163,26 @@ struct Report<'a> {
 /// Runs `pemlight lobes`.
 pub fn run(args: &LobesArgs) -> Result<()> {
     pem::check_face_size(args.face, 2)?;
+    if args.face > MAX_STUDY_FACE {
+        anyhow::bail!(
+            "--face {}: the study's impulse cubes are at most {MAX_STUDY_FACE}² per face",
+            args.face
+        );
+    }
+    if let Some(n) = args.fit_entries {
+        if !(1..=pem::MAX_LEVEL_TAPS).contains(&n) {
+            anyhow::bail!(
+                "--fit-entries {n}: the fitted table has 1 to {} entries",
+                pem::MAX_LEVEL_TAPS
+            );
+        }
+    }
+    if !(1..=MAX_FIT_EVALUATIONS).contains(&args.fit_evaluations) {
+        anyhow::bail!(
+            "--fit-evaluations {}: must be in 1..={MAX_FIT_EVALUATIONS}",
+            args.fit_evaluations
+        );
+    }
     let weighting: Weighting = args.weighting.parse()?;
     let mut filters: Vec<(String, LevelTaps)> = parse_filters(&args.filters)?
         .into_iter()

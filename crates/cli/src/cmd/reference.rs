@@ -7,7 +7,7 @@
 //! two-sided flip), `P.mask.png` (white where a mesh was hit) and `P.stderr.exr` (standard
 //! error of each pixel's estimate).
 
-use super::common::{check_output_dir, write_json};
+use super::common::{check_output_dir, check_range, write_json, MAX_SPP, MAX_THREADS};
 use crate::scene_args::SceneArgs;
 use anyhow::{bail, Context};
 use pemlight_core::env::load_environment;
@@ -137,6 +137,8 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
     if args.spp == 0 {
         bail!("--spp 0: at least one sample per pixel is needed");
     }
+    check_range("--spp", args.spp, 1, MAX_SPP)?;
+    check_range("--threads", args.threads, 0, MAX_THREADS)?;
     let (scene, settings) = args.scene.resolve()?;
     let (env, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
         .with_context(|| format!("cannot load the environment {:?}", scene.env.source))?;

@@ -23,12 +23,20 @@ use crate::scene_args::SceneArgs;
 use anyhow::{bail, Context};
 use pemlight_core::env::load_environment;
 use pemlight_core::image_io::write_image_pair;
+use pemlight_core::scene::file::MAX_TIME_S;
 use pemlight_core::scene::{RenderSettings, Scene};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
 use pemlight_gpu::render::{FrameTotals, Lighting, Renderer, RendererOptions, ShadowStrategy};
 use pemlight_gpu::PemFormat;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Most `--frames` of one sequence: 11.6 hours at 24 frames per second, more than any
+/// sequence's file names or disk want; a larger count is a typo.
+pub const MAX_FRAMES: usize = 1_000_000;
+
+/// Most `--fps`: the animation's time steps stay above `f32` rounding of its times.
+pub const MAX_FPS: f32 = 1000.0;
 
 #[derive(clap::Args, Debug)]
 pub struct RenderArgs {
@@ -159,9 +167,28 @@ fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
     if args.frames == 0 {
         bail!("--frames 0: render at least one frame");
     }
-    if !(args.fps.is_finite() && args.fps > 0.0) {
+    if args.frames > MAX_FRAMES {
         bail!(
-            "--fps {}: must be a positive number of frames per second",
+            "--frames {}: at most {MAX_FRAMES} frames in one sequence",
+            args.frames
+        );
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= MAX_FPS) {
+        bail!(
+            "--fps {}: must be a positive number of frames per second, at most {MAX_FPS}",
+            args.fps
+        );
+    }
+    let t0 = args.scene.time.unwrap_or(0.0);
+    if !(t0.is_finite() && t0.abs() <= MAX_TIME_S) {
+        bail!("--time {t0}: must be finite and within ±{MAX_TIME_S} s");
+    }
+    let t_end = t0 as f64 + (args.frames - 1) as f64 / args.fps as f64;
+    if t_end.abs() > MAX_TIME_S as f64 {
+        bail!(
+            "--frames {} at --fps {}: the last frame's time {t_end} s is beyond the animation's \
+             ±{MAX_TIME_S} s",
+            args.frames,
             args.fps
         );
     }

@@ -42,6 +42,12 @@ use std::path::PathBuf;
 /// are 4.5 GiB, beyond which an allocation failure (an abort, not an error) becomes likely.
 pub const MAX_FACE_SIZE: usize = 8192;
 
+/// Largest accepted environment rotation, degrees either way (a hundred turns): an `f32`
+/// angle of that size is still exact to 0.004°, a third of a texel of the largest face; a
+/// larger one is a typo, and beyond about 10⁷ degrees every rotation would round to whole
+/// steps of a degree or more.
+pub const MAX_ROTATE_DEG: f32 = 36_000.0;
+
 /// Where a bad texel is: pixel `(x, y)` (row `y` from the top) of the image, and the face
 /// for a folder of cube faces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -211,8 +217,11 @@ pub enum EnvError {
     /// `--env-scale` is so large that the scaled radiance overflows `f32`.
     #[error("--env-scale {value}: the scaled environment {what} overflows 32-bit floats")]
     ScaleOverflow { value: f32, what: String },
-    /// `--env-rotate` is not finite.
-    #[error("--env-rotate {value}: the rotation must be a finite number of degrees")]
+    /// `--env-rotate` is not finite or beyond ±[`MAX_ROTATE_DEG`].
+    #[error(
+        "--env-rotate {value}: the rotation must be a finite number of degrees within \
+         ±{MAX_ROTATE_DEG}"
+    )]
     BadRotation { value: f32 },
     /// A constant environment with a NaN, infinite or negative channel.
     #[error(
@@ -328,7 +337,7 @@ pub fn load_environment(
 ) -> Result<(CubeMap, LoadReport), EnvError> {
     check_face_size(opts.face_size)?;
     check_scale(opts.scale)?;
-    if !opts.rotate_deg.is_finite() {
+    if !(opts.rotate_deg.is_finite() && opts.rotate_deg.abs() <= MAX_ROTATE_DEG) {
         return Err(EnvError::BadRotation {
             value: opts.rotate_deg,
         });

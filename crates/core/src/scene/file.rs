@@ -71,6 +71,22 @@ pub const MAX_IMAGE_SIDE: u32 = 16384;
 pub const MIN_SHADOW_MAP_SIZE: u32 = 16;
 /// Largest accepted cube face size.
 pub const MAX_FACE_SIZE: usize = 8192;
+/// Largest accepted exposure, stops either way: 2⁶⁴ spans every radiance an `f32` image
+/// holds in practice (suns reach 1.4·10⁵ ≈ 2¹⁷), and `2^±64` times any finite texel below
+/// 2⁶⁴ stays finite.
+pub const MAX_EXPOSURE_STOPS: f32 = 64.0;
+/// Largest accepted `--blur-scale`: the penumbra's width grows linearly with it, and at 64
+/// times the region's own the blur of even the smallest region covers the whole shadow map.
+pub const MAX_BLUR_SCALE: f32 = 64.0;
+/// Most `--pems-per-pass`: no device binds more than 2¹⁶ array layers.
+pub const MAX_PEMS_PER_PASS: usize = 1 << 16;
+/// Largest `--time` of the built-in animation, seconds either way (a day): an `f32` time of
+/// that size is exact to 8 ms, under a frame at 120 frames per second.
+pub const MAX_TIME_S: f32 = 86_400.0;
+/// Largest camera coordinate, metres: coordinates of 10⁹ m keep `f32` differences exact to
+/// 64 m, already no use for a scene of metres; beyond, directions between camera and target
+/// overflow or vanish.
+pub const MAX_CAMERA_COORDINATE: f32 = 1e9;
 /// Default cube face size (the same as [`Scene::new`]'s).
 pub const DEFAULT_FACE_SIZE: usize = 256;
 
@@ -590,11 +606,15 @@ fn resolve_settings(
         "render.pems_per_pass",
         d.pems_per_pass,
     );
-    check(pems_per_pass >= 1, &w, || "must be at least 1".into())?;
-    let (exposure, w) = n.pick(o.exposure, "--exposure", r.exposure, "render.exposure", 0.0);
-    check(exposure.is_finite(), &w, || {
-        format!("must be finite, found {exposure}")
+    check((1..=MAX_PEMS_PER_PASS).contains(&pems_per_pass), &w, || {
+        format!("must be in 1..={MAX_PEMS_PER_PASS}, found {pems_per_pass}")
     })?;
+    let (exposure, w) = n.pick(o.exposure, "--exposure", r.exposure, "render.exposure", 0.0);
+    check(
+        exposure.is_finite() && exposure.abs() <= MAX_EXPOSURE_STOPS,
+        &w,
+        || format!("must be finite and within ±{MAX_EXPOSURE_STOPS} stops, found {exposure}"),
+    )?;
 
     let ds = d.shadows;
     let (map_size, w) = n.pick(
@@ -616,9 +636,11 @@ fn resolve_settings(
         "shadows.blur_scale",
         ds.blur_scale,
     );
-    check(blur_scale.is_finite() && blur_scale > 0.0, &w, || {
-        format!("must be finite and > 0, found {blur_scale}")
-    })?;
+    check(
+        blur_scale.is_finite() && blur_scale > 0.0 && blur_scale <= MAX_BLUR_SCALE,
+        &w,
+        || format!("must be in (0, {MAX_BLUR_SCALE}], found {blur_scale}"),
+    )?;
     let (bleed, w) = n.pick(
         o.bleed_reduction,
         "--bleed",
@@ -692,9 +714,16 @@ fn resolve_env(
         "environment.rotate_deg",
         0.0,
     );
-    check(rotate_deg.is_finite(), &w, || {
-        format!("must be finite, found {rotate_deg}")
-    })?;
+    check(
+        rotate_deg.is_finite() && rotate_deg.abs() <= crate::env::MAX_ROTATE_DEG,
+        &w,
+        || {
+            format!(
+                "must be finite and within ±{} degrees, found {rotate_deg}",
+                crate::env::MAX_ROTATE_DEG
+            )
+        },
+    )?;
     let (scale, w) = n.pick(
         o.env_scale,
         "--env-scale",
@@ -872,8 +901,8 @@ pub fn build_scene(
     let flags = (o.kd, o.ks, o.gloss);
     if builtin {
         let t = o.time.unwrap_or(0.0);
-        check(t.is_finite(), "`--time`", || {
-            format!("must be finite, found {t}")
+        check(t.is_finite() && t.abs() <= MAX_TIME_S, "`--time`", || {
+            format!("must be finite and within ±{MAX_TIME_S} s, found {t}")
         })?;
         let mut knot = default_knot(t);
         apply_material(
@@ -1001,8 +1030,13 @@ fn resolve_camera(
     };
     for (v, name) in [(origin, "origin"), (target, "target"), (Some(up), "up")] {
         if let Some(v) = v {
-            check(v.is_finite(), &w, || {
-                format!("{name} must be finite, found {v}")
+            let bound = if name == "up" {
+                f32::MAX
+            } else {
+                MAX_CAMERA_COORDINATE
+            };
+            check(v.is_finite() && v.abs().max_element() <= bound, &w, || {
+                format!("{name} must be finite and within ±{MAX_CAMERA_COORDINATE:e} m, found {v}")
             })?;
         }
     }

@@ -41,6 +41,7 @@ pub use stats::{FrameTotals, MemoryReport, RenderStats};
 pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;
+use crate::error::GpuError;
 use crate::readback::map_read;
 use geometry::GpuMesh;
 use glam::{Mat4, Vec3};
@@ -200,6 +201,48 @@ pub fn depth_range(camera: &Camera, bounds: Aabb) -> (f32, f32) {
     (near, far)
 }
 
+/// Checks that the read-back of a `width × height` frame (`bytes`, rows padded) fits one
+/// buffer of the device (`--size`).
+fn check_readback_size(
+    limits: &wgpu::Limits,
+    width: u32,
+    height: u32,
+    bytes: u64,
+) -> Result<(), RenderError> {
+    if bytes > limits.max_buffer_size {
+        return Err(RenderError::ImageSize {
+            width,
+            height,
+            reason: format!(
+                "the frame's read-back needs {bytes} bytes, beyond the device's \
+                 max_buffer_size of {}",
+                limits.max_buffer_size
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// A failure to allocate a frame-sized resource (the colour and depth targets, the
+/// read-back), which only the image size decides, as an error of `--size`.
+fn frame_alloc_error(e: GpuError, width: u32, height: u32) -> RenderError {
+    match e {
+        GpuError::OutOfMemory { what, bytes } => RenderError::ImageSize {
+            width,
+            height,
+            reason: format!(
+                "out of GPU memory creating {what} ({bytes} bytes); try a smaller --size"
+            ),
+        },
+        GpuError::Wgpu { what, message } => RenderError::ImageSize {
+            width,
+            height,
+            reason: format!("the device refused {what}: {message}"),
+        },
+        e => e.into(),
+    }
+}
+
 fn create_target(
     ctx: &GpuContext,
     label: &str,
@@ -207,9 +250,9 @@ fn create_target(
     height: u32,
     format: wgpu::TextureFormat,
     usage: wgpu::TextureUsages,
-) -> Result<wgpu::Texture, RenderError> {
+) -> Result<wgpu::Texture, GpuError> {
     let bytes = width as u64 * height as u64 * format.block_copy_size(None).unwrap_or(4) as u64;
-    Ok(ctx.checked(label, bytes, || {
+    ctx.checked(label, bytes, || {
         ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some(label),
             size: wgpu::Extent3d {
@@ -224,7 +267,7 @@ fn create_target(
             usage,
             view_formats: &[],
         })
-    })?)
+    })
 }
 
 impl Renderer {
@@ -350,6 +393,12 @@ impl Renderer {
         }
 
         let (w, h) = (camera.width, camera.height);
+        let texel = shading.color_format.block_copy_size(None).unwrap_or(16);
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (w * texel).div_ceil(align) * align;
+        let readback_bytes = padded_row as u64 * h as u64;
+        check_readback_size(&limits, w, h, readback_bytes)?;
+        let frame_error = |e| frame_alloc_error(e, w, h);
         let color = create_target(
             ctx,
             "frame colour",
@@ -357,7 +406,8 @@ impl Renderer {
             h,
             shading.color_format,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        )?;
+        )
+        .map_err(frame_error)?;
         let color_view = color.create_view(&wgpu::TextureViewDescriptor {
             label: Some("frame colour view"),
             ..Default::default()
@@ -369,23 +419,22 @@ impl Renderer {
             h,
             shade::CAMERA_DEPTH_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )?;
+        )
+        .map_err(frame_error)?;
         let depth_view = depth.create_view(&wgpu::TextureViewDescriptor {
             label: Some("frame depth view"),
             ..Default::default()
         });
-        let texel = shading.color_format.block_copy_size(None).unwrap_or(16);
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let padded_row = (w * texel).div_ceil(align) * align;
-        let readback_bytes = padded_row as u64 * h as u64;
-        let readback = ctx.checked("frame read-back", readback_bytes, || {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("frame read-back"),
-                size: readback_bytes,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
+        let readback = ctx
+            .checked("frame read-back", readback_bytes, || {
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("frame read-back"),
+                    size: readback_bytes,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
             })
-        })?;
+            .map_err(frame_error)?;
         let timestamps = Timestamps::new(ctx)?;
 
         let pixels = w as u64 * h as u64;
@@ -844,6 +893,34 @@ mod tests {
             .to_string();
         assert!(msg.contains("max_texture_dimension_2d"), "{msg}");
         assert!(check_image_size(&limits, 64, 64).is_ok());
+    }
+
+    /// A frame that the device cannot hold blames `--size`, not the lights or the faces
+    /// (whose out-of-memory hint is the generic one).
+    #[test]
+    fn frame_allocations_blame_the_image_size() {
+        let limits = wgpu::Limits {
+            max_buffer_size: 1 << 20,
+            ..wgpu::Limits::default()
+        };
+        let msg = check_readback_size(&limits, 1024, 1024, 16 << 20)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.starts_with("--size 1024x1024") && msg.contains("max_buffer_size"),
+            "{msg}"
+        );
+        assert!(check_readback_size(&limits, 16, 16, 4096).is_ok());
+        let oom = GpuError::OutOfMemory {
+            what: "frame colour".into(),
+            bytes: 1 << 32,
+        };
+        let msg = frame_alloc_error(oom, 16384, 16384).to_string();
+        assert!(msg.starts_with("--size 16384x16384"), "{msg}");
+        assert!(
+            !msg.contains("--lights") && !msg.contains("--face"),
+            "{msg}"
+        );
     }
 
     #[test]
