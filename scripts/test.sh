@@ -30,4 +30,9 @@ else
   echo "pemlight: clippy is not installed; lints not checked" >&2
 fi
 cargo test --workspace --no-fail-fast "$@"
+# Fuzz smoke: every loader's target on an instrumented build of its own, two at a time; a
+# crash, a hang or an allocation over the budget fails the suite (README "Fuzzing").
+if [ "${PEMLIGHT_FUZZ_SECONDS:-30}" != 0 ]; then
+  bash scripts/fuzz.sh "${PEMLIGHT_FUZZ_SECONDS:-30}"
+fi
 bash validation/mitsuba/run.sh "${CARGO_TARGET_DIR:-target}/debug/pemlight"
