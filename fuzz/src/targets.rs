@@ -9,6 +9,11 @@ use std::path::{Path, PathBuf};
 /// The targets, by name.
 pub const TARGETS: &[&str] = &["hdr", "exr", "png-faces", "obj", "ply", "gltf", "scene"];
 
+/// A target that is not a loader: it panics, hangs, allocates 1 GiB or aborts on inputs that
+/// start with `panic`, `hang`, `alloc` or `abort`, so that a test can check that each kind of
+/// finding is caught (`fuzz/tests/findings.rs`).
+pub const SELFTEST: &str = "selftest";
+
 /// A target with its scratch folder.
 pub struct Target {
     name: &'static str,
@@ -20,6 +25,7 @@ impl Target {
     pub fn new(name: &str, scratch: &Path) -> Result<Target, String> {
         let name = *TARGETS
             .iter()
+            .chain(&[SELFTEST])
             .find(|t| **t == name)
             .ok_or_else(|| format!("unknown target {name}; expected one of {TARGETS:?}"))?;
         let dir = scratch.join(format!("pemlight-fuzz-{name}-{}", std::process::id()));
@@ -88,6 +94,21 @@ impl Target {
                     &p,
                     &pemlight_core::scene::Overrides::default(),
                 )));
+            }
+            SELFTEST => {
+                if input.starts_with(b"panic") {
+                    panic!("selftest panic");
+                } else if input.starts_with(b"hang") {
+                    loop {
+                        std::hint::spin_loop();
+                    }
+                } else if input.starts_with(b"alloc") {
+                    let v = vec![1u8; 1 << 30];
+                    return Ok(format!("allocated {}", std::hint::black_box(v).len()));
+                } else if input.starts_with(b"abort") {
+                    std::process::abort();
+                }
+                return Ok("loaded".into());
             }
             _ => unreachable!("checked in Target::new"),
         }
