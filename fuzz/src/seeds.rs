@@ -26,7 +26,11 @@ fn pixel(x: usize, y: usize) -> [f32; 3] {
     [
         0.1 + x as f32 * 0.2,
         0.5 + y as f32,
-        if (x + y) % 3 == 0 { 40.0 } else { 0.25 },
+        if (x + y).is_multiple_of(3) {
+            40.0
+        } else {
+            0.25
+        },
     ]
 }
 
@@ -209,7 +213,7 @@ fn gltf(dir: &Path) -> std::io::Result<()> {
     let uri = format!("data:application/octet-stream;base64,{}", base64(&buf));
     std::fs::write(dir.join("embedded.gltf"), gltf_json(Some(&uri), buf.len()))?;
     let mut json = gltf_json(None, buf.len()).into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let total = 12 + 8 + json.len() + 8 + buf.len();

@@ -59,21 +59,21 @@ impl Target {
     /// (`loaded`, or the error).
     pub fn run(&self, input: &[u8]) -> std::io::Result<String> {
         let identity = Mat4::IDENTITY;
-        match self.name {
+        let said = match self.name {
             "hdr" | "exr" => {
                 let p = self.dir.join(format!("in.{}", self.name));
                 std::fs::write(&p, input)?;
-                return Ok(outcome(pemlight_core::env::load_equirect(&p, false)));
+                outcome(pemlight_core::env::load_equirect(&p, false))
             }
             "png-faces" => {
                 let faces = self.dir.join("faces");
                 std::fs::write(faces.join("px.png"), input)?;
-                return Ok(outcome(pemlight_core::env::load_cube_faces(&faces, false)));
+                outcome(pemlight_core::env::load_cube_faces(&faces, false))
             }
             "obj" | "ply" => {
                 let p = self.dir.join(format!("in.{}", self.name));
                 std::fs::write(&p, input)?;
-                return Ok(outcome(pemlight_core::scene::load_mesh_file(&p, identity)));
+                outcome(pemlight_core::scene::load_mesh_file(&p, identity))
             }
             "gltf" => {
                 let ext = if input.starts_with(b"glTF") {
@@ -85,33 +85,38 @@ impl Target {
                 std::fs::write(&p, input)?;
                 let r = outcome(pemlight_core::scene::load_mesh_file(&p, identity));
                 let _ = std::fs::remove_file(&p);
-                return Ok(r);
+                r
             }
             "scene" => {
                 let p = self.dir.join("in.toml");
                 std::fs::write(&p, input)?;
-                return Ok(outcome(pemlight_core::scene::load_scene(
+                outcome(pemlight_core::scene::load_scene(
                     &p,
                     &pemlight_core::scene::Overrides::default(),
-                )));
+                ))
             }
-            SELFTEST => {
-                if input.starts_with(b"panic") {
-                    panic!("selftest panic");
-                } else if input.starts_with(b"hang") {
-                    loop {
-                        std::hint::spin_loop();
-                    }
-                } else if input.starts_with(b"alloc") {
-                    let v = vec![1u8; 1 << 30];
-                    return Ok(format!("allocated {}", std::hint::black_box(v).len()));
-                } else if input.starts_with(b"abort") {
-                    std::process::abort();
-                }
-                return Ok("loaded".into());
-            }
+            SELFTEST => selftest(input),
             _ => unreachable!("checked in Target::new"),
+        };
+        Ok(said)
+    }
+}
+
+/// The [`SELFTEST`] target.
+fn selftest(input: &[u8]) -> String {
+    if input.starts_with(b"panic") {
+        panic!("selftest panic");
+    } else if input.starts_with(b"hang") {
+        loop {
+            std::hint::spin_loop();
         }
+    } else if input.starts_with(b"alloc") {
+        let v = vec![1u8; 1 << 30];
+        format!("allocated {}", std::hint::black_box(v).len())
+    } else if input.starts_with(b"abort") {
+        std::process::abort();
+    } else {
+        "loaded".into()
     }
 }
 

@@ -185,18 +185,17 @@ pub fn write_atomically(
     stage(path, write)?.commit()
 }
 
+/// What writes one file's bytes (into its temporary file) for [`write_together`].
+pub type FileWriter<'a> =
+    Box<dyn FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError> + 'a>;
+
 /// Writes several files that belong together (an image in two formats): every one to its
 /// temporary file first; only when all of them are complete are the old destinations removed
 /// and the new files renamed into place. So the set is either all new, or (a failure or a
 /// kill between the renames) some files are missing; never an old file beside a new one. On a
 /// failure before the renames nothing at the destinations changes; on one during them, the
 /// files of the set already renamed are removed too.
-pub fn write_together(
-    files: Vec<(
-        &Path,
-        Box<dyn FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError> + '_>,
-    )>,
-) -> Result<(), ImageWriteError> {
+pub fn write_together(files: Vec<(&Path, FileWriter<'_>)>) -> Result<(), ImageWriteError> {
     let mut staged = Vec::with_capacity(files.len());
     for (path, write) in files {
         staged.push(stage(path, write)?);
