@@ -49,3 +49,35 @@ fn every_kind_of_finding_fails_the_run_and_keeps_its_input() {
     let (status, err) = replay(dir.path(), b"fine", &[]);
     assert_eq!(status, Some(0), "{err}");
 }
+
+/// Every input the fuzzer once found (`fuzz/regressions/TARGET/`) now runs within the
+/// budget, the time limit and without a panic.
+#[test]
+fn past_findings_stay_fixed() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("regressions");
+    let dir = tempfile::tempdir().unwrap();
+    let mut checked = 0;
+    for target in std::fs::read_dir(&root).unwrap() {
+        let target = target.unwrap().path();
+        let name = target.file_name().unwrap().to_string_lossy().into_owned();
+        for file in std::fs::read_dir(&target).unwrap() {
+            let file = file.unwrap().path();
+            let out = Command::new(env!("CARGO_BIN_EXE_pemlight-fuzz"))
+                .args(["replay", &name])
+                .arg(&file)
+                .arg("--artifacts")
+                .arg(dir.path())
+                .output()
+                .unwrap();
+            assert_eq!(
+                out.status.code(),
+                Some(0),
+                "{}: {}",
+                file.display(),
+                String::from_utf8_lossy(&out.stderr)
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 0);
+}

@@ -194,3 +194,20 @@ fn every_bad_input_file_has_a_test() {
         }
     }
 }
+
+/// Found by the fuzzer (`fuzz/regressions/exr/`): a 757-byte tiled EXR whose tiles are
+/// 4 million pixels wide on an 8 × 4 image and whose one chunk declares 338 MB; the exr crate
+/// reserved the declared size before reading. The loader now checks every chunk against the
+/// bytes that follow it.
+#[test]
+fn exr_chunk_declaring_more_than_the_file_holds() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/regressions/exr/tile-chunk-beyond-file.exr");
+    let e = pemlight_core::env::load_equirect(&path, false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tile-chunk-beyond-file.exr") && e.contains("declares 338722925 bytes"),
+        "{e}"
+    );
+}

@@ -382,6 +382,67 @@ fn check_exr_bytes(path: &Path, bytes: &[u8]) -> Result<(), EnvError> {
             bytes.len()
         )));
     }
+    check_exr_chunks(&meta, raw.len, bytes).map_err(decode)
+}
+
+/// Checks that every chunk the offset tables point at holds the bytes its header declares.
+/// The `exr` crate reserves a chunk's declared byte count before reading it, bounded only by
+/// the largest block the part's tiles allow, and a tile description far larger than the image
+/// (tiles of 4 million × 64 pixels on an 8 × 4 image) makes that hundreds of megabytes for a
+/// file of 700 bytes. The tables themselves lie within the file ([`check_exr_bytes`] counted
+/// them); a chunk whose offset or header lies outside it is left to the crate, which fails
+/// reading it without allocating.
+fn check_exr_chunks(
+    meta: &exr::meta::MetaData,
+    tables_start: usize,
+    bytes: &[u8],
+) -> Result<(), String> {
+    let u64_at = |at: usize| -> Option<u64> {
+        let b = bytes.get(at..at.checked_add(8)?)?;
+        Some(u64::from_le_bytes(b.try_into().ok()?))
+    };
+    let i32_at = |at: usize| -> Option<i32> {
+        let b = bytes.get(at..at.checked_add(4)?)?;
+        Some(i32::from_le_bytes(b.try_into().ok()?))
+    };
+    let part_number = if meta.requirements.has_multiple_layers {
+        4
+    } else {
+        0
+    };
+    let mut table = tables_start;
+    for (part, header) in meta.headers.iter().enumerate() {
+        let entries = header.chunk_count;
+        if !header.deep {
+            let coordinates = match header.blocks {
+                exr::meta::BlockDescription::ScanLines => 4,
+                exr::meta::BlockDescription::Tiles(_) => 16,
+            };
+            for k in 0..entries {
+                let Some(offset) = table
+                    .checked_add(k.saturating_mul(8))
+                    .and_then(u64_at)
+                    .and_then(|o| usize::try_from(o).ok())
+                else {
+                    continue;
+                };
+                let Some(size_at) = offset.checked_add(part_number + coordinates) else {
+                    continue;
+                };
+                let Some(size) = i32_at(size_at) else {
+                    continue;
+                };
+                let available = bytes.len().saturating_sub(size_at + 4);
+                if size > 0 && size as usize > available {
+                    return Err(format!(
+                        "chunk {k} of part {part} declares {size} bytes, but only {available} \
+                         follow it in the file"
+                    ));
+                }
+            }
+        }
+        table = table.saturating_add(entries.saturating_mul(8));
+    }
     Ok(())
 }
 
