@@ -4,8 +4,8 @@
 //! Every writer renders into a temporary file in the destination's folder,
 //! `.NAME.PID.partial`, and renames it into place only once the encoder has succeeded, so that
 //! a failed run leaves no output file. The temporary file is removed on every error path (a
-//! panic in the encoder included); one left by a process that was killed is removed by the
-//! next write to the same path (a file whose PID is no longer running). An image and its
+//! panic in the encoder included); those left by a process that was killed (a PID no longer
+//! running) are removed by the next process's first write into that folder. An image and its
 //! companion in the other format ([`write_image_pair`]) are both written to temporary files
 //! first and renamed together, so that the two never disagree.
 
@@ -88,13 +88,13 @@ fn process_alive(pid: u32) -> Option<bool> {
     Some(proc.join(pid.to_string()).exists())
 }
 
-/// Removes the temporary files of `path` left by processes that are no longer running (a run
-/// killed during a write). Those of running processes (another write to the same path right
-/// now) and files that do not have the exact `.NAME.PID.partial` form are left alone, and so
-/// is everything where liveness cannot be told. Returns how many were removed.
+/// Removes the temporary files in `path`'s folder left by processes that are no longer
+/// running (a run killed during a write), those of `path` among them. Those of running
+/// processes (another write to the same path right now), files that do not have the exact
+/// `.NAME.PID.partial` form and everything where liveness cannot be told are left alone.
+/// Returns how many were removed.
 pub fn remove_stale_partials(path: &Path) -> usize {
-    let (dir, name) = dir_and_name(path);
-    let prefix = format!(".{name}.");
+    let (dir, _) = dir_and_name(path);
     let Ok(entries) = std::fs::read_dir(&dir) else {
         return 0;
     };
@@ -105,8 +105,10 @@ pub fn remove_stale_partials(path: &Path) -> usize {
             continue;
         };
         let Some(pid) = file_name
-            .strip_prefix(&prefix)
+            .strip_prefix('.')
             .and_then(|rest| rest.strip_suffix(".partial"))
+            .and_then(|rest| rest.rsplit_once('.'))
+            .map(|(_, pid)| pid)
             .filter(|pid| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
             .and_then(|pid| pid.parse::<u32>().ok())
         else {
@@ -122,6 +124,20 @@ pub fn remove_stale_partials(path: &Path) -> usize {
         }
     }
     removed
+}
+
+/// [`remove_stale_partials`] once per folder and process: the first write into a folder
+/// clears what killed runs left there, and a long sequence does not list its growing folder
+/// again for every frame.
+fn remove_stale_partials_once(path: &Path) {
+    static DONE: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    let (dir, _) = dir_and_name(path);
+    let dir = dir.canonicalize().unwrap_or(dir);
+    let mut done = DONE.lock().unwrap_or_else(|e| e.into_inner());
+    if !done.contains(&dir) {
+        remove_stale_partials(path);
+        done.push(dir);
+    }
 }
 
 /// A finished temporary file waiting to be renamed onto its destination; dropped without
@@ -151,7 +167,7 @@ impl Staged {
     }
 }
 
-/// Writes a temporary file next to `path` with `write` (stale ones of `path` removed first).
+/// Writes a temporary file next to `path` with `write` (stale ones removed first).
 fn stage(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<(), ImageWriteError>,
@@ -160,7 +176,7 @@ fn stage(
         path: path.to_path_buf(),
         source,
     };
-    remove_stale_partials(path);
+    remove_stale_partials_once(path);
     let tmp = partial_path(path, std::process::id());
     let file = std::fs::File::create(&tmp).map_err(io)?;
     // From here on the guard removes the temporary file on any early return or unwinding.
@@ -390,15 +406,23 @@ mod tests {
         let path = dir.path().join("x.png");
         let stale = partial_path(&path, dead_pid());
         std::fs::write(&stale, b"half").unwrap();
-        // A running process's partial (PID 1 always runs) and another output's are kept.
+        // A running process's partial (PID 1 always runs) and files of other forms are kept.
         let live = partial_path(&path, 1);
         std::fs::write(&live, b"busy").unwrap();
-        let other = partial_path(&dir.path().join("y.png"), dead_pid());
-        std::fs::write(&other, b"other").unwrap();
+        let odd = dir.path().join(".x.png.12ab.partial");
+        std::fs::write(&odd, b"not ours").unwrap();
         write_png_rgb8(&path, 1, 1, &[1, 2, 3]).unwrap();
         assert!(!stale.exists(), "the stale partial stayed");
-        assert!(live.exists() && other.exists());
+        assert!(live.exists() && odd.exists());
         assert!(path.exists());
+        // A later write in the same folder does not list it again, but the next process
+        // (here: the function itself) clears what a killed writer left since.
+        let again = partial_path(&dir.path().join("y.png"), dead_pid());
+        std::fs::write(&again, b"half").unwrap();
+        write_png_rgb8(&path, 1, 1, &[1, 2, 3]).unwrap();
+        assert!(again.exists());
+        assert_eq!(remove_stale_partials(&path), 1);
+        assert!(!again.exists());
     }
 
     #[test]
