@@ -90,6 +90,7 @@ mod filters;
 mod fit;
 mod pyramid;
 mod sample;
+mod sparse;
 
 pub use calibrate::{
     calibrate, calibrate_with, default_s_grid, phong_lobe, Calibration, Impulse, ImpulseResponse,
@@ -105,6 +106,7 @@ pub use pyramid::{
     round_to_f16, shrink, solid_angle_table, texel_weights, Pyramid,
 };
 pub use sample::{sample_bilinear_seamless, seamless_bilinear_taps};
+pub use sparse::{build_sparse_pems, build_sparse_pems_scaled, Page, SparsePems};
 
 use serde::{Deserialize, Serialize};
 
