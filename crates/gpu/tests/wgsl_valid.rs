@@ -28,10 +28,23 @@ fn every_wgsl_file_parses_and_validates() {
         );
     }
     for (path, name) in files.iter().zip(&names) {
-        let source = std::fs::read_to_string(path).expect("readable shader");
+        let mut source = std::fs::read_to_string(path).expect("readable shader");
+        // A module the Rust side compiles with another appended is validated so.
+        for (file, appended) in APPENDED {
+            if name == file {
+                source += &std::fs::read_to_string(root.join(appended)).expect("readable shader");
+            }
+        }
         common::validate(name, &source);
     }
 }
+
+/// Shaders compiled with another file appended (`render::SHADE_WGSL`,
+/// `pem::sparse::PROBE_WGSL`).
+const APPENDED: [(&str, &str); 2] = [
+    ("render/shade.wgsl", "pem/sparse_lookup.wgsl"),
+    ("pem/sparse_probe.wgsl", "pem/sparse_lookup.wgsl"),
+];
 
 /// The sources the Rust side compiles — the embedded files and the format-substituted PEM
 /// variant — are the files on disk and valid.

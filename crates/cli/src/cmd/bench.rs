@@ -55,7 +55,7 @@ use crate::plot::{log_x_panels, palette, Curve, Panel};
 use anyhow::{bail, Context};
 use pemlight_core::env::{load_environment, EnvOptions};
 use pemlight_core::median_cut::{median_cut, MedianCutError, SplitMode};
-use pemlight_core::pem::{build_pems, level_count, PyramidSpec};
+use pemlight_core::pem::{build_pems, build_sparse_pems, level_count, PyramidSpec};
 use pemlight_core::scene::file::{parse_size, MAX_IMAGE_SIDE, MIN_SHADOW_MAP_SIZE};
 use pemlight_core::scene::settings::{
     parse_name, RenderMode, RenderSettings, ShadowFormat, ShadowMode, ShadowSettings,
@@ -64,7 +64,7 @@ use pemlight_core::scene::settings::{
 use pemlight_core::scene::{load_scene, resolve_scene, EnvSource, Overrides, Scene};
 use pemlight_core::CubeMap;
 use pemlight_gpu::context::{AdapterReport, ContextOptions, GpuContext};
-use pemlight_gpu::pem::{bytes_per_pem, pem_layout, GpuPemSet, PemFormat};
+use pemlight_gpu::pem::{bytes_per_pem, pem_layout, GpuPemSet, GpuSparsePems, PemFormat};
 use pemlight_gpu::render::shadow::{plan_bytes, plan_shadows, texel_bytes};
 use pemlight_gpu::render::{
     Frame, Lighting, MemoryReport, RenderError, RenderStats, Renderer, RendererOptions,
@@ -103,6 +103,9 @@ pub const REBUILD_ROTATION_DEG: f32 = 90.0;
 /// Largest size of the CPU rebuild's `f32` pyramids (12 bytes a texel); larger cases are
 /// skipped with the reason rather than risk exhausting the host's memory.
 pub const CPU_REBUILD_BUDGET_BYTES: u64 = 2 << 30;
+/// Largest dense GPU set the rebuild section allocates for comparison; larger ones are
+/// skipped with the reason (they take tens of seconds a build on a software rasteriser).
+pub const DENSE_GPU_REBUILD_BUDGET_BYTES: u64 = 1 << 30;
 
 /// The paper's Fig. 8 rows: numbers of lights.
 pub const PAPER_MEMORY_LIGHTS: [usize; 6] = [1, 12, 32, 64, 128, 256];
@@ -252,6 +255,16 @@ pub struct BenchArgs {
     /// Timed runs of each PEM rebuild; the median is reported. Default: 3.
     #[arg(long, value_name = "R")]
     pub rebuild_runs: Option<usize>,
+    /// Numbers of lights of the PEM rebuild section, comma separated. Default: --lights.
+    #[arg(long, value_name = "N,N,…", value_delimiter = ',')]
+    pub rebuild_lights: Option<Vec<usize>>,
+    /// Face sizes of the PEM rebuild section, comma separated (powers of two). Default:
+    /// --face.
+    #[arg(long, value_name = "S,S,…", value_delimiter = ',')]
+    pub rebuild_faces: Option<Vec<usize>>,
+    /// Skip the frame-time section (memory and rebuild only).
+    #[arg(long)]
+    pub no_frames: bool,
     /// Which graphics API to use.
     #[arg(long, value_enum, default_value_t = BackendArg::Any)]
     pub backend: BackendArg,
@@ -345,6 +358,12 @@ pub struct BenchSettings {
     pub rebuild_runs: usize,
     /// Rotation of the rebuild's new environment, degrees about +Y.
     pub rebuild_rotation_deg: f32,
+    /// Numbers of lights of the rebuild section, ascending.
+    pub rebuild_lights: Vec<usize>,
+    /// Face sizes of the rebuild section, ascending.
+    pub rebuild_faces: Vec<usize>,
+    /// Whether the frame-time section runs (not `--no-frames`).
+    pub frames_section: bool,
     /// The data folder the named scenes come from.
     pub data_dir: PathBuf,
 }
@@ -384,6 +403,25 @@ impl BenchArgs {
         if rebuild_runs == 0 {
             bail!("--rebuild-runs 0: at least one timed rebuild is needed for a median");
         }
+        let mut rebuild_lights = self
+            .rebuild_lights
+            .clone()
+            .unwrap_or_else(|| lights.clone());
+        if rebuild_lights.is_empty() || rebuild_lights.contains(&0) {
+            bail!("--rebuild-lights {rebuild_lights:?}: every number of lights must be at least 1");
+        }
+        rebuild_lights.sort_unstable();
+        rebuild_lights.dedup();
+        let face = pick(self.face, QUICK.face, DEFAULT_FACE);
+        let mut rebuild_faces = self.rebuild_faces.clone().unwrap_or_else(|| vec![face]);
+        if let Some(bad) = rebuild_faces.iter().find(|f| !f.is_power_of_two()) {
+            bail!("--rebuild-faces {bad}: a face size must be a power of two");
+        }
+        if rebuild_faces.is_empty() {
+            bail!("--rebuild-faces: give at least one face size");
+        }
+        rebuild_faces.sort_unstable();
+        rebuild_faces.dedup();
         let pems_per_pass = self.pems_per_pass.unwrap_or(DEFAULT_PEMS_PER_PASS);
         if pems_per_pass == 0 {
             bail!("--pems-per-pass 0: a pass needs at least one PEM");
@@ -399,7 +437,7 @@ impl BenchArgs {
                  {MIN_SHADOW_MAP_SIZE}..={MAX_IMAGE_SIDE}"
             );
         }
-        if let Some(png) = &self.png {
+        if let Some(png) = self.png.as_ref().filter(|_| !self.no_frames) {
             if lights.len() < 2 {
                 bail!(
                     "--png {}: the plot of time against N needs at least two --lights values, \
@@ -432,7 +470,7 @@ impl BenchArgs {
                     .unwrap_or_else(|| DEFAULT_SHADOWS.to_vec()),
             ),
             env: self.env.clone().unwrap_or_else(|| "default".into()),
-            face: pick(self.face, QUICK.face, DEFAULT_FACE),
+            face,
             pem_format: self.pem_format.unwrap_or_default(),
             shadow_map,
             shadow_format: self.shadow_format.unwrap_or(defaults.shadows.format),
@@ -442,6 +480,9 @@ impl BenchArgs {
             filter: defaults.filter.name(),
             rebuild_runs,
             rebuild_rotation_deg: REBUILD_ROTATION_DEG,
+            rebuild_lights,
+            rebuild_faces,
+            frames_section: !self.no_frames,
             data_dir: data_dir.to_path_buf(),
         })
     }
@@ -904,7 +945,7 @@ pub fn memory_table(limits: &wgpu::Limits) -> MemoryTable {
     }
 }
 
-/// The PEM rebuild for a new environment at one N.
+/// The PEM rebuild for a new environment at one N and face size.
 #[derive(Clone, Debug, Serialize)]
 pub struct RebuildRow {
     /// Number of PEMs.
@@ -913,22 +954,111 @@ pub struct RebuildRow {
     pub face: usize,
     /// Median cut of the new environment and its region map (CPU), ms.
     pub median_cut_ms: Option<f64>,
-    /// Median GPU rebuild into the existing set, waited for, ms.
+    /// Median CPU build of the sparse pages ([`build_sparse_pems`]), ms.
+    pub sparse_build_ms: Option<f64>,
+    /// Every timed sparse CPU build, ms.
+    pub sparse_runs_ms: Vec<f64>,
+    /// Median rebuild of the renderer's sparse GPU set ([`GpuSparsePems::build`]: the pages,
+    /// their upload, waited for), ms.
+    pub sparse_gpu_ms: Option<f64>,
+    /// Every timed sparse GPU rebuild, ms.
+    pub sparse_gpu_runs_ms: Vec<f64>,
+    /// Why the sparse GPU rebuild was not measured.
+    pub sparse_skipped: Option<String>,
+    /// Texels the sparse set stores.
+    pub sparse_texels: usize,
+    /// Bytes of the sparse GPU set (texels, pages, factors).
+    pub sparse_bytes: u64,
+    /// Median dense GPU build ([`GpuPemSet::build`], waited for), ms.
     pub gpu_build_ms: Option<f64>,
-    /// Every timed GPU rebuild, ms.
+    /// Every timed dense GPU build, ms.
     pub gpu_runs_ms: Vec<f64>,
-    /// Why the GPU rebuild was not measured.
+    /// Why the dense GPU build was not measured.
     pub gpu_skipped: Option<String>,
-    /// Median CPU build of the same PEMs, ms.
+    /// Median dense CPU build ([`build_pems`]), ms.
     pub cpu_build_ms: Option<f64>,
-    /// Every timed CPU build, ms.
+    /// Every timed dense CPU build, ms.
     pub cpu_runs_ms: Vec<f64>,
-    /// Why the CPU build was not measured.
+    /// Why the dense CPU build was not measured.
     pub cpu_skipped: Option<String>,
-    /// Bytes of the GPU set's texture.
+    /// Bytes of the dense GPU set's texture.
     pub gpu_bytes: u64,
-    /// Bytes of the CPU's `f32` pyramids.
+    /// Bytes of the dense CPU's `f32` pyramids.
     pub cpu_bytes: u64,
+}
+
+/// Numbers of lights of the sparse memory table: the paper's Fig. 8 rows and beyond.
+pub const SPARSE_MEMORY_LIGHTS: [usize; 8] = [1, 12, 32, 64, 128, 256, 1024, 4096];
+
+/// One entry of the sparse memory table: what the renderer's sparse PEMs take for the run's
+/// environment (they depend on where its regions fall, unlike the dense layout).
+#[derive(Clone, Debug, Serialize)]
+pub struct SparseMemoryRow {
+    /// Number of PEMs.
+    pub lights: usize,
+    /// Face size.
+    pub face: usize,
+    /// Texel format.
+    pub format: PemFormat,
+    /// Texels stored.
+    pub texels: usize,
+    /// Bytes on the device: texels, pages, factors ([`pemlight_gpu::pem::sparse::sparse_bytes`]).
+    pub bytes: u64,
+    /// `bytes` in MiB.
+    pub mib: f64,
+    /// `bytes` over one full-MIP cube of the same face size in the same format.
+    pub cubes: f64,
+    /// The dense layout of the same set, MiB.
+    pub dense_mib: f64,
+    /// The paper's Fig. 8 value, MiB, where it has one.
+    pub paper_mib: Option<f64>,
+}
+
+/// The sparse memory table of the environment `source` at faces of 128² and 256²
+/// ([`SPARSE_MEMORY_LIGHTS`]): each set is cut and built on the CPU, nothing is allocated on
+/// the device.
+fn sparse_memory(
+    source: &EnvSource,
+    split: SplitMode,
+    spec: &PyramidSpec,
+    format: PemFormat,
+) -> anyhow::Result<Vec<SparseMemoryRow>> {
+    let mut rows = Vec::new();
+    for (face, _) in PAPER_PEM_MIB {
+        let (cube, _) = load_environment(
+            source,
+            &EnvOptions {
+                face_size: face,
+                rotate_deg: 0.0,
+                scale: 1.0,
+                sanitize: false,
+            },
+        )
+        .context("environment of the sparse memory table")?;
+        for n in SPARSE_MEMORY_LIGHTS {
+            let lights = match median_cut(&cube, n, split) {
+                Ok(l) => l,
+                Err(MedianCutError::TooManyLights { .. }) => continue,
+                Err(e) => return Err(e).context("median cut of the sparse memory table"),
+            };
+            let set = build_sparse_pems(&cube, &lights.region_map(), n, spec)?;
+            let bytes =
+                pemlight_gpu::pem::sparse::sparse_bytes(set.texel_count(), n, set.levels, format);
+            let cube_bytes = bytes_per_pem(face, format);
+            rows.push(SparseMemoryRow {
+                lights: n,
+                face,
+                format,
+                texels: set.texel_count(),
+                bytes,
+                mib: bytes as f64 / MIB,
+                cubes: bytes as f64 / cube_bytes as f64,
+                dense_mib: (n as u64 * cube_bytes) as f64 / MIB,
+                paper_mib: paper_pem_mib(face, n),
+            });
+        }
+    }
+    Ok(rows)
 }
 
 /// A scene as the report lists it.
@@ -966,6 +1096,8 @@ pub struct BenchReport {
     pub against_lights: Vec<LightsRatioRow>,
     /// The memory table.
     pub memory: MemoryTable,
+    /// The sparse PEMs' memory for this run's environment, per face size and N.
+    pub sparse_memory: Vec<SparseMemoryRow>,
     /// PEM rebuild times, per N.
     pub rebuild: Vec<RebuildRow>,
     /// Fallbacks and other remarks made during the run.
@@ -1158,33 +1290,61 @@ fn cpu_pyramid_bytes(face: usize, n: usize) -> u64 {
     n as u64 * texels * std::mem::size_of::<pemlight_core::Rgb>() as u64
 }
 
-/// The rebuild of one N for the environment `new_cube` (module docs); `set` is the GPU set of
-/// that N, or why there is none.
+/// Median of `runs` timed calls of `f` after `warm` untimed ones, with every time, ms.
+fn timed<T>(
+    runs: usize,
+    warm: usize,
+    mut f: impl FnMut() -> anyhow::Result<T>,
+) -> anyhow::Result<(Option<f64>, Vec<f64>)> {
+    for _ in 0..warm {
+        f()?;
+    }
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t = Instant::now();
+        let v = f()?;
+        times.push(ms_since(t));
+        drop(v);
+    }
+    Ok((median(&times), times))
+}
+
+/// The rebuild of one N for the environment `new_cube` (module docs): the median cut, the
+/// sparse pages on the CPU, the renderer's sparse GPU set, and the dense GPU and CPU builds
+/// where they fit the device and the bench's budgets.
 fn rebuild(
     ctx: &GpuContext,
-    set: Result<&mut GpuPemSet, &str>,
     new_cube: &CubeMap,
     n: usize,
     spec: &PyramidSpec,
     s: &BenchSettings,
 ) -> anyhow::Result<RebuildRow> {
+    let face = new_cube.size;
     let mut row = RebuildRow {
         lights: n,
-        face: s.face,
+        face,
         median_cut_ms: None,
+        sparse_build_ms: None,
+        sparse_runs_ms: Vec::new(),
+        sparse_gpu_ms: None,
+        sparse_gpu_runs_ms: Vec::new(),
+        sparse_skipped: None,
+        sparse_texels: 0,
+        sparse_bytes: 0,
         gpu_build_ms: None,
         gpu_runs_ms: Vec::new(),
         gpu_skipped: None,
         cpu_build_ms: None,
         cpu_runs_ms: Vec::new(),
         cpu_skipped: None,
-        gpu_bytes: n as u64 * bytes_per_pem(s.face, s.pem_format),
-        cpu_bytes: cpu_pyramid_bytes(s.face, n),
+        gpu_bytes: n as u64 * bytes_per_pem(face, s.pem_format),
+        cpu_bytes: cpu_pyramid_bytes(face, n),
     };
     let t = Instant::now();
     let regions = match median_cut(new_cube, n, s.split) {
         Ok(lights) => lights.region_map(),
         Err(e @ MedianCutError::TooManyLights { .. }) => {
+            row.sparse_skipped = Some(e.to_string());
             row.gpu_skipped = Some(e.to_string());
             row.cpu_skipped = Some(e.to_string());
             return Ok(row);
@@ -1192,19 +1352,46 @@ fn rebuild(
         Err(e) => return Err(e).context("median cut of the rebuild's environment"),
     };
     row.median_cut_ms = Some(ms_since(t));
-    match set {
+
+    (row.sparse_build_ms, row.sparse_runs_ms) = timed(s.rebuild_runs, 0, || {
+        build_sparse_pems(new_cube, &regions, n, spec).context("sparse PEM build")
+    })?;
+    match GpuSparsePems::build(ctx, new_cube, &regions, n, spec, s.pem_format) {
         Ok(set) => {
-            set.build(ctx, new_cube, &regions, spec)?;
-            ctx.wait()?;
-            for _ in 0..s.rebuild_runs {
-                let t = Instant::now();
+            row.sparse_texels = set.texel_count();
+            row.sparse_bytes = set.bytes();
+            drop(set);
+            (row.sparse_gpu_ms, row.sparse_gpu_runs_ms) = timed(s.rebuild_runs, 0, || {
+                let set = GpuSparsePems::build(ctx, new_cube, &regions, n, spec, s.pem_format)?;
+                ctx.wait()?;
+                Ok(set)
+            })?;
+        }
+        Err(e) => row.sparse_skipped = Some(e.to_string()),
+    }
+
+    let fits = pem_layout(&ctx.device.limits(), face, n, s.pem_format)
+        .map_err(|e| e.to_string())
+        .and_then(|_| {
+            if row.gpu_bytes > DENSE_GPU_REBUILD_BUDGET_BYTES {
+                Err(format!(
+                    "the dense set would take {:.2} GiB, above the bench's budget of {:.0} GiB",
+                    row.gpu_bytes as f64 / (1u64 << 30) as f64,
+                    DENSE_GPU_REBUILD_BUDGET_BYTES as f64 / (1u64 << 30) as f64
+                ))
+            } else {
+                Ok(())
+            }
+        });
+    match fits.and_then(|_| GpuPemSet::new(ctx, face, n, s.pem_format).map_err(|e| e.to_string())) {
+        Ok(mut set) => {
+            (row.gpu_build_ms, row.gpu_runs_ms) = timed(s.rebuild_runs, 1, || {
                 set.build(ctx, new_cube, &regions, spec)?;
                 ctx.wait()?;
-                row.gpu_runs_ms.push(ms_since(t));
-            }
-            row.gpu_build_ms = median(&row.gpu_runs_ms);
+                Ok(())
+            })?;
         }
-        Err(reason) => row.gpu_skipped = Some(reason.to_string()),
+        Err(reason) => row.gpu_skipped = Some(reason),
     }
     if row.cpu_bytes > CPU_REBUILD_BUDGET_BYTES {
         row.cpu_skipped = Some(format!(
@@ -1213,15 +1400,20 @@ fn rebuild(
             CPU_REBUILD_BUDGET_BYTES as f64 / (1u64 << 30) as f64
         ));
     } else {
-        for _ in 0..s.rebuild_runs {
-            let t = Instant::now();
-            let pems = build_pems(new_cube, &regions, n, spec);
-            row.cpu_runs_ms.push(ms_since(t));
-            drop(pems);
-        }
-        row.cpu_build_ms = median(&row.cpu_runs_ms);
+        (row.cpu_build_ms, row.cpu_runs_ms) = timed(s.rebuild_runs, 0, || {
+            Ok(build_pems(new_cube, &regions, n, spec))
+        })?;
     }
     Ok(row)
+}
+
+/// Frame-time cases of a run.
+fn frame_runs(s: &BenchSettings) -> usize {
+    if s.frames_section {
+        s.lights.len() * s.scenes.len() * s.modes.len() * s.shadows.len()
+    } else {
+        0
+    }
 }
 
 /// Runs `pemlight bench` (module docs).
@@ -1260,8 +1452,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     };
     let (cube, _) = load_environment(&source, &env_options(0.0))
         .with_context(|| format!("cannot use --env {}", s.env))?;
-    let (new_cube, _) = load_environment(&source, &env_options(REBUILD_ROTATION_DEG))
-        .with_context(|| format!("cannot use --env {} rotated for the rebuild", s.env))?;
 
     let ctx = GpuContext::new(&ContextOptions {
         backend: args.backend.into(),
@@ -1274,6 +1464,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         weighting: WEIGHTING,
         storage: s.pem_format.storage(),
     };
+    let sparse_memory = sparse_memory(&source, s.split, &spec, s.pem_format)?;
     let options = |mode: RenderMode, shadows: ShadowMode| RendererOptions {
         shadows: ShadowSettings {
             mode: shadows,
@@ -1287,7 +1478,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         strategy: s.shadow_strategy,
     };
 
-    let runs = s.lights.len() * (scenes.len() * s.modes.len() * s.shadows.len() + 1);
+    let runs = frame_runs(&s) + s.rebuild_lights.len() * s.rebuild_faces.len();
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -1300,20 +1491,19 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
     let mut frames = Vec::new();
     let mut rebuilds = Vec::new();
-    for &n in &s.lights {
+    let frame_lights: &[usize] = if s.frames_section { &s.lights } else { &[] };
+    for &n in frame_lights {
         bar.set_message(format!("N = {n}: median cut, PEMs, calibration"));
-        let mut lighting =
-            match Lighting::new(&ctx, cube.clone(), n, s.split, &filter, s.pem_format) {
-                Ok(l) => Ok(l),
-                Err(e) if exceeds_device(&e) => {
-                    bar.println(format!("N = {n} does not fit: {e}"));
-                    Err(e.to_string())
-                }
-                Err(e) => {
-                    return Err(e)
-                        .with_context(|| format!("cannot build the lighting of --lights {n}"))
-                }
-            };
+        let lighting = match Lighting::new(&ctx, cube.clone(), n, s.split, &filter, s.pem_format) {
+            Ok(l) => Ok(l),
+            Err(e) if exceeds_device(&e) => {
+                bar.println(format!("N = {n} does not fit: {e}"));
+                Err(e.to_string())
+            }
+            Err(e) => {
+                return Err(e).with_context(|| format!("cannot build the lighting of --lights {n}"))
+            }
+        };
         for b in &scenes {
             for &shadows in &s.shadows {
                 for &mode in &s.modes {
@@ -1347,20 +1537,28 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        bar.set_message(format!("N = {n}: PEM rebuild"));
-        let set = match &mut lighting {
-            Ok(l) => Ok(&mut l.pems),
-            Err(reason) => Err(reason.as_str()),
-        };
-        rebuilds.push(
-            rebuild(&ctx, set, &new_cube, n, &spec, &s)
-                .with_context(|| format!("PEM rebuild of --lights {n}"))?,
-        );
-        bar.inc(1);
+    }
+    for &face in &s.rebuild_faces {
+        let (new_cube, _) = load_environment(
+            &source,
+            &EnvOptions {
+                face_size: face,
+                ..env_options(REBUILD_ROTATION_DEG)
+            },
+        )
+        .with_context(|| format!("cannot use --env {} rotated for the rebuild", s.env))?;
+        for &n in &s.rebuild_lights {
+            bar.set_message(format!("N = {n}, faces of {face}: PEM rebuild"));
+            rebuilds.push(
+                rebuild(&ctx, &new_cube, n, &spec, &s)
+                    .with_context(|| format!("PEM rebuild of --lights {n} at faces of {face}"))?,
+            );
+            bar.inc(1);
+        }
     }
     bar.finish_and_clear();
 
-    if frames.iter().all(|r| r.skipped.is_some()) {
+    if s.frames_section && frames.iter().all(|r| r.skipped.is_some()) {
         notes.push("no case fitted the device: every frame-time case was skipped".into());
     }
     let report = BenchReport {
@@ -1380,6 +1578,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         against_lights: lights_ratios(&frames),
         frames,
         memory,
+        sparse_memory,
         rebuild: rebuilds,
         notes,
         settings: s,
@@ -1522,22 +1721,45 @@ pub fn text_report(r: &BenchReport) -> String {
     }
     let _ = writeln!(
         out,
-        "\nPEM rebuild for a new environment (faces of {}, median of {} runs, ms)",
-        s.face, s.rebuild_runs
+        "\nPEM rebuild for a new environment (median of {} runs, ms; sparse GPU = pages, upload \
+         and wait; x first = sparse GPU against the smallest N of the same face)",
+        s.rebuild_runs
     );
     let _ = writeln!(
         out,
-        "{:>5} {:>11} {:>11} {:>11}",
-        "N", "median cut", "GPU build", "CPU build"
+        "{:>5} {:>5} {:>10} {:>10} {:>10} {:>8} {:>10} {:>10} {:>10}",
+        "face",
+        "N",
+        "median cut",
+        "sparse CPU",
+        "sparse GPU",
+        "x first",
+        "dense GPU",
+        "dense CPU",
+        "sparse MiB"
     );
     for b in &r.rebuild {
+        let first = r
+            .rebuild
+            .iter()
+            .find(|f| f.face == b.face)
+            .and_then(|f| f.sparse_gpu_ms);
+        let ratio = match (b.sparse_gpu_ms, first) {
+            (Some(a), Some(f)) if f > 0.0 => format!("{:.2}", a / f),
+            _ => "-".into(),
+        };
         let _ = writeln!(
             out,
-            "{:>5} {:>11} {:>11} {:>11}",
+            "{:>5} {:>5} {:>10} {:>10} {:>10} {:>8} {:>10} {:>10} {:>10.2}",
+            b.face,
             b.lights,
             opt_ms(b.median_cut_ms),
+            opt_ms(b.sparse_build_ms),
+            opt_ms(b.sparse_gpu_ms),
+            ratio,
             opt_ms(b.gpu_build_ms),
-            opt_ms(b.cpu_build_ms)
+            opt_ms(b.cpu_build_ms),
+            b.sparse_bytes as f64 / MIB
         );
     }
     let _ = writeln!(
@@ -1594,6 +1816,28 @@ pub fn text_report(r: &BenchReport) -> String {
             }
             let _ = writeln!(out, "{line}");
         }
+    }
+    let _ = writeln!(
+        out,
+        "\nsparse PEMs for this run's environment, MiB (× one full-MIP cube of the face; dense \
+         layout; the paper's Fig. 8)"
+    );
+    let _ = writeln!(
+        out,
+        "{:>5} {:>5} {:>10} {:>8} {:>10} {:>8}",
+        "face", "N", "sparse", "× cube", "dense", "paper"
+    );
+    for m in &r.sparse_memory {
+        let _ = writeln!(
+            out,
+            "{:>5} {:>5} {:>10.2} {:>8.2} {:>10.1} {:>8}",
+            m.face,
+            m.lights,
+            m.mib,
+            m.cubes,
+            m.dense_mib,
+            m.paper_mib.map_or_else(|| "-".into(), |p| format!("{p}"))
+        );
     }
     for note in &r.notes {
         let _ = writeln!(out, "note: {note}");
@@ -1731,6 +1975,21 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
             rows.push(row("mib", Some(m), "MiB", "paper"));
         }
     }
+    for m in &r.sparse_memory {
+        let row = |quantity, value, unit| CsvRow {
+            size: Some(m.face as u64),
+            format: pem_format_name(m.format).into(),
+            quantity,
+            value,
+            unit,
+            source: "sparse build".into(),
+            ..base("memory_pem_sparse", m.lights)
+        };
+        rows.push(row("bytes", Some(m.bytes as f64), "bytes"));
+        rows.push(row("mib", Some(m.mib), "MiB"));
+        rows.push(row("cubes", Some(m.cubes), "1"));
+        rows.push(row("texels", Some(m.texels as f64), "texels"));
+    }
     for m in &r.memory.shadow_maps {
         let row = |quantity, value, unit, source: &str| CsvRow {
             size: Some(m.map_size as u64),
@@ -1774,8 +2033,23 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
             ..base("rebuild", b.lights)
         };
         rows.push(row("median_cut_ms", b.median_cut_ms, &None));
+        rows.push(row("sparse_cpu_build_ms", b.sparse_build_ms, &None));
+        rows.push(row(
+            "sparse_gpu_build_ms",
+            b.sparse_gpu_ms,
+            &b.sparse_skipped,
+        ));
         rows.push(row("gpu_build_ms", b.gpu_build_ms, &b.gpu_skipped));
         rows.push(row("cpu_build_ms", b.cpu_build_ms, &b.cpu_skipped));
+        rows.push(CsvRow {
+            unit: "bytes",
+            source: "layout".into(),
+            ..row(
+                "sparse_bytes",
+                Some(b.sparse_bytes as f64),
+                &b.sparse_skipped,
+            )
+        });
     }
     rows
 }
@@ -2237,6 +2511,7 @@ mod tests {
             against_lights: lights_ratios(&frames),
             frames,
             memory: memory_table(&small_limits()),
+            sparse_memory: vec![],
             rebuild: vec![],
             notes: vec![],
             settings,

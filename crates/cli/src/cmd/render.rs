@@ -243,6 +243,13 @@ fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, fra
         mib(m.uniforms),
         mib(m.total)
     );
+    println!(
+        "  PEMs: {} sparse texels, {:.2}× one full-MIP cube of {}² faces (dense layout: {:.1} MiB)",
+        stats.pem_texels,
+        stats.pem_cubes,
+        stats.pem_face_size,
+        mib(stats.pem_dense_bytes)
+    );
 }
 
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {

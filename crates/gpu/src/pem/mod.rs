@@ -45,11 +45,14 @@
 //! allocation is made by [`GpuPemSet::new`] and reused by each build.
 
 mod layout;
+pub mod sparse;
 
 pub use layout::{
     bytes_per_pem, check_kernel_limits, max_lights, pem_layout, PemFormat, PemLayout,
     CUBE_TEXEL_BYTES, TILE, WORKGROUP_EDGE, WORKGROUP_STORAGE_BYTES,
 };
+
+pub use sparse::{GpuSparsePems, SPARSE_LOOKUP_WGSL};
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
@@ -148,7 +151,7 @@ pub fn pem_scale(max_abs: f32) -> f32 {
 
 /// Checks every tap set of `taps` as the CPU twin requires them: finite, non-negative,
 /// positive sum.
-fn check_taps(taps: &LevelTaps) -> Result<(), GpuError> {
+pub(crate) fn check_taps(taps: &LevelTaps) -> Result<(), GpuError> {
     let bad = |reason: String| GpuError::InvalidInput {
         parameter: "spec.taps",
         reason,

@@ -10,7 +10,7 @@
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
-use crate::pem::GpuPemSet;
+use crate::pem::GpuSparsePems;
 use glam::Vec3;
 use pemlight_core::pem::Pyramid;
 use pemlight_core::scene::{Camera, Material, Mesh, Scene};
@@ -164,18 +164,11 @@ pub fn shade_regions_unshadowed(
     kd * diffuse + material.ks * glossy
 }
 
-/// Reads every level of every PEM of `pems` back as unscaled pyramids, for
+/// Reads every level of every PEM of `pems` back from the device as unscaled dense
+/// pyramids, for
 /// [`shade_unshadowed`].
-pub fn read_pyramids(ctx: &GpuContext, pems: &GpuPemSet) -> Result<Vec<Pyramid>, GpuError> {
-    let mut out: Vec<Pyramid> = (0..pems.n_regions())
-        .map(|_| Pyramid { levels: Vec::new() })
-        .collect();
-    for level in 0..pems.levels() {
-        for (p, cube) in out.iter_mut().zip(pems.read_level(ctx, level)?) {
-            p.levels.push(cube);
-        }
-    }
-    Ok(out)
+pub fn read_pyramids(ctx: &GpuContext, pems: &GpuSparsePems) -> Result<Vec<Pyramid>, GpuError> {
+    pems.read_pyramids(ctx)
 }
 
 /// A ray–triangle hit.

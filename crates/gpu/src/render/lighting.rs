@@ -4,7 +4,8 @@
 
 use super::error::RenderError;
 use crate::context::GpuContext;
-use crate::pem::{pem_layout, GpuPemSet, PemFormat};
+use crate::error::GpuError;
+use crate::pem::{GpuSparsePems, PemFormat};
 use pemlight_core::median_cut::{median_cut, LightSet, SplitMode};
 use pemlight_core::model::Lobe;
 use pemlight_core::pem::{calibrate, Calibration, FilterKind, PyramidSpec, Weighting};
@@ -24,8 +25,8 @@ pub struct Lighting {
     pub cube: CubeMap,
     /// The median-cut regions and their lights, in PEM order.
     pub lights: LightSet,
-    /// The N PEMs (one cube array).
-    pub pems: GpuPemSet,
+    /// The N PEMs, stored sparsely ([`crate::pem::sparse`]).
+    pub pems: GpuSparsePems,
     /// λ(g) of the pyramid: `calibration.level_for_gloss(g)` is the MIP level of glossiness g.
     pub calibration: Calibration,
     /// The pyramid's filter, weighting and precision.
@@ -52,9 +53,9 @@ impl Lighting {
     /// Cuts `cube` into `n` regions (`split`), builds their PEMs with `filter` on the GPU in
     /// `format`, and calibrates the pyramid at the cube's face size.
     ///
-    /// The PEM set's device limits are checked before the median cut, so that `--lights`
-    /// beyond them fails at once with [`crate::GpuError::LightsExceedLimit`] naming the
-    /// limit and the largest N that fits.
+    /// The face size is checked before the median cut (`--face`, a power of two within the
+    /// device's texture dimension); the sparse PEMs put no limit on N beyond their buffers'
+    /// bytes, which the build checks against the device's storage-binding limit.
     pub fn new(
         ctx: &GpuContext,
         cube: CubeMap,
@@ -63,15 +64,30 @@ impl Lighting {
         filter: &FilterKind,
         format: PemFormat,
     ) -> Result<Lighting, RenderError> {
-        pem_layout(&ctx.device.limits(), cube.size, n, format)?;
+        let max_dim = ctx.device.limits().max_texture_dimension_2d as usize;
+        if !cube.size.is_power_of_two() {
+            return Err(GpuError::FaceNotPowerOfTwo { face: cube.size }.into());
+        }
+        if cube.size > max_dim {
+            return Err(GpuError::FaceExceedsLimit {
+                face: cube.size,
+                limit: "max_texture_dimension_2d",
+                value: max_dim as u64,
+                needed: cube.size as u64,
+                max_face: 1 << max_dim.max(1).ilog2(),
+            }
+            .into());
+        }
+        if n == 0 {
+            return Err(GpuError::NoLights.into());
+        }
         let lights = median_cut(&cube, n, split)?;
         let spec = PyramidSpec {
             taps: filter.taps(),
             weighting: WEIGHTING,
             storage: format.storage(),
         };
-        let mut pems = GpuPemSet::new(ctx, cube.size, n, format)?;
-        pems.build(ctx, &cube, &lights.region_map(), &spec)?;
+        let pems = GpuSparsePems::build(ctx, &cube, &lights.region_map(), n, &spec, format)?;
         // λ(g) depends only on the face size, the taps and the weighting (and the code, which
         // the cache key's fingerprint covers): tens of seconds at face 256, so it is cached
         // on disk (pemlight_core::cache).

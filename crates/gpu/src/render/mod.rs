@@ -250,22 +250,6 @@ impl Renderer {
                 meshes: scene.meshes.len(),
             });
         }
-        if lighting.pems.format() == crate::pem::PemFormat::Rgba32Float
-            && !ctx
-                .device
-                .features()
-                .contains(wgpu::Features::FLOAT32_FILTERABLE)
-        {
-            return Err(RenderError::Setting {
-                flag: "--pem-format",
-                value: "f32".into(),
-                reason: format!(
-                    "adapter {:?} cannot filter rgba32float textures (no FLOAT32_FILTERABLE), \
-                     which the trilinear PEM lookup needs; use --pem-format f16",
-                    ctx.info.name
-                ),
-            });
-        }
         let n = lighting.len();
         let lights: Vec<LightInfo> = lighting
             .lights
@@ -321,7 +305,8 @@ impl Renderer {
             options.pems_per_pass,
             options.background,
             &ShadeInputs {
-                pems: lighting.pems.cube_array_view(),
+                pem_texels: lighting.pems.texels_buffer(),
+                pem_pages: lighting.pems.pages_buffer(),
                 pem_scales: lighting.pems.scales_buffer(),
                 moments,
                 environment: &lighting.cube,

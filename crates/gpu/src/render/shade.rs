@@ -32,7 +32,10 @@ use std::num::NonZeroU64;
 use std::ops::Range;
 
 /// WGSL of the depth pre-pass, the shading pass and the background.
-pub const SHADE_WGSL: &str = include_str!("shade.wgsl");
+pub const SHADE_WGSL: &str = concat!(
+    include_str!("shade.wgsl"),
+    include_str!("../pem/sparse_lookup.wgsl")
+);
 
 /// Depth format of the camera's depth buffer.
 pub const CAMERA_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -217,8 +220,10 @@ pub fn color_format(mode: RenderMode, features: wgpu::Features) -> wgpu::Texture
 
 /// What the shading passes bind besides the meshes.
 pub(crate) struct ShadeInputs<'a> {
-    /// The PEM cube array.
-    pub pems: &'a wgpu::TextureView,
+    /// The sparse PEM texels (`array<vec2<u32>>`, [`crate::pem::sparse`]).
+    pub pem_texels: &'a wgpu::Buffer,
+    /// The sparse PEM pages with their header (`array<vec4<u32>>`).
+    pub pem_pages: &'a wgpu::Buffer,
     /// The PEM scale factors (`array<f32>`).
     pub pem_scales: &'a wgpu::Buffer,
     /// The shadow moments array (any `D2Array` of an unfilterable float format when there
@@ -353,7 +358,7 @@ impl Shading {
             entries: &[
                 uniform_entry(0, false, frame_size),
                 fragment_storage_entry(1),
-                texture_entry(2, wgpu::TextureViewDimension::CubeArray, true),
+                fragment_storage_entry(2),
                 wgpu::BindGroupLayoutEntry {
                     binding: 3,
                     visibility: wgpu::ShaderStages::FRAGMENT,
@@ -365,6 +370,7 @@ impl Shading {
                 texture_entry(6, d, false),
                 fragment_storage_entry(7),
                 fragment_storage_entry(8),
+                fragment_storage_entry(9),
             ],
         });
         let mesh_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -450,7 +456,7 @@ impl Shading {
         )?
         .view;
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("pem trilinear sampler"),
+            label: Some("glossy cube trilinear sampler"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
             address_mode_v: wgpu::AddressMode::ClampToEdge,
             address_mode_w: wgpu::AddressMode::ClampToEdge,
@@ -474,7 +480,7 @@ impl Shading {
                     },
                     wgpu::BindGroupEntry {
                         binding: 2,
-                        resource: wgpu::BindingResource::TextureView(inputs.pems),
+                        resource: inputs.pem_texels.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
                         binding: 3,
@@ -499,6 +505,10 @@ impl Shading {
                     wgpu::BindGroupEntry {
                         binding: 8,
                         resource: corners_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 9,
+                        resource: inputs.pem_pages.as_entire_binding(),
                     },
                 ],
             })

@@ -183,7 +183,8 @@ struct PassRange {
 
 @group(0) @binding(0) var<uniform> frame: FrameUniforms;
 @group(0) @binding(1) var<storage, read> lights: array<GpuLight>;
-@group(0) @binding(2) var pems: texture_cube_array<f32>;
+// Bindings 2 and 9, the sparse PEMs' texels and pages, are declared by sparse_lookup.wgsl
+// (pemlight_gpu::pem::sparse), appended to this module with the lookup pem_sample.
 @group(0) @binding(3) var pem_sampler: sampler;
 @group(0) @binding(4) var<storage, read> pem_scales: array<f32>;
 @group(0) @binding(5) var moments: texture_2d_array<f32>;
@@ -311,7 +312,7 @@ fn visibility(i: u32, x: vec3<f32>) -> f32 {
 }
 
 fn pem(dir: vec3<f32>, i: u32, level: f32) -> vec3<f32> {
-    return textureSampleLevel(pems, pem_sampler, dir, i, level).rgb / pem_scales[i];
+    return pem_sample(i, dir, level) / pem_scales[i];
 }
 
 // ∫_{Q ∩ {m·ω>0}} m·ω dω over quadrilateral q of `corners`: the quad clipped to m's

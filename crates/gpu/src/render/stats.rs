@@ -12,7 +12,7 @@ use serde::Serialize;
 /// Bytes on the device by resource category.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct MemoryReport {
-    /// The PEM cube array (all N PEMs, all levels).
+    /// The sparse PEMs (texels, pages, scale factors of all N PEMs, all levels).
     pub pems: u64,
     /// Shadow depth pages, the moments array, the blur scratch and per-light buffers.
     pub shadow_maps: u64,
@@ -85,8 +85,15 @@ pub struct RenderStats {
     pub shadow_format: ShadowFormat,
     /// PEM face size.
     pub pem_face_size: usize,
-    /// PEM texture format.
+    /// PEM texel format.
     pub pem_format: crate::pem::PemFormat,
+    /// Texels the sparse PEMs store (all PEMs, all levels).
+    pub pem_texels: usize,
+    /// PEM bytes over one full-MIP cube of the same face size and format: the sparse set's
+    /// memory in environments.
+    pub pem_cubes: f64,
+    /// Bytes the dense layout (one full-MIP cube per PEM) would take.
+    pub pem_dense_bytes: u64,
     /// λ(0), the diffuse level.
     pub diffuse_level: f32,
     /// Frames rendered.
@@ -139,6 +146,12 @@ impl RenderStats {
             shadow_format: options.shadows.format,
             pem_face_size: lighting.pems.face_size(),
             pem_format: lighting.pems.format(),
+            pem_texels: lighting.pems.texel_count(),
+            pem_cubes: lighting.pems.bytes() as f64
+                / crate::pem::bytes_per_pem(lighting.pems.face_size(), lighting.pems.format())
+                    as f64,
+            pem_dense_bytes: lighting.pems.n_regions() as u64
+                * crate::pem::bytes_per_pem(lighting.pems.face_size(), lighting.pems.format()),
             diffuse_level: renderer.diffuse_level,
             frames: frames.len(),
             passes,
