@@ -14,33 +14,45 @@ use pemlight_gpu::render::{Lighting, RenderError, Renderer, RendererOptions};
 use pemlight_gpu::PemFormat;
 use render_support::*;
 
+/// The sparse PEMs put no limit on N from texture array layers: one PEM more than a dense
+/// cube array of 6·N layers could hold builds and renders. Shadow maps still take one
+/// layer each, and N beyond the device's layers is refused naming that limit.
 #[test]
-fn lights_beyond_the_device_name_the_limit_and_what_fits() {
+fn pems_put_no_layer_limit_on_n_and_shadow_maps_name_theirs() {
     let Some(ctx) = ctx() else { return };
     let limits = ctx.device.limits();
-    let max = max_lights(&limits, FACE, PemFormat::Rgba16Float);
-    let n = max + 1;
-    let err = Lighting::new(
-        &ctx,
-        CubeMap::filled(FACE, Rgb::ONE),
-        n,
-        pemlight_core::median_cut::SplitMode::Global,
-        &pemlight_core::pem::FilterKind::SqrtCos,
-        PemFormat::Rgba16Float,
-    )
-    .unwrap_err();
-    let msg = err.to_string();
-    assert!(msg.contains(&format!("--lights {n}")), "{msg}");
-    assert!(msg.contains(&format!("at most --lights {max}")), "{msg}");
-    // Where the 6·N layers are what binds (lavapipe: 2048 layers, 341 PEMs), the message
-    // names that limit and its value.
-    if max as u32 == limits.max_texture_array_layers / 6 {
-        let named = format!(
-            "max_texture_array_layers is {}",
-            limits.max_texture_array_layers
-        );
-        assert!(msg.contains(&named), "{msg}");
+    // Faces with enough texels for one region each at the largest N below.
+    const BIG_FACE: usize = 32;
+    let dense_max = max_lights(&limits, BIG_FACE, PemFormat::Rgba16Float);
+    let build = |n: usize| {
+        Lighting::new(
+            &ctx,
+            CubeMap::filled(BIG_FACE, Rgb::ONE),
+            n,
+            pemlight_core::median_cut::SplitMode::Global,
+            &pemlight_core::pem::FilterKind::SqrtCos,
+            PemFormat::Rgba16Float,
+        )
+    };
+    let lighting = build(dense_max + 1).expect("sparse PEMs beyond the dense layer limit");
+    assert_eq!(lighting.pems.n_regions(), dense_max + 1);
+    let layers = limits.max_texture_array_layers as usize;
+    if 6 * BIG_FACE * BIG_FACE <= layers {
+        return;
     }
+    let lighting = build(layers + 1).expect("sparse PEMs beyond the layer count");
+    let options = RendererOptions {
+        shadows: ShadowSettings {
+            mode: ShadowMode::Regions,
+            map_size: 16,
+            ..ShadowSettings::default()
+        },
+        ..RendererOptions::default()
+    };
+    let err = Renderer::new(&ctx, &sphere_scene(8, 8), &lighting, options).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains(&format!("--lights {}", layers + 1)), "{msg}");
+    assert!(msg.contains("max_texture_array_layers"), "{msg}");
 }
 
 fn small_lighting(ctx: &pemlight_gpu::GpuContext) -> Lighting {

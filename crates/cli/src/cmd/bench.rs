@@ -21,12 +21,18 @@
 //!    the sizes come from the same layout functions the allocations use, checked against
 //!    this device's limits; a case the device refuses is reported as not fitting, with the
 //!    limit. The paper's "MB" are MiB (2²⁰ bytes): its VSM column is exactly `size²·4` bytes.
-//! 3. **PEM rebuild for a new environment**: at each N and the bench's face size, the
-//!    environment rotated by [`REBUILD_ROTATION_DEG`] about +Y is cut again (median cut, on
-//!    the CPU) and its PEMs rebuilt into the existing GPU set of that N
-//!    ([`GpuPemSet::build`] on `Lighting::pems`, waiting for the device) and on the CPU
-//!    ([`build_pems`], the same pyramid spec), each the median of `--rebuild-runs` runs after
-//!    one untimed GPU build.
+//!    Beside it, the **sparse memory table**: the bytes of the renderer's sparse PEMs
+//!    ([`GpuSparsePems`]) for this run's environment at faces of 128² and 256², N = 1 … 4096,
+//!    as a multiple of one full-MIP cube (cut and built on the CPU, nothing allocated).
+//! 3. **PEM rebuild for a new environment**: at each N of `--rebuild-lights` (default
+//!    `--lights`) and face of `--rebuild-faces` (default `--face`), the environment rotated by
+//!    [`REBUILD_ROTATION_DEG`] about +Y is cut again (median cut, on the CPU) and its PEMs
+//!    built: the sparse pages on the CPU ([`build_sparse_pems`]), the renderer's sparse GPU
+//!    set ([`GpuSparsePems::build`]: pages, upload, wait), and for comparison the dense GPU set
+//!    ([`GpuPemSet::build`], waited for, after one untimed build, where it fits the device and
+//!    [`DENSE_GPU_REBUILD_BUDGET_BYTES`]) and the dense CPU pyramids ([`build_pems`], within
+//!    [`CPU_REBUILD_BUDGET_BYTES`]), each the median of `--rebuild-runs` runs. `--no-frames`
+//!    skips section 1, for a memory and rebuild run.
 //!
 //! The scenes: `teapot` is `$PEMLIGHT_DATA/mesh/teapot.obj`, `dragon` is
 //! `$PEMLIGHT_DATA/mesh/dragon_vrip_res3.ply` (the data folder from the environment variable
@@ -1015,16 +1021,17 @@ pub struct SparseMemoryRow {
 }
 
 /// The sparse memory table of the environment `source` at faces of 128² and 256²
-/// ([`SPARSE_MEMORY_LIGHTS`]): each set is cut and built on the CPU, nothing is allocated on
-/// the device.
+/// ([`SPARSE_MEMORY_LIGHTS`]; under `quick` faces of 128² and N ≤ 256 only): each set is cut
+/// and built on the CPU, nothing is allocated on the device.
 fn sparse_memory(
     source: &EnvSource,
     split: SplitMode,
     spec: &PyramidSpec,
     format: PemFormat,
+    quick: bool,
 ) -> anyhow::Result<Vec<SparseMemoryRow>> {
     let mut rows = Vec::new();
-    for (face, _) in PAPER_PEM_MIB {
+    for (face, _) in PAPER_PEM_MIB.into_iter().take(if quick { 1 } else { 2 }) {
         let (cube, _) = load_environment(
             source,
             &EnvOptions {
@@ -1035,7 +1042,10 @@ fn sparse_memory(
             },
         )
         .context("environment of the sparse memory table")?;
-        for n in SPARSE_MEMORY_LIGHTS {
+        for n in SPARSE_MEMORY_LIGHTS
+            .into_iter()
+            .filter(|&n| !quick || n <= 256)
+        {
             let lights = match median_cut(&cube, n, split) {
                 Ok(l) => l,
                 Err(MedianCutError::TooManyLights { .. }) => continue,
@@ -1464,7 +1474,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         weighting: WEIGHTING,
         storage: s.pem_format.storage(),
     };
-    let sparse_memory = sparse_memory(&source, s.split, &spec, s.pem_format)?;
+    let sparse_memory = sparse_memory(&source, s.split, &spec, s.pem_format, s.quick)?;
     let options = |mode: RenderMode, shadows: ShadowMode| RendererOptions {
         shadows: ShadowSettings {
             mode: shadows,
@@ -1640,7 +1650,15 @@ pub fn text_report(r: &BenchReport) -> String {
             sc.name, sc.triangles, sc.source
         );
     }
-    let _ = writeln!(out, "\nframe time (ms)");
+    let _ = writeln!(
+        out,
+        "\nframe time (ms){}",
+        if s.frames_section {
+            ""
+        } else {
+            ": not measured (--no-frames)"
+        }
+    );
     let _ = writeln!(
         out,
         "{:<10} {:<8} {:<16} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",

@@ -1,6 +1,10 @@
-//! The GPU PEM builder: the twin of [`pemlight_core::pem::build_pems`] (Knuth et al. 2014,
-//! §3.2, Fig. 2; docs/design.md "Pipeline" step 2), with the same arithmetic (see `pem.wgsl` and
-//! the module docs of `pemlight_core::pem`).
+//! PEMs on the GPU (Knuth et al. 2014, §3.2, Fig. 2; docs/design.md "Pipeline" step 2).
+//!
+//! The renderer reads the **sparse** sets of [`sparse`] ([`GpuSparsePems`]): every PEM stored
+//! only where it can be non-zero, so that memory and rebuild follow the environment, not N.
+//! This module's dense builder, [`GpuPemSet`], is kept as the twin of
+//! [`pemlight_core::pem::build_pems`] with the same arithmetic (see `pem.wgsl` and the module
+//! docs of `pemlight_core::pem`) and as the baseline of `pemlight bench`'s rebuild section.
 //!
 //! # Storage
 //!

@@ -127,6 +127,21 @@ fn pem_level(region: u32, level: u32, d: vec3<f32>) -> vec3<f32> {
     let tx = fx - x0;
     let ty = fy - y0;
     var c = vec3<f32>(0.0);
+    // Inside one face (the common case) the footprint is the 2×2 block at (x0, y0): a PEM
+    // whose page on that face misses the block reads zero there, with no texel fetch.
+    let bx = i32(x0);
+    let by = i32(y0);
+    if (bx >= 0 && by >= 0 && bx + 1 < s && by + 1 < s) {
+        let info = pem_pages[0];
+        let page = pem_pages[1u + (region * info.y + level) * 6u + face];
+        let px = i32(page.y & 0xffffu);
+        let py = i32(page.y >> 16u);
+        let pw = i32(page.z & 0xffffu);
+        let ph = i32(page.z >> 16u);
+        if (bx + 1 < px || bx >= px + pw || by + 1 < py || by >= py + ph) {
+            return c;
+        }
+    }
     for (var j = 0u; j < 4u; j++) {
         let dx = i32(j & 1u);
         let dy = i32(j >> 1u);
