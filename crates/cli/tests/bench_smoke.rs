@@ -110,6 +110,15 @@ fn quick_bench_writes_well_formed_json_csv_and_png() {
     assert_eq!(v["memory"]["pems"].as_array().unwrap().len(), 12);
     assert_eq!(v["memory"]["shadow_maps"].as_array().unwrap().len(), 60);
     assert_eq!(v["rebuild"].as_array().unwrap().len(), 2);
+    // The renderer's sparse rebuild is measured at every N, and the sparse memory table
+    // (faces of 128², N ≤ 256 under --quick) is not empty.
+    for row in v["rebuild"].as_array().unwrap() {
+        assert!(row["sparse_gpu_ms"].as_f64().is_some(), "{row}");
+        assert!(row["sparse_bytes"].as_u64().unwrap() > 0, "{row}");
+    }
+    let sparse = v["sparse_memory"].as_array().unwrap();
+    assert_eq!(sparse.len(), 6);
+    assert!(sparse.iter().all(|m| m["cubes"].as_f64().unwrap() >= 1.0));
 
     let mut csv = csv::Reader::from_path(dir.path().join("b.csv")).unwrap();
     let header = csv.headers().unwrap().clone();
