@@ -270,6 +270,13 @@ fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, tot
         mib(m.uniforms),
         mib(m.total)
     );
+    println!(
+        "  PEMs: {} sparse texels, {:.2}× one full-MIP cube of {}² faces (dense layout: {:.1} MiB)",
+        stats.pem_texels,
+        stats.pem_cubes,
+        stats.pem_face_size,
+        mib(stats.pem_dense_bytes)
+    );
 }
 
 /// The files a sequence wrote, kept in constant memory: the first four paths and the last

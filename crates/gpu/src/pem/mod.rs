@@ -1,6 +1,10 @@
-//! The GPU PEM builder: the twin of [`pemlight_core::pem::build_pems`] (Knuth et al. 2014,
-//! §3.2, Fig. 2; docs/design.md "Pipeline" step 2), with the same arithmetic (see `pem.wgsl` and
-//! the module docs of `pemlight_core::pem`).
+//! PEMs on the GPU (Knuth et al. 2014, §3.2, Fig. 2; docs/design.md "Pipeline" step 2).
+//!
+//! The renderer reads the **sparse** sets of [`sparse`] ([`GpuSparsePems`]): every PEM stored
+//! only where it can be non-zero, so that memory and rebuild follow the environment, not N.
+//! This module's dense builder, [`GpuPemSet`], is kept as the twin of
+//! [`pemlight_core::pem::build_pems`] with the same arithmetic (see `pem.wgsl` and the module
+//! docs of `pemlight_core::pem`) and as the baseline of `pemlight bench`'s rebuild section.
 //!
 //! # Storage
 //!
@@ -45,11 +49,14 @@
 //! allocation is made by [`GpuPemSet::new`] and reused by each build.
 
 mod layout;
+pub mod sparse;
 
 pub use layout::{
     bytes_per_pem, check_kernel_limits, max_lights, pem_layout, PemFormat, PemLayout,
     CUBE_TEXEL_BYTES, TILE, WORKGROUP_EDGE, WORKGROUP_STORAGE_BYTES,
 };
+
+pub use sparse::{GpuSparsePems, SPARSE_LOOKUP_WGSL};
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
@@ -148,7 +155,7 @@ pub fn pem_scale(max_abs: f32) -> f32 {
 
 /// Checks every tap set of `taps` as the CPU twin requires them: finite, non-negative,
 /// positive sum.
-fn check_taps(taps: &LevelTaps) -> Result<(), GpuError> {
+pub(crate) fn check_taps(taps: &LevelTaps) -> Result<(), GpuError> {
     let bad = |reason: String| GpuError::InvalidInput {
         parameter: "spec.taps",
         reason,
