@@ -136,6 +136,14 @@ const OUT_OF_RANGE: &[(&str, &[&str])] = &[
     ("--lights", &["bench", "--quick", "--lights", "4000000000"]),
     ("--face", &["bench", "--quick", "--face", "1073741824"]),
     (
+        "--rebuild-lights",
+        &["bench", "--quick", "--rebuild-lights", "4000000000"],
+    ),
+    (
+        "--rebuild-faces",
+        &["bench", "--quick", "--rebuild-faces", "1073741824"],
+    ),
+    (
         "--shadow-map",
         &["bench", "--quick", "--shadow-map", "1000000"],
     ),
@@ -365,4 +373,29 @@ fn an_oversized_frame_blames_the_size() {
         "{err}"
     );
     assert!(files_in(dir.path()).is_empty());
+
+    // The same size from a scene file names the file's keys.
+    let scene = dir.path().join("huge.toml");
+    std::fs::write(&scene, "[camera]\nwidth = 16384\nheight = 16384\n").unwrap();
+    let out = pemlight(
+        dir.path(),
+        &[
+            "render",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--face",
+            "8",
+            "--lights",
+            "1",
+            "--quiet",
+        ],
+    );
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let line = err.lines().find(|l| l.starts_with("error: ")).unwrap_or("");
+    assert!(
+        line.contains("camera.width/height of") && line.contains("huge.toml"),
+        "{err}"
+    );
+    assert_eq!(files_in(dir.path()), vec!["huge.toml".to_string()]);
 }

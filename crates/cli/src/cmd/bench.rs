@@ -441,19 +441,28 @@ impl BenchArgs {
         if rebuild_lights.is_empty() || rebuild_lights.contains(&0) {
             bail!("--rebuild-lights {rebuild_lights:?}: every number of lights must be at least 1");
         }
+        // Without --rebuild-lights the rebuild takes --lights (and --face for the faces).
+        let lights_flag = match self.rebuild_lights {
+            Some(_) => "--rebuild-lights",
+            None => "--lights",
+        };
         if let Some(&n) = rebuild_lights.iter().find(|&&n| n > MAX_LIGHTS) {
-            bail!("--rebuild-lights {n}: at most {MAX_LIGHTS} lights");
+            bail!("{lights_flag} {n}: at most {MAX_LIGHTS} lights");
         }
         rebuild_lights.sort_unstable();
         rebuild_lights.dedup();
         let face = pick(self.face, QUICK.face, DEFAULT_FACE);
         let mut rebuild_faces = self.rebuild_faces.clone().unwrap_or_else(|| vec![face]);
         let max_face = pemlight_core::env::MAX_FACE_SIZE;
+        let faces_flag = match self.rebuild_faces {
+            Some(_) => "--rebuild-faces",
+            None => "--face",
+        };
         if let Some(bad) = rebuild_faces
             .iter()
             .find(|f| !f.is_power_of_two() || **f > max_face)
         {
-            bail!("--rebuild-faces {bad}: a face size must be a power of two ≤ {max_face}");
+            bail!("{faces_flag} {bad}: a face size must be a power of two ≤ {max_face}");
         }
         if rebuild_faces.is_empty() {
             bail!("--rebuild-faces: give at least one face size");

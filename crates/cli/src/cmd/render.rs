@@ -399,8 +399,22 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         strategy: args.shadow_strategy,
         ..RendererOptions::from_settings(&settings)
     };
-    let mut renderer =
-        Renderer::new(&ctx, &scene, &lighting, options).context("cannot set up the renderer")?;
+    let mut renderer = Renderer::new(&ctx, &scene, &lighting, options).map_err(|e| {
+        // The device-limit errors of the image size name `--size`; when the size came from a
+        // scene file, say so.
+        let from_file = match (&e, args.scene.size, &args.scene.scene) {
+            (pemlight_gpu::render::RenderError::ImageSize { .. }, None, Some(file)) => Some(file),
+            _ => None,
+        };
+        let e = anyhow::Error::new(e).context("cannot set up the renderer");
+        match from_file {
+            Some(file) => e.context(format!(
+                "the image size is camera.width/height of {} (set it there or with --size)",
+                file.display()
+            )),
+            None => e,
+        }
+    })?;
 
     let bar = if args.quiet || args.frames == 1 {
         indicatif::ProgressBar::hidden()
