@@ -141,7 +141,7 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
     check_range("--threads", args.threads, 0, MAX_THREADS)?;
     let (scene, settings) = args.scene.resolve()?;
     let (env, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
-        .with_context(|| format!("cannot load the environment {:?}", scene.env.source))?;
+        .with_context(|| format!("cannot load the environment {}", scene.env.source))?;
     let renderer = Renderer::new(&scene, &env).context("cannot render the reference")?;
 
     let reference_settings = ReferenceSettings {

@@ -377,7 +377,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         scene = builtin_at(&args.scene, t0)?;
     }
     let (cube, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
-        .with_context(|| format!("cannot load the environment {:?}", scene.env.source))?;
+        .with_context(|| format!("cannot load the environment {}", scene.env.source))?;
 
     let ctx = GpuContext::new(&ContextOptions {
         backend: args.backend.into(),

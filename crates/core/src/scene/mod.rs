@@ -297,6 +297,17 @@ pub enum EnvSource {
     Constant(Vec3),
 }
 
+impl std::fmt::Display for EnvSource {
+    /// What messages call it: the file's path, `default (built in)` or `constant R,G,B`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EnvSource::Default => write!(f, "default (built in)"),
+            EnvSource::File(p) => write!(f, "{}", p.display()),
+            EnvSource::Constant(c) => write!(f, "constant {},{},{}", c.x, c.y, c.z),
+        }
+    }
+}
+
 /// The environment and how it is placed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvSpec {
