@@ -296,21 +296,9 @@ impl Pyramid {
     /// ([`super::sample_bilinear_seamless`]), blended linearly, as a hardware
     /// `textureSampleLevel` on a cube map does. An empty pyramid gives black.
     pub fn sample(&self, d: Vec3, lambda: f32) -> Rgb {
-        let Some(last) = self.levels.len().checked_sub(1) else {
-            return Rgb::ZERO;
-        };
-        let lambda = if lambda.is_nan() {
-            0.0
-        } else {
-            lambda.clamp(0.0, last as f32)
-        };
-        let l0 = (lambda.floor() as usize).min(last);
-        let t = lambda - l0 as f32;
-        let c0 = sample::sample_level(&self.levels[l0], d);
-        if t == 0.0 || l0 == last {
-            return c0;
-        }
-        c0.lerp(sample::sample_level(&self.levels[l0 + 1], d), t)
+        sample::trilinear(self.levels.len(), lambda, |l| {
+            sample::sample_level(&self.levels[l], d)
+        })
     }
 }
 

@@ -45,7 +45,7 @@
 //! not N × the environment.
 
 use super::pyramid::{level_count, pad_table, padded_sample_by, texel_weights, PAD};
-use super::sample::seamless_bilinear_taps;
+use super::sample::{seamless_bilinear_taps, trilinear};
 use super::{PemError, PyramidSpec, Storage};
 use crate::cube::CubeMap;
 use crate::Rgb;
@@ -137,21 +137,7 @@ impl SparsePems {
     /// `lambda`, exactly as [`super::Pyramid::sample`] of the dense PEM: `lambda` clamped to
     /// `[0, levels − 1]` (NaN reads level 0), bilinear in the two nearest levels, blended.
     pub fn sample(&self, region: usize, d: Vec3, lambda: f32) -> Rgb {
-        let Some(last) = self.levels.checked_sub(1) else {
-            return Rgb::ZERO;
-        };
-        let lambda = if lambda.is_nan() {
-            0.0
-        } else {
-            lambda.clamp(0.0, last as f32)
-        };
-        let l0 = (lambda.floor() as usize).min(last);
-        let t = lambda - l0 as f32;
-        let c0 = self.sample_level(region, l0, d);
-        if t == 0.0 || l0 == last {
-            return c0;
-        }
-        c0.lerp(self.sample_level(region, l0 + 1, d), t)
+        trilinear(self.levels, lambda, |l| self.sample_level(region, l, d))
     }
 
     /// The dense pyramid of PEM `region` (zero outside its pages): for tests and reports.

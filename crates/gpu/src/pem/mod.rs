@@ -153,6 +153,31 @@ pub fn pem_scale(max_abs: f32) -> f32 {
     pow2(e)
 }
 
+/// The largest |channel| of each of `n` regions' texels of `cube` (`region_map` gives a
+/// texel's region), from which [`pem_scale`] sets each PEM's scale.
+///
+/// Errors: [`GpuError::InvalidInput`] naming the first non-finite texel.
+pub(crate) fn region_maxima(
+    cube: &CubeMap,
+    region_map: &[u32],
+    n: usize,
+) -> Result<Vec<f32>, GpuError> {
+    let s = cube.size;
+    let mut max = vec![0.0f32; n];
+    for (i, (c, &r)) in cube.data.iter().zip(region_map).enumerate() {
+        if !c.is_finite() {
+            let (face, rest) = (i / (s * s), i % (s * s));
+            return Err(GpuError::InvalidInput {
+                parameter: "cube",
+                reason: format!("texel ({}, {}) of face {face} is {c}", rest % s, rest / s),
+            });
+        }
+        let m = &mut max[r as usize];
+        *m = m.max(c.abs().max_element());
+    }
+    Ok(max)
+}
+
 /// Checks every tap set of `taps` as the CPU twin requires them: finite, non-negative,
 /// positive sum.
 pub(crate) fn check_taps(taps: &LevelTaps) -> Result<(), GpuError> {
@@ -610,21 +635,11 @@ impl GpuPemSet {
             });
         }
 
-        // Per-PEM level-0 maxima → scale factors, and the cube upload, in one pass.
-        let mut max = vec![0.0f32; n];
+        // Per-PEM level-0 maxima → scale factors, then the cube upload.
+        let max = region_maxima(cube, region_map, n)?;
         self.upload.clear();
-        for (i, (c, &r)) in cube.data.iter().zip(region_map).enumerate() {
-            if !c.is_finite() {
-                let (face, rest) = (i / (s * s), i % (s * s));
-                return Err(GpuError::InvalidInput {
-                    parameter: "cube",
-                    reason: format!("texel ({}, {}) of face {face} is {c}", rest % s, rest / s),
-                });
-            }
-            let m = &mut max[r as usize];
-            *m = m.max(c.abs().max_element());
-            self.upload.push([c.x, c.y, c.z, 0.0]);
-        }
+        self.upload
+            .extend(cube.data.iter().map(|c| [c.x, c.y, c.z, 0.0]));
         self.scales = max.iter().map(|&m| pem_scale(m)).collect();
 
         let mut weights = Vec::with_capacity(self.layout.weight_len);

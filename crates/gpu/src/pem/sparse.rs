@@ -198,18 +198,7 @@ impl GpuSparsePems {
                 ),
             });
         }
-        let mut max = vec![0.0f32; n_regions];
-        for (i, (c, &r)) in cube.data.iter().zip(region_map).enumerate() {
-            if !c.is_finite() {
-                let (face, rest) = (i / (s * s), i % (s * s));
-                return Err(GpuError::InvalidInput {
-                    parameter: "cube",
-                    reason: format!("texel ({}, {}) of face {face} is {c}", rest % s, rest / s),
-                });
-            }
-            let m = &mut max[r as usize];
-            *m = m.max(c.abs().max_element());
-        }
+        let max = super::region_maxima(cube, region_map, n_regions)?;
         let scales: Vec<f32> = max.iter().map(|&m| pem_scale(m)).collect();
         let set =
             build_sparse_pems_scaled(cube, region_map, n_regions, spec, &scales).map_err(|e| {

@@ -419,7 +419,7 @@ fn horizon_fraction(mu: f32) -> f32 {
 
 // The environment texel along d (what misses show, and the mirror's U).
 fn environment_texel(d: vec3<f32>) -> vec3<f32> {
-    let f = cube_face(d);
+    let f = pem_cube_face(d); // sparse_lookup.wgsl, appended
     let size = i32(frame.env_face_size);
     let r = f32(size);
     let x = clamp(i32((f.x + 1.0) * 0.5 * r), 0, size - 1);
@@ -561,28 +561,6 @@ fn vs_background(@builtin(vertex_index) i: u32) -> BgOut {
     var out: BgOut;
     out.clip = vec4<f32>(xy, 1.0, 1.0);
     return out;
-}
-
-// Face and face coordinates of direction d (pemlight_core::Face::from_direction; ties go to
-// X, then Y, then Z).
-fn cube_face(d: vec3<f32>) -> vec3<f32> {
-    let a = abs(d);
-    if (a.x >= a.y && a.x >= a.z) {
-        if (d.x >= 0.0) {
-            return vec3<f32>(-d.z / a.x, -d.y / a.x, 0.0);
-        }
-        return vec3<f32>(d.z / a.x, -d.y / a.x, 1.0);
-    }
-    if (a.y >= a.z) {
-        if (d.y >= 0.0) {
-            return vec3<f32>(d.x / a.y, d.z / a.y, 2.0);
-        }
-        return vec3<f32>(d.x / a.y, -d.z / a.y, 3.0);
-    }
-    if (d.z >= 0.0) {
-        return vec3<f32>(d.x / a.z, -d.y / a.z, 4.0);
-    }
-    return vec3<f32>(-d.x / a.z, -d.y / a.z, 5.0);
 }
 
 @fragment

@@ -497,14 +497,18 @@ fn occluder_casts_a_black_shadow() {
     )
     .unwrap();
     let e = kd * l0 * (phi.y as f32 / std::f32::consts::PI);
-    let all: Vec<Expect> = hit_pixels(&open)
-        .filter(|&k| open.aovs.position.data[k].y < 0.5)
-        .map(|k| Expect {
-            pixel: k,
-            lo: e,
-            hi: e,
-        })
-        .collect();
+    // Every ground pixel at the unshadowed value.
+    let unshadowed_ground = |out: &ReferenceImage| -> Vec<Expect> {
+        hit_pixels(out)
+            .filter(|&k| out.aovs.position.data[k].y < 0.5)
+            .map(|k| Expect {
+                pixel: k,
+                lo: e,
+                hi: e,
+            })
+            .collect()
+    };
+    let all = unshadowed_ground(&open);
     assert!(all.len() > shadowed, "{} ground pixels", all.len());
     check(&open, &all, true, "unshadowed ground");
     assert_eq!(open.stats.shadow_rays, 0);
@@ -519,14 +523,7 @@ fn occluder_casts_a_black_shadow() {
         s.meshes[0].shadows = occluder_role;
         s.meshes[1].shadows = ground_role;
         let out = render(&s, &env, &settings(64, Strategy::Mis)).unwrap();
-        let all: Vec<Expect> = hit_pixels(&out)
-            .filter(|&k| out.aovs.position.data[k].y < 0.5)
-            .map(|k| Expect {
-                pixel: k,
-                lo: e,
-                hi: e,
-            })
-            .collect();
+        let all = unshadowed_ground(&out);
         check(
             &out,
             &all,
