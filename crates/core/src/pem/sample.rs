@@ -58,6 +58,28 @@ pub(super) fn sample_level(level: &CubeMap, d: Vec3) -> Rgb {
     sample_bilinear_seamless(level, d)
 }
 
+/// The trilinear blend of a pyramid of `levels` levels at fractional level `lambda`:
+/// `lambda` clamped to `[0, levels − 1]` (NaN reads level 0), `level(l)` (a bilinear lookup
+/// in level `l`) at the two nearest levels, blended linearly, as a hardware
+/// `textureSampleLevel` does. No level gives black.
+pub(crate) fn trilinear(levels: usize, lambda: f32, level: impl Fn(usize) -> Rgb) -> Rgb {
+    let Some(last) = levels.checked_sub(1) else {
+        return Rgb::ZERO;
+    };
+    let lambda = if lambda.is_nan() {
+        0.0
+    } else {
+        lambda.clamp(0.0, last as f32)
+    };
+    let l0 = (lambda.floor() as usize).min(last);
+    let t = lambda - l0 as f32;
+    let c0 = level(l0);
+    if t == 0.0 || l0 == last {
+        return c0;
+    }
+    c0.lerp(level(l0 + 1), t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,26 +153,4 @@ mod tests {
         let v = sample_bilinear_seamless(&cube, Vec3::ONE);
         assert!((v.x - expect).abs() < 1e-4, "{v} vs {expect}");
     }
-}
-
-/// The trilinear blend of a pyramid of `levels` levels at fractional level `lambda`:
-/// `lambda` clamped to `[0, levels − 1]` (NaN reads level 0), `level(l)` (a bilinear lookup
-/// in level `l`) at the two nearest levels, blended linearly, as a hardware
-/// `textureSampleLevel` does. No level gives black.
-pub(crate) fn trilinear(levels: usize, lambda: f32, level: impl Fn(usize) -> Rgb) -> Rgb {
-    let Some(last) = levels.checked_sub(1) else {
-        return Rgb::ZERO;
-    };
-    let lambda = if lambda.is_nan() {
-        0.0
-    } else {
-        lambda.clamp(0.0, last as f32)
-    };
-    let l0 = (lambda.floor() as usize).min(last);
-    let t = lambda - l0 as f32;
-    let c0 = level(l0);
-    if t == 0.0 || l0 == last {
-        return c0;
-    }
-    c0.lerp(level(l0 + 1), t)
 }
