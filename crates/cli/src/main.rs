@@ -67,12 +67,16 @@ fn main() -> std::process::ExitCode {
 }
 
 /// Warnings from every crate and progress information from pemlight's own, on stderr;
-/// `RUST_LOG` overrides (for example `RUST_LOG=debug`).
+/// `RUST_LOG` overrides (for example `RUST_LOG=debug`). The GL backend's EGL messages are
+/// left out: adapter selection probes every backend, and on a machine without GL drivers
+/// EGL reports its failed initialisation at error level although the run goes on through
+/// Vulkan (a run that finds no adapter at all says so itself).
 fn init_logging() {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
         EnvFilter::new(
-            "warn,pemlight=info,pemlight_core=info,pemlight_gpu=info,pemlight_reference=info",
+            "warn,wgpu_hal::gles::egl=off,pemlight=info,pemlight_core=info,pemlight_gpu=info,\
+             pemlight_reference=info",
         )
     });
     tracing_subscriber::fmt()

@@ -37,9 +37,14 @@ fn info(backend: &str, runtime_dir: Option<&str>, tmp: &Path) -> Option<Output> 
 fn assert_no_error_line(what: &str, out: &Output) {
     let err = stderr(out);
     assert_eq!(out.status.code(), Some(0), "{what}: {err}");
+    // Our own `error:` lines, and the log's `ERROR` level (a library's complaint, such as
+    // the GL backend's EGL probe failing on a machine without GL drivers, while Vulkan works).
     let bad: Vec<&str> = err
         .lines()
-        .filter(|l| l.trim_start().starts_with("error:"))
+        .filter(|l| {
+            let l = l.trim_start();
+            l.starts_with("error:") || l.contains("ERROR")
+        })
         .collect();
     assert!(
         bad.is_empty(),

@@ -125,3 +125,34 @@ pub fn check_exposure(flag: &str, stops: f32) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// A spinner on stderr for one step of a command that can take seconds (loading, building
+/// the lights and PEMs, setting up the shadow maps, a single frame), with the time spent so
+/// far; cleared when the step ends. Hidden with `quiet`, and drawn only on a terminal (so
+/// nothing of it reaches logs or pipes).
+pub struct Step {
+    bar: indicatif::ProgressBar,
+}
+
+impl Step {
+    /// Starts the spinner for `label` (a phrase such as `"building the lights and PEMs"`).
+    pub fn start(quiet: bool, label: &str) -> Step {
+        let bar = if quiet {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::new_spinner()
+        };
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})") {
+            bar.set_style(style);
+        }
+        bar.set_message(label.to_string());
+        bar.enable_steady_tick(std::time::Duration::from_millis(120));
+        Step { bar }
+    }
+}
+
+impl Drop for Step {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}

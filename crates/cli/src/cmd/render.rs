@@ -17,7 +17,7 @@
 //! Every check that can fail on input (flags, output folders, the scene, the environment,
 //! the device's limits) runs before the first frame, so a bad request leaves no output.
 
-use super::common::{check_output_dir, write_json};
+use super::common::{check_output_dir, write_json, Step};
 use super::info::BackendArg;
 use crate::scene_args::SceneArgs;
 use anyhow::{bail, Context};
@@ -370,20 +370,25 @@ fn resident_kib() -> Option<u64> {
 
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let pattern = check_args(args)?;
+    let step = Step::start(args.quiet, "loading the scene");
     let (mut scene, settings): (Scene, RenderSettings) = args.scene.resolve()?;
     let builtin = is_builtin(&args.scene);
     let t0 = args.scene.time.unwrap_or(0.0);
     if builtin && t0 != 0.0 {
         scene = builtin_at(&args.scene, t0)?;
     }
+    drop(step);
+    let step = Step::start(args.quiet, "loading the environment");
     let (cube, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
         .with_context(|| format!("cannot load the environment {}", scene.env.source))?;
+    drop(step);
 
     let ctx = GpuContext::new(&ContextOptions {
         backend: args.backend.into(),
     })
     .context("no GPU adapter for pemlight render")?;
     let build = Instant::now();
+    let step = Step::start(args.quiet, "building the lights and PEMs");
     let lighting = Lighting::new(
         &ctx,
         cube,
@@ -394,11 +399,13 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     )
     .context("cannot build the lights and PEMs")?;
     ctx.wait().context("building the PEMs")?;
+    drop(step);
     let lighting_ms = build.elapsed().as_secs_f64() * 1e3;
     let options = RendererOptions {
         strategy: args.shadow_strategy,
         ..RendererOptions::from_settings(&settings)
     };
+    let step = Step::start(args.quiet, "setting up the renderer and its shadow maps");
     let mut renderer = Renderer::new(&ctx, &scene, &lighting, options).map_err(|e| {
         // The device-limit errors of the image size name `--size`; when the size came from a
         // scene file, say so.
@@ -416,6 +423,10 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         }
     })?;
 
+    drop(step);
+    // One frame (its shadow maps and blur can take seconds on a software device) shows a
+    // spinner, a sequence a bar.
+    let single = (args.frames == 1).then(|| Step::start(args.quiet, "rendering the frame"));
     let bar = if args.quiet || args.frames == 1 {
         indicatif::ProgressBar::hidden()
     } else {
@@ -461,6 +472,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
+    drop(single);
 
     print_summary(&ctx, &renderer, &lighting, &totals);
     println!("  lights and PEMs built in {lighting_ms:.1} ms");
