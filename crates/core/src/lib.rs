@@ -8,6 +8,7 @@
 //! Every fallible function returns a typed error (`thiserror`); nothing here exits or panics
 //! on user input.
 
+pub mod anim;
 pub mod cache;
 pub mod cube;
 pub mod env;

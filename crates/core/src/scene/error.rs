@@ -41,6 +41,10 @@ pub enum SceneError {
     /// extension is not supported.
     #[error("{path}: invalid glTF: {message}")]
     Gltf { path: PathBuf, message: String },
+
+    /// A mesh sequence (a folder or a `%d` pattern of frame files) that cannot be played.
+    #[error("{path}: mesh sequence: {message}")]
+    Sequence { path: PathBuf, message: String },
     /// Vertex positions that are NaN or infinite.
     #[error(
         "{path}: mesh '{mesh}' has {count} non-finite (NaN or infinite) vertex position(s), \

@@ -26,6 +26,12 @@
 //!   [`super::procedural`], which `pemlight render` without arguments shows.
 //! - `[[mesh]]` also takes `shadows`: `"both"` (the default), `"caster"` (casts shadows, is
 //!   lit as if unshadowed) or `"receiver"` (receives shadows, casts none).
+//! - `[[mesh]] path` may name a **mesh sequence**: a folder of `.obj` or `.ply` frames, or a
+//!   pattern with `%d` / `%0Nd` (`frames/shirt_%04d.obj`), every frame with the same
+//!   topology ([`super::sequence`]); `fps` (> 0, 24; flag `--sequence-fps`) is its frame
+//!   rate. A glTF file's skins, morph targets and animations are played
+//!   ([`super::motion`]): every moving mesh is posed at `--time` (0) of the animation
+//!   `--animation` names (by name or index; the first by default).
 //! - `[ground]`: `enabled` (true); `height` (`"auto"`: right under the meshes' bounds, or
 //!   metres); `size` (> 0, side = size × the diagonal of the meshes' bounds; 2); `material`
 //!   (matte grey 0.5); `shadows` (`"both"`: being flat, it casts only onto what lies below
@@ -53,7 +59,7 @@ use super::camera::{
     auto_view_direction, bounding_sphere, frame_sphere, DEFAULT_FOV_Y_DEG, DEFAULT_HEIGHT,
     DEFAULT_WIDTH,
 };
-use super::load::load_mesh_file;
+use super::load::load_mesh_motion;
 use super::procedural::{
     default_ground, default_knot, ground_material, ground_plane, knot_bounds, DEFAULT_GROUND_SIZE,
     KNOT_BOUND_RADIUS, KNOT_CENTRE,
@@ -238,6 +244,8 @@ pub struct MeshDesc {
     /// Casts and receives shadows (`"both"`, the default), only casts (`"caster"`) or only
     /// receives (`"receiver"`).
     pub shadows: Option<ShadowRole>,
+    /// Frames per second of a mesh sequence (`path` a folder or a `%d` pattern).
+    pub fps: Option<f32>,
 }
 
 /// A mesh's `transform`: `world_from_object = T · R · S`.
@@ -489,8 +497,13 @@ pub struct Overrides {
     pub exposure: Option<f32>,
     /// `--tonemap`.
     pub tonemap: Option<ToneMapper>,
-    /// `--time`: seconds, for the built-in animated knot.
+    /// `--time`: seconds; the built-in knot, the chosen glTF animation and mesh sequences
+    /// are shown at this time.
     pub time: Option<f32>,
+    /// `--animation`: the glTF animation to play, by name or index (the first by default).
+    pub animation: Option<String>,
+    /// `--sequence-fps`: frames per second of every mesh sequence.
+    pub sequence_fps: Option<f32>,
 }
 
 /// Reads and parses the scene file at `path`, then builds it with [`build_scene`] (paths in
@@ -898,6 +911,7 @@ pub fn build_scene(
                 transform: TransformDesc::default(),
                 material: MaterialDesc::default(),
                 shadows: None,
+                fps: None,
             },
             p.clone(),
             "--mesh".to_string(),
@@ -912,12 +926,19 @@ pub fn build_scene(
     let builtin = entries.is_empty();
     let mut meshes: Vec<Mesh> = Vec::new();
     let mut sources = Vec::new();
+    let mut motion = super::motion::Motion::default();
     let flags = (o.kd, o.ks, o.gloss);
+    let t = o.time.unwrap_or(0.0);
+    check(t.is_finite() && t.abs() <= MAX_TIME_S, "`--time`", || {
+        format!("must be finite and within ±{MAX_TIME_S} s, found {t}")
+    })?;
     if builtin {
-        let t = o.time.unwrap_or(0.0);
-        check(t.is_finite() && t.abs() <= MAX_TIME_S, "`--time`", || {
-            format!("must be finite and within ±{MAX_TIME_S} s, found {t}")
-        })?;
+        if o.animation.is_some() {
+            return Err(invalid(
+                "`--animation`",
+                "the built-in scene has no glTF animations (it moves with --time alone)",
+            ));
+        }
         let mut knot = default_knot(t);
         knot.shadows = o.shadow_role.unwrap_or_default();
         apply_material(
@@ -929,12 +950,34 @@ pub fn build_scene(
         )?;
         meshes.push(knot);
     } else {
-        if o.time.is_some() {
-            tracing::warn!("--time only animates the built-in scene; ignored for mesh files");
-        }
         for (entry, path, key) in &entries {
             let world = world_from_object(&entry.transform, &n, &format!("{key}.transform"))?;
-            let (mut loaded, report) = load_mesh_file(path, world)?;
+            let first = meshes.len();
+            let (mut loaded, report) = if super::sequence::is_sequence(path) {
+                let (fps, w) = n.pick(
+                    o.sequence_fps,
+                    "--sequence-fps",
+                    entry.fps,
+                    &format!("{key}.fps"),
+                    super::sequence::DEFAULT_SEQUENCE_FPS,
+                );
+                let max = super::sequence::MAX_SEQUENCE_FPS;
+                check(fps.is_finite() && fps > 0.0 && fps <= max, &w, || {
+                    format!("frames per second must be in (0, {max}], found {fps}")
+                })?;
+                let (mesh, report, seq) = super::sequence::load_sequence(path, world, fps)?;
+                motion.sequences.push(super::motion::SequenceMesh {
+                    mesh: first,
+                    sequence: std::sync::Arc::new(seq),
+                });
+                (vec![mesh], report)
+            } else {
+                let (loaded, report, file_motion) = load_mesh_motion(path, world)?;
+                if let Some(m) = file_motion {
+                    motion.add_file(path, m, first);
+                }
+                (loaded, report)
+            };
             for m in &mut loaded {
                 let kd_set = apply_material(
                     &mut m.material,
@@ -950,6 +993,20 @@ pub fn build_scene(
             }
             meshes.extend(loaded);
             sources.push(report);
+        }
+        // The chosen animation (the first by default), and every moving mesh at `--time`.
+        motion.selected = match &o.animation {
+            Some(choice) => Some(
+                motion
+                    .find(choice)
+                    .map_err(|e| invalid("`--animation`", e))?,
+            ),
+            None => (!motion.animations.is_empty()).then_some(0),
+        };
+        motion.time = t;
+        for (mesh, p, nn) in motion.posed_vertices(motion.selected, t)? {
+            meshes[mesh].positions = p;
+            meshes[mesh].normals = nn;
         }
     }
 
@@ -998,6 +1055,7 @@ pub fn build_scene(
     let mut scene = Scene::new(meshes, camera, env);
     scene.face_size = face_size;
     scene.sources = sources;
+    scene.motion = motion;
     Ok((scene, settings))
 }
 

@@ -205,6 +205,18 @@ pub fn finish_mesh(
     path: &Path,
     report: &mut LoadReport,
 ) -> Result<Option<Mesh>, SceneError> {
+    Ok(finish_mesh_mapped(raw, world_from_object, path, report)?.map(|(m, _)| m))
+}
+
+/// [`finish_mesh`], also returning for each kept vertex its index in `raw` (vertices that no
+/// kept triangle uses are dropped), so that per-vertex data read separately (joints, weights,
+/// morph targets, later frames of a sequence) can follow.
+pub fn finish_mesh_mapped(
+    raw: RawMesh,
+    world_from_object: Mat4,
+    path: &Path,
+    report: &mut LoadReport,
+) -> Result<Option<(Mesh, Vec<u32>)>, SceneError> {
     let n = raw.positions.len();
     if let Some((count, first)) = non_finite(&raw.positions, |p: Vec3| p.is_finite()) {
         return Err(SceneError::NonFiniteVertices {
@@ -291,6 +303,12 @@ pub fn finish_mesh(
         }
     }
     let unused = n - kept as usize;
+    let mut kept_from = vec![0u32; kept as usize];
+    for (i, &r) in remap.iter().enumerate() {
+        if r != u32::MAX {
+            kept_from[r as usize] = i as u32;
+        }
+    }
     let (positions, file_normals, uvs) = if unused > 0 {
         let k = kept as usize;
         (
@@ -351,7 +369,7 @@ pub fn finish_mesh(
         report.textured_meshes += 1;
     }
     mesh.kd_texture = raw.kd_texture;
-    Ok(Some(mesh))
+    Ok(Some((mesh, kept_from)))
 }
 
 /// `v` reordered so that element `i` moves to `remap[i]`; elements with `remap[i] ==

@@ -8,9 +8,14 @@
 //! texture; the material's base colour (factor and texture) and metallic/roughness factors,
 //! mapped to the model of docs/design.md by [`material_from_metallic_roughness`].
 //!
+//! Skins (`JOINTS_0`/`WEIGHTS_0`, four influences per vertex), morph targets (position and
+//! normal displacements, default weights) and animations are read by
+//! [`super::gltf_anim`]: a mesh they move is kept in its own space with its
+//! [`crate::anim::Deformer`] and placed in its rest pose (no animation); [`load_gltf_motion`]
+//! returns the deformers and the node hierarchy with the animations.
+//!
 //! Everything else is named in a `tracing::warn!` and counted in the [`LoadReport`]
-//! (`unsupported`), never dropped silently: skins (skinned meshes are drawn in their bind
-//! pose with their node transforms), morph targets (base shape drawn), animations, cameras,
+//! (`unsupported`), never dropped silently: influences beyond four (`JOINTS_1`), cameras,
 //! non-triangle primitive modes (skipped), vertex colours, extra texture-coordinate sets,
 //! metallic-roughness / normal / occlusion / emissive textures, emissive factors, alpha
 //! modes other than opaque, texture wrap modes other than repeat, other scenes than the
@@ -18,7 +23,7 @@
 //! how geometry is stored (mesh compression, quantisation, …) is an error, as the glTF
 //! specification asks; required material or lighting extensions are only warned about.
 
-use super::geometry::{finish_mesh, srgb_decode, RawMesh};
+use super::geometry::{finish_mesh, finish_mesh_mapped, srgb_decode, RawMesh};
 use super::load::LoadReport;
 use super::{Material, Mesh, SceneError};
 use crate::image_io::RgbImage;
@@ -414,12 +419,24 @@ fn check_layout(root: &gltf::json::Root, buffers: &[gltf::buffer::Data]) -> Resu
     Ok(())
 }
 
-/// Loads a `.gltf` or `.glb` file (see the module docs).
+/// Loads a `.gltf` or `.glb` file (see the module docs), skinned and morphed meshes in their
+/// rest pose.
 pub fn load_gltf(
     path: &Path,
     world_from_object: Mat4,
     report: &mut LoadReport,
 ) -> Result<Vec<Mesh>, SceneError> {
+    Ok(load_gltf_motion(path, world_from_object, report)?.0)
+}
+
+/// [`load_gltf`], also returning what moves the meshes: the node hierarchy with the file's
+/// animations, and the deformer of every mesh that a skin, a morph target or an animated
+/// node moves (`None` when the file has no skin, morph target or animation).
+pub fn load_gltf_motion(
+    path: &Path,
+    world_from_object: Mat4,
+    report: &mut LoadReport,
+) -> Result<(Vec<Mesh>, Option<super::motion::FileMotion>), SceneError> {
     let gerr = |message: String| SceneError::Gltf {
         path: path.to_path_buf(),
         message,
@@ -464,16 +481,6 @@ pub fn load_gltf(
 
     // File-level features we do not support.
     report.unsupported(
-        "skins",
-        document.skins().count(),
-        "skinned meshes drawn in their bind pose",
-    );
-    report.unsupported(
-        "animations",
-        document.animations().count(),
-        "the static pose is drawn",
-    );
-    report.unsupported(
         "cameras",
         document.cameras().count(),
         "the scene's camera is used",
@@ -490,8 +497,17 @@ pub fn load_gltf(
         );
     }
 
-    // (node, world_from_node) for every mesh node of the scene, depth first.
-    let mut instances: Vec<(gltf::Mesh, Mat4)> = Vec::new();
+    // Skins, morph targets and animations: the node hierarchy with its animations, read
+    // only when the file has any of them (a static file loads as before).
+    let rig = if super::gltf_anim::has_motion(&document) {
+        Some(super::gltf_anim::read_rig(&document, &buffers, world_from_object).map_err(gerr)?)
+    } else {
+        None
+    };
+    let rest = rig.as_ref().map(|r| r.pose(None, 0.0));
+
+    // (mesh, world_from_node, node) for every mesh node of the scene, depth first.
+    let mut instances: Vec<(gltf::Mesh, Mat4, Option<gltf::Node>)> = Vec::new();
     match scene {
         Some(scene) => {
             let mut stack: Vec<(gltf::Node, Mat4, usize)> =
@@ -514,7 +530,7 @@ pub fn load_gltf(
                 }
                 let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
                 if let Some(mesh) = node.mesh() {
-                    instances.push((mesh, world));
+                    instances.push((mesh, world, Some(node.clone())));
                 }
                 let children: Vec<_> = node.children().collect();
                 for child in children.into_iter().rev() {
@@ -528,7 +544,7 @@ pub fn load_gltf(
                 1,
                 "every mesh is placed once with the caller's transform",
             );
-            instances.extend(document.meshes().map(|m| (m, world_from_object)));
+            instances.extend(document.meshes().map(|m| (m, world_from_object, None)));
         }
     }
 
@@ -542,7 +558,7 @@ pub fn load_gltf(
     // Vertices and indices all instances will read, checked before any is read: instancing
     // multiplies what the file's buffers hold.
     let mut elements = 0usize;
-    for (mesh, _) in &instances {
+    for (mesh, _, _) in &instances {
         for primitive in mesh.primitives() {
             let count = |a: Option<gltf::Accessor>| a.map_or(0, |a| a.count());
             elements = elements
@@ -556,7 +572,8 @@ pub fn load_gltf(
              the {MAX_INSTANCED_ELEMENTS} budget"
         )));
     }
-    for (mesh, world) in instances {
+    let mut deformed = Vec::new();
+    for (mesh, world, node) in instances {
         let mesh_name = mesh
             .name()
             .map(str::to_string)
@@ -578,12 +595,71 @@ pub fn load_gltf(
             }
             let raw = read_primitive(&primitive, label, &files, path, &mut textures, report)?;
             let Some(raw) = raw else { continue };
-            if let Some(m) = finish_mesh(raw, world, path, report)? {
-                meshes.push(m);
+            // A primitive that a skin, a morph target or an animated node moves is kept in
+            // its mesh's own space and posed (here at rest) by its deformer.
+            let moving = match (&rig, &node) {
+                (Some(rig), Some(node)) => {
+                    node.skin().is_some()
+                        || primitive.morph_targets().count() > 0
+                        || rig.moves(node.index())
+                }
+                _ => false,
+            };
+            let (Some(rest), Some(node), true) = (&rest, &node, moving) else {
+                if let Some(m) = finish_mesh(raw, world, path, report)? {
+                    meshes.push(m);
+                }
+                continue;
+            };
+            let label = raw.name.clone();
+            let Some((mut m, kept)) = finish_mesh_mapped(raw, Mat4::IDENTITY, path, report)? else {
+                continue;
+            };
+            let (deformer, normalised) = super::gltf_anim::read_deformer(
+                &primitive,
+                node,
+                &buffers,
+                &kept,
+                std::mem::take(&mut m.positions),
+                std::mem::take(&mut m.normals),
+            )
+            .map_err(|e| gerr(format!("{label}: {e}")))?;
+            if normalised > 0 {
+                tracing::warn!(
+                    file = %path.display(),
+                    mesh = %label,
+                    normalised,
+                    "joint weights not summing to 1 were divided by their sum"
+                );
+                report.weights_normalised += normalised;
             }
+            if primitive.get(&gltf::mesh::Semantic::Joints(1)).is_some() {
+                report.unsupported(
+                    "more than four joints per vertex (JOINTS_1)",
+                    1,
+                    &format!("{label}: only JOINTS_0/WEIGHTS_0 are used"),
+                );
+            }
+            // Winding follows the rest pose's handedness (finish_mesh flips mirrored
+            // placements; this mesh was finished in its own space).
+            let pose = deformer.pose(rest);
+            let linear = glam::Mat3::from_mat4(pose.joint_matrices[0]);
+            if linear.determinant() < 0.0 {
+                for t in &mut m.indices {
+                    t.swap(1, 2);
+                }
+            }
+            let (p, n) = crate::anim::skin_vertices(&deformer, &pose);
+            m.positions = p;
+            m.normals = n;
+            deformed.push((meshes.len(), deformer));
+            meshes.push(m);
         }
     }
-    Ok(meshes)
+    Ok((
+        meshes,
+        rig.map(|rig| super::motion::FileMotion { rig, deformed }),
+    ))
 }
 
 /// Runs the `gltf` crate's validation (indices, accessor bounds, …), leaving out the
@@ -701,11 +777,6 @@ fn read_primitive(
             _ => {}
         }
     }
-    report.unsupported(
-        "morph targets",
-        primitive.morph_targets().count(),
-        &format!("{label}: base shape drawn"),
-    );
 
     // Material.
     let material = primitive.material();

@@ -67,6 +67,9 @@ pub struct LoadReport {
     pub normals_repaired: usize,
     /// Meshes with a base-colour texture.
     pub textured_meshes: usize,
+    /// Skinned vertices whose four joint weights did not sum to 1 (within 2⁻⁸) and were
+    /// divided by their sum.
+    pub weights_normalised: usize,
     /// Features of the file the loader does not support, by name, with how often each
     /// occurred; every one was warned about when it was met.
     pub unsupported: BTreeMap<String, usize>,
@@ -87,6 +90,7 @@ impl LoadReport {
             normals_computed: 0,
             normals_repaired: 0,
             textured_meshes: 0,
+            weights_normalised: 0,
             unsupported: BTreeMap::new(),
         }
     }
@@ -120,13 +124,30 @@ pub fn load_mesh_file(
     path: &Path,
     world_from_object: Mat4,
 ) -> Result<(Vec<Mesh>, LoadReport), SceneError> {
+    let (meshes, report, _) = load_mesh_motion(path, world_from_object)?;
+    Ok((meshes, report))
+}
+
+/// [`load_mesh_file`], also returning what moves a glTF file's meshes (skins, morph
+/// targets, animations: [`super::motion::FileMotion`]); skinned and morphed meshes come in
+/// their rest pose.
+pub fn load_mesh_motion(
+    path: &Path,
+    world_from_object: Mat4,
+) -> Result<(Vec<Mesh>, LoadReport, Option<super::motion::FileMotion>), SceneError> {
     let format = MeshFormat::from_path(path)?;
     let mut report = LoadReport::new(path, format);
-    let meshes = match format {
-        MeshFormat::Obj => super::obj::load_obj(path, world_from_object, &mut report)?,
-        MeshFormat::Ply => super::ply::load_ply(path, world_from_object, &mut report)?,
+    let (meshes, motion) = match format {
+        MeshFormat::Obj => (
+            super::obj::load_obj(path, world_from_object, &mut report)?,
+            None,
+        ),
+        MeshFormat::Ply => (
+            super::ply::load_ply(path, world_from_object, &mut report)?,
+            None,
+        ),
         MeshFormat::Gltf | MeshFormat::Glb => {
-            super::gltf_file::load_gltf(path, world_from_object, &mut report)?
+            super::gltf_file::load_gltf_motion(path, world_from_object, &mut report)?
         }
     };
     if meshes.is_empty() {
@@ -142,5 +163,5 @@ pub fn load_mesh_file(
         triangles = report.triangles,
         "loaded mesh file"
     );
-    Ok((meshes, report))
+    Ok((meshes, report, motion))
 }

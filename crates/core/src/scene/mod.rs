@@ -9,13 +9,18 @@ pub mod camera;
 pub mod error;
 pub mod file;
 pub mod geometry;
+pub mod gltf_anim;
 pub mod gltf_file;
 pub mod load;
+pub mod motion;
 pub mod obj;
 pub mod ply;
 pub mod procedural;
+pub mod sequence;
 pub mod settings;
 
+#[cfg(test)]
+mod anim_tests;
 #[cfg(test)]
 mod tests;
 
@@ -23,6 +28,7 @@ pub use camera::auto_camera;
 pub use error::SceneError;
 pub use file::{build_scene, load_scene, resolve_scene, Overrides, SceneDesc};
 pub use load::{load_mesh_file, LoadReport};
+pub use motion::{AnimationInfo, MeshUpdate, Motion};
 pub use procedural::default_scene;
 pub use settings::RenderSettings;
 
@@ -341,6 +347,9 @@ pub struct Scene {
     /// What loading each mesh file did (skipped, repaired, unsupported), in load order;
     /// empty for scenes built in code.
     pub sources: Vec<load::LoadReport>,
+    /// What moves: rigs, skinned and morphed meshes, sequences, the animations
+    /// ([`motion`]); empty for a static scene.
+    pub motion: Motion,
 }
 
 impl Scene {
@@ -353,6 +362,7 @@ impl Scene {
             env,
             face_size: 256,
             sources: Vec::new(),
+            motion: Motion::default(),
         }
     }
 

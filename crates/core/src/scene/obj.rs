@@ -72,6 +72,15 @@ pub fn load_obj(
     world_from_object: Mat4,
     report: &mut LoadReport,
 ) -> Result<Vec<Mesh>, SceneError> {
+    let raw = read_obj(path, report)?;
+    Ok(finish_mesh(raw, world_from_object, path, report)?
+        .into_iter()
+        .collect())
+}
+
+/// The OBJ file at `path` as it holds it, before validation (a frame of a sequence is
+/// checked against the first frame's topology on this).
+pub fn read_obj(path: &Path, report: &mut LoadReport) -> Result<RawMesh, SceneError> {
     let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
     check_face_indices(&bytes).map_err(|message| SceneError::Obj {
         path: path.to_path_buf(),
@@ -171,7 +180,5 @@ pub fn load_obj(
     if all_uvs && !uvs.is_empty() {
         raw.uvs = Some(uvs);
     }
-    Ok(finish_mesh(raw, world_from_object, path, report)?
-        .into_iter()
-        .collect())
+    Ok(raw)
 }

@@ -170,6 +170,15 @@ pub fn load_ply(
     world_from_object: Mat4,
     report: &mut LoadReport,
 ) -> Result<Vec<Mesh>, SceneError> {
+    let raw = read_ply(path, report)?;
+    Ok(finish_mesh(raw, world_from_object, path, report)?
+        .into_iter()
+        .collect())
+}
+
+/// The PLY file at `path` as it holds it, before validation (a frame of a sequence is
+/// checked against the first frame's topology on this).
+pub fn read_ply(path: &Path, report: &mut LoadReport) -> Result<RawMesh, SceneError> {
     let err = |message: String| SceneError::Ply {
         path: path.to_path_buf(),
         message,
@@ -278,7 +287,5 @@ pub fn load_ply(
         );
         report.degenerate_skipped += short_faces;
     }
-    Ok(finish_mesh(raw, world_from_object, path, report)?
-        .into_iter()
-        .collect())
+    Ok(raw)
 }

@@ -461,7 +461,6 @@ fn glb_with_texture_loads_it_linear_and_reports_unsupported_features() {
     assert_eq!(m.material.gloss, 0.0);
     assert_eq!(report.textured_meshes, 1);
     for feature in [
-        "skins",
         "primitive mode Lines",
         "emissiveFactor",
         "extension KHR_materials_emissive_strength",
@@ -956,15 +955,27 @@ fn documented_example_parses_and_builds() {
     write(dir.path(), "teapot.obj", CUBE_OBJ);
     let json = tetra_gltf_json(None, r#"{"name": "m"}"#, "");
     write(dir.path(), "figure.glb", glb(&json, &tetra_buffer()));
+    std::fs::create_dir(dir.path().join("frames")).unwrap();
+    for k in 0..2 {
+        write(dir.path(), &format!("frames/shirt_{k:04}.obj"), CUBE_OBJ);
+    }
     let (s, r) = load_scene(&path, &Overrides::default()).unwrap();
+    assert_eq!(s.motion.sequences.len(), 1);
+    assert_eq!(s.motion.sequences[0].sequence.len(), 2);
+    assert_eq!(s.motion.sequences[0].sequence.fps, 24.0);
     assert_eq!(s.env.source, EnvSource::File(dir.path().join("park.hdr")));
     assert_eq!(s.env.rotate_deg, 90.0);
-    assert_eq!(s.meshes.len(), 3, "two meshes and the ground");
+    assert_eq!(s.meshes.len(), 4, "three meshes and the ground");
     assert_eq!(s.meshes[0].material.kd, Vec3::new(0.7, 0.2, 0.1));
     assert_eq!(s.meshes[0].material.ks, Vec3::splat(0.3));
     assert_eq!(
         s.meshes.iter().map(|m| m.shadows).collect::<Vec<_>>(),
-        [ShadowRole::Both, ShadowRole::Caster, ShadowRole::Both],
+        [
+            ShadowRole::Both,
+            ShadowRole::Caster,
+            ShadowRole::Both,
+            ShadowRole::Both
+        ],
         "roles as the example sets them"
     );
     // The teapot entry is the unit cube scaled by 0.1 and turned 30° about +Y.
@@ -976,10 +987,10 @@ fn documented_example_parses_and_builds() {
         "the example spells out the defaults"
     );
     // Ground right under the meshes' bounds.
-    let objects = s.meshes[..2]
+    let objects = s.meshes[..3]
         .iter()
         .fold(Aabb::EMPTY, |b, m| b.union(m.bounds()));
-    assert!((s.meshes[2].positions[0].y - objects.min.y).abs() < EPS);
+    assert!((s.meshes[3].positions[0].y - objects.min.y).abs() < EPS);
 }
 
 #[test]
@@ -1224,20 +1235,16 @@ fn real_poncho_obj_with_separate_normal_indices() {
 }
 
 #[test]
-fn real_cesium_man_glb_warns_skin_and_animation_and_loads_its_texture() {
+fn real_cesium_man_glb_is_skinned_and_loads_its_texture() {
     let Some(dir) = data_dir(
-        "real_cesium_man_glb_warns_skin_and_animation_and_loads_its_texture",
+        "real_cesium_man_glb_is_skinned_and_loads_its_texture",
         "CesiumMan.glb",
     ) else {
         return;
     };
     let (m, r) = load(&dir.join("CesiumMan.glb"));
-    assert!(r.unsupported_count("skins") >= 1, "{:?}", r.unsupported);
-    assert!(
-        r.unsupported_count("animations") >= 1,
-        "{:?}",
-        r.unsupported
-    );
+    assert_eq!(r.unsupported_count("skins"), 0, "{:?}", r.unsupported);
+    assert_eq!(r.unsupported_count("animations"), 0, "{:?}", r.unsupported);
     assert_eq!(r.triangles + r.degenerate_skipped, 4672);
     let tex = m[0].kd_texture.as_ref().expect("embedded JPEG loaded");
     assert!(tex.width > 1 && tex.height > 1);
@@ -1262,7 +1269,7 @@ fn real_fox_glb_gets_computed_normals() {
     let (_, r) = load(&dir.join("Fox.glb"));
     assert_eq!(r.triangles + r.degenerate_skipped, 576);
     assert_eq!(r.normals_computed, r.vertices);
-    assert!(r.unsupported_count("skins") >= 1);
+    assert_eq!(r.unsupported_count("skins"), 0);
 }
 
 /// A fan of four triangles around the origin in the plane y = 0, wound so that every face

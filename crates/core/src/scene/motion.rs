@@ -1,0 +1,258 @@
+//! What moves in a scene: glTF rigs with their animations and the meshes they skin, morph or
+//! carry ([`crate::anim`]), and mesh sequences ([`super::sequence`]).
+//!
+//! A scene lists its animations ([`Scene::animations`]: every glTF file's, in load order,
+//! with names and durations) and gives, for any time `t` and a chosen animation, either what
+//! the GPU needs per mesh ([`Scene::pose`]: joint matrices and morph weights for a skinned
+//! mesh, vertices for a sequence frame) or the posed vertices themselves, computed on the
+//! CPU ([`Scene::posed_vertices`]). The chosen animation drives its own file's rig; every
+//! other rig stays at rest. Sequences always play.
+
+use super::sequence::FrameSequence;
+use super::{Scene, SceneError};
+use crate::anim::{skin_vertices, Deformer, Pose, Rig};
+use glam::Vec3;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// What one loaded glTF file brings that moves: its rig, and the deformer of each of its
+/// meshes that moves (by index into the file's meshes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileMotion {
+    /// The file's node hierarchy and animations.
+    pub rig: Rig,
+    /// `(mesh index in the file's meshes, deformer)`.
+    pub deformed: Vec<(usize, Deformer)>,
+}
+
+/// A scene mesh moved by a rig.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkinnedMesh {
+    /// Index into [`Scene::meshes`].
+    pub mesh: usize,
+    /// Index into [`Motion::rigs`].
+    pub rig: usize,
+    /// Its bind pose, joints, weights and morph targets.
+    pub deformer: Arc<Deformer>,
+}
+
+/// A scene mesh that is a sequence of frame files.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SequenceMesh {
+    /// Index into [`Scene::meshes`].
+    pub mesh: usize,
+    /// The checked sequence.
+    pub sequence: Arc<FrameSequence>,
+}
+
+/// One animation a scene can play.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnimationInfo {
+    /// Its name in the file (or `animation I`).
+    pub name: String,
+    /// Seconds from 0 to its last key frame (it loops over them).
+    pub duration: f32,
+    /// The file it comes from.
+    pub file: PathBuf,
+    /// Index into [`Motion::rigs`].
+    pub rig: usize,
+    /// Index into that rig's animations.
+    pub index: usize,
+}
+
+/// Everything that moves in a scene (module docs). Empty for a static scene.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Motion {
+    /// One rig per glTF file with skins, morph targets or animations.
+    pub rigs: Vec<Arc<Rig>>,
+    /// Meshes the rigs move.
+    pub skinned: Vec<SkinnedMesh>,
+    /// Meshes that are sequences.
+    pub sequences: Vec<SequenceMesh>,
+    /// Every rig's animations, in load order.
+    pub animations: Vec<AnimationInfo>,
+    /// The animation the scene plays (`--animation`; the first one by default).
+    pub selected: Option<usize>,
+    /// The time the scene's meshes were posed at (`--time`, seconds).
+    pub time: f32,
+}
+
+/// How one mesh changes for a frame.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MeshUpdate {
+    /// A mesh moved by a rig: pose its deformer (on the GPU, `Renderer::pose_mesh`, or with
+    /// [`skin_vertices`]).
+    Skinned {
+        /// Index into [`Scene::meshes`].
+        mesh: usize,
+        /// Joint matrices and morph weights.
+        pose: Pose,
+    },
+    /// A mesh whose vertices are given (a sequence frame).
+    Vertices {
+        /// Index into [`Scene::meshes`].
+        mesh: usize,
+        /// World-space positions.
+        positions: Vec<Vec3>,
+        /// Unit normals.
+        normals: Vec<Vec3>,
+    },
+}
+
+impl Motion {
+    /// Adds a glTF file's motion whose meshes start at scene mesh `first_mesh`.
+    pub fn add_file(&mut self, file: &std::path::Path, motion: FileMotion, first_mesh: usize) {
+        let rig = self.rigs.len();
+        for (index, a) in motion.rig.animations.iter().enumerate() {
+            self.animations.push(AnimationInfo {
+                name: a.name.clone(),
+                duration: a.duration(),
+                file: file.to_path_buf(),
+                rig,
+                index,
+            });
+        }
+        for (m, d) in motion.deformed {
+            self.skinned.push(SkinnedMesh {
+                mesh: first_mesh + m,
+                rig,
+                deformer: Arc::new(d),
+            });
+        }
+        self.rigs.push(Arc::new(motion.rig));
+    }
+
+    /// How every moving mesh changes at time `t` (seconds) under `animation` (an index into
+    /// [`Motion::animations`]; `None`: every rig at rest). Sequence frames are read from
+    /// their files (errors name the file).
+    pub fn pose(&self, animation: Option<usize>, t: f32) -> Result<Vec<MeshUpdate>, SceneError> {
+        let chosen = animation.and_then(|a| self.animations.get(a));
+        let nodes: Vec<_> = self
+            .rigs
+            .iter()
+            .enumerate()
+            .map(|(r, rig)| {
+                let anim = chosen.filter(|a| a.rig == r).map(|a| a.index);
+                rig.pose(anim, t)
+            })
+            .collect();
+        let mut out = Vec::new();
+        for s in &self.skinned {
+            out.push(MeshUpdate::Skinned {
+                mesh: s.mesh,
+                pose: s.deformer.pose(&nodes[s.rig]),
+            });
+        }
+        for s in &self.sequences {
+            let (positions, normals) = s.sequence.load_frame(s.sequence.frame_at(t))?;
+            out.push(MeshUpdate::Vertices {
+                mesh: s.mesh,
+                positions,
+                normals,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The posed positions and normals of every moving mesh at time `t` under `animation`
+    /// (as [`Motion::pose`]), skinned on the CPU: `(mesh index, positions, normals)`.
+    pub fn posed_vertices(
+        &self,
+        animation: Option<usize>,
+        t: f32,
+    ) -> Result<Vec<(usize, Vec<Vec3>, Vec<Vec3>)>, SceneError> {
+        let updates = self.pose(animation, t)?;
+        Ok(updates
+            .into_iter()
+            .map(|u| match u {
+                MeshUpdate::Skinned { mesh, pose } => {
+                    let d = &self
+                        .skinned
+                        .iter()
+                        .find(|s| s.mesh == mesh)
+                        .expect("pose() only names skinned meshes it found")
+                        .deformer;
+                    let (p, n) = skin_vertices(d, &pose);
+                    (mesh, p, n)
+                }
+                MeshUpdate::Vertices {
+                    mesh,
+                    positions,
+                    normals,
+                } => (mesh, positions, normals),
+            })
+            .collect())
+    }
+
+    /// Whether anything changes over time: an animation is chosen, or a sequence plays.
+    pub fn moves(&self) -> bool {
+        self.selected.is_some() || !self.sequences.is_empty()
+    }
+
+    /// The animation `choice` names: its index in [`Motion::animations`], or its name (exact,
+    /// else case-insensitive). `Err` lists the animations there are.
+    pub fn find(&self, choice: &str) -> Result<usize, String> {
+        let list = || {
+            if self.animations.is_empty() {
+                "the scene has no animations".to_string()
+            } else {
+                let names: Vec<String> = self
+                    .animations
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| format!("{i}: {:?} ({:.3} s)", a.name, a.duration))
+                    .collect();
+                format!("the scene's animations are {}", names.join(", "))
+            }
+        };
+        if let Ok(i) = choice.trim().parse::<usize>() {
+            return if i < self.animations.len() {
+                Ok(i)
+            } else {
+                Err(format!("no animation {i}: {}", list()))
+            };
+        }
+        self.animations
+            .iter()
+            .position(|a| a.name == choice)
+            .or_else(|| {
+                self.animations
+                    .iter()
+                    .position(|a| a.name.eq_ignore_ascii_case(choice))
+            })
+            .ok_or_else(|| format!("no animation named {choice:?}: {}", list()))
+    }
+}
+
+impl Scene {
+    /// The animations the scene can play (every glTF file's, in load order).
+    pub fn animations(&self) -> &[AnimationInfo] {
+        &self.motion.animations
+    }
+
+    /// How every moving mesh changes at time `t` (seconds) under `animation` (an index into
+    /// [`Scene::animations`]; `None`: every rig at rest): [`Motion::pose`].
+    pub fn pose(&self, animation: Option<usize>, t: f32) -> Result<Vec<MeshUpdate>, SceneError> {
+        self.motion.pose(animation, t)
+    }
+
+    /// The posed positions and normals of every moving mesh: [`Motion::posed_vertices`].
+    pub fn posed_vertices(
+        &self,
+        animation: Option<usize>,
+        t: f32,
+    ) -> Result<Vec<(usize, Vec<Vec3>, Vec<Vec3>)>, SceneError> {
+        self.motion.posed_vertices(animation, t)
+    }
+
+    /// Poses the scene's meshes at time `t` of its chosen animation
+    /// ([`Motion::selected`]) on the CPU, and records the time.
+    pub fn set_time(&mut self, t: f32) -> Result<(), SceneError> {
+        for (mesh, p, n) in self.posed_vertices(self.motion.selected, t)? {
+            self.meshes[mesh].positions = p;
+            self.meshes[mesh].normals = n;
+        }
+        self.motion.time = t;
+        Ok(())
+    }
+}
