@@ -15,6 +15,7 @@ pub mod error;
 pub mod pem;
 pub mod readback;
 pub mod render;
+pub mod skin;
 pub mod smoke;
 pub mod testing;
 

@@ -184,3 +184,35 @@ fn broken_shaders_and_drifted_structs_are_caught() {
     let wrong_size = common::compare_layout(&module, "LevelParams", size + 16, &members);
     assert!(wrong_size.unwrap_err().contains("size of LevelParams"));
 }
+
+/// The skinning kernel's structs are their Rust twins, its workgroup the Rust side's, and
+/// the embedded source the file on disk.
+#[test]
+fn skin_kernel_matches_its_rust_side() {
+    use pemlight_gpu::skin::{self, SkinParams, SkinVertex};
+    let root = common::shader_root();
+    let on_disk = std::fs::read_to_string(root.join("skin/skin.wgsl")).expect("readable shader");
+    assert_eq!(on_disk, skin::SKIN_WGSL);
+    let module = common::validate("skin.wgsl", skin::SKIN_WGSL);
+    let params = check_layout!(
+        module,
+        "SkinParams",
+        SkinParams,
+        [vertex_count, target_count, joint_count, _pad0]
+    );
+    let vertex = check_layout!(
+        module,
+        "SkinVertex",
+        SkinVertex,
+        [position, _pad0, normal, _pad1, joints, weights]
+    );
+    common::assert_bound_structs_checked(&module, &[params, vertex]);
+    assert_eq!(
+        common::wgsl_u32_const(&module, "WORKGROUP"),
+        skin::WORKGROUP
+    );
+    assert_eq!(
+        common::workgroup_size(&module, "skin_main"),
+        [skin::WORKGROUP, 1, 1]
+    );
+}

@@ -967,6 +967,7 @@ fn load_eval_scene(choice: &SceneChoice, size: (u32, u32)) -> anyhow::Result<Eva
                     },
                     material: MaterialDesc::default(),
                     shadows: None,
+                    fps: None,
                 }],
                 ground: Some(GroundDesc {
                     enabled: Some(false),

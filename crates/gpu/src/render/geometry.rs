@@ -3,7 +3,8 @@
 //!
 //! Positions and normals are separate buffers so that a deforming mesh
 //! ([`super::Renderer::update_mesh`]) replaces exactly those two with one
-//! `Queue::write_buffer` each and nothing else: no per-mesh precomputation exists to redo
+//! `Queue::write_buffer` each (or the skinning kernel writes them,
+//! [`super::Renderer::pose_mesh`]) and nothing else: no per-mesh precomputation exists to redo
 //! (docs/design.md, "What the system does").
 
 use super::error::RenderError;
@@ -282,18 +283,21 @@ impl GpuMesh {
             reason,
         })?;
         let vertex = wgpu::BufferUsages::VERTEX;
+        // Positions and normals are also written by the skinning kernel (`crate::skin`)
+        // and read back by tests.
+        let posed = vertex | wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
         let label = |what: &str| format!("mesh {index} {what}");
         let positions = upload_buffer(
             ctx,
             &label("positions"),
             bytemuck::cast_slice(&mesh.positions),
-            vertex,
+            posed,
         )?;
         let normals = upload_buffer(
             ctx,
             &label("normals"),
             bytemuck::cast_slice(&mesh.normals),
-            vertex,
+            posed,
         )?;
         let uvs_data = if mesh.uvs.is_empty() {
             vec![glam::Vec2::ZERO; mesh.positions.len()]

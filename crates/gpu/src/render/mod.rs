@@ -14,8 +14,8 @@
 //!
 //! The baselines `--shadows none|ao|lights` run on the same code path (the same passes and
 //! shader, a different visibility or light term). Meshes may deform between frames
-//! ([`Renderer::update_mesh`]): nothing is precomputed per mesh, and the light views are
-//! refitted every frame.
+//! ([`Renderer::update_mesh`] with new vertices, or [`Renderer::pose_mesh`], skinned on the
+//! GPU): nothing is precomputed per mesh, and the light views are refitted every frame.
 //!
 //! Conventions (docs/design.md): the camera and its pixel centres are exactly those of
 //! [`pemlight_core::scene::Camera::ray`] (pixel (i, j) along the ray through (i + ½, j + ½),
@@ -32,6 +32,7 @@ mod lighting;
 pub mod regions;
 pub mod shade;
 pub mod shadow;
+mod skinning;
 mod stats;
 mod timing;
 
@@ -157,6 +158,8 @@ pub struct Renderer {
     diffuse_level: f32,
     env_face_size: u32,
     memory: MemoryReport,
+    /// Skinned meshes ([`Renderer::add_skin`], [`Renderer::pose_mesh`]).
+    skins: skinning::MeshSkins,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -451,6 +454,7 @@ impl Renderer {
             diffuse_level: lighting.calibration.level_for_gloss(0.0),
             env_face_size: lighting.cube.size as u32,
             memory,
+            skins: Default::default(),
         })
     }
 

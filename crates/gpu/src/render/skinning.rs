@@ -1,0 +1,136 @@
+//! Skinned and morphed meshes in the renderer: [`Renderer::add_skin`] uploads a mesh's
+//! [`Deformer`] once, [`Renderer::pose_mesh`] poses it for the next frame on the GPU
+//! ([`crate::skin`]), writing the vertex buffers the passes draw. The light views are
+//! refitted to the pose's bounds by every frame, as for [`Renderer::update_mesh`].
+
+use super::{RenderError, Renderer};
+use crate::context::GpuContext;
+use crate::readback::read_buffer;
+use crate::skin::{GpuSkin, SkinPipeline};
+use glam::Vec3;
+use pemlight_core::anim::{Deformer, Pose};
+
+/// The renderer's skinning state: one pipeline, made with the first skin, and each mesh's
+/// skin.
+#[derive(Default)]
+pub(crate) struct MeshSkins {
+    pipeline: Option<SkinPipeline>,
+    skins: Vec<Option<GpuSkin>>,
+}
+
+impl Renderer {
+    /// Uploads `deformer` as the skin of mesh `index` (replacing one it had): its bind pose,
+    /// joints, weights and morph displacements. The mesh keeps what it shows until
+    /// [`Renderer::pose_mesh`].
+    ///
+    /// Errors: [`RenderError::NoSuchMesh`]; [`RenderError::Mesh`] when the deformer's vertex
+    /// count is not the mesh's; device errors.
+    pub fn add_skin(
+        &mut self,
+        ctx: &GpuContext,
+        index: usize,
+        deformer: &Deformer,
+    ) -> Result<(), RenderError> {
+        let meshes = self.meshes.len();
+        let mesh = self
+            .meshes
+            .get(index)
+            .ok_or(RenderError::NoSuchMesh { index, meshes })?;
+        if deformer.positions.len() != mesh.vertex_count {
+            return Err(RenderError::Mesh {
+                index,
+                name: mesh.name.clone(),
+                reason: format!(
+                    "add_skin: {} skinned vertices, but the mesh has {}",
+                    deformer.positions.len(),
+                    mesh.vertex_count
+                ),
+            });
+        }
+        if self.skins.pipeline.is_none() {
+            self.skins.pipeline = Some(SkinPipeline::new(ctx)?);
+        }
+        let pipeline = self.skins.pipeline.as_ref().expect("made above");
+        let skin = GpuSkin::new(
+            ctx,
+            pipeline,
+            &format!("mesh {index}"),
+            deformer,
+            &mesh.positions,
+            &mesh.normals,
+        )?;
+        if self.skins.skins.len() <= index {
+            self.skins.skins.resize_with(index + 1, || None);
+        }
+        self.skins.skins[index] = Some(skin);
+        Ok(())
+    }
+
+    /// Poses mesh `index` (which [`Renderer::add_skin`] gave a skin) in `pose` for the next
+    /// frame: one compute dispatch writes its positions and normals; its bounds become the
+    /// pose's (for the shadow fit). Nothing is read back.
+    ///
+    /// Errors: [`RenderError::NoSuchMesh`]; [`RenderError::Mesh`] for a mesh without a skin
+    /// or a pose of other counts; device errors.
+    pub fn pose_mesh(
+        &mut self,
+        ctx: &GpuContext,
+        index: usize,
+        pose: &Pose,
+    ) -> Result<(), RenderError> {
+        let meshes = self.meshes.len();
+        let mesh = self
+            .meshes
+            .get_mut(index)
+            .ok_or(RenderError::NoSuchMesh { index, meshes })?;
+        let bad = |reason: String| RenderError::Mesh {
+            index,
+            name: mesh.name.clone(),
+            reason: format!("pose_mesh: {reason}"),
+        };
+        let (Some(Some(skin)), Some(pipeline)) =
+            (self.skins.skins.get(index), self.skins.pipeline.as_ref())
+        else {
+            return Err(bad("the mesh has no skin (Renderer::add_skin)".into()));
+        };
+        if pose.bounds.is_empty() || !(pose.bounds.min.is_finite() && pose.bounds.max.is_finite()) {
+            return Err(bad(format!(
+                "the pose's bounds {:?} are not finite",
+                pose.bounds
+            )));
+        }
+        skin.dispatch(ctx, pipeline, pose)
+            .map_err(|e| bad(e.to_string()))?;
+        mesh.bounds = pose.bounds;
+        // A posed mesh is not assumed flat: the shadow fit treats it as a general caster.
+        mesh.plane = None;
+        Ok(())
+    }
+
+    /// Reads mesh `index`'s positions and normals back from the device (tests: what the
+    /// passes draw after [`Renderer::pose_mesh`] or [`Renderer::update_mesh`]).
+    pub fn read_mesh_vertices(
+        &self,
+        ctx: &GpuContext,
+        index: usize,
+    ) -> Result<(Vec<Vec3>, Vec<Vec3>), RenderError> {
+        let meshes = self.meshes.len();
+        let mesh = self
+            .meshes
+            .get(index)
+            .ok_or(RenderError::NoSuchMesh { index, meshes })?;
+        let bytes = 12 * mesh.vertex_count as u64;
+        let read = |b: &wgpu::Buffer, what: &str| -> Result<Vec<Vec3>, RenderError> {
+            let raw = read_buffer(ctx, b, bytes.div_ceil(4) * 4, what)?;
+            let f: Vec<f32> = bytemuck::pod_collect_to_vec(&raw);
+            Ok(f.chunks_exact(3)
+                .take(mesh.vertex_count)
+                .map(|c| Vec3::new(c[0], c[1], c[2]))
+                .collect())
+        };
+        Ok((
+            read(&mesh.positions, &format!("mesh {index} positions"))?,
+            read(&mesh.normals, &format!("mesh {index} normals"))?,
+        ))
+    }
+}

@@ -1,0 +1,441 @@
+//! GPU skinning: morph targets and linear-blend skinning with four joints per vertex, one
+//! compute invocation per vertex (`skin.wgsl`), writing posed positions and normals straight
+//! into a mesh's vertex buffers. The CPU twin is [`pemlight_core::anim::skin_vertices`], with
+//! the same order of operations (parity: `crates/gpu/tests/skin_parity.rs`).
+//!
+//! What is uploaded once per mesh ([`GpuSkin::new`]): the bind-pose vertices with their
+//! joints and weights ([`SkinVertex`]) and the morph displacements. What changes per frame
+//! ([`GpuSkin::dispatch`]): the joint matrices and the morph weights of a
+//! [`pemlight_core::anim::Pose`], a few hundred bytes, written with `Queue::write_buffer`
+//! and followed by one dispatch. Nothing is read back.
+
+use crate::context::GpuContext;
+use crate::error::GpuError;
+use crate::readback::read_buffer;
+use glam::Vec3;
+use pemlight_core::anim::{Deformer, Pose};
+use wgpu::util::DeviceExt;
+
+/// WGSL source of the skinning kernel.
+pub const SKIN_WGSL: &str = include_str!("skin.wgsl");
+
+/// Invocations per workgroup of `skin_main` (the WGSL constant `WORKGROUP`).
+pub const WORKGROUP: u32 = 64;
+
+/// Uniform parameters of the kernel; twin of the WGSL struct `SkinParams`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SkinParams {
+    /// Vertices to pose (one invocation each).
+    pub vertex_count: u32,
+    /// Morph targets (0: none; the displacement buffer then holds one unused element).
+    pub target_count: u32,
+    /// Joint matrices bound (at least 1); joint indices are clamped below it.
+    pub joint_count: u32,
+    /// Explicit padding to the WGSL struct size (16 bytes).
+    pub _pad0: u32,
+}
+
+/// One bind-pose vertex as the kernel reads it; twin of the WGSL struct `SkinVertex`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct SkinVertex {
+    /// Bind-pose position in the mesh's own space, metres.
+    pub position: [f32; 3],
+    /// Padding: a WGSL `vec3<f32>` is aligned to 16 bytes.
+    pub _pad0: u32,
+    /// Bind-pose unit normal in the mesh's own space.
+    pub normal: [f32; 3],
+    /// Padding to the next 16-byte member.
+    pub _pad1: u32,
+    /// Four joint indices into the pose's joint matrices (unused slots: 0).
+    pub joints: [u32; 4],
+    /// Four weights, non-negative, summing to 1.
+    pub weights: [f32; 4],
+}
+
+/// The compute pipeline and its bind group layout, made once per device user (the
+/// renderer keeps one for all its skinned meshes).
+pub struct SkinPipeline {
+    layout: wgpu::BindGroupLayout,
+    pipeline: wgpu::ComputePipeline,
+}
+
+impl SkinPipeline {
+    /// Compiles `skin.wgsl` and makes the pipeline.
+    pub fn new(ctx: &GpuContext) -> Result<SkinPipeline, GpuError> {
+        let device = &ctx.device;
+        let module = ctx.checked("skin shader", 0, || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("skin shader"),
+                source: wgpu::ShaderSource::Wgsl(SKIN_WGSL.into()),
+            })
+        })?;
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let read = wgpu::BufferBindingType::Storage { read_only: true };
+        let write = wgpu::BufferBindingType::Storage { read_only: false };
+        ctx.checked("skin pipeline", 0, || {
+            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("skin bind group layout"),
+                entries: &[
+                    entry(0, wgpu::BufferBindingType::Uniform),
+                    entry(1, read),
+                    entry(2, read),
+                    entry(3, read),
+                    entry(4, read),
+                    entry(5, write),
+                    entry(6, write),
+                ],
+            });
+            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("skin pipeline layout"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("skin pipeline"),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some("skin_main"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+            SkinPipeline { layout, pipeline }
+        })
+    }
+}
+
+/// One mesh's skinning data on the device, bound to the two vertex buffers it writes.
+pub struct GpuSkin {
+    label: String,
+    params: SkinParams,
+    joints: wgpu::Buffer,
+    morph_weights: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    groups: u32,
+    bytes: u64,
+}
+
+impl std::fmt::Debug for GpuSkin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuSkin")
+            .field("label", &self.label)
+            .field("params", &self.params)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The kernel's per-vertex input of `deformer`.
+pub fn skin_vertices_of(deformer: &Deformer) -> Vec<SkinVertex> {
+    (0..deformer.positions.len())
+        .map(|v| SkinVertex {
+            position: deformer.positions[v].to_array(),
+            _pad0: 0,
+            normal: deformer.normals[v].to_array(),
+            _pad1: 0,
+            joints: deformer.joints[v],
+            weights: deformer.weights[v],
+        })
+        .collect()
+}
+
+/// The morph displacements as the kernel reads them: per target, per vertex, `(Δp, 0)` and
+/// `(Δn, 0)` (zeros for a target without normal displacements); one zero element when there
+/// are no targets (a binding cannot be empty).
+pub fn morph_deltas_of(deformer: &Deformer) -> Vec<[f32; 4]> {
+    let n = deformer.positions.len();
+    let mut out = Vec::with_capacity(deformer.targets.len() * n * 2);
+    for t in &deformer.targets {
+        for v in 0..n {
+            let p = t.positions[v];
+            let d = t.normals.get(v).copied().unwrap_or(Vec3::ZERO);
+            out.push([p.x, p.y, p.z, 0.0]);
+            out.push([d.x, d.y, d.z, 0.0]);
+        }
+    }
+    if out.is_empty() {
+        out.push([0.0; 4]);
+    }
+    out
+}
+
+impl GpuSkin {
+    /// Uploads `deformer` and binds it to `positions` and `normals` (tightly packed
+    /// `vec3<f32>` per vertex, usage `STORAGE`, at least `12 · vertices` bytes each). `label`
+    /// names every object.
+    ///
+    /// Errors: [`GpuError::InvalidInput`] for no vertices, more vertices than one dispatch
+    /// row reaches (`WORKGROUP · max_compute_workgroups_per_dimension`) or data beyond the
+    /// device's largest storage binding, or output buffers that are too small; device errors.
+    pub fn new(
+        ctx: &GpuContext,
+        pipeline: &SkinPipeline,
+        label: &str,
+        deformer: &Deformer,
+        positions: &wgpu::Buffer,
+        normals: &wgpu::Buffer,
+    ) -> Result<GpuSkin, GpuError> {
+        let n = deformer.positions.len();
+        let invalid = |reason: String| GpuError::InvalidInput {
+            parameter: "skin",
+            reason: format!("{label}: {reason}"),
+        };
+        let max_groups = ctx.info.max_compute_workgroups_per_dimension as u64;
+        if n == 0 || n as u64 > WORKGROUP as u64 * max_groups {
+            return Err(invalid(format!(
+                "{n} vertices; one dispatch poses 1 to {} vertices",
+                WORKGROUP as u64 * max_groups
+            )));
+        }
+        let out_bytes = 12 * n as u64;
+        if positions.size() < out_bytes || normals.size() < out_bytes {
+            return Err(invalid(format!(
+                "output buffers of {} and {} bytes for {n} vertices ({out_bytes} bytes each)",
+                positions.size(),
+                normals.size()
+            )));
+        }
+        let vertices = skin_vertices_of(deformer);
+        let deltas = morph_deltas_of(deformer);
+        let joint_count = deformer.joint_nodes.len().max(1);
+        let max_binding = ctx
+            .info
+            .max_storage_buffer_binding_size
+            .min(ctx.info.max_buffer_size);
+        let sizes = [
+            std::mem::size_of_val(vertices.as_slice()) as u64,
+            std::mem::size_of_val(deltas.as_slice()) as u64,
+            64 * joint_count as u64,
+        ];
+        if let Some(s) = sizes.iter().find(|&&s| s > max_binding) {
+            return Err(invalid(format!(
+                "{s} bytes of skinning data, beyond the device's largest storage binding of \
+                 {max_binding} bytes"
+            )));
+        }
+        let params = SkinParams {
+            vertex_count: n as u32,
+            target_count: deformer.targets.len() as u32,
+            joint_count: joint_count as u32,
+            _pad0: 0,
+        };
+        let device = &ctx.device;
+        let bytes = sizes.iter().sum::<u64>() + 16 + 4 * params.target_count.max(1) as u64;
+        let (params_buf, vertex_buf, delta_buf, joints, morph_weights) =
+            ctx.checked(&format!("{label} skin buffers"), bytes, || {
+                let init = |what: &str, contents: &[u8], usage| {
+                    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(&format!("{label} skin {what}")),
+                        contents,
+                        usage,
+                    })
+                };
+                let storage = wgpu::BufferUsages::STORAGE;
+                let dynamic = storage | wgpu::BufferUsages::COPY_DST;
+                (
+                    init(
+                        "params",
+                        bytemuck::bytes_of(&params),
+                        wgpu::BufferUsages::UNIFORM,
+                    ),
+                    init(
+                        "bind-pose vertices",
+                        bytemuck::cast_slice(&vertices),
+                        storage,
+                    ),
+                    init(
+                        "morph displacements",
+                        bytemuck::cast_slice(&deltas),
+                        storage,
+                    ),
+                    init(
+                        "joint matrices",
+                        bytemuck::cast_slice(&vec![glam::Mat4::IDENTITY; joint_count]),
+                        dynamic,
+                    ),
+                    init(
+                        "morph weights",
+                        bytemuck::cast_slice(&vec![0f32; params.target_count.max(1) as usize]),
+                        dynamic,
+                    ),
+                )
+            })?;
+        let bind_group = ctx.checked(&format!("{label} skin bind group"), 0, || {
+            fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+                wgpu::BindGroupEntry {
+                    binding,
+                    resource: buffer.as_entire_binding(),
+                }
+            }
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(&format!("{label} skin bind group")),
+                layout: &pipeline.layout,
+                entries: &[
+                    entry(0, &params_buf),
+                    entry(1, &vertex_buf),
+                    entry(2, &delta_buf),
+                    entry(3, &joints),
+                    entry(4, &morph_weights),
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                            buffer: positions,
+                            offset: 0,
+                            size: wgpu::BufferSize::new(out_bytes),
+                        }),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
+                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                            buffer: normals,
+                            offset: 0,
+                            size: wgpu::BufferSize::new(out_bytes),
+                        }),
+                    },
+                ],
+            })
+        })?;
+        Ok(GpuSkin {
+            label: label.to_string(),
+            params,
+            joints,
+            morph_weights,
+            bind_group,
+            groups: (n as u32).div_ceil(WORKGROUP),
+            bytes,
+        })
+    }
+
+    /// Vertices it poses.
+    pub fn vertex_count(&self) -> usize {
+        self.params.vertex_count as usize
+    }
+
+    /// Bytes it holds on the device (not counting the vertex buffers it writes).
+    pub fn bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// Writes `pose`'s joint matrices and morph weights and records the dispatch into
+    /// `encoder`. `Err` when the pose's counts are not the mesh's or a value is not finite.
+    pub fn encode(
+        &self,
+        queue: &wgpu::Queue,
+        pipeline: &SkinPipeline,
+        encoder: &mut wgpu::CommandEncoder,
+        pose: &Pose,
+    ) -> Result<(), GpuError> {
+        let invalid = |reason: String| GpuError::InvalidInput {
+            parameter: "pose",
+            reason: format!("{}: {reason}", self.label),
+        };
+        let joints = pose.joint_matrices.len();
+        if joints != self.params.joint_count as usize
+            || pose.morph_weights.len() != self.params.target_count as usize
+        {
+            return Err(invalid(format!(
+                "{joints} joint matrices and {} morph weights, but the mesh has {} joints and \
+                 {} morph targets",
+                pose.morph_weights.len(),
+                self.params.joint_count,
+                self.params.target_count
+            )));
+        }
+        if pose.joint_matrices.iter().any(|m| !m.is_finite())
+            || pose.morph_weights.iter().any(|w| !w.is_finite())
+        {
+            return Err(invalid(
+                "a joint matrix or morph weight is not finite".into(),
+            ));
+        }
+        queue.write_buffer(&self.joints, 0, bytemuck::cast_slice(&pose.joint_matrices));
+        if !pose.morph_weights.is_empty() {
+            queue.write_buffer(
+                &self.morph_weights,
+                0,
+                bytemuck::cast_slice(&pose.morph_weights),
+            );
+        }
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(&format!("{} skin pass", self.label)),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&pipeline.pipeline);
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.dispatch_workgroups(self.groups, 1, 1);
+        Ok(())
+    }
+
+    /// [`GpuSkin::encode`] into a command buffer of its own, submitted at once: the
+    /// vertex buffers hold the pose for every later submission.
+    pub fn dispatch(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &SkinPipeline,
+        pose: &Pose,
+    ) -> Result<(), GpuError> {
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some(&format!("{} skin encoder", self.label)),
+            });
+        self.encode(&ctx.queue, pipeline, &mut encoder, pose)?;
+        ctx.checked(&format!("{} skin dispatch", self.label), 0, || {
+            ctx.queue.submit([encoder.finish()]);
+        })
+    }
+}
+
+/// Poses `deformer` in `pose` on the device into buffers of its own and reads the
+/// positions and normals back (tests, benchmarks; the renderer writes its vertex buffers
+/// instead, `Renderer::pose_mesh`).
+pub fn skin_on_gpu(
+    ctx: &GpuContext,
+    deformer: &Deformer,
+    pose: &Pose,
+) -> Result<(Vec<Vec3>, Vec<Vec3>), GpuError> {
+    let pipeline = SkinPipeline::new(ctx)?;
+    let bytes = 12 * deformer.positions.len().max(1) as u64;
+    let make = |what: &str| {
+        ctx.checked(what, bytes, || {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(what),
+                size: bytes.div_ceil(4) * 4,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        })
+    };
+    let positions = make("skinned positions")?;
+    let normals = make("skinned normals")?;
+    let skin = GpuSkin::new(
+        ctx,
+        &pipeline,
+        "skin_on_gpu",
+        deformer,
+        &positions,
+        &normals,
+    )?;
+    skin.dispatch(ctx, &pipeline, pose)?;
+    let read = |buffer: &wgpu::Buffer, what: &str| -> Result<Vec<Vec3>, GpuError> {
+        let raw = read_buffer(ctx, buffer, bytes, what)?;
+        let floats: Vec<f32> = bytemuck::pod_collect_to_vec(&raw);
+        Ok(floats
+            .chunks_exact(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect())
+    };
+    Ok((
+        read(&positions, "skinned positions")?,
+        read(&normals, "skinned normals")?,
+    ))
+}
