@@ -66,8 +66,10 @@ pub struct SceneArgs {
     /// Scene file (TOML); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
-    /// Mesh file (.obj, .ply, .gltf, .glb), replacing the scene file's meshes.
-    #[arg(long, value_name = "FILE")]
+    /// Mesh file (.obj, .ply, .gltf, .glb), replacing the scene file's meshes; or a mesh
+    /// sequence: a folder of .obj or .ply frames, or a pattern such as
+    /// `frames/shirt_%04d.obj` (every frame with the same topology).
+    #[arg(long, value_name = "FILE|DIR|PATTERN")]
     pub mesh: Option<PathBuf>,
     /// Environment: an equirectangular .hdr/.exr, a folder of six faces, or `default`.
     /// Default: `default` (the built-in procedural environment).
@@ -181,9 +183,18 @@ pub struct SceneArgs {
     /// Tone map: `pbr-neutral`, `aces` or `clamp`. Default: pbr-neutral.
     #[arg(long, value_name = "NAME", value_parser = parse_tonemap)]
     pub tonemap: Option<ToneMapper>,
-    /// Time in seconds for the built-in animated scene. Default: 0.
+    /// Time in seconds: the built-in scene, the chosen glTF animation (looping) and mesh
+    /// sequences are shown at this time. Default: 0.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub time: Option<f32>,
+    /// The glTF animation to play, by name or index (`pemlight render` lists them with
+    /// `--frames`). Default: the first of the scene's animations.
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub animation: Option<String>,
+    /// Frames per second of mesh sequences (frame k is shown from k/F seconds on). Default:
+    /// the scene file's `fps`, else 24.
+    #[arg(long, value_name = "F")]
+    pub sequence_fps: Option<f32>,
 }
 
 /// `Some(true)` / `Some(false)` for a `--x` / `--no-x` pair, `None` when neither was given.
@@ -231,6 +242,8 @@ impl SceneArgs {
             exposure: self.exposure,
             tonemap: self.tonemap,
             time: self.time,
+            animation: self.animation.clone(),
+            sequence_fps: self.sequence_fps,
         }
     }
 

@@ -62,6 +62,11 @@ const OUT_OF_RANGE: &[(&str, &[&str])] = &[
     ("--fps", &["render", "--fps", "1e30"]),
     ("--time", &["render", "--time", "1e30"]),
     (
+        "--sequence-fps",
+        &["render", "--mesh", "f_%d.obj", "--sequence-fps", "1e30"],
+    ),
+    ("--animation", &["render", "--animation", "1000000000"]),
+    (
         "--frames",
         &[
             "render", "--frames", "1000", "--fps", "0.001", "--out", "f_%d.png",

@@ -5,9 +5,13 @@
 //! `--out` names the PNG or the EXR; the other is written beside it with the other
 //! extension. With `--frames K` (K > 1) `--out` must be a pattern with one `%d` or `%0Nd`
 //! (`seq_%04d.png`) that takes the frame index 0..K; frame k shows the scene at time
-//! `--time + k / --fps`. The built-in scene deforms over time: each frame replaces its
-//! meshes' vertices (`Renderer::update_mesh`) without rebuilding the PEMs or anything else;
-//! scenes from files are static.
+//! `--time + k / --fps`. Nothing is rebuilt between frames (not the PEMs, not the lights):
+//! the built-in scene replaces its meshes' vertices (`Renderer::update_mesh`); a scene
+//! file's glTF animation (`--animation NAME|INDEX`, the first by default) poses its skinned,
+//! morphed or animated meshes on the GPU (`Renderer::pose_mesh`: joint matrices and morph
+//! weights are all that is uploaded); a mesh sequence (a folder or a `%d` pattern of OBJ/PLY
+//! frames, `--sequence-fps`) uploads its frame's vertices. The shadow maps are refitted to
+//! the moved meshes every frame.
 //!
 //! `--json` writes the render statistics (`RenderStats`: adapter and backend, N, resolution,
 //! triangles, per-pass times from GPU timestamps where the device has them, else labelled
@@ -24,7 +28,7 @@ use anyhow::{bail, Context};
 use pemlight_core::env::load_environment;
 use pemlight_core::image_io::write_image_pair;
 use pemlight_core::scene::file::MAX_TIME_S;
-use pemlight_core::scene::{RenderSettings, Scene};
+use pemlight_core::scene::{MeshUpdate, RenderSettings, Scene};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
 use pemlight_gpu::render::{FrameTotals, Lighting, Renderer, RendererOptions, ShadowStrategy};
 use pemlight_gpu::PemFormat;
@@ -426,19 +430,58 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     {
         bar.set_style(style);
     }
+    // Skinned meshes are posed on the GPU: their bind pose, joints and weights go up once.
+    for s in &scene.motion.skinned {
+        renderer
+            .add_skin(&ctx, s.mesh, &s.deformer)
+            .with_context(|| format!("cannot upload the skin of mesh {}", s.mesh))?;
+    }
+    let animation = scene
+        .motion
+        .selected
+        .and_then(|a| scene.animations().get(a));
+    if let Some(a) = animation {
+        println!(
+            "animation: {:?} ({:.3} s, looping) of {}",
+            a.name,
+            a.duration,
+            a.file.display()
+        );
+    }
     // Each frame is written as soon as it is rendered and only its times are kept, so that
     // memory stays flat however long the sequence.
     let mut totals = FrameTotals::new();
     let mut written = Written::default();
     let mut resident = ResidentSamples::default();
     for k in 0..args.frames {
+        let t = t0 + k as f32 / args.fps;
         if k > 0 && builtin {
-            let t = t0 + k as f32 / args.fps;
             let next = builtin_at(&args.scene, t)?;
             for (i, m) in next.meshes.iter().enumerate() {
                 renderer
                     .update_mesh(i, &m.positions, &m.normals)
                     .with_context(|| format!("frame {k} (t = {t} s)"))?;
+            }
+        }
+        if !builtin {
+            // Frame 0's sequence frames are the scene's own (loaded at --time).
+            let updates = scene
+                .pose(scene.motion.selected, t)
+                .with_context(|| format!("frame {k} (t = {t} s)"))?;
+            for u in updates {
+                match u {
+                    MeshUpdate::Skinned { mesh, pose } => renderer
+                        .pose_mesh(&ctx, mesh, &pose)
+                        .with_context(|| format!("frame {k} (t = {t} s)"))?,
+                    MeshUpdate::Vertices { .. } if k == 0 => {}
+                    MeshUpdate::Vertices {
+                        mesh,
+                        positions,
+                        normals,
+                    } => renderer
+                        .update_mesh(mesh, &positions, &normals)
+                        .with_context(|| format!("frame {k} (t = {t} s)"))?,
+                }
             }
         }
         let frame = renderer
@@ -472,6 +515,12 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             obj.insert("lighting_build_ms".into(), lighting_ms.into());
             obj.insert("outputs".into(), written.to_json());
             obj.insert("resident_kib".into(), resident.to_json());
+            if let Some(a) = animation {
+                obj.insert(
+                    "animation".into(),
+                    serde_json::json!({ "name": a.name, "duration_s": a.duration }),
+                );
+            }
         }
         write_json(p, &value)?;
     }
