@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The README's gallery: the Stanford dragon and a garment under the park environment with
-# --shadows pem|none|ao|lights side by side, and the default method beside the reference
+# --shadows pem|none|ao|lights side by side, a strip of an animated figure, and the default method beside the reference
 # (docs/gallery/*.png). Needs the test data (the
 # data folder given by $PEMLIGHT_DATA, docs/data.md); creates its own venv
 # (scripts/gallery/.venv) with the pinned Pillow that composes the panels.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${PEMLIGHT_DATA:-../shared/data}"
-for f in mesh/dragon_vrip_res3.ply mesh/polo.obj env/park.hdr; do
+for f in mesh/dragon_vrip_res3.ply mesh/polo.obj mesh/CesiumMan.glb env/park.hdr; do
   [[ -f "$data/$f" ]] || { echo "error: $data/$f not found (set PEMLIGHT_DATA)" >&2; exit 2; }
 done
 venv=scripts/gallery/.venv
@@ -34,6 +34,18 @@ render() { # name mesh size extra...
 }
 render dragon mesh/dragon_vrip_res3.ply 480x300 --gloss 0.95
 render polo mesh/polo.obj 300x340 --gloss 0.95
+
+# An animated figure: CesiumMan's walk under park.hdr, six frames a third of a second apart
+# (skinned on the GPU, shadow maps refitted every frame), as one strip.
+"$bin" render --mesh "$data/mesh/CesiumMan.glb" --env "$data/env/park.hdr" --lights 64 \
+  --size 160x200 --frames 6 --fps 3 --quiet --out "$tmp/walk_%d.png" 2>/dev/null
+panels=()
+for k in 0 1 2 3 4 5; do
+  panels+=("t = $(awk "BEGIN { printf \"%.2f\", $k / 3 }") s=$tmp/walk_$k.png")
+done
+"$venv/bin/python" scripts/gallery/compose.py docs/gallery/cesium_man_walk.png \
+  "CesiumMan walking, park.hdr, N = 64, skinned on the GPU (lavapipe)" "${panels[@]}"
+echo "wrote docs/gallery/cesium_man_walk.png"
 
 # The default method beside the reference and the paper's pipeline: dragon and teapot under
 # both environments at g = 0, 0.9 and 1 (an eval run; its grid is the picture).

@@ -571,9 +571,9 @@ impl Deformer {
                 normalised += 1;
             }
             // Unused slots point at joint 0 so that no index is out of range anywhere.
-            for i in 0..4 {
-                if w[i] == 0.0 {
-                    self.joints[v][i] = 0;
+            for (j, &x) in self.joints[v].iter_mut().zip(&w) {
+                if x == 0.0 {
+                    *j = 0;
                 }
             }
             self.weights[v] = w.map(|x| x / sum);

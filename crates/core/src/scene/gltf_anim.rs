@@ -191,7 +191,7 @@ fn read_animation(anim: &gltf::Animation, buffers: Buffers) -> Result<Animation,
             Property::Rotation => 4,
             Property::Weights => {
                 let keys = times.len() * per_key;
-                if keys == 0 || values.len() % keys != 0 {
+                if keys == 0 || !values.len().is_multiple_of(keys) {
                     return Err(format!(
                         "{what}: {} morph weights do not divide into {} key frames",
                         values.len(),

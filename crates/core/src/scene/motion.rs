@@ -77,6 +77,9 @@ pub struct Motion {
     pub time: f32,
 }
 
+/// A posed mesh: its index in [`Scene::meshes`], world-space positions and unit normals.
+pub type PosedMesh = (usize, Vec<Vec3>, Vec<Vec3>);
+
 /// How one mesh changes for a frame.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MeshUpdate {
@@ -160,7 +163,7 @@ impl Motion {
         &self,
         animation: Option<usize>,
         t: f32,
-    ) -> Result<Vec<(usize, Vec<Vec3>, Vec<Vec3>)>, SceneError> {
+    ) -> Result<Vec<PosedMesh>, SceneError> {
         let updates = self.pose(animation, t)?;
         Ok(updates
             .into_iter()
@@ -241,7 +244,7 @@ impl Scene {
         &self,
         animation: Option<usize>,
         t: f32,
-    ) -> Result<Vec<(usize, Vec<Vec3>, Vec<Vec3>)>, SceneError> {
+    ) -> Result<Vec<PosedMesh>, SceneError> {
         self.motion.posed_vertices(animation, t)
     }
 
