@@ -41,7 +41,7 @@ render polo mesh/polo.obj 300x340 --gloss 0.95
   --size 160x200 --frames 6 --fps 3 --quiet --out "$tmp/walk_%d.png" 2>/dev/null
 panels=()
 for k in 0 1 2 3 4 5; do
-  panels+=("t = $(awk "BEGIN { printf \"%.2f\", $k / 3 }") s=$tmp/walk_$k.png")
+  panels+=("$(awk "BEGIN { printf \"%.2f\", $k / 3 }") s=$tmp/walk_$k.png")
 done
 "$venv/bin/python" scripts/gallery/compose.py docs/gallery/cesium_man_walk.png \
   "CesiumMan walking, park.hdr, N = 64, skinned on the GPU (lavapipe)" "${panels[@]}"
