@@ -379,29 +379,21 @@ impl Rig {
         })
     }
 
-    /// Whether node `i` or one of its ancestors is moved by some animation's translation,
-    /// rotation or scale channel.
-    pub fn moves(&self, i: usize) -> bool {
-        let animated = |j: usize| {
-            self.animations.iter().any(|a| {
-                a.channels
-                    .iter()
-                    .any(|c| c.node == j && c.property != Property::Weights)
-            })
-        };
-        let mut at = Some(i);
-        let mut steps = 0;
-        while let Some(j) = at {
-            if animated(j) {
-                return true;
-            }
-            at = self.parents[j];
-            steps += 1;
-            if steps > self.parents.len() {
-                break;
+    /// Per node, whether it or one of its ancestors is moved by some animation's
+    /// translation, rotation or scale channel (one pass over the channels and the nodes).
+    pub fn moving_nodes(&self) -> Vec<bool> {
+        let mut moving = vec![false; self.parents.len()];
+        for c in self.animations.iter().flat_map(|a| &a.channels) {
+            if c.property != Property::Weights {
+                moving[c.node] = true;
             }
         }
-        false
+        for &i in &self.order {
+            if let Some(p) = self.parents[i] {
+                moving[i] |= moving[p];
+            }
+        }
+        moving
     }
 
     /// Every node at time `t` of animation `animation` (looping; `None`: the rest pose).

@@ -382,3 +382,15 @@ fn cofactor_normals_match_the_inverse_transpose() {
     let got = transform_normal(m.x_axis, m.y_axis, m.z_axis, n);
     assert!(close(got, expected), "{got} vs {expected}");
 }
+
+/// A node moves when a translation, rotation or scale channel drives it or an ancestor;
+/// weights channels do not move it.
+#[test]
+fn moving_nodes_follow_the_hierarchy() {
+    let mut rig = two_joint_rig();
+    assert_eq!(rig.moving_nodes(), vec![false, true]);
+    rig.animations[0].channels[0].node = 0;
+    assert_eq!(rig.moving_nodes(), vec![true, true]);
+    rig.animations[0].channels[0].property = Property::Weights;
+    assert_eq!(rig.moving_nodes(), vec![false, false]);
+}

@@ -505,6 +505,7 @@ pub fn load_gltf_motion(
         None
     };
     let rest = rig.as_ref().map(|r| r.pose(None, 0.0));
+    let moving_nodes = rig.as_ref().map(|r| r.moving_nodes()).unwrap_or_default();
 
     // (mesh, world_from_node, node) for every mesh node of the scene, depth first.
     let mut instances: Vec<(gltf::Mesh, Mat4, Option<gltf::Node>)> = Vec::new();
@@ -597,15 +598,20 @@ pub fn load_gltf_motion(
             let Some(raw) = raw else { continue };
             // A primitive that a skin, a morph target or an animated node moves is kept in
             // its mesh's own space and posed (here at rest) by its deformer.
-            let moving = match (&rig, &node) {
-                (Some(rig), Some(node)) => {
+            let moving = match &node {
+                Some(node) => {
                     node.skin().is_some()
                         || primitive.morph_targets().count() > 0
-                        || rig.moves(node.index())
+                        || moving_nodes.get(node.index()).copied().unwrap_or(false)
                 }
-                _ => false,
+                None => false,
             };
             let (Some(rest), Some(node), true) = (&rest, &node, moving) else {
+                report.unsupported(
+                    "morph targets of a mesh no node places",
+                    primitive.morph_targets().count(),
+                    &format!("{}: base shape drawn", raw.name),
+                );
                 if let Some(m) = finish_mesh(raw, world, path, report)? {
                     meshes.push(m);
                 }
