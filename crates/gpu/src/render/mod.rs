@@ -33,12 +33,14 @@ pub mod regions;
 pub mod shade;
 pub mod shadow;
 mod stats;
+mod target;
 mod timing;
 
 pub use error::RenderError;
 pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
 pub use stats::{FrameTotals, MemoryReport, RenderStats};
+pub use target::{EncodedFrame, ToneMapPass, ToneMapUniforms};
 pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;
@@ -245,6 +247,12 @@ fn frame_alloc_error(e: GpuError, width: u32, height: u32) -> RenderError {
     }
 }
 
+/// Usage of the renderer's own colour target: drawn into, copied into the read-back buffer,
+/// and read by a pass that shows it (`ToneMapPass`).
+const COLOR_USAGE: wgpu::TextureUsages = wgpu::TextureUsages::RENDER_ATTACHMENT
+    .union(wgpu::TextureUsages::COPY_SRC)
+    .union(wgpu::TextureUsages::TEXTURE_BINDING);
+
 fn create_target(
     ctx: &GpuContext,
     label: &str,
@@ -386,15 +394,8 @@ impl Renderer {
         let readback_bytes = padded_row as u64 * h as u64;
         check_readback_size(&limits, w, h, readback_bytes)?;
         let frame_error = |e| frame_alloc_error(e, w, h);
-        let color = create_target(
-            ctx,
-            "frame colour",
-            w,
-            h,
-            shading.color_format,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        )
-        .map_err(frame_error)?;
+        let color = create_target(ctx, "frame colour", w, h, shading.color_format, COLOR_USAGE)
+            .map_err(frame_error)?;
         let color_view = color.create_view(&wgpu::TextureViewDescriptor {
             label: Some("frame colour view"),
             ..Default::default()
@@ -511,9 +512,32 @@ impl Renderer {
         self.lights.len()
     }
 
-    /// Renders one frame and reads it back.
+    /// Renders one frame and reads it back: [`Renderer::prepare`], [`Renderer::encode`] into
+    /// the renderer's own colour target, [`Renderer::submit`] with the read-back copy, and
+    /// [`Renderer::read_back`].
     pub fn render(&mut self, ctx: &GpuContext) -> Result<Frame, RenderError> {
         let start = Instant::now();
+        self.prepare(ctx)?;
+        let encoded = self.encode(ctx, None)?;
+        let mut passes = self.submit(ctx, encoded, true)?;
+        let t0 = Instant::now();
+        let image = self.read_back(ctx)?;
+        passes.push(PassTime {
+            name: "read-back".to_string(),
+            passes: 1,
+            ms: t0.elapsed().as_secs_f64() * 1e3,
+            source: TimeSource::WallClock,
+        });
+        Ok(Frame {
+            image,
+            passes,
+            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// The first step of a frame: fits the light views to the meshes as they are now and the
+    /// camera's frustum, and writes the frame's uniforms and lights.
+    pub fn prepare(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
         let bounds = self.bounds();
         let camera = self.camera;
         let (near, far) = depth_range(&camera, bounds);
@@ -595,7 +619,28 @@ impl Renderer {
             0,
             bytemuck::cast_slice(&gpu_lights),
         );
+        Ok(())
+    }
 
+    /// The second step of a frame: encodes its passes (one command buffer per category of
+    /// passes) drawing into `target`, a view of a texture of the camera's size in
+    /// [`Renderer::color_format`] with `RENDER_ATTACHMENT` usage (a caller's offscreen
+    /// texture), or into the renderer's own colour target when `None`.
+    ///
+    /// Errors: [`RenderError::Setting`] (`target`) for a view of another size or format;
+    /// device errors.
+    pub fn encode(
+        &self,
+        ctx: &GpuContext,
+        target: Option<&wgpu::TextureView>,
+    ) -> Result<EncodedFrame, RenderError> {
+        let color_view = match target {
+            Some(view) => {
+                self.check_target(view.texture())?;
+                view
+            }
+            None => &self.color_view,
+        };
         let ts = self.timestamps.as_ref();
         let meshes: Vec<(&GpuMesh, &wgpu::BindGroup)> =
             self.meshes.iter().zip(&self.mesh_groups).collect();
@@ -603,7 +648,6 @@ impl Renderer {
             ctx.device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
         };
-        let (w, h) = (camera.width, camera.height);
         let mut categories: Vec<(&'static str, usize, wgpu::CommandBuffer)> = Vec::new();
         ctx.checked("frame encoding", 0, || {
             let mut k = 0u32;
@@ -624,35 +668,56 @@ impl Renderer {
             k += 1;
             let mut e = encoder("shading encoder");
             self.shading
-                .encode_shading(&mut e, &self.color_view, &self.depth_view, &meshes, ts, k);
+                .encode_shading(&mut e, color_view, &self.depth_view, &meshes, ts, k);
             categories.push(("shading", self.shading.pass_count(), e.finish()));
         })?;
+        Ok(EncodedFrame { categories })
+    }
 
-        let mut final_encoder = encoder("frame read-back encoder");
+    /// The third step of a frame: submits `frame`'s passes, with the copy of the renderer's
+    /// own colour target into its read-back buffer when `copy` is set, waits for the device,
+    /// and returns the time of each category of passes ([`timing`]).
+    pub fn submit(
+        &self,
+        ctx: &GpuContext,
+        frame: EncodedFrame,
+        copy: bool,
+    ) -> Result<Vec<PassTime>, RenderError> {
+        let categories = frame.categories;
+        let ts = self.timestamps.as_ref();
+        let h = self.camera.height;
+        let w = self.camera.width;
+        let mut final_encoder =
+            ctx.device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("frame read-back encoder"),
+                });
         if let Some(t) = ts {
             t.resolve(&mut final_encoder, categories.len() as u32);
         }
-        final_encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.color,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(h),
+        if copy {
+            final_encoder.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &self.color,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
                 },
-            },
-            wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-        );
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &self.readback,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(self.padded_row),
+                        rows_per_image: Some(h),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
 
         let mut passes = Vec::with_capacity(categories.len() + 1);
         match ts {
@@ -692,26 +757,20 @@ impl Renderer {
                 ctx.queue.submit([final_encoder.finish()]);
             }
         }
+        Ok(passes)
+    }
 
-        let t0 = Instant::now();
+    /// The optional last step of a frame: maps the read-back buffer that
+    /// [`Renderer::submit`] with `copy` filled and decodes it as a linear image.
+    pub fn read_back(&self, ctx: &GpuContext) -> Result<RgbImage, RenderError> {
+        let h = self.camera.height;
         let bytes = map_read(
             ctx,
             &self.readback,
             self.padded_row as u64 * h as u64,
             "frame read-back",
         )?;
-        let image = self.decode(&bytes);
-        passes.push(PassTime {
-            name: "read-back".to_string(),
-            passes: 1,
-            ms: t0.elapsed().as_secs_f64() * 1e3,
-            source: TimeSource::WallClock,
-        });
-        Ok(Frame {
-            image,
-            passes,
-            wall_ms: start.elapsed().as_secs_f64() * 1e3,
-        })
+        Ok(self.decode(&bytes))
     }
 
     /// The read-back rows as a linear image (alpha dropped).

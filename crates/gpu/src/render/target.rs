@@ -1,0 +1,394 @@
+//! The renderer as a library a window embeds: a frame is prepared
+//! ([`Renderer::prepare`]), encoded into a target ([`Renderer::encode`]: the renderer's own
+//! colour texture or a caller's offscreen one), submitted ([`Renderer::submit`]) and,
+//! optionally, read back ([`Renderer::read_back`]); [`Renderer::render`] does all four. The
+//! camera may move and the frame may change size between frames
+//! ([`Renderer::set_camera`], [`Renderer::resize`]).
+//!
+//! The frame is linear HDR radiance. A display shows it through [`ToneMapPass`]: exposure,
+//! one of the tone-mapping curves of [`pemlight_core::tonemap`], and the sRGB curve, drawn into
+//! a swapchain texture (or any 8-bit target). Its CPU twin is
+//! [`pemlight_core::tonemap::ToneMapper::to_srgb8`], the function every PNG that pemlight
+//! writes goes through (parity: `tests/tonemap_pass.rs`).
+
+use super::error::RenderError;
+use super::{check_image_size, check_readback_size, create_target, frame_alloc_error, shade};
+use super::{MemoryReport, Renderer};
+use crate::context::GpuContext;
+use pemlight_core::scene::Camera;
+use pemlight_core::tonemap::ToneMapper;
+
+/// A frame's passes, encoded by [`Renderer::encode`] and not yet submitted: one command
+/// buffer per category of passes (shadow render, shadow blur, depth pre-pass, shading).
+pub struct EncodedFrame {
+    pub(super) categories: Vec<(&'static str, usize, wgpu::CommandBuffer)>,
+}
+
+impl std::fmt::Debug for EncodedFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = self.categories.iter().map(|c| c.0).collect();
+        f.debug_struct("EncodedFrame")
+            .field("categories", &names)
+            .finish()
+    }
+}
+
+impl Renderer {
+    /// The format of the frame's colour target (linear radiance, `Rgba32Float` or
+    /// `Rgba16Float`): a caller's target for [`Renderer::encode`] must have it.
+    pub fn color_format(&self) -> wgpu::TextureFormat {
+        self.shading.color_format
+    }
+
+    /// The renderer's own colour target (what [`Renderer::encode`] with `None` draws into and
+    /// [`Renderer::read_back`] reads), for a pass that shows it, such as [`ToneMapPass`].
+    pub fn color_view(&self) -> &wgpu::TextureView {
+        &self.color_view
+    }
+
+    /// Checks that `texture` can be the target of [`Renderer::encode`].
+    pub(super) fn check_target(&self, texture: &wgpu::Texture) -> Result<(), RenderError> {
+        let (w, h) = (self.camera.width, self.camera.height);
+        let size = texture.size();
+        let reason = if (size.width, size.height) != (w, h) {
+            Some(format!(
+                "the target is {}x{}, the frame {w}x{h}",
+                size.width, size.height
+            ))
+        } else if texture.format() != self.color_format() {
+            Some(format!(
+                "the target's format is {:?}, the frame's {:?}",
+                texture.format(),
+                self.color_format()
+            ))
+        } else if !texture
+            .usage()
+            .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
+        {
+            Some("the target lacks RENDER_ATTACHMENT usage".into())
+        } else {
+            None
+        };
+        match reason {
+            Some(reason) => Err(RenderError::Setting {
+                flag: "target",
+                value: format!("{:?}", texture.format()),
+                reason,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Moves the camera for the next frame. The image size stays (change it with
+    /// [`Renderer::resize`]): `camera.width` and `camera.height` must be the frame's.
+    ///
+    /// Errors: [`RenderError::Setting`] (`camera`) for another size or a camera whose origin,
+    /// target or up is not finite, whose target is its origin or whose field of view is not
+    /// in (0°, 180°).
+    pub fn set_camera(&mut self, camera: Camera) -> Result<(), RenderError> {
+        let bad = |reason: String| RenderError::Setting {
+            flag: "camera",
+            value: format!("{:?}", camera.origin),
+            reason,
+        };
+        if (camera.width, camera.height) != (self.camera.width, self.camera.height) {
+            return Err(bad(format!(
+                "the camera is {}x{} and the frame {}x{}; resize the frame first",
+                camera.width, camera.height, self.camera.width, self.camera.height
+            )));
+        }
+        let finite =
+            camera.origin.is_finite() && camera.target.is_finite() && camera.up.is_finite();
+        if !finite || (camera.target - camera.origin).length_squared() == 0.0 {
+            return Err(bad(
+                "origin, target and up must be finite, the target not the origin".into(),
+            ));
+        }
+        if camera
+            .up
+            .cross(camera.target - camera.origin)
+            .length_squared()
+            == 0.0
+        {
+            return Err(bad(
+                "up must not be parallel to the viewing direction".into()
+            ));
+        }
+        if !(camera.fov_y_deg > 0.0 && camera.fov_y_deg < 180.0) {
+            return Err(bad(format!(
+                "field of view {}° is not in (0°, 180°)",
+                camera.fov_y_deg
+            )));
+        }
+        self.camera = camera;
+        Ok(())
+    }
+
+    /// Changes the frame's size (a window's new size): the colour and depth targets and the
+    /// read-back buffer are made anew; the camera keeps its view.
+    ///
+    /// Errors: [`RenderError::ImageSize`] for a size the device cannot hold.
+    pub fn resize(&mut self, ctx: &GpuContext, width: u32, height: u32) -> Result<(), RenderError> {
+        if (width, height) == (self.camera.width, self.camera.height) {
+            return Ok(());
+        }
+        let limits = ctx.device.limits();
+        check_image_size(&limits, width, height)?;
+        let texel = self.color_format().block_copy_size(None).unwrap_or(16);
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (width * texel).div_ceil(align) * align;
+        let readback_bytes = padded_row as u64 * height as u64;
+        check_readback_size(&limits, width, height, readback_bytes)?;
+        let frame_error = |e| frame_alloc_error(e, width, height);
+        let color = create_target(
+            ctx,
+            "frame colour",
+            width,
+            height,
+            self.color_format(),
+            super::COLOR_USAGE,
+        )
+        .map_err(frame_error)?;
+        let depth = create_target(
+            ctx,
+            "frame depth",
+            width,
+            height,
+            shade::CAMERA_DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .map_err(frame_error)?;
+        let readback = ctx
+            .checked("frame read-back", readback_bytes, || {
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("frame read-back"),
+                    size: readback_bytes,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            })
+            .map_err(frame_error)?;
+        self.color_view = color.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("frame colour view"),
+            ..Default::default()
+        });
+        self.depth_view = depth.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("frame depth view"),
+            ..Default::default()
+        });
+        self.color = color;
+        self.readback = readback;
+        self.padded_row = padded_row;
+        self.camera.width = width;
+        self.camera.height = height;
+        let m = self.memory.clone();
+        let pixels = width as u64 * height as u64;
+        self.memory = MemoryReport::new(
+            m.pems,
+            m.shadow_maps,
+            pixels * (texel as u64 + 4) + readback_bytes,
+            m.geometry,
+            m.environment,
+            m.uniforms,
+        );
+        Ok(())
+    }
+}
+
+/// Uniforms of the tone-map pass (`ToneMapUniforms` in `tonemap.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ToneMapUniforms {
+    /// The linear factor `2^exposure` applied before the curve.
+    pub scale: f32,
+    /// The curve: [`ToneMapPass::curve_code`] of a [`ToneMapper`].
+    pub curve: u32,
+    /// 1 when the target stores values as they are (the shader applies the sRGB curve), 0
+    /// for an `*Srgb` target, which encodes them itself.
+    pub encode_srgb: u32,
+    /// Padding to 16 bytes.
+    pub _pad: u32,
+}
+
+/// WGSL of the tone-map pass.
+pub const TONEMAP_WGSL: &str = include_str!("tonemap.wgsl");
+
+/// The tone-map / present pass (module docs): one full-screen triangle that reads the linear
+/// frame texel for texel and writes display values into a target of the same size.
+pub struct ToneMapPass {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    uniforms: wgpu::Buffer,
+    target_format: wgpu::TextureFormat,
+}
+
+impl std::fmt::Debug for ToneMapPass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ToneMapPass")
+            .field("target_format", &self.target_format)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ToneMapPass {
+    /// The code of `curve` in [`ToneMapUniforms::curve`].
+    pub fn curve_code(curve: ToneMapper) -> u32 {
+        match curve {
+            ToneMapper::PbrNeutral => 0,
+            ToneMapper::Aces => 1,
+            ToneMapper::Clamp => 2,
+        }
+    }
+
+    /// The pass drawing into targets of `target_format` (a swapchain's format; an `*Srgb`
+    /// format is encoded by the hardware, any other by the shader).
+    pub fn new(
+        ctx: &GpuContext,
+        target_format: wgpu::TextureFormat,
+    ) -> Result<ToneMapPass, RenderError> {
+        let device = &ctx.device;
+        let module = ctx.checked("tone-map shader", 0, || {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("tone-map shader"),
+                source: wgpu::ShaderSource::Wgsl(TONEMAP_WGSL.into()),
+            })
+        })?;
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("tone-map bind group layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("tone-map pipeline layout"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = ctx.checked("tone-map pipeline", 0, || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("tone-map pipeline"),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_fullscreen"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_tonemap"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: target_format,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })?;
+        let uniforms = ctx.checked("tone-map uniforms", 16, || {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("tone-map uniforms"),
+                size: std::mem::size_of::<ToneMapUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        })?;
+        Ok(ToneMapPass {
+            pipeline,
+            layout,
+            uniforms,
+            target_format,
+        })
+    }
+
+    /// The uniforms for `curve` at `exposure` stops on this pass's target format.
+    pub fn uniforms(&self, curve: ToneMapper, exposure: f32) -> ToneMapUniforms {
+        ToneMapUniforms {
+            scale: exposure.exp2(),
+            curve: Self::curve_code(curve),
+            encode_srgb: (!self.target_format.is_srgb()) as u32,
+            _pad: 0,
+        }
+    }
+
+    /// A bind group reading `source` (a view of a linear frame, such as
+    /// [`Renderer::color_view`]); make it anew when the frame is resized.
+    pub fn bind(&self, ctx: &GpuContext, source: &wgpu::TextureView) -> wgpu::BindGroup {
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("tone-map bind group"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(source),
+                },
+            ],
+        })
+    }
+
+    /// Encodes the pass: `source` (bound by [`ToneMapPass::bind`]) tone mapped with `curve`
+    /// at `exposure` stops into `target`, a view of this pass's format and the source's size.
+    pub fn encode(
+        &self,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        source: &wgpu::BindGroup,
+        target: &wgpu::TextureView,
+        curve: ToneMapper,
+        exposure: f32,
+    ) {
+        queue.write_buffer(
+            &self.uniforms,
+            0,
+            bytemuck::bytes_of(&self.uniforms(curve, exposure)),
+        );
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("tone-map pass"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: target,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, source, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
