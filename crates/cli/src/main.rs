@@ -32,6 +32,9 @@ enum Command {
     /// computed exactly where it can be, with its variance shadow map (`--shadows regions`);
     /// the paper's PEM pipeline (`--shadows paper`) or a baseline (`none`, `ao`, `lights`).
     Render(cmd::render::RenderArgs),
+    /// Open the real-time renderer in a window with live controls (the same scene flags as
+    /// `render`); `--script FILE` drives it without a person.
+    View(cmd::view::ViewArgs),
     /// Render the ground truth of the shading model on the CPU by Monte Carlo.
     Reference(cmd::reference::ReferenceArgs),
     /// Compare two images: RMSE, relative MSE, PSNR and FLIP, with a false-colour error image.
@@ -52,6 +55,7 @@ fn main() -> std::process::ExitCode {
         Command::Lights(a) => cmd::lights::run(a),
         Command::Lobes(a) => cmd::lobes::run(a),
         Command::Render(a) => cmd::render::run(a),
+        Command::View(a) => cmd::view::run(a),
         Command::Reference(a) => cmd::reference::run(a),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Bench(a) => cmd::bench::run(a),

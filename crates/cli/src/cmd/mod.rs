@@ -9,3 +9,4 @@ pub mod lights;
 pub mod lobes;
 pub mod reference;
 pub mod render;
+pub mod view;

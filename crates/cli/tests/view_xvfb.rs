@@ -1,0 +1,458 @@
+//! `pemlight view --script` end to end, in a real window on an X server (Xvfb in CI, with
+//! lavapipe): a scripted screenshot after an orbit is the frame `pemlight render` draws with
+//! the same camera and settings; an environment swap keeps frames coming while the lights and
+//! PEMs are rebuilt; the window shows something (the frame and the panel, not a blank image);
+//! bad dropped files show an error and keep the scene.
+//!
+//! The X server: `DISPLAY` when it is set (scripts/test.sh starts Xvfb when it is not), else an
+//! Xvfb this test starts when the binary is installed. Without either the tests print why and
+//! pass, unless `PEMLIGHT_REQUIRE_DISPLAY=1` (set by scripts/test.sh), which makes them fail.
+//! Small frames (320×180, N = 16, faces of 64) keep them fast on lavapipe.
+
+use pemlight_core::image_io::RgbImage;
+use pemlight_core::scene::Camera;
+use pemlight_core::tonemap::ToneMapper;
+use pemlight_core::Rgb;
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Environment variable that turns a missing X server into a failure.
+const REQUIRE_DISPLAY_ENV: &str = "PEMLIGHT_REQUIRE_DISPLAY";
+
+/// Largest mean FLIP (tone-mapped, in [0, 1]) between the viewer's screenshot and
+/// `pemlight render`'s frame of the same camera and settings. Both run the same renderer on
+/// the same device with the same camera (the test hands `render` the orbited camera printed
+/// with Rust's round-trip float formatting, so it is bit for bit the viewer's), so the frames
+/// should be identical; 0.001 admits a last-bit difference in a few pixels and nothing that
+/// a person could see (a one-pixel shift of the silhouette alone gives about 0.01 here).
+const MAX_MEAN_FLIP: f64 = 1e-3;
+
+/// Largest absolute difference of any channel (linear radiance) between the two frames, for
+/// the same reason: identical but for rounding of the last bits of a few values. The scene's
+/// lit pixels are of order 0.1–1, so 1e-3 is well below a visible change.
+const MAX_ABS: f32 = 1e-3;
+
+/// Most seconds one scripted viewer run may take before the test calls it hung: the slowest
+/// run here (an environment swap) takes a few seconds on lavapipe.
+const RUN_TIMEOUT_S: u64 = 300;
+
+/// The scene flags every run shares: the built-in scene, small and quick.
+const SCENE: [&str; 8] = [
+    "--size",
+    "320x180",
+    "--lights",
+    "16",
+    "--face",
+    "64",
+    "--shadow-map",
+    "128",
+];
+
+/// An X server for the viewer: `DISPLAY`, or an Xvfb started here (stopped on drop).
+struct Display {
+    name: String,
+    server: Option<Child>,
+}
+
+impl Drop for Display {
+    fn drop(&mut self) {
+        if let Some(mut s) = self.server.take() {
+            let _ = s.kill();
+            let _ = s.wait();
+        }
+    }
+}
+
+fn display_required() -> bool {
+    std::env::var(REQUIRE_DISPLAY_ENV).is_ok_and(|v| !v.is_empty() && v != "0")
+}
+
+/// The X server, or `None` after printing why (a failure when it is required).
+fn display() -> Option<Display> {
+    if let Ok(d) = std::env::var("DISPLAY") {
+        if !d.is_empty() {
+            return Some(Display {
+                name: d,
+                server: None,
+            });
+        }
+    }
+    // Start an Xvfb on a display number nobody uses.
+    let base = 200 + (std::process::id() % 400) as usize;
+    for n in base..base + 20 {
+        if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+            || Path::new(&format!("/tmp/.X{n}-lock")).exists()
+        {
+            continue;
+        }
+        let child = Command::new("Xvfb")
+            .args([
+                &format!(":{n}"),
+                "-screen",
+                "0",
+                "1280x800x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn();
+        let mut child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                let why = format!("no DISPLAY and Xvfb cannot be started ({e})");
+                assert!(!display_required(), "{REQUIRE_DISPLAY_ENV} is set: {why}");
+                eprintln!("skipping viewer test: {why}; install xvfb or set DISPLAY");
+                return None;
+            }
+        };
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(10) {
+            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+                return Some(Display {
+                    name: format!(":{n}"),
+                    server: Some(child),
+                });
+            }
+            if let Ok(Some(_)) = child.try_wait() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let why = "no DISPLAY and no Xvfb display could be started";
+    assert!(!display_required(), "{REQUIRE_DISPLAY_ENV} is set: {why}");
+    eprintln!("skipping viewer test: {why}");
+    None
+}
+
+/// Runs `pemlight` with `args` (on `display` when given), killing it after
+/// [`RUN_TIMEOUT_S`].
+fn pemlight(args: &[&str], display: Option<&Display>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_pemlight"));
+    cmd.args(args)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    if let Some(d) = display {
+        cmd.env("DISPLAY", &d.name);
+        // The viewer opens an X11 window; a Wayland session's variables must not divert it.
+        cmd.env_remove("WAYLAND_DISPLAY");
+    }
+    let mut child = cmd.spawn().expect("the pemlight binary runs");
+    let start = Instant::now();
+    loop {
+        if child.try_wait().expect("wait on pemlight").is_some() {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(RUN_TIMEOUT_S) {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "pemlight {args:?} still ran after {RUN_TIMEOUT_S} s: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn ok(out: &Output, what: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "{what} failed ({:?}): {err}",
+        out.status
+    );
+    assert!(!err.contains("panicked"), "{what} panicked: {err}");
+}
+
+/// Runs the viewer on the shared scene flags plus `extra` with the script `text`.
+fn view(display: &Display, dir: &Path, text: &str, extra: &[&str]) -> Output {
+    let script = dir.join("script.txt");
+    std::fs::write(&script, text).unwrap();
+    let mut args = vec!["view"];
+    args.extend_from_slice(&SCENE);
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--script", script.to_str().unwrap()]);
+    pemlight(&args, Some(display))
+}
+
+fn load(path: &Path) -> RgbImage {
+    pemlight_reference::compare::load_image(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
+}
+
+fn report(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("no report {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn camera_flag(c: &Camera) -> String {
+    let v = |v: glam::Vec3| format!("{},{},{}", v.x, v.y, v.z);
+    format!("{}:{}:{}", v(c.origin), v(c.target), v(c.up))
+}
+
+/// A scripted orbit, then a screenshot: the frame of `pemlight render` with that camera.
+#[test]
+fn a_scripted_screenshot_is_the_frame_of_render() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let start = Camera {
+        origin: glam::Vec3::new(2.2, 1.4, 3.1),
+        target: glam::Vec3::new(0.0, 0.5, 0.0),
+        up: glam::Vec3::Y,
+        fov_y_deg: 40.0,
+        width: 320,
+        height: 180,
+    };
+    let (yaw, pitch) = (35.0f32, -8.0f32);
+    let shot = dir.path().join("view.png");
+    let out = view(
+        &display,
+        dir.path(),
+        &format!(
+            "camera {}\norbit {yaw} {pitch}\nwait 2\nscreenshot {}\nquit\n",
+            camera_flag(&start),
+            shot.display()
+        ),
+        &[],
+    );
+    ok(&out, "pemlight view");
+    let orbited = pemlight_viewer::orbit::orbit(&start, yaw.to_radians(), pitch.to_radians());
+    let rendered = dir.path().join("render.png");
+    let mut args = vec!["render"];
+    args.extend_from_slice(&SCENE);
+    let cam = camera_flag(&orbited);
+    args.extend_from_slice(&[
+        "--camera",
+        &cam,
+        "--out",
+        rendered.to_str().unwrap(),
+        "--quiet",
+    ]);
+    ok(&pemlight(&args, None), "pemlight render");
+
+    let v = load(&shot.with_extension("exr"));
+    let r = load(&rendered.with_extension("exr"));
+    assert_eq!((v.width, v.height), (320, 180), "the screenshot's size");
+    let c =
+        pemlight_reference::compare::compare(&r, &v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
+    let max_abs = v
+        .data
+        .iter()
+        .zip(&r.data)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0f32, f32::max);
+    eprintln!(
+        "viewer against render: mean FLIP {:.2e}, max |Δ| {max_abs:.2e}",
+        c.flip
+    );
+    assert!(
+        c.flip <= MAX_MEAN_FLIP,
+        "mean FLIP {} > {MAX_MEAN_FLIP}",
+        c.flip
+    );
+    assert!(max_abs <= MAX_ABS, "max |Δ| {max_abs} > {MAX_ABS}");
+    // The orbit moved the camera: the frame of the start camera differs (the test can fail).
+    let before = dir.path().join("before.png");
+    let mut args = vec!["render"];
+    args.extend_from_slice(&SCENE);
+    let cam = camera_flag(&start);
+    args.extend_from_slice(&[
+        "--camera",
+        &cam,
+        "--out",
+        before.to_str().unwrap(),
+        "--quiet",
+    ]);
+    ok(&pemlight(&args, None), "pemlight render (start camera)");
+    let b = load(&before.with_extension("exr"));
+    let moved =
+        pemlight_reference::compare::compare(&b, &v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
+    assert!(
+        moved.flip > 10.0 * MAX_MEAN_FLIP,
+        "the orbit changed nothing: FLIP {}",
+        moved.flip
+    );
+}
+
+/// An equirectangular test environment: a dim sky and a bright warm sun, different enough
+/// from the built-in one that the swap shows.
+fn write_environment(path: &Path) {
+    let (w, h) = (128usize, 64usize);
+    let mut img = RgbImage::filled(w, h, Rgb::ZERO);
+    for y in 0..h {
+        for x in 0..w {
+            let up = 1.0 - y as f32 / h as f32;
+            let mut c = Rgb::new(0.2, 0.25, 0.4) * up + Rgb::new(0.05, 0.04, 0.03);
+            if (x as i32 - 40).abs() < 4 && (y as i32 - 20).abs() < 4 {
+                c += Rgb::new(200.0, 150.0, 90.0);
+            }
+            *img.get_mut(x, y) = c;
+        }
+    }
+    pemlight_core::image_io::write_exr(path, &img).unwrap();
+}
+
+/// An environment swap rebuilds the lights and PEMs on another thread while frames keep
+/// coming; bad files show their error and keep the scene.
+#[test]
+fn an_environment_swap_keeps_frames_coming_and_bad_files_keep_the_scene() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let env = dir.path().join("sky.exr");
+    write_environment(&env);
+    let corrupt = dir.path().join("corrupt.hdr");
+    std::fs::write(
+        &corrupt,
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 99999 +X 99999\n",
+    )
+    .unwrap();
+    let unknown = dir.path().join("notes.txt");
+    std::fs::write(&unknown, "hello").unwrap();
+    let before = dir.path().join("before.png");
+    let after = dir.path().join("after.png");
+    let kept = dir.path().join("kept.png");
+    let report_path = dir.path().join("report.json");
+    let script = format!(
+        "wait 3\nscreenshot {before}\nenv {env}\nwait-rebuild\nwait 2\nscreenshot {after}\n\
+         env {corrupt}\nwait-rebuild\nopen {unknown}\nwait 2\nscreenshot {kept}\n\
+         report {report}\nquit\n",
+        before = before.display(),
+        env = env.display(),
+        after = after.display(),
+        corrupt = corrupt.display(),
+        kept = kept.display(),
+        unknown = unknown.display(),
+        report = report_path.display(),
+    );
+    let out = view(&display, dir.path(), &script, &[]);
+    ok(&out, "pemlight view");
+    let r = report(&report_path);
+    let rebuilds = r["rebuilds"].as_array().unwrap();
+    assert_eq!(rebuilds.len(), 2, "{r:#}");
+    let swap = &rebuilds[0];
+    assert!(swap["error"].is_null(), "{r:#}");
+    let during = swap["frames_during"].as_u64().unwrap();
+    eprintln!(
+        "environment swap: {:.0} ms, {during} frames presented meanwhile",
+        swap["ms"].as_f64().unwrap()
+    );
+    assert!(
+        during > 0,
+        "no frame was presented during the rebuild: {r:#}"
+    );
+    // The corrupt file failed with a message naming it; the scene was kept.
+    let failed = &rebuilds[1];
+    let msg = failed["error"].as_str().unwrap_or_default();
+    assert!(msg.contains("corrupt.hdr"), "{r:#}");
+    assert!(
+        r["environment"].as_str().unwrap().contains("sky.exr"),
+        "{r:#}"
+    );
+    let errors: Vec<&str> = r["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e.as_str().unwrap())
+        .collect();
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.contains("notes.txt") && e.contains("unsupported")),
+        "{errors:?}"
+    );
+    assert!(
+        errors.iter().any(|e| e.contains("corrupt.hdr")),
+        "{errors:?}"
+    );
+    // The swap changed the picture; the failures did not.
+    let (b, a, k) = (
+        load(&before.with_extension("exr")),
+        load(&after.with_extension("exr")),
+        load(&kept.with_extension("exr")),
+    );
+    let changed =
+        pemlight_reference::compare::compare(&b, &a, None, ToneMapper::PbrNeutral, 0.0).unwrap();
+    assert!(
+        changed.flip > 0.01,
+        "the swap changed nothing: {}",
+        changed.flip
+    );
+    assert_eq!(a.data, k.data, "a failed load changed the picture");
+}
+
+/// The window shows the frame and the panel: the capture of what is presented is no blank
+/// image, and its left part (where the panel is not) is the tone-mapped frame.
+#[test]
+fn the_window_draws_the_frame_and_the_panel() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let window = dir.path().join("window.png");
+    let frame = dir.path().join("frame.png");
+    let report_path = dir.path().join("report.json");
+    let out = view(
+        &display,
+        dir.path(),
+        &format!(
+            "wait 30\ncapture {}\nscreenshot {}\nreport {}\nquit\n",
+            window.display(),
+            frame.display(),
+            report_path.display()
+        ),
+        &["--size", "640x360"],
+    );
+    ok(&out, "pemlight view");
+    let w = image::open(&window)
+        .expect("the capture is a PNG")
+        .to_rgb8();
+    let f = image::open(frame.with_extension("png")).unwrap().to_rgb8();
+    assert_eq!(w.dimensions(), (640, 360));
+    let distinct = |img: &image::RgbImage| {
+        img.pixels()
+            .map(|p| p.0)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    };
+    // A blank (or single-colour) window has one colour; the scene alone has thousands.
+    assert!(distinct(&w) > 500, "window colours: {}", distinct(&w));
+    assert!(distinct(&f) > 500, "frame colours: {}", distinct(&f));
+    // Left of the panel the window is the tone-mapped frame (the same curve as the PNG), to
+    // within the hardware sRGB encoder's step.
+    let mut off = 0usize;
+    for y in 0..360 {
+        for x in 0..200 {
+            let (a, b) = (w.get_pixel(x, y).0, f.get_pixel(x, y).0);
+            if (0..3).any(|k| (a[k] as i32 - b[k] as i32).abs() > 1) {
+                off += 1;
+            }
+        }
+    }
+    assert!(off < 200 * 360 / 100, "{off} pixels differ from the frame");
+    // The panel is drawn: the right part differs from the frame.
+    let mut panel = 0usize;
+    for y in 0..360 {
+        for x in 400..640 {
+            let (a, b) = (w.get_pixel(x, y).0, f.get_pixel(x, y).0);
+            if (0..3).any(|k| (a[k] as i32 - b[k] as i32).abs() > 8) {
+                panel += 1;
+            }
+        }
+    }
+    assert!(
+        panel > 240 * 360 / 4,
+        "the panel is not drawn ({panel} pixels differ)"
+    );
+    let r = report(&report_path);
+    eprintln!(
+        "viewer at 640x360: {:.1} ms per frame, passes {}",
+        r["mean_frame_ms"].as_f64().unwrap(),
+        r["mean_pass_ms"]
+    );
+}

@@ -1,0 +1,1067 @@
+//! The window: event handling, the frame loop, and the script runner (crate docs).
+
+use crate::env_frame::{camera_in_env_frame, mesh_in_env_frame};
+use crate::panel::{self, Action, Controls, FrameTimes, Message, PanelInfo};
+use crate::rebuild::{Built, Job, LightingSpec, RebuildRecord, Rebuilder, Source};
+use crate::script::{Control, Script, Step};
+use crate::{orbit, SceneLoader, ViewerConfig, ViewerError};
+use pemlight_core::env::load_environment;
+use pemlight_core::image_io::{write_image_pair, write_png_rgb8};
+use pemlight_core::scene::{Camera, EnvSource, Material, Scene};
+use pemlight_gpu::context::{ContextOptions, GpuContext};
+use pemlight_gpu::readback::map_read;
+use pemlight_gpu::render::{Lighting, Renderer, RendererOptions, ToneMapPass};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{Key, NamedKey};
+use winit::window::{Window, WindowId};
+
+/// Frames kept for the frame-time graph and the report.
+pub const HISTORY_FRAMES: usize = 240;
+
+/// Longest a script's `wait-rebuild` waits, seconds: a rebuild of the largest environment
+/// lavapipe builds in the tests takes well under a minute; ten minutes means it hangs.
+pub const MAX_REBUILD_WAIT_S: f64 = 600.0;
+
+/// Most messages the panel keeps.
+const MAX_MESSAGES: usize = 8;
+
+/// The scene as drawn now.
+struct Live {
+    /// The scene in the user's frame (unrotated).
+    scene: Scene,
+    lighting: Arc<Lighting>,
+    spec: LightingSpec,
+    renderer: Renderer,
+    options: RendererOptions,
+    /// The camera in the user's frame, at the window's size.
+    camera: Camera,
+    /// The environment rotation the renderer's meshes were turned by.
+    uploaded_rotation: f32,
+    /// The materials the renderer has.
+    materials: Vec<Material>,
+}
+
+/// The window's GPU side.
+struct Gpu {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    tonemap: ToneMapPass,
+    tonemap_group: wgpu::BindGroup,
+    egui_renderer: egui_wgpu::Renderer,
+    egui_state: egui_winit::State,
+}
+
+/// The script's progress.
+struct Runner {
+    script: Script,
+    next: usize,
+    wait_frames: u32,
+    waiting_rebuild: Option<Instant>,
+}
+
+/// Mouse state for navigation.
+#[derive(Default)]
+struct Mouse {
+    position: Option<(f64, f64)>,
+    orbiting: bool,
+    panning: bool,
+}
+
+struct App {
+    ctx: Arc<GpuContext>,
+    loader: Arc<SceneLoader>,
+    live: Live,
+    controls: Controls,
+    /// What the last rebuild request asked for (so that a control changed once asks once).
+    requested: (LightingSpec, RendererOptions),
+    rebuilder: Rebuilder,
+    gpu: Option<Gpu>,
+    egui_ctx: egui::Context,
+    mouse: Mouse,
+    messages: Vec<Message>,
+    history: VecDeque<FrameTimes>,
+    frames: u64,
+    runner: Option<Runner>,
+    pending_screenshot: Option<PathBuf>,
+    pending_capture: Option<PathBuf>,
+    screenshot_count: u32,
+    /// A fatal error that ends the run.
+    fatal: Option<ViewerError>,
+    /// Errors met while a script ran (also shown in the window).
+    script_errors: Vec<String>,
+    scripted: bool,
+}
+
+/// Opens the window and runs until it is closed or the script quits.
+///
+/// Errors: no display ([`ViewerError::NoDisplay`]), a device, environment or renderer that
+/// cannot be set up for the first scene, and a script that cannot finish.
+pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
+    let event_loop = EventLoop::new().map_err(|e| ViewerError::NoDisplay(e.to_string()))?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let ctx = Arc::new(GpuContext::new(&ContextOptions {
+        backend: config.backend,
+    })?);
+    let settings = &config.settings;
+    let scene = config.scene;
+    let spec = LightingSpec {
+        env: scene.env.source.clone(),
+        env_options: settings.env_options(&scene),
+        lights: settings.lights,
+        split: settings.split,
+        filter: settings.filter,
+        pem_format: config.pem_format,
+    };
+    let (cube, _) =
+        load_environment(&spec.env, &spec.env_options).map_err(|e| ViewerError::Env {
+            source_name: spec.env.to_string(),
+            message: e.to_string(),
+        })?;
+    let lighting = Lighting::new(
+        &ctx,
+        cube,
+        spec.lights,
+        spec.split,
+        &spec.filter,
+        spec.pem_format,
+    )?;
+    ctx.wait()?;
+    let options = RendererOptions {
+        strategy: config.strategy,
+        ..RendererOptions::from_settings(settings)
+    };
+    let renderer = Renderer::new(&ctx, &scene, &lighting, options)?;
+    let materials: Vec<Material> = scene.meshes.iter().map(|m| m.material).collect();
+    let controls = Controls::new(settings, &spec, &options, &materials);
+    let live = Live {
+        camera: scene.camera,
+        scene,
+        lighting: Arc::new(lighting),
+        spec: spec.clone(),
+        renderer,
+        options,
+        uploaded_rotation: 0.0,
+        materials,
+    };
+    let scripted = config.script.is_some();
+    let mut app = App {
+        rebuilder: Rebuilder::new(ctx.clone()),
+        ctx,
+        loader: config.loader,
+        live,
+        controls,
+        requested: (spec, options),
+        gpu: None,
+        egui_ctx: egui::Context::default(),
+        mouse: Mouse::default(),
+        messages: Vec::new(),
+        history: VecDeque::with_capacity(HISTORY_FRAMES),
+        frames: 0,
+        runner: config.script.map(|script| Runner {
+            script,
+            next: 0,
+            wait_frames: 0,
+            waiting_rebuild: None,
+        }),
+        pending_screenshot: None,
+        pending_capture: None,
+        screenshot_count: 0,
+        fatal: None,
+        script_errors: Vec::new(),
+        scripted,
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| ViewerError::Window(e.to_string()))?;
+    match app.fatal.take() {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+impl App {
+    /// Shows `text` in the panel (and on stderr in a scripted run, so that a test's log has
+    /// it).
+    fn message(&mut self, text: String, error: bool) {
+        if self.scripted || error {
+            eprintln!("pemlight view: {text}");
+        }
+        if error && self.runner.is_some() {
+            self.script_errors.push(text.clone());
+        }
+        self.messages.push(Message { text, error });
+        if self.messages.len() > MAX_MESSAGES {
+            self.messages.remove(0);
+        }
+    }
+
+    fn create_gpu(&mut self, event_loop: &ActiveEventLoop) -> Result<Gpu, ViewerError> {
+        let cam = self.live.camera;
+        let attributes = Window::default_attributes()
+            .with_title("pemlight view")
+            .with_inner_size(winit::dpi::PhysicalSize::new(cam.width, cam.height));
+        let window = Arc::new(
+            event_loop
+                .create_window(attributes)
+                .map_err(|e| ViewerError::Window(e.to_string()))?,
+        );
+        let surface = self
+            .ctx
+            .instance
+            .create_surface(window.clone())
+            .map_err(|e| ViewerError::Window(format!("cannot create the surface: {e}")))?;
+        let size = window.inner_size();
+        let (w, h) = (size.width.max(1), size.height.max(1));
+        let caps = surface.get_capabilities(&self.ctx.adapter);
+        let mut config = surface
+            .get_default_config(&self.ctx.adapter, w, h)
+            .ok_or_else(|| {
+                ViewerError::Window(format!(
+                    "the adapter {} cannot present to this window",
+                    self.ctx.info.name
+                ))
+            })?;
+        // An 8-bit sRGB format where there is one: the hardware encodes, the pass writes linear.
+        if let Some(f) = caps.formats.iter().find(|f| f.is_srgb()) {
+            config.format = *f;
+        }
+        // The window capture of scripts copies the presented image.
+        if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
+            config.usage |= wgpu::TextureUsages::COPY_SRC;
+        }
+        config.present_mode = if self.scripted {
+            wgpu::PresentMode::AutoNoVsync
+        } else {
+            wgpu::PresentMode::AutoVsync
+        };
+        surface.configure(&self.ctx.device, &config);
+        let tonemap = ToneMapPass::new(&self.ctx, config.format)?;
+        self.resize_frame(w, h);
+        let tonemap_group = tonemap.bind(&self.ctx, self.live.renderer.color_view());
+        let egui_renderer = egui_wgpu::Renderer::new(
+            &self.ctx.device,
+            config.format,
+            egui_wgpu::RendererOptions::default(),
+        );
+        let egui_state = egui_winit::State::new(
+            self.egui_ctx.clone(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(self.ctx.device.limits().max_texture_dimension_2d as usize),
+        );
+        Ok(Gpu {
+            window,
+            surface,
+            config,
+            tonemap,
+            tonemap_group,
+            egui_renderer,
+            egui_state,
+        })
+    }
+
+    /// Resizes the renderer's frame and the camera to `w × h`.
+    fn resize_frame(&mut self, w: u32, h: u32) {
+        if let Err(e) = self.live.renderer.resize(&self.ctx, w, h) {
+            self.message(format!("cannot resize the frame to {w}x{h}: {e}"), true);
+            return;
+        }
+        self.live.camera.width = w;
+        self.live.camera.height = h;
+    }
+
+    /// Mesh bounds for framing: the meshes that cast shadows (the ground receives only), or
+    /// all of them.
+    fn frame_bounds(&self) -> pemlight_core::scene::Aabb {
+        let casting = self
+            .live
+            .scene
+            .meshes
+            .iter()
+            .filter(|m| m.shadows.casts())
+            .fold(pemlight_core::scene::Aabb::EMPTY, |b, m| {
+                b.union(m.bounds())
+            });
+        if casting.is_empty() {
+            self.live.scene.bounds()
+        } else {
+            casting
+        }
+    }
+
+    /// The rebuild the controls ask for, if it differs from the last request.
+    fn wanted(&self) -> (LightingSpec, RendererOptions) {
+        let c = &self.controls;
+        let mut spec = self.live.spec.clone();
+        spec.env = c.env.clone();
+        spec.lights = c.lights;
+        spec.split = c.split;
+        spec.env_options.scale = c.env_scale;
+        let mut options = self.live.options;
+        options.shadows.mode = c.shadows;
+        options.shadows.map_size = c.shadow_map;
+        options.background = c.background;
+        (spec, options)
+    }
+
+    /// Applies the controls: immediate ones now, the others by a rebuild request.
+    fn apply_controls(&mut self) {
+        let wanted = self.wanted();
+        if wanted != self.requested {
+            let lighting_changed = wanted.0 != self.requested.0;
+            let what = if lighting_changed {
+                format!(
+                    "lights and PEMs: {} lights, {} split, environment {}",
+                    wanted.0.lights,
+                    serde_name(&wanted.0.split),
+                    wanted.0.env
+                )
+            } else {
+                format!(
+                    "renderer: --shadows {}, shadow map {}, background {}",
+                    serde_name(&wanted.1.shadows.mode),
+                    wanted.1.shadows.map_size,
+                    if wanted.1.background { "on" } else { "off" }
+                )
+            };
+            let job = Job {
+                what,
+                source: Source::Current(Box::new(self.live.scene.clone())),
+                lighting: (wanted.0 != self.live.spec).then(|| wanted.0.clone()),
+                current: (self.live.lighting.clone(), self.live.spec.clone()),
+                options: wanted.1,
+            };
+            self.rebuilder.request(job, self.frames);
+            self.requested = wanted;
+        }
+        if self.controls.env_rotate != self.live.uploaded_rotation {
+            let rot = self.controls.env_rotate;
+            let mut failed = None;
+            for (i, m) in self.live.scene.meshes.iter().enumerate() {
+                let (p, n) = mesh_in_env_frame(m, rot);
+                if let Err(e) = self.live.renderer.update_mesh(i, &p, &n) {
+                    failed = Some(e.to_string());
+                    break;
+                }
+            }
+            match failed {
+                Some(e) => self.message(format!("cannot rotate the environment: {e}"), true),
+                None => self.live.uploaded_rotation = rot,
+            }
+        }
+        if self.controls.materials != self.live.materials {
+            let materials = self.controls.materials.clone();
+            match self
+                .live
+                .renderer
+                .set_materials(&self.ctx, &self.live.lighting, &materials)
+            {
+                Ok(()) => self.live.materials = materials,
+                Err(e) => {
+                    self.message(format!("cannot set the materials: {e}"), true);
+                    self.controls.materials = self.live.materials.clone();
+                }
+            }
+        }
+    }
+
+    /// Swaps in a finished rebuild, or reports its error and keeps the current scene.
+    fn install(&mut self, result: Result<Built, String>) {
+        let built = match result {
+            Ok(b) => b,
+            Err(e) => {
+                self.message(format!("{e}; the current scene is kept"), true);
+                // The controls go back to what is drawn.
+                let (spec, options) = (self.live.spec.clone(), self.live.options);
+                self.controls.reset_rebuilt(&spec, &options);
+                if !self.rebuilder.busy() {
+                    self.requested = (spec, options);
+                }
+                return;
+            }
+        };
+        let opened = built.scene.meshes.len() != self.live.scene.meshes.len()
+            || built.settings.is_some()
+            || built
+                .scene
+                .meshes
+                .iter()
+                .zip(&self.live.scene.meshes)
+                .any(|(a, b)| a.name != b.name || a.positions.len() != b.positions.len());
+        let size = (self.live.camera.width, self.live.camera.height);
+        self.live.renderer = built.renderer;
+        self.live.lighting = built.lighting.0;
+        self.live.spec = built.lighting.1;
+        self.live.options = built.options;
+        self.live.uploaded_rotation = 0.0;
+        self.live.materials = built.scene.meshes.iter().map(|m| m.material).collect();
+        if opened {
+            self.live.camera = Camera {
+                width: size.0,
+                height: size.1,
+                ..built.scene.camera
+            };
+            self.controls.materials = self.live.materials.clone();
+        }
+        self.live.scene = built.scene;
+        if let Some(s) = &built.settings {
+            self.controls.exposure = s.exposure;
+            self.controls.tonemap = s.tonemap;
+        }
+        self.resize_frame(size.0, size.1);
+        let (spec, options) = (self.live.spec.clone(), self.live.options);
+        if !self.rebuilder.busy() {
+            self.controls.reset_rebuilt(&spec, &options);
+            self.requested = (spec, options);
+        }
+        if let Some(gpu) = &mut self.gpu {
+            gpu.tonemap_group = gpu.tonemap.bind(&self.ctx, self.live.renderer.color_view());
+        }
+        self.message(format!("rebuilt in {:.0} ms", built.ms), false);
+        // Rotation and materials are applied to the new renderer by the next apply_controls.
+    }
+
+    fn act(&mut self, action: Action) {
+        match action {
+            Action::OpenEnv(text) => {
+                let text = text.trim().to_string();
+                if text.is_empty() {
+                    self.message(
+                        "name an environment file (.hdr, .exr) or `default`".into(),
+                        true,
+                    );
+                } else if text == "default" {
+                    self.controls.env = EnvSource::Default;
+                } else {
+                    let path = PathBuf::from(&text);
+                    match env_file_problem(&path) {
+                        Some(problem) => self.message(problem, true),
+                        None => self.controls.env = EnvSource::File(path),
+                    }
+                }
+            }
+            Action::Open(path) => self.open(path),
+            Action::Frame => {
+                self.live.camera = orbit::frame(&self.live.camera, self.frame_bounds());
+            }
+            Action::Screenshot => {
+                let path = loop {
+                    self.screenshot_count += 1;
+                    let p =
+                        PathBuf::from(format!("pemlight-view-{:04}.png", self.screenshot_count));
+                    if !p.exists() && !p.with_extension("exr").exists() {
+                        break p;
+                    }
+                };
+                self.pending_screenshot = Some(path);
+            }
+        }
+    }
+
+    /// A dropped or opened file: an environment, a mesh or a scene file by its extension;
+    /// anything else is refused with a message.
+    fn open(&mut self, path: PathBuf) {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .unwrap_or_default();
+        match ext.as_str() {
+            "hdr" | "exr" => match env_file_problem(&path) {
+                Some(problem) => self.message(problem, true),
+                None => {
+                    self.controls.env_path = path.display().to_string();
+                    self.controls.env = EnvSource::File(path);
+                }
+            },
+            "obj" | "ply" | "gltf" | "glb" | "toml" => {
+                if !path.is_file() {
+                    self.message(format!("{}: no such file", path.display()), true);
+                    return;
+                }
+                let job = Job {
+                    what: format!("opening {}", path.display()),
+                    source: Source::Open(path, self.loader.clone()),
+                    lighting: None,
+                    current: (self.live.lighting.clone(), self.live.spec.clone()),
+                    options: self.live.options,
+                };
+                self.rebuilder.request(job, self.frames);
+            }
+            _ => self.message(
+                format!(
+                    "{}: unsupported file type (environments: .hdr, .exr; meshes: .obj, .ply, \
+                     .gltf, .glb; scenes: .toml)",
+                    path.display()
+                ),
+                true,
+            ),
+        }
+    }
+
+    /// Runs script steps until one waits for frames (module docs of [`crate::script`]).
+    fn run_script(&mut self, event_loop: &ActiveEventLoop) {
+        loop {
+            let Some(runner) = self.runner.as_mut() else {
+                return;
+            };
+            if runner.wait_frames > 0 {
+                runner.wait_frames -= 1;
+                return;
+            }
+            if let Some(since) = runner.waiting_rebuild {
+                if self.rebuilder.busy() {
+                    if since.elapsed().as_secs_f64() > MAX_REBUILD_WAIT_S {
+                        self.fatal = Some(ViewerError::Script {
+                            path: runner.script.path.display().to_string(),
+                            message: format!(
+                                "wait-rebuild: the rebuild still runs after {MAX_REBUILD_WAIT_S} s"
+                            ),
+                        });
+                        event_loop.exit();
+                    }
+                    return;
+                }
+                runner.waiting_rebuild = None;
+            }
+            let Some((line, step)) = runner.script.steps.get(runner.next).cloned() else {
+                // The script ran out without `quit`: close as if it had one.
+                event_loop.exit();
+                return;
+            };
+            runner.next += 1;
+            match step {
+                Step::Camera(c) => {
+                    let cam = &mut self.live.camera;
+                    cam.origin = c.origin;
+                    cam.target = c.target;
+                    cam.up = c.up.unwrap_or(glam::Vec3::Y);
+                }
+                Step::Orbit(yaw, pitch) => {
+                    self.live.camera =
+                        orbit::orbit(&self.live.camera, yaw.to_radians(), pitch.to_radians())
+                }
+                Step::Pan(dx, dy) => self.live.camera = orbit::pan(&self.live.camera, dx, dy),
+                Step::Zoom(s) => self.live.camera = orbit::zoom(&self.live.camera, s),
+                Step::Frame => self.act(Action::Frame),
+                Step::Set(control) => self.set_control(control, line),
+                Step::Env(text) => self.act(Action::OpenEnv(text)),
+                Step::Open(path) => self.open(path),
+                Step::Wait(n) => {
+                    if let Some(r) = self.runner.as_mut() {
+                        r.wait_frames = n;
+                    }
+                }
+                Step::WaitRebuild => {
+                    // The requests of the steps before are made now, so that the wait sees them.
+                    self.apply_controls();
+                    if let Some(r) = self.runner.as_mut() {
+                        r.waiting_rebuild = Some(Instant::now());
+                    }
+                }
+                Step::Screenshot(p) => {
+                    self.pending_screenshot = Some(p);
+                    return;
+                }
+                Step::Capture(p) => {
+                    self.pending_capture = Some(p);
+                    return;
+                }
+                Step::Report(p) => self.write_report(&p),
+                Step::Quit => {
+                    event_loop.exit();
+                    return;
+                }
+            }
+        }
+    }
+
+    fn set_control(&mut self, control: Control, line: usize) {
+        let c = &mut self.controls;
+        let meshes = c.materials.len();
+        let mesh_ok = |i: usize| i < meshes;
+        match control {
+            Control::Exposure(x) => c.exposure = x,
+            Control::ToneMap(t) => c.tonemap = t,
+            Control::EnvRotate(d) => c.env_rotate = d,
+            Control::EnvScale(x) => c.env_scale = x,
+            Control::Shadows(m) => c.shadows = m,
+            Control::Lights(n) => c.lights = n,
+            Control::Split(s) => c.split = s,
+            Control::ShadowMap(s) => c.shadow_map = s,
+            Control::Background(b) => c.background = b,
+            Control::Kd(i, v) if mesh_ok(i) => c.materials[i].kd = v,
+            Control::Ks(i, v) if mesh_ok(i) => c.materials[i].ks = v,
+            Control::Gloss(i, g) if mesh_ok(i) => c.materials[i].gloss = g,
+            Control::Kd(i, _) | Control::Ks(i, _) | Control::Gloss(i, _) => {
+                let msg = format!("script line {line}: no mesh {i} (the scene has {meshes})");
+                self.message(msg, true);
+            }
+        }
+    }
+
+    fn write_report(&mut self, path: &Path) {
+        let records: Vec<&RebuildRecord> = self.rebuilder.records.iter().collect();
+        let frames = self.history.len().max(1) as f64;
+        let mut passes: Vec<(String, f64)> = Vec::new();
+        for f in &self.history {
+            for p in &f.passes {
+                match passes.iter_mut().find(|(n, _)| *n == p.name) {
+                    Some((_, ms)) => *ms += p.ms,
+                    None => passes.push((p.name.clone(), p.ms)),
+                }
+            }
+        }
+        let mean_frame_ms = self.history.iter().map(|f| f.wall_ms).sum::<f64>() / frames;
+        let report = serde_json::json!({
+            "frames": self.frames,
+            "width": self.live.camera.width,
+            "height": self.live.camera.height,
+            "adapter": self.ctx.info.name,
+            "lights": self.live.spec.lights,
+            "environment": self.live.spec.env.to_string(),
+            "rebuilds": records,
+            "errors": self.script_errors,
+            "history_frames": self.history.len(),
+            "mean_frame_ms": mean_frame_ms,
+            "mean_pass_ms": passes
+                .iter()
+                .map(|(n, ms)| (n.clone(), serde_json::Value::from(ms / frames)))
+                .collect::<serde_json::Map<_, _>>(),
+        });
+        let text = serde_json::to_string_pretty(&report).unwrap_or_default();
+        if let Err(e) = std::fs::write(path, text) {
+            self.message(
+                format!("cannot write the report {}: {e}", path.display()),
+                true,
+            );
+        }
+    }
+
+    /// One frame: rebuilds, script, panel, controls, the renderer's passes, the tone map, the
+    /// panel, present.
+    fn redraw(&mut self, event_loop: &ActiveEventLoop) {
+        let start = Instant::now();
+        if let Some(result) = self.rebuilder.poll(self.frames) {
+            self.install(result);
+        }
+        self.run_script(event_loop);
+        self.apply_controls();
+        let Some(mut gpu) = self.gpu.take() else {
+            return;
+        };
+
+        // The panel.
+        let raw = gpu.egui_state.take_egui_input(&gpu.window);
+        let mut actions = Vec::new();
+        let info = PanelInfo {
+            adapter: &self.ctx.info.name,
+            messages: &self.messages,
+            progress: self.rebuilder.progress(),
+            history: &self.history,
+            mesh_names: self
+                .live
+                .scene
+                .meshes
+                .iter()
+                .map(|m| m.name.as_str())
+                .collect(),
+            triangles: self.live.renderer.triangles(),
+            size: (self.live.camera.width, self.live.camera.height),
+        };
+        let controls = &mut self.controls;
+        let output = self.egui_ctx.run_ui(raw, |ui| {
+            actions = panel::show(ui, controls, &info);
+        });
+        for a in actions {
+            self.act(a);
+        }
+        self.apply_controls();
+
+        // The frame.
+        let renderer = &mut self.live.renderer;
+        let mut passes = Vec::new();
+        let camera = camera_in_env_frame(&self.live.camera, self.live.uploaded_rotation);
+        let shot = self.pending_screenshot.take();
+        let frame: Result<(), String> = (|| {
+            renderer.set_camera(camera).map_err(|e| e.to_string())?;
+            renderer.prepare(&self.ctx).map_err(|e| e.to_string())?;
+            let encoded = renderer
+                .encode(&self.ctx, None)
+                .map_err(|e| e.to_string())?;
+            passes = renderer
+                .submit(&self.ctx, encoded, shot.is_some())
+                .map_err(|e| e.to_string())?;
+            Ok(())
+        })();
+        if let Err(e) = frame {
+            self.message(format!("cannot render the frame: {e}"), true);
+        } else if let Some(path) = shot {
+            self.save_screenshot(&path);
+        }
+
+        // Present: tone map, panel, optional capture.
+        let surface_texture = match gpu.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                gpu.surface.configure(&self.ctx.device, &gpu.config);
+                None
+            }
+            _ => None,
+        };
+        let full_output = output;
+        gpu.egui_state
+            .handle_platform_output(&gpu.window, full_output.platform_output);
+        let jobs = self
+            .egui_ctx
+            .tessellate(full_output.shapes, full_output.pixels_per_point);
+        for (id, delta) in &full_output.textures_delta.set {
+            gpu.egui_renderer
+                .update_texture(&self.ctx.device, &self.ctx.queue, *id, delta);
+        }
+        if let Some(texture) = surface_texture {
+            let view = texture.texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("swapchain view"),
+                ..Default::default()
+            });
+            let screen = egui_wgpu::ScreenDescriptor {
+                size_in_pixels: [gpu.config.width, gpu.config.height],
+                pixels_per_point: full_output.pixels_per_point,
+            };
+            let mut encoder =
+                self.ctx
+                    .device
+                    .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                        label: Some("present encoder"),
+                    });
+            gpu.tonemap.encode(
+                &self.ctx.queue,
+                &mut encoder,
+                &gpu.tonemap_group,
+                &view,
+                self.controls.tonemap,
+                self.controls.exposure,
+            );
+            let extra = gpu.egui_renderer.update_buffers(
+                &self.ctx.device,
+                &self.ctx.queue,
+                &mut encoder,
+                &jobs,
+                &screen,
+            );
+            {
+                let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("panel pass"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Load,
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                let mut pass = pass.forget_lifetime();
+                gpu.egui_renderer.render(&mut pass, &jobs, &screen);
+            }
+            let capture = self.pending_capture.take();
+            let capture_buffer = capture
+                .as_ref()
+                .and_then(|_| encode_capture(&self.ctx, &mut encoder, &texture.texture));
+            self.ctx
+                .queue
+                .submit(extra.into_iter().chain(std::iter::once(encoder.finish())));
+            if let Some(path) = capture {
+                match capture_buffer {
+                    Some((buffer, row)) => {
+                        let r = save_capture(&self.ctx, &buffer, row, &texture.texture, &path);
+                        if let Err(e) = r {
+                            self.message(format!("cannot capture the window: {e}"), true);
+                        }
+                    }
+                    None => self.message(
+                        "cannot capture the window: its surface cannot be copied".into(),
+                        true,
+                    ),
+                }
+            }
+            gpu.window.pre_present_notify();
+            texture.present();
+            self.frames += 1;
+        }
+        for id in &full_output.textures_delta.free {
+            gpu.egui_renderer.free_texture(id);
+        }
+        if self.history.len() == HISTORY_FRAMES {
+            self.history.pop_front();
+        }
+        self.history.push_back(FrameTimes {
+            passes,
+            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+        });
+        self.gpu = Some(gpu);
+    }
+
+    fn save_screenshot(&mut self, path: &Path) {
+        let (png, exr) = (path.with_extension("png"), path.with_extension("exr"));
+        let result = self
+            .live
+            .renderer
+            .read_back(&self.ctx)
+            .map_err(|e| e.to_string())
+            .and_then(|image| {
+                write_image_pair(
+                    &png,
+                    &exr,
+                    &image,
+                    self.controls.tonemap,
+                    self.controls.exposure,
+                )
+                .map_err(|e| e.to_string())
+            });
+        match result {
+            Ok(()) => self.message(
+                format!("saved {} and {}", png.display(), exr.display()),
+                false,
+            ),
+            Err(e) => self.message(
+                format!("cannot save the screenshot {}: {e}", png.display()),
+                true,
+            ),
+        }
+    }
+}
+
+/// What keeps `path` from being an environment file, checked before a rebuild starts (the
+/// rebuild's own load reports a corrupt file).
+fn env_file_problem(path: &Path) -> Option<String> {
+    if path.is_dir() {
+        // A folder of six faces is a valid environment.
+        return None;
+    }
+    if !path.is_file() {
+        return Some(format!("{}: no such environment file", path.display()));
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("hdr" | "exr") => None,
+        _ => Some(format!(
+            "{}: an environment is an equirectangular .hdr or .exr file",
+            path.display()
+        )),
+    }
+}
+
+/// The serde name of a unit enum value (`regions`, `global`), as flags spell it.
+fn serde_name<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// Encodes the copy of the presented texture into a new buffer, when the surface allows it.
+fn encode_capture(
+    ctx: &GpuContext,
+    encoder: &mut wgpu::CommandEncoder,
+    texture: &wgpu::Texture,
+) -> Option<(wgpu::Buffer, u32)> {
+    if !texture.usage().contains(wgpu::TextureUsages::COPY_SRC) {
+        return None;
+    }
+    let size = texture.size();
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let row = (size.width * 4).div_ceil(align) * align;
+    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("window capture"),
+        size: row as u64 * size.height as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    encoder.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(row),
+                rows_per_image: Some(size.height),
+            },
+        },
+        size,
+    );
+    Some((buffer, row))
+}
+
+/// Writes the captured presented image (8-bit RGBA or BGRA, already display-encoded) as a PNG.
+fn save_capture(
+    ctx: &GpuContext,
+    buffer: &wgpu::Buffer,
+    row: u32,
+    texture: &wgpu::Texture,
+    path: &Path,
+) -> Result<(), String> {
+    let size = texture.size();
+    let bgra = matches!(
+        texture.format(),
+        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+    );
+    let rgba = matches!(
+        texture.format(),
+        wgpu::TextureFormat::Rgba8Unorm | wgpu::TextureFormat::Rgba8UnormSrgb
+    );
+    if !bgra && !rgba {
+        return Err(format!(
+            "the surface format {:?} is not 8-bit RGBA",
+            texture.format()
+        ));
+    }
+    ctx.wait().map_err(|e| e.to_string())?;
+    let bytes = map_read(
+        ctx,
+        buffer,
+        row as u64 * size.height as u64,
+        "window capture",
+    )
+    .map_err(|e| e.to_string())?;
+    let mut rgb = Vec::with_capacity(size.width as usize * size.height as usize * 3);
+    for y in 0..size.height as usize {
+        let line = &bytes[y * row as usize..];
+        for x in 0..size.width as usize {
+            let p = &line[4 * x..4 * x + 4];
+            if bgra {
+                rgb.extend_from_slice(&[p[2], p[1], p[0]]);
+            } else {
+                rgb.extend_from_slice(&p[..3]);
+            }
+        }
+    }
+    write_png_rgb8(path, size.width, size.height, &rgb).map_err(|e| e.to_string())
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.gpu.is_some() {
+            return;
+        }
+        match self.create_gpu(event_loop) {
+            Ok(gpu) => {
+                gpu.window.request_redraw();
+                self.gpu = Some(gpu);
+            }
+            Err(e) => {
+                self.fatal = Some(e);
+                event_loop.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let consumed = match self.gpu.as_mut() {
+            Some(gpu) => gpu.egui_state.on_window_event(&gpu.window, &event).consumed,
+            None => return,
+        };
+        let over_panel = self.egui_ctx.egui_wants_pointer_input() || consumed;
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => {
+                if size.width > 0 && size.height > 0 {
+                    if let Some(gpu) = &mut self.gpu {
+                        gpu.config.width = size.width;
+                        gpu.config.height = size.height;
+                        gpu.surface.configure(&self.ctx.device, &gpu.config);
+                    }
+                    self.resize_frame(size.width, size.height);
+                    if let Some(gpu) = &mut self.gpu {
+                        gpu.tonemap_group =
+                            gpu.tonemap.bind(&self.ctx, self.live.renderer.color_view());
+                    }
+                }
+            }
+            WindowEvent::RedrawRequested => self.redraw(event_loop),
+            WindowEvent::DroppedFile(path) => self.open(path),
+            WindowEvent::KeyboardInput { event, .. } => {
+                if event.state != ElementState::Pressed || self.egui_ctx.egui_wants_keyboard_input()
+                {
+                    return;
+                }
+                match &event.logical_key {
+                    Key::Character(c) if c.eq_ignore_ascii_case("f") => self.act(Action::Frame),
+                    Key::Character(c) if c.eq_ignore_ascii_case("s") => {
+                        self.act(Action::Screenshot)
+                    }
+                    Key::Named(NamedKey::F12) => self.act(Action::Screenshot),
+                    _ => {}
+                }
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                let down = state == ElementState::Pressed;
+                if down && over_panel {
+                    return;
+                }
+                match button {
+                    MouseButton::Left => self.mouse.orbiting = down,
+                    MouseButton::Right | MouseButton::Middle => self.mouse.panning = down,
+                    _ => {}
+                }
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                let p = (position.x, position.y);
+                if let Some((x0, y0)) = self.mouse.position {
+                    let (dx, dy) = ((p.0 - x0) as f32, (p.1 - y0) as f32);
+                    let cam = &mut self.live.camera;
+                    if self.mouse.orbiting {
+                        *cam = orbit::orbit(
+                            cam,
+                            -dx * orbit::ORBIT_RADIANS_PER_PIXEL,
+                            dy * orbit::ORBIT_RADIANS_PER_PIXEL,
+                        );
+                    } else if self.mouse.panning {
+                        *cam = orbit::pan(cam, dx, dy);
+                    }
+                }
+                self.mouse.position = Some(p);
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                if over_panel {
+                    return;
+                }
+                let steps = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 50.0,
+                };
+                self.live.camera = orbit::zoom(&self.live.camera, steps);
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(gpu) = &self.gpu {
+            gpu.window.request_redraw();
+        }
+    }
+}

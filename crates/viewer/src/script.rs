@@ -1,0 +1,367 @@
+//! The scripted mode (`pemlight view --script FILE`): one step per line, run in order, one
+//! step per frame unless it waits, so that the window keeps drawing between steps. `#` starts
+//! a comment; blank lines are skipped. The whole file is checked before the window opens, and
+//! an error names the file, the line and the step.
+//!
+//! | step | what |
+//! |---|---|
+//! | `camera ox,oy,oz:tx,ty,tz[:ux,uy,uz]` | the camera, as `--camera` (up +Y by default) |
+//! | `orbit YAW PITCH` | turn the camera about its target, degrees (as a mouse drag) |
+//! | `pan DX DY` | move the view by pixels (as a right-button drag) |
+//! | `zoom STEPS` | wheel steps towards the target |
+//! | `frame` | frame the scene (the `F` key) |
+//! | `set exposure STOPS` / `set tonemap pbr-neutral\|aces\|clamp` | display controls |
+//! | `set env-rotate DEG` / `set env-scale X` | environment rotation (nothing rebuilt) and radiance scale (rebuilds) |
+//! | `set shadows regions\|paper\|none\|ao\|lights` | shadow mode (rebuilds the renderer) |
+//! | `set lights N` / `set split S` / `set shadow-map S` / `set background on\|off` | rebuilds |
+//! | `set kd I R,G,B` / `set ks I R,G,B` / `set gloss I G` | material of mesh I (no rebuild) |
+//! | `env FILE\|default` | swap the environment (rebuilt off the render thread) |
+//! | `open FILE` | open a mesh or scene file, as a dropped file |
+//! | `wait N` | draw N frames |
+//! | `wait-rebuild` | draw frames until no rebuild is running |
+//! | `screenshot FILE` | the linear frame as FILE.png and FILE.exr (the `S` key) |
+//! | `capture FILE.png` | the window as presented: tone mapped, with the panel |
+//! | `report FILE.json` | frames, rebuilds (with the frames presented while each ran), frame times |
+//! | `quit` | close the window |
+
+use glam::Vec3;
+use pemlight_core::scene::file::{parse_rgb_or_scalar, CameraOverride};
+use std::path::{Path, PathBuf};
+
+/// Most frames one `wait` may ask for (about 3 hours at 60 frames per second).
+pub const MAX_WAIT_FRAMES: u32 = 1 << 20;
+
+/// One control of the panel that a script sets.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Control {
+    /// Exposure, stops.
+    Exposure(f32),
+    /// Tone-mapping curve.
+    ToneMap(pemlight_core::tonemap::ToneMapper),
+    /// Extra environment rotation about +Y, degrees.
+    EnvRotate(f32),
+    /// Environment radiance scale.
+    EnvScale(f32),
+    /// Shadow mode.
+    Shadows(pemlight_core::scene::settings::ShadowMode),
+    /// Number of lights N.
+    Lights(usize),
+    /// Median-cut scheme.
+    Split(pemlight_core::median_cut::SplitMode),
+    /// Shadow-map size.
+    ShadowMap(u32),
+    /// Background on or off.
+    Background(bool),
+    /// Diffuse albedo of a mesh.
+    Kd(usize, Vec3),
+    /// Glossy weight of a mesh.
+    Ks(usize, Vec3),
+    /// Glossiness of a mesh.
+    Gloss(usize, f32),
+}
+
+/// One step of a script (module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Step {
+    /// Set the camera.
+    Camera(CameraOverride),
+    /// Orbit by (yaw, pitch) degrees.
+    Orbit(f32, f32),
+    /// Pan by pixels.
+    Pan(f32, f32),
+    /// Zoom by wheel steps.
+    Zoom(f32),
+    /// Frame the scene.
+    Frame,
+    /// Set a control.
+    Set(Control),
+    /// Swap the environment.
+    Env(String),
+    /// Open a mesh or scene file.
+    Open(PathBuf),
+    /// Draw frames.
+    Wait(u32),
+    /// Draw frames until no rebuild runs.
+    WaitRebuild,
+    /// Save the linear frame (PNG and EXR).
+    Screenshot(PathBuf),
+    /// Save the presented window (PNG).
+    Capture(PathBuf),
+    /// Write the report.
+    Report(PathBuf),
+    /// Close the window.
+    Quit,
+}
+
+/// A parsed script: its steps with their line numbers, and its path for messages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Script {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// `(line number, step)` in order.
+    pub steps: Vec<(usize, Step)>,
+}
+
+/// A script that cannot be read or parsed.
+#[derive(Debug, thiserror::Error)]
+pub enum ScriptError {
+    /// The file cannot be read.
+    #[error("--script {path}: cannot read it: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A line that is no step.
+    #[error("--script {path} line {line}: {message}")]
+    Line {
+        /// The file.
+        path: String,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn number<T: std::str::FromStr>(word: Option<&str>, what: &str) -> Result<T, String> {
+    let w = word.ok_or_else(|| format!("missing {what}"))?;
+    w.parse()
+        .map_err(|_| format!("{what} `{w}` is not a number of the right kind"))
+}
+
+fn finite(x: f32, what: &str) -> Result<f32, String> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(format!("{what} must be finite"))
+    }
+}
+
+fn parse_named<T: serde::de::DeserializeOwned>(
+    word: Option<&str>,
+    what: &str,
+) -> Result<T, String> {
+    let w = word.ok_or_else(|| format!("missing {what}"))?;
+    pemlight_core::scene::settings::parse_name(w).map_err(|e| format!("{what}: {e}"))
+}
+
+fn parse_control(words: &[&str]) -> Result<Control, String> {
+    let name = words.first().copied().ok_or("`set` needs a control name")?;
+    let arg = words.get(1).copied();
+    let rgb = |w: Option<&str>| -> Result<Vec3, String> {
+        parse_rgb_or_scalar(w.ok_or("missing R,G,B")?).map_err(|e| e.to_string())
+    };
+    let c = match name {
+        "exposure" => Control::Exposure(finite(number(arg, "exposure")?, "exposure")?),
+        "tonemap" => Control::ToneMap(parse_named(arg, "tonemap")?),
+        "env-rotate" => Control::EnvRotate(finite(number(arg, "env-rotate")?, "env-rotate")?),
+        "env-scale" => {
+            let x: f32 = number(arg, "env-scale")?;
+            if !(x.is_finite() && x > 0.0) {
+                return Err(format!("env-scale {x} must be finite and positive"));
+            }
+            Control::EnvScale(x)
+        }
+        "shadows" => Control::Shadows(parse_named(arg, "shadows")?),
+        "lights" => Control::Lights(number(arg, "lights")?),
+        "split" => Control::Split(parse_named(arg, "split")?),
+        "shadow-map" => Control::ShadowMap(number(arg, "shadow-map")?),
+        "background" => Control::Background(match arg {
+            Some("on") => true,
+            Some("off") => false,
+            _ => return Err("background takes on or off".into()),
+        }),
+        "kd" | "ks" | "gloss" => {
+            let mesh: usize = number(arg, "mesh index")?;
+            let value = words.get(2).copied();
+            match name {
+                "kd" => Control::Kd(mesh, rgb(value)?),
+                "ks" => Control::Ks(mesh, rgb(value)?),
+                _ => Control::Gloss(mesh, finite(number(value, "gloss")?, "gloss")?),
+            }
+        }
+        other => {
+            return Err(format!(
+                "unknown control `{other}` (exposure, tonemap, env-rotate, env-scale, shadows, \
+                 lights, split, shadow-map, background, kd, ks, gloss)"
+            ))
+        }
+    };
+    let expected = match c {
+        Control::Kd(..) | Control::Ks(..) | Control::Gloss(..) => 3,
+        _ => 2,
+    };
+    if words.len() > expected {
+        return Err(format!("`set {name}` takes {} value(s)", expected - 1));
+    }
+    Ok(c)
+}
+
+fn parse_step(line: &str) -> Result<Option<Step>, String> {
+    let line = line.split('#').next().unwrap_or("").trim();
+    if line.is_empty() {
+        return Ok(None);
+    }
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let rest = line[words[0].len()..].trim();
+    let arity = |n: usize| -> Result<(), String> {
+        if words.len() == n + 1 {
+            Ok(())
+        } else {
+            Err(format!("`{}` takes {n} argument(s)", words[0]))
+        }
+    };
+    let path = |what: &str| -> Result<PathBuf, String> {
+        if rest.is_empty() {
+            Err(format!("`{}` needs {what}", words[0]))
+        } else {
+            Ok(PathBuf::from(rest))
+        }
+    };
+    let step = match words[0] {
+        "camera" => {
+            arity(1)?;
+            Step::Camera(words[1].parse()?)
+        }
+        "orbit" => {
+            arity(2)?;
+            Step::Orbit(
+                finite(number(Some(words[1]), "yaw")?, "yaw")?,
+                finite(number(Some(words[2]), "pitch")?, "pitch")?,
+            )
+        }
+        "pan" => {
+            arity(2)?;
+            Step::Pan(
+                finite(number(Some(words[1]), "dx")?, "dx")?,
+                finite(number(Some(words[2]), "dy")?, "dy")?,
+            )
+        }
+        "zoom" => {
+            arity(1)?;
+            Step::Zoom(finite(number(Some(words[1]), "steps")?, "steps")?)
+        }
+        "frame" => {
+            arity(0)?;
+            Step::Frame
+        }
+        "set" => Step::Set(parse_control(&words[1..])?),
+        "env" => Step::Env(path("a file or `default`")?.display().to_string()),
+        "open" => Step::Open(path("a file")?),
+        "wait" => {
+            arity(1)?;
+            let n: u32 = number(Some(words[1]), "frames")?;
+            if n > MAX_WAIT_FRAMES {
+                return Err(format!("wait {n}: at most {MAX_WAIT_FRAMES} frames"));
+            }
+            Step::Wait(n)
+        }
+        "wait-rebuild" => {
+            arity(0)?;
+            Step::WaitRebuild
+        }
+        "screenshot" => Step::Screenshot(path("a file")?),
+        "capture" => Step::Capture(path("a .png file")?),
+        "report" => Step::Report(path("a .json file")?),
+        "quit" => {
+            arity(0)?;
+            Step::Quit
+        }
+        other => {
+            return Err(format!(
+                "unknown step `{other}` (camera, orbit, pan, zoom, frame, set, env, open, wait, \
+                 wait-rebuild, screenshot, capture, report, quit)"
+            ))
+        }
+    };
+    Ok(Some(step))
+}
+
+impl Script {
+    /// Parses the text of a script read from `path`.
+    pub fn parse(path: &Path, text: &str) -> Result<Script, ScriptError> {
+        let mut steps = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            match parse_step(line) {
+                Ok(Some(step)) => steps.push((i + 1, step)),
+                Ok(None) => {}
+                Err(message) => {
+                    return Err(ScriptError::Line {
+                        path: path.display().to_string(),
+                        line: i + 1,
+                        message,
+                    })
+                }
+            }
+        }
+        Ok(Script {
+            path: path.to_path_buf(),
+            steps,
+        })
+    }
+
+    /// Reads and parses the script at `path`.
+    pub fn load(path: &Path) -> Result<Script, ScriptError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScriptError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Script::parse(path, &text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pemlight_core::scene::settings::ShadowMode;
+
+    fn parse(text: &str) -> Result<Vec<Step>, String> {
+        Script::parse(Path::new("s.txt"), text)
+            .map(|s| s.steps.into_iter().map(|(_, s)| s).collect())
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn every_step_parses() {
+        let steps = parse(
+            "# a comment\n\ncamera 0,1,5:0,0,0\norbit 30 -10\npan 4 2\nzoom 1.5\nframe\n\
+             set exposure -1\nset tonemap aces\nset env-rotate 45\nset shadows paper\n\
+             set lights 16\nset split bounded\nset shadow-map 512\nset background off\n\
+             set kd 1 0.5,0.2,0.1\nset gloss 0 0.9\nenv default\nopen a b.obj\nwait 3\n\
+             wait-rebuild\nscreenshot out/shot.png\ncapture w.png\nreport r.json\nquit\n",
+        )
+        .unwrap();
+        assert_eq!(steps.len(), 24);
+        assert_eq!(steps[1], Step::Orbit(30.0, -10.0));
+        assert_eq!(steps[8], Step::Set(Control::Shadows(ShadowMode::Paper)));
+        assert_eq!(
+            steps[12],
+            Step::Set(Control::Kd(1, Vec3::new(0.5, 0.2, 0.1)))
+        );
+        assert_eq!(steps[15], Step::Open(PathBuf::from("a b.obj")));
+        assert_eq!(steps[23], Step::Quit);
+    }
+
+    #[test]
+    fn bad_lines_name_the_line() {
+        let e = parse("wait 2\nfly 3\n").unwrap_err();
+        assert!(
+            e.contains("s.txt line 2") && e.contains("unknown step `fly`"),
+            "{e}"
+        );
+        let e = parse("set shadows sideways").unwrap_err();
+        assert!(e.contains("line 1") && e.contains("shadows"), "{e}");
+        let e = parse("orbit 1").unwrap_err();
+        assert!(e.contains("takes 2"), "{e}");
+        let e = parse("set exposure NaN").unwrap_err();
+        assert!(e.contains("finite"), "{e}");
+        let e = parse("wait 99999999").unwrap_err();
+        assert!(e.contains("at most"), "{e}");
+        let e = parse("camera 0,0").unwrap_err();
+        assert!(e.contains("line 1"), "{e}");
+        assert!(parse("set background maybe").is_err());
+        assert!(parse("screenshot").is_err());
+    }
+}
