@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs what pemlight needs on a fresh Debian 12 machine that already has Rust:
 # the Vulkan loader, and Mesa's software Vulkan driver (lavapipe) when no Vulkan driver is
-# present, so that everything runs without a GPU; a C++ compiler and pkg-config for the build.
+# present, so that everything runs without a GPU; a C++ compiler and pkg-config for the build;
+# the X11 client libraries the viewer's window loads (libX11-xcb, libxkbcommon-x11) and Xvfb,
+# the virtual X server its tests run on without a display.
 #
 # Idempotent: it installs only what is missing, and when nothing is missing it runs no apt
 # command at all (no `apt-get update`). Before installing it prints the packages it was
@@ -15,7 +17,7 @@
 #   PEMLIGHT_DEPS_ICD_DIRS      colon-separated folders searched for Vulkan ICD manifests
 #                               (*.json); default: the Vulkan loader's system folders
 #   PEMLIGHT_DEPS_LDCONFIG      the `ldconfig` to ask for libvulkan.so.1
-#   PEMLIGHT_DEPS_PATH          the PATH in which c++, pkg-config and cargo are looked for
+#   PEMLIGHT_DEPS_PATH          the PATH in which c++, pkg-config, Xvfb and cargo are looked for
 #   PEMLIGHT_DEPS_APT_GET       the apt-get to run (default apt-get)
 #   PEMLIGHT_DEPS_SUDO          the command prefix for apt-get (default: sudo unless root;
 #                               set it empty to run apt-get directly)
@@ -60,6 +62,16 @@ if [[ "$cache" != *"libvulkan.so.1 "* ]]; then
   fi
 fi
 
+# The X11 libraries the viewer (winit) loads at run time when it opens a window.
+for lib in "libX11-xcb.so.1:libx11-xcb1" "libxkbcommon-x11.so.0:libxkbcommon-x11-0"; do
+  so="${lib%%:*}"
+  pkg="${lib#*:}"
+  if [[ "$cache" != *"$so "* ]]; then
+    need+=("$pkg")
+    why+=("$pkg ($so is not in the ldconfig cache; the viewer's window loads it)")
+  fi
+done
+
 # A Vulkan driver announces itself with an ICD manifest; without any, install lavapipe.
 # Each folder is probed on its own, and a missing folder is no error.
 found_icd=""
@@ -86,6 +98,11 @@ fi
 if ! have_command pkg-config; then
   need+=(pkg-config)
   why+=("pkg-config (no pkg-config on PATH)")
+fi
+# The viewer's tests run in a window on a virtual X server when there is no display.
+if ! have_command Xvfb; then
+  need+=(xvfb)
+  why+=("xvfb (no Xvfb on PATH; the viewer's tests need an X server)")
 fi
 
 if [ "$dry_run" = 1 ]; then
@@ -137,7 +154,7 @@ if ((${#need[@]})); then
   $sudo "$apt_get" install -y -qq --no-upgrade --no-install-recommends "${need[@]}"
   say "done: ${#new[@]} package(s) installed, ${#upgraded[@]} upgraded"
 else
-  say "dependencies present (Vulkan loader, driver $found_icd, c++, pkg-config); installing nothing"
+  say "dependencies present (Vulkan loader, driver $found_icd, c++, pkg-config, X11 libraries, Xvfb); installing nothing"
 fi
 have_command cargo || {
   say "cargo not found; install Rust (https://rustup.rs) first"

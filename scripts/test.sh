@@ -4,7 +4,7 @@
 # lints, runs every test of the workspace, then the independent validation of the
 # CPU reference renderer against Mitsuba 3 (its own Python venv with pinned packages).
 # GPU tests are required to find an adapter here (PEMLIGHT_REQUIRE_GPU=1), so a missing
-# driver fails instead of skipping.
+# driver fails instead of skipping; likewise the viewer's tests and an X server (Xvfb).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/tests/install-deps.sh
@@ -15,7 +15,25 @@ export PEMLIGHT_DATA="${PEMLIGHT_DATA:-$(pwd)/../shared/data}"
 # lines say how many and which (also when a test fails).
 PEMLIGHT_SKIP_LOG="$(mktemp "${TMPDIR:-/tmp}/pemlight-skips.XXXXXX")"
 export PEMLIGHT_SKIP_LOG
-trap 'bash scripts/skip-summary.sh "$PEMLIGHT_SKIP_LOG"; rm -f "$PEMLIGHT_SKIP_LOG"' EXIT
+xvfb_pid=""
+trap 'bash scripts/skip-summary.sh "$PEMLIGHT_SKIP_LOG"; rm -f "$PEMLIGHT_SKIP_LOG"; [ -z "$xvfb_pid" ] || kill "$xvfb_pid" 2>/dev/null || true' EXIT
+# The viewer's tests open a window (crates/cli/tests/view_xvfb.rs): they are required to find
+# an X server here, and without a display the run starts a virtual one (Xvfb, installed by
+# scripts/install-deps.sh) on the first free display number, stopped when the run ends.
+export PEMLIGHT_REQUIRE_DISPLAY=1
+if [ -z "${DISPLAY:-}" ]; then
+  n=90
+  while [ -e "/tmp/.X11-unix/X$n" ] || [ -e "/tmp/.X$n-lock" ]; do n=$((n + 1)); done
+  Xvfb ":$n" -screen 0 1280x800x24 -nolisten tcp >/dev/null 2>&1 &
+  xvfb_pid=$!
+  for _ in $(seq 1 100); do
+    [ -e "/tmp/.X11-unix/X$n" ] && break
+    sleep 0.1
+  done
+  [ -e "/tmp/.X11-unix/X$n" ] || { echo "pemlight: Xvfb :$n did not start" >&2; exit 1; }
+  export DISPLAY=":$n"
+  echo "pemlight: no DISPLAY; the viewer's tests run on Xvfb $DISPLAY" >&2
+fi
 # Formatting and lints are part of the suite: unformatted code or a clippy warning fails it.
 # (rustfmt and clippy come with rustup's default profile; a toolchain without them cannot
 # get them from the package registries, so the step says so and goes on.)

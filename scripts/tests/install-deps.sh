@@ -25,6 +25,8 @@ for f in with without; do
     echo '#!/usr/bin/env bash'
     echo 'echo "5000 libs found in cache \`/etc/ld.so.cache'"'"'"'
     echo 'printf "\tlibvulkan_lvp.so (libc6,x86-64) => /lib/x86_64-linux-gnu/libvulkan_lvp.so\n"'
+    echo 'printf "\tlibX11-xcb.so.1 (libc6,x86-64) => /lib/x86_64-linux-gnu/libX11-xcb.so.1\n"'
+    echo 'printf "\tlibxkbcommon-x11.so.0 (libc6,x86-64) => /lib/x86_64-linux-gnu/libxkbcommon-x11.so.0\n"'
     [ "$f" = with ] &&
       echo 'printf "\tlibvulkan.so.1 (libc6,x86-64) => /lib/x86_64-linux-gnu/libvulkan.so.1\n"'
     echo 'for i in $(seq 1 5000); do printf "\tlibz%d.so.1 (libc6,x86-64) => /lib/libz%d.so.1\n" $i $i; done'
@@ -32,10 +34,22 @@ for f in with without; do
   chmod +x "$bin/ldconfig-$f"
 done
 # The tools whose presence is probed on PEMLIGHT_DEPS_PATH.
-for t in c++ pkg-config cargo; do
+for t in c++ pkg-config cargo Xvfb; do
   printf '#!/bin/sh\nexit 0\n' >"$bin/tools/$t"
   chmod +x "$bin/tools/$t"
 done
+# The same tools without Xvfb.
+mkdir -p "$bin/no-xvfb"
+for t in c++ pkg-config cargo; do
+  cp "$bin/tools/$t" "$bin/no-xvfb/$t"
+done
+# An ldconfig whose cache has the Vulkan loader but not the X11 libraries of the viewer.
+{
+  echo '#!/usr/bin/env bash'
+  echo 'echo "3 libs found in cache"'
+  echo 'printf "\tlibvulkan.so.1 (libc6,x86-64) => /lib/x86_64-linux-gnu/libvulkan.so.1\n"'
+} >"$bin/ldconfig-no-x11"
+chmod +x "$bin/ldconfig-no-x11"
 # apt-get: logs each call to $FAKE_APT_LOG; `install -s` prints $FAKE_APT_PLAN.
 cat >"$bin/apt-get" <<'EOS'
 #!/usr/bin/env bash
@@ -88,12 +102,16 @@ expect "manifest only in the /etc folder -> nothing" \
   nothing "$missing1:$etc_full" "$with" "$tools"
 expect "loader absent -> libvulkan1" \
   libvulkan1 "$usr:$missing2" "$without" "$tools"
-expect "no ldconfig at all -> libvulkan1" \
-  libvulkan1 "$usr:$missing2" "$tmp/no-such-ldconfig" "$tools"
-expect "no c++, no pkg-config -> g++ pkg-config" \
-  "g++ pkg-config" "$usr:$missing2" "$with" "$tmp/empty-path"
+expect "no ldconfig at all -> libvulkan1 and the X11 libraries" \
+  "libvulkan1 libx11-xcb1 libxkbcommon-x11-0" "$usr:$missing2" "$tmp/no-such-ldconfig" "$tools"
+expect "no c++, no pkg-config, no Xvfb -> g++ pkg-config xvfb" \
+  "g++ pkg-config xvfb" "$usr:$missing2" "$with" "$tmp/empty-path"
+expect "no Xvfb -> xvfb" \
+  xvfb "$usr:$missing2" "$with" "$bin/no-xvfb"
+expect "no X11 libraries of the viewer -> libx11-xcb1 libxkbcommon-x11-0" \
+  "libx11-xcb1 libxkbcommon-x11-0" "$usr:$missing2" "$bin/ldconfig-no-x11" "$tools"
 expect "nothing at all -> everything" \
-  "libvulkan1 mesa-vulkan-drivers g++ pkg-config" "$missing1:$missing2" "$without" "$tmp/empty-path"
+  "libvulkan1 mesa-vulkan-drivers g++ pkg-config xvfb" "$missing1:$missing2" "$without" "$tmp/empty-path"
 
 # Repeated runs give the same answer: 20 runs each with the loader present and absent.
 name="20 runs with a long ldconfig cache give the same answer (no SIGPIPE)"
