@@ -40,7 +40,7 @@ pub use error::RenderError;
 pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
 pub use stats::{FrameTotals, MemoryReport, RenderStats};
-pub use target::{EncodedFrame, ToneMapPass, ToneMapUniforms};
+pub use target::{EncodedFrame, ToneMapPass, ToneMapUniforms, TONEMAP_WGSL};
 pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;
