@@ -228,8 +228,14 @@ impl App {
                     self.ctx.info.name
                 ))
             })?;
-        // An 8-bit sRGB format where there is one: the hardware encodes, the pass writes linear.
-        if let Some(f) = caps.formats.iter().find(|f| f.is_srgb()) {
+        // An 8-bit format that stores values as they are, where there is one: the tone-map pass
+        // applies the sRGB curve itself, and egui blends in the gamma space it expects.
+        if let Some(f) = caps.formats.iter().find(|f| {
+            matches!(
+                f,
+                wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm
+            )
+        }) {
             config.format = *f;
         }
         // The window capture of scripts copies the presented image.
@@ -449,7 +455,6 @@ impl App {
                     }
                 }
             }
-            Action::Open(path) => self.open(path),
             Action::Frame => {
                 self.live.camera = orbit::frame(&self.live.camera, self.frame_bounds());
             }
@@ -719,15 +724,19 @@ impl App {
             }
             _ => None,
         };
-        let full_output = output;
+        let mut full_output = output;
+        let texture_sets = std::mem::take(&mut full_output.textures_delta.set);
+        let texture_frees = std::mem::take(&mut full_output.textures_delta.free);
         gpu.egui_state
             .handle_platform_output(&gpu.window, full_output.platform_output);
         let jobs = self
             .egui_ctx
             .tessellate(full_output.shapes, full_output.pixels_per_point);
-        for (id, delta) in &full_output.textures_delta.set {
-            gpu.egui_renderer
-                .update_texture(&self.ctx.device, &self.ctx.queue, *id, delta);
+        for (id, deltas) in &texture_sets {
+            for delta in deltas {
+                gpu.egui_renderer
+                    .update_texture(&self.ctx.device, &self.ctx.queue, *id, delta);
+            }
         }
         if let Some(texture) = surface_texture {
             let view = texture.texture.create_view(&wgpu::TextureViewDescriptor {
@@ -801,10 +810,10 @@ impl App {
                 }
             }
             gpu.window.pre_present_notify();
-            texture.present();
+            self.ctx.queue.present(texture);
             self.frames += 1;
         }
-        for id in &full_output.textures_delta.free {
+        for id in &texture_frees {
             gpu.egui_renderer.free_texture(id);
         }
         if self.history.len() == HISTORY_FRAMES {

@@ -8,7 +8,6 @@ use pemlight_core::scene::{EnvSource, Material, RenderSettings};
 use pemlight_core::tonemap::ToneMapper;
 use pemlight_gpu::render::{PassTime, RendererOptions};
 use std::collections::VecDeque;
-use std::path::PathBuf;
 
 /// Shadow-map sizes the panel offers.
 pub const SHADOW_MAP_SIZES: [u32; 5] = [128, 256, 512, 1024, 2048];
@@ -91,8 +90,6 @@ impl Controls {
 pub enum Action {
     /// Load the environment named by the text (a path or `default`).
     OpenEnv(String),
-    /// Open a mesh or scene file.
-    Open(PathBuf),
     /// Frame the scene.
     Frame,
     /// Save a screenshot.
