@@ -176,7 +176,13 @@ fn view(display: &Display, dir: &Path, text: &str, extra: &[&str]) -> Output {
     let script = dir.join("script.txt");
     std::fs::write(&script, text).unwrap();
     let mut args = vec!["view"];
-    args.extend_from_slice(&SCENE);
+    // A `--size` in `extra` replaces the shared one.
+    let sized = extra.contains(&"--size");
+    for pair in SCENE.chunks(2) {
+        if !(sized && pair[0] == "--size") {
+            args.extend_from_slice(pair);
+        }
+    }
     args.extend_from_slice(extra);
     args.extend_from_slice(&["--script", script.to_str().unwrap()]);
     pemlight(&args, Some(display))
@@ -401,7 +407,7 @@ fn the_window_draws_the_frame_and_the_panel() {
         &display,
         dir.path(),
         &format!(
-            "wait 30\ncapture {}\nscreenshot {}\nreport {}\nquit\n",
+            "wait 3\ncapture {}\nscreenshot {}\nreport {}\nquit\n",
             window.display(),
             frame.display(),
             report_path.display()
