@@ -333,15 +333,15 @@ mod tests {
              wait-rebuild\nscreenshot out/shot.png\ncapture w.png\nreport r.json\nquit\n",
         )
         .unwrap();
-        assert_eq!(steps.len(), 24);
+        assert_eq!(steps.len(), 23);
         assert_eq!(steps[1], Step::Orbit(30.0, -10.0));
         assert_eq!(steps[8], Step::Set(Control::Shadows(ShadowMode::Paper)));
         assert_eq!(
-            steps[12],
+            steps[13],
             Step::Set(Control::Kd(1, Vec3::new(0.5, 0.2, 0.1)))
         );
-        assert_eq!(steps[15], Step::Open(PathBuf::from("a b.obj")));
-        assert_eq!(steps[23], Step::Quit);
+        assert_eq!(steps[16], Step::Open(PathBuf::from("a b.obj")));
+        assert_eq!(steps[22], Step::Quit);
     }
 
     #[test]
