@@ -21,9 +21,9 @@ use pemlight_viewer::env_frame::{camera_in_env_frame, mesh_in_env_frame};
 /// rotated cube is the unrotated one with its faces permuted (texel centres land on texel
 /// centres), so the lookups agree exactly; what differs is the median cut of the permuted
 /// cube (the regions' boundaries and lights, hence the soft shadows) and the shadow maps'
-/// texel grids, which move the soft shadows' edges by a fraction of a penumbra; 0.03 is
-/// that allowance, and stays well below the difference the rotation makes (checked below to
-/// exceed 4× this).
+/// texel grids, which move the soft shadows' edges by a fraction of a penumbra. Measured
+/// 0.0037 on lavapipe (the unrotated frame: 0.24); 0.03 leaves room for other devices and
+/// stays well below the difference the rotation makes (checked below to exceed 4× this).
 const MAX_MEAN_FLIP: f64 = 0.03;
 
 const DEGREES: f32 = 90.0;
