@@ -996,18 +996,16 @@ impl ApplicationHandler for App {
         let over_panel = self.egui_ctx.egui_wants_pointer_input() || consumed;
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
-            WindowEvent::Resized(size) => {
-                if size.width > 0 && size.height > 0 {
-                    if let Some(gpu) = &mut self.gpu {
-                        gpu.config.width = size.width;
-                        gpu.config.height = size.height;
-                        gpu.surface.configure(&self.ctx.device, &gpu.config);
-                    }
-                    self.resize_frame(size.width, size.height);
-                    if let Some(gpu) = &mut self.gpu {
-                        gpu.tonemap_group =
-                            gpu.tonemap.bind(&self.ctx, self.live.renderer.color_view());
-                    }
+            WindowEvent::Resized(size) if size.width > 0 && size.height > 0 => {
+                if let Some(gpu) = &mut self.gpu {
+                    gpu.config.width = size.width;
+                    gpu.config.height = size.height;
+                    gpu.surface.configure(&self.ctx.device, &gpu.config);
+                }
+                self.resize_frame(size.width, size.height);
+                if let Some(gpu) = &mut self.gpu {
+                    gpu.tonemap_group =
+                        gpu.tonemap.bind(&self.ctx, self.live.renderer.color_view());
                 }
             }
             WindowEvent::RedrawRequested => self.redraw(event_loop),
