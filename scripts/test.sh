@@ -16,7 +16,15 @@ export PEMLIGHT_DATA="${PEMLIGHT_DATA:-$(pwd)/../shared/data}"
 PEMLIGHT_SKIP_LOG="$(mktemp "${TMPDIR:-/tmp}/pemlight-skips.XXXXXX")"
 export PEMLIGHT_SKIP_LOG
 xvfb_pid=""
-trap 'bash scripts/skip-summary.sh "$PEMLIGHT_SKIP_LOG"; rm -f "$PEMLIGHT_SKIP_LOG"; [ -z "$xvfb_pid" ] || kill "$xvfb_pid" 2>/dev/null || true' EXIT
+run_dir=""
+trap 'bash scripts/skip-summary.sh "$PEMLIGHT_SKIP_LOG"; rm -f "$PEMLIGHT_SKIP_LOG"; [ -z "$xvfb_pid" ] || kill "$xvfb_pid" 2>/dev/null || true; [ -z "$run_dir" ] || rm -rf "$run_dir"' EXIT
+# Mesa's Vulkan device-select layer prints "error: XDG_RUNTIME_DIR is invalid or not set"
+# on every device it opens when there is no valid runtime folder. `pemlight` gives itself a
+# private one (crates/cli/src/main.rs); the test binaries get one here, made 0700 by mktemp.
+if [ -z "${XDG_RUNTIME_DIR:-}" ] || [ ! -d "$XDG_RUNTIME_DIR" ]; then
+  run_dir="$(mktemp -d "${TMPDIR:-/tmp}/pemlight-run.XXXXXX")"
+  export XDG_RUNTIME_DIR="$run_dir"
+fi
 # The viewer's tests open a window (crates/cli/tests/view_xvfb.rs): they are required to find
 # an X server here, and without a display the run starts a virtual one (Xvfb, installed by
 # scripts/install-deps.sh) on the first free display number, stopped when the run ends.
