@@ -391,41 +391,15 @@ impl Renderer {
         }
 
         let (w, h) = (camera.width, camera.height);
-        let texel = shading.color_format.block_copy_size(None).unwrap_or(16);
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let padded_row = (w * texel).div_ceil(align) * align;
-        let readback_bytes = padded_row as u64 * h as u64;
-        check_readback_size(&limits, w, h, readback_bytes)?;
-        let frame_error = |e| frame_alloc_error(e, w, h);
-        let color = create_target(ctx, "frame colour", w, h, shading.color_format, COLOR_USAGE)
-            .map_err(frame_error)?;
-        let color_view = color.create_view(&wgpu::TextureViewDescriptor {
-            label: Some("frame colour view"),
-            ..Default::default()
-        });
-        let depth = create_target(
-            ctx,
-            "frame depth",
-            w,
-            h,
-            shade::CAMERA_DEPTH_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )
-        .map_err(frame_error)?;
-        let depth_view = depth.create_view(&wgpu::TextureViewDescriptor {
-            label: Some("frame depth view"),
-            ..Default::default()
-        });
-        let readback = ctx
-            .checked("frame read-back", readback_bytes, || {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("frame read-back"),
-                    size: readback_bytes,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-            .map_err(frame_error)?;
+        let target::FrameTargets {
+            color,
+            color_view,
+            depth_view,
+            readback,
+            padded_row,
+            readback_bytes,
+            texel,
+        } = target::FrameTargets::new(ctx, &limits, w, h, shading.color_format)?;
         let timestamps = Timestamps::new(ctx)?;
 
         let pixels = w as u64 * h as u64;

@@ -134,18 +134,65 @@ impl Renderer {
         }
         let limits = ctx.device.limits();
         check_image_size(&limits, width, height)?;
-        let texel = self.color_format().block_copy_size(None).unwrap_or(16);
+        let t = FrameTargets::new(ctx, &limits, width, height, self.color_format())?;
+        self.color_view = t.color_view;
+        self.depth_view = t.depth_view;
+        self.color = t.color;
+        self.readback = t.readback;
+        self.padded_row = t.padded_row;
+        self.camera.width = width;
+        self.camera.height = height;
+        let m = self.memory.clone();
+        let pixels = width as u64 * height as u64;
+        self.memory = MemoryReport::new(
+            m.pems,
+            m.shadow_maps,
+            pixels * (t.texel as u64 + 4) + t.readback_bytes,
+            m.geometry,
+            m.environment,
+            m.uniforms,
+        );
+        Ok(())
+    }
+}
+
+/// The frame's colour and depth targets and its read-back buffer at one image size, made
+/// alike by [`Renderer::new`] and [`Renderer::resize`].
+pub(super) struct FrameTargets {
+    pub color: wgpu::Texture,
+    pub color_view: wgpu::TextureView,
+    pub depth_view: wgpu::TextureView,
+    pub readback: wgpu::Buffer,
+    /// Bytes per read-back row (the colour row padded to the copy alignment).
+    pub padded_row: u32,
+    /// Bytes of the read-back buffer.
+    pub readback_bytes: u64,
+    /// Bytes per colour texel.
+    pub texel: u32,
+}
+
+impl FrameTargets {
+    /// Creates the targets of a `width` × `height` frame in `format`, refusing a read-back
+    /// buffer beyond `limits` and naming the size when an allocation fails.
+    pub fn new(
+        ctx: &GpuContext,
+        limits: &wgpu::Limits,
+        width: u32,
+        height: u32,
+        format: wgpu::TextureFormat,
+    ) -> Result<FrameTargets, RenderError> {
+        let texel = format.block_copy_size(None).unwrap_or(16);
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let padded_row = (width * texel).div_ceil(align) * align;
         let readback_bytes = padded_row as u64 * height as u64;
-        check_readback_size(&limits, width, height, readback_bytes)?;
+        check_readback_size(limits, width, height, readback_bytes)?;
         let frame_error = |e| frame_alloc_error(e, width, height);
         let color = create_target(
             ctx,
             "frame colour",
             width,
             height,
-            self.color_format(),
+            format,
             super::COLOR_USAGE,
         )
         .map_err(frame_error)?;
@@ -168,33 +215,25 @@ impl Renderer {
                 })
             })
             .map_err(frame_error)?;
-        self.color_view = color.create_view(&wgpu::TextureViewDescriptor {
+        let color_view = color.create_view(&wgpu::TextureViewDescriptor {
             label: Some("frame colour view"),
             ..Default::default()
         });
-        self.depth_view = depth.create_view(&wgpu::TextureViewDescriptor {
+        let depth_view = depth.create_view(&wgpu::TextureViewDescriptor {
             label: Some("frame depth view"),
             ..Default::default()
         });
-        self.color = color;
-        self.readback = readback;
-        self.padded_row = padded_row;
-        self.camera.width = width;
-        self.camera.height = height;
-        let m = self.memory.clone();
-        let pixels = width as u64 * height as u64;
-        self.memory = MemoryReport::new(
-            m.pems,
-            m.shadow_maps,
-            pixels * (texel as u64 + 4) + readback_bytes,
-            m.geometry,
-            m.environment,
-            m.uniforms,
-        );
-        Ok(())
+        Ok(FrameTargets {
+            color,
+            color_view,
+            depth_view,
+            readback,
+            padded_row,
+            readback_bytes,
+            texel,
+        })
     }
 }
-
 /// Uniforms of the tone-map pass (`ToneMapUniforms` in `tonemap.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
