@@ -5,7 +5,7 @@
 mod common;
 
 use common::check_layout;
-use pemlight_gpu::render::regions::{GpuRegion, GLOSSY_MIRROR, GLOSSY_NONE, GLOSSY_PHONG};
+use pemlight_gpu::render::regions::{GpuCell, GpuRegion, GLOSSY_MIRROR, GLOSSY_NONE, GLOSSY_PHONG};
 use pemlight_gpu::render::shade::{
     FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADE_WGSL, SHADOW_MODE_AO,
     SHADOW_MODE_LIGHTS, SHADOW_MODE_NONE, SHADOW_MODE_PAPER, SHADOW_MODE_REGIONS,
@@ -87,15 +87,16 @@ fn shade_structs_match_their_rust_twins() {
         module,
         "GpuRegion",
         GpuRegion,
-        [red, green, blue, cone, first_quad, quad_count, _pad0, _pad1]
+        [red, green, blue, cone, first_quad, quad_count, first_cell, cell_count]
     );
+    let cell = check_layout!(module, "GpuCell", GpuCell, [red, green, blue, corners]);
     let range = check_layout!(
         module,
         "PassRange",
         PassRange,
         [first_light, light_count, _pad0, _pad1]
     );
-    common::assert_bound_structs_checked(&module, &[frame, light, mesh, range, region]);
+    common::assert_bound_structs_checked(&module, &[frame, light, mesh, range, region, cell]);
 }
 
 /// The mode and glossy-kind codes the Rust side writes are the ones `shade.wgsl` tests for,

@@ -14,13 +14,20 @@
 //! below is decided exactly from its corners: a great-circle polygon lies in the cone of its
 //! vertices, so it is above the horizon when every corner is.
 //!
-//! For a region that straddles the horizon,
-//! `∫_R L (n·ω)⁺ = n·D_R + ∫_{R, n·ω<0} L |n·ω|`, and only the second part, the light of R
-//! below the horizon, is approximated: by the region's mean radiance `L̄_R = P_R/Ω_R` times
-//! the clipped cosine integral of its polygon towards −n ([`polygon::clipped_cosine`]),
-//! exact for a region of constant radiance. Median cut makes bright regions small, so the
-//! straddling band is narrow where the radiance varies most. [`region_diffuse`] is the twin
-//! of the shader's `region_diffuse`.
+//! A region that straddles the horizon is summed over its *cells*: its texel rectangle cut
+//! into at most [`CELLS_PER_SIDE`]² smaller texel rectangles, each with its own vector
+//! irradiance `D_c` and mean radiance `L̄_c = P_c/Ω_c`. A cell wholly above contributes
+//! `n·D_c` (exact), one wholly below nothing, and for a straddling cell
+//! `∫_c L (n·ω)⁺ = n·D_c + ∫_{c, n·ω<0} L |n·ω|`, of which only the second part, the cell's
+//! light below the horizon, is approximated: by `L̄_c` times the clipped cosine integral of
+//! its polygon towards −n ([`polygon::clipped_cosine`]), exact for a cell of constant
+//! radiance (so exact for a region of at most [`CELLS_PER_SIDE`] texels a side). The error
+//! is confined to the cells the horizon crosses. Taking the region's mean radiance for the
+//! whole region instead (one cell) was the largest error of the diffuse term under large
+//! regions of uneven radiance: under a studio's softboxes, N = 64, faces of 128², it was
+//! 5.4 % of the irradiance on average over random normals (p90 +12 %, worst +98 %); with 4×4
+//! cells 0.35 % (worst 10 %), with 8×8 0.08 %, against the per-texel integral.
+//! [`region_terms`] is the twin of the shader's `region_terms`.
 //!
 //! # Glossy: the exact unshadowed lobe, shared out by the PEMs
 //!
@@ -46,6 +53,29 @@ pub struct RegionLight {
     /// The region's spherical quadrilaterals: one per face it covers (one, except for
     /// whole-face regions of N < 6), unit corner directions in order around the rectangle.
     pub quads: Vec<[Vec3; 4]>,
+    /// The region cut into cells ([`CELLS_PER_SIDE`] a side at most, per face), for the
+    /// diffuse term of a region that straddles the horizon (module docs).
+    pub cells: Vec<RegionCell>,
+}
+
+/// Cells a side a region's texel rectangle is cut into for the straddling diffuse term
+/// (module docs): fewer where the rectangle has fewer texels.
+pub const CELLS_PER_SIDE: usize = 4;
+
+/// A texel rectangle inside a region ([`RegionLight::cells`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionCell {
+    /// `D_c = ∫_c L_ch(ω) ω dω` for the channels red, green, blue.
+    pub vector_irradiance: [Vec3; 3],
+    /// `L̄_c = P_c / Ω_c`, the cell's mean radiance (RGB).
+    pub mean_radiance: Rgb,
+    /// Unit corner directions in order around the cell.
+    pub quad: [Vec3; 4],
+}
+
+/// Bounds `[a, b)` of part `k` of `parts` equal parts of `[lo, hi)`, in whole texels.
+fn cut(lo: usize, hi: usize, parts: usize, k: usize) -> (usize, usize) {
+    (lo + (hi - lo) * k / parts, lo + (hi - lo) * (k + 1) / parts)
 }
 
 /// Unit corner directions of texel rectangle `[x0, y0, x1, y1]` of `face` on faces of `size`
@@ -71,20 +101,43 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
         .iter()
         .map(|light| {
             let [x0, y0, x1, y1] = light.rect;
+            let (sx, sy) = (CELLS_PER_SIDE.min(x1 - x0), CELLS_PER_SIDE.min(y1 - y0));
             let mut d = [DVec3::ZERO; 3];
             let mut quads = Vec::with_capacity(light.faces.len());
+            let mut cells = Vec::with_capacity(light.faces.len() * sx * sy);
             for &face in &light.faces {
-                for y in y0..y1 {
-                    for x in x0..x1 {
-                        let phi = polygon::vector_solid_angle(&rect_corners(
-                            face,
-                            [x, y, x + 1, y + 1],
-                            size,
-                        ));
-                        let l = cube.get(face, x, y);
-                        d[0] += phi * l.x as f64;
-                        d[1] += phi * l.y as f64;
-                        d[2] += phi * l.z as f64;
+                for j in 0..sy {
+                    let (cy0, cy1) = cut(y0, y1, sy, j);
+                    for i in 0..sx {
+                        let (cx0, cx1) = cut(x0, x1, sx, i);
+                        let mut dc = [DVec3::ZERO; 3];
+                        let (mut power, mut omega) = ([0.0f64; 3], 0.0f64);
+                        for y in cy0..cy1 {
+                            for x in cx0..cx1 {
+                                let phi = polygon::vector_solid_angle(&rect_corners(
+                                    face,
+                                    [x, y, x + 1, y + 1],
+                                    size,
+                                ));
+                                let w = crate::cube::texel_solid_angle(x, y, size);
+                                let l = cube.get(face, x, y).to_array();
+                                for ch in 0..3 {
+                                    dc[ch] += phi * l[ch] as f64;
+                                    power[ch] += w * l[ch] as f64;
+                                }
+                                omega += w;
+                            }
+                        }
+                        for ch in 0..3 {
+                            d[ch] += dc[ch];
+                        }
+                        let omega = omega.max(f64::MIN_POSITIVE);
+                        cells.push(RegionCell {
+                            vector_irradiance: dc.map(|v| v.as_vec3()),
+                            mean_radiance: Rgb::from_array(power.map(|p| (p / omega) as f32)),
+                            quad: rect_corners(face, [cx0, cy0, cx1, cy1], size)
+                                .map(|c| c.as_vec3()),
+                        });
                     }
                 }
                 quads.push(rect_corners(face, light.rect, size).map(|c| c.as_vec3()));
@@ -94,6 +147,7 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
                 vector_irradiance: d.map(|v| v.as_vec3()),
                 mean_radiance: Rgb::from_array(light.power.map(|p| (p / omega) as f32)),
                 quads,
+                cells,
             }
         })
         .collect()
@@ -166,14 +220,37 @@ pub fn region_terms(region: &RegionLight, n: Vec3) -> RegionTerms {
                 up += polygon::clipped_cosine(q, n);
                 down += polygon::clipped_cosine(q, -n);
             }
+            let diffuse = region
+                .cells
+                .iter()
+                .map(|c| cell_diffuse(c, n))
+                .fold(Rgb::ZERO, |a, b| a + b);
             RegionTerms {
-                diffuse: (d + region.mean_radiance * down).max(Rgb::ZERO) / PI,
+                diffuse: diffuse / PI,
                 above: if up + down > 0.0 {
                     up / (up + down)
                 } else {
                     0.5
                 },
             }
+        }
+    }
+}
+
+/// `∫_c L (n·ω)⁺ dω` of one cell (module docs): exact unless the horizon crosses it, and
+/// then exact for a cell of constant radiance.
+pub fn cell_diffuse(cell: &RegionCell, n: Vec3) -> Rgb {
+    let quad = std::slice::from_ref(&cell.quad);
+    let d = Rgb::new(
+        n.dot(cell.vector_irradiance[0]),
+        n.dot(cell.vector_irradiance[1]),
+        n.dot(cell.vector_irradiance[2]),
+    );
+    match side(quad, n) {
+        Side::Below => Rgb::ZERO,
+        Side::Above => d.max(Rgb::ZERO),
+        Side::Straddles => {
+            (d + cell.mean_radiance * polygon::clipped_cosine(&cell.quad, -n)).max(Rgb::ZERO)
         }
     }
 }

@@ -289,3 +289,52 @@ fn straddling_face_is_half_above() {
     assert_eq!(region_terms(region, Vec3::Y).above, 1.0);
     assert_eq!(region_terms(region, -Vec3::Y).above, 0.0);
 }
+
+/// Relative tolerance of the cell sum against the per-texel integral when radiance is
+/// constant over each cell: both are exact, and differ by f32 rounding of the clipped cosine
+/// integrals (a few ulps of each of 16 cells against 256 texels, summed).
+const CELL_EXACT_REL: f32 = 2e-4;
+
+/// The diffuse term of a straddling region is summed over its cells, so where radiance is
+/// constant over each cell (here 16 cells of 4×4 texels, values 1 … 31) it is the exact
+/// clipped integral, `Σ_t L_t ∫_t (n·ω)⁺ dω / π` summed texel by texel, for normals whose
+/// horizon crosses the face anywhere. The region's mean radiance alone (one cell) misses it
+/// by several per cent for the same normals, so the case tells the two apart.
+#[test]
+fn straddling_diffuse_is_exact_for_radiance_constant_per_cell() {
+    let size = 16;
+    let cube = CubeMap::from_fn(size, |_, x, y| {
+        Rgb::splat(1.0 + 2.0 * ((x / 4) + 4 * (y / 4)) as f32)
+    });
+    let set = one_face_set(&cube, Face::PosZ);
+    let region = &region_lights(&cube, &set)[0];
+    assert_eq!(region.cells.len(), CELLS_PER_SIDE * CELLS_PER_SIDE);
+    let normals = [
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.3, 0.8, 0.2),
+        Vec3::new(-0.7, 0.4, -0.1),
+        Vec3::new(0.2, -0.9, 0.35),
+    ];
+    for n in normals.map(Vec3::normalize) {
+        let mut exact = 0.0f64;
+        for y in 0..size {
+            for x in 0..size {
+                let q = rect_corners(Face::PosZ, [x, y, x + 1, y + 1], size).map(|c| c.as_vec3());
+                exact += cube.get(Face::PosZ, x, y).x as f64 * clipped_cosine(&q, n) as f64;
+            }
+        }
+        let exact = (exact / std::f64::consts::PI) as f32;
+        assert_eq!(side(&region.quads, n), Side::Straddles, "{n}");
+        let got = region_terms(region, n).diffuse.x;
+        assert!(
+            (got - exact).abs() <= CELL_EXACT_REL * exact,
+            "n = {n}: {got} against {exact}"
+        );
+        let d = n.dot(region.vector_irradiance[0]);
+        let one_cell = (d + region.mean_radiance.x * clipped_cosine(&region.quads[0], -n)) / PI;
+        assert!(
+            (one_cell - exact).abs() > 0.02 * exact,
+            "n = {n}: one cell {one_cell} is already within 2 % of {exact}"
+        );
+    }
+}

@@ -353,7 +353,7 @@ impl Renderer {
             (None, Some(v)) => v,
             (None, None) => unreachable!("a dummy exists whenever the shadow maps do not"),
         };
-        let (gpu_regions, corners) = regions::region_data(&lighting.regions);
+        let region_data = regions::region_data(&lighting.regions);
         let shading = Shading::new(
             ctx,
             n,
@@ -366,8 +366,7 @@ impl Renderer {
                 pem_scales: lighting.pems.scales_buffer(),
                 moments,
                 environment: &lighting.cube,
-                regions: &gpu_regions,
-                corners: &corners,
+                regions: &region_data,
             },
         )?;
 

@@ -1,7 +1,8 @@
 //! GPU data of the regions method (`--shadows regions`, the default; the maths is
 //! [`pemlight_core::regions`]): one [`GpuRegion`] per region with its vector irradiance,
-//! the corners of its spherical quadrilaterals, and per material the prefiltered unshadowed
-//! glossy lobe `U_s` as a small cube texture.
+//! the corners of its spherical quadrilaterals and its cells ([`GpuCell`], for the diffuse
+//! term of a region that straddles the horizon), and per material the prefiltered
+//! unshadowed glossy lobe `U_s` as a small cube texture.
 
 use super::error::RenderError;
 use crate::context::GpuContext;
@@ -26,10 +27,35 @@ pub struct GpuRegion {
     pub first_quad: u32,
     /// Number of quadrilaterals (one per face the region covers).
     pub quad_count: u32,
-    /// Padding to 80 bytes.
-    pub _pad0: u32,
-    /// Padding to 80 bytes.
-    pub _pad1: u32,
+    /// Index of the region's first cell in the cell buffer.
+    pub first_cell: u32,
+    /// Number of cells ([`pemlight_core::regions::RegionLight::cells`]).
+    pub cell_count: u32,
+}
+
+/// One cell of a region (`GpuCell` in `shade.wgsl`; [`pemlight_core::regions::RegionCell`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuCell {
+    /// `∫_c L_red(ω) ω dω` (xyz) and the cell's mean red radiance (w).
+    pub red: [f32; 4],
+    /// The same for green.
+    pub green: [f32; 4],
+    /// The same for blue.
+    pub blue: [f32; 4],
+    /// Unit corner directions in order around the cell (xyz; w = 0).
+    pub corners: [[f32; 4]; 4],
+}
+
+/// Everything the shading pass needs of the regions ([`region_data`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RegionData {
+    /// One entry per region, in light order.
+    pub regions: Vec<GpuRegion>,
+    /// The regions' quadrilaterals' corners (`vec4` per corner, w = 0), four per quad.
+    pub corners: Vec<[f32; 4]>,
+    /// The regions' cells, region after region.
+    pub cells: Vec<GpuCell>,
 }
 
 /// The glossy lookup of a material (`MeshUniforms::glossy_kind`).
@@ -39,9 +65,17 @@ pub const GLOSSY_PHONG: u32 = 1;
 /// Perfect mirror: the environment texel along r.
 pub const GLOSSY_MIRROR: u32 = 2;
 
-/// The region buffer and the corner buffer (`vec4` per corner, w = 0) of `regions`.
-pub fn region_data(regions: &[RegionLight]) -> (Vec<GpuRegion>, Vec<[f32; 4]>) {
+/// The region, corner and cell buffers of `regions`.
+pub fn region_data(regions: &[RegionLight]) -> RegionData {
     let mut corners = Vec::new();
+    let mut cells = Vec::new();
+    let rgb = |v: &[glam::Vec3; 3], m: pemlight_core::Rgb| {
+        [
+            [v[0].x, v[0].y, v[0].z, m.x],
+            [v[1].x, v[1].y, v[1].z, m.y],
+            [v[2].x, v[2].y, v[2].z, m.z],
+        ]
+    };
     let gpu = regions
         .iter()
         .map(|r| {
@@ -49,6 +83,16 @@ pub fn region_data(regions: &[RegionLight]) -> (Vec<GpuRegion>, Vec<[f32; 4]>) {
             for q in &r.quads {
                 corners.extend(q.iter().map(|c| [c.x, c.y, c.z, 0.0]));
             }
+            let first_cell = cells.len() as u32;
+            cells.extend(r.cells.iter().map(|c| {
+                let [red, green, blue] = rgb(&c.vector_irradiance, c.mean_radiance);
+                GpuCell {
+                    red,
+                    green,
+                    blue,
+                    corners: c.quad.map(|q| [q.x, q.y, q.z, 0.0]),
+                }
+            }));
             let all: Vec<glam::Vec3> = r.quads.iter().flatten().copied().collect();
             let mut axis = all.iter().fold(glam::Vec3::ZERO, |a, &c| a + c);
             axis = if axis.length_squared() > 1e-12 {
@@ -68,21 +112,24 @@ pub fn region_data(regions: &[RegionLight]) -> (Vec<GpuRegion>, Vec<[f32; 4]>) {
             } else {
                 2.0
             };
-            let v = r.vector_irradiance;
-            let m = r.mean_radiance;
+            let [red, green, blue] = rgb(&r.vector_irradiance, r.mean_radiance);
             GpuRegion {
-                red: [v[0].x, v[0].y, v[0].z, m.x],
-                green: [v[1].x, v[1].y, v[1].z, m.y],
-                blue: [v[2].x, v[2].y, v[2].z, m.z],
+                red,
+                green,
+                blue,
                 cone: [axis.x, axis.y, axis.z, sin_radius],
                 first_quad,
                 quad_count: r.quads.len() as u32,
-                _pad0: 0,
-                _pad1: 0,
+                first_cell,
+                cell_count: r.cells.len() as u32,
             }
         })
         .collect();
-    (gpu, corners)
+    RegionData {
+        regions: gpu,
+        corners,
+        cells,
+    }
 }
 
 /// MIP levels the regions method reads the glossy shares of narrow lobes above the
@@ -216,11 +263,29 @@ mod tests {
         for n in [3, 6, 40] {
             let set = median_cut(&cube, n, SplitMode::Global).unwrap();
             let regions = pemlight_core::regions::region_lights(&cube, &set);
-            let (gpu, corners) = region_data(&regions);
+            let RegionData {
+                regions: gpu,
+                corners,
+                cells,
+            } = region_data(&regions);
             assert_eq!(
                 corners.len(),
                 4 * regions.iter().map(|r| r.quads.len()).sum::<usize>()
             );
+            assert_eq!(
+                cells.len(),
+                regions.iter().map(|r| r.cells.len()).sum::<usize>()
+            );
+            for (g, r) in gpu.iter().zip(&regions) {
+                let first = g.first_cell as usize;
+                for (c, want) in cells[first..first + g.cell_count as usize]
+                    .iter()
+                    .zip(&r.cells)
+                {
+                    assert_eq!(c.corners[2][..3], want.quad[2].to_array());
+                    assert_eq!(c.green[3], want.mean_radiance.y);
+                }
+            }
             for (g, r) in gpu.iter().zip(&regions) {
                 let axis = glam::Vec3::from_slice(&g.cone[..3]);
                 for c in r.quads.iter().flatten() {

@@ -233,10 +233,8 @@ pub(crate) struct ShadeInputs<'a> {
     pub moments: &'a wgpu::TextureView,
     /// The unmasked environment for the background.
     pub environment: &'a CubeMap,
-    /// The regions of the regions method.
-    pub regions: &'a [super::regions::GpuRegion],
-    /// Their quadrilaterals' corners.
-    pub corners: &'a [[f32; 4]],
+    /// The regions of the regions method, their quadrilaterals' corners and their cells.
+    pub regions: &'a super::regions::RegionData,
 }
 
 /// Pipelines, bind groups and uniform buffers of the pre-pass and the shading passes.
@@ -258,6 +256,7 @@ pub(crate) struct Shading {
     range_buffer: wgpu::Buffer,
     regions_buffer: wgpu::Buffer,
     corners_buffer: wgpu::Buffer,
+    cells_buffer: wgpu::Buffer,
     /// A 1×1 cube bound by meshes that have no prefiltered glossy cube.
     pub no_glossy: wgpu::TextureView,
     /// Whether the first shading pass draws the environment behind the scene.
@@ -373,6 +372,7 @@ impl Shading {
                 fragment_storage_entry(7),
                 fragment_storage_entry(8),
                 fragment_storage_entry(9),
+                fragment_storage_entry(10),
             ],
         });
         let mesh_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -442,13 +442,19 @@ impl Shading {
         let regions_buffer = super::geometry::upload_buffer(
             ctx,
             "shading regions",
-            bytemuck::cast_slice(inputs.regions),
+            bytemuck::cast_slice(&inputs.regions.regions),
             wgpu::BufferUsages::STORAGE,
         )?;
         let corners_buffer = super::geometry::upload_buffer(
             ctx,
             "shading region corners",
-            bytemuck::cast_slice(inputs.corners),
+            bytemuck::cast_slice(&inputs.regions.corners),
+            wgpu::BufferUsages::STORAGE,
+        )?;
+        let cells_buffer = super::geometry::upload_buffer(
+            ctx,
+            "shading region cells",
+            bytemuck::cast_slice(&inputs.regions.cells),
             wgpu::BufferUsages::STORAGE,
         )?;
         let no_glossy = super::regions::upload_glossy_cube(
@@ -511,6 +517,10 @@ impl Shading {
                     wgpu::BindGroupEntry {
                         binding: 9,
                         resource: inputs.pem_pages.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 10,
+                        resource: cells_buffer.as_entire_binding(),
                     },
                 ],
             })
@@ -624,6 +634,7 @@ impl Shading {
             range_buffer,
             regions_buffer,
             corners_buffer,
+            cells_buffer,
             no_glossy,
             draw_background,
         })
@@ -666,6 +677,7 @@ impl Shading {
             + self.range_buffer.size()
             + self.regions_buffer.size()
             + self.corners_buffer.size()
+            + self.cells_buffer.size()
     }
 
     /// Number of shading passes per frame.

@@ -165,9 +165,22 @@ struct GpuRegion {
     first_quad: u32,
     // Quadrilaterals (one per face the region covers).
     quad_count: u32,
-    // Padding to 80 bytes.
-    _pad0: u32,
-    _pad1: u32,
+    // First cell in `cells`.
+    first_cell: u32,
+    // Cells (the region's texel rectangle cut into at most 4 × 4).
+    cell_count: u32,
+}
+
+// Twin of the Rust `render::regions::GpuCell`: a texel rectangle inside a region.
+struct GpuCell {
+    // ∫_c L_red ω dω (xyz) and the cell's mean red radiance (w).
+    red: vec4<f32>,
+    // The same for green.
+    green: vec4<f32>,
+    // The same for blue.
+    blue: vec4<f32>,
+    // Unit corner directions in order around the cell (xyz).
+    corners: array<vec4<f32>, 4>,
 }
 
 // Twin of the Rust `render::shade::PassRange`.
@@ -192,6 +205,7 @@ struct PassRange {
 @group(0) @binding(6) var environment: texture_2d_array<f32>;
 @group(0) @binding(7) var<storage, read> regions: array<GpuRegion>;
 @group(0) @binding(8) var<storage, read> corners: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read> cells: array<GpuCell>;
 
 @group(1) @binding(0) var<uniform> mesh: MeshUniforms;
 @group(1) @binding(1) var kd_texture: texture_2d<f32>;
@@ -322,14 +336,14 @@ fn pem(dir: vec3<f32>, i: u32, level: f32) -> vec3<f32> {
     return pem_sample(i, dir, level) / pem_scales[i];
 }
 
-// ∫_{Q ∩ {m·ω>0}} m·ω dω over quadrilateral q of `corners`: the quad clipped to m's
+// ∫_{Q ∩ {m·ω>0}} m·ω dω over the quadrilateral `quad`: the quad clipped to m's
 // hemisphere, then Lambert's formula (twin: pemlight_core::regions::polygon::clipped_cosine).
-fn clipped_cosine(q: u32, m: vec3<f32>) -> f32 {
+fn clipped_cosine(quad: array<vec3<f32>, 4>, m: vec3<f32>) -> f32 {
     var poly: array<vec3<f32>, 5>;
     var count = 0u;
     for (var k = 0u; k < 4u; k++) {
-        let a = corners[4u * q + k].xyz;
-        let b = corners[4u * q + (k + 1u) % 4u].xyz;
+        let a = quad[k];
+        let b = quad[(k + 1u) % 4u];
         let da = dot(m, a);
         let db = dot(m, b);
         if (da >= 0.0 && count < 5u) {
@@ -359,9 +373,9 @@ fn clipped_cosine(q: u32, m: vec3<f32>) -> f32 {
 }
 
 // Region i at normal n: xyz = (1/π) ∫_{R_i} L (n·ω)⁺ dω, n·D_i/π for a region above the
-// horizon (exact), 0 below, and for a straddling region the part below the horizon added
-// back at the region's mean radiance; w = the region's fraction above the horizon (1, 0, or
-// the cosine-weighted fraction of a straddling region). Twin:
+// horizon (exact), 0 below, and for a straddling region the sum over its cells
+// (cell_diffuse); w = the region's fraction above the horizon (1, 0, or the cosine-weighted
+// fraction of a straddling region). Twin:
 // pemlight_core::regions::region_terms.
 fn region_terms(i: u32, n: vec3<f32>) -> vec4<f32> {
     let reg = regions[i];
@@ -396,15 +410,48 @@ fn region_terms(i: u32, n: vec3<f32>) -> vec4<f32> {
     var up = 0.0;
     var down = 0.0;
     for (var q = first; q < last; q++) {
-        up += clipped_cosine(q, n);
-        down += clipped_cosine(q, -n);
+        let quad = array<vec3<f32>, 4>(corners[4u * q].xyz, corners[4u * q + 1u].xyz,
+                                       corners[4u * q + 2u].xyz, corners[4u * q + 3u].xyz);
+        up += clipped_cosine(quad, n);
+        down += clipped_cosine(quad, -n);
     }
-    let mean = vec3<f32>(reg.red.w, reg.green.w, reg.blue.w);
     var fraction = 0.5;
     if (up + down > 0.0) {
         fraction = up / (up + down);
     }
-    return vec4<f32>(max(d + mean * down, vec3<f32>(0.0)) / PI, fraction);
+    var sum = vec3<f32>(0.0);
+    for (var k = reg.first_cell; k < reg.first_cell + reg.cell_count; k++) {
+        sum += cell_diffuse(k, n);
+    }
+    return vec4<f32>(sum / PI, fraction);
+}
+
+// ∫_c L (n·ω)⁺ dω of cell k: n·D_c above the horizon, 0 below, and for a cell the horizon
+// crosses its part below the horizon added back at the cell's mean radiance. Twin:
+// pemlight_core::regions::cell_diffuse.
+fn cell_diffuse(k: u32, n: vec3<f32>) -> vec3<f32> {
+    let cell = cells[k];
+    let quad = array<vec3<f32>, 4>(cell.corners[0].xyz, cell.corners[1].xyz,
+                                   cell.corners[2].xyz, cell.corners[3].xyz);
+    var above = false;
+    var below = false;
+    for (var j = 0u; j < 4u; j++) {
+        let e = dot(n, quad[j]);
+        if (e > 0.0) {
+            above = true;
+        } else if (e < 0.0) {
+            below = true;
+        }
+    }
+    if (!above) {
+        return vec3<f32>(0.0);
+    }
+    let d = vec3<f32>(dot(n, cell.red.xyz), dot(n, cell.green.xyz), dot(n, cell.blue.xyz));
+    if (!below) {
+        return max(d, vec3<f32>(0.0));
+    }
+    let mean = vec3<f32>(cell.red.w, cell.green.w, cell.blue.w);
+    return max(d + mean * clipped_cosine(quad, -n), vec3<f32>(0.0));
 }
 
 // H_s(μ) by linear interpolation in √μ (twin: pemlight_core::model::HorizonTable::lookup).
