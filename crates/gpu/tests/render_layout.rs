@@ -5,7 +5,9 @@
 mod common;
 
 use common::check_layout;
-use pemlight_gpu::render::regions::{GpuCell, GpuRegion, GLOSSY_MIRROR, GLOSSY_NONE, GLOSSY_PHONG};
+use pemlight_gpu::render::regions::{
+    GpuCell, GpuRegion, GLOSSY_MIRROR, GLOSSY_MOMENT, GLOSSY_NONE, GLOSSY_PHONG,
+};
 use pemlight_gpu::render::shade::{
     FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADE_WGSL, SHADOW_MODE_AO,
     SHADOW_MODE_LIGHTS, SHADOW_MODE_NONE, SHADOW_MODE_PAPER, SHADOW_MODE_REGIONS,
@@ -113,6 +115,7 @@ fn shade_codes_match_the_rust_side() {
         ("GLOSSY_NONE", GLOSSY_NONE),
         ("GLOSSY_PHONG", GLOSSY_PHONG),
         ("GLOSSY_MIRROR", GLOSSY_MIRROR),
+        ("GLOSSY_MOMENT", GLOSSY_MOMENT),
         (
             "HORIZON_TABLE_LEN",
             pemlight_core::model::HORIZON_TABLE_LEN as u32,

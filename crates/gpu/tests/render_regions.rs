@@ -36,7 +36,8 @@ fn unshadowed(mode: ShadowMode) -> RendererOptions {
 /// the diffuse term is exact up to f32 polygon clipping (≈10⁻⁵); the glossy term is the
 /// prefiltered constant (exactly 1 up to the half-float store, 2⁻¹¹) times the horizon table
 /// (interpolation error below 10⁻³ for s ≤ 100, below 10⁻² at s = 1000, see
-/// `pemlight_core::model`'s tests) times a share ratio of exactly 1.
+/// `pemlight_core::model`'s tests) times a share ratio of exactly 1; at g = 0 the glossy
+/// term comes from the regions' moments, exact up to f32 polygon clipping like the diffuse.
 const FURNACE_TOL: f32 = 1e-2;
 
 /// Under L ≡ 1 with nothing in the way, every pixel of a sphere is

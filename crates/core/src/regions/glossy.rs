@@ -28,6 +28,21 @@
 //! is the exact unshadowed lobe up to that horizon approximation. It never exceeds the
 //! visible part of the unclipped lobe, `U_s · Σ_i VIS_i w_i / Σ_i w_i`. The mirror (g = 1)
 //! uses the environment itself for U (the texel along r, as the reference has it).
+//!
+//! # Wide lobes: the regions' moments
+//!
+//! A lobe much wider than the regions is better served by the regions' own moments than by
+//! shares read from the pyramid's coarsest levels. The Phong lobe is
+//! `K_s(r, ω) = (s+1)/(2π) (r·ω)^s`; for s = 1 (g = 0) it is the clamped cosine about r
+//! over π, linear in ω where it is not zero, so each region's part is exactly
+//! `C_i = (1/π) ∫_{R_i ∩ H_n ∩ H_r} L (r·ω) dω`: `r·D_i/π` for a region above both horizons,
+//! summed over the cells ([`super::CELLS_PER_SIDE`]) otherwise, the same computation as the
+//! diffuse term about r instead of n, clipped by n's horizon as well
+//! ([`super::polygon::clipped_cosine_within`]). For `s ≤` [`MOMENT_MAX_EXPONENT`] the lobe is
+//! `(r·ω)·(r·ω)^(s−1)` with the second factor nearly constant over a region, taken at the
+//! region's light direction ĉ_i: `G_i = (s+1)/2 · (r·ĉ_i)^(s−1) · C_i` ([`moment_glossy`]),
+//! exact at s = 1 for any radiance, and the glossy term is `Σ_i VIS_i G_i`, with each
+//! region's visibility applied to its own part of the lobe, as the diffuse term does.
 
 use crate::cube::{face_solid_angles, Face, Rgb};
 use crate::model::Lobe;
@@ -269,4 +284,57 @@ pub fn shared_glossy(lobe: Rgb, horizon: f32, shares: impl IntoIterator<Item = S
         sums.add(&s);
     }
     sums.glossy(lobe, horizon)
+}
+
+/// Phong exponents up to which the glossy term is taken from the regions' moments
+/// ([`moment_glossy`], module docs) instead of the prefiltered lobe shared out by the PEMs:
+/// exact at s = 1 (g = 0); g = 0.5 (s = 2) is already served better by the shares.
+pub const MOMENT_MAX_EXPONENT: f64 = 1.5;
+
+/// `(1/π) ∫_{c ∩ H_n ∩ H_r} L (r·ω) dω` of one cell: exact where neither horizon crosses
+/// it, exact for a cell of constant radiance otherwise.
+pub fn cell_cosine_lobe(cell: &super::RegionCell, n: Vec3, r: Vec3) -> Rgb {
+    use super::{side, Side};
+    let quad = std::slice::from_ref(&cell.quad);
+    let (sn, sr) = (side(quad, n), side(quad, r));
+    if sn == Side::Below || sr == Side::Below {
+        return Rgb::ZERO;
+    }
+    let v = &cell.vector_irradiance;
+    let d = Rgb::new(r.dot(v[0]), r.dot(v[1]), r.dot(v[2]));
+    let e = match (sn, sr) {
+        (Side::Above, Side::Above) => d,
+        (Side::Above, _) => d + cell.mean_radiance * super::polygon::clipped_cosine(&cell.quad, -r),
+        _ => cell.mean_radiance * super::polygon::clipped_cosine_within(&cell.quad, n, r),
+    };
+    e.max(Rgb::ZERO) / std::f32::consts::PI
+}
+
+/// `C_i = (1/π) ∫_{R_i ∩ H_n ∩ H_r} L (r·ω) dω` (module docs): `r·D_i/π` for a region above
+/// both horizons, 0 for one below either, else the sum over its cells.
+pub fn region_cosine_lobe(region: &super::RegionLight, n: Vec3, r: Vec3) -> Rgb {
+    use super::{side, Side};
+    let (sn, sr) = (side(&region.quads, n), side(&region.quads, r));
+    if sn == Side::Below || sr == Side::Below {
+        return Rgb::ZERO;
+    }
+    if sn == Side::Above && sr == Side::Above {
+        let v = &region.vector_irradiance;
+        let d = Rgb::new(r.dot(v[0]), r.dot(v[1]), r.dot(v[2]));
+        return d.max(Rgb::ZERO) / std::f32::consts::PI;
+    }
+    region
+        .cells
+        .iter()
+        .map(|c| cell_cosine_lobe(c, n, r))
+        .fold(Rgb::ZERO, |a, b| a + b)
+}
+
+/// `G_i = (s+1)/2 · (r·ĉ_i)^(s−1) · C_i`, region i's part of the Phong lobe of exponent `s`
+/// about `r` above n's horizon, from its moments (module docs); exact at s = 1. The twin of
+/// the shader's `moment_glossy`.
+pub fn moment_glossy(region: &super::RegionLight, n: Vec3, r: Vec3, s: f32) -> Rgb {
+    let c = region_cosine_lobe(region, n, r);
+    let rc = r.dot(region.direction).max(1e-8);
+    c * (0.5 * (s + 1.0) * ((s - 1.0) * rc.log2()).exp2())
 }

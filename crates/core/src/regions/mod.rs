@@ -56,6 +56,8 @@ pub struct RegionLight {
     /// The region cut into cells ([`CELLS_PER_SIDE`] a side at most, per face), for the
     /// diffuse term of a region that straddles the horizon (module docs).
     pub cells: Vec<RegionCell>,
+    /// The direction of the region's light ([`crate::median_cut::Light::direction`]).
+    pub direction: Vec3,
 }
 
 /// Cells a side a region's texel rectangle is cut into for the straddling diffuse term
@@ -148,6 +150,7 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
                 mean_radiance: Rgb::from_array(light.power.map(|p| (p / omega) as f32)),
                 quads,
                 cells,
+                direction: light.direction,
             }
         })
         .collect()

@@ -44,20 +44,29 @@ pub fn vector_solid_angle(poly: &[DVec3]) -> DVec3 {
 /// The largest vertex count of a quadrilateral clipped by one plane.
 pub const MAX_CLIPPED: usize = 5;
 
+/// The largest vertex count of a quadrilateral clipped by two planes.
+pub const MAX_CLIPPED_TWICE: usize = 6;
+
 /// `poly` (at most four vertices) clipped to `m·ω ≥ 0`; returns the vertex count written to
 /// `out` (0 when nothing is left).
 pub fn clip_to_hemisphere(poly: &[Vec3], m: Vec3, out: &mut [Vec3; MAX_CLIPPED]) -> usize {
+    clip_polygon(poly, m, out)
+}
+
+/// The convex spherical polygon `poly` clipped to `m·ω ≥ 0`, written to `out` (at most
+/// `out.len()` vertices); returns the vertex count (0 when nothing is left).
+pub fn clip_polygon(poly: &[Vec3], m: Vec3, out: &mut [Vec3]) -> usize {
     let mut count = 0;
     let n = poly.len();
     for k in 0..n {
         let a = poly[k];
         let b = poly[(k + 1) % n];
         let (da, db) = (m.dot(a), m.dot(b));
-        if da >= 0.0 && count < MAX_CLIPPED {
+        if da >= 0.0 && count < out.len() {
             out[count] = a;
             count += 1;
         }
-        if (da >= 0.0) != (db >= 0.0) && count < MAX_CLIPPED {
+        if (da >= 0.0) != (db >= 0.0) && count < out.len() {
             let t = da / (da - db);
             out[count] = (a + t * (b - a)).normalize();
             count += 1;
@@ -66,19 +75,16 @@ pub fn clip_to_hemisphere(poly: &[Vec3], m: Vec3, out: &mut [Vec3; MAX_CLIPPED])
     count
 }
 
-/// `∫_{P ∩ {m·ω > 0}} m·ω dω` for a spherical quadrilateral `quad` (unit vertices in order
-/// around it) and a unit vector m: the cosine-weighted solid angle of the part of the quad
-/// above m's horizon (Lambert's formula on the clipped polygon).
-pub fn clipped_cosine(quad: &[Vec3; 4], m: Vec3) -> f32 {
-    let mut clipped = [Vec3::ZERO; MAX_CLIPPED];
-    let count = clip_to_hemisphere(quad, m, &mut clipped);
-    if count < 3 {
+/// Lambert's formula: `∫_P m·ω dω` over the spherical polygon `poly` lying in m's
+/// hemisphere (unit vertices in order around it; either winding).
+fn lambert(poly: &[Vec3], m: Vec3) -> f32 {
+    if poly.len() < 3 {
         return 0.0;
     }
     let mut sum = 0.0f32;
-    for k in 0..count {
-        let a = clipped[k];
-        let b = clipped[(k + 1) % count];
+    for k in 0..poly.len() {
+        let a = poly[k];
+        let b = poly[(k + 1) % poly.len()];
         let c = a.cross(b);
         let len = c.length();
         if len > 1e-9 {
@@ -86,6 +92,28 @@ pub fn clipped_cosine(quad: &[Vec3; 4], m: Vec3) -> f32 {
         }
     }
     0.5 * sum.abs()
+}
+
+/// `∫_{P ∩ {n·ω > 0} ∩ {m·ω > 0}} m·ω dω` for a spherical quadrilateral `quad`: the
+/// cosine-weighted solid angle about m of the part of the quad above both horizons.
+pub fn clipped_cosine_within(quad: &[Vec3; 4], n: Vec3, m: Vec3) -> f32 {
+    let mut once = [Vec3::ZERO; MAX_CLIPPED];
+    let k = clip_polygon(quad, n, &mut once);
+    if k < 3 {
+        return 0.0;
+    }
+    let mut twice = [Vec3::ZERO; MAX_CLIPPED_TWICE];
+    let k = clip_polygon(&once[..k], m, &mut twice);
+    lambert(&twice[..k], m)
+}
+
+/// `∫_{P ∩ {m·ω > 0}} m·ω dω` for a spherical quadrilateral `quad` (unit vertices in order
+/// around it) and a unit vector m: the cosine-weighted solid angle of the part of the quad
+/// above m's horizon (Lambert's formula on the clipped polygon).
+pub fn clipped_cosine(quad: &[Vec3; 4], m: Vec3) -> f32 {
+    let mut clipped = [Vec3::ZERO; MAX_CLIPPED];
+    let count = clip_to_hemisphere(quad, m, &mut clipped);
+    lambert(&clipped[..count], m)
 }
 
 #[cfg(test)]

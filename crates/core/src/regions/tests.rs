@@ -338,3 +338,71 @@ fn straddling_diffuse_is_exact_for_radiance_constant_per_cell() {
         );
     }
 }
+
+/// The g = 0 lobe from the regions' moments under a constant environment of radiance 1 is
+/// the lobe's fraction above the horizon, derived on paper for two cases: r = n keeps the
+/// whole clamped-cosine lobe (1), and r in n's horizon plane keeps the half of it on n's side
+/// (0.5, by the symmetry of the lobe about the plane). Every region of a 24-region cut
+/// takes part, straddling ones through their cells. Tolerance: rounding of 24 regions' sums.
+#[test]
+fn moment_glossy_furnace_at_g0() {
+    use super::glossy::moment_glossy;
+    let cube = CubeMap::filled(16, Rgb::ONE);
+    let set = median_cut(&cube, 24, SplitMode::Global).unwrap();
+    let regions = region_lights(&cube, &set);
+    let total =
+        |n: Vec3, r: Vec3| -> f32 { regions.iter().map(|g| moment_glossy(g, n, r, 1.0).x).sum() };
+    for n in [
+        Vec3::Y,
+        Vec3::new(0.3, 0.9, -0.2).normalize(),
+        Vec3::new(-0.6, -0.1, 0.7).normalize(),
+    ] {
+        let t = n.any_orthonormal_vector();
+        assert!(
+            (total(n, n) - 1.0).abs() < 1e-4,
+            "r = n = {n}: {}",
+            total(n, n)
+        );
+        assert!(
+            (total(n, t) - 0.5).abs() < 1e-4,
+            "n = {n}, r = {t}: {}",
+            total(n, t)
+        );
+    }
+}
+
+/// With radiance constant over each cell the moment lobe at g = 0 is the exact integral
+/// `Σ_t L_t ∫_{t ∩ H_n ∩ H_r} (r·ω) dω / π`, summed texel by texel, for pairs (n, r) whose
+/// horizons both cross the region. Tolerance as [`CELL_EXACT_REL`].
+#[test]
+fn moment_glossy_is_exact_for_radiance_constant_per_cell() {
+    use super::glossy::moment_glossy;
+    use super::polygon::clipped_cosine_within;
+    let size = 16;
+    let cube = CubeMap::from_fn(size, |_, x, y| {
+        Rgb::splat(1.0 + 2.0 * ((x / 4) + 4 * (y / 4)) as f32)
+    });
+    let set = one_face_set(&cube, Face::PosZ);
+    let region = &region_lights(&cube, &set)[0];
+    let pairs = [
+        (Vec3::new(1.0, 0.0, 0.2), Vec3::new(0.2, 0.9, 0.1)),
+        (Vec3::new(0.3, 0.8, 0.2), Vec3::new(-0.5, -0.2, 0.3)),
+        (Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.7, 0.0, 0.1)),
+    ];
+    for (n, r) in pairs.map(|(a, b)| (a.normalize(), b.normalize())) {
+        let mut exact = 0.0f64;
+        for y in 0..size {
+            for x in 0..size {
+                let q = rect_corners(Face::PosZ, [x, y, x + 1, y + 1], size).map(|c| c.as_vec3());
+                exact +=
+                    cube.get(Face::PosZ, x, y).x as f64 * clipped_cosine_within(&q, n, r) as f64;
+            }
+        }
+        let exact = (exact / std::f64::consts::PI) as f32;
+        let got = moment_glossy(region, n, r, 1.0).x;
+        assert!(
+            (got - exact).abs() <= CELL_EXACT_REL * exact,
+            "n = {n}, r = {r}: {got} against {exact}"
+        );
+    }
+}

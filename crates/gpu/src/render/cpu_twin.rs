@@ -116,7 +116,8 @@ pub fn shade_unshadowed(
 
 /// The unshadowed regions method of `fs_shade` (`--shadows regions --no-visibility`):
 /// `kd · Σ_i D_i(n) + ks · H_s(n·r) U_s(r) · Σ_i w_i / Σ_i w_i` (module docs of
-/// [`pemlight_core::regions`]), with `prefiltered` the material's `U_s` (unused for the
+/// [`pemlight_core::regions`]), or for a lobe wide enough `ks · Σ_i G_i` from the regions'
+/// moments ([`pemlight_core::regions::glossy::moment_glossy`]), with `prefiltered` the material's `U_s` (unused for the
 /// mirror, which reads `env` along r), `horizon` its table of `H_s` and `pems` the unscaled
 /// pyramids for the shares.
 #[allow(clippy::too_many_arguments)]
@@ -141,8 +142,18 @@ pub fn shade_regions_unshadowed(
         .collect();
     let diffuse: Rgb = terms.iter().map(|t| t.diffuse).sum();
     let mut glossy = Rgb::ZERO;
-    if material.ks.max_element() > 0.0 {
-        let lobe = Lobe::from_gloss(material.gloss);
+    let lobe = Lobe::from_gloss(material.gloss);
+    if material.ks.max_element() > 0.0
+        && super::regions::glossy_kind(lobe, true) == super::regions::GLOSSY_MOMENT
+    {
+        let s = material
+            .phong_exponent()
+            .min(super::shade::MAX_PHONG_EXPONENT);
+        glossy = regions
+            .iter()
+            .map(|reg| pemlight_core::regions::glossy::moment_glossy(reg, n, r, s))
+            .sum();
+    } else if material.ks.max_element() > 0.0 {
         let (u, horizon) = match lobe {
             Lobe::Mirror => (env.sample_nearest(r), 1.0),
             Lobe::Phong { .. } => (

@@ -64,6 +64,9 @@ pub const GLOSSY_NONE: u32 = 0;
 pub const GLOSSY_PHONG: u32 = 1;
 /// Perfect mirror: the environment texel along r.
 pub const GLOSSY_MIRROR: u32 = 2;
+/// A Phong lobe wide enough for the regions' moments
+/// ([`pemlight_core::regions::glossy::moment_glossy`]): no prefiltered cube.
+pub const GLOSSY_MOMENT: u32 = 3;
 
 /// The region, corner and cell buffers of `regions`.
 pub fn region_data(regions: &[RegionLight]) -> RegionData {
@@ -219,6 +222,11 @@ pub fn glossy_kind(lobe: Lobe, has_glossy: bool) -> u32 {
     match (has_glossy, lobe) {
         (false, _) => GLOSSY_NONE,
         (true, Lobe::Mirror) => GLOSSY_MIRROR,
+        (true, Lobe::Phong { exponent })
+            if exponent <= pemlight_core::regions::glossy::MOMENT_MAX_EXPONENT =>
+        {
+            GLOSSY_MOMENT
+        }
         (true, Lobe::Phong { .. }) => GLOSSY_PHONG,
     }
 }

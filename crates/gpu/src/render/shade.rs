@@ -142,8 +142,9 @@ pub struct MeshUniforms {
     /// 1 when the mesh has a kd texture and texture coordinates.
     pub has_texture: u32,
     /// The regions method's glossy lookup: [`super::regions::GLOSSY_NONE`],
-    /// [`super::regions::GLOSSY_PHONG`] (the mesh's prefiltered cube) or
-    /// [`super::regions::GLOSSY_MIRROR`] (the environment along r).
+    /// [`super::regions::GLOSSY_PHONG`] (the mesh's prefiltered cube),
+    /// [`super::regions::GLOSSY_MIRROR`] (the environment along r) or
+    /// [`super::regions::GLOSSY_MOMENT`] (the regions' moments, for the widest lobes).
     pub glossy_kind: u32,
     /// The factor the mesh's prefiltered glossy cube is stored multiplied by.
     pub glossy_scale: f32,

@@ -19,7 +19,10 @@
 // H_s the lobe's fraction above the horizon (the mesh's table) and w_i = PEM_i(r, λ(g)) each
 // region's share of the lobe; each share is clipped by the region's part above the horizon,
 // a_i, and renormalised by what the clipped shares would be under constant radiance
-// (`shared_glossy`, pemlight_core::regions::glossy).
+// (`shared_glossy`, pemlight_core::regions::glossy). A region's straddling diffuse term is
+// summed over its cells (`cell_diffuse`). The widest lobes (s ≤ 1.5, GLOSSY_MOMENT) take the
+// glossy term from the regions' moments instead, ks · Σ_i VIS_i G_i (`moment_glossy`, exact
+// at s = 1). A region whose light is below the horizon counts as blocked (VIS_i = 0).
 //
 // The paper's pipeline and the baselines on the same code path (frame.shadow_mode):
 //   0 paper:  as above;
@@ -50,6 +53,7 @@ const MODE_REGIONS: u32 = 4u;
 const GLOSSY_NONE: u32 = 0u;
 const GLOSSY_PHONG: u32 = 1u;
 const GLOSSY_MIRROR: u32 = 2u;
+const GLOSSY_MOMENT: u32 = 3u;
 // Entries of mesh.horizon (pemlight_core::model::HORIZON_TABLE_LEN).
 const HORIZON_TABLE_LEN: u32 = 64u;
 
@@ -454,6 +458,150 @@ fn cell_diffuse(k: u32, n: vec3<f32>) -> vec3<f32> {
     return max(d + mean * clipped_cosine(quad, -n), vec3<f32>(0.0));
 }
 
+// Which side of m's horizon quad lies on: 0 wholly below, 1 straddling, 2 wholly above.
+fn quad_side(quad: array<vec3<f32>, 4>, m: vec3<f32>) -> u32 {
+    var above = false;
+    var below = false;
+    for (var j = 0u; j < 4u; j++) {
+        let e = dot(m, quad[j]);
+        if (e > 0.0) {
+            above = true;
+        } else if (e < 0.0) {
+            below = true;
+        }
+    }
+    if (!above) {
+        return 0u;
+    }
+    return select(2u, 1u, below);
+}
+
+// The same for region i (every quad; the cone decides first where it can).
+fn region_side(i: u32, m: vec3<f32>) -> u32 {
+    let reg = regions[i];
+    let c = dot(m, reg.cone.xyz);
+    if (c >= reg.cone.w) {
+        return 2u;
+    }
+    if (c <= -reg.cone.w) {
+        return 0u;
+    }
+    var above = false;
+    var below = false;
+    for (var q = reg.first_quad; q < reg.first_quad + reg.quad_count; q++) {
+        for (var k = 0u; k < 4u; k++) {
+            let e = dot(m, corners[4u * q + k].xyz);
+            if (e > 0.0) {
+                above = true;
+            } else if (e < 0.0) {
+                below = true;
+            }
+        }
+    }
+    if (!above) {
+        return 0u;
+    }
+    return select(2u, 1u, below);
+}
+
+// ∫_{Q ∩ {n·ω>0} ∩ {m·ω>0}} m·ω dω (twin: polygon::clipped_cosine_within).
+fn clipped_cosine_within(quad: array<vec3<f32>, 4>, n: vec3<f32>, m: vec3<f32>) -> f32 {
+    var once: array<vec3<f32>, 5>;
+    var k1 = 0u;
+    for (var k = 0u; k < 4u; k++) {
+        let a = quad[k];
+        let b = quad[(k + 1u) % 4u];
+        let da = dot(n, a);
+        let db = dot(n, b);
+        if (da >= 0.0 && k1 < 5u) {
+            once[k1] = a;
+            k1++;
+        }
+        if ((da >= 0.0) != (db >= 0.0) && k1 < 5u) {
+            once[k1] = normalize(a + da / (da - db) * (b - a));
+            k1++;
+        }
+    }
+    if (k1 < 3u) {
+        return 0.0;
+    }
+    var twice: array<vec3<f32>, 6>;
+    var k2 = 0u;
+    for (var k = 0u; k < k1; k++) {
+        let a = once[k];
+        let b = once[(k + 1u) % k1];
+        let da = dot(m, a);
+        let db = dot(m, b);
+        if (da >= 0.0 && k2 < 6u) {
+            twice[k2] = a;
+            k2++;
+        }
+        if ((da >= 0.0) != (db >= 0.0) && k2 < 6u) {
+            twice[k2] = normalize(a + da / (da - db) * (b - a));
+            k2++;
+        }
+    }
+    if (k2 < 3u) {
+        return 0.0;
+    }
+    var sum = 0.0;
+    for (var k = 0u; k < k2; k++) {
+        let a = twice[k];
+        let b = twice[(k + 1u) % k2];
+        let c = cross(a, b);
+        let len = length(c);
+        if (len > 1e-9) {
+            sum += atan2(len, dot(a, b)) * dot(m, c) / len;
+        }
+    }
+    return 0.5 * abs(sum);
+}
+
+// (1/π) ∫_{c ∩ H_n ∩ H_r} L (r·ω) dω of cell k (twin: glossy::cell_cosine_lobe).
+fn cell_cosine_lobe(k: u32, n: vec3<f32>, r: vec3<f32>) -> vec3<f32> {
+    let cell = cells[k];
+    let quad = array<vec3<f32>, 4>(cell.corners[0].xyz, cell.corners[1].xyz,
+                                   cell.corners[2].xyz, cell.corners[3].xyz);
+    let sn = quad_side(quad, n);
+    let sr = quad_side(quad, r);
+    if (sn == 0u || sr == 0u) {
+        return vec3<f32>(0.0);
+    }
+    let d = vec3<f32>(dot(r, cell.red.xyz), dot(r, cell.green.xyz), dot(r, cell.blue.xyz));
+    let mean = vec3<f32>(cell.red.w, cell.green.w, cell.blue.w);
+    var e = d;
+    if (sn == 2u && sr == 1u) {
+        e = d + mean * clipped_cosine(quad, -r);
+    } else if (sn == 1u) {
+        e = mean * clipped_cosine_within(quad, n, r);
+    }
+    return max(e, vec3<f32>(0.0)) / PI;
+}
+
+// G_i = (s+1)/2 · (r·ĉ_i)^(s−1) · C_i, region i's part of a wide Phong lobe about r above
+// n's horizon, from its moments; C_i = (1/π) ∫_{R_i ∩ H_n ∩ H_r} L (r·ω) dω, exact at s = 1
+// (twin: pemlight_core::regions::glossy::moment_glossy).
+fn moment_glossy(i: u32, n: vec3<f32>, r: vec3<f32>) -> vec3<f32> {
+    let sn = region_side(i, n);
+    let sr = region_side(i, r);
+    if (sn == 0u || sr == 0u) {
+        return vec3<f32>(0.0);
+    }
+    let reg = regions[i];
+    var c = vec3<f32>(0.0);
+    if (sn == 2u && sr == 2u) {
+        let d = vec3<f32>(dot(r, reg.red.xyz), dot(r, reg.green.xyz), dot(r, reg.blue.xyz));
+        c = max(d, vec3<f32>(0.0)) / PI;
+    } else {
+        for (var k = reg.first_cell; k < reg.first_cell + reg.cell_count; k++) {
+            c += cell_cosine_lobe(k, n, r);
+        }
+    }
+    let s = mesh.phong_exponent;
+    let rc = max(dot(r, lights[i].direction), 1e-8);
+    return c * (0.5 * (s + 1.0) * exp2((s - 1.0) * log2(rc)));
+}
+
 // H_s(μ) by linear interpolation in √μ (twin: pemlight_core::model::HorizonTable::lookup).
 fn horizon_fraction(mu: f32) -> f32 {
     let x = sqrt(clamp(mu, 0.0, 1.0)) * f32(HORIZON_TABLE_LEN - 1u);
@@ -515,7 +663,8 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
     let last = min(first + range.light_count, frame.n_lights);
     let shadowed = frame.visibility == 1u
         && (mode == MODE_PAPER || mode == MODE_LIGHTS || mode == MODE_REGIONS);
-    let shares = mode == MODE_REGIONS && mesh.glossy_kind != GLOSSY_NONE;
+    let shares = mode == MODE_REGIONS && mesh.glossy_kind != GLOSSY_NONE
+        && mesh.glossy_kind != GLOSSY_MOMENT;
 
     var diffuse = vec3<f32>(0.0);
     var glossy = vec3<f32>(0.0);
@@ -538,8 +687,16 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
             glossy += phi * (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
         } else if (mode == MODE_REGIONS) {
             let t = region_terms(i, n);
+            // A shadow test along a light below the horizon meets the receiver's own
+            // surface: the region is taken as blocked by it, as a closed mesh's map says
+            // anyway, whether the receiver is closed, open or a single-sided ground.
+            if (shadowed && dot(n, lights[i].direction) < 0.0) {
+                vis = 0.0;
+            }
             diffuse += vis * t.xyz;
-            if (shares) {
+            if (mesh.glossy_kind == GLOSSY_MOMENT) {
+                glossy += vis * moment_glossy(i, n, r);
+            } else if (shares) {
                 let w = pem(r, i, mesh.glossy_level);
                 let reg = regions[i];
                 let unit = unit_share(w, vec3<f32>(reg.red.w, reg.green.w, reg.blue.w));
