@@ -43,8 +43,8 @@
 //!   (960 × 540).
 //! - `[render]`: `lights` ≥ 1 (64), `split` (`"global"` | `"paper"`), `filter`
 //!   (`"sqrtcos"`, or `none`, `gauss`, `gauss:SIGMA`, `box`, `cos`, `fitted`), `mode`
-//!   (`"single"` | `"paper-multipass"`), `pems_per_pass` (12), `background` (true),
-//!   `exposure` (0 stops), `tonemap` (`"pbr-neutral"` | `"aces"` | `"clamp"`).
+//!   (`"single"` | `"paper-multipass"`), `pems_per_pass` (12), `background` (true), `msaa`
+//!   (1, 2, 4 or 8 samples per pixel of the real-time renderer; 4), `exposure` (0 stops), `tonemap` (`"pbr-neutral"` | `"aces"` | `"clamp"`).
 //! - `[shadows]`: `mode` (`"pem"` | `"none"` | `"ao"` | `"lights"`), `map_size`
 //!   (16..=16384, 512), `format` (`"rg32f"` | `"rg16f"`), `blur` (true), `blur_scale` (> 0,
 //!   1), `bleed_reduction` ([0, 1), 0.2). See [`super::settings`].
@@ -64,7 +64,7 @@ use super::procedural::{
     default_ground, default_knot, ground_material, ground_plane, knot_bounds, DEFAULT_GROUND_SIZE,
     KNOT_BOUND_RADIUS, KNOT_CENTRE,
 };
-use super::settings::{RenderMode, RenderSettings, ShadowFormat, ShadowMode};
+use super::settings::{RenderMode, RenderSettings, ShadowFormat, ShadowMode, MSAA_COUNTS};
 use super::{Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, Scene, SceneError, ShadowRole};
 use crate::median_cut::SplitMode;
 use crate::pem::FilterKind;
@@ -327,6 +327,8 @@ pub struct RenderDesc {
     pub pems_per_pass: Option<usize>,
     /// Show the environment behind the scene.
     pub background: Option<bool>,
+    /// Multisample count of the real-time renderer.
+    pub msaa: Option<u32>,
     /// Exposure, stops.
     pub exposure: Option<f32>,
     /// Tone-mapping curve.
@@ -493,6 +495,8 @@ pub struct Overrides {
     pub pems_per_pass: Option<usize>,
     /// `--background` / `--no-background`.
     pub background: Option<bool>,
+    /// `--msaa`: samples per pixel of the real-time renderer.
+    pub msaa: Option<u32>,
     /// `--exposure`, stops.
     pub exposure: Option<f32>,
     /// `--tonemap`.
@@ -635,6 +639,10 @@ fn resolve_settings(
     check((1..=MAX_PEMS_PER_PASS).contains(&pems_per_pass), &w, || {
         format!("must be in 1..={MAX_PEMS_PER_PASS}, found {pems_per_pass}")
     })?;
+    let (msaa, w) = n.pick(o.msaa, "--msaa", r.msaa, "render.msaa", d.msaa);
+    check(MSAA_COUNTS.contains(&msaa), &w, || {
+        format!("the sample count must be 1, 2, 4 or 8, found {msaa}")
+    })?;
     let (exposure, w) = n.pick(o.exposure, "--exposure", r.exposure, "render.exposure", 0.0);
     check(
         exposure.is_finite() && exposure.abs() <= MAX_EXPOSURE_STOPS,
@@ -695,6 +703,7 @@ fn resolve_settings(
         mode: o.mode.or(r.mode).unwrap_or(d.mode),
         pems_per_pass,
         background: o.background.or(r.background).unwrap_or(d.background),
+        msaa,
         exposure,
         tonemap: o.tonemap.or(r.tonemap).unwrap_or(d.tonemap),
         sanitize: o

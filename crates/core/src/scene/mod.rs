@@ -155,6 +155,35 @@ pub fn sample_texture_bilinear(tex: &crate::image_io::RgbImage, uv: glam::Vec2) 
     top.lerp(bottom, ty)
 }
 
+/// The shading normal of a two-sided surface seen along `v` (unit, from the surface towards
+/// the eye): the unit interpolated normal `ns` turned to the side of the triangle that the
+/// viewer sees — decided by the geometric normal `ng` (any length, either winding), not by
+/// `ns·v` — and, where it still faces away from the viewer, tilted into the plane
+/// perpendicular to `v` (so `n·v = 0`).
+///
+/// Why the triangle decides: at a silhouette the camera sees the front of a triangle whose
+/// vertex normals come partly from the far side of the curve, so the interpolated normal can
+/// face away (`ns·v < 0`) although the surface faces the camera. Flipping such a normal turns
+/// it into the surface: the pixel is lit as if it faced the other way (a dark speck on a lit
+/// silhouette). Keeping its side and removing only the part that faces away keeps it pointing
+/// out of the surface, at grazing incidence. Where `ns` is zero or antiparallel to `v` the
+/// geometric normal stands in.
+pub fn two_sided_normal(ns: Vec3, ng: Vec3, v: Vec3) -> Vec3 {
+    let ng = if ng.dot(v) < 0.0 { -ng } else { ng };
+    let n = if ns.dot(ng) < 0.0 { -ns } else { ns };
+    let nv = n.dot(v);
+    if nv >= 0.0 {
+        return n;
+    }
+    let t = n - nv * v;
+    let len = t.length();
+    if len > 1e-6 {
+        t / len
+    } else {
+        ng.normalize_or_zero()
+    }
+}
+
 /// Axis-aligned bounding box.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aabb {

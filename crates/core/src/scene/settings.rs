@@ -19,6 +19,14 @@ pub const DEFAULT_BLEED_REDUCTION: f32 = 0.2;
 /// "Performance": "12 PEMs and their corresponding shadow maps per pass").
 pub const DEFAULT_PEMS_PER_PASS: usize = 12;
 
+/// Default samples per pixel of the real-time renderer ([`RenderSettings::msaa`]): four, the
+/// count every WebGPU device can multisample in `Rgba16Float` and `Depth32Float`, so the
+/// default works everywhere and stair-stepped silhouettes become 5 grey levels.
+pub const DEFAULT_MSAA: u32 = 4;
+
+/// The sample counts a multisampled target may have (`--msaa`, `render.msaa`).
+pub const MSAA_COUNTS: [u32; 4] = [1, 2, 4, 8];
+
 /// How the real-time renderer lights and shadows each region (`--shadows`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -132,6 +140,10 @@ pub struct RenderSettings {
     pub pems_per_pass: usize,
     /// Show the environment where primary rays miss; default on.
     pub background: bool,
+    /// Samples per pixel of the real-time renderer's multisampled colour and depth targets
+    /// (1, 2, 4 or 8; 1 is one sample at the pixel centre, no anti-aliasing); default
+    /// [`DEFAULT_MSAA`].
+    pub msaa: u32,
     /// Exposure in stops (the image is multiplied by `2^exposure` before the tone map);
     /// default 0.
     pub exposure: f32,
@@ -152,6 +164,7 @@ impl Default for RenderSettings {
             mode: RenderMode::Single,
             pems_per_pass: DEFAULT_PEMS_PER_PASS,
             background: true,
+            msaa: DEFAULT_MSAA,
             exposure: 0.0,
             tonemap: ToneMapper::PbrNeutral,
             sanitize: false,

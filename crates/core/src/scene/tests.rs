@@ -1813,3 +1813,28 @@ fn gltf_references_outside_the_folder_are_refused() {
     assert!(matches!(e, SceneError::Confined { .. }), "{e:?}");
     assert!(e.to_string().contains("../t.png"), "{e}");
 }
+
+/// The two-sided normal keeps the side of the triangle the viewer sees: a silhouette normal
+/// that faces slightly away is tilted to grazing, not flipped into the surface; a back face
+/// flips; a front-facing normal stays as it is.
+#[test]
+fn two_sided_normal_keeps_the_seen_side() {
+    use super::two_sided_normal;
+    let v = Vec3::Z;
+    let ng = Vec3::new(0.0, 0.6, 0.8);
+    // Front-facing: unchanged.
+    let ns = Vec3::new(0.0, 0.8, 0.6);
+    assert_eq!(two_sided_normal(ns, ng, v), ns);
+    // The back of the triangle (ng faces away): ns flips with it.
+    assert_eq!(two_sided_normal(ns, -ng, -v), -ns);
+    // A silhouette: the triangle faces the viewer, ns faces slightly away. The old rule
+    // (flip where ns·v < 0) gave (0, −0.995, 0.0998), pointing down into the surface.
+    let ns = Vec3::new(0.0, 0.995, -0.0998).normalize();
+    let n = two_sided_normal(ns, ng, v);
+    assert!((n - Vec3::Y).length() < 1e-6, "{n}");
+    // Either winding of the triangle gives the same normal.
+    assert_eq!(two_sided_normal(ns, -ng, v), n);
+    // A normal exactly opposite the view on an edge-on triangle: the geometric normal.
+    let n = two_sided_normal(-Vec3::Z, Vec3::new(0.0, 2.0, 0.0), v);
+    assert_eq!(n, Vec3::Y);
+}
