@@ -9,8 +9,10 @@
 //!
 //! The device is opened with the adapter's own limits (large texture arrays, large buffers:
 //! a PEM set is one texture of 6·N layers) and with the optional features the passes use
-//! where the adapter has them: timestamp queries for pass timing and
-//! `FLOAT32_FILTERABLE` for trilinear sampling of `Rgba32Float` PEMs.
+//! where the adapter has them: timestamp queries for pass timing,
+//! `FLOAT32_FILTERABLE` for trilinear sampling of `Rgba32Float` PEMs and
+//! `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES` for the multisample counts and formats the
+//! adapter has beyond WebGPU's guarantees (render::shade::frame_color_format).
 
 use crate::error::GpuError;
 use serde::Serialize;
@@ -306,6 +308,9 @@ pub fn optional_features() -> wgpu::Features {
         | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS
         | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES
         | wgpu::Features::FLOAT32_FILTERABLE
+        // Multisample counts and formats beyond WebGPU's guaranteed 4× Rgba16Float
+        // (`--msaa 2|8`, 4× Rgba32Float), where the adapter has them.
+        | wgpu::Features::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES
 }
 
 /// Preference rank of an adapter (lower is better): device type first (hardware before

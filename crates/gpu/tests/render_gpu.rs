@@ -12,7 +12,7 @@ use pemlight_core::scene::settings::{RenderMode, ShadowFormat, ShadowMode};
 use pemlight_core::scene::Scene;
 use pemlight_core::{CubeMap, Face, Rgb};
 use pemlight_gpu::render::cpu_twin::{
-    blur_moments, cast, pixel_ray, read_pyramids, shade_unshadowed, surface_at,
+    blur_moments, cast, geometric_normal, pixel_ray, read_pyramids, shade_unshadowed, surface_at,
 };
 use pemlight_gpu::render::fixtures::{axis_box, quad, uv_sphere};
 use pemlight_gpu::render::{Frame, Lighting, Renderer, RendererOptions, ShadowStrategy};
@@ -169,6 +169,7 @@ fn unshadowed_render_matches_the_cpu_twin() {
                     shade_unshadowed(
                         &pyramids,
                         n,
+                        geometric_normal(mesh, &hit),
                         v,
                         kd,
                         &mesh.material,

@@ -12,7 +12,8 @@ use pemlight_core::scene::settings::ShadowMode;
 use pemlight_core::scene::{Scene, ShadowRole};
 use pemlight_core::{CubeMap, Face, Rgb};
 use pemlight_gpu::render::cpu_twin::{
-    cast, pixel_ray, read_pyramids, shade_regions_unshadowed, shading_frame, surface_at,
+    cast, geometric_normal, pixel_ray, read_pyramids, shade_regions_unshadowed, shading_frame,
+    surface_at,
 };
 use pemlight_gpu::render::fixtures::{quad, uv_sphere};
 use pemlight_gpu::render::{Frame, Lighting, Renderer, RendererOptions};
@@ -67,7 +68,8 @@ fn white_furnace_gives_kd_plus_the_lobe_above_the_horizon() {
                     continue;
                 };
                 let (p, normal) = surface_at(&s.meshes[0], &hit);
-                let (n, r) = shading_frame(normal, (cam.origin - p).normalize());
+                let ng = geometric_normal(&s.meshes[0], &hit);
+                let (n, r) = shading_frame(normal, ng, (cam.origin - p).normalize());
                 let lobe = match Lobe::from_gloss(g) {
                     Lobe::Mirror => 1.0,
                     Lobe::Phong { exponent } => horizon_fraction(exponent, n.dot(r) as f64),
@@ -146,6 +148,7 @@ fn unshadowed_regions_match_the_cpu_twin() {
                     &tables[hit.mesh],
                     &lighting.cube,
                     n,
+                    geometric_normal(mesh, &hit),
                     (cam.origin - p).normalize(),
                     mesh.kd_at(hit.triangle, hit.b1, hit.b2),
                     &mesh.material,

@@ -82,29 +82,36 @@ pub fn contact_visibility(fine: [f32; 2], wide: [f32; 2], z: f32, c: &ContactPar
     a + t * (b - a)
 }
 
-/// The shading normal and reflected direction of `fs_shade`: `n` normalised and flipped
-/// towards the viewer where `n·v < 0`, and `r = reflect(−v, n) = 2(n·v)n − v`.
-pub fn shading_frame(normal: Vec3, v: Vec3) -> (Vec3, Vec3) {
-    let mut n = normal.normalize();
-    if n.dot(v) < 0.0 {
-        n = -n;
-    }
+/// The shading normal and reflected direction of `fs_shade`: `n` the interpolated `normal`,
+/// normalised, on the side of the triangle (geometric normal `ng`, either winding) that the
+/// viewer sees ([`pemlight_core::scene::two_sided_normal`]), and
+/// `r = reflect(−v, n) = 2(n·v)n − v`.
+pub fn shading_frame(normal: Vec3, ng: Vec3, v: Vec3) -> (Vec3, Vec3) {
+    let n = pemlight_core::scene::two_sided_normal(normal.normalize(), ng, v);
     (n, 2.0 * n.dot(v) * n - v)
+}
+
+/// The geometric normal of the triangle `hit` lies on (unit, as wound).
+pub fn geometric_normal(mesh: &Mesh, hit: &Hit) -> Vec3 {
+    let [p0, p1, p2] = mesh.indices[hit.triangle].map(|i| mesh.positions[i as usize]);
+    (p1 - p0).cross(p2 - p0).normalize_or_zero()
 }
 
 /// The unshadowed PEM sum of `fs_shade` (`--shadows none`) at a surface point with
 /// interpolated `normal`, unit view direction `v` (towards the eye), albedo `kd`:
 /// `kd · Σ_i PEM_i(n, λ₀) + ks · Σ_i PEM_i(r, λ_g)`, with `pems` the unscaled pyramids.
+#[allow(clippy::too_many_arguments)]
 pub fn shade_unshadowed(
     pems: &[Pyramid],
     normal: Vec3,
+    ng: Vec3,
     v: Vec3,
     kd: Rgb,
     material: &Material,
     diffuse_level: f32,
     glossy_level: f32,
 ) -> Rgb {
-    let (n, r) = shading_frame(normal, v);
+    let (n, r) = shading_frame(normal, ng, v);
     let mut diffuse = Rgb::ZERO;
     let mut glossy = Rgb::ZERO;
     for p in pems {
@@ -127,6 +134,7 @@ pub fn shade_regions_unshadowed(
     horizon: &pemlight_core::model::HorizonTable,
     env: &pemlight_core::CubeMap,
     normal: Vec3,
+    ng: Vec3,
     v: Vec3,
     kd: Rgb,
     material: &Material,
@@ -134,7 +142,7 @@ pub fn shade_regions_unshadowed(
 ) -> Rgb {
     use pemlight_core::model::Lobe;
     use pemlight_core::regions::glossy::{shared_glossy, Share};
-    let (n, r) = shading_frame(normal, v);
+    let (n, r) = shading_frame(normal, ng, v);
     let terms: Vec<_> = regions
         .iter()
         .map(|reg| pemlight_core::regions::region_terms(reg, n))
@@ -363,7 +371,7 @@ mod tests {
     #[test]
     fn shading_frame_flips_towards_the_viewer() {
         let v = Vec3::new(0.0, 0.6, 0.8);
-        let (n, r) = shading_frame(-Vec3::Y * 2.0, v);
+        let (n, r) = shading_frame(-Vec3::Y * 2.0, Vec3::Y, v);
         assert_eq!(n, Vec3::Y);
         assert!((r - Vec3::new(0.0, 0.6, -0.8)).length() < 1e-6);
     }

@@ -73,6 +73,13 @@ pub struct RendererOptions {
     pub background: bool,
     /// How the shadow depth views are rendered ([`ShadowStrategy::Atlas`] by default).
     pub strategy: ShadowStrategy,
+    /// Samples per pixel of the depth pre-pass and the shading passes (1, 2, 4 or 8;
+    /// `--msaa`): the frame is drawn into multisampled colour and depth targets and resolved
+    /// (the box mean of the samples) into the single-sample colour target that
+    /// [`Renderer::read_back`], [`Renderer::color_view`] and a caller's target of
+    /// [`Renderer::encode`] get. 1 draws straight into that target, one sample at the pixel
+    /// centre. The shadow maps and their blur are single-sample whatever this is.
+    pub msaa: u32,
 }
 
 impl RendererOptions {
@@ -84,11 +91,13 @@ impl RendererOptions {
             pems_per_pass: settings.pems_per_pass,
             background: settings.background,
             strategy: ShadowStrategy::default(),
+            msaa: settings.msaa,
         }
     }
 
     /// Checks the ranges: `--bleed` in [0, 1), `--blur-scale` finite and > 0,
-    /// `--pems-per-pass` ≥ 1.
+    /// `--pems-per-pass` ≥ 1, `--msaa` one of 1, 2, 4, 8 (whether the device can
+    /// multisample that many is checked by [`Renderer::new`]).
     pub fn validate(&self) -> Result<(), RenderError> {
         let s = &self.shadows;
         if !(s.bleed_reduction >= 0.0 && s.bleed_reduction < 1.0) {
@@ -110,6 +119,13 @@ impl RendererOptions {
                 flag: "--pems-per-pass",
                 value: "0".into(),
                 reason: "a pass needs at least one PEM".into(),
+            });
+        }
+        if !pemlight_core::scene::settings::MSAA_COUNTS.contains(&self.msaa) {
+            return Err(RenderError::Setting {
+                flag: "--msaa",
+                value: self.msaa.to_string(),
+                reason: "the sample count must be 1, 2, 4 or 8".into(),
             });
         }
         Ok(())
@@ -155,6 +171,9 @@ pub struct Renderer {
     color_view: wgpu::TextureView,
     color: wgpu::Texture,
     depth_view: wgpu::TextureView,
+    /// The multisampled colour target the shading passes draw into and resolve from (`None`
+    /// with one sample, when they draw into the frame's colour target itself).
+    multisampled: Option<wgpu::TextureView>,
     readback: wgpu::Buffer,
     padded_row: u32,
     diffuse_level: f32,
@@ -256,6 +275,8 @@ const COLOR_USAGE: wgpu::TextureUsages = wgpu::TextureUsages::RENDER_ATTACHMENT
     .union(wgpu::TextureUsages::COPY_SRC)
     .union(wgpu::TextureUsages::TEXTURE_BINDING);
 
+/// A `width` × `height` render target of `samples` samples per pixel.
+#[allow(clippy::too_many_arguments)]
 fn create_target(
     ctx: &GpuContext,
     label: &str,
@@ -263,8 +284,12 @@ fn create_target(
     height: u32,
     format: wgpu::TextureFormat,
     usage: wgpu::TextureUsages,
+    samples: u32,
 ) -> Result<wgpu::Texture, GpuError> {
-    let bytes = width as u64 * height as u64 * format.block_copy_size(None).unwrap_or(4) as u64;
+    let bytes = width as u64
+        * height as u64
+        * samples as u64
+        * format.block_copy_size(None).unwrap_or(4) as u64;
     ctx.checked(label, bytes, || {
         ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some(label),
@@ -274,7 +299,7 @@ fn create_target(
                 depth_or_array_layers: 1,
             },
             mip_level_count: 1,
-            sample_count: 1,
+            sample_count: samples,
             dimension: wgpu::TextureDimension::D2,
             format,
             usage,
@@ -340,6 +365,7 @@ impl Renderer {
                     1,
                     wgpu::TextureFormat::Rg32Float,
                     wgpu::TextureUsages::TEXTURE_BINDING,
+                    1,
                 )?;
                 Some(t.create_view(&wgpu::TextureViewDescriptor {
                     label: Some("unused shadow moments view"),
@@ -354,12 +380,15 @@ impl Renderer {
             (None, None) => unreachable!("a dummy exists whenever the shadow maps do not"),
         };
         let (gpu_regions, corners) = regions::region_data(&lighting.regions);
+        let color_format = shade::frame_color_format(ctx, options.mode, options.msaa)?;
         let shading = Shading::new(
             ctx,
             n,
             options.mode,
             options.pems_per_pass,
             options.background,
+            color_format,
+            options.msaa,
             &ShadeInputs {
                 pem_texels: lighting.pems.texels_buffer(),
                 pem_pages: lighting.pems.pages_buffer(),
@@ -391,22 +420,24 @@ impl Renderer {
         }
 
         let (w, h) = (camera.width, camera.height);
+        let targets =
+            target::FrameTargets::new(ctx, &limits, w, h, shading.color_format, options.msaa)?;
+        let frame_bytes = targets.bytes();
         let target::FrameTargets {
             color,
             color_view,
             depth_view,
+            multisampled,
             readback,
             padded_row,
-            readback_bytes,
-            texel,
-        } = target::FrameTargets::new(ctx, &limits, w, h, shading.color_format)?;
+            ..
+        } = targets;
         let timestamps = Timestamps::new(ctx)?;
 
-        let pixels = w as u64 * h as u64;
         let memory = MemoryReport::new(
             lighting.pems.bytes(),
             shadows.as_ref().map_or(0, |s| s.bytes()),
-            pixels * (texel as u64 + 4) + readback_bytes,
+            frame_bytes,
             meshes.iter().map(GpuMesh::bytes).sum::<u64>() + uniform_bytes,
             shading.env_bytes,
             shading.buffer_bytes(),
@@ -424,6 +455,7 @@ impl Renderer {
             color_view,
             color,
             depth_view,
+            multisampled,
             readback,
             padded_row,
             diffuse_level: lighting.calibration.level_for_gloss(0.0),
@@ -645,8 +677,13 @@ impl Renderer {
             categories.push(("depth pre-pass", 1, e.finish()));
             k += 1;
             let mut e = encoder("shading encoder");
+            let target = shade::ShadeTarget {
+                color: color_view,
+                multisampled: self.multisampled.as_ref(),
+                depth: &self.depth_view,
+            };
             self.shading
-                .encode_shading(&mut e, color_view, &self.depth_view, &meshes, ts, k);
+                .encode_shading(&mut e, &target, &meshes, ts, k);
             categories.push(("shading", self.shading.pass_count(), e.finish()));
         })?;
         Ok(EncodedFrame { categories })

@@ -21,6 +21,18 @@
 //!    visibilities for its one factor, so each of its passes computes the factor over all N.
 //!
 //! The single-pass target is `Rgba32Float`; the frame is read back as linear radiance.
+//!
+//! # Multisampling
+//!
+//! With `--msaa N` > 1 (default 4) the pre-pass and the shading passes draw into an N-sample
+//! depth target and an N-sample colour target, resolved (the mean of the N samples: a box
+//! filter over the pixel, as `pemlight reference --pixel-filter box` has it) into the
+//! single-sample frame at the end of the last shading pass. The fragment shader still runs
+//! once per pixel and triangle, at the pixel centre; coverage and depth are per sample, so the
+//! `Equal` depth test of the shading pass holds per sample, and a silhouette pixel gets the
+//! share of its samples each surface covers. Where the device cannot multisample
+//! `Rgba32Float` with N samples (WebGPU guarantees none; lavapipe can), the colour targets
+//! are `Rgba16Float` ([`frame_color_format`]), which every device multisamples 4×.
 
 use super::error::RenderError;
 use super::geometry::{vertex_layouts, GpuMesh};
@@ -220,6 +232,90 @@ pub fn color_format(mode: RenderMode, features: wgpu::Features) -> wgpu::Texture
     }
 }
 
+/// The format features of `format` on `ctx`'s device: the adapter's own where the device
+/// was opened with `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES`, else the ones WebGPU
+/// guarantees (what wgpu validates against either way).
+pub fn format_features(ctx: &GpuContext, format: wgpu::TextureFormat) -> wgpu::TextureFormatFeatures {
+    let features = ctx.device.features();
+    if features.contains(wgpu::Features::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES) {
+        ctx.adapter.get_texture_format_features(format)
+    } else {
+        format.guaranteed_format_features(features)
+    }
+}
+
+/// The colour format of the frame for `mode` with `samples` samples per pixel on `ctx`'s
+/// device ([`pick_frame_format`]).
+///
+/// Errors: [`RenderError::Setting`] (`--msaa`) when the device cannot multisample any
+/// candidate with that many samples, naming the missing flag and the counts it can do.
+pub fn frame_color_format(
+    ctx: &GpuContext,
+    mode: RenderMode,
+    samples: u32,
+) -> Result<wgpu::TextureFormat, RenderError> {
+    pick_frame_format(mode, ctx.device.features(), samples, |f| format_features(ctx, f))
+}
+
+/// The colour format of the frame: with one sample [`color_format`]; with more, the first
+/// of [`color_format`] and `Rgba16Float` whose `features` allow `samples` samples
+/// (`MULTISAMPLE_X{samples}`), resolving (`MULTISAMPLE_RESOLVE`) and, in the paper's
+/// multi-pass mode, blending, while the depth format [`CAMERA_DEPTH_FORMAT`] allows
+/// `samples` too. `Rgba16Float` keeps 11 significant bits (a relative rounding of 2⁻¹¹) and
+/// saturates beyond 65504, which no test scene reaches.
+pub fn pick_frame_format(
+    mode: RenderMode,
+    device_features: wgpu::Features,
+    samples: u32,
+    features: impl Fn(wgpu::TextureFormat) -> wgpu::TextureFormatFeatures,
+) -> Result<wgpu::TextureFormat, RenderError> {
+    use wgpu::TextureFormatFeatureFlags as F;
+    let base = color_format(mode, device_features);
+    if samples == 1 {
+        return Ok(base);
+    }
+    let depth_ok = |n: u32| features(CAMERA_DEPTH_FORMAT).flags.sample_count_supported(n);
+    let usable = |f: wgpu::TextureFormat, n: u32| {
+        let flags = features(f).flags;
+        flags.sample_count_supported(n)
+            && flags.contains(F::MULTISAMPLE_RESOLVE)
+            && (mode == RenderMode::Single || flags.contains(F::BLENDABLE))
+            && depth_ok(n)
+    };
+    let candidates = [base, wgpu::TextureFormat::Rgba16Float];
+    if let Some(f) = candidates.into_iter().find(|&f| usable(f, samples)) {
+        return Ok(f);
+    }
+    let counts: Vec<String> = pemlight_core::scene::settings::MSAA_COUNTS
+        .into_iter()
+        .filter(|&n| n == 1 || candidates.into_iter().any(|f| usable(f, n)))
+        .map(|n| n.to_string())
+        .collect();
+    Err(RenderError::Setting {
+        flag: "--msaa",
+        value: samples.to_string(),
+        reason: format!(
+            "the device cannot draw {samples} samples per pixel: neither {base:?} nor \
+             Rgba16Float (with {CAMERA_DEPTH_FORMAT:?} depth) has \
+             TextureFormatFeatureFlags::MULTISAMPLE_X{samples} with MULTISAMPLE_RESOLVE; \
+             it can do --msaa {}",
+            counts.join(", ")
+        ),
+    })
+}
+
+/// Where the shading passes draw: the single-sample frame colour `color`, or with
+/// multisampling `multisampled`, resolved into `color` by the last pass; `depth` has the
+/// colour's sample count.
+pub(crate) struct ShadeTarget<'a> {
+    /// The single-sample colour target (the frame, or a caller's target).
+    pub color: &'a wgpu::TextureView,
+    /// The multisampled colour target, `None` with one sample.
+    pub multisampled: Option<&'a wgpu::TextureView>,
+    /// The depth target the pre-pass filled.
+    pub depth: &'a wgpu::TextureView,
+}
+
 /// What the shading passes bind besides the meshes.
 pub(crate) struct ShadeInputs<'a> {
     /// The sparse PEM texels (`array<vec2<u32>>`, [`crate::pem::sparse`]).
@@ -334,17 +430,20 @@ fn upload_environment(
 
 impl Shading {
     /// Pipelines and bind groups for `n` lights in `mode` with `per_pass` lights a pass,
-    /// drawing the environment behind the scene when `draw_background`.
+    /// drawing the environment behind the scene when `draw_background`, into colour targets
+    /// of `color_format` ([`frame_color_format`]) with `samples` samples per pixel.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         ctx: &GpuContext,
         n: usize,
         mode: RenderMode,
         per_pass: usize,
         draw_background: bool,
+        color_format: wgpu::TextureFormat,
+        samples: u32,
         inputs: &ShadeInputs<'_>,
     ) -> Result<Shading, RenderError> {
         let device = &ctx.device;
-        let color_format = color_format(mode, device.features());
         let module = ctx.checked("shading shader", 0, || {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("shading shader"),
@@ -575,7 +674,11 @@ impl Shading {
                     },
                     primitive,
                     depth_stencil: Some(depth_state),
-                    multisample: Default::default(),
+                    multisample: wgpu::MultisampleState {
+                        count: samples,
+                        mask: !0,
+                        alpha_to_coverage_enabled: false,
+                    },
                     fragment: fs.map(|fs| wgpu::FragmentState {
                         module: &module,
                         entry_point: Some(fs),
@@ -715,38 +818,45 @@ impl Shading {
     pub fn encode_shading(
         &self,
         encoder: &mut wgpu::CommandEncoder,
-        color: &wgpu::TextureView,
-        depth: &wgpu::TextureView,
+        target: &ShadeTarget<'_>,
         meshes: &[(&GpuMesh, &wgpu::BindGroup)],
         ts: Option<&Timestamps>,
         k: u32,
     ) {
         let passes = self.ranges.len();
         for p in 0..passes {
+            let last = p + 1 == passes;
+            // Multisampled, the passes add into the samples (kept between passes) and the last
+            // one resolves them into the frame; the samples themselves are not needed after.
+            let (view, resolve_target, store) = match target.multisampled {
+                Some(ms) if last => (ms, Some(target.color), wgpu::StoreOp::Discard),
+                Some(ms) => (ms, None, wgpu::StoreOp::Store),
+                None => (target.color, None, wgpu::StoreOp::Store),
+            };
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(&format!("shading pass {p}")),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: color,
+                    view,
                     depth_slice: None,
-                    resolve_target: None,
+                    resolve_target,
                     ops: wgpu::Operations {
                         load: if p == 0 {
                             wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT)
                         } else {
                             wgpu::LoadOp::Load
                         },
-                        store: wgpu::StoreOp::Store,
+                        store,
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: depth,
+                    view: target.depth,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Load,
                         store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: render_writes(ts, k, p == 0, p + 1 == passes),
+                timestamp_writes: render_writes(ts, k, p == 0, last),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -813,5 +923,49 @@ mod tests {
             color_format(RenderMode::Single, f),
             wgpu::TextureFormat::Rgba32Float
         );
+    }
+
+    /// Features of a device that multisamples only the formats of `ms` (4 samples, with
+    /// resolve), blending none of them.
+    fn fake(ms: &'static [wgpu::TextureFormat]) -> impl Fn(wgpu::TextureFormat) -> wgpu::TextureFormatFeatures {
+        use wgpu::TextureFormatFeatureFlags as F;
+        move |f| wgpu::TextureFormatFeatures {
+            allowed_usages: wgpu::TextureUsages::all(),
+            flags: if ms.contains(&f) {
+                F::MULTISAMPLE_X4 | F::MULTISAMPLE_RESOLVE
+            } else {
+                F::empty()
+            },
+        }
+    }
+
+    /// The frame keeps `Rgba32Float` where the device multisamples it, falls back to
+    /// `Rgba16Float`, and a count no format allows is refused naming `--msaa`, the flag and
+    /// the counts that work.
+    #[test]
+    fn frame_format_follows_the_device() {
+        use wgpu::TextureFormat::{Depth32Float, Rgba16Float, Rgba32Float};
+        let single = RenderMode::Single;
+        let none = wgpu::Features::empty();
+        let all = fake(&[Rgba32Float, Rgba16Float, Depth32Float]);
+        assert_eq!(pick_frame_format(single, none, 1, &all).unwrap(), Rgba32Float);
+        assert_eq!(pick_frame_format(single, none, 4, &all).unwrap(), Rgba32Float);
+        let webgpu = fake(&[Rgba16Float, Depth32Float]);
+        assert_eq!(pick_frame_format(single, none, 4, &webgpu).unwrap(), Rgba16Float);
+        // One sample needs no multisampling at all.
+        assert_eq!(pick_frame_format(single, none, 1, fake(&[])).unwrap(), Rgba32Float);
+        let msg = pick_frame_format(single, none, 8, &webgpu)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.starts_with("--msaa 8"), "{msg}");
+        assert!(msg.contains("MULTISAMPLE_X8") && msg.contains("--msaa 1, 4"), "{msg}");
+        // Without multisampled depth no colour format helps.
+        let msg = pick_frame_format(single, none, 4, fake(&[Rgba16Float]))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("--msaa 1") && !msg.contains("1, 4"), "{msg}");
+        // The multi-pass mode blends: a format that cannot is passed over.
+        let multi = RenderMode::PaperMultipass;
+        assert!(pick_frame_format(multi, none, 4, &webgpu).is_err());
     }
 }

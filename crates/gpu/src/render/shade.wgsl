@@ -5,7 +5,8 @@
 //
 // over lights first_light .. first_light + light_count (all N in the single-pass mode; twelve
 // per pass, added by blending, in the paper's multi-pass mode). n is the interpolated vertex
-// normal flipped towards the viewer where n·v < 0 (two-sided surfaces), r = reflect(−v, n),
+// normal on the side of the triangle the viewer sees (two-sided surfaces, `two_sided_normal`),
+// r = reflect(−v, n),
 // λ(g) the calibrated MIP level of the PEM pyramid, scale_i the factor PEM i is stored
 // multiplied by (pemlight_gpu::pem). VIS_i is the variance-shadow-map test (render/shadow.rs).
 //
@@ -454,13 +455,43 @@ fn shared_glossy(lobe: vec3<f32>, horizon: f32, seen: vec3<f32>, visible: vec3<f
     return select(lobe * horizon, clipped, total > vec3<f32>(0.0));
 }
 
+// The shading normal of a two-sided surface (twin: pemlight_core::scene::two_sided_normal):
+// the interpolated normal on the side of the triangle the viewer sees, decided by the
+// geometric normal ng and not by n·v, and where it still faces away (a silhouette) tilted
+// perpendicular to v. Flipping by n·v turned silhouette normals into the surface: dark
+// single-pixel specks along lit silhouettes. A zero normal falls back to ng.
+fn two_sided_normal(normal: vec3<f32>, ng_any: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
+    var ng = ng_any;
+    if (dot(ng, v) < 0.0) {
+        ng = -ng;
+    }
+    let len = length(normal);
+    var n = ng;
+    if (len > 0.0) {
+        n = normal / len;
+    }
+    if (dot(n, ng) < 0.0) {
+        n = -n;
+    }
+    let nv = dot(n, v);
+    if (nv >= 0.0) {
+        return n;
+    }
+    let t = n - nv * v;
+    let tl = length(t);
+    if (tl > 1e-6) {
+        return t / tl;
+    }
+    return ng / max(length(ng), 1e-30);
+}
+
 @fragment
 fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
     let v = normalize(frame.camera_origin - in.world);
-    var n = normalize(in.normal);
-    if (dot(n, v) < 0.0) {
-        n = -n;
-    }
+    // The triangle's plane from the screen derivatives of the interpolated position (exact
+    // for a plane, whichever way the mesh is wound).
+    let ng = cross(dpdx(in.world), dpdy(in.world));
+    let n = two_sided_normal(in.normal, ng, v);
     let r = reflect(-v, n);
     let kd = kd_at(in.uv);
     let mode = frame.shadow_mode;

@@ -134,20 +134,28 @@ impl Renderer {
         }
         let limits = ctx.device.limits();
         check_image_size(&limits, width, height)?;
-        let t = FrameTargets::new(ctx, &limits, width, height, self.color_format())?;
+        let t = FrameTargets::new(
+            ctx,
+            &limits,
+            width,
+            height,
+            self.color_format(),
+            self.options.msaa,
+        )?;
+        let frame_bytes = t.bytes();
         self.color_view = t.color_view;
         self.depth_view = t.depth_view;
+        self.multisampled = t.multisampled;
         self.color = t.color;
         self.readback = t.readback;
         self.padded_row = t.padded_row;
         self.camera.width = width;
         self.camera.height = height;
         let m = self.memory.clone();
-        let pixels = width as u64 * height as u64;
         self.memory = MemoryReport::new(
             m.pems,
             m.shadow_maps,
-            pixels * (t.texel as u64 + 4) + t.readback_bytes,
+            frame_bytes,
             m.geometry,
             m.environment,
             m.uniforms,
@@ -157,11 +165,17 @@ impl Renderer {
 }
 
 /// The frame's colour and depth targets and its read-back buffer at one image size, made
-/// alike by [`Renderer::new`] and [`Renderer::resize`].
+/// alike by [`Renderer::new`] and [`Renderer::resize`]. With more than one sample per pixel
+/// the depth target and a second colour target are multisampled; the shading passes resolve
+/// that colour into `color`, which stays single-sample for the read-back and the display.
 pub(super) struct FrameTargets {
     pub color: wgpu::Texture,
     pub color_view: wgpu::TextureView,
     pub depth_view: wgpu::TextureView,
+    /// The multisampled colour target (`None` with one sample).
+    pub multisampled: Option<wgpu::TextureView>,
+    /// Samples per pixel of the depth and multisampled colour targets.
+    pub samples: u32,
     pub readback: wgpu::Buffer,
     /// Bytes per read-back row (the colour row padded to the copy alignment).
     pub padded_row: u32,
@@ -172,14 +186,16 @@ pub(super) struct FrameTargets {
 }
 
 impl FrameTargets {
-    /// Creates the targets of a `width` × `height` frame in `format`, refusing a read-back
-    /// buffer beyond `limits` and naming the size when an allocation fails.
+    /// Creates the targets of a `width` × `height` frame in `format` with `samples` samples
+    /// per pixel, refusing a read-back buffer beyond `limits` and naming the size when an
+    /// allocation fails.
     pub fn new(
         ctx: &GpuContext,
         limits: &wgpu::Limits,
         width: u32,
         height: u32,
         format: wgpu::TextureFormat,
+        samples: u32,
     ) -> Result<FrameTargets, RenderError> {
         let texel = format.block_copy_size(None).unwrap_or(16);
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -194,6 +210,7 @@ impl FrameTargets {
             height,
             format,
             super::COLOR_USAGE,
+            1,
         )
         .map_err(frame_error)?;
         let depth = create_target(
@@ -203,8 +220,28 @@ impl FrameTargets {
             height,
             shade::CAMERA_DEPTH_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
+            samples,
         )
         .map_err(frame_error)?;
+        let multisampled = if samples > 1 {
+            // Only drawn into and resolved: no copy or binding usage.
+            let t = create_target(
+                ctx,
+                "frame multisampled colour",
+                width,
+                height,
+                format,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                samples,
+            )
+            .map_err(frame_error)?;
+            Some(t.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("frame multisampled colour view"),
+                ..Default::default()
+            }))
+        } else {
+            None
+        };
         let readback = ctx
             .checked("frame read-back", readback_bytes, || {
                 ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -227,11 +264,24 @@ impl FrameTargets {
             color,
             color_view,
             depth_view,
+            multisampled,
+            samples,
             readback,
             padded_row,
             readback_bytes,
             texel,
         })
+    }
+
+    /// Bytes on the device: the colour target, the depth and multisampled colour targets
+    /// (`samples` each per pixel) and the read-back buffer.
+    pub fn bytes(&self) -> u64 {
+        let size = self.color.size();
+        let pixels = size.width as u64 * size.height as u64;
+        let depth = 4;
+        let multisampled = if self.samples > 1 { self.texel as u64 } else { 0 };
+        pixels * (self.texel as u64 + self.samples as u64 * (depth + multisampled))
+            + self.readback_bytes
     }
 }
 /// Uniforms of the tone-map pass (`ToneMapUniforms` in `tonemap.wgsl`).

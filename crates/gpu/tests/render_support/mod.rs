@@ -39,7 +39,9 @@ pub fn lighting(ctx: &GpuContext, cube: CubeMap, n: usize) -> Lighting {
     .expect("lighting builds")
 }
 
-/// Renderer options with `mode` shadows and small (64²) shadow maps.
+/// Renderer options with `mode` shadows and small (64²) shadow maps, one sample per pixel:
+/// the parity tests compare each pixel with the CPU twin's shading at the pixel centre, and
+/// the goldens were made without multisampling (tests/render_msaa.rs covers it).
 pub fn options(mode: ShadowMode) -> RendererOptions {
     RendererOptions {
         shadows: ShadowSettings {
@@ -47,6 +49,7 @@ pub fn options(mode: ShadowMode) -> RendererOptions {
             map_size: 64,
             ..ShadowSettings::default()
         },
+        msaa: 1,
         ..RendererOptions::default()
     }
 }
