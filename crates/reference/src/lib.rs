@@ -23,6 +23,6 @@ mod test_scenes;
 
 pub use compare::{compare, CompareError, Comparison};
 pub use render::{
-    render, Aovs, Progress, ReferenceError, ReferenceImage, ReferenceSettings, RenderStats,
-    Renderer, Strategy,
+    render, Aovs, PixelFilter, Progress, ReferenceError, ReferenceImage, ReferenceSettings,
+    RenderStats, Renderer, Strategy,
 };

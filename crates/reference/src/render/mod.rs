@@ -13,11 +13,21 @@
 //! mirror `ks·L(r)·V(x, r)` where `n·r > 0`, evaluated with one deterministic ray.
 //!
 //! Conventions (docs/design.md "Conventions"):
-//! - pixel `(i, j)` is shaded along `camera.ray(i + 0.5, j + 0.5)`, one primary ray per
-//!   pixel (no anti-aliasing), so that images line up with the real-time renderer's;
+//! - the pixel filter is a box over the pixel square ([`PixelFilter::Box`], the default):
+//!   sample `k` of pixel `(i, j)` traces its own primary ray `camera.ray(i + u, j + v)`,
+//!   `(u, v)` jittered uniformly in its stratum of the square (an `⌊√spp⌋ × ⌊spp/⌊√spp⌋⌋`
+//!   grid; samples beyond the grid uniform over the square), so the pixel converges to the
+//!   mean radiance over its square — what the real-time renderer's multisampling resolves
+//!   (`--msaa`, the mean of its samples over the pixel). [`PixelFilter::Center`] traces every
+//!   sample along `camera.ray(i + 0.5, j + 0.5)` (no anti-aliasing), matching `--msaa 1`;
+//! - the AOVs (position, normal) are those of the ray through the pixel centre whatever the
+//!   filter; the hit mask is the pixel's coverage, the fraction of its primary rays that hit
+//!   a mesh ([`Aovs::coverage`]), and a pixel is in the mask when at least half of them do
+//!   ([`Aovs::hit`]; with the centre filter, exactly when the centre ray hits);
 //! - shading normals are the interpolated vertex normals (renormalised; where they cancel
-//!   to zero length the geometric normal stands in), flipped towards the viewer where
-//!   `n·v < 0` (two-sided surfaces);
+//!   to zero length the geometric normal stands in), on the side of the triangle the viewer
+//!   sees and tilted to grazing where they still face away, at silhouettes
+//!   ([`pemlight_core::scene::two_sided_normal`], two-sided surfaces);
 //! - `L(ω)` is the environment cube map's texel in direction `ω`, piecewise constant (see
 //!   [`crate::sampling`]); the cube map is taken as placed, its rotation and scale already
 //!   applied by the loader;
@@ -66,6 +76,46 @@ pub enum Strategy {
     MaterialOnly,
 }
 
+/// Where a pixel's primary rays go (`pemlight reference --pixel-filter`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PixelFilter {
+    /// Each sample through its own stratified, jittered point of the pixel square: the box
+    /// filter that multisampling resolves with (the default).
+    #[default]
+    Box,
+    /// Every sample through the pixel centre: no anti-aliasing (`--msaa 1`'s counterpart).
+    Center,
+}
+
+impl PixelFilter {
+    /// The flag value: `box` or `center`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PixelFilter::Box => "box",
+            PixelFilter::Center => "center",
+        }
+    }
+}
+
+/// The sub-pixel position of sample `k` of `spp` ([`PixelFilter::Box`]) from two uniform
+/// numbers in [0, 1): stratified on an `nx × ny` grid, `nx = ⌊√spp⌋`, `ny = ⌊spp/nx⌋`, the
+/// samples beyond the grid uniform over the square. Every stratum has the same area, so the
+/// mean of the grid's samples and that of the others both estimate the box integral without
+/// bias.
+pub fn jitter(k: u32, spp: u32, u: f32, v: f32) -> (f32, f32) {
+    let nx = (spp as f64).sqrt().floor().max(1.0) as u32;
+    let ny = spp / nx;
+    if k >= nx * ny {
+        return (u, v);
+    }
+    let (cx, cy) = (k % nx, k / nx);
+    (
+        ((cx as f32 + u) / nx as f32).min(1.0 - f32::EPSILON),
+        ((cy as f32 + v) / ny as f32).min(1.0 - f32::EPSILON),
+    )
+}
+
 /// Settings of a reference render.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ReferenceSettings {
@@ -83,6 +133,9 @@ pub struct ReferenceSettings {
     /// same shading model (V ≡ 1), which separates a real-time method's lighting error from
     /// its visibility error (`--no-visibility`).
     pub visibility: bool,
+    /// Where the primary rays go: the box filter by default, or the pixel centre.
+    #[serde(default)]
+    pub pixel_filter: PixelFilter,
 }
 
 impl Default for ReferenceSettings {
@@ -94,6 +147,7 @@ impl Default for ReferenceSettings {
             show_background: true,
             strategy: Strategy::Mis,
             visibility: true,
+            pixel_filter: PixelFilter::Box,
         }
     }
 }
@@ -127,18 +181,27 @@ pub struct Progress {
     pub rows_total: usize,
 }
 
-/// Per-pixel values at the exact pixel centres, beside the radiance.
+/// Per-pixel values beside the radiance: position and normal at the exact pixel centres,
+/// coverage and standard error over the pixel's samples.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Aovs {
-    /// World-space position of the shaded point (metres); zero where nothing was hit.
+    /// World-space position of the point the centre ray hits (metres); zero where it hits
+    /// nothing.
     pub position: RgbImage,
-    /// Shading normal as used, after the two-sided flip (unit); zero where nothing was hit.
+    /// Shading normal there, after the two-sided rule (unit); zero where nothing was hit.
     pub normal: RgbImage,
-    /// Whether the primary ray hit a mesh, row-major.
+    /// Fraction of the pixel's primary rays that hit a mesh, in [0, 1], row-major: the share
+    /// of the pixel square the meshes cover ([`PixelFilter::Box`]), or 0/1 whether the centre
+    /// ray hits ([`PixelFilter::Center`]).
+    pub coverage: Vec<f32>,
+    /// The hit mask: `coverage ≥ ½`, the pixels mostly covered by meshes (with the centre
+    /// filter, the pixels whose centre ray hits). The eval compares methods over it.
     pub hit: Vec<bool>,
     /// Standard error of each pixel's Monte Carlo estimate, per channel: the sample standard
-    /// deviation over the pixel's samples divided by √spp (the deterministic mirror term adds
-    /// none). NaN where spp = 1, which gives no estimate of the spread.
+    /// deviation over the pixel's samples divided by √spp (the deterministic mirror term of
+    /// the centre filter adds none). NaN where spp = 1, which gives no estimate of the
+    /// spread. Stratified box-filter samples are not independent, which makes this an upper
+    /// bound there.
     pub std_error: RgbImage,
 }
 
@@ -152,7 +215,8 @@ pub struct RenderStats {
     pub spp: u32,
     /// Triangles in the acceleration structure.
     pub triangles: usize,
-    /// Primary (camera) rays: one per pixel.
+    /// Primary (camera) rays: one per pixel with the centre filter, spp + 1 (the samples'
+    /// and the centre ray of the AOVs) with the box filter.
     pub primary_rays: u64,
     /// Visibility rays: shadow rays towards sampled directions and mirror rays.
     pub shadow_rays: u64,
@@ -289,7 +353,8 @@ struct PixelOut {
     std_error: Vec3,
     position: Vec3,
     normal: Vec3,
-    hit: bool,
+    coverage: f32,
+    primary_rays: u64,
     shadow_rays: u64,
 }
 
@@ -299,7 +364,7 @@ struct Surface {
     p: Vec3,
     /// Geometric normal (unit, as wound).
     ng: Vec3,
-    /// Shading normal, flipped towards the viewer.
+    /// Shading normal, on the viewer's side ([`pemlight_core::scene::two_sided_normal`]).
     n: Vec3,
     /// Unit mirror direction `reflect(−v, n)`.
     r: Vec3,
@@ -399,23 +464,26 @@ impl<'a> Renderer<'a> {
         let mut position = image.clone();
         let mut normal = image.clone();
         let mut std_error = image.clone();
-        let mut hit = vec![false; w * h];
+        let mut coverage = vec![0.0; w * h];
         let mut shadow_rays = 0u64;
+        let mut primary_rays = 0u64;
         for (k, px) in rows.iter().flatten().enumerate() {
             image.data[k] = px.radiance;
             position.data[k] = px.position;
             normal.data[k] = px.normal;
             std_error.data[k] = px.std_error;
-            hit[k] = px.hit;
+            coverage[k] = px.coverage;
             shadow_rays += px.shadow_rays;
+            primary_rays += px.primary_rays;
         }
-        let primary_rays = (w * h) as u64;
+        let hit = coverage.iter().map(|&c| c >= 0.5).collect();
         let rays_traced = primary_rays + shadow_rays;
         Ok(ReferenceImage {
             image,
             aovs: Aovs {
                 position,
                 normal,
+                coverage,
                 hit,
                 std_error,
             },
@@ -466,7 +534,7 @@ impl<'a> Renderer<'a> {
             ng
         };
         let v = -d;
-        let n = if ns.dot(v) < 0.0 { -ns } else { ns };
+        let n = pemlight_core::scene::two_sided_normal(ns, ng, v);
         let r = (2.0 * n.dot(v) * n - v).normalize();
         Surface {
             p,
@@ -480,18 +548,48 @@ impl<'a> Renderer<'a> {
         }
     }
 
-    /// Shades pixel `(i, j)`.
+    /// Shades pixel `(i, j)` with the settings' pixel filter.
     fn pixel(&self, i: usize, j: usize, settings: &ReferenceSettings) -> PixelOut {
+        match settings.pixel_filter {
+            PixelFilter::Center => self.pixel_centre(i, j, settings),
+            PixelFilter::Box => self.pixel_box(i, j, settings),
+        }
+    }
+
+    /// The random stream of pixel `(i, j)`.
+    fn rng(&self, i: usize, j: usize, settings: &ReferenceSettings) -> Pcg32 {
+        let w = self.scene.camera.width as usize;
+        pixel_rng(settings.seed, (j * w + i) as u64)
+    }
+
+    /// Environment radiance seen by a primary ray that misses (or black).
+    fn miss(&self, d: Vec3, settings: &ReferenceSettings) -> Vec3 {
+        if settings.show_background {
+            self.radiance(d)
+        } else {
+            Vec3::ZERO
+        }
+    }
+
+    /// The mirror term (g = 1) at `s`: one deterministic ray along r.
+    fn mirror(&self, s: &Surface, settings: &ReferenceSettings, out: &mut PixelOut) -> Vec3 {
+        if s.gloss >= 1.0 && s.ks.max_element() > 0.0 && s.n.dot(s.r) > 0.0 {
+            out.shadow_rays += settings.visibility as u64;
+            if self.visible(s, s.r, settings) {
+                return s.ks * self.radiance(s.r);
+            }
+        }
+        Vec3::ZERO
+    }
+
+    /// Pixel `(i, j)` with every sample through its centre ([`PixelFilter::Center`]).
+    fn pixel_centre(&self, i: usize, j: usize, settings: &ReferenceSettings) -> PixelOut {
         let cam = &self.scene.camera;
         let (o, d) = cam.ray(i as f32 + 0.5, j as f32 + 0.5);
         let Some(hit) = self.accel.intersect(o, d, 0.0, f32::INFINITY) else {
-            let radiance = if settings.show_background {
-                self.radiance(d)
-            } else {
-                Vec3::ZERO
-            };
             return PixelOut {
-                radiance,
+                radiance: self.miss(d, settings),
+                primary_rays: 1,
                 ..PixelOut::default()
             };
         };
@@ -499,42 +597,58 @@ impl<'a> Renderer<'a> {
         let mut out = PixelOut {
             position: s.p,
             normal: s.n,
-            hit: true,
+            coverage: 1.0,
+            primary_rays: 1,
             ..PixelOut::default()
         };
-
-        // The perfect mirror (g = 1): one deterministic ray along r.
-        let mut mirror = Vec3::ZERO;
+        let mirror = self.mirror(&s, settings, &mut out);
         let is_mirror = s.gloss >= 1.0;
-        if is_mirror && s.ks.max_element() > 0.0 && s.n.dot(s.r) > 0.0 {
-            out.shadow_rays += settings.visibility as u64;
-            if self.visible(&s, s.r, settings) {
-                mirror = s.ks * self.radiance(s.r);
-            }
-        }
 
-        let mut rng = pixel_rng(settings.seed, (j * cam.width as usize + i) as u64);
-        let mut sum = [0.0f64; 3];
-        let mut sum_sq = [0.0f64; 3];
+        let mut rng = self.rng(i, j, settings);
+        let mut acc = Moments::default();
         for _ in 0..settings.spp {
-            let f = self.sample(&s, is_mirror, settings, &mut rng, &mut out);
-            for c in 0..3 {
-                let x = f[c] as f64;
-                sum[c] += x;
-                sum_sq[c] += x * x;
-            }
+            acc.add(self.sample(&s, is_mirror, settings, &mut rng, &mut out));
         }
-        let n = settings.spp as f64;
-        let mean = Vec3::from_array(sum.map(|x| (x / n) as f32));
-        out.radiance = mean + mirror;
-        out.std_error = if settings.spp > 1 {
-            Vec3::from_array(std::array::from_fn(|c| {
-                let var = ((sum_sq[c] - sum[c] * sum[c] / n) / (n - 1.0)).max(0.0);
-                (var / n).sqrt() as f32
-            }))
-        } else {
-            Vec3::NAN
+        out.radiance = acc.mean(settings.spp) + mirror;
+        out.std_error = acc.std_error(settings.spp);
+        out
+    }
+
+    /// Pixel `(i, j)` box-filtered ([`PixelFilter::Box`]): each sample traces its own
+    /// jittered primary ray ([`jitter`]) and shades what it hits, or shows the background;
+    /// the AOVs come from one more ray through the centre.
+    fn pixel_box(&self, i: usize, j: usize, settings: &ReferenceSettings) -> PixelOut {
+        let cam = &self.scene.camera;
+        let mut out = PixelOut {
+            primary_rays: settings.spp as u64 + 1,
+            ..PixelOut::default()
         };
+        let (o, d) = cam.ray(i as f32 + 0.5, j as f32 + 0.5);
+        if let Some(hit) = self.accel.intersect(o, d, 0.0, f32::INFINITY) {
+            let s = self.surface(&hit, d);
+            out.position = s.p;
+            out.normal = s.n;
+        }
+        let mut rng = self.rng(i, j, settings);
+        let mut acc = Moments::default();
+        let mut hits = 0u32;
+        for k in 0..settings.spp {
+            let (u, v) = jitter(k, settings.spp, uniform(&mut rng), uniform(&mut rng));
+            let (o, d) = cam.ray(i as f32 + u, j as f32 + v);
+            let f = match self.accel.intersect(o, d, 0.0, f32::INFINITY) {
+                None => self.miss(d, settings),
+                Some(hit) => {
+                    hits += 1;
+                    let s = self.surface(&hit, d);
+                    let mirror = self.mirror(&s, settings, &mut out);
+                    mirror + self.sample(&s, s.gloss >= 1.0, settings, &mut rng, &mut out)
+                }
+            };
+            acc.add(f);
+        }
+        out.coverage = hits as f32 / settings.spp as f32;
+        out.radiance = acc.mean(settings.spp);
+        out.std_error = acc.std_error(settings.spp);
         out
     }
 
@@ -619,6 +733,40 @@ impl<'a> Renderer<'a> {
             }
         }
         f
+    }
+}
+
+/// Running sums of a pixel's sample values, per channel, in f64.
+#[derive(Default)]
+struct Moments {
+    sum: [f64; 3],
+    sum_sq: [f64; 3],
+}
+
+impl Moments {
+    fn add(&mut self, f: Vec3) {
+        for c in 0..3 {
+            let x = f[c] as f64;
+            self.sum[c] += x;
+            self.sum_sq[c] += x * x;
+        }
+    }
+
+    /// The mean of `n` samples.
+    fn mean(&self, n: u32) -> Vec3 {
+        Vec3::from_array(self.sum.map(|x| (x / n as f64) as f32))
+    }
+
+    /// The standard error of the mean of `n` samples; NaN for one sample.
+    fn std_error(&self, n: u32) -> Vec3 {
+        if n < 2 {
+            return Vec3::NAN;
+        }
+        let n = n as f64;
+        Vec3::from_array(std::array::from_fn(|c| {
+            let var = ((self.sum_sq[c] - self.sum[c] * self.sum[c] / n) / (n - 1.0)).max(0.0);
+            (var / n).sqrt() as f32
+        }))
     }
 }
 

@@ -96,6 +96,8 @@ fn check(out: &ReferenceImage, expects: &[Expect], blocks: bool, what: &str) {
     }
 }
 
+/// Settings of the tests that check pixels against values on paper at the pixel centres:
+/// the centre filter (the box filter has its own tests below).
 fn settings(spp: u32, strategy: Strategy) -> ReferenceSettings {
     ReferenceSettings {
         spp,
@@ -104,6 +106,7 @@ fn settings(spp: u32, strategy: Strategy) -> ReferenceSettings {
         show_background: true,
         strategy,
         visibility: true,
+        pixel_filter: PixelFilter::Center,
     }
 }
 
@@ -555,27 +558,165 @@ fn same_seed_gives_the_same_image_on_any_thread_count() {
         ),
     );
     let r = Renderer::new(&s, &env).unwrap();
-    let run = |threads: usize, seed: u64| {
-        let mut set = settings(8, Strategy::Mis);
-        set.threads = threads;
-        set.seed = seed;
-        r.render(&set).unwrap()
-    };
-    let bits = |img: &RgbImage| -> Vec<[u32; 3]> {
-        img.data
-            .iter()
-            .map(|c| c.to_array().map(f32::to_bits))
-            .collect()
-    };
-    let one = run(1, 9);
-    for threads in [2, 3] {
-        let other = run(threads, 9);
-        assert_eq!(bits(&one.image), bits(&other.image), "{threads} threads");
-        assert_eq!(bits(&one.aovs.std_error), bits(&other.aovs.std_error));
-        assert_eq!(one.aovs.hit, other.aovs.hit);
-        assert_eq!(one.stats.rays_traced, other.stats.rays_traced);
+    for filter in [PixelFilter::Center, PixelFilter::Box] {
+        let run = |threads: usize, seed: u64| {
+            let mut set = settings(8, Strategy::Mis);
+            set.threads = threads;
+            set.seed = seed;
+            set.pixel_filter = filter;
+            r.render(&set).unwrap()
+        };
+        let bits = |img: &RgbImage| -> Vec<[u32; 3]> {
+            img.data
+                .iter()
+                .map(|c| c.to_array().map(f32::to_bits))
+                .collect()
+        };
+        let one = run(1, 9);
+        for threads in [2, 3] {
+            let other = run(threads, 9);
+            assert_eq!(
+                bits(&one.image),
+                bits(&other.image),
+                "{filter:?}, {threads} threads"
+            );
+            assert_eq!(bits(&one.aovs.std_error), bits(&other.aovs.std_error));
+            assert_eq!(one.aovs.hit, other.aovs.hit);
+            assert_eq!(one.aovs.coverage, other.aovs.coverage);
+            assert_eq!(one.stats.rays_traced, other.stats.rays_traced);
+        }
+        assert_ne!(bits(&one.image), bits(&run(1, 10).image));
     }
-    assert_ne!(bits(&one.image), bits(&run(1, 10).image));
+}
+
+/// Rounding allowed on a box-filtered edge pixel's coverage beyond its Monte Carlo error:
+/// the covered area is integrated on 2000 rows (error below 10⁻⁶) and the rays are f32.
+const COVERAGE_ROUNDING: f64 = 1e-4;
+
+/// The box filter: a pixel cut by the straight edge of a flat, uniformly lit quad converges
+/// to the quad's value times the pixel's covered area (on paper: the area of the pixel
+/// square left of the edge's line), and its coverage AOV to that area; the centre filter
+/// gives 0 or 1. Misses are black, and cosine sampling under radiance 1 makes every hit
+/// sample exactly kd, so the value is kd times the coverage. The bound on
+/// |coverage − area| is 4σ of i.i.d. samples, 4·√(a(1−a)/spp), plus 1/8: stratified on an
+/// 8×8 grid, only the strata the line crosses are random, so the error is smaller still.
+#[test]
+fn box_filter_converges_to_the_covered_area() {
+    // The quad x ≤ 0.02 + y/16 in the plane z = 0, seen head-on from (0, 0, 3): the plane is
+    // parallel to the image, so the edge is a straight line in pixels.
+    let edge = |y: f32| 0.02 + y / 16.0;
+    let m = material(Vec3::splat(0.5), Vec3::ZERO, 0.0);
+    let quad = Mesh::new(
+        "edge quad",
+        vec![
+            Vec3::new(-20.0, -20.0, 0.0),
+            Vec3::new(edge(-20.0), -20.0, 0.0),
+            Vec3::new(edge(20.0), 20.0, 0.0),
+            Vec3::new(-20.0, 20.0, 0.0),
+        ],
+        vec![Vec3::Z; 4],
+        vec![[0, 1, 2], [0, 2, 3]],
+        m,
+    );
+    let (w, h) = (16u32, 16u32);
+    let cam = camera(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 30.0, w, h);
+    let s = scene(vec![quad], cam);
+    // Constant radiance 1: the diffuse value is kd everywhere on the quad, exactly.
+    let env = CubeMap::filled(4, Vec3::ONE);
+    let r = Renderer::new(&s, &env).unwrap();
+    let spp = 64;
+    let boxed = r
+        .render(&ReferenceSettings {
+            show_background: false,
+            pixel_filter: PixelFilter::Box,
+            ..settings(spp, Strategy::MaterialOnly)
+        })
+        .unwrap();
+    let centre = r
+        .render(&ReferenceSettings {
+            show_background: false,
+            ..settings(spp, Strategy::MaterialOnly)
+        })
+        .unwrap();
+    // The edge in pixels: where the camera's rays meet the plane z = 0.
+    let to_pixel = |y_world: f32| {
+        // Head-on, a ray's point on the plane is affine in the pixel position: invert it
+        // from the points of pixels (0, 0), (1, 0) and (0, 1).
+        let target = Vec3::new(edge(y_world), y_world, 0.0);
+        let (o, d0) = cam.ray(0.0, 0.0);
+        let (_, dx) = cam.ray(1.0, 0.0);
+        let (_, dy) = cam.ray(0.0, 1.0);
+        let at = |d: Vec3| o + d * (-o.z / d.z);
+        let (p0, px, py) = (at(d0), at(dx), at(dy));
+        (
+            (target.x - p0.x) / (px.x - p0.x),
+            (target.y - p0.y) / (py.y - p0.y),
+        )
+    };
+    let (a, b) = (to_pixel(-1.0), to_pixel(1.0));
+    let area = |i: u32, j: u32| {
+        let rows = 2000;
+        let mut sum = 0.0f64;
+        for k in 0..rows {
+            let y = j as f64 + (k as f64 + 0.5) / rows as f64;
+            let t = (y - a.1 as f64) / (b.1 - a.1) as f64;
+            let x = a.0 as f64 + t * (b.0 - a.0) as f64;
+            sum += (x - i as f64).clamp(0.0, 1.0);
+        }
+        sum / rows as f64
+    };
+    let mut cut = 0;
+    for j in 0..h {
+        for i in 0..w {
+            let k = (j * w + i) as usize;
+            let a = area(i, j);
+            let cov = boxed.aovs.coverage[k] as f64;
+            let value = boxed.image.data[k].x as f64 / 0.5;
+            let tol = 4.0 * (a * (1.0 - a) / spp as f64).sqrt() + 1.0 / 8.0 + COVERAGE_ROUNDING;
+            assert!(
+                (cov - a).abs() <= tol,
+                "({i}, {j}): coverage {cov}, area {a}"
+            );
+            // The radiance of a hit is exactly kd, of a miss 0: the value is the coverage.
+            assert!(
+                (value - cov).abs() < 1e-5,
+                "({i}, {j}): value {value}, coverage {cov}"
+            );
+            assert_eq!(boxed.aovs.hit[k], cov >= 0.5);
+            let c = centre.aovs.coverage[k];
+            assert!(c == 0.0 || c == 1.0);
+            assert_eq!(centre.aovs.hit[k], c == 1.0);
+            if a > 0.05 && a < 0.95 {
+                cut += 1;
+                assert!(
+                    cov > 0.0 && cov < 1.0,
+                    "({i}, {j}): area {a}, coverage {cov}"
+                );
+            }
+        }
+    }
+    assert!(cut >= 8, "the edge cuts {cut} pixels");
+    // The box filter traces spp + 1 primary rays a pixel, the centre filter one.
+    assert_eq!(boxed.stats.primary_rays, (w * h) as u64 * (spp as u64 + 1));
+    assert_eq!(centre.stats.primary_rays, (w * h) as u64);
+}
+
+/// The jitter is stratified: with a square spp every stratum of the grid holds exactly one
+/// sample, and every position lies in the pixel square.
+#[test]
+fn jitter_fills_each_stratum_once() {
+    let spp = 16;
+    let mut seen = [false; 16];
+    for k in 0..spp {
+        let (u, v) = jitter(k, spp, 0.999, 0.0);
+        assert!((0.0..1.0).contains(&u) && (0.0..1.0).contains(&v));
+        let cell = (v * 4.0) as usize * 4 + (u * 4.0) as usize;
+        assert!(!seen[cell], "sample {k} in a filled stratum");
+        seen[cell] = true;
+    }
+    // 10 samples: a 3×3 grid and one uniform sample.
+    assert_eq!(jitter(9, 10, 0.3, 0.7), (0.3, 0.7));
+    assert_eq!(jitter(4, 10, 0.5, 0.5), (0.5, 0.5));
 }
 
 /// MIS, environment-only and material-only sampling estimate the same integral: their
