@@ -177,6 +177,11 @@ pub struct SceneArgs {
     /// Black behind the scene.
     #[arg(long, overrides_with = "background")]
     pub no_background: bool,
+    /// Anti-aliasing of the real-time renderer: samples per pixel of multisampling, `1` (one
+    /// sample at the pixel centre, no anti-aliasing), `2`, `4` or `8`; a count the device
+    /// cannot draw is refused. Default: 4.
+    #[arg(long, value_name = "N")]
+    pub msaa: Option<u32>,
     /// Exposure in stops. Default: 0.
     #[arg(long, value_name = "EV", allow_negative_numbers = true)]
     pub exposure: Option<f32>,
@@ -239,6 +244,7 @@ impl SceneArgs {
             mode: self.mode,
             pems_per_pass: self.pems_per_pass,
             background: pair(self.background, self.no_background),
+            msaa: self.msaa,
             exposure: self.exposure,
             tonemap: self.tonemap,
             time: self.time,

@@ -90,6 +90,14 @@ const OUT_OF_RANGE: &[(&str, &[&str])] = &[
     ("--ks", &["render", "--ks", "1e30"]),
     ("--gloss", &["render", "--gloss", "1e30"]),
     ("--lights", &["render", "--lights", "0"]),
+    ("--msaa", &["render", "--msaa", "3"]),
+    ("--msaa", &["render", "--msaa", "16"]),
+    ("--msaa", &["render", "--msaa", "0"]),
+    ("--msaa", &["eval", "--quick", "--msaa", "5"]),
+    (
+        "--pixel-filter",
+        &["reference", "--pixel-filter", "gauss", "--out", "r.exr"],
+    ),
     (
         "--spp",
         &["reference", "--spp", "4000000000", "--out", "r.exr"],
@@ -340,6 +348,33 @@ fn partials_never_outlive_a_render() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("error: ") && err.contains("out.png"), "{err}");
     assert_eq!(files_in(fail.path()), ["out.png"], "{err}");
+}
+
+/// A sample count the device cannot multisample (lavapipe draws 1 and 4 samples, not 2 or
+/// 8) is refused naming `--msaa` and the missing format flag, exit 2, no panic, no file; a
+/// device that can renders it.
+#[test]
+fn an_msaa_count_the_device_cannot_draw_is_refused() {
+    if pemlight_gpu::testing::test_context().is_none() {
+        return;
+    }
+    for n in ["2", "8"] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut args = vec!["render", "--msaa", n, "--out", "out.png"];
+        args.extend(TINY);
+        let out = pemlight(dir.path(), &args);
+        let err = stderr(&out);
+        assert!(!err.contains("panicked"), "{err}");
+        if out.status.code() == Some(0) {
+            assert_eq!(files_in(dir.path()), ["out.exr", "out.png"]);
+            continue;
+        }
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        let line = err.lines().find(|l| l.starts_with("error: ")).unwrap_or("");
+        assert!(line.contains(&format!("--msaa {n}")), "{err}");
+        assert!(err.contains(&format!("MULTISAMPLE_X{n}")), "{err}");
+        assert!(files_in(dir.path()).is_empty(), "{err}");
+    }
 }
 
 /// A frame the device cannot hold blames `--size`, not `--lights` or `--face`. Runs where

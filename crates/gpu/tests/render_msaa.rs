@@ -208,20 +208,19 @@ fn multisampling_changes_only_edge_pixels() {
         .unwrap()
         .image;
     for n in supported_counts(&ctx).into_iter().filter(|&n| n > 1) {
-        let mut r = Renderer::new(
-            &ctx,
-            &s,
-            &lighting,
-            RendererOptions { msaa: n, ..base },
-        )
-        .unwrap();
+        let mut r =
+            Renderer::new(&ctx, &s, &lighting, RendererOptions { msaa: n, ..base }).unwrap();
         let exact = r.color_format() == wgpu::TextureFormat::Rgba32Float;
         let many = r.render(&ctx).unwrap().image;
         let (mut same, mut edge_changed) = (0, 0);
         for k in 0..one.data.len() {
             let (a, b) = (one.data[k], many.data[k]);
             if inside[k] {
-                let tol = if exact { INTERIOR_TOL } else { INTERIOR_TOL + 2f32.powi(-10) };
+                let tol = if exact {
+                    INTERIOR_TOL
+                } else {
+                    INTERIOR_TOL + 2f32.powi(-10)
+                };
                 let ok = (a - b).abs().max_element() <= tol * a.max_element();
                 assert!(ok, "--msaa {n}: interior pixel {k} changed: {a} → {b}");
                 same += 1;
@@ -230,7 +229,10 @@ fn multisampling_changes_only_edge_pixels() {
             }
         }
         assert!(same > 1000, "--msaa {n}: {same} interior pixels");
-        assert!(edge_changed > 20, "--msaa {n}: only {edge_changed} edge pixels changed");
+        assert!(
+            edge_changed > 20,
+            "--msaa {n}: only {edge_changed} edge pixels changed"
+        );
     }
 }
 
@@ -255,7 +257,16 @@ fn dark_specks(img: &RgbImage, ratio: f32) -> Vec<(usize, usize, f32, f32)> {
         for x in 1..w - 1 {
             let v = lum(img.get(x, y));
             let mut darkest = f32::INFINITY;
-            for (dx, dy) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+            for (dx, dy) in [
+                (-1, -1),
+                (0, -1),
+                (1, -1),
+                (-1, 0),
+                (1, 0),
+                (-1, 1),
+                (0, 1),
+                (1, 1),
+            ] {
                 let (nx, ny) = ((x as i32 + dx) as usize, (y as i32 + dy) as usize);
                 darkest = darkest.min(lum(img.get(nx, ny)));
             }

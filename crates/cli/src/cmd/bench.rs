@@ -1540,6 +1540,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         pems_per_pass: s.pems_per_pass,
         background: true,
         strategy: s.shadow_strategy,
+        // The frame-time curves are of the paper's pipeline, one sample per pixel as the
+        // paper drew it and as the published tables were measured.
+        msaa: 1,
     };
 
     let runs = frame_runs(&s) + s.rebuild_lights.len() * s.rebuild_faces.len();

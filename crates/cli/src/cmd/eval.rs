@@ -31,9 +31,15 @@
 //! **Metrics** per cell: mean LDR-FLIP of the tone-mapped images and the relative MSE of the
 //! linear values, exactly as `pemlight compare` computes them with its defaults
 //! ([`EVAL_TONEMAP`], [`EVAL_EXPOSURE`], `pemlight_reference::compare::REL_MSE_EPSILON`), over
-//! two regions ([`Region`]): the reference's hit mask (the pixels whose primary ray hits a
-//! mesh, the ground included; the background is left out), and the object alone (the ground
-//! excluded: where g acts). The noise floor is the same pair between the two references: for
+//! two regions ([`Region`]): the reference's hit mask (the pixels at least half covered by
+//! meshes, the ground included: `pemlight_reference::Aovs::hit`, at least half of the
+//! reference's primary rays hit a mesh; the background is left out), and the object alone
+//! (those pixels whose centre ray hits a mesh other than the ground: where g acts).
+//!
+//! **Anti-aliasing**: like with like. The methods render with `--msaa` samples per pixel
+//! (default 4, the renderer's default) and the references with `--pixel-filter` (default
+//! `box`, the mean over the pixel square that multisampling resolves). `--msaa 1
+//! --pixel-filter center` reproduces the comparison at the pixel centres of earlier tables. The noise floor is the same pair between the two references: for
 //! the relative MSE that is about twice a reference's own variance against the truth, which
 //! every cell's relative MSE also contains once.
 //!
@@ -78,7 +84,7 @@ use pemlight_gpu::context::{ContextOptions, GpuContext};
 use pemlight_gpu::render::{Lighting, Renderer, RendererOptions};
 use pemlight_gpu::PemFormat;
 use pemlight_reference::compare::{compare, Comparison, REL_MSE_EPSILON};
-use pemlight_reference::{ReferenceImage, ReferenceSettings};
+use pemlight_reference::{PixelFilter, ReferenceImage, ReferenceSettings};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -252,6 +258,15 @@ pub struct EvalArgs {
     /// regions6,paper6,none,ao, 40x30, 16 spp, faces of 32, shadow maps of 64.
     #[arg(long)]
     pub quick: bool,
+    /// Samples per pixel of the methods' multisampling (`render --msaa`): 1, 2, 4 or 8.
+    /// Default: 4.
+    #[arg(long, value_name = "N")]
+    pub msaa: Option<u32>,
+    /// Pixel filter of the references (`reference --pixel-filter`): `box` (the mean over the
+    /// pixel square, what multisampling resolves) or `center` (the pixel centre; with
+    /// `--msaa 1`, the comparison without anti-aliasing). Default: box.
+    #[arg(long, value_enum, value_name = "F")]
+    pub pixel_filter: Option<super::reference::PixelFilterArg>,
     /// Worker threads of the reference renderer; 0 uses every core.
     #[arg(long, default_value_t = 0, value_name = "T")]
     pub threads: usize,
@@ -527,6 +542,10 @@ pub struct EvalSettings {
     pub height: u32,
     /// Samples per pixel of each reference.
     pub spp: u32,
+    /// Samples per pixel of the methods' multisampling.
+    pub msaa: u32,
+    /// Pixel filter of the references.
+    pub pixel_filter: PixelFilter,
     /// Seeds of the reference and of the noise floor's second reference.
     pub seeds: [u64; 2],
     /// Face size of the environment cube and the PEMs.
@@ -652,6 +671,15 @@ impl EvalArgs {
             bail!("--methods: give at least one method");
         }
         let gloss = check_gloss(&gloss_values, "--gloss")?;
+        let msaa = self
+            .msaa
+            .unwrap_or(pemlight_core::scene::settings::DEFAULT_MSAA);
+        if !pemlight_core::scene::settings::MSAA_COUNTS.contains(&msaa) {
+            bail!("--msaa {msaa}: the sample count must be 1, 2, 4 or 8");
+        }
+        let pixel_filter = self
+            .pixel_filter
+            .map_or(PixelFilter::Box, PixelFilter::from);
         let baseline_lights = self.baseline_lights.unwrap_or(BASELINE_LIGHTS);
         if baseline_lights == 0 {
             bail!("--baseline-lights 0: the baselines need at least one light");
@@ -809,6 +837,8 @@ impl EvalArgs {
             width,
             height,
             spp,
+            msaa,
+            pixel_filter,
             seeds: [seed, seed2],
             face,
             shadow_map,
@@ -864,8 +894,8 @@ impl EvalSettings {
         let scenes: Vec<String> = self.scenes.clone();
         let mut cmd = format!(
             "pemlight eval --scenes {} --envs {} --gloss {} --methods {} --baseline-lights {} \
-             --size {}x{} --spp {} --seed {} --face {} --shadow-map {} --kd {} --ks {} \
-             --grid-gloss {} --thumb {} --out {}",
+             --size {}x{} --spp {} --msaa {} --pixel-filter {} --seed {} --face {} \
+             --shadow-map {} --kd {} --ks {} --grid-gloss {} --thumb {} --out {}",
             list(&scenes),
             self.env_arg_list(),
             gloss(&self.gloss),
@@ -874,6 +904,8 @@ impl EvalSettings {
             self.width,
             self.height,
             self.spp,
+            self.msaa,
+            self.pixel_filter.as_str(),
             self.seeds[0],
             self.face,
             self.shadow_map,
@@ -1382,7 +1414,9 @@ pub fn markdown(report: &EvalReport) -> String {
     let _ = writeln!(
         md,
         "GPU methods on **{}** ({}); references on the CPU: {} spp, seeds {} and {}, {:.2} \
-         Mrays/s over all references. {}×{} pixels, environment faces of {}², shadow maps of \
+         Mrays/s over all references. {}×{} pixels, anti-aliasing: the methods {} sample(s) \
+         per pixel (`--msaa`), the references pixel filter {} (`--pixel-filter`); environment \
+         faces of {}², shadow maps of \
          {}² ({}, blurred: {}), PEM filter {}, {} median cut. Meshes: kd = {}, ks = {}, \
          glossiness g of the row; the ground plane, where the scene has one, stays matte \
          (kd = {}). The baselines none, ao and lights use N = {}. Environments: {}.\n",
@@ -1394,6 +1428,8 @@ pub fn markdown(report: &EvalReport) -> String {
         report.reference_rays_per_second / 1e6,
         s.width,
         s.height,
+        s.msaa,
+        s.pixel_filter.as_str(),
         s.face,
         s.shadow_map,
         serde_name(&s.shadow_format),
@@ -1414,9 +1450,11 @@ pub fn markdown(report: &EvalReport) -> String {
     let _ = writeln!(
         md,
         "Each cell is **mean FLIP / relative MSE** against the reference over a region of the \
-         image: the reference's **hit mask** (pixels whose primary ray hits a mesh, the ground \
-         included; the background is left out), and the **object only** (the ground excluded: \
-         where g acts). FLIP is LDR-FLIP of the tone-mapped images ({}, exposure {}), the \
+         image: the reference's **hit mask** (pixels at least half covered by meshes, the \
+         ground included: at least half of the reference's primary rays hit one, with the \
+         centre filter the centre ray; the background is left out), and the **object only** \
+         (those of its pixels whose centre ray hits a mesh other than the ground: where g \
+         acts). FLIP is LDR-FLIP of the tone-mapped images ({}, exposure {}), the \
          relative MSE is `mean((t − r)² / (r² + {}))` on linear radiance, both as \
          `pemlight compare` computes them. Lower is better; the lowest FLIP and the lowest \
          relative MSE of each row are in bold. The **noise floor** compares the reference with \
@@ -1937,6 +1975,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                             threads: s.threads,
                             show_background: true,
                             visibility: s.visibility,
+                            pixel_filter: s.pixel_filter,
                             ..ReferenceSettings::default()
                         })
                         .with_context(|| {
@@ -2038,6 +2077,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                             map_size: s.shadow_map,
                             ..ShadowSettings::default()
                         },
+                        msaa: s.msaa,
                         ..RendererOptions::default()
                     };
                     let first = scene.with_gloss(kd, ks, s.gloss[0]);

@@ -2,17 +2,18 @@
 //! Monte Carlo with exact visibility, from exactly the scene flags of `pemlight render`.
 //!
 //! Writes the linear radiance as OpenEXR (`--out`), a tone-mapped PNG preview beside it
-//! (same name, `.png`), and with `--aov-prefix P` the AOVs at the pixel centres:
-//! `P.position.exr` (world position, metres), `P.normal.exr` (shading normal after the
-//! two-sided flip), `P.mask.png` (white where a mesh was hit) and `P.stderr.exr` (standard
-//! error of each pixel's estimate).
+//! (same name, `.png`), and with `--aov-prefix P` the AOVs: at the pixel centres
+//! `P.position.exr` (world position, metres) and `P.normal.exr` (shading normal after the
+//! two-sided rule); `P.mask.png` (white where meshes cover at least half of the pixel's
+//! primary rays: with `--pixel-filter center`, where the centre ray hits) and `P.stderr.exr`
+//! (standard error of each pixel's estimate).
 
 use super::common::{check_output_dir, check_range, write_json, MAX_SPP, MAX_THREADS};
 use crate::scene_args::SceneArgs;
 use anyhow::{bail, Context};
 use pemlight_core::env::load_environment;
 use pemlight_core::image_io::{write_exr, write_image_pair, write_png_rgb8};
-use pemlight_reference::{ReferenceImage, ReferenceSettings, Renderer, Strategy};
+use pemlight_reference::{PixelFilter, ReferenceImage, ReferenceSettings, Renderer, Strategy};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
@@ -35,6 +36,11 @@ pub struct ReferenceArgs {
     /// Also write the AOVs as `P.position.exr`, `P.normal.exr`, `P.mask.png`, `P.stderr.exr`.
     #[arg(long, value_name = "P")]
     pub aov_prefix: Option<PathBuf>,
+    /// Pixel filter: `box` (each sample through its own stratified, jittered point of the
+    /// pixel: the mean over the pixel square, what `render`'s multisampling resolves) or
+    /// `center` (every sample through the pixel centre, no anti-aliasing, as `--msaa 1`).
+    #[arg(long, value_enum, default_value_t = PixelFilterArg::Box, value_name = "F")]
+    pub pixel_filter: PixelFilterArg,
     /// Sampling strategy: `mis` (environment and material lobes combined), or one alone
     /// (`environment`, `material`) to check the estimator.
     #[arg(long, value_enum, default_value_t = StrategyArg::Mis)]
@@ -45,6 +51,22 @@ pub struct ReferenceArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `--pixel-filter` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelFilterArg {
+    Box,
+    Center,
+}
+
+impl From<PixelFilterArg> for PixelFilter {
+    fn from(f: PixelFilterArg) -> Self {
+        match f {
+            PixelFilterArg::Box => PixelFilter::Box,
+            PixelFilterArg::Center => PixelFilter::Center,
+        }
+    }
 }
 
 /// `--strategy` values.
@@ -151,6 +173,7 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
         show_background: settings.background,
         strategy: args.strategy.into(),
         visibility: settings.shadows.visibility,
+        pixel_filter: args.pixel_filter.into(),
     };
     let rows = scene.camera.height as u64;
     let bar = if args.quiet {
@@ -191,12 +214,13 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
 
     let s = &out.stats;
     println!(
-        "reference: {}×{}, {} spp, {} triangles, seed {}",
+        "reference: {}×{}, {} spp, {} triangles, seed {}, pixel filter {}",
         s.width,
         s.height,
         s.spp,
         grouped(s.triangles as u64),
-        args.seed
+        args.seed,
+        reference_settings.pixel_filter.as_str()
     );
     println!(
         "  {} rays ({} primary, {} shadow) in {:.2} s: {:.3} Mrays/s (setup {:.2} s)",
@@ -263,6 +287,7 @@ mod tests {
             threads: 1,
             out: dir.join(out),
             aov_prefix: Some(dir.join("aov")),
+            pixel_filter: PixelFilterArg::Box,
             strategy: StrategyArg::Mis,
             json: Some(dir.join("stats.json")),
             quiet: true,

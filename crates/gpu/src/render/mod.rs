@@ -682,8 +682,7 @@ impl Renderer {
                 multisampled: self.multisampled.as_ref(),
                 depth: &self.depth_view,
             };
-            self.shading
-                .encode_shading(&mut e, &target, &meshes, ts, k);
+            self.shading.encode_shading(&mut e, &target, &meshes, ts, k);
             categories.push(("shading", self.shading.pass_count(), e.finish()));
         })?;
         Ok(EncodedFrame { categories })

@@ -235,7 +235,10 @@ pub fn color_format(mode: RenderMode, features: wgpu::Features) -> wgpu::Texture
 /// The format features of `format` on `ctx`'s device: the adapter's own where the device
 /// was opened with `TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES`, else the ones WebGPU
 /// guarantees (what wgpu validates against either way).
-pub fn format_features(ctx: &GpuContext, format: wgpu::TextureFormat) -> wgpu::TextureFormatFeatures {
+pub fn format_features(
+    ctx: &GpuContext,
+    format: wgpu::TextureFormat,
+) -> wgpu::TextureFormatFeatures {
     let features = ctx.device.features();
     if features.contains(wgpu::Features::TEXTURE_ADAPTER_SPECIFIC_FORMAT_FEATURES) {
         ctx.adapter.get_texture_format_features(format)
@@ -254,7 +257,9 @@ pub fn frame_color_format(
     mode: RenderMode,
     samples: u32,
 ) -> Result<wgpu::TextureFormat, RenderError> {
-    pick_frame_format(mode, ctx.device.features(), samples, |f| format_features(ctx, f))
+    pick_frame_format(mode, ctx.device.features(), samples, |f| {
+        format_features(ctx, f)
+    })
 }
 
 /// The colour format of the frame: with one sample [`color_format`]; with more, the first
@@ -274,7 +279,11 @@ pub fn pick_frame_format(
     if samples == 1 {
         return Ok(base);
     }
-    let depth_ok = |n: u32| features(CAMERA_DEPTH_FORMAT).flags.sample_count_supported(n);
+    let depth_ok = |n: u32| {
+        features(CAMERA_DEPTH_FORMAT)
+            .flags
+            .sample_count_supported(n)
+    };
     let usable = |f: wgpu::TextureFormat, n: u32| {
         let flags = features(f).flags;
         flags.sample_count_supported(n)
@@ -927,7 +936,9 @@ mod tests {
 
     /// Features of a device that multisamples only the formats of `ms` (4 samples, with
     /// resolve), blending none of them.
-    fn fake(ms: &'static [wgpu::TextureFormat]) -> impl Fn(wgpu::TextureFormat) -> wgpu::TextureFormatFeatures {
+    fn fake(
+        ms: &'static [wgpu::TextureFormat],
+    ) -> impl Fn(wgpu::TextureFormat) -> wgpu::TextureFormatFeatures {
         use wgpu::TextureFormatFeatureFlags as F;
         move |f| wgpu::TextureFormatFeatures {
             allowed_usages: wgpu::TextureUsages::all(),
@@ -948,17 +959,32 @@ mod tests {
         let single = RenderMode::Single;
         let none = wgpu::Features::empty();
         let all = fake(&[Rgba32Float, Rgba16Float, Depth32Float]);
-        assert_eq!(pick_frame_format(single, none, 1, &all).unwrap(), Rgba32Float);
-        assert_eq!(pick_frame_format(single, none, 4, &all).unwrap(), Rgba32Float);
+        assert_eq!(
+            pick_frame_format(single, none, 1, &all).unwrap(),
+            Rgba32Float
+        );
+        assert_eq!(
+            pick_frame_format(single, none, 4, &all).unwrap(),
+            Rgba32Float
+        );
         let webgpu = fake(&[Rgba16Float, Depth32Float]);
-        assert_eq!(pick_frame_format(single, none, 4, &webgpu).unwrap(), Rgba16Float);
+        assert_eq!(
+            pick_frame_format(single, none, 4, &webgpu).unwrap(),
+            Rgba16Float
+        );
         // One sample needs no multisampling at all.
-        assert_eq!(pick_frame_format(single, none, 1, fake(&[])).unwrap(), Rgba32Float);
+        assert_eq!(
+            pick_frame_format(single, none, 1, fake(&[])).unwrap(),
+            Rgba32Float
+        );
         let msg = pick_frame_format(single, none, 8, &webgpu)
             .unwrap_err()
             .to_string();
         assert!(msg.starts_with("--msaa 8"), "{msg}");
-        assert!(msg.contains("MULTISAMPLE_X8") && msg.contains("--msaa 1, 4"), "{msg}");
+        assert!(
+            msg.contains("MULTISAMPLE_X8") && msg.contains("--msaa 1, 4"),
+            "{msg}"
+        );
         // Without multisampled depth no colour format helps.
         let msg = pick_frame_format(single, none, 4, fake(&[Rgba16Float]))
             .unwrap_err()

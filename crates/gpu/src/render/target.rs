@@ -279,7 +279,11 @@ impl FrameTargets {
         let size = self.color.size();
         let pixels = size.width as u64 * size.height as u64;
         let depth = 4;
-        let multisampled = if self.samples > 1 { self.texel as u64 } else { 0 };
+        let multisampled = if self.samples > 1 {
+            self.texel as u64
+        } else {
+            0
+        };
         pixels * (self.texel as u64 + self.samples as u64 * (depth + multisampled))
             + self.readback_bytes
     }
