@@ -90,6 +90,10 @@ fn a_larger_ground_leaves_the_shadows_alone() {
                 spp: SPP,
                 seed,
                 show_background: true,
+                // At the pixel centres, as the renders below: the small ground's far edge
+                // is anti-aliased against the sky in one scene and not in the other, which
+                // is not what this test is about.
+                pixel_filter: pemlight_reference::PixelFilter::Center,
                 ..ReferenceSettings::default()
             })
             .unwrap()
@@ -149,6 +153,7 @@ fn a_larger_ground_leaves_the_shadows_alone() {
                 map_size: MAP,
                 ..Default::default()
             },
+            msaa: 1,
             ..RendererOptions::default()
         };
         let render = |scene: &Scene| {

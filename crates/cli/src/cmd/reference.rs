@@ -324,7 +324,9 @@ mod tests {
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.path().join("stats.json")).unwrap())
                 .unwrap();
-        assert_eq!(json["stats"]["primary_rays"], 96);
+        // 12×8 pixels, each with its 2 box-filtered samples' rays and the centre ray of the AOVs.
+        assert_eq!(json["stats"]["primary_rays"], 96 * 3);
+        assert_eq!(json["settings"]["pixel_filter"], "box");
         assert!(json["stats"]["rays_per_second"].as_f64().unwrap() > 0.0);
     }
 
