@@ -126,8 +126,8 @@ fn resolved_edge_pixels_are_their_covered_area() {
     let lighting = constant_lighting(&ctx);
     let s = edge_scene();
     let cam = s.camera;
-    let a = to_pixel(&cam, Vec3::new(0.02 + EDGE_SLOPE * -1.0, -1.0, 0.0));
-    let b = to_pixel(&cam, Vec3::new(0.02 + EDGE_SLOPE * 1.0, 1.0, 0.0));
+    let a = to_pixel(&cam, Vec3::new(0.02 - EDGE_SLOPE, -1.0, 0.0));
+    let b = to_pixel(&cam, Vec3::new(0.02 + EDGE_SLOPE, 1.0, 0.0));
     for n in supported_counts(&ctx) {
         let frame = Renderer::new(&ctx, &s, &lighting, msaa_options(ShadowMode::None, n))
             .unwrap()
@@ -213,8 +213,7 @@ fn multisampling_changes_only_edge_pixels() {
         let exact = r.color_format() == wgpu::TextureFormat::Rgba32Float;
         let many = r.render(&ctx).unwrap().image;
         let (mut same, mut edge_changed) = (0, 0);
-        for k in 0..one.data.len() {
-            let (a, b) = (one.data[k], many.data[k]);
+        for (k, (&a, &b)) in one.data.iter().zip(&many.data).enumerate() {
             if inside[k] {
                 let tol = if exact {
                     INTERIOR_TOL

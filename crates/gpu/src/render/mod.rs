@@ -18,8 +18,9 @@
 //! GPU): nothing is precomputed per mesh, and the light views are refitted every frame.
 //!
 //! Conventions (docs/design.md): the camera and its pixel centres are exactly those of
-//! [`pemlight_core::scene::Camera::ray`] (pixel (i, j) along the ray through (i + ½, j + ½),
-//! rows from the top, one sample per pixel), so images line up with the CPU reference
+//! [`pemlight_core::scene::Camera::ray`] (pixel (i, j) the square [i, i+1) × [j, j+1), its
+//! centre (i + ½, j + ½), rows from the top; [`RendererOptions::msaa`] samples over the
+//! square, box-filtered by the resolve), so images line up with the CPU reference
 //! renderer; surfaces are two-sided; shading normals are interpolated vertex normals; pixels
 //! that miss the geometry show the unmasked environment (optional, default on).
 
