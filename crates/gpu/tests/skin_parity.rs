@@ -293,6 +293,96 @@ fn the_renderer_draws_the_gpu_pose() {
     assert!(e.contains("no skin"), "{e}");
 }
 
+/// `Renderer::apply_motion` with a rotation (the viewer's environment rotation while an
+/// animation plays) draws the CPU twin's vertices turned by that rotation: the joint
+/// matrices are left-multiplied on the GPU, given vertices (a sequence frame) rotated on the
+/// CPU; the mesh's bounds (the shadow fit's) hold the turned vertices. The rotation must
+/// matter (the unturned pose is far from the turned one), so the test can fail.
+#[test]
+fn apply_motion_turns_the_pose_by_the_rotation() {
+    let Some(ctx) = ctx() else { return };
+    let (d, mut pose) = synthetic();
+    let q = Quat::from_rotation_y(-(70.0f32).to_radians());
+    let cpu = skin_vertices(&d, &pose);
+    // The synthetic pose has arbitrary joint matrices and no bounds: the posed vertices' box.
+    pose.bounds = pemlight_core::scene::Aabb::EMPTY;
+    for &p in &cpu.0 {
+        pose.bounds.grow(p);
+    }
+    let turned_cpu: (Vec<Vec3>, Vec<Vec3>) = (
+        cpu.0.iter().map(|&p| q * p).collect(),
+        cpu.1.iter().map(|&n| q * n).collect(),
+    );
+    // A mesh of the synthetic skin's vertex count (its triangles do not matter here), and a
+    // second mesh whose vertices are given.
+    let m = pemlight_core::scene::Mesh::new(
+        "strip",
+        d.positions.clone(),
+        d.normals.clone(),
+        (0..d.positions.len() as u32 - 2)
+            .map(|i| [i, i + 1, i + 2])
+            .collect(),
+        material(0.5, 0.0, 0.0),
+    );
+    let given = quad(0.0, 0.0, 0.0, 2.0, material(0.5, 0.0, 0.0));
+    let s = scene(
+        vec![m, given.clone()],
+        camera(Vec3::new(2.5, 2.0, 4.0), Vec3::ZERO, 50.0),
+    );
+    let lighting = lighting(&ctx, test_environment(), 4);
+    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Regions)).unwrap();
+    r.add_skin(&ctx, 0, &d).unwrap();
+    let shifted: Vec<Vec3> = given
+        .positions
+        .iter()
+        .map(|&p| p + Vec3::new(0.5, 0.25, 0.0))
+        .collect();
+    let updates = vec![
+        MeshUpdate::Skinned {
+            mesh: 0,
+            pose: pose.clone(),
+        },
+        MeshUpdate::Vertices {
+            mesh: 1,
+            positions: shifted.clone(),
+            normals: given.normals.clone(),
+        },
+    ];
+    r.apply_motion(&ctx, &updates, q).unwrap();
+    let on_gpu = r.read_mesh_vertices(&ctx, 0).unwrap();
+    compare("skin turned by apply_motion", &turned_cpu, &on_gpu);
+    let far = cpu
+        .0
+        .iter()
+        .zip(&turned_cpu.0)
+        .map(|(a, b)| (*a - *b).length())
+        .fold(0.0f32, f32::max);
+    assert!(far > 0.1, "the rotation moved nothing ({far})");
+    let b = r.bounds();
+    for p in &turned_cpu.0 {
+        assert!(
+            p.cmpge(b.min - 1e-4).all() && p.cmple(b.max + 1e-4).all(),
+            "{p} outside the bounds {b:?}"
+        );
+    }
+    let (p1, n1) = r.read_mesh_vertices(&ctx, 1).unwrap();
+    for ((got, want), (gn, wn)) in p1
+        .iter()
+        .zip(shifted.iter().map(|&p| q * p))
+        .zip(n1.iter().zip(given.normals.iter().map(|&n| q * n)))
+    {
+        assert!((*got - want).length() < 1e-5, "{got} vs {want}");
+        assert!((*gn - wn).length() < 1e-5, "{gn} vs {wn}");
+    }
+    // Unturned, the same updates give the CPU twin as it is.
+    r.apply_motion(&ctx, &updates, Quat::IDENTITY).unwrap();
+    compare(
+        "skin by apply_motion, no rotation",
+        &cpu,
+        &r.read_mesh_vertices(&ctx, 0).unwrap(),
+    );
+}
+
 /// Reports (asserts nothing; `cargo test --release -p pemlight-gpu --test skin_parity --
 /// --ignored --nocapture`): wall time of one GPU skinning dispatch of CesiumMan's walk,
 /// pose upload and wait included, against the CPU twin on one thread.

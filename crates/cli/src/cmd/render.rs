@@ -6,12 +6,13 @@
 //! extension. With `--frames K` (K > 1) `--out` must be a pattern with one `%d` or `%0Nd`
 //! (`seq_%04d.png`) that takes the frame index 0..K; frame k shows the scene at time
 //! `--time + k / --fps`. Nothing is rebuilt between frames (not the PEMs, not the lights):
-//! the built-in scene replaces its meshes' vertices (`Renderer::update_mesh`); a scene
-//! file's glTF animation (`--animation NAME|INDEX`, the first by default) poses its skinned,
-//! morphed or animated meshes on the GPU (`Renderer::pose_mesh`: joint matrices and morph
-//! weights are all that is uploaded); a mesh sequence (a folder or a `%d` pattern of OBJ/PLY
-//! frames, `--sequence-fps`) uploads its frame's vertices. The shadow maps are refitted to
-//! the moved meshes every frame.
+//! every frame applies the scene's motion at its time (`Scene::pose`, then
+//! `Renderer::apply_motion`, which the viewer uses too): the built-in scene's knot uploads
+//! its deformed vertices; a scene file's glTF animation (`--animation NAME|INDEX`, the first
+//! by default) poses its skinned, morphed or animated meshes on the GPU (joint matrices and
+//! morph weights are all that is uploaded); a mesh sequence (a folder or a `%d` pattern of
+//! OBJ/PLY frames, `--sequence-fps`) uploads its frame's vertices. The shadow maps are
+//! refitted to the moved meshes every frame.
 //!
 //! `--json` writes the render statistics (`RenderStats`: adapter and backend, N, resolution,
 //! triangles, per-pass times from GPU timestamps where the device has them, else labelled
@@ -213,18 +214,6 @@ fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
     Ok(pattern)
 }
 
-/// Whether the scene flags name the built-in (animated) scene.
-fn is_builtin(scene: &SceneArgs) -> bool {
-    scene.scene.is_none() && scene.mesh.is_none()
-}
-
-/// The built-in scene at time `t` with the same flags.
-fn builtin_at(scene: &SceneArgs, t: f32) -> anyhow::Result<Scene> {
-    let mut at = scene.clone();
-    at.time = Some(t);
-    Ok(at.resolve()?.0)
-}
-
 fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, totals: &FrameTotals) {
     let stats = renderer.stats_of(ctx, lighting, totals);
     println!(
@@ -375,12 +364,8 @@ fn resident_kib() -> Option<u64> {
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let pattern = check_args(args)?;
     let step = Step::start(args.quiet, "loading the scene");
-    let (mut scene, settings): (Scene, RenderSettings) = args.scene.resolve()?;
-    let builtin = is_builtin(&args.scene);
+    let (scene, settings): (Scene, RenderSettings) = args.scene.resolve()?;
     let t0 = args.scene.time.unwrap_or(0.0);
-    if builtin && t0 != 0.0 {
-        scene = builtin_at(&args.scene, t0)?;
-    }
     drop(step);
     let step = Step::start(args.quiet, "loading the environment");
     let (cube, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
@@ -442,11 +427,9 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         bar.set_style(style);
     }
     // Skinned meshes are posed on the GPU: their bind pose, joints and weights go up once.
-    for s in &scene.motion.skinned {
-        renderer
-            .add_skin(&ctx, s.mesh, &s.deformer)
-            .with_context(|| format!("cannot upload the skin of mesh {}", s.mesh))?;
-    }
+    renderer
+        .add_scene_skins(&ctx, &scene)
+        .context("cannot upload the skinned meshes")?;
     let animation = scene
         .motion
         .selected
@@ -466,35 +449,17 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let mut resident = ResidentSamples::default();
     for k in 0..args.frames {
         let t = t0 + k as f32 / args.fps;
-        if k > 0 && builtin {
-            let next = builtin_at(&args.scene, t)?;
-            for (i, m) in next.meshes.iter().enumerate() {
-                renderer
-                    .update_mesh(i, &m.positions, &m.normals)
-                    .with_context(|| format!("frame {k} (t = {t} s)"))?;
-            }
+        let mut updates = scene
+            .pose(scene.motion.selected, t)
+            .with_context(|| format!("frame {k} (t = {t} s)"))?;
+        if k == 0 {
+            // Frame 0's given vertices (sequence frames, the built-in knot) are the scene's
+            // own (loaded at --time).
+            updates.retain(|u| matches!(u, MeshUpdate::Skinned { .. }));
         }
-        if !builtin {
-            // Frame 0's sequence frames are the scene's own (loaded at --time).
-            let updates = scene
-                .pose(scene.motion.selected, t)
-                .with_context(|| format!("frame {k} (t = {t} s)"))?;
-            for u in updates {
-                match u {
-                    MeshUpdate::Skinned { mesh, pose } => renderer
-                        .pose_mesh(&ctx, mesh, &pose)
-                        .with_context(|| format!("frame {k} (t = {t} s)"))?,
-                    MeshUpdate::Vertices { .. } if k == 0 => {}
-                    MeshUpdate::Vertices {
-                        mesh,
-                        positions,
-                        normals,
-                    } => renderer
-                        .update_mesh(mesh, &positions, &normals)
-                        .with_context(|| format!("frame {k} (t = {t} s)"))?,
-                }
-            }
-        }
+        renderer
+            .apply_motion(&ctx, &updates, glam::Quat::IDENTITY)
+            .with_context(|| format!("frame {k} (t = {t} s)"))?;
         let frame = renderer
             .render(&ctx)
             .with_context(|| format!("cannot render frame {k}"))?;

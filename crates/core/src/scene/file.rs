@@ -949,6 +949,8 @@ pub fn build_scene(
             "knot",
         )?;
         meshes.push(knot);
+        motion.knot = Some(0);
+        motion.time = t;
     } else {
         for (entry, path, key) in &entries {
             let world = world_from_object(&entry.transform, &n, &format!("{key}.transform"))?;

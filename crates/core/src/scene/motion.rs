@@ -6,7 +6,8 @@
 //! the GPU needs per mesh ([`Scene::pose`]: joint matrices and morph weights for a skinned
 //! mesh, vertices for a sequence frame) or the posed vertices themselves, computed on the
 //! CPU ([`Scene::posed_vertices`]). The chosen animation drives its own file's rig; every
-//! other rig stays at rest. Sequences always play.
+//! other rig stays at rest. Sequences always play, and so does the built-in scene's knot
+//! ([`Motion::knot`]: its vertices at `t` are [`super::procedural::default_knot`]'s).
 
 use super::sequence::FrameSequence;
 use super::{Scene, SceneError};
@@ -75,6 +76,9 @@ pub struct Motion {
     pub selected: Option<usize>,
     /// The time the scene's meshes were posed at (`--time`, seconds).
     pub time: f32,
+    /// The built-in scene's knot (an index into [`Scene::meshes`]), which deforms with time
+    /// ([`super::procedural::default_knot`]); `None` in scenes of files.
+    pub knot: Option<usize>,
 }
 
 /// A posed mesh: its index in [`Scene::meshes`], world-space positions and unit normals.
@@ -154,6 +158,14 @@ impl Motion {
                 normals,
             });
         }
+        if let Some(mesh) = self.knot {
+            let knot = super::procedural::default_knot(t);
+            out.push(MeshUpdate::Vertices {
+                mesh,
+                positions: knot.positions,
+                normals: knot.normals,
+            });
+        }
         Ok(out)
     }
 
@@ -187,9 +199,36 @@ impl Motion {
             .collect())
     }
 
-    /// Whether anything changes over time: an animation is chosen, or a sequence plays.
+    /// Whether anything changes over time: an animation is chosen, a sequence plays, or the
+    /// built-in knot deforms.
     pub fn moves(&self) -> bool {
-        self.selected.is_some() || !self.sequences.is_empty()
+        self.selected.is_some() || !self.sequences.is_empty() || self.knot.is_some()
+    }
+
+    /// Whether mesh `index` changes over time (skinned, morphed, carried by a rig, a
+    /// sequence or the knot).
+    pub fn moves_mesh(&self, index: usize) -> bool {
+        self.skinned.iter().any(|s| s.mesh == index)
+            || self.sequences.iter().any(|s| s.mesh == index)
+            || self.knot == Some(index)
+    }
+
+    /// How long the motion takes before it repeats, seconds, for a time slider: the chosen
+    /// animation's duration; else the longest sequence's (frames / fps); else the knot's
+    /// sway period; `None` when nothing moves or an animation has no length.
+    pub fn period(&self, animation: Option<usize>) -> Option<f32> {
+        if let Some(a) = animation.and_then(|a| self.animations.get(a)) {
+            return (a.duration > 0.0).then_some(a.duration);
+        }
+        let longest = self
+            .sequences
+            .iter()
+            .map(|s| s.sequence.len() as f32 / s.sequence.fps)
+            .fold(0.0f32, f32::max);
+        if longest > 0.0 {
+            return Some(longest);
+        }
+        self.knot.map(|_| super::procedural::KNOT_SWAY_PERIOD_S)
     }
 
     /// The animation `choice` names: its index in [`Motion::animations`], or its name (exact,

@@ -1158,6 +1158,31 @@ fn default_knot_stays_in_its_bound_above_the_ground_with_outward_normals() {
     }
 }
 
+/// The built-in scene's knot is part of its motion: posing the scene at `t` gives the knot
+/// of `t` (and nothing for the ground), and its period is the sway's.
+#[test]
+fn the_built_in_knot_moves_with_the_scene_motion() {
+    let (s, _) = resolve_scene(None, &Overrides::default()).unwrap();
+    assert!(s.motion.moves());
+    assert_eq!(s.motion.knot, Some(0));
+    assert!(s.motion.moves_mesh(0) && !s.motion.moves_mesh(1));
+    let knot = default_knot(1.5);
+    assert_eq!(
+        s.pose(None, 1.5).unwrap(),
+        vec![MeshUpdate::Vertices {
+            mesh: 0,
+            positions: knot.positions,
+            normals: knot.normals,
+        }]
+    );
+    assert_eq!(
+        s.motion.period(None),
+        Some(super::procedural::KNOT_SWAY_PERIOD_S)
+    );
+    assert_eq!(Motion::default().period(None), None);
+    assert!(!Motion::default().moves());
+}
+
 #[test]
 fn no_scene_file_and_no_mesh_is_the_default_scene() {
     let (s, r) = resolve_scene(None, &Overrides::default()).unwrap();

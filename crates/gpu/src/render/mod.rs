@@ -40,6 +40,7 @@ mod timing;
 pub use error::RenderError;
 pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
+pub use skinning::rotate_pose;
 pub use stats::{FrameTotals, MemoryReport, RenderStats};
 pub use target::{EncodedFrame, ToneMapPass, ToneMapUniforms, TONEMAP_WGSL};
 pub use timing::{PassTime, TimeSource};

@@ -2,13 +2,44 @@
 //! [`Deformer`] once, [`Renderer::pose_mesh`] poses it for the next frame on the GPU
 //! ([`crate::skin`]), writing the vertex buffers the passes draw. The light views are
 //! refitted to the pose's bounds by every frame, as for [`Renderer::update_mesh`].
+//!
+//! [`Renderer::add_scene_skins`] and [`Renderer::apply_motion`] are what a caller that plays
+//! a scene's motion needs (`pemlight render --frames`, the viewer): the skins once, then each
+//! frame the updates of [`pemlight_core::scene::Scene::pose`], optionally turned by a rotation
+//! (the viewer turns its meshes into the environment's frame).
 
 use super::{RenderError, Renderer};
 use crate::context::GpuContext;
 use crate::readback::read_buffer;
 use crate::skin::{GpuSkin, SkinPipeline};
-use glam::Vec3;
+use glam::{Mat4, Quat, Vec3};
 use pemlight_core::anim::{Deformer, Pose};
+use pemlight_core::scene::{Aabb, MeshUpdate, Scene};
+
+/// `pose` with every joint matrix left-multiplied by `rotation`: the same vertices turned by
+/// it (the kernel computes `Σ wᵢ Mᵢ p`, so `R·Σ wᵢ Mᵢ p = Σ wᵢ (R Mᵢ) p`; normals follow the
+/// cofactor of `R Mᵢ`, which is `R` times that of `Mᵢ` for a rotation), with the bounds those
+/// of the turned box's corners.
+pub fn rotate_pose(pose: &Pose, rotation: Quat) -> Pose {
+    let r = Mat4::from_quat(rotation);
+    let mut bounds = Aabb::EMPTY;
+    if !pose.bounds.is_empty() {
+        let (lo, hi) = (pose.bounds.min, pose.bounds.max);
+        for c in 0..8 {
+            let p = Vec3::new(
+                if c & 1 == 0 { lo.x } else { hi.x },
+                if c & 2 == 0 { lo.y } else { hi.y },
+                if c & 4 == 0 { lo.z } else { hi.z },
+            );
+            bounds.grow(rotation * p);
+        }
+    }
+    Pose {
+        joint_matrices: pose.joint_matrices.iter().map(|m| r * *m).collect(),
+        morph_weights: pose.morph_weights.clone(),
+        bounds,
+    }
+}
 
 /// The renderer's skinning state: one pipeline, made with the first skin, and each mesh's
 /// skin.
@@ -104,6 +135,59 @@ impl Renderer {
         mesh.bounds = pose.bounds;
         // A posed mesh is not assumed flat: the shadow fit treats it as a general caster.
         mesh.plane = None;
+        Ok(())
+    }
+
+    /// Uploads the skin of every mesh of `scene` that a rig moves ([`Renderer::add_skin`]),
+    /// so that [`Renderer::apply_motion`] can pose them. The renderer must have been made
+    /// from `scene`.
+    ///
+    /// Errors: as [`Renderer::add_skin`], naming the mesh.
+    pub fn add_scene_skins(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<(), RenderError> {
+        for s in &scene.motion.skinned {
+            self.add_skin(ctx, s.mesh, &s.deformer)?;
+        }
+        Ok(())
+    }
+
+    /// Applies one frame of motion ([`pemlight_core::scene::Scene::pose`]'s updates): a
+    /// skinned mesh is posed on the GPU ([`Renderer::pose_mesh`], its skin uploaded by
+    /// [`Renderer::add_scene_skins`]), a mesh with given vertices is uploaded
+    /// ([`Renderer::update_mesh`]). Everything is first turned by `rotation` (the identity
+    /// for the scene as it is): the joint matrices are left-multiplied by it
+    /// ([`rotate_pose`]), given vertices and normals rotated on the CPU. The shadow maps are
+    /// refitted to the new bounds by the next frame.
+    ///
+    /// Errors: as [`Renderer::pose_mesh`] and [`Renderer::update_mesh`].
+    pub fn apply_motion(
+        &mut self,
+        ctx: &GpuContext,
+        updates: &[MeshUpdate],
+        rotation: Quat,
+    ) -> Result<(), RenderError> {
+        let turned = rotation != Quat::IDENTITY;
+        for u in updates {
+            match u {
+                MeshUpdate::Skinned { mesh, pose } if turned => {
+                    self.pose_mesh(ctx, *mesh, &rotate_pose(pose, rotation))?
+                }
+                MeshUpdate::Skinned { mesh, pose } => self.pose_mesh(ctx, *mesh, pose)?,
+                MeshUpdate::Vertices {
+                    mesh,
+                    positions,
+                    normals,
+                } if turned => {
+                    let p: Vec<Vec3> = positions.iter().map(|&p| rotation * p).collect();
+                    let n: Vec<Vec3> = normals.iter().map(|&n| rotation * n).collect();
+                    self.update_mesh(*mesh, &p, &n)?
+                }
+                MeshUpdate::Vertices {
+                    mesh,
+                    positions,
+                    normals,
+                } => self.update_mesh(*mesh, positions, normals)?,
+            }
+        }
         Ok(())
     }
 
