@@ -1,7 +1,8 @@
 //! The window: event handling, the frame loop, and the script runner (crate docs).
 
-use crate::env_frame::{camera_in_env_frame, mesh_in_env_frame};
+use crate::env_frame::{camera_in_env_frame, env_from_scene, mesh_in_env_frame};
 use crate::panel::{self, Action, Controls, FrameTimes, Message, PanelInfo};
+use crate::playback::{Playback, Posed};
 use crate::rebuild::{Built, Job, LightingSpec, RebuildRecord, Rebuilder, Source};
 use crate::script::{Control, Script, Step};
 use crate::{orbit, SceneLoader, ViewerConfig, ViewerError};
@@ -97,6 +98,12 @@ struct App {
     /// Errors met while a script ran (also shown in the window).
     script_errors: Vec<String>,
     scripted: bool,
+    /// What the renderer's moving meshes show (`None`: pose them at the next frame).
+    posed: Option<Posed>,
+    /// When the last frame advanced the animation's clock.
+    last_frame: Option<Instant>,
+    /// Frames that posed the moving meshes (for the report).
+    poses: u64,
 }
 
 /// Opens the window and runs until it is closed or the script quits.
@@ -137,9 +144,13 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
         strategy: config.strategy,
         ..RendererOptions::from_settings(settings)
     };
-    let renderer = Renderer::new(&ctx, &scene, &lighting, options)?;
+    let mut renderer = Renderer::new(&ctx, &scene, &lighting, options)?;
+    renderer.add_scene_skins(&ctx, &scene)?;
     let materials: Vec<Material> = scene.meshes.iter().map(|m| m.material).collect();
-    let controls = Controls::new(settings, &spec, &options, &materials);
+    let mut controls = Controls::new(settings, &spec, &options, &materials);
+    let scripted = config.script.is_some();
+    // A person sees the scene move at once; a script starts paused at `--time` (`play`).
+    controls.playback = Playback::new(&scene.motion, !scripted);
     let live = Live {
         camera: scene.camera,
         scene,
@@ -150,7 +161,6 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
         uploaded_rotation: 0.0,
         materials,
     };
-    let scripted = config.script.is_some();
     let mut app = App {
         rebuilder: Rebuilder::new(ctx.clone()),
         ctx,
@@ -176,6 +186,9 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
         fatal: None,
         script_errors: Vec::new(),
         scripted,
+        posed: None,
+        last_frame: None,
+        poses: 0,
     };
     event_loop
         .run_app(&mut app)
@@ -353,6 +366,10 @@ impl App {
             let rot = self.controls.env_rotate;
             let mut failed = None;
             for (i, m) in self.live.scene.meshes.iter().enumerate() {
+                if self.live.scene.motion.moves_mesh(i) {
+                    // Posed again, turned, by the next `animate`.
+                    continue;
+                }
                 let (p, n) = mesh_in_env_frame(m, rot);
                 if let Err(e) = self.live.renderer.update_mesh(i, &p, &n) {
                     failed = Some(e.to_string());
@@ -417,8 +434,10 @@ impl App {
                 ..built.scene.camera
             };
             self.controls.materials = self.live.materials.clone();
+            self.controls.playback = Playback::new(&built.scene.motion, !self.scripted);
         }
         self.live.scene = built.scene;
+        self.posed = None;
         if let Some(s) = &built.settings {
             self.controls.exposure = s.exposure;
             self.controls.tonemap = s.tonemap;
@@ -438,6 +457,19 @@ impl App {
 
     fn act(&mut self, action: Action) {
         match action {
+            Action::Open(text) => {
+                let text = text.trim();
+                if text.is_empty() {
+                    self.message(
+                        "name a file to open: an environment, a mesh, a mesh sequence or a \
+                         scene file"
+                            .into(),
+                        true,
+                    );
+                } else {
+                    self.open(PathBuf::from(text));
+                }
+            }
             Action::OpenEnv(text) => {
                 let text = text.trim().to_string();
                 if text.is_empty() {
@@ -488,28 +520,87 @@ impl App {
                     self.controls.env = EnvSource::File(path);
                 }
             },
+            _ if pemlight_core::scene::sequence::is_sequence(&path) => self.open_mesh(path),
             "obj" | "ply" | "gltf" | "glb" | "toml" => {
                 if !path.is_file() {
                     self.message(format!("{}: no such file", path.display()), true);
                     return;
                 }
-                let job = Job {
-                    what: format!("opening {}", path.display()),
-                    source: Source::Open(path, self.loader.clone()),
-                    lighting: None,
-                    current: (self.live.lighting.clone(), self.live.spec.clone()),
-                    options: self.live.options,
-                };
-                self.rebuilder.request(job, self.frames);
+                self.open_mesh(path);
             }
             _ => self.message(
                 format!(
                     "{}: unsupported file type (environments: .hdr, .exr; meshes: .obj, .ply, \
-                     .gltf, .glb; scenes: .toml)",
+                     .gltf, .glb; mesh sequences: a folder or a %d pattern; scenes: .toml)",
                     path.display()
                 ),
                 true,
             ),
+        }
+    }
+
+    /// Opens a mesh, a mesh sequence or a scene file off the render thread.
+    fn open_mesh(&mut self, path: PathBuf) {
+        let job = Job {
+            what: format!("opening {}", path.display()),
+            source: Source::Open(path, self.loader.clone()),
+            lighting: None,
+            current: (self.live.lighting.clone(), self.live.spec.clone()),
+            options: self.live.options,
+        };
+        self.rebuilder.request(job, self.frames);
+    }
+
+    /// Moves the animation's clock on and poses the moving meshes when what they should show
+    /// (time, animation, sequence rate, environment rotation) differs from what they show:
+    /// every frame while playing ([`crate::playback`]).
+    fn animate(&mut self) {
+        let now = Instant::now();
+        let dt = self
+            .last_frame
+            .map_or(0.0, |last| (now - last).as_secs_f64());
+        self.last_frame = Some(now);
+        if !self.live.scene.motion.moves() {
+            return;
+        }
+        if let Some(fps) = self.controls.playback.sequence_fps {
+            for s in &mut self.live.scene.motion.sequences {
+                if s.sequence.fps != fps {
+                    Arc::make_mut(&mut s.sequence).fps = fps;
+                }
+            }
+        }
+        let period = self
+            .live
+            .scene
+            .motion
+            .period(self.controls.playback.animation);
+        self.controls.playback.advance(dt, period);
+        let key = Posed::of(&self.controls.playback, self.live.uploaded_rotation);
+        if self.posed == Some(key) {
+            return;
+        }
+        let updates = self
+            .live
+            .scene
+            .pose(key.animation, key.time)
+            .map_err(|e| e.to_string());
+        let result = updates.and_then(|u| {
+            self.live
+                .renderer
+                .apply_motion(&self.ctx, &u, env_from_scene(key.rotation))
+                .map_err(|e| e.to_string())
+        });
+        self.posed = Some(key);
+        match result {
+            Ok(()) => self.poses += 1,
+            Err(e) => {
+                self.controls.playback.playing = false;
+                self.message(
+                    format!("cannot pose the scene at {:.3} s: {e}; paused", key.time),
+                    true,
+                );
+            }
         }
     }
 
@@ -561,6 +652,27 @@ impl App {
                 Step::Set(control) => self.set_control(control, line),
                 Step::Env(text) => self.act(Action::OpenEnv(text)),
                 Step::Open(path) => self.open(path),
+                Step::Play => {
+                    if !self.live.scene.motion.moves() {
+                        let msg = format!("script line {line}: the scene has no motion to play");
+                        self.message(msg, true);
+                    }
+                    self.controls.playback.playing = self.live.scene.motion.moves();
+                }
+                Step::Pause => self.controls.playback.playing = false,
+                Step::Time(t) => {
+                    let period = self
+                        .live
+                        .scene
+                        .motion
+                        .period(self.controls.playback.animation);
+                    self.controls.playback.set_time(t, period);
+                }
+                Step::Speed(x) => self.controls.playback.speed = x,
+                Step::Animation(name) => match self.live.scene.motion.find(&name) {
+                    Ok(i) => self.controls.playback.animation = Some(i),
+                    Err(e) => self.message(format!("script line {line}: {e}"), true),
+                },
                 Step::Wait(n) => {
                     if let Some(r) = self.runner.as_mut() {
                         r.wait_frames = n;
@@ -607,6 +719,13 @@ impl App {
             Control::Kd(i, v) if mesh_ok(i) => c.materials[i].kd = v,
             Control::Ks(i, v) if mesh_ok(i) => c.materials[i].ks = v,
             Control::Gloss(i, g) if mesh_ok(i) => c.materials[i].gloss = g,
+            Control::SequenceFps(f) => match c.playback.sequence_fps.as_mut() {
+                Some(fps) => *fps = f,
+                None => {
+                    let msg = format!("script line {line}: the scene has no mesh sequence");
+                    self.message(msg, true);
+                }
+            },
             Control::Kd(i, _) | Control::Ks(i, _) | Control::Gloss(i, _) => {
                 let msg = format!("script line {line}: no mesh {i} (the scene has {meshes})");
                 self.message(msg, true);
@@ -636,6 +755,21 @@ impl App {
             "environment": self.live.spec.env.to_string(),
             "rebuilds": records,
             "errors": self.script_errors,
+            "messages": self.messages.iter().map(|m| m.text.clone()).collect::<Vec<_>>(),
+            "playback": {
+                "moves": self.live.scene.motion.moves(),
+                "playing": self.controls.playback.playing,
+                "time_s": self.controls.playback.time,
+                "speed": self.controls.playback.speed,
+                "animation": self
+                    .controls
+                    .playback
+                    .animation
+                    .and_then(|a| self.live.scene.animations().get(a))
+                    .map(|a| a.name.clone()),
+                "sequence_fps": self.controls.playback.sequence_fps,
+                "poses": self.poses,
+            },
             "history_frames": self.history.len(),
             "mean_frame_ms": mean_frame_ms,
             "mean_pass_ms": passes
@@ -682,6 +816,19 @@ impl App {
                 .collect(),
             triangles: self.live.renderer.triangles(),
             size: (self.live.camera.width, self.live.camera.height),
+            moves: self.live.scene.motion.moves(),
+            animations: self
+                .live
+                .scene
+                .animations()
+                .iter()
+                .map(|a| (a.name.as_str(), a.duration))
+                .collect(),
+            period: self
+                .live
+                .scene
+                .motion
+                .period(self.controls.playback.animation),
         };
         let controls = &mut self.controls;
         let output = self.egui_ctx.run_ui(raw, |ui| {
@@ -691,6 +838,8 @@ impl App {
             self.act(a);
         }
         self.apply_controls();
+        // After the panel, whose slider and buttons may have changed the animation's time.
+        self.animate();
 
         // The frame.
         let renderer = &mut self.live.renderer;

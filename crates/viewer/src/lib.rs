@@ -6,13 +6,16 @@
 //! exposure and curve, and egui draws the panel over it. Mouse and keys move the camera
 //! ([`orbit`]); turning the environment turns the scene instead ([`env_frame`]), so nothing is
 //! rebuilt; controls that change the lights, the PEMs or the renderer rebuild them on another
-//! thread while the window keeps drawing ([`rebuild`]). A script ([`script`]) drives the same
+//! thread while the window keeps drawing ([`rebuild`]). A scene that moves (glTF animations,
+//! mesh sequences, the built-in knot) plays ([`playback`]): its moving meshes are posed every
+//! frame, skinned ones on the GPU. A script ([`script`]) drives the same
 //! window without a person, for tests under Xvfb.
 
 mod app;
 pub mod env_frame;
 pub mod orbit;
 mod panel;
+pub mod playback;
 pub mod rebuild;
 pub mod script;
 

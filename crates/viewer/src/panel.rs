@@ -1,6 +1,8 @@
-//! The control panel (egui): display, environment, lights and shadows, materials, the
-//! frame-time graph by pass, and messages (errors in red).
+//! The control panel (egui): a file to open, the animation (only for a scene that moves),
+//! display, environment, lights and shadows, materials, the frame-time graph by pass, and
+//! messages (errors in red).
 
+use crate::playback::{Playback, MAX_SPEED, PANEL_FPS_RANGE};
 use crate::rebuild::LightingSpec;
 use pemlight_core::median_cut::SplitMode;
 use pemlight_core::scene::settings::ShadowMode;
@@ -42,6 +44,10 @@ pub struct Controls {
     pub background: bool,
     /// One material per mesh.
     pub materials: Vec<Material>,
+    /// The animation's playback.
+    pub playback: Playback,
+    /// The text of the "open a file" field.
+    pub open_path: String,
 }
 
 impl Controls {
@@ -68,6 +74,8 @@ impl Controls {
             shadow_map: options.shadows.map_size,
             background: options.background,
             materials: materials.to_vec(),
+            playback: Playback::new(&Default::default(), false),
+            open_path: String::new(),
         };
         c.reset_rebuilt(spec, options);
         c
@@ -90,6 +98,9 @@ impl Controls {
 pub enum Action {
     /// Load the environment named by the text (a path or `default`).
     OpenEnv(String),
+    /// Open the file named by the text as a dropped file (environment, mesh, sequence or
+    /// scene).
+    Open(String),
     /// Frame the scene.
     Frame,
     /// Save a screenshot.
@@ -130,6 +141,49 @@ pub struct PanelInfo<'a> {
     pub triangles: usize,
     /// Frame size.
     pub size: (u32, u32),
+    /// Whether the scene moves (the animation controls are shown only then).
+    pub moves: bool,
+    /// The scene's glTF animations: name and duration, seconds.
+    pub animations: Vec<(&'a str, f32)>,
+    /// The length of the time slider, seconds (the motion's period), if any.
+    pub period: Option<f32>,
+}
+
+/// The animation controls: play / pause, the time, the speed, the animation and the
+/// sequences' rate.
+fn animation_controls(ui: &mut egui::Ui, p: &mut Playback, info: &PanelInfo<'_>) {
+    ui.horizontal(|ui| {
+        let label = if p.playing { "⏸ pause" } else { "▶ play" };
+        if ui.button(label).clicked() {
+            p.playing = !p.playing;
+        }
+        ui.label(format!("{:.3} s", p.time));
+    });
+    if let Some(period) = info.period {
+        ui.add(egui::Slider::new(&mut p.time, 0.0..=period).text("time (s)"));
+    }
+    ui.add(egui::Slider::new(&mut p.speed, -MAX_SPEED..=MAX_SPEED).text("speed (×)"));
+    if !info.animations.is_empty() {
+        let name = |a: Option<usize>| match a.and_then(|i| info.animations.get(i)) {
+            Some((n, d)) => format!("{n} ({d:.2} s)"),
+            None => "none (rest pose)".to_string(),
+        };
+        egui::ComboBox::from_label("animation")
+            .selected_text(name(p.animation))
+            .show_ui(ui, |ui| {
+                for i in 0..info.animations.len() {
+                    ui.selectable_value(&mut p.animation, Some(i), name(Some(i)));
+                }
+                ui.selectable_value(&mut p.animation, None, name(None));
+            });
+    }
+    if let Some(fps) = p.sequence_fps.as_mut() {
+        ui.add(
+            egui::Slider::new(fps, PANEL_FPS_RANGE.0..=PANEL_FPS_RANGE.1)
+                .logarithmic(true)
+                .text("sequence fps"),
+        );
+    }
 }
 
 /// Colour of pass category `name` in the graph.
@@ -241,6 +295,20 @@ pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Ac
                     }
                 }
                 ui.separator();
+
+                ui.label("open a file: .hdr/.exr, .obj/.ply/.gltf/.glb, a sequence folder or %d pattern, .toml");
+                ui.horizontal(|ui| {
+                    ui.text_edit_singleline(&mut c.open_path);
+                    if ui.button("open…").clicked() {
+                        actions.push(Action::Open(c.open_path.clone()));
+                    }
+                });
+
+                if info.moves {
+                    egui::CollapsingHeader::new("Animation")
+                        .default_open(true)
+                        .show(ui, |ui| animation_controls(ui, &mut c.playback, info));
+                }
 
                 egui::CollapsingHeader::new("Display")
                     .default_open(true)

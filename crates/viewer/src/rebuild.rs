@@ -124,8 +124,11 @@ fn build(ctx: &GpuContext, job: Job) -> Result<Built, String> {
         }
         None => job.current,
     };
-    let renderer = Renderer::new(ctx, &scene, &lighting.0, options)
+    let mut renderer = Renderer::new(ctx, &scene, &lighting.0, options)
         .map_err(|e| format!("cannot set up the renderer: {e}"))?;
+    renderer
+        .add_scene_skins(ctx, &scene)
+        .map_err(|e| format!("cannot upload the skinned meshes: {e}"))?;
     Ok(Built {
         scene,
         settings,

@@ -16,7 +16,12 @@
 //! | `set lights N` / `set split S` / `set shadow-map S` / `set background on\|off` | rebuilds |
 //! | `set kd I R,G,B` / `set ks I R,G,B` / `set gloss I G` | material of mesh I (no rebuild) |
 //! | `env FILE\|default` | swap the environment (rebuilt off the render thread) |
-//! | `open FILE` | open a mesh or scene file, as a dropped file |
+//! | `set sequence-fps F` | the rate of the scene's mesh sequences, frames per second |
+//! | `open FILE` / `drop FILE` | what dropping FILE on the window does: an environment (`.hdr`, `.exr`), a mesh, a mesh sequence (a folder or a `%d` pattern) or a scene file |
+//! | `play` / `pause` | run or stop the animation's clock (a scripted run starts paused) |
+//! | `time SECONDS` | show the animation at this time (wrapped over its length) |
+//! | `animation NAME\|INDEX` | play another of the scene's glTF animations |
+//! | `speed X` | seconds of animation per second of wall clock (negative: backwards) |
 //! | `wait N` | draw N frames |
 //! | `wait-rebuild` | draw frames until no rebuild is running |
 //! | `screenshot FILE` | the linear frame as FILE.png and FILE.exr (the `S` key) |
@@ -58,6 +63,8 @@ pub enum Control {
     Ks(usize, Vec3),
     /// Glossiness of a mesh.
     Gloss(usize, f32),
+    /// Frames per second of the scene's mesh sequences.
+    SequenceFps(f32),
 }
 
 /// One step of a script (module docs).
@@ -77,8 +84,18 @@ pub enum Step {
     Set(Control),
     /// Swap the environment.
     Env(String),
-    /// Open a mesh or scene file.
+    /// Open a file as a dropped one (environment, mesh, sequence or scene).
     Open(PathBuf),
+    /// Run the animation's clock.
+    Play,
+    /// Stop it.
+    Pause,
+    /// Show the animation at this time, seconds.
+    Time(f32),
+    /// Play the animation of this name or index.
+    Animation(String),
+    /// Playback speed, times real time.
+    Speed(f32),
     /// Draw frames.
     Wait(u32),
     /// Draw frames until no rebuild runs.
@@ -168,6 +185,14 @@ fn parse_control(words: &[&str]) -> Result<Control, String> {
         "lights" => Control::Lights(number(arg, "lights")?),
         "split" => Control::Split(parse_named(arg, "split")?),
         "shadow-map" => Control::ShadowMap(number(arg, "shadow-map")?),
+        "sequence-fps" => {
+            let f: f32 = number(arg, "sequence-fps")?;
+            let max = pemlight_core::scene::sequence::MAX_SEQUENCE_FPS;
+            if !(f.is_finite() && f > 0.0 && f <= max) {
+                return Err(format!("sequence-fps {f} must be in (0, {max}]"));
+            }
+            Control::SequenceFps(f)
+        }
         "background" => Control::Background(match arg {
             Some("on") => true,
             Some("off") => false,
@@ -185,7 +210,7 @@ fn parse_control(words: &[&str]) -> Result<Control, String> {
         other => {
             return Err(format!(
                 "unknown control `{other}` (exposure, tonemap, env-rotate, env-scale, shadows, \
-                 lights, split, shadow-map, background, kd, ks, gloss)"
+                 lights, split, shadow-map, background, kd, ks, gloss, sequence-fps)"
             ))
         }
     };
@@ -249,7 +274,39 @@ fn parse_step(line: &str) -> Result<Option<Step>, String> {
         }
         "set" => Step::Set(parse_control(&words[1..])?),
         "env" => Step::Env(path("a file or `default`")?.display().to_string()),
-        "open" => Step::Open(path("a file")?),
+        "open" | "drop" => Step::Open(path("a file")?),
+        "play" => {
+            arity(0)?;
+            Step::Play
+        }
+        "pause" => {
+            arity(0)?;
+            Step::Pause
+        }
+        "time" => {
+            arity(1)?;
+            let t = finite(number(Some(words[1]), "seconds")?, "time")?;
+            let max = pemlight_core::scene::file::MAX_TIME_S;
+            if t.abs() > max {
+                return Err(format!("time {t}: at most ±{max} s"));
+            }
+            Step::Time(t)
+        }
+        "animation" => {
+            if rest.is_empty() {
+                return Err("`animation` needs a name or an index".into());
+            }
+            Step::Animation(rest.to_string())
+        }
+        "speed" => {
+            arity(1)?;
+            let x = finite(number(Some(words[1]), "speed")?, "speed")?;
+            let max = crate::playback::MAX_SPEED;
+            if x.abs() > max {
+                return Err(format!("speed {x}: at most ±{max} times real time"));
+            }
+            Step::Speed(x)
+        }
         "wait" => {
             arity(1)?;
             let n: u32 = number(Some(words[1]), "frames")?;
@@ -271,8 +328,9 @@ fn parse_step(line: &str) -> Result<Option<Step>, String> {
         }
         other => {
             return Err(format!(
-                "unknown step `{other}` (camera, orbit, pan, zoom, frame, set, env, open, wait, \
-                 wait-rebuild, screenshot, capture, report, quit)"
+                "unknown step `{other}` (camera, orbit, pan, zoom, frame, set, env, open, drop, \
+                 play, pause, time, animation, speed, wait, wait-rebuild, screenshot, capture, \
+                 report, quit)"
             ))
         }
     };
@@ -363,5 +421,52 @@ mod tests {
         assert!(e.contains("line 1"), "{e}");
         assert!(parse("set background maybe").is_err());
         assert!(parse("screenshot").is_err());
+    }
+
+    #[test]
+    fn playback_steps_parse() {
+        let steps = parse(
+            "play\npause\ntime 0.75\ntime -2\nanimation Walk cycle\nanimation 1\nspeed -0.5\n\
+             set sequence-fps 12\ndrop a/b.obj\n",
+        )
+        .unwrap();
+        assert_eq!(
+            steps,
+            vec![
+                Step::Play,
+                Step::Pause,
+                Step::Time(0.75),
+                Step::Time(-2.0),
+                Step::Animation("Walk cycle".into()),
+                Step::Animation("1".into()),
+                Step::Speed(-0.5),
+                Step::Set(Control::SequenceFps(12.0)),
+                Step::Open(PathBuf::from("a/b.obj")),
+            ]
+        );
+    }
+
+    #[test]
+    fn bad_playback_steps_name_the_line() {
+        let bad = |text: &str, want: &str| {
+            let e = parse(text).unwrap_err();
+            assert!(
+                e.contains("s.txt line 2") && e.contains(want),
+                "{text:?}: {e}"
+            );
+        };
+        bad("play\nplay now", "takes 0");
+        bad("pause\npause 1", "takes 0");
+        bad("wait 1\ntime", "takes 1");
+        bad("wait 1\ntime soon", "seconds `soon`");
+        bad("wait 1\ntime inf", "finite");
+        bad("wait 1\ntime 1e9", "at most");
+        bad("wait 1\nanimation", "needs a name");
+        bad("wait 1\nspeed fast", "speed `fast`");
+        bad("wait 1\nspeed 100", "at most");
+        bad("wait 1\nspeed 1 2", "takes 1");
+        bad("wait 1\nset sequence-fps 0", "sequence-fps");
+        bad("wait 1\nset sequence-fps 1e9", "sequence-fps");
+        bad("wait 1\ndrop", "needs a file");
     }
 }
