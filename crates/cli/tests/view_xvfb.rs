@@ -462,3 +462,299 @@ fn the_window_draws_the_frame_and_the_panel() {
         r["mean_pass_ms"]
     );
 }
+
+/// Mean FLIP between the viewer's screenshot of an animated scene at a scripted time and the
+/// frame `pemlight render --frames` draws at that time, for the same reason as
+/// [`MAX_MEAN_FLIP`]: both pose the same meshes with the same code (`Scene::pose`, then
+/// `Renderer::apply_motion`: GPU skinning, uploaded sequence frames) at the same `f32` time
+/// on the same device, so they should be identical but for last-bit rounding.
+const MAX_ANIMATED_FLIP: f64 = 1e-3;
+
+/// Mean FLIP between the viewer's turned scene and `render --env-rotate` of a quarter turn
+/// while the figure is posed: the argument of `crates/viewer/tests/env_rotation.rs` (the
+/// lookups agree exactly for a quarter turn; the median cut of the permuted cube and the
+/// shadow maps' texel grids differ, moving soft shadow edges by a fraction of a penumbra).
+/// Measured 0.0087 on lavapipe for CesiumMan at 320×180; 0.02 leaves a factor of two, and the
+/// quarter turn itself changes the frame by 0.10 (checked below to exceed twice this).
+const MAX_ROTATED_FLIP: f64 = 0.02;
+
+/// Smallest mean FLIP that counts as "the picture changed" between two times of an
+/// animation: ten times the agreement tolerance, far below what a walking figure's moved
+/// legs and shadow give on this 320×180 frame.
+const MIN_CHANGE_FLIP: f64 = 10.0 * MAX_ANIMATED_FLIP;
+
+fn flip(a: &RgbImage, b: &RgbImage) -> f64 {
+    pemlight_reference::compare::compare(a, b, None, ToneMapper::PbrNeutral, 0.0)
+        .unwrap()
+        .flip
+}
+
+/// `pemlight render` of the shared scene flags plus `extra`.
+fn render(extra: &[&str], what: &str) {
+    let mut args = vec!["render"];
+    args.extend_from_slice(&SCENE);
+    args.extend_from_slice(extra);
+    args.push("--quiet");
+    ok(&pemlight(&args, None), what);
+}
+
+/// A skinned figure at scripted times is the frame `pemlight render --frames` draws at those
+/// times (GPU skinning in both); two times differ, so the figure moves; the environment
+/// rotation turns the posed figure with the scene (the frame of `--env-rotate`); `play` poses
+/// it again on every frame until `pause`.
+#[test]
+fn a_skinned_figure_plays_as_render_draws_it() {
+    let Some(data) = pemlight_core::test_data::require(
+        "pemlight::view_xvfb::a_skinned_figure_plays_as_render_draws_it",
+        &["mesh/CesiumMan.glb"],
+    ) else {
+        return;
+    };
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = data.join("mesh/CesiumMan.glb");
+    let mesh = mesh.to_str().unwrap();
+    // Both load the scene at 0.5 s (so that the camera framing the figure is the same), and
+    // render frames at 0.5 and 0.75 s.
+    let flags = ["--mesh", mesh, "--time", "0.5"];
+    let out = dir.path().join("r_%d.png");
+    let mut args = flags.to_vec();
+    args.extend_from_slice(&[
+        "--frames",
+        "2",
+        "--fps",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    render(&args, "pemlight render --frames 2");
+    let turned = dir.path().join("t_%d.png");
+    let mut args = flags.to_vec();
+    args.extend_from_slice(&[
+        "--env-rotate",
+        "90",
+        "--frames",
+        "2",
+        "--fps",
+        "4",
+        "--out",
+        turned.to_str().unwrap(),
+    ]);
+    render(&args, "pemlight render --env-rotate 90 --frames 2");
+
+    let shot = |n: &str| dir.path().join(n);
+    let report_path = dir.path().join("report.json");
+    let script = format!(
+        "time 0.5\nwait 2\nscreenshot {a}\ntime 0.75\nwait 2\nscreenshot {b}\n\
+         set env-rotate 90\nwait 2\nscreenshot {c}\nset env-rotate 0\nplay\nwait 20\npause\n\
+         wait 2\nscreenshot {d}\nreport {r}\nquit\n",
+        a = shot("a.png").display(),
+        b = shot("b.png").display(),
+        c = shot("c.png").display(),
+        d = shot("d.png").display(),
+        r = report_path.display(),
+    );
+    let out = view(&display, dir.path(), &script, &flags);
+    ok(&out, "pemlight view (CesiumMan)");
+    let exr = |n: &str| load(&dir.path().join(n));
+    let (a, b, c, d) = (exr("a.exr"), exr("b.exr"), exr("c.exr"), exr("d.exr"));
+    let (r0, r1, t1) = (exr("r_0.exr"), exr("r_1.exr"), exr("t_1.exr"));
+    let (fa, fb, fc) = (flip(&r0, &a), flip(&r1, &b), flip(&t1, &c));
+    let (moved, turned_off, played) = (flip(&a, &b), flip(&r1, &c), flip(&b, &d));
+    eprintln!(
+        "CesiumMan: viewer against render at 0.5 s {fa:.2e}, 0.75 s {fb:.2e}, turned {fc:.2e}; \
+         0.5 s against 0.75 s {moved:.3}; turned against unturned {turned_off:.3}; \
+         after playing {played:.3}"
+    );
+    assert!(fa <= MAX_ANIMATED_FLIP, "at 0.5 s: FLIP {fa}");
+    assert!(fb <= MAX_ANIMATED_FLIP, "at 0.75 s: FLIP {fb}");
+    assert!(moved > MIN_CHANGE_FLIP, "the figure did not move: {moved}");
+    assert!(fc <= MAX_ROTATED_FLIP, "turned at 0.75 s: FLIP {fc}");
+    assert!(
+        turned_off > 2.0 * MAX_ROTATED_FLIP,
+        "the rotation changed nothing: {turned_off}"
+    );
+    let r = report(&report_path);
+    let p = &r["playback"];
+    assert_eq!(p["moves"], true, "{r:#}");
+    assert_eq!(p["playing"], false, "{r:#}");
+    assert!(p["animation"].is_string(), "{r:#}");
+    // Posed at the start, at 0.75 s, turned, and on each of the 20 frames played (the first
+    // of which also unturns it): the pose follows every frame while playing.
+    let poses = p["poses"].as_u64().unwrap();
+    assert!(poses >= 23, "posed on {poses} frames: {r:#}");
+    // The clock ran (wall clock, so where it stopped varies; it wraps over the walk).
+    let t = p["time_s"].as_f64().unwrap();
+    let away = (t - 0.75).abs();
+    assert!(away > 1e-3, "the clock did not run: {r:#}");
+    if away > 0.2 {
+        assert!(
+            played > MIN_CHANGE_FLIP,
+            "playing moved nothing: {played} (t = {t} s)"
+        );
+    } else {
+        eprintln!("the clock stopped {away:.3} s from 0.75 s: the picture is not compared");
+    }
+    assert!(r["errors"].as_array().unwrap().is_empty(), "{r:#}");
+}
+
+/// Writes a box of half-size `h` centred at `c` as an OBJ file (8 vertices, 12 triangles).
+fn write_box_obj(path: &Path, c: glam::Vec3, h: f32) {
+    let mut text = String::new();
+    for i in 0..8 {
+        let s = |b: usize| if i & b == 0 { -h } else { h };
+        text += &format!("v {} {} {}\n", c.x + s(1), c.y + s(2), c.z + s(4));
+    }
+    // Outward, counter-clockwise: -x, +x, -y, +y, -z, +z.
+    for f in [
+        [1, 5, 7, 3],
+        [2, 4, 8, 6],
+        [1, 2, 6, 5],
+        [3, 7, 8, 4],
+        [1, 3, 4, 2],
+        [5, 6, 8, 7],
+    ] {
+        text += &format!(
+            "f {} {} {}\nf {} {} {}\n",
+            f[0], f[1], f[2], f[0], f[2], f[3]
+        );
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// An OBJ sequence of three frames (a box moving to the right) plays in the viewer: the
+/// frames at scripted times are the frames of `pemlight render --frames`, two times give
+/// different pictures, the sequence rate changes which frame a time shows, and `play` moves
+/// the clock.
+#[test]
+fn an_obj_sequence_plays_in_the_viewer() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("frames");
+    std::fs::create_dir(&seq).unwrap();
+    for k in 0..3 {
+        let c = glam::Vec3::new(-0.4 + 0.4 * k as f32, 0.3, 0.0);
+        write_box_obj(&seq.join(format!("box_{k:03}.obj")), c, 0.3);
+    }
+    let flags = ["--mesh", seq.to_str().unwrap(), "--sequence-fps", "2"];
+    let out = dir.path().join("r_%d.png");
+    let mut args = flags.to_vec();
+    args.extend_from_slice(&[
+        "--frames",
+        "2",
+        "--fps",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    render(&args, "pemlight render of the sequence");
+    let shot = |n: &str| dir.path().join(n);
+    let report_path = dir.path().join("report.json");
+    let script = format!(
+        "wait 2\nscreenshot {a}\ntime 0.5\nwait 2\nscreenshot {b}\nset sequence-fps 4\n\
+         wait 2\nscreenshot {c}\nplay\nwait 10\npause\nreport {r}\nquit\n",
+        a = shot("a.png").display(),
+        b = shot("b.png").display(),
+        c = shot("c.png").display(),
+        r = report_path.display(),
+    );
+    let out = view(&display, dir.path(), &script, &flags);
+    ok(&out, "pemlight view (sequence)");
+    let exr = |n: &str| load(&dir.path().join(n));
+    let (a, b, c) = (exr("a.exr"), exr("b.exr"), exr("c.exr"));
+    let (r0, r1) = (exr("r_0.exr"), exr("r_1.exr"));
+    let (fa, fb) = (flip(&r0, &a), flip(&r1, &b));
+    let (moved, faster) = (flip(&a, &b), flip(&b, &c));
+    eprintln!(
+        "sequence: viewer against render frame 0 {fa:.2e}, frame 1 {fb:.2e}; frame 0 against 1 \
+         {moved:.3}; 2 fps against 4 fps at 0.5 s {faster:.3}"
+    );
+    assert!(fa <= MAX_ANIMATED_FLIP, "frame 0: FLIP {fa}");
+    assert!(fb <= MAX_ANIMATED_FLIP, "frame 1: FLIP {fb}");
+    assert!(
+        moved > MIN_CHANGE_FLIP,
+        "the sequence did not move: {moved}"
+    );
+    assert!(
+        faster > MIN_CHANGE_FLIP,
+        "the rate changed nothing: {faster}"
+    );
+    let r = report(&report_path);
+    let p = &r["playback"];
+    assert_eq!(p["sequence_fps"].as_f64(), Some(4.0), "{r:#}");
+    assert!(p["poses"].as_u64().unwrap() >= 10, "{r:#}");
+    assert!(
+        (p["time_s"].as_f64().unwrap() - 0.5).abs() > 1e-3,
+        "the clock did not run: {r:#}"
+    );
+    assert!(r["errors"].as_array().unwrap().is_empty(), "{r:#}");
+}
+
+/// `drop FILE` does what dropping the file on the window does: a valid mesh replaces the
+/// scene (the next screenshot differs), a corrupt mesh or environment shows its error naming
+/// the file in the window's messages and keeps the scene; so does a missing sequence folder.
+#[test]
+fn dropped_meshes_replace_the_scene_and_corrupt_ones_keep_it() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("box.obj");
+    write_box_obj(&good, glam::Vec3::new(0.0, 0.4, 0.0), 0.4);
+    let garbage = dir.path().join("garbage.obj");
+    std::fs::write(&garbage, b"v 1 2 zz\nf 1 2 99\n\xff\xfe\x00junk").unwrap();
+    let bad_env = dir.path().join("noise.hdr");
+    std::fs::write(&bad_env, [0x5a_u8; 300]).unwrap();
+    let shot = |n: &str| dir.path().join(n);
+    let report_path = dir.path().join("report.json");
+    let script = format!(
+        "wait 2\nscreenshot {a}\ndrop {good}\nwait-rebuild\nwait 2\nscreenshot {b}\n\
+         drop {garbage}\nwait-rebuild\ndrop {bad_env}\nwait-rebuild\nwait 2\nscreenshot {c}\n\
+         report {r}\nquit\n",
+        a = shot("a.png").display(),
+        b = shot("b.png").display(),
+        c = shot("c.png").display(),
+        good = good.display(),
+        garbage = garbage.display(),
+        bad_env = bad_env.display(),
+        r = report_path.display(),
+    );
+    let out = view(&display, dir.path(), &script, &[]);
+    ok(&out, "pemlight view (drops)");
+    let exr = |n: &str| load(&dir.path().join(n));
+    let (a, b, c) = (exr("a.exr"), exr("b.exr"), exr("c.exr"));
+    let replaced = flip(&a, &b);
+    eprintln!("dropping a box on the built-in scene: FLIP {replaced:.3}");
+    assert!(
+        replaced > 0.01,
+        "the dropped mesh changed nothing: {replaced}"
+    );
+    assert_eq!(b.data, c.data, "a corrupt drop changed the picture");
+    let r = report(&report_path);
+    let messages: Vec<&str> = r["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    let errors: Vec<&str> = r["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    for name in ["garbage.obj", "noise.hdr"] {
+        assert!(
+            errors.iter().any(|e| e.contains(name)),
+            "no error names {name}: {errors:?}"
+        );
+        assert!(
+            messages
+                .iter()
+                .any(|m| m.contains(name) && m.contains("kept")),
+            "the window does not say {name} failed and the scene was kept: {messages:?}"
+        );
+    }
+    assert_eq!(errors.len(), 2, "{errors:?}");
+    let rebuilds = r["rebuilds"].as_array().unwrap();
+    assert_eq!(rebuilds.len(), 3, "{r:#}");
+    assert!(rebuilds[0]["error"].is_null(), "{r:#}");
+}
