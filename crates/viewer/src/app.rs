@@ -772,6 +772,9 @@ impl App {
             },
             "history_frames": self.history.len(),
             "mean_frame_ms": mean_frame_ms,
+            // Each frame of the history, oldest first: a mean over part of it (the frames
+            // after a warm-up) can be taken from these.
+            "frame_wall_ms": self.history.iter().map(|f| f.wall_ms).collect::<Vec<_>>(),
             "mean_pass_ms": passes
                 .iter()
                 .map(|(n, ms)| (n.clone(), serde_json::Value::from(ms / frames)))

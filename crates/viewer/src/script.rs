@@ -26,7 +26,7 @@
 //! | `wait-rebuild` | draw frames until no rebuild is running |
 //! | `screenshot FILE` | the linear frame as FILE.png and FILE.exr (the `S` key) |
 //! | `capture FILE.png` | the window as presented: tone mapped, with the panel |
-//! | `report FILE.json` | frames, rebuilds (with the frames presented while each ran), frame times |
+//! | `report FILE.json` | frames, rebuilds (with the frames presented while each ran), frame times (the mean and each frame's), messages, playback |
 //! | `quit` | close the window |
 
 use glam::Vec3;
