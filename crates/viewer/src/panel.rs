@@ -153,7 +153,8 @@ pub struct PanelInfo<'a> {
 /// sequences' rate.
 fn animation_controls(ui: &mut egui::Ui, p: &mut Playback, info: &PanelInfo<'_>) {
     ui.horizontal(|ui| {
-        let label = if p.playing { "⏸ pause" } else { "▶ play" };
+        // Words, not symbols: egui's default fonts have no glyphs for ▶ and ⏸.
+        let label = if p.playing { "pause" } else { "play" };
         if ui.button(label).clicked() {
             p.playing = !p.playing;
         }
