@@ -176,10 +176,11 @@ fn resolved_edge_pixels_are_their_covered_area() {
     }
 }
 
-/// Pixels whose 3×3 neighbourhood one surface covers shade the same with and without
-/// multisampling (the fragment runs once per pixel, at its centre, either way), to
-/// [`INTERIOR_TOL`] (plus half-float rounding where the multisampled frame is
-/// `Rgba16Float`); only pixels that an edge crosses change.
+/// Pixels whose 3×3 neighbourhood one surface covers shade with multisampling within the
+/// range their neighbourhood spans without it (the same value where the fragment runs once
+/// per pixel at its centre; the mean over the pixel's samples where it runs per sample), up
+/// to [`INTERIOR_TOL`] (plus half-float rounding where the multisampled frame is
+/// `Rgba16Float`); only pixels that an edge crosses change beyond that.
 #[test]
 fn multisampling_changes_only_edge_pixels() {
     let Some(ctx) = ctx() else { return };
@@ -220,8 +221,27 @@ fn multisampling_changes_only_edge_pixels() {
                 } else {
                     INTERIOR_TOL + 2f32.powi(-10)
                 };
-                let ok = (a - b).abs().max_element() <= tol * a.max_element();
-                assert!(ok, "--msaa {n}: interior pixel {k} changed: {a} → {b}");
+                // Devices that shade every sample (lavapipe does) average the shading over
+                // the pixel instead of taking it at the centre: where it varies fast (a
+                // bright region crossing the horizon) the pixel moves within the range its
+                // 3×3 neighbourhood spans at one sample, never outside it. A broken resolve
+                // (a sample of the background, of black, a lost sample) would leave it.
+                let (x, y) = (k % IMAGE as usize, k / IMAGE as usize);
+                let (mut lo, mut hi) = (a, a);
+                for dy in 0..3 {
+                    for dx in 0..3 {
+                        let c = one.data[(y + dy - 1) * IMAGE as usize + x + dx - 1];
+                        lo = lo.min(c);
+                        hi = hi.max(c);
+                    }
+                }
+                let slack = tol * a.max_element();
+                let ok = (b - lo).min_element() >= -slack && (hi - b).min_element() >= -slack;
+                assert!(
+                    ok,
+                    "--msaa {n}: interior pixel {k} changed: {a} → {b}, outside its \
+                     neighbourhood's [{lo}, {hi}]"
+                );
                 same += 1;
             } else if a != b {
                 edge_changed += 1;

@@ -23,7 +23,7 @@
 // (`shared_glossy`, pemlight_core::regions::glossy). A region's straddling diffuse term is
 // summed over its cells (`cell_diffuse`). The widest lobes (s ≤ 1.5, GLOSSY_MOMENT) take the
 // glossy term from the regions' moments instead, ks · Σ_i VIS_i G_i (`moment_glossy`, exact
-// at s = 1). A region whose light is below the horizon counts as blocked (VIS_i = 0).
+// at s = 1).
 //
 // The paper's pipeline and the baselines on the same code path (frame.shadow_mode):
 //   0 paper:  as above;
@@ -718,12 +718,6 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
             glossy += phi * (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
         } else if (mode == MODE_REGIONS) {
             let t = region_terms(i, n);
-            // A shadow test along a light below the horizon meets the receiver's own
-            // surface: the region is taken as blocked by it, as a closed mesh's map says
-            // anyway, whether the receiver is closed, open or a single-sided ground.
-            if (shadowed && dot(n, lights[i].direction) < 0.0) {
-                vis = 0.0;
-            }
             diffuse += vis * t.xyz;
             if (mesh.glossy_kind == GLOSSY_MOMENT) {
                 glossy += vis * moment_glossy(i, n, r);
