@@ -218,7 +218,10 @@ def pemlight_reference(binary, scene_file, spp, seed, out_exr, threads=None):
     --quiet`; returns (image (H, W, 3), hit mask (H, W), wall seconds, pemlight's statistics)."""
     stem = out_exr[: -len(".exr")]
     stats_path = stem + ".stats.json"
+    # Both sides trace every sample through the pixel centre (mitsuba_render.py); pemlight's
+    # reference box-filters its primary rays by default, so it is asked for centre rays here.
     cmd = [binary, "reference", "--scene", scene_file, "--spp", str(spp), "--seed", str(seed),
+           "--pixel-filter", "center",
            "--out", out_exr, "--aov-prefix", stem, "--json", stats_path, "--quiet"]
     if threads:
         cmd += ["--threads", str(threads)]
