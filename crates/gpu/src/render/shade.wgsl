@@ -385,33 +385,15 @@ fn clipped_cosine(quad: array<vec3<f32>, 4>, m: vec3<f32>) -> f32 {
 fn region_terms(i: u32, n: vec3<f32>) -> vec4<f32> {
     let reg = regions[i];
     let d = vec3<f32>(dot(n, reg.red.xyz), dot(n, reg.green.xyz), dot(n, reg.blue.xyz));
-    let c = dot(n, reg.cone.xyz);
-    if (c >= reg.cone.w) {
-        return vec4<f32>(max(d, vec3<f32>(0.0)) / PI, 1.0);
-    }
-    if (c <= -reg.cone.w) {
+    let side = region_side(i, n);
+    if (side == 0u) {
         return vec4<f32>(0.0);
     }
-    var above = false;
-    var below = false;
+    if (side == 2u) {
+        return vec4<f32>(max(d, vec3<f32>(0.0)) / PI, 1.0);
+    }
     let first = reg.first_quad;
     let last = first + reg.quad_count;
-    for (var q = first; q < last; q++) {
-        for (var k = 0u; k < 4u; k++) {
-            let e = dot(n, corners[4u * q + k].xyz);
-            if (e > 0.0) {
-                above = true;
-            } else if (e < 0.0) {
-                below = true;
-            }
-        }
-    }
-    if (!above) {
-        return vec4<f32>(0.0);
-    }
-    if (!below) {
-        return vec4<f32>(max(d, vec3<f32>(0.0)) / PI, 1.0);
-    }
     var up = 0.0;
     var down = 0.0;
     for (var q = first; q < last; q++) {
@@ -438,21 +420,12 @@ fn cell_diffuse(k: u32, n: vec3<f32>) -> vec3<f32> {
     let cell = cells[k];
     let quad = array<vec3<f32>, 4>(cell.corners[0].xyz, cell.corners[1].xyz,
                                    cell.corners[2].xyz, cell.corners[3].xyz);
-    var above = false;
-    var below = false;
-    for (var j = 0u; j < 4u; j++) {
-        let e = dot(n, quad[j]);
-        if (e > 0.0) {
-            above = true;
-        } else if (e < 0.0) {
-            below = true;
-        }
-    }
-    if (!above) {
+    let side = quad_side(quad, n);
+    if (side == 0u) {
         return vec3<f32>(0.0);
     }
     let d = vec3<f32>(dot(n, cell.red.xyz), dot(n, cell.green.xyz), dot(n, cell.blue.xyz));
-    if (!below) {
+    if (side == 2u) {
         return max(d, vec3<f32>(0.0));
     }
     let mean = vec3<f32>(cell.red.w, cell.green.w, cell.blue.w);
