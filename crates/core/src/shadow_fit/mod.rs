@@ -32,9 +32,11 @@
 //! The light's view frame depends on `l` alone (it is centred on the world origin), the
 //! window's sides are rounded up to the next of a geometric series of ratio
 //! `2^(1/`[`SIZE_STEPS_PER_OCTAVE`]`)`, and its corner is snapped to the texel grid that
-//! size gives. A small camera or mesh move then leaves the fit unchanged or moves the window
-//! by whole texels, so every world point keeps the same texel footprint and the shadows do
-//! not shimmer; only when the size crosses a step do the texels change (by 2^(1/4)), and then
+//! size gives — to the grid of the coarsest MIP level the shading reads from the map
+//! ([`FitGrid::snap_texels`]), since a window moved by one level-0 texel moves a level-k
+//! texel by a fraction of itself and resamples every blurred moment. A small camera or mesh
+//! move then leaves the fit unchanged or moves the window by whole texels of every level
+//! read, so every world point keeps the same texel footprint and the shadows do not shimmer; only when the size crosses a step do the texels change (by 2^(1/4)), and then
 //! only the penumbra can move. The depth range is rounded the same way, its ends snapped to
 //! 1/[`DEPTH_SNAP_STEPS`] of the rounded range.
 
@@ -307,6 +309,27 @@ pub fn round_up_size(x: f32) -> f32 {
     (k / SIZE_STEPS_PER_OCTAVE).exp2().max(x)
 }
 
+/// The texel grid a light's view is fitted to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FitGrid {
+    /// The map's edge, texels.
+    pub map_size: u32,
+    /// The window's corner moves in steps of this many texels (a power of two): the texel
+    /// of the coarsest MIP level the map's shading reads, so that a moved window keeps
+    /// every world point's footprint at that level too ("Stability").
+    pub snap_texels: u32,
+}
+
+impl FitGrid {
+    /// A grid of `map_size` texels whose corner moves by single texels.
+    pub fn texels(map_size: u32) -> FitGrid {
+        FitGrid {
+            map_size,
+            snap_texels: 1,
+        }
+    }
+}
+
 /// A light's fitted orthographic view.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShadowFit {
@@ -324,15 +347,19 @@ pub struct ShadowFit {
 }
 
 /// Fits the view of a light shining from `direction` (module docs). `frustum` is the
-/// camera's view volume (`None`: every receiver is wholly visible), `map_size` the map's
-/// edge in texels and `reach` the blur's reach in metres (three σ of its penumbra).
+/// camera's view volume (`None`: every receiver is wholly visible), `grid` the map's texel
+/// grid and `reach` the blur's reach in metres (three σ of its penumbra).
 pub fn fit_light(
     direction: Vec3,
     meshes: &[FitMesh],
     frustum: Option<&Hexahedron>,
-    map_size: u32,
+    grid: FitGrid,
     reach: f32,
 ) -> ShadowFit {
+    let FitGrid {
+        map_size,
+        snap_texels,
+    } = grid;
     let l = direction.normalize();
     let view_from_world = light_view(l);
     let boxes: Vec<Hexahedron> = meshes
@@ -413,12 +440,15 @@ pub fn fit_light(
     let size = (window.max - window.min).max(Vec2::splat(MIN_EXTENT));
     let pad = Vec2::splat(reach.max(0.0)) + size * (PAD_TEXELS / map_size.max(1) as f32);
     let (lo, hi) = (window.min - pad, window.max + pad);
-    let grid = map_size.max(1) as f32;
+    let texels = map_size.max(1) as f32;
+    // The corner snaps to cells of `snap` texels; at most half the map (module docs).
+    let snap = snap_texels.clamp(1, (map_size / 2).max(1)) as f32;
     let snap = |lo: f32, hi: f32| {
-        // One texel of slack so that snapping the corner down keeps `hi` inside.
-        let side = round_up_size((hi - lo) * (1.0 + 1.0 / grid) + MIN_EXTENT);
-        let texel = side / grid;
-        let start = (lo / texel).floor() * texel;
+        // One cell of slack, `side · (1 − snap/texels) ≥ hi − lo`, so that snapping the
+        // corner down keeps `hi` inside.
+        let side = round_up_size((hi - lo) / (1.0 - snap / texels).max(0.5) + MIN_EXTENT);
+        let cell = side / texels * snap;
+        let start = (lo / cell).floor() * cell;
         (start, start + side)
     };
     let (x0, x1) = snap(lo.x, hi.x);

@@ -136,7 +136,7 @@ fn every_caster_lies_inside_its_light_view() {
         Vec3::new(-0.2, 0.1, 1.0),
         Vec3::new(0.3, -0.8, 0.2),
     ] {
-        let fit = fit_light(l, &meshes, None, 512, 0.05);
+        let fit = fit_light(l, &meshes, None, FitGrid::texels(512), 0.05);
         assert!(fit.casts, "{l}");
         for p in corners(object().bounds) {
             assert!(inside(&fit, p), "light {l}: object corner {p} outside");
@@ -147,7 +147,13 @@ fn every_caster_lies_inside_its_light_view() {
 
 #[test]
 fn depth_grows_away_from_the_light() {
-    let fit = fit_light(Vec3::Y, &[object(), ground(4.0)], None, 512, 0.0);
+    let fit = fit_light(
+        Vec3::Y,
+        &[object(), ground(4.0)],
+        None,
+        FitGrid::texels(512),
+        0.0,
+    );
     let top = fit
         .light_from_world
         .project_point3(Vec3::new(0.0, 1.0, 0.0))
@@ -164,8 +170,20 @@ fn depth_grows_away_from_the_light() {
 #[test]
 fn the_ground_size_does_not_change_the_fit_of_lights_above() {
     for l in [Vec3::Y, Vec3::new(0.5, 1.0, 0.2), Vec3::new(-1.0, 0.3, 0.4)] {
-        let small = fit_light(l, &[object(), ground(1.5)], None, 512, 0.05);
-        let large = fit_light(l, &[object(), ground(30.0)], None, 512, 0.05);
+        let small = fit_light(
+            l,
+            &[object(), ground(1.5)],
+            None,
+            FitGrid::texels(512),
+            0.05,
+        );
+        let large = fit_light(
+            l,
+            &[object(), ground(30.0)],
+            None,
+            FitGrid::texels(512),
+            0.05,
+        );
         assert_eq!(small.light_from_world, large.light_from_world, "light {l}");
         // The window is at most the object's footprint plus the reach, rounded up by one
         // quarter octave: its side is below 2^(1/4) · (footprint + 2 · reach) · 1.01.
@@ -186,7 +204,13 @@ fn the_ground_size_does_not_change_the_fit_of_lights_above() {
 #[test]
 fn the_ground_blocks_the_lights_below_it() {
     let l = Vec3::new(0.3, -1.0, 0.2);
-    let fit = fit_light(l, &[object(), ground(30.0)], None, 512, 0.05);
+    let fit = fit_light(
+        l,
+        &[object(), ground(30.0)],
+        None,
+        FitGrid::texels(512),
+        0.05,
+    );
     assert!(
         fit.casts && fit.draw[1],
         "the ground is drawn for a light below it"
@@ -203,16 +227,28 @@ fn a_receiver_only_mesh_casts_nothing_and_a_caster_only_mesh_receives_nothing() 
         role: ShadowRole::Receiver,
         ..object()
     };
-    let fit = fit_light(Vec3::Y, &[receiver, ground(4.0)], None, 512, 0.0);
+    let fit = fit_light(
+        Vec3::Y,
+        &[receiver, ground(4.0)],
+        None,
+        FitGrid::texels(512),
+        0.0,
+    );
     assert!(!fit.casts, "nothing casts onto the ground from above");
     assert!(!fit.draw[0], "a receiver-only mesh is never drawn");
     let caster = FitMesh {
         role: ShadowRole::Caster,
         ..object()
     };
-    let fit = fit_light(Vec3::Y, &[caster], None, 512, 0.0);
+    let fit = fit_light(Vec3::Y, &[caster], None, FitGrid::texels(512), 0.0);
     assert!(!fit.casts, "a caster alone has no receiver");
-    let fit = fit_light(Vec3::Y, &[caster, ground(4.0)], None, 512, 0.0);
+    let fit = fit_light(
+        Vec3::Y,
+        &[caster, ground(4.0)],
+        None,
+        FitGrid::texels(512),
+        0.0,
+    );
     assert!(fit.casts, "a caster above the ground shadows it");
 }
 
@@ -228,21 +264,39 @@ fn shadows_the_camera_cannot_see_are_not_fitted() {
         Vec3::Y,
         &[object(), far, ground(100.0)],
         Some(&f),
-        512,
+        FitGrid::texels(512),
         0.05,
     );
-    let without = fit_light(Vec3::Y, &[object(), ground(100.0)], Some(&f), 512, 0.05);
+    let without = fit_light(
+        Vec3::Y,
+        &[object(), ground(100.0)],
+        Some(&f),
+        FitGrid::texels(512),
+        0.05,
+    );
     assert_eq!(with.light_from_world, without.light_from_world);
     assert!(!with.draw[1], "the far box meets no part of the window");
 }
 
 /// Small camera moves keep every world point's texel footprint: the window either stays or
-/// moves by whole texels, except when its size steps (module docs, "Stability").
+/// moves by whole cells of [`FitGrid::snap_texels`] texels, except when its size steps
+/// (module docs, "Stability"). Checked for single texels and for the cells of a coarse MIP
+/// level (8 texels: a level-3 texel of a 512² map).
 #[test]
 fn small_camera_moves_keep_the_texel_grid() {
+    for snap in [1u32, 8] {
+        camera_moves_keep_cells_of(snap);
+    }
+}
+
+fn camera_moves_keep_cells_of(snap: u32) {
     let meshes = [object(), ground(40.0)];
     let l = Vec3::new(0.4, 1.0, 0.25);
     let map = 512u32;
+    let grid = FitGrid {
+        map_size: map,
+        snap_texels: snap,
+    };
     let probes = [
         Vec3::new(0.7, 0.0, 0.1),
         Vec3::new(-0.3, 0.5, 0.4),
@@ -255,28 +309,28 @@ fn small_camera_moves_keep_the_texel_grid() {
         // frustum's lower edge crosses the object's footprint on the ground.
         let a = (k as f32 * 0.01).to_radians();
         let f = frustum(Vec3::new(1.2 * a.sin(), 0.5, 1.2 * a.cos()));
-        let fit = fit_light(l, &meshes, Some(&f), map, 0.05);
+        let fit = fit_light(l, &meshes, Some(&f), grid, 0.05);
         if let Some(prev) = &last {
             if prev.extent != fit.extent {
                 steps += 1;
             } else if prev.light_from_world != fit.light_from_world {
                 moves += 1;
                 for p in probes {
-                    let texel = |m: &ShadowFit| {
+                    let cell = |m: &ShadowFit| {
                         let c = m.light_from_world.project_point3(p);
-                        (c.truncate() + Vec2::ONE) * 0.5 * map as f32
+                        (c.truncate() + Vec2::ONE) * 0.5 * map as f32 / snap as f32
                     };
-                    let d = texel(&fit) - texel(prev);
+                    let d = cell(&fit) - cell(prev);
                     assert!(
                         (d - d.round()).abs().max_element() < 1e-2,
-                        "step {k}: probe {p} moved by {d} texels"
+                        "snap {snap}, step {k}: probe {p} moved by {d} cells of {snap} texels"
                     );
                 }
             }
         }
         last = Some(fit);
     }
-    eprintln!("{steps} size steps, {moves} whole-texel moves");
+    eprintln!("snap {snap}: {steps} size steps, {moves} whole-cell moves");
     assert!(steps <= 2, "{steps} size steps over a 2° orbit");
     assert!(
         moves > 0,

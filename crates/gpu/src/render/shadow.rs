@@ -98,7 +98,9 @@ use crate::context::GpuContext;
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
 use pemlight_core::scene::Aabb;
-use pemlight_core::shadow_fit::{fit_light, occluder_bounds, FitMesh, Hexahedron, ShadowFit};
+use pemlight_core::shadow_fit::{
+    fit_light, occluder_bounds, FitGrid, FitMesh, Hexahedron, ShadowFit,
+};
 use serde::Serialize;
 use std::num::NonZeroU64;
 
@@ -286,6 +288,33 @@ pub fn blur_level(sigma: [f32; 2], map_size: u32) -> BlurLevel {
         level,
         sigma: sigma.map(|s| (s * s - box_variance).max(0.0).sqrt() / scale),
     }
+}
+
+/// The view of a light whose penumbra has a σ of `sigma` metres, fitted to a map of
+/// `map_size` texels (`pemlight_core::shadow_fit`, "Stability"): fitted once on the grid of
+/// single texels to find the MIP level its blur reads ([`blur_level`]), then, when that
+/// level is coarser than 0, again with the corner snapped to that level's texels. The second
+/// fit's window can only be larger (its slack is a cell, not a texel), so its own level is
+/// the same or finer, and the corner lies on the grid of every level the shading reads.
+pub fn fit_snapped(
+    direction: Vec3,
+    meshes: &[FitMesh],
+    frustum: Option<&Hexahedron>,
+    map_size: u32,
+    sigma: f32,
+) -> ShadowFit {
+    let reach = BLUR_REACH_SIGMAS * sigma;
+    let first = fit_light(direction, meshes, frustum, FitGrid::texels(map_size), reach);
+    let texel = first.extent / map_size as f32;
+    let level = blur_level([sigma / texel.x, sigma / texel.y], map_size).level;
+    if level == 0 {
+        return first;
+    }
+    let grid = FitGrid {
+        map_size,
+        snap_texels: 1 << level,
+    };
+    fit_light(direction, meshes, frustum, grid, reach)
 }
 
 /// Per-light parameters of the blur (`BlurLight` in `blur.wgsl`).
@@ -1019,7 +1048,7 @@ impl ShadowMaps {
             } else {
                 0.0
             };
-            let mut fit = fit_light(direction, meshes, frustum, m, BLUR_REACH_SIGMAS * sigma);
+            let mut fit = fit_snapped(direction, meshes, frustum, m, sigma);
             if !fit.casts {
                 // Nothing it could cast is seen: leave its map empty (every point lit).
                 fit.draw.iter_mut().for_each(|d| *d = false);
