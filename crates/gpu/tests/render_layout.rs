@@ -89,7 +89,10 @@ fn shade_structs_match_their_rust_twins() {
         module,
         "GpuRegion",
         GpuRegion,
-        [red, green, blue, cone, first_quad, quad_count, first_cell, cell_count]
+        [
+            red, green, blue, cone, first_quad, quad_count, first_cell, cell_count, cell_u, cell_v,
+            cell_u_end, cell_v_end, cell_grid, faces
+        ]
     );
     let cell = check_layout!(module, "GpuCell", GpuCell, [red, green, blue, corners]);
     let range = check_layout!(

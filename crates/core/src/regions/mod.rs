@@ -58,6 +58,29 @@ pub struct RegionLight {
     pub cells: Vec<RegionCell>,
     /// The direction of the region's light ([`crate::median_cut::Light::direction`]).
     pub direction: Vec3,
+    /// Where [`RegionLight::cells`] lie on the cube.
+    pub grid: CellGrid,
+}
+
+/// The layout of a region's cells: the same texel rectangle cut the same way on each of the
+/// region's faces, cells ordered by face, then row, then column.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellGrid {
+    /// The faces, in the order of [`RegionLight::quads`].
+    pub faces: Vec<Face>,
+    /// Texel columns where the cells begin, then where the last one ends (cells + 1 values).
+    pub x_edges: Vec<usize>,
+    /// Texel rows where the cells begin, then where the last one ends.
+    pub y_edges: Vec<usize>,
+    /// The cube's face size, texels.
+    pub face_size: usize,
+}
+
+impl CellGrid {
+    /// The face coordinate (`2i/R − 1`, [`Face::direction`]'s) of texel edge `i`.
+    pub fn coordinate(&self, i: usize) -> f32 {
+        2.0 * i as f32 / self.face_size as f32 - 1.0
+    }
 }
 
 /// Cells a side a region's texel rectangle is cut into for the straddling diffuse term
@@ -145,7 +168,19 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
                 quads.push(rect_corners(face, light.rect, size).map(|c| c.as_vec3()));
             }
             let omega = light.solid_angle.max(f64::MIN_POSITIVE);
+            let edges = |lo: usize, hi: usize, parts: usize| -> Vec<usize> {
+                (0..parts)
+                    .map(|k| cut(lo, hi, parts, k).0)
+                    .chain([hi])
+                    .collect()
+            };
             RegionLight {
+                grid: CellGrid {
+                    faces: light.faces.clone(),
+                    x_edges: edges(x0, x1, sx),
+                    y_edges: edges(y0, y1, sy),
+                    face_size: size,
+                },
                 vector_irradiance: d.map(|v| v.as_vec3()),
                 mean_radiance: Rgb::from_array(light.power.map(|p| (p / omega) as f32)),
                 quads,

@@ -406,3 +406,43 @@ fn moment_glossy_is_exact_for_radiance_constant_per_cell() {
         );
     }
 }
+
+/// The cell grid describes the cells it sits beside: cell `(face q, row j, column i)`, at
+/// index `(q·rows + j)·columns + i`, has for corners the unit directions through the grid's
+/// edges (the layout the shading pass classifies cells by, without reading their corners).
+/// Checked on every region of a 64-region cut, several of which span their rectangle on
+/// fewer texels than cells a side, and on a cut of 3 regions spanning several faces each.
+#[test]
+fn the_cell_grid_locates_every_cell() {
+    let size = 32;
+    let cube = CubeMap::from_fn(size, |f, x, y| {
+        Rgb::splat(0.1 + (f.index() * 7 + x * 3 + y) as f32 % 11.0)
+    });
+    for n in [3usize, 64] {
+        let set = median_cut(&cube, n, SplitMode::Global).expect("median cut");
+        for region in region_lights(&cube, &set) {
+            let g = &region.grid;
+            let (cols, rows) = (g.x_edges.len() - 1, g.y_edges.len() - 1);
+            assert_eq!(g.faces.len(), region.quads.len());
+            assert_eq!(region.cells.len(), g.faces.len() * rows * cols);
+            for (q, &face) in g.faces.iter().enumerate() {
+                for j in 0..rows {
+                    for i in 0..cols {
+                        let cell = &region.cells[(q * rows + j) * cols + i];
+                        let at = |x: usize, y: usize| {
+                            face.direction(g.coordinate(g.x_edges[x]), g.coordinate(g.y_edges[y]))
+                                .normalize()
+                        };
+                        let want = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
+                        for (c, w) in cell.quad.iter().zip(want) {
+                            assert!(
+                                (*c - w).length() < 1e-6,
+                                "N = {n}, face {q}, cell ({i}, {j}): corner {c} is not {w}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -31,6 +31,41 @@ pub struct GpuRegion {
     pub first_cell: u32,
     /// Number of cells ([`pemlight_core::regions::RegionLight::cells`]).
     pub cell_count: u32,
+    /// Face coordinates (those of `Face::direction`) of the texel edges where the cells'
+    /// columns begin, the first `cells_x` of them ([`pemlight_core::regions::CellGrid`]).
+    pub cell_u: [f32; 4],
+    /// The same for the cells' rows.
+    pub cell_v: [f32; 4],
+    /// Face coordinate where the last column ends.
+    pub cell_u_end: f32,
+    /// Face coordinate where the last row ends.
+    pub cell_v_end: f32,
+    /// Columns (bits 0–7) and rows (bits 8–15) of cells on each face; cell (face q, row j,
+    /// column i) is `first_cell + (q · rows + j) · columns + i`.
+    pub cell_grid: u32,
+    /// The face (layer index) of quadrilateral q in bits 3q to 3q + 2.
+    pub faces: u32,
+}
+
+/// The cell-grid fields of [`GpuRegion`] for `grid`.
+fn gpu_grid(grid: &pemlight_core::regions::CellGrid) -> ([f32; 4], [f32; 4], f32, f32, u32, u32) {
+    let (cols, rows) = (grid.x_edges.len() - 1, grid.y_edges.len() - 1);
+    let first = |edges: &[usize]| -> [f32; 4] {
+        std::array::from_fn(|k| edges.get(k).map_or(0.0, |&e| grid.coordinate(e)))
+    };
+    let faces = grid
+        .faces
+        .iter()
+        .enumerate()
+        .fold(0u32, |bits, (q, f)| bits | (f.index() as u32) << (3 * q));
+    (
+        first(&grid.x_edges[..cols]),
+        first(&grid.y_edges[..rows]),
+        grid.coordinate(grid.x_edges[cols]),
+        grid.coordinate(grid.y_edges[rows]),
+        cols as u32 | (rows as u32) << 8,
+        faces,
+    )
 }
 
 /// One cell of a region (`GpuCell` in `shade.wgsl`; [`pemlight_core::regions::RegionCell`]).
@@ -116,7 +151,14 @@ pub fn region_data(regions: &[RegionLight]) -> RegionData {
                 2.0
             };
             let [red, green, blue] = rgb(&r.vector_irradiance, r.mean_radiance);
+            let (cell_u, cell_v, cell_u_end, cell_v_end, cell_grid, faces) = gpu_grid(&r.grid);
             GpuRegion {
+                cell_u,
+                cell_v,
+                cell_u_end,
+                cell_v_end,
+                cell_grid,
+                faces,
                 red,
                 green,
                 blue,

@@ -21,7 +21,7 @@
 // region's share of the lobe; each share is clipped by the region's part above the horizon,
 // a_i, and renormalised by what the clipped shares would be under constant radiance
 // (`shared_glossy`, pemlight_core::regions::glossy). A region's straddling diffuse term is
-// summed over its cells (`cell_diffuse`). The widest lobes (s ≤ 1.5, GLOSSY_MOMENT) take the
+// summed over its cells (`straddling_diffuse`). The widest lobes (s ≤ 1.5, GLOSSY_MOMENT) take the
 // glossy term from the regions' moments instead, ks · Σ_i VIS_i G_i (`moment_glossy`, exact
 // at s = 1).
 //
@@ -174,6 +174,18 @@ struct GpuRegion {
     first_cell: u32,
     // Cells (the region's texel rectangle cut into at most 4 × 4).
     cell_count: u32,
+    // Face coordinates of the cells' first column edges (the first `columns`).
+    cell_u: vec4<f32>,
+    // The same for the rows.
+    cell_v: vec4<f32>,
+    // Face coordinate where the last column ends.
+    cell_u_end: f32,
+    // Face coordinate where the last row ends.
+    cell_v_end: f32,
+    // Columns (bits 0–7) and rows (bits 8–15) of cells on each face.
+    cell_grid: u32,
+    // Face of quadrilateral q in bits 3q to 3q + 2.
+    faces: u32,
 }
 
 // Twin of the Rust `render::regions::GpuCell`: a texel rectangle inside a region.
@@ -337,6 +349,14 @@ fn visibility(i: u32, x: vec3<f32>) -> f32 {
     return mix(chebyshev(fine, z), chebyshev(wide, z), t);
 }
 
+// Light i's visibility at x where the method is shadowed, else 1.
+fn shadow(shadowed: bool, i: u32, x: vec3<f32>) -> f32 {
+    if (shadowed) {
+        return visibility(i, x);
+    }
+    return 1.0;
+}
+
 fn pem(dir: vec3<f32>, i: u32, level: f32) -> vec3<f32> {
     return pem_sample(i, dir, level) / pem_scales[i];
 }
@@ -379,10 +399,11 @@ fn clipped_cosine(quad: array<vec3<f32>, 4>, m: vec3<f32>) -> f32 {
 
 // Region i at normal n: xyz = (1/π) ∫_{R_i} L (n·ω)⁺ dω, n·D_i/π for a region above the
 // horizon (exact), 0 below, and for a straddling region the sum over its cells
-// (cell_diffuse); w = the region's fraction above the horizon (1, 0, or the cosine-weighted
-// fraction of a straddling region). Twin:
+// (straddling_diffuse); w = the region's fraction above the horizon (1, 0, or the cosine-weighted
+// fraction of a straddling region; only when `fraction` asks for it, else 0.5 for a
+// straddling region: only the glossy share reads it). Twin:
 // pemlight_core::regions::region_terms.
-fn region_terms(i: u32, n: vec3<f32>) -> vec4<f32> {
+fn region_terms(i: u32, n: vec3<f32>, with_fraction: bool) -> vec4<f32> {
     let reg = regions[i];
     let d = vec3<f32>(dot(n, reg.red.xyz), dot(n, reg.green.xyz), dot(n, reg.blue.xyz));
     let side = region_side(i, n);
@@ -392,44 +413,89 @@ fn region_terms(i: u32, n: vec3<f32>) -> vec4<f32> {
     if (side == 2u) {
         return vec4<f32>(max(d, vec3<f32>(0.0)) / PI, 1.0);
     }
-    let first = reg.first_quad;
-    let last = first + reg.quad_count;
-    var up = 0.0;
-    var down = 0.0;
-    for (var q = first; q < last; q++) {
-        let quad = array<vec3<f32>, 4>(corners[4u * q].xyz, corners[4u * q + 1u].xyz,
-                                       corners[4u * q + 2u].xyz, corners[4u * q + 3u].xyz);
-        up += clipped_cosine(quad, n);
-        down += clipped_cosine(quad, -n);
-    }
     var fraction = 0.5;
-    if (up + down > 0.0) {
-        fraction = up / (up + down);
+    if (with_fraction) {
+        let first = reg.first_quad;
+        let last = first + reg.quad_count;
+        var up = 0.0;
+        var down = 0.0;
+        for (var q = first; q < last; q++) {
+            let quad = array<vec3<f32>, 4>(corners[4u * q].xyz, corners[4u * q + 1u].xyz,
+                                           corners[4u * q + 2u].xyz, corners[4u * q + 3u].xyz);
+            up += clipped_cosine(quad, n);
+            down += clipped_cosine(quad, -n);
+        }
+        if (up + down > 0.0) {
+            fraction = up / (up + down);
+        }
     }
-    var sum = vec3<f32>(0.0);
-    for (var k = reg.first_cell; k < reg.first_cell + reg.cell_count; k++) {
-        sum += cell_diffuse(k, n);
-    }
-    return vec4<f32>(sum / PI, fraction);
+    return vec4<f32>(straddling_diffuse(i, n) / PI, fraction);
 }
 
-// ∫_c L (n·ω)⁺ dω of cell k: n·D_c above the horizon, 0 below, and for a cell the horizon
-// crosses its part below the horizon added back at the cell's mean radiance. Twin:
-// pemlight_core::regions::cell_diffuse.
-fn cell_diffuse(k: u32, n: vec3<f32>) -> vec3<f32> {
-    let cell = cells[k];
-    let quad = array<vec3<f32>, 4>(cell.corners[0].xyz, cell.corners[1].xyz,
-                                   cell.corners[2].xyz, cell.corners[3].xyz);
-    let side = quad_side(quad, n);
-    if (side == 0u) {
-        return vec3<f32>(0.0);
+// The (unnormalised) direction through face coordinates (a, b) of face f: the twin of
+// pemlight_core's Face::direction.
+fn face_point(f: u32, a: f32, b: f32) -> vec3<f32> {
+    switch f {
+        case 0u: { return vec3<f32>(1.0, -b, -a); }
+        case 1u: { return vec3<f32>(-1.0, -b, a); }
+        case 2u: { return vec3<f32>(a, 1.0, b); }
+        case 3u: { return vec3<f32>(a, -1.0, -b); }
+        case 4u: { return vec3<f32>(a, -b, 1.0); }
+        default: { return vec3<f32>(-a, -b, -1.0); }
     }
-    let d = vec3<f32>(dot(n, cell.red.xyz), dot(n, cell.green.xyz), dot(n, cell.blue.xyz));
-    if (side == 2u) {
-        return max(d, vec3<f32>(0.0));
+}
+
+// Edge k of `count` cells: the k-th of `edges`, or `end` for k = count.
+fn cell_edge(edges: vec4<f32>, end: f32, count: u32, k: u32) -> f32 {
+    if (k >= count) {
+        return end;
     }
-    let mean = vec3<f32>(cell.red.w, cell.green.w, cell.blue.w);
-    return max(d + mean * clipped_cosine(quad, -n), vec3<f32>(0.0));
+    return edges[k];
+}
+
+// Σ_c ∫_c L (n·ω)⁺ dω over the cells of straddling region i (twin:
+// pemlight_core::regions::cell_diffuse, summed): n·D_c for a cell above the horizon, 0
+// below, and for a cell the horizon crosses its part below the horizon added back at the
+// cell's mean radiance. A great circle is a straight line on a cube face, so n·ω at a
+// cell's corners is the linear function c + a·u + b·v of the face coordinates: the cells
+// are classified from the region's grid without reading their corners, and a cell below
+// the horizon costs no read at all.
+fn straddling_diffuse(i: u32, n: vec3<f32>) -> vec3<f32> {
+    let reg = regions[i];
+    let cols = reg.cell_grid & 0xffu;
+    let rows = (reg.cell_grid >> 8u) & 0xffu;
+    var sum = vec3<f32>(0.0);
+    for (var q = 0u; q < reg.quad_count; q++) {
+        let f = (reg.faces >> (3u * q)) & 7u;
+        let c = dot(n, face_point(f, 0.0, 0.0));
+        let a = dot(n, face_point(f, 1.0, 0.0)) - c;
+        let b = dot(n, face_point(f, 0.0, 1.0)) - c;
+        for (var j = 0u; j < rows; j++) {
+            let v0 = b * cell_edge(reg.cell_v, reg.cell_v_end, rows, j);
+            let v1 = b * cell_edge(reg.cell_v, reg.cell_v_end, rows, j + 1u);
+            for (var k = 0u; k < cols; k++) {
+                let u0 = c + a * cell_edge(reg.cell_u, reg.cell_u_end, cols, k);
+                let u1 = c + a * cell_edge(reg.cell_u, reg.cell_u_end, cols, k + 1u);
+                let hi = max(max(u0 + v0, u1 + v0), max(u0 + v1, u1 + v1));
+                if (hi <= 0.0) {
+                    continue;
+                }
+                let lo = min(min(u0 + v0, u1 + v0), min(u0 + v1, u1 + v1));
+                let cell = cells[reg.first_cell + (q * rows + j) * cols + k];
+                let d = vec3<f32>(dot(n, cell.red.xyz), dot(n, cell.green.xyz),
+                                  dot(n, cell.blue.xyz));
+                if (lo >= 0.0) {
+                    sum += max(d, vec3<f32>(0.0));
+                } else {
+                    let quad = array<vec3<f32>, 4>(cell.corners[0].xyz, cell.corners[1].xyz,
+                                                   cell.corners[2].xyz, cell.corners[3].xyz);
+                    let mean = vec3<f32>(cell.red.w, cell.green.w, cell.blue.w);
+                    sum += max(d + mean * clipped_cosine(quad, -n), vec3<f32>(0.0));
+                }
+            }
+        }
+    }
+    return sum;
 }
 
 // Which side of m's horizon quad lies on: 0 wholly below, 1 straddling, 2 wholly above.
@@ -678,35 +744,50 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
     var total = vec3<f32>(0.0);
     var above_unit = vec3<f32>(0.0);
     var total_unit = vec3<f32>(0.0);
+    // Every method's terms of light i first, then its visibility, and that only where it
+    // multiplies a term that is not zero (the result is the same; the shadow lookups are
+    // most of a light's cost).
     for (var i = first; i < last; i++) {
-        var vis = 1.0;
-        if (shadowed) {
-            vis = visibility(i, in.world);
-        }
         if (mode == MODE_LIGHTS) {
             let l = lights[i].direction;
-            let phi = lights[i].power * vis;
-            diffuse += phi * max(dot(n, l), 0.0) / PI;
             let s = mesh.phong_exponent;
-            glossy += phi * (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
+            let d = max(dot(n, l), 0.0) / PI;
+            let g = (s + 1.0) / (2.0 * PI) * pow(max(dot(r, l), 0.0), s);
+            if (d > 0.0 || g > 0.0) {
+                let phi = lights[i].power * shadow(shadowed, i, in.world);
+                diffuse += phi * d;
+                glossy += phi * g;
+            }
         } else if (mode == MODE_REGIONS) {
-            let t = region_terms(i, n);
-            diffuse += vis * t.xyz;
+            let t = region_terms(i, n, shares);
+            var g = vec3<f32>(0.0);
+            var w = vec3<f32>(0.0);
             if (mesh.glossy_kind == GLOSSY_MOMENT) {
-                glossy += vis * moment_glossy(i, n, r);
+                g = moment_glossy(i, n, r);
             } else if (shares) {
-                let w = pem(r, i, mesh.glossy_level);
+                w = pem(r, i, mesh.glossy_level);
                 let reg = regions[i];
                 let unit = unit_share(w, vec3<f32>(reg.red.w, reg.green.w, reg.blue.w));
-                seen += vis * t.w * w;
-                visible += vis * w;
                 total += w;
                 above_unit += t.w * unit;
                 total_unit += unit;
             }
-        } else if (vis > 0.0) {
-            diffuse += vis * pem(n, i, frame.diffuse_level);
-            glossy += vis * pem(r, i, mesh.glossy_level);
+            if (any(t.xyz != vec3<f32>(0.0)) || any(g != vec3<f32>(0.0))
+                || any(w != vec3<f32>(0.0))) {
+                let vis = shadow(shadowed, i, in.world);
+                diffuse += vis * t.xyz;
+                glossy += vis * g;
+                seen += vis * t.w * w;
+                visible += vis * w;
+            }
+        } else {
+            let d = pem(n, i, frame.diffuse_level);
+            let g = pem(r, i, mesh.glossy_level);
+            if (any(d != vec3<f32>(0.0)) || any(g != vec3<f32>(0.0))) {
+                let vis = shadow(shadowed, i, in.world);
+                diffuse += vis * d;
+                glossy += vis * g;
+            }
         }
     }
     if (shares) {
@@ -721,7 +802,7 @@ fn fs_shade(in: VsOut) -> @location(0) vec4<f32> {
                 let reg = regions[i];
                 let unit = unit_share(w, vec3<f32>(reg.red.w, reg.green.w, reg.blue.w));
                 total += w;
-                above_unit += region_terms(i, n).w * unit;
+                above_unit += region_terms(i, n, true).w * unit;
                 total_unit += unit;
             }
         }
