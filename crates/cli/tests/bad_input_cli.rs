@@ -1,4 +1,5 @@
-//! The hostile files of issue 14 end to end: each file of `$PEMLIGHT_DATA/bad-input/`
+//! The hostile files end to end (bad input must be refused clearly, quickly and within a
+//! memory budget): each file of `$PEMLIGHT_DATA/bad-input/`
 //! (default `../shared/data` beside the workspace; skipped with a printed reason when
 //! absent), passed as `--env` to `lights` or as `--mesh` to `render`, must give `error: …`
 //! naming the file, exit status 2, no output file, within the time and memory budgets below.
@@ -8,11 +9,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// Wall time per run, in seconds: the limit issue 14 states. A refusal takes about 10 ms
+/// Wall time per run, in seconds: a refusal must come within a second. A refusal takes about 10 ms
 /// (debug build); the faults took 0.4 s (panics) to minutes.
 const TIME_BUDGET: Duration = Duration::from_secs(1);
 
-/// Data-segment limit per run, in KiB (256 MiB, the memory budget of issue 14), set with
+/// Data-segment limit per run, in KiB (256 MiB: a refusal must not need more), set with
 /// `ulimit -d` (RLIMIT_DATA, which counts heap and private anonymous mappings): an
 /// allocation beyond it fails and aborts the process, which the exit status then shows. A
 /// refusal stays near 10 MiB resident; the faults asked for 0.3–16 GiB.

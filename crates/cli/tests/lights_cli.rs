@@ -1,4 +1,4 @@
-//! `pemlight lights` end to end, and every bad input of the foundation issue: each must exit
+//! `pemlight lights` end to end, and every bad input of its flags and files: each must exit
 //! with status 2, name the file or flag in its message, not panic, and leave no output file.
 
 use std::path::{Path, PathBuf};

@@ -15,7 +15,7 @@ use pemlight_core::median_cut::{median_cut, SplitMode};
 use std::hint::black_box;
 use std::time::Duration;
 
-/// Face size of the cube that is cut (the 256²).
+/// Face size of the cube that is cut (256², the renderer's default).
 const FACE: usize = 256;
 /// Numbers of regions.
 const LIGHTS: [usize; 2] = [64, 1024];

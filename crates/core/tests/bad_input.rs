@@ -1,4 +1,4 @@
-//! The hostile files of issue 14 (`$PEMLIGHT_DATA/bad-input/`, default `../shared/data`
+//! The hostile files of the data folder (`$PEMLIGHT_DATA/bad-input/`, default `../shared/data`
 //! beside the workspace; skipped with a printed reason when absent): each must give a typed
 //! error naming the file, without a panic and quickly, or (the `bad-*` files) load with unit
 //! normals. One test per file, so that a regression names the file that brought it back.
@@ -9,7 +9,7 @@ use pemlight_core::scene::{load_mesh_file, SceneError};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Time one load may take, in seconds. The command line must answer within 1 s (issue 14);
+/// Time one load may take, in seconds. The command line must answer within 1 s;
 /// here the debug build runs beside the other tests on a shared 2-core machine, so 2 s,
 /// while the faults it guards against took 3.4 s to minutes (or aborted).
 const TIME_BUDGET: Duration = Duration::from_secs(2);

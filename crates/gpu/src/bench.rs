@@ -33,7 +33,7 @@ pub struct BenchConfig {
 }
 
 impl Default for BenchConfig {
-    /// The grid: N = 6, 24, 64, 256 at faces 128 and 256, three runs, RGBA16F, the
+    /// The default grid: N = 6, 24, 64, 256 at faces 128 and 256, three runs, RGBA16F, the
     /// paper's square-root-cosine filter, solid-angle weighting, CPU and GPU.
     fn default() -> Self {
         BenchConfig {

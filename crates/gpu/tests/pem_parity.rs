@@ -1,7 +1,7 @@
 //! The GPU PEM builder against analytic answers and against its CPU twin
-//! `pemlight_core::pem::build_pems` (issue "PEM" items 2, 6, 7), on a small cube with a texel
+//! `pemlight_core::pem::build_pems`, on a small cube with a texel
 //! brighter than half-float's maximum, for both weightings and both formats, with one tap set
-//! for all levels and with per-level tables (`fitted`, issue 3 item 5). Skips without an
+//! for all levels and with per-level tables (`fitted`, `pemlight lobes --fit`). Skips without an
 //! adapter unless `PEMLIGHT_REQUIRE_GPU=1`.
 
 use pemlight_core::pem::{
@@ -20,7 +20,7 @@ const N: usize = 5;
 /// The bright texel: a sun of sunrise.hdr, above half-float's 65504 (docs/design.md).
 const SUN: f32 = 1.4e5;
 
-/// f32 parity, relative to the level's maximum (the issue's bound). Both sides sum the same
+/// f32 parity, relative to the level's maximum (the bound the builders promise). Both sides sum the same
 /// terms in the same order; the GPU may contract multiply-adds, so they differ by a few
 /// f32 ulps (≈1e-7) per level, compounded over five levels: far below 1e-4.
 const F32_PARITY_TOL: f32 = 1e-4;

@@ -103,7 +103,7 @@ pub const GARMENT_SCALE: f32 = 0.01;
 pub const DEFAULT_SCENES: [&str; 3] = ["garment", "dragon", "teapot"];
 /// Default `--envs`.
 pub const DEFAULT_ENVS: [&str; 2] = ["sunny", "studio"];
-/// Default `--gloss`: the issue's glossiness values, diffuse to mirror.
+/// Default `--gloss`: glossiness values from diffuse to mirror, denser where lobes narrow.
 pub const DEFAULT_GLOSS: [f32; 6] = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0];
 /// Default `--methods`: the default method (`regionsN`) over N, the paper's pipeline at the
 /// baseline N and at 256, and the three baselines.
@@ -1107,7 +1107,7 @@ impl Metrics {
 #[serde(rename_all = "lowercase")]
 pub enum Region {
     /// The reference's hit mask: every pixel whose primary ray hits a mesh, the ground
-    /// included (the issue's "geometry mask").
+    /// included (the geometry mask).
     Mask,
     /// The pixels of the meshes other than the ground: where g acts. Scenes without a
     /// ground (the garment) have the same numbers in both regions.
@@ -2320,9 +2320,9 @@ mod tests {
         );
     }
 
-    /// The defaults are the issue's matrix, and named data resolves in the data folder.
+    /// The defaults are the documented matrix, and named data resolves in the data folder.
     #[test]
-    fn defaults_are_the_issues_matrix() {
+    fn defaults_are_the_documented_matrix() {
         let dir = tempfile::tempdir().unwrap();
         for f in [
             GARMENT_MESH,

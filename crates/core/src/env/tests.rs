@@ -630,7 +630,7 @@ fn real_environment_maps_load() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Hostile headers (issue 14): declared sizes are checked against the bytes present before
+// Hostile headers: declared sizes are checked against the bytes present before
 // anything is allocated for them. Each built in a few bytes; the shared files are in
 // `tests/bad_input.rs`.
 

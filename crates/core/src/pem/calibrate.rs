@@ -40,7 +40,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// The largest exponent in the fitted filter's objective (`s ∈ [1, 1000]`, issue "PEM").
+/// The largest exponent in the fitted filter's objective (`s ∈ [1, 1000]`: g from 0 to 0.999).
 pub const MAX_FIT_S: f64 = 1000.0;
 
 /// Sub-texels per level-0 texel edge for the cell average of the target lobe.

@@ -1,7 +1,8 @@
 //! Fitting the per-level filter (`pemlight lobes --fit`): one symmetric normalised 5-tap set
 //! `[w2, w1, 1 − 2w1 − 2w2, w1, w2]` per filtered level ([`LevelTaps`], coarsest first), with
 //! non-negative taps, minimising the worst lobe error over a range of exponents and both
-//! calibration impulses (issue 3, item 5; [`super::calibrate`] defines `E(s)`).
+//! calibration impulses, so that one pyramid serves every glossiness within a stated error
+//! ([`super::calibrate`] defines `E(s)`).
 //!
 //! # The method
 //!

@@ -1454,7 +1454,7 @@ fn a_glossiness_without_a_glossy_weight_gets_one() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Hostile files (issue 14), each built in a few bytes; the shared files themselves are in
+// Hostile files, each built in a few bytes; the shared files themselves are in
 // `tests/bad_input.rs`.
 
 /// Time a hostile file may take to be refused, in seconds: the checks run before anything
@@ -1533,7 +1533,7 @@ fn obj_face_indices_out_of_range_are_errors() {
 #[test]
 fn tiny_file_normals_come_out_unit_length() {
     // A normal whose squared length is subnormal (1e-44): plain normalisation comes out about
-    // 1 % long (the bad glTF of issue 14 had normals 5.8 % long).
+    // 1 % long (the data folder's bad glTF had normals 5.8 % long).
     assert!(((Vec3::Z * 1e-22).normalize().length() - 1.0).abs() > 1e-3);
     let dir = tempfile::tempdir().unwrap();
     let path = write(
@@ -1648,7 +1648,7 @@ fn texture_extra(image: &str) -> String {
 }
 
 #[test]
-fn gltf_panics_of_issue_14_are_errors() {
+fn gltf_files_that_used_to_panic_are_errors() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     // The unedited file loads: each case below differs from it by its one fault.

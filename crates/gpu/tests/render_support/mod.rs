@@ -16,9 +16,9 @@ use pemlight_gpu::render::{Lighting, RendererOptions};
 use pemlight_gpu::{GpuContext, PemFormat};
 use std::path::PathBuf;
 
-/// Face size of the test environments (the issue: face 32).
+/// Face size of the test environments (small, so the suite stays fast).
 pub const FACE: usize = 32;
-/// Image edge of the test renders (the issue: 64×64).
+/// Image edge of the test renders (small, so the suite stays fast).
 pub const IMAGE: u32 = 64;
 
 /// A device, or `None` after printing why (`pemlight_gpu::testing::test_context`).
