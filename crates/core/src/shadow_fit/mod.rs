@@ -36,7 +36,8 @@
 //! ([`FitGrid::snap_texels`]), since a window moved by one level-0 texel moves a level-k
 //! texel by a fraction of itself and resamples every blurred moment. A small camera or mesh
 //! move then leaves the fit unchanged or moves the window by whole texels of every level
-//! read, so every world point keeps the same texel footprint and the shadows do not shimmer; only when the size crosses a step do the texels change (by 2^(1/4)), and then
+//! read, so every world point keeps the same texel footprint and the shadows do not
+//! shimmer; only when the size crosses a step do the texels change (by 2^(1/4)), and then
 //! only the penumbra can move. The depth range is rounded the same way, its ends snapped to
 //! 1/[`DEPTH_SNAP_STEPS`] of the rounded range.
 

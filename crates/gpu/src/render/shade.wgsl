@@ -21,9 +21,9 @@
 // region's share of the lobe; each share is clipped by the region's part above the horizon,
 // a_i, and renormalised by what the clipped shares would be under constant radiance
 // (`shared_glossy`, pemlight_core::regions::glossy). A region's straddling diffuse term is
-// summed over its cells (`straddling_diffuse`). The widest lobes (s ≤ 1.5, GLOSSY_MOMENT) take the
-// glossy term from the regions' moments instead, ks · Σ_i VIS_i G_i (`moment_glossy`, exact
-// at s = 1).
+// summed over its cells (`straddling_diffuse`). The widest lobes (s ≤ 1.5, GLOSSY_MOMENT)
+// take the glossy term from the regions' moments instead, ks · Σ_i VIS_i G_i
+// (`moment_glossy`, exact at s = 1).
 //
 // The paper's pipeline and the baselines on the same code path (frame.shadow_mode):
 //   0 paper:  as above;
@@ -399,9 +399,9 @@ fn clipped_cosine(quad: array<vec3<f32>, 4>, m: vec3<f32>) -> f32 {
 
 // Region i at normal n: xyz = (1/π) ∫_{R_i} L (n·ω)⁺ dω, n·D_i/π for a region above the
 // horizon (exact), 0 below, and for a straddling region the sum over its cells
-// (straddling_diffuse); w = the region's fraction above the horizon (1, 0, or the cosine-weighted
-// fraction of a straddling region; only when `fraction` asks for it, else 0.5 for a
-// straddling region: only the glossy share reads it). Twin:
+// (straddling_diffuse); w = the region's fraction above the horizon (1, 0, or the
+// cosine-weighted fraction of a straddling region when `with_fraction`, else 0.5: only the
+// glossy share reads it). Twin:
 // pemlight_core::regions::region_terms.
 fn region_terms(i: u32, n: vec3<f32>, with_fraction: bool) -> vec4<f32> {
     let reg = regions[i];
