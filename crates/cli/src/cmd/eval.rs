@@ -36,10 +36,15 @@
 //! reference's primary rays hit a mesh; the background is left out), and the object alone
 //! (those pixels whose centre ray hits a mesh other than the ground: where g acts).
 //!
-//! **Anti-aliasing**: like with like. The methods render with `--msaa` samples per pixel
-//! (default 4, the renderer's default) and the references with `--pixel-filter` (default
-//! `box`, the mean over the pixel square that multisampling resolves). `--msaa 1
-//! --pixel-filter center` reproduces the comparison at the pixel centres of earlier tables. The noise floor is the same pair between the two references: for
+//! **Anti-aliasing**: like with like. By default the methods render one sample per pixel
+//! ([`DEFAULT_MSAA`] = 1) and the references send every sample through the pixel centre
+//! ([`DEFAULT_PIXEL_FILTER`]): each pixel compares the shading and the visibility of one
+//! surface point, which is what the matrix measures. `--msaa 4 --pixel-filter box` compares
+//! the anti-aliased frames (the renderer's default) with box-filtered references instead;
+//! on a software rasteriser that costs an order of magnitude more, because lavapipe runs
+//! the fragment shader once per sample (the dragon at N = 256, 160×120: shading pass 7.1 s
+//! at `--msaa 1`, 78 s at 4), and the silhouettes it adds are the renderer's
+//! anti-aliasing, which its own tests check. The noise floor is the same pair between the two references: for
 //! the relative MSE that is about twice a reference's own variance against the truth, which
 //! every cell's relative MSE also contains once.
 //!
@@ -137,6 +142,12 @@ pub const DEFAULT_FACE: usize = 128;
 pub const DEFAULT_SHADOW_MAP: u32 = 128;
 /// Default `--seed` of the first reference; the second uses `seed + 1`.
 pub const DEFAULT_SEED: u64 = 1;
+/// Samples per pixel of the methods (`--msaa`): one, at the pixel centre (module docs,
+/// "Anti-aliasing").
+pub const DEFAULT_MSAA: u32 = 1;
+/// Pixel filter of the references (`--pixel-filter`): every sample through the pixel
+/// centre, the point the methods shade at [`DEFAULT_MSAA`] = 1.
+pub const DEFAULT_PIXEL_FILTER: PixelFilter = PixelFilter::Center;
 /// Default `--kd`: diffuse albedo of the meshes (grey).
 pub const DEFAULT_KD: f32 = 0.3;
 /// Default `--ks`: glossy weight of the meshes (grey); kd + ks ≤ 1.
@@ -259,12 +270,12 @@ pub struct EvalArgs {
     #[arg(long)]
     pub quick: bool,
     /// Samples per pixel of the methods' multisampling (`render --msaa`): 1, 2, 4 or 8.
-    /// Default: 4.
+    /// Default: 1 (the pixel centre, as the references' default filter).
     #[arg(long, value_name = "N")]
     pub msaa: Option<u32>,
     /// Pixel filter of the references (`reference --pixel-filter`): `box` (the mean over the
     /// pixel square, what multisampling resolves) or `center` (the pixel centre; with
-    /// `--msaa 1`, the comparison without anti-aliasing). Default: box.
+    /// `--msaa 1`, the comparison without anti-aliasing). Default: center.
     #[arg(long, value_enum, value_name = "F")]
     pub pixel_filter: Option<super::reference::PixelFilterArg>,
     /// Worker threads of the reference renderer; 0 uses every core.
@@ -671,15 +682,13 @@ impl EvalArgs {
             bail!("--methods: give at least one method");
         }
         let gloss = check_gloss(&gloss_values, "--gloss")?;
-        let msaa = self
-            .msaa
-            .unwrap_or(pemlight_core::scene::settings::DEFAULT_MSAA);
+        let msaa = self.msaa.unwrap_or(DEFAULT_MSAA);
         if !pemlight_core::scene::settings::MSAA_COUNTS.contains(&msaa) {
             bail!("--msaa {msaa}: the sample count must be 1, 2, 4 or 8");
         }
         let pixel_filter = self
             .pixel_filter
-            .map_or(PixelFilter::Box, PixelFilter::from);
+            .map_or(DEFAULT_PIXEL_FILTER, PixelFilter::from);
         let baseline_lights = self.baseline_lights.unwrap_or(BASELINE_LIGHTS);
         if baseline_lights == 0 {
             bail!("--baseline-lights 0: the baselines need at least one light");
@@ -2356,6 +2365,9 @@ mod tests {
             "{cmd}"
         );
         assert!(cmd.contains("--gloss 0,0.5,0.9,0.95,0.99,1"), "{cmd}");
+        assert_eq!(p.settings.msaa, 1);
+        assert_eq!(p.settings.pixel_filter, PixelFilter::Center);
+        assert!(cmd.contains("--msaa 1 --pixel-filter center"), "{cmd}");
     }
 
     #[test]
