@@ -1,7 +1,9 @@
 //! `Renderer::set_materials`: changing the materials between frames gives exactly the frame of
 //! a renderer built with the new materials (for the paper's PEM shading and for the
 //! directional-light baseline, whose Phong exponent depends on g), and bad input is refused
-//! without changing anything. Small on purpose (64×64, faces of 32, N = 6, 64² shadow maps);
+//! without changing anything; every renderer (the GPU renderer when built and in
+//! `set_materials`, the CPU reference) accepts exactly the materials of the shared rule
+//! (`Material::validate`). Small on purpose (64×64, faces of 32, N = 6, 64² shadow maps);
 //! each test prints why and passes without a device (unless `PEMLIGHT_REQUIRE_GPU=1`).
 
 mod render_support;
@@ -125,4 +127,65 @@ fn bad_materials_are_refused_and_change_nothing() {
         first,
         "refused calls changed the frame"
     );
+}
+
+/// Materials at and beyond the edges of the rule, each with the answer derived from the rule
+/// itself (kd and ks finite and ≥ 0 per channel, g ∈ [0, 1]), not from any renderer.
+fn edge_materials() -> Vec<(&'static str, Material, bool)> {
+    let rgb = |kd: Vec3, ks: Vec3, gloss: f32| Material { kd, ks, gloss };
+    vec![
+        ("matte", material(0.5, 0.0, 0.0), true),
+        ("black", material(0.0, 0.0, 0.0), true),
+        ("mirror g = 1", material(0.2, 0.6, 1.0), true),
+        ("kd above 1", material(2.0, 0.0, 0.0), true),
+        ("negative zero kd", material(-0.0, 0.0, 0.0), true),
+        ("negative kd", material(-0.1, 0.0, 0.0), false),
+        (
+            "one negative channel",
+            rgb(Vec3::new(0.5, -1e-6, 0.5), Vec3::ZERO, 0.0),
+            false,
+        ),
+        ("NaN ks", material(0.5, f32::NAN, 0.5), false),
+        ("infinite ks", material(0.5, f32::INFINITY, 0.5), false),
+        ("g above 1", material(0.5, 0.5, 1.5), false),
+        ("negative g", material(0.5, 0.5, -0.01), false),
+        ("NaN g", material(0.5, 0.5, f32::NAN), false),
+    ]
+}
+
+#[test]
+fn every_renderer_accepts_exactly_the_materials_of_the_rule() {
+    let env = test_environment();
+    for (what, m, valid) in edge_materials() {
+        assert_eq!(
+            m.validate().is_ok(),
+            valid,
+            "rule, {what}: {:?}",
+            m.validate()
+        );
+        let s = sphere_on_ground(m);
+        let cpu = pemlight_reference::Renderer::new(&s, &env).map(|_| ());
+        assert_eq!(cpu.is_ok(), valid, "reference renderer, {what}: {cpu:?}");
+    }
+    let Some(ctx) = ctx() else { return };
+    let lighting = lighting(&ctx, env.clone(), LIGHTS);
+    let mut swapped = Renderer::new(
+        &ctx,
+        &sphere_on_ground(matte()),
+        &lighting,
+        options(ShadowMode::Regions),
+    )
+    .unwrap();
+    for (what, m, valid) in edge_materials() {
+        let built = Renderer::new(
+            &ctx,
+            &sphere_on_ground(m),
+            &lighting,
+            options(ShadowMode::Regions),
+        )
+        .map(|_| ());
+        assert_eq!(built.is_ok(), valid, "Renderer::new, {what}: {built:?}");
+        let set = swapped.set_materials(&ctx, &lighting, &[m, ground()]);
+        assert_eq!(set.is_ok(), valid, "set_materials, {what}: {set:?}");
+    }
 }

@@ -59,13 +59,32 @@ impl Default for Material {
 }
 
 impl Material {
-    /// Phong exponent `s = 1/(1 − g)`; `f32::INFINITY` for the mirror.
+    /// The glossy lobe of this material ([`crate::model::Lobe::from_gloss`]).
+    pub fn lobe(&self) -> crate::model::Lobe {
+        crate::model::Lobe::from_gloss(self.gloss)
+    }
+
+    /// Phong exponent `s = 1/(1 − g)` of [`Material::lobe`]; `f32::INFINITY` for the mirror.
     pub fn phong_exponent(&self) -> f32 {
-        if self.gloss >= 1.0 {
-            f32::INFINITY
-        } else {
-            1.0 / (1.0 - self.gloss)
+        self.lobe().exponent() as f32
+    }
+
+    /// The rules every renderer applies to a material before drawing it (the GPU renderer
+    /// when it is built and in `set_materials`, the reference renderer when it is built):
+    /// `kd` and `ks` finite and non-negative in every channel, `g` in [0, 1]. `Err` is the
+    /// reason, naming the field and its value. (Scene files and flags are held to the
+    /// stricter [0, 1] per channel where they are read, naming the flag or key.)
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.kd.is_finite() && self.kd.min_element() >= 0.0) {
+            return Err(format!("kd {} must be finite and non-negative", self.kd));
         }
+        if !(self.ks.is_finite() && self.ks.min_element() >= 0.0) {
+            return Err(format!("ks {} must be finite and non-negative", self.ks));
+        }
+        if !(0.0..=1.0).contains(&self.gloss) {
+            return Err(format!("gloss {} must lie in [0, 1]", self.gloss));
+        }
+        Ok(())
     }
 }
 
@@ -88,6 +107,60 @@ pub struct Mesh {
     pub kd_texture: Option<std::sync::Arc<crate::image_io::RgbImage>>,
     /// Whether it casts shadows, receives them, or both (the default).
     pub shadows: ShadowRole,
+}
+
+impl Mesh {
+    /// The rules every renderer applies to a mesh before drawing it: one normal per vertex,
+    /// one texture coordinate per vertex where there are any, finite positions and normals,
+    /// every index naming a vertex, a kd texture whose texel count matches its size, and a
+    /// valid [`Material`]. `Err` is the reason, naming the first offending element. (A mesh
+    /// without triangles is valid: it draws nothing.)
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.positions.len();
+        if self.normals.len() != n {
+            return Err(format!(
+                "{} normals for {n} vertices (one normal per vertex expected)",
+                self.normals.len()
+            ));
+        }
+        if !self.uvs.is_empty() && self.uvs.len() != n {
+            return Err(format!(
+                "{} texture coordinates for {n} vertices",
+                self.uvs.len()
+            ));
+        }
+        let first_bad =
+            |values: &[Vec3], what: &str| match values.iter().position(|v| !v.is_finite()) {
+                Some(i) => Err(format!(
+                    "{what} of vertex {i} is {} (not finite)",
+                    values[i]
+                )),
+                None => Ok(()),
+            };
+        first_bad(&self.positions, "position")?;
+        first_bad(&self.normals, "normal")?;
+        if let Some((t, tri)) = self
+            .indices
+            .iter()
+            .enumerate()
+            .find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
+        {
+            return Err(format!(
+                "triangle {t} uses vertex {tri:?}, but there are only {n} vertices"
+            ));
+        }
+        if let Some(t) = &self.kd_texture {
+            if t.width == 0 || t.height == 0 || t.data.len() != t.width * t.height {
+                return Err(format!(
+                    "kd texture of {}×{} has {} texels",
+                    t.width,
+                    t.height,
+                    t.data.len()
+                ));
+            }
+        }
+        self.material.validate()
+    }
 }
 
 /// Whether a mesh casts shadows, receives them, or both (scene key `shadows`, flags

@@ -1863,3 +1863,97 @@ fn two_sided_normal_keeps_the_seen_side() {
     let n = two_sided_normal(-Vec3::Z, Vec3::new(0.0, 2.0, 0.0), v);
     assert_eq!(n, Vec3::Y);
 }
+
+/// One triangle with a normal per vertex and a valid material.
+fn one_triangle() -> Mesh {
+    Mesh {
+        name: "tri".into(),
+        positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+        normals: vec![Vec3::Z; 3],
+        indices: vec![[0, 1, 2]],
+        uvs: Vec::new(),
+        material: Material::default(),
+        kd_texture: None,
+        shadows: ShadowRole::Both,
+    }
+}
+
+#[test]
+fn mesh_validation_names_the_first_offending_element() {
+    assert_eq!(one_triangle().validate(), Ok(()));
+    let empty = Mesh {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        indices: Vec::new(),
+        ..one_triangle()
+    };
+    assert_eq!(
+        empty.validate(),
+        Ok(()),
+        "a mesh without triangles draws nothing"
+    );
+    let fails = |edit: &dyn Fn(&mut Mesh), needle: &str| {
+        let mut m = one_triangle();
+        edit(&mut m);
+        let e = m.validate().unwrap_err();
+        assert!(e.contains(needle), "{needle}: {e}");
+    };
+    fails(&|m| m.normals.truncate(2), "2 normals for 3 vertices");
+    fails(
+        &|m| m.uvs = vec![glam::Vec2::ZERO; 2],
+        "2 texture coordinates",
+    );
+    fails(&|m| m.positions[2].y = f32::NAN, "position of vertex 2");
+    fails(&|m| m.normals[1].x = f32::INFINITY, "normal of vertex 1");
+    fails(
+        &|m| m.indices.push([0, 1, 3]),
+        "triangle 1 uses vertex [0, 1, 3]",
+    );
+    fails(
+        &|m| {
+            m.kd_texture = Some(std::sync::Arc::new(crate::image_io::RgbImage {
+                width: 2,
+                height: 2,
+                data: vec![crate::Rgb::ZERO; 3],
+            }))
+        },
+        "kd texture of 2×2 has 3 texels",
+    );
+    fails(&|m| m.material.gloss = 2.0, "gloss 2 must lie in [0, 1]");
+}
+
+#[test]
+fn material_validation_follows_the_rule() {
+    let m = |kd: f32, ks: f32, gloss: f32| Material {
+        kd: Vec3::splat(kd),
+        ks: Vec3::splat(ks),
+        gloss,
+    };
+    // kd and ks finite and ≥ 0 in every channel (no upper bound: a renderer draws kd = 2),
+    // g in [0, 1] with both ends included.
+    for ok in [m(0.0, 0.0, 0.0), m(2.0, 0.0, 1.0), m(0.5, 0.5, 0.5)] {
+        assert_eq!(ok.validate(), Ok(()), "{ok:?}");
+    }
+    for (bad, needle) in [
+        (m(-0.5, 0.0, 0.0), "kd"),
+        (m(0.5, f32::NAN, 0.0), "ks"),
+        (m(0.5, f32::INFINITY, 0.0), "ks"),
+        (m(0.5, 0.0, 1.01), "gloss 1.01"),
+        (m(0.5, 0.0, f32::NAN), "gloss NaN"),
+    ] {
+        let e = bad.validate().unwrap_err();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}
+
+#[test]
+fn the_material_lobe_is_the_model_lobe() {
+    let m = |gloss: f32| Material {
+        gloss,
+        ..Material::default()
+    };
+    assert_eq!(m(0.0).phong_exponent(), 1.0);
+    assert!((m(0.9).phong_exponent() - 10.0).abs() < 1e-5);
+    assert_eq!(m(1.0).phong_exponent(), f32::INFINITY);
+    assert_eq!(m(1.0).lobe(), crate::model::Lobe::Mirror);
+}

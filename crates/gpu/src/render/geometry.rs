@@ -111,46 +111,6 @@ fn check_finite(values: &[Vec3], what: &str) -> Result<(), String> {
     }
 }
 
-/// Checks a mesh's attributes and indices for upload; `Err` is the reason.
-pub(crate) fn validate_mesh(mesh: &Mesh) -> Result<(), String> {
-    let n = mesh.positions.len();
-    if mesh.normals.len() != n {
-        return Err(format!(
-            "{} normals for {n} positions (one normal per vertex expected)",
-            mesh.normals.len()
-        ));
-    }
-    if !mesh.uvs.is_empty() && mesh.uvs.len() != n {
-        return Err(format!(
-            "{} texture coordinates for {n} positions",
-            mesh.uvs.len()
-        ));
-    }
-    check_finite(&mesh.positions, "position")?;
-    check_finite(&mesh.normals, "normal")?;
-    if let Some((t, tri)) = mesh
-        .indices
-        .iter()
-        .enumerate()
-        .find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
-    {
-        return Err(format!(
-            "triangle {t} {tri:?} indexes beyond the {n} vertices"
-        ));
-    }
-    if let Some(tex) = &mesh.kd_texture {
-        if tex.width == 0 || tex.height == 0 || tex.data.len() != tex.width * tex.height {
-            return Err(format!(
-                "kd texture of {}x{} with {} texels",
-                tex.width,
-                tex.height,
-                tex.data.len()
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// Creates a buffer of `contents` with `usage | COPY_DST`, labelled, inside the context's
 /// error scopes (an allocation failure becomes [`crate::GpuError::OutOfMemory`]).
 pub(crate) fn upload_buffer(
@@ -277,7 +237,7 @@ fn upload_kd_texture(
 impl GpuMesh {
     /// Uploads scene mesh `index`.
     pub fn new(ctx: &GpuContext, index: usize, mesh: &Mesh) -> Result<GpuMesh, RenderError> {
-        validate_mesh(mesh).map_err(|reason| RenderError::Mesh {
+        mesh.validate().map_err(|reason| RenderError::Mesh {
             index,
             name: mesh.name.clone(),
             reason,

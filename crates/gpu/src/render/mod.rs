@@ -855,20 +855,11 @@ impl Renderer {
             });
         }
         for (i, (m, gpu)) in materials.iter().zip(&self.meshes).enumerate() {
-            let bad = |reason: String| RenderError::Mesh {
+            m.validate().map_err(|reason| RenderError::Mesh {
                 index: i,
                 name: gpu.name.clone(),
                 reason: format!("set_materials: {reason}"),
-            };
-            if !(m.kd.is_finite() && m.kd.min_element() >= 0.0) {
-                return Err(bad(format!("kd {} must be finite and non-negative", m.kd)));
-            }
-            if !(m.ks.is_finite() && m.ks.min_element() >= 0.0) {
-                return Err(bad(format!("ks {} must be finite and non-negative", m.ks)));
-            }
-            if !(0.0..=1.0).contains(&m.gloss) {
-                return Err(bad(format!("gloss {} must lie in [0, 1]", m.gloss)));
-            }
+            })?;
         }
         let mut groups = Vec::with_capacity(materials.len());
         for (i, (m, gpu)) in materials.iter().zip(&self.meshes).enumerate() {

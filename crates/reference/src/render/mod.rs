@@ -271,63 +271,13 @@ pub fn render(
     Renderer::new(scene, env)?.render(settings)
 }
 
-/// Checks that every mesh can be shaded: indices in range, one normal (and one texture
-/// coordinate, where there are any) per vertex, finite positions, a usable material.
+/// Checks that every mesh can be shaded: the rules every renderer applies
+/// ([`Mesh::validate`]), the error naming the mesh.
 pub(crate) fn validate_mesh(mesh: &Mesh) -> Result<(), ReferenceError> {
-    let fail = |message: String| ReferenceError::Mesh {
+    mesh.validate().map_err(|message| ReferenceError::Mesh {
         mesh: mesh.name.clone(),
         message,
-    };
-    let nv = mesh.positions.len();
-    if mesh.normals.len() != nv {
-        return Err(fail(format!(
-            "{} normals for {nv} vertices (one per vertex expected)",
-            mesh.normals.len()
-        )));
-    }
-    if !mesh.uvs.is_empty() && mesh.uvs.len() != nv {
-        return Err(fail(format!(
-            "{} texture coordinates for {nv} vertices",
-            mesh.uvs.len()
-        )));
-    }
-    if let Some(t) = &mesh.kd_texture {
-        if t.width == 0 || t.height == 0 || t.data.len() != t.width * t.height {
-            return Err(fail(format!(
-                "kd texture of {}×{} has {} texels",
-                t.width,
-                t.height,
-                t.data.len()
-            )));
-        }
-    }
-    if let Some(i) = mesh.positions.iter().position(|p| !p.is_finite()) {
-        return Err(fail(format!(
-            "vertex {i} is not finite ({})",
-            mesh.positions[i]
-        )));
-    }
-    if let Some((t, idx)) = mesh
-        .indices
-        .iter()
-        .enumerate()
-        .find(|(_, idx)| idx.iter().any(|&i| i as usize >= nv))
-    {
-        return Err(fail(format!(
-            "triangle {t} uses vertex {idx:?}, but there are only {nv} vertices"
-        )));
-    }
-    let m = &mesh.material;
-    if !m.kd.is_finite() || m.kd.min_element() < 0.0 {
-        return Err(fail(format!("kd {} must be finite and non-negative", m.kd)));
-    }
-    if !m.ks.is_finite() || m.ks.min_element() < 0.0 {
-        return Err(fail(format!("ks {} must be finite and non-negative", m.ks)));
-    }
-    if !(0.0..=1.0).contains(&m.gloss) {
-        return Err(fail(format!("gloss {} must lie in [0, 1]", m.gloss)));
-    }
-    Ok(())
+    })
 }
 
 /// SplitMix64 finaliser (Steele, Lea and Flood 2014): a bijective 64-bit mix, used to turn
