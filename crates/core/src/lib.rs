@@ -23,5 +23,6 @@ pub mod scene;
 pub mod shadow_fit;
 pub mod test_data;
 pub mod tonemap;
+pub mod vsm;
 
 pub use cube::{CubeMap, Face, Rgb};

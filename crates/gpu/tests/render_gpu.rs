@@ -10,9 +10,10 @@ use glam::Vec3;
 use pemlight_core::image_io::RgbImage;
 use pemlight_core::scene::settings::{RenderMode, ShadowFormat, ShadowMode};
 use pemlight_core::scene::Scene;
+use pemlight_core::vsm::blur_moments;
 use pemlight_core::{CubeMap, Face, Rgb};
 use pemlight_gpu::render::cpu_twin::{
-    blur_moments, cast, geometric_normal, pixel_ray, read_pyramids, shade_unshadowed, surface_at,
+    cast, geometric_normal, pixel_ray, read_pyramids, shade_unshadowed, surface_at,
 };
 use pemlight_gpu::render::fixtures::{axis_box, quad, uv_sphere};
 use pemlight_gpu::render::{Frame, Lighting, Renderer, RendererOptions, ShadowStrategy};

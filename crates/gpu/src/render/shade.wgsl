@@ -275,7 +275,7 @@ fn kd_at(uv: vec2<f32>) -> vec3<f32> {
 }
 
 // Chebyshev's one-sided bound with light-bleeding reduction (render/shadow.rs module docs;
-// CPU twin: render::cpu_twin::chebyshev).
+// CPU twin: pemlight_core::vsm::chebyshev).
 fn chebyshev(m: vec2<f32>, z: f32) -> f32 {
     if (z <= m.x) {
         return 1.0;
@@ -307,7 +307,7 @@ fn moments_at(i: u32, p: vec3<f32>, level: u32) -> vec2<f32> {
 }
 
 // Mean depth of the blockers in a moments window for a receiver at z, or −1 when the
-// receiver is not behind the window's mean (twin: render::cpu_twin::blocker_depth).
+// receiver is not behind the window's mean (twin: pemlight_core::vsm::blocker_depth).
 fn blocker_depth(m: vec2<f32>, z: f32) -> f32 {
     if (z <= m.x) {
         return -1.0;
@@ -320,7 +320,7 @@ fn blocker_depth(m: vec2<f32>, z: f32) -> f32 {
 
 // Visibility of light i at world point x (render/shadow.rs): the VSM test of the wide
 // moments, or with contact hardening the fine and wide tests blended by the σ the blockers'
-// distance would cast (twin: render::cpu_twin::contact_visibility).
+// distance would cast (twin: pemlight_core::vsm::contact_visibility).
 fn visibility(i: u32, x: vec3<f32>) -> f32 {
     let light = lights[i];
     let p = (light.light_from_world * vec4<f32>(x, 1.0)).xyz;

@@ -53,7 +53,7 @@
 //! pass estimates the mean depth of the blockers from the wide moments (Yang et al. 2010:
 //! with Chebyshev's bound p as the unblocked fraction, `μ = p z + (1 − p) z_b`), turns the
 //! receiver–blocker distance into the σ it would cast, and blends the fine and the wide test
-//! by where that σ lies between their two blurs ([`crate::render::cpu_twin::contact_visibility`]).
+//! by where that σ lies between their two blurs ([`pemlight_core::vsm::contact_visibility`]).
 //! A blocker touching the receiver gets the fine, sharp test; one at the typical distance or
 //! beyond, the wide test of before.
 //!
@@ -63,7 +63,7 @@
 //! and applies Chebyshev's one-sided bound: `VIS = 1` where `z ≤ μ`, otherwise
 //! `p = σ²/(σ² + (z − μ)²)` with `σ² = max(m₂ − μ², min_variance)`; light bleeding is reduced by
 //! `VIS = linstep(bleed, 1, p)` (Lauritzen 2007), `bleed` the `--bleed` setting
-//! ([`crate::render::cpu_twin::chebyshev`] is the CPU twin of `shade.wgsl`'s test).
+//! ([`pemlight_core::vsm::chebyshev`] is the CPU twin of `shade.wgsl`'s test).
 //!
 //! # Storage and strategies
 //!
@@ -1130,7 +1130,7 @@ impl ShadowMaps {
     }
 
     /// The level and the one-sided row and column kernels light `i` was blurred with in the
-    /// last frame (for tests: [`crate::render::cpu_twin::blur_moments`]).
+    /// last frame (for tests: [`pemlight_core::vsm::blur_moments`]).
     pub fn kernel(&self, i: usize) -> Option<&(u32, Vec<f32>, Vec<f32>)> {
         self.kernels.get(i)
     }
