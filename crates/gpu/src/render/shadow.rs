@@ -97,62 +97,28 @@ use super::timing::{compute_writes, render_writes, Timestamps};
 use crate::context::GpuContext;
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
-use pemlight_core::scene::Aabb;
-use pemlight_core::shadow_fit::{
-    fit_light, occluder_bounds, FitGrid, FitMesh, Hexahedron, ShadowFit,
-};
+use pemlight_core::shadow_fit::{occluder_bounds, FitMesh, Hexahedron, ShadowFit};
 use serde::Serialize;
 use std::num::NonZeroU64;
+
+pub use pemlight_core::vsm::{
+    blur_level, cap_half_angle, fit_snapped, gaussian_half_kernel, min_variance, moment_levels,
+    penumbra_sigma, penumbra_slope, BlurLevel, BLUR_LEVEL_SIGMA, BLUR_REACH_SIGMAS, DEPTH_BIAS,
+    FINE_SIGMA_TEXELS, MAX_BLUR_RADIUS, MAX_CAP_ANGLE_DEG, MIN_LEVEL_SIZE,
+    OCCLUDER_DISTANCE_FRACTION,
+};
 
 /// WGSL of the depth pass.
 pub const SHADOW_WGSL: &str = include_str!("shadow.wgsl");
 /// WGSL of the moment blur.
 pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
 
-/// The largest blur radius in texels of the light's level (`MAX_RADIUS` in `blur.wgsl`,
-/// which sizes its workgroup memory by it).
-pub const MAX_BLUR_RADIUS: u32 = 32;
-/// The largest Gaussian σ, in texels of its level, that a light is blurred with at a level
-/// finer than its coarsest allowed one ([`blur_level`]): its kernel then has at most
-/// `⌈3 · 2⌉ = 6` taps a side. A light sent to level k > 0 has σ > 1 texel of that level,
-/// and the level's box prefilter has a variance below 1/12 of a level texel², so it carries
-/// under 1/12 ≈ 8 % of the total: the kernel stays close to a Gaussian (the bilinear lookup
-/// of the shading pass smooths it further).
-pub const BLUR_LEVEL_SIGMA: f32 = 2.0;
-/// The smallest edge in texels of the level a light's moments are kept at.
-pub const MIN_LEVEL_SIZE: u32 = 8;
 /// Texels per blur workgroup along the blurred axis (`WG` in `blur.wgsl`).
 const BLUR_WG: u32 = 64;
-/// σ, in depth texels of the full map, of the fine moments that contact-hardening shadows
-/// blend with the wide ones (module docs, "Contact hardening"): just enough to smooth the
-/// texel staircase.
-pub const FINE_SIGMA_TEXELS: f32 = 0.75;
-/// The window of a light's map reaches this many σ of its widest blur past the casters'
-/// shadows (a Gaussian's tail beyond 3σ holds 0.1 % of its weight).
-pub const BLUR_REACH_SIGMAS: f32 = 3.0;
-/// Typical occluder–receiver distance as a fraction of the occluders' diagonal (module docs).
-pub const OCCLUDER_DISTANCE_FRACTION: f32 = 0.1;
-/// Largest cap half-angle used for the penumbra, in degrees (module docs).
-pub const MAX_CAP_ANGLE_DEG: f64 = 75.0;
 /// Depth format of the shadow depth pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Bytes the blur's two scratch buffers may take together (they are sized for one batch).
 pub const SCRATCH_BUDGET_BYTES: u64 = 64 << 20;
-/// Receiver depth bias of the VSM test, in units of the light's [0, 1] depth range: one
-/// part in a thousand of the scene's depth extent along the light.
-pub const DEPTH_BIAS: f32 = 1e-3;
-
-/// The smallest variance of the VSM test (`σ²` in [0, 1]-depth units) for `format`: a
-/// standard deviation of 10⁻³ of the depth range in `f32`; in half precision the moments
-/// carry an error of about 2⁻¹¹ each, so `m₂ − μ²` is only good to about 10⁻³, and the floor
-/// is set there to keep lit surfaces from shadowing themselves.
-pub fn min_variance(format: ShadowFormat) -> f32 {
-    match format {
-        ShadowFormat::Rg32f => 1e-6,
-        ShadowFormat::Rg16f => 1e-3,
-    }
-}
-
 /// The texture format of `format`.
 pub fn texture_format(format: ShadowFormat) -> wgpu::TextureFormat {
     match format {
@@ -248,75 +214,6 @@ pub struct BlurBatch {
     pub _pad1: u32,
 }
 
-/// The level a light's moments are kept at and the Gaussian σ (texels of that level, per
-/// axis) that blurs them there ([`blur_level`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BlurLevel {
-    /// MIP level of the moments.
-    pub level: u32,
-    /// σ along x and y in texels of the level.
-    pub sigma: [f32; 2],
-}
-
-/// Number of MIP levels of a moments map of `map_size` texels: down to [`MIN_LEVEL_SIZE`]
-/// (one level for smaller maps), and only levels that divide the map exactly (a level-k texel
-/// covers exactly `2^k` depth texels, so the levels cover the same window).
-pub fn moment_levels(map_size: u32) -> u32 {
-    if map_size < 2 * MIN_LEVEL_SIZE {
-        return 1;
-    }
-    let by_size = (map_size / MIN_LEVEL_SIZE).ilog2();
-    1 + by_size.min(map_size.trailing_zeros())
-}
-
-/// The level for a Gaussian of `sigma` depth texels per axis on a map of `map_size` texels
-/// (module docs): the finest level k with `max σ / 2^k ≤ BLUR_LEVEL_SIGMA` (at most the
-/// coarsest of [`moment_levels`]), and the σ at that level that keeps the total variance —
-/// the level's box prefilter, `(4^k − 1)/12`, plus the Gaussian — equal to σ² per axis.
-pub fn blur_level(sigma: [f32; 2], map_size: u32) -> BlurLevel {
-    let finite = |s: f32| if s.is_finite() { s.max(0.0) } else { 0.0 };
-    let sigma = sigma.map(finite);
-    let widest = sigma[0].max(sigma[1]);
-    let coarsest = moment_levels(map_size) - 1;
-    let mut level = 0;
-    while level < coarsest && widest / (1u32 << level) as f32 > BLUR_LEVEL_SIGMA {
-        level += 1;
-    }
-    let scale = (1u32 << level) as f32;
-    let box_variance = (scale * scale - 1.0) / 12.0;
-    BlurLevel {
-        level,
-        sigma: sigma.map(|s| (s * s - box_variance).max(0.0).sqrt() / scale),
-    }
-}
-
-/// The view of a light whose penumbra has a σ of `sigma` metres, fitted to a map of
-/// `map_size` texels (`pemlight_core::shadow_fit`, "Stability"): fitted once on the grid of
-/// single texels to find the MIP level its blur reads ([`blur_level`]), then, when that
-/// level is coarser than 0, again with the corner snapped to that level's texels. The second
-/// fit's window can only be larger (its slack is a cell, not a texel), so its own level is
-/// the same or finer, and the corner lies on the grid of every level the shading reads.
-pub fn fit_snapped(
-    direction: Vec3,
-    meshes: &[FitMesh],
-    frustum: Option<&Hexahedron>,
-    map_size: u32,
-    sigma: f32,
-) -> ShadowFit {
-    let reach = BLUR_REACH_SIGMAS * sigma;
-    let first = fit_light(direction, meshes, frustum, FitGrid::texels(map_size), reach);
-    let texel = first.extent / map_size as f32;
-    let level = blur_level([sigma / texel.x, sigma / texel.y], map_size).level;
-    if level == 0 {
-        return first;
-    }
-    let grid = FitGrid {
-        map_size,
-        snap_texels: 1 << level,
-    };
-    fit_light(direction, meshes, frustum, grid, reach)
-}
-
 /// Per-light parameters of the blur (`BlurLight` in `blur.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -335,46 +232,6 @@ pub struct BlurLight {
     pub weights_y: u32,
     /// Padding to 32 bytes.
     pub _pad: u32,
-}
-
-/// Angular radius α of the spherical cap of solid angle `solid_angle` (steradians):
-/// `acos(1 − Ω/2π)`, clamped to [0, π].
-pub fn cap_half_angle(solid_angle: f64) -> f64 {
-    (1.0 - solid_angle / std::f64::consts::TAU)
-        .clamp(-1.0, 1.0)
-        .acos()
-}
-
-/// World-space standard deviation of the penumbra blur of a region of `solid_angle`
-/// steradians cast by occluders of `bounds` (module docs):
-/// `σ = blur_scale · OCCLUDER_DISTANCE_FRACTION · |diagonal| · tan(min(α, 75°)) / 2`.
-pub fn penumbra_sigma(solid_angle: f64, bounds: Aabb, blur_scale: f32) -> f32 {
-    let alpha = cap_half_angle(solid_angle).min(MAX_CAP_ANGLE_DEG.to_radians());
-    let d = OCCLUDER_DISTANCE_FRACTION as f64 * bounds.extent().length() as f64;
-    (blur_scale as f64 * d * alpha.tan() / 2.0) as f32
-}
-
-/// Penumbra σ per metre of blocker-to-receiver distance of a region of `solid_angle`
-/// steradians: `blur_scale · tan(min(α, 75°)) / 2` ([`penumbra_sigma`] without the typical
-/// distance).
-pub fn penumbra_slope(solid_angle: f64, blur_scale: f32) -> f32 {
-    let alpha = cap_half_angle(solid_angle).min(MAX_CAP_ANGLE_DEG.to_radians());
-    (blur_scale as f64 * alpha.tan() / 2.0) as f32
-}
-
-/// The one-sided weights `w[0..=r]` of a Gaussian of `sigma` texels, `r = min(⌈3σ⌉,
-/// MAX_BLUR_RADIUS)`, normalised so that `w₀ + 2 Σ_{k≥1} w_k = 1`; `[1]` (no blur) for
-/// `σ < 1/3` texel or a non-finite σ.
-pub fn gaussian_half_kernel(sigma: f32) -> Vec<f32> {
-    if !(sigma.is_finite() && sigma >= 1.0 / 3.0) {
-        return vec![1.0];
-    }
-    let r = ((3.0 * sigma).ceil() as u32).min(MAX_BLUR_RADIUS);
-    let w: Vec<f64> = (0..=r)
-        .map(|k| (-(k as f64).powi(2) / (2.0 * (sigma as f64).powi(2))).exp())
-        .collect();
-    let total = w[0] + 2.0 * w[1..].iter().sum::<f64>();
-    w.iter().map(|x| (x / total) as f32).collect()
 }
 
 /// How the depth views of N lights are laid out.
@@ -1324,123 +1181,6 @@ impl ShadowMaps {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// α of a hemisphere is 90°, of the whole sphere 180°, of a small cap ≈ √(Ω/π).
-    #[test]
-    fn cap_angle_inverts_the_cap_area() {
-        use std::f64::consts::{FRAC_PI_2, PI};
-        assert!((cap_half_angle(2.0 * PI) - FRAC_PI_2).abs() < 1e-12);
-        assert!((cap_half_angle(4.0 * PI) - PI).abs() < 1e-12);
-        let omega = 1e-4;
-        assert!((cap_half_angle(omega) / (omega / PI).sqrt() - 1.0).abs() < 1e-4);
-        // Round trip through the cap area 2π(1 − cos α).
-        for alpha in [0.1f64, 0.7, 1.3] {
-            let omega = 2.0 * PI * (1.0 - alpha.cos());
-            assert!((cap_half_angle(omega) - alpha).abs() < 1e-12);
-        }
-    }
-
-    /// The penumbra σ follows the documented formula and grows with the solid angle.
-    #[test]
-    fn penumbra_follows_the_formula() {
-        let b = Aabb {
-            min: Vec3::new(-1.0, -2.0, -0.5),
-            max: Vec3::new(3.0, 1.0, 0.5),
-        };
-        let omega = 0.2f64;
-        let alpha = cap_half_angle(omega);
-        let expect = 0.1 * b.extent().length() as f64 * alpha.tan() / 2.0;
-        assert!((penumbra_sigma(omega, b, 1.0) as f64 - expect).abs() < 1e-6 * expect);
-        assert!((penumbra_sigma(omega, b, 2.0) as f64 - 2.0 * expect).abs() < 2e-6 * expect);
-        assert!(penumbra_sigma(0.05, b, 1.0) < penumbra_sigma(0.5, b, 1.0));
-        // A region bigger than a hemisphere is capped, not negative or infinite.
-        let big = penumbra_sigma(3.0 * std::f64::consts::PI, b, 1.0);
-        let cap = 0.1 * b.extent().length() * (MAX_CAP_ANGLE_DEG.to_radians() as f32).tan() / 2.0;
-        assert!((big - cap).abs() < 1e-5 * cap, "{big} vs {cap}");
-    }
-
-    /// Kernel weights: normalised, symmetric by construction, radius ⌈3σ⌉ capped, and
-    /// variance σ² within the truncation error (truncation at 3σ removes 0.3 % of the mass
-    /// in the tails, which lowers the variance by about 3 % of σ²).
-    #[test]
-    fn gaussian_kernel_is_normalised_with_the_right_spread() {
-        const VARIANCE_TOL: f64 = 0.04;
-        assert_eq!(gaussian_half_kernel(0.0), vec![1.0]);
-        assert_eq!(gaussian_half_kernel(f32::NAN), vec![1.0]);
-        for sigma in [0.5f32, 2.0, 7.3] {
-            let w = gaussian_half_kernel(sigma);
-            assert_eq!(w.len() as u32 - 1, (3.0 * sigma).ceil() as u32);
-            let total: f64 = w[0] as f64 + 2.0 * w[1..].iter().map(|&x| x as f64).sum::<f64>();
-            assert!((total - 1.0).abs() < 1e-6);
-            let var: f64 = 2.0
-                * w.iter()
-                    .enumerate()
-                    .map(|(k, &x)| (k * k) as f64 * x as f64)
-                    .sum::<f64>();
-            let s2 = (sigma as f64).powi(2);
-            if sigma >= 2.0 {
-                assert!(
-                    (var / s2 - 1.0).abs() < VARIANCE_TOL,
-                    "σ {sigma}: {var} vs {s2}"
-                );
-            }
-        }
-        assert_eq!(
-            gaussian_half_kernel(1000.0).len() as u32,
-            MAX_BLUR_RADIUS + 1
-        );
-    }
-
-    /// Levels go down to MIN_LEVEL_SIZE and only where the map divides exactly.
-    #[test]
-    fn moment_levels_divide_the_map() {
-        assert_eq!(moment_levels(512), 7); // 512 … 8
-        assert_eq!(moment_levels(64), 4); // 64, 32, 16, 8
-        assert_eq!(moment_levels(600), 4); // 600 = 8 · 75: 600, 300, 150, 75
-        assert_eq!(moment_levels(16), 2);
-        assert_eq!(moment_levels(15), 1);
-        assert_eq!(moment_levels(8), 1);
-    }
-
-    /// The level keeps σ at most BLUR_LEVEL_SIGMA texels (unless at the coarsest level), and
-    /// box prefilter plus Gaussian have exactly the variance asked for.
-    #[test]
-    fn blur_level_keeps_the_variance() {
-        assert_eq!(
-            blur_level([1.0, 1.5], 512),
-            BlurLevel {
-                level: 0,
-                sigma: [1.0, 1.5]
-            }
-        );
-        for sigma in [4.5f32, 10.0, 33.0, 100.0] {
-            let b = blur_level([sigma, 0.5 * sigma], 512);
-            let f = (1u32 << b.level) as f32;
-            assert!(b.level > 0);
-            assert!(b.sigma[0] <= BLUR_LEVEL_SIGMA, "{sigma}: {b:?}");
-            assert!(
-                sigma / f * 2.0 > BLUR_LEVEL_SIGMA,
-                "{sigma}: a finer level would do"
-            );
-            let total = (b.sigma[0] * f).powi(2) + (f * f - 1.0) / 12.0;
-            assert!(
-                (total / (sigma * sigma) - 1.0).abs() < 1e-5,
-                "{sigma}: {total}"
-            );
-        }
-        // The coarsest level of a 64² map is 3 (8²); beyond it σ just grows.
-        let b = blur_level([1000.0, 0.0], 64);
-        assert_eq!(b.level, 3);
-        assert!(b.sigma[0] > 100.0 && b.sigma[1] == 0.0);
-        // A σ smaller than the box's own spread blurs no further.
-        assert_eq!(
-            blur_level([0.0, f32::NAN], 64),
-            BlurLevel {
-                level: 0,
-                sigma: [0.0, 0.0]
-            }
-        );
-    }
 
     /// Atlas tiles cover the page without overlap and lie inside it.
     #[test]
