@@ -1,14 +1,14 @@
 //! PEM build time on the CPU and the GPU, and the bytes the PEMs occupy
 //! (`cargo bench -p pemlight-gpu --bench pem_build`).
 //!
-//! Writes the JSON report ([`pemlight_gpu::bench::BenchReport`]) to the path in
+//! Writes the JSON report ([`pemlight_gpu::bench::PemBuildReport`]) to the path in
 //! `PEMLIGHT_BENCH_JSON`, or to stdout; a human-readable table goes to stderr. Without a GPU
 //! adapter only the CPU is measured. Environment overrides (all optional):
 //! `PEMLIGHT_BENCH_FACES` (e.g. `128,256`), `PEMLIGHT_BENCH_LIGHTS` (e.g. `6,24,64,256`),
 //! `PEMLIGHT_BENCH_RUNS` (e.g. `3`), `PEMLIGHT_BENCH_FORMAT` (`f16` or `f32`),
 //! `PEMLIGHT_BENCH_CPU` (`0` to skip the CPU builder), `PEMLIGHT_TEST_BACKEND` as for tests.
 
-use pemlight_gpu::bench::{bench_pem_build, BenchConfig, BenchReport};
+use pemlight_gpu::bench::{bench_pem_build, BenchConfig, PemBuildReport};
 use pemlight_gpu::{BackendChoice, ContextOptions, GpuContext};
 use std::process::ExitCode;
 
@@ -49,7 +49,7 @@ fn config() -> Result<(BenchConfig, BackendChoice), String> {
     Ok((c, backend))
 }
 
-fn print_table(report: &BenchReport) {
+fn print_table(report: &PemBuildReport) {
     match &report.adapter {
         Some(a) => eprintln!("adapter: {} ({}, {})", a.name, a.backend, a.device_type),
         None => eprintln!("adapter: none (CPU only)"),

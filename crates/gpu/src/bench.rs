@@ -71,7 +71,7 @@ pub struct BenchEntry {
 
 /// The whole benchmark, as written to JSON.
 #[derive(Clone, Debug, Serialize)]
-pub struct BenchReport {
+pub struct PemBuildReport {
     /// The GPU adapter, `None` when run without one.
     pub adapter: Option<AdapterReport>,
     /// CPU threads available to the CPU builder (rayon).
@@ -150,7 +150,7 @@ fn skipped(builder: &'static str, face: usize, lights: usize, why: String) -> Be
 pub fn bench_pem_build(
     ctx: Option<&GpuContext>,
     config: &BenchConfig,
-) -> Result<BenchReport, GpuError> {
+) -> Result<PemBuildReport, GpuError> {
     let spec = PyramidSpec {
         taps: config.filter.taps(),
         weighting: config.weighting,
@@ -224,7 +224,7 @@ pub fn bench_pem_build(
             });
         }
     }
-    Ok(BenchReport {
+    Ok(PemBuildReport {
         adapter: ctx.map(|c| c.info.clone()),
         cpu_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
         format: config.format,

@@ -63,18 +63,18 @@ pub fn uniform<R: Rng + ?Sized>(rng: &mut R) -> f32 {
 /// An orthonormal frame `(t, b, n)` around the unit vector `n` (Duff et al. 2017, as glam's
 /// `any_orthonormal_pair`), mapping local `(x, y, z)` to `x·t + y·b + z·n`.
 #[derive(Clone, Copy, Debug)]
-pub struct Frame {
+pub struct Basis {
     t: Vec3,
     b: Vec3,
     n: Vec3,
 }
 
-impl Frame {
+impl Basis {
     /// The frame whose local +Z is the unit vector `n`.
     #[inline]
-    pub fn new(n: Vec3) -> Frame {
+    pub fn new(n: Vec3) -> Basis {
         let (t, b) = n.any_orthonormal_pair();
-        Frame { t, b, n }
+        Basis { t, b, n }
     }
 
     /// Local `(x, y, z)` to world.
@@ -88,7 +88,7 @@ impl Frame {
 /// `one_minus_cos` is `1 − cos θ`, passed separately so that narrow lobes keep their
 /// precision (`sin² θ = (1 − cos θ)(1 + cos θ)`).
 #[inline]
-fn around(frame: &Frame, cos_theta: f32, one_minus_cos: f32, phi: f32) -> Vec3 {
+fn around(frame: &Basis, cos_theta: f32, one_minus_cos: f32, phi: f32) -> Vec3 {
     let sin_theta = (one_minus_cos * (1.0 + cos_theta)).max(0.0).sqrt();
     let (sp, cp) = phi.sin_cos();
     frame
@@ -100,7 +100,7 @@ fn around(frame: &Frame, cos_theta: f32, one_minus_cos: f32, phi: f32) -> Vec3 {
 /// Malley's method (`cos θ = √(1 − u₁)`, `φ = 2π u₂`). Returns `(ω, pdf)`.
 #[inline]
 pub fn sample_cosine(n: Vec3, u1: f32, u2: f32) -> (Vec3, f32) {
-    let frame = Frame::new(n);
+    let frame = Basis::new(n);
     let cos_theta = (1.0 - u1).sqrt();
     let w = around(&frame, cos_theta, 1.0 - cos_theta, TAU * u2);
     (w, cosine_pdf(n, w))
@@ -119,7 +119,7 @@ pub fn cosine_pdf(n: Vec3, w: Vec3) -> f32 {
 /// lie below the surface, where the integrand is zero.
 #[inline]
 pub fn sample_phong(r: Vec3, s: f32, u1: f32, u2: f32) -> (Vec3, f32) {
-    let frame = Frame::new(r);
+    let frame = Basis::new(r);
     // u1 ∈ [0, 1): use 1 − u1 ∈ (0, 1] so that the logarithm is finite.
     let l = (1.0 - u1).ln() / (s + 1.0);
     let one_minus_cos = -l.exp_m1();

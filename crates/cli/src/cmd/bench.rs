@@ -304,7 +304,7 @@ pub struct BenchArgs {
 
 /// The values `--quick` gives the flags that are left out.
 #[derive(Clone, Copy, Debug)]
-pub struct QuickPreset {
+pub struct QuickBench {
     /// Scenes.
     pub scenes: &'static [&'static str],
     /// Numbers of lights.
@@ -324,7 +324,7 @@ pub struct QuickPreset {
 }
 
 /// `--quick` (module docs).
-pub const QUICK: QuickPreset = QuickPreset {
+pub const QUICK: QuickBench = QuickBench {
     scenes: &["teapot"],
     lights: &[6, 24],
     size: (160, 120),
@@ -1922,7 +1922,7 @@ pub fn text_report(r: &BenchReport) -> String {
 
 /// One CSV row: one measured quantity (module docs of [`csv_rows`]).
 #[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct CsvRow {
+pub struct BenchCsvRow {
     /// `frame_time`, `ratio`, `memory_pem`, `memory_shadow` or `rebuild`.
     pub table: &'static str,
     /// Scene name (frame times and ratios).
@@ -1950,9 +1950,9 @@ pub struct CsvRow {
 /// Every number of the report as CSV rows (`table, scene, mode, lights, size, format,
 /// quantity, value, unit, source, note`), one quantity per row so that the tables share one
 /// header; skipped cases have an empty value and the reason in `note`.
-pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
+pub fn csv_rows(r: &BenchReport) -> Vec<BenchCsvRow> {
     let mut rows = Vec::new();
-    let base = |table, lights| CsvRow {
+    let base = |table, lights| BenchCsvRow {
         table,
         scene: String::new(),
         mode: String::new(),
@@ -1966,7 +1966,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         note: String::new(),
     };
     for f in &r.frames {
-        let row = |quantity, value, unit| CsvRow {
+        let row = |quantity, value, unit| BenchCsvRow {
             scene: f.scene.clone(),
             mode: format!("{}/{}", shadows_name(f.shadows), mode_name(f.mode)),
             quantity,
@@ -2001,7 +2001,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         }
     }
     for q in &r.against_lights {
-        rows.push(CsvRow {
+        rows.push(BenchCsvRow {
             scene: q.scene.clone(),
             mode: format!(
                 "{}/{} vs lights",
@@ -2015,7 +2015,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         });
     }
     for q in &r.ratios {
-        rows.push(CsvRow {
+        rows.push(BenchCsvRow {
             scene: q.scene.clone(),
             mode: format!("{} single/paper-multipass", shadows_name(q.shadows)),
             quantity: "frame_time_ratio",
@@ -2025,7 +2025,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         });
     }
     for p in &r.memory.pems {
-        let row = |quantity, value, unit, source: &str| CsvRow {
+        let row = |quantity, value, unit, source: &str| BenchCsvRow {
             size: Some(p.face as u64),
             format: pem_format_name(p.format).into(),
             quantity,
@@ -2051,7 +2051,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         }
     }
     for m in &r.sparse_memory {
-        let row = |quantity, value, unit| CsvRow {
+        let row = |quantity, value, unit| BenchCsvRow {
             size: Some(m.face as u64),
             format: pem_format_name(m.format).into(),
             quantity,
@@ -2066,7 +2066,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         rows.push(row("texels", Some(m.texels as f64), "texels"));
     }
     for m in &r.memory.shadow_maps {
-        let row = |quantity, value, unit, source: &str| CsvRow {
+        let row = |quantity, value, unit, source: &str| BenchCsvRow {
             size: Some(m.map_size as u64),
             format: shadow_format_name(m.format).into(),
             quantity,
@@ -2097,7 +2097,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         }
     }
     for b in &r.rebuild {
-        let row = |quantity, value, note: &Option<String>| CsvRow {
+        let row = |quantity, value, note: &Option<String>| BenchCsvRow {
             size: Some(b.face as u64),
             format: pem_format_name(r.settings.pem_format).into(),
             quantity,
@@ -2116,7 +2116,7 @@ pub fn csv_rows(r: &BenchReport) -> Vec<CsvRow> {
         ));
         rows.push(row("gpu_build_ms", b.gpu_build_ms, &b.gpu_skipped));
         rows.push(row("cpu_build_ms", b.cpu_build_ms, &b.cpu_skipped));
-        rows.push(CsvRow {
+        rows.push(BenchCsvRow {
             unit: "bytes",
             source: "layout".into(),
             ..row(

@@ -31,7 +31,7 @@
 //! **Metrics** per cell: mean LDR-FLIP of the tone-mapped images and the relative MSE of the
 //! linear values, exactly as `pemlight compare` computes them with its defaults
 //! ([`EVAL_TONEMAP`], [`EVAL_EXPOSURE`], `pemlight_reference::compare::REL_MSE_EPSILON`), over
-//! two regions ([`Region`]): the reference's hit mask (the pixels at least half covered by
+//! two regions ([`ImageRegion`]): the reference's hit mask (the pixels at least half covered by
 //! meshes, the ground included: `pemlight_reference::Aovs::hit`, at least half of the
 //! reference's primary rays hit a mesh; the background is left out), and the object alone
 //! (those pixels whose centre ray hits a mesh other than the ground: where g acts).
@@ -169,7 +169,7 @@ const FONT: &str = "sans-serif";
 
 /// The values `--quick` gives the flags that are left out.
 #[derive(Clone, Copy, Debug)]
-pub struct QuickPreset {
+pub struct QuickEval {
     /// Scenes.
     pub scenes: &'static [&'static str],
     /// Environments.
@@ -189,7 +189,7 @@ pub struct QuickPreset {
 }
 
 /// `--quick` (module docs): no data folder needed, seconds on lavapipe.
-pub const QUICK: QuickPreset = QuickPreset {
+pub const QUICK: QuickEval = QuickEval {
     scenes: &["built-in"],
     envs: &["default"],
     gloss: &[0.0, 0.9],
@@ -956,7 +956,7 @@ struct EvalScene {
     /// Whether the last mesh is the ground plane (which keeps its own material).
     ground: bool,
     /// Row-major, per pixel: whether the primary ray through the pixel centre hits a mesh
-    /// other than the ground (the [`Region::Object`] pixels), cast exactly as the reference
+    /// other than the ground (the [`ImageRegion::Object`] pixels), cast exactly as the reference
     /// renderer casts it.
     object: Vec<bool>,
 }
@@ -1114,7 +1114,7 @@ impl Metrics {
 /// Which pixels a metric covers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
-pub enum Region {
+pub enum ImageRegion {
     /// The reference's hit mask: every pixel whose primary ray hits a mesh, the ground
     /// included (the geometry mask).
     Mask,
@@ -1123,31 +1123,31 @@ pub enum Region {
     Object,
 }
 
-impl Region {
+impl ImageRegion {
     /// Both, in report order.
-    pub const ALL: [Region; 2] = [Region::Mask, Region::Object];
+    pub const ALL: [ImageRegion; 2] = [ImageRegion::Mask, ImageRegion::Object];
 
     /// What the region is, for headings.
     pub fn describe(self) -> &'static str {
         match self {
-            Region::Mask => "whole hit mask (meshes and ground)",
-            Region::Object => "object only (ground excluded)",
+            ImageRegion::Mask => "whole hit mask (meshes and ground)",
+            ImageRegion::Object => "object only (ground excluded)",
         }
     }
 
     /// The cell's metrics over this region (`None`: the region is empty in the image).
     pub fn of_cell(self, c: &Cell) -> Option<&Metrics> {
         match self {
-            Region::Mask => Some(&c.mask),
-            Region::Object => c.object.as_ref(),
+            ImageRegion::Mask => Some(&c.mask),
+            ImageRegion::Object => c.object.as_ref(),
         }
     }
 
     /// The noise floor over this region.
     pub fn of_reference(self, r: &ReferenceRow) -> Option<&Metrics> {
         match self {
-            Region::Mask => Some(&r.noise),
-            Region::Object => r.object_noise.as_ref(),
+            ImageRegion::Mask => Some(&r.noise),
+            ImageRegion::Object => r.object_noise.as_ref(),
         }
     }
 }
@@ -1212,7 +1212,7 @@ pub struct MethodSummary {
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct GlossSummary {
     /// The pixels the metrics cover.
-    pub region: Region,
+    pub region: ImageRegion,
     /// Glossiness.
     #[serde(serialize_with = "decimal")]
     pub gloss: f32,
@@ -1300,7 +1300,7 @@ pub fn summarise(
     methods: &[String],
     cells: &[Cell],
     references: &[ReferenceRow],
-    region: Region,
+    region: ImageRegion,
 ) -> Vec<GlossSummary> {
     let mut out = Vec::new();
     for &g in gloss {
@@ -1475,7 +1475,7 @@ pub fn markdown(report: &EvalReport) -> String {
         s.rel_mse_epsilon
     );
 
-    for region in Region::ALL {
+    for region in ImageRegion::ALL {
         let rows: Vec<&GlossSummary> = report
             .summary
             .iter()
@@ -1540,9 +1540,9 @@ pub fn markdown(report: &EvalReport) -> String {
                 .iter()
                 .filter(|c| c.scene == *scene && c.env == *env)
                 .all(|c| c.object == Some(c.mask));
-            for region in Region::ALL {
+            for region in ImageRegion::ALL {
                 let _ = writeln!(md, "## {scene} · {env} · {}\n", region.describe());
-                if region == Region::Object && same {
+                if region == ImageRegion::Object && same {
                     let _ = writeln!(
                         md,
                         "No ground in this scene: the object is the whole hit mask, as above.\n"
@@ -1564,7 +1564,7 @@ pub fn markdown(report: &EvalReport) -> String {
 }
 
 /// One scene × environment table of `region`: rows g, columns the noise floor and methods.
-fn scene_table(md: &mut String, report: &EvalReport, scene: &str, env: &str, region: Region) {
+fn scene_table(md: &mut String, report: &EvalReport, scene: &str, env: &str, region: ImageRegion) {
     use std::fmt::Write;
     let s = &report.settings;
     let mut header = "| g | noise floor |".to_string();
@@ -1634,7 +1634,7 @@ fn rgb_text(c: [f32; 3]) -> String {
 /// One CSV row: a cell with its row's noise floor; the object columns are empty where no
 /// object pixel is visible.
 #[derive(Clone, Debug, Serialize)]
-pub struct CsvRow {
+pub struct EvalCsvRow {
     pub scene: String,
     pub env: String,
     pub gloss: f32,
@@ -1656,7 +1656,7 @@ pub struct CsvRow {
 }
 
 /// The CSV rows of `report`, one per cell.
-pub fn csv_rows(report: &EvalReport) -> Vec<CsvRow> {
+pub fn csv_rows(report: &EvalReport) -> Vec<EvalCsvRow> {
     report
         .cells
         .iter()
@@ -1667,7 +1667,7 @@ pub fn csv_rows(report: &EvalReport) -> Vec<CsvRow> {
                 .find(|r| r.scene == c.scene && r.env == c.env && r.gloss == c.gloss);
             let noise = r.map(|r| &r.noise);
             let object_noise = r.and_then(|r| r.object_noise.as_ref());
-            CsvRow {
+            EvalCsvRow {
                 scene: c.scene.clone(),
                 env: c.env.clone(),
                 gloss: c.gloss,
@@ -1841,7 +1841,7 @@ fn keep_image(
 }
 
 /// The comparison of `test` with `reference` over the hit mask, and the metrics over the
-/// object ([`Region`]; `None` when no object pixel is visible).
+/// object ([`ImageRegion`]; `None` when no object pixel is visible).
 fn compare_regions(
     reference: &ReferenceImage,
     test: &pemlight_core::image_io::RgbImage,
@@ -2168,7 +2168,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
 
     let reference_rays_per_second = rays as f64 / ray_seconds.max(1e-9);
-    let summary: Vec<GlossSummary> = Region::ALL
+    let summary: Vec<GlossSummary> = ImageRegion::ALL
         .iter()
         .flat_map(|&region| summarise(&s.gloss, &s.methods, &cells, &references, region))
         .collect();
@@ -2231,7 +2231,7 @@ fn print_summary(report: &EvalReport) {
         s.spp,
         report.reference_rays_per_second / 1e6
     );
-    for region in Region::ALL {
+    for region in ImageRegion::ALL {
         let noise: Vec<&Metrics> = report
             .references
             .iter()
@@ -2475,7 +2475,7 @@ mod tests {
             reference("b", 0.0, 0.03),
             reference("a", 1.0, 0.02),
         ];
-        let s = summarise(&[0.0, 1.0], &methods, &cells, &refs, Region::Mask);
+        let s = summarise(&[0.0, 1.0], &methods, &cells, &refs, ImageRegion::Mask);
         assert_eq!(s.len(), 2);
         let g0 = &s[0];
         assert_eq!(g0.pairs, 2);
@@ -2500,8 +2500,8 @@ mod tests {
         // out of its means and pairs, and the references have no object noise here.
         cells[2].object = None;
         cells[3].object = None;
-        let o = summarise(&[0.0], &methods, &cells, &refs, Region::Object);
-        assert_eq!(o[0].region, Region::Object);
+        let o = summarise(&[0.0], &methods, &cells, &refs, ImageRegion::Object);
+        assert_eq!(o[0].region, ImageRegion::Object);
         assert_eq!(o[0].pairs, 1);
         assert_eq!(o[0].methods[0].mean_flip, 0.2);
         assert_eq!(o[0].methods[1].mean_rel_mse, 0.2);
@@ -2525,7 +2525,7 @@ mod tests {
             cell("a", 0.9, "ao", 0.20, 0.1),
         ];
         let references = vec![reference("a", 0.9, 0.01)];
-        let summary = Region::ALL
+        let summary = ImageRegion::ALL
             .iter()
             .flat_map(|&r| summarise(&settings.gloss, &settings.methods, &cells, &references, r))
             .collect();
