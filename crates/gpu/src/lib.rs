@@ -17,6 +17,7 @@ pub mod readback;
 pub mod render;
 pub mod skin;
 pub mod smoke;
+#[cfg(any(test, feature = "test-support"))]
 pub mod testing;
 
 pub use context::{AdapterReport, BackendChoice, ContextOptions, GpuContext};

@@ -25,8 +25,10 @@
 //! that miss the geometry show the unmasked environment (optional, default on).
 
 pub mod bench;
+#[cfg(any(test, feature = "test-support"))]
 pub mod cpu_twin;
 mod error;
+#[cfg(any(test, feature = "test-support"))]
 pub mod fixtures;
 mod geometry;
 mod lighting;
