@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's gallery: the Stanford dragon and a garment under the park environment with
-# --shadows pem|none|ao|lights side by side, a strip of an animated figure, and the default method beside the reference
+# --shadows regions|paper|none|ao|lights side by side (the default method first), a strip of an animated figure, and the default method beside the reference
 # (docs/gallery/*.png). Needs the test data (the
 # data folder given by $PEMLIGHT_DATA, docs/data.md); creates its own venv
 # (scripts/gallery/.venv) with the pinned Pillow that composes the panels.
@@ -23,7 +23,7 @@ mkdir -p docs/gallery
 render() { # name mesh size extra...
   local name=$1 mesh=$2 size=$3; shift 3
   local panels=()
-  for s in pem none ao lights; do
+  for s in regions paper none ao lights; do
     "$bin" render --mesh "$data/$mesh" --env "$data/env/park.hdr" --lights 64 --size "$size" \
       --shadows "$s" "$@" --out "$tmp/${name}_$s.png" --json "$tmp/${name}_$s.json" 2>/dev/null
     panels+=("--shadows $s=$tmp/${name}_$s.png")
