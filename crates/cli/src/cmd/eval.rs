@@ -37,8 +37,8 @@
 //! (those pixels whose centre ray hits a mesh other than the ground: where g acts).
 //!
 //! **Anti-aliasing**: like with like. By default the methods render one sample per pixel
-//! ([`DEFAULT_MSAA`] = 1) and the references send every sample through the pixel centre
-//! ([`DEFAULT_PIXEL_FILTER`]): each pixel compares the shading and the visibility of one
+//! ([`EVAL_MSAA`] = 1) and the references send every sample through the pixel centre
+//! ([`EVAL_PIXEL_FILTER`]): each pixel compares the shading and the visibility of one
 //! surface point, which is what the matrix measures. `--msaa 4 --pixel-filter box` compares
 //! the anti-aliased frames (the renderer's default) with box-filtered references instead;
 //! on a software rasteriser that costs an order of magnitude more, because lavapipe runs
@@ -144,10 +144,10 @@ pub const DEFAULT_SHADOW_MAP: u32 = 128;
 pub const DEFAULT_SEED: u64 = 1;
 /// Samples per pixel of the methods (`--msaa`): one, at the pixel centre (module docs,
 /// "Anti-aliasing").
-pub const DEFAULT_MSAA: u32 = 1;
+pub const EVAL_MSAA: u32 = 1;
 /// Pixel filter of the references (`--pixel-filter`): every sample through the pixel
-/// centre, the point the methods shade at [`DEFAULT_MSAA`] = 1.
-pub const DEFAULT_PIXEL_FILTER: PixelFilter = PixelFilter::Center;
+/// centre, the point the methods shade at [`EVAL_MSAA`] = 1.
+pub const EVAL_PIXEL_FILTER: PixelFilter = PixelFilter::Center;
 /// Default `--kd`: diffuse albedo of the meshes (grey).
 pub const DEFAULT_KD: f32 = 0.3;
 /// Default `--ks`: glossy weight of the meshes (grey); kd + ks ≤ 1.
@@ -682,13 +682,13 @@ impl EvalArgs {
             bail!("--methods: give at least one method");
         }
         let gloss = check_gloss(&gloss_values, "--gloss")?;
-        let msaa = self.msaa.unwrap_or(DEFAULT_MSAA);
+        let msaa = self.msaa.unwrap_or(EVAL_MSAA);
         if !pemlight_core::scene::settings::MSAA_COUNTS.contains(&msaa) {
             bail!("--msaa {msaa}: the sample count must be 1, 2, 4 or 8");
         }
         let pixel_filter = self
             .pixel_filter
-            .map_or(DEFAULT_PIXEL_FILTER, PixelFilter::from);
+            .map_or(EVAL_PIXEL_FILTER, PixelFilter::from);
         let baseline_lights = self.baseline_lights.unwrap_or(BASELINE_LIGHTS);
         if baseline_lights == 0 {
             bail!("--baseline-lights 0: the baselines need at least one light");

@@ -129,16 +129,8 @@ impl Mesh {
                 self.uvs.len()
             ));
         }
-        let first_bad =
-            |values: &[Vec3], what: &str| match values.iter().position(|v| !v.is_finite()) {
-                Some(i) => Err(format!(
-                    "{what} of vertex {i} is {} (not finite)",
-                    values[i]
-                )),
-                None => Ok(()),
-            };
-        first_bad(&self.positions, "position")?;
-        first_bad(&self.normals, "normal")?;
+        check_finite(&self.positions, "position of vertex")?;
+        check_finite(&self.normals, "normal of vertex")?;
         if let Some((t, tri)) = self
             .indices
             .iter()
@@ -160,6 +152,16 @@ impl Mesh {
             }
         }
         self.material.validate()
+    }
+}
+
+/// Checks that every value is finite; `Err` names the first offender as `"{what} {i} is
+/// {value} (not finite)"` (used by [`Mesh::validate`] and by renderers that take new vertex
+/// data for a mesh).
+pub fn check_finite(values: &[Vec3], what: &str) -> Result<(), String> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(format!("{what} {i} is {} (not finite)", values[i])),
+        None => Ok(()),
     }
 }
 

@@ -10,7 +10,7 @@
 use super::error::RenderError;
 use crate::context::GpuContext;
 use glam::Vec3;
-use pemlight_core::scene::{Aabb, Mesh, ShadowRole};
+use pemlight_core::scene::{check_finite, Aabb, Mesh, ShadowRole};
 use pemlight_core::shadow_fit::{flat_plane, FitMesh, Plane};
 
 /// Bytes of one position or normal (three `f32`).
@@ -100,14 +100,6 @@ impl GpuMesh {
             + self.uvs.size()
             + self.indices.size()
             + self.kd.bytes
-    }
-}
-
-/// Checks that every value is finite, naming the first offender.
-fn check_finite(values: &[Vec3], what: &str) -> Result<(), String> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(format!("{what} {i} is {} (not finite)", values[i])),
-        None => Ok(()),
     }
 }
 
