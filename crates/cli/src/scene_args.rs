@@ -149,6 +149,10 @@ pub struct SceneArgs {
     /// Shadow-map format: `rg32f` or `rg16f`. Default: rg32f.
     #[arg(long, value_name = "FORMAT", value_parser = parse_shadow_format)]
     pub shadow_format: Option<ShadowFormat>,
+    /// Memory budget of all shadow maps (moments and depth), MiB: past it the largest maps
+    /// are halved first. Default: 512.
+    #[arg(long, value_name = "MIB")]
+    pub shadow_budget: Option<u32>,
     /// Blur the shadow maps by each region's solid angle (the default).
     #[arg(long, overrides_with = "no_blur")]
     pub blur: bool,
@@ -237,6 +241,7 @@ impl SceneArgs {
             visibility: self.no_visibility.then_some(false),
             shadow_map_size: self.shadow_map,
             shadow_format: self.shadow_format,
+            shadow_budget_mib: self.shadow_budget,
             blur: pair(self.blur, self.no_blur),
             blur_scale: self.blur_scale,
             contact: self.no_contact_shadows.then_some(false),

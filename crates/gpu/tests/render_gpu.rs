@@ -431,9 +431,10 @@ fn moments_blur_matches_its_cpu_twin() {
         for i in 0..12 {
             let depth = maps.read_depth(&ctx, i).unwrap();
             assert!(depth.iter().any(|&z| z < 1.0), "light {i} sees the scene");
-            let (level, kx, ky) = maps.kernel(i).unwrap().clone();
-            let gpu = maps.read_moments(&ctx, i, level).unwrap();
-            let cpu = blur_moments(&depth, 64, level, &kx, &ky);
+            let b = maps.entry_blur(i).unwrap().clone();
+            let level = maps.planned(i).unwrap().wide;
+            let gpu = maps.read_moments(&ctx, i).unwrap();
+            let cpu = blur_moments(&depth, b.depth_size as usize, b.levels, &b.kx, &b.ky);
             assert_eq!(gpu.len(), cpu.len());
             for (k, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
                 for ch in 0..2 {
@@ -455,6 +456,95 @@ fn moments_blur_matches_its_cpu_twin() {
             "levels {levels:?}: none coarse"
         );
     }
+}
+
+/// The GPU moments of every entry (wide and fine) of `maps` against the CPU twin of the blur
+/// made from the same depth tile, within [`BLUR_TOL`] (f32 moments).
+fn assert_entries_match_the_cpu_twin(
+    ctx: &GpuContext,
+    maps: &pemlight_gpu::render::shadow::ShadowMaps,
+    n: usize,
+) -> usize {
+    let mut checked = 0;
+    for e in 0..2 * n {
+        let Some(b) = maps.entry_blur(e) else {
+            continue;
+        };
+        let depth = maps.read_depth(ctx, e % n).unwrap();
+        assert_eq!(depth.len(), (b.depth_size * b.depth_size) as usize);
+        let gpu = maps.read_moments(ctx, e).unwrap();
+        let cpu = blur_moments(&depth, b.depth_size as usize, b.levels, &b.kx, &b.ky);
+        assert_eq!(gpu.len(), cpu.len(), "entry {e}");
+        assert_eq!(gpu.len(), (b.tile.size * b.tile.size) as usize, "entry {e}");
+        for (k, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+            for ch in 0..2 {
+                assert!(
+                    (g[ch] - c[ch]).abs() <= BLUR_TOL,
+                    "entry {e} texel {k}: GPU {g:?} vs CPU {c:?}"
+                );
+            }
+        }
+        checked += 1;
+    }
+    checked
+}
+
+/// How much of the shadows a tight budget may change, as a fraction of what the shadows
+/// themselves change (the unshadowed picture against the default one): the budget blurs the
+/// penumbrae of the largest maps, it must not move or lose the shadows.
+const BUDGET_CHANGE: f32 = 0.25;
+
+#[test]
+fn a_tight_budget_coarsens_the_largest_maps_and_keeps_the_shadows() {
+    let Some(ctx) = ctx() else { return };
+    let n = 12;
+    let lighting = lighting(&ctx, test_environment(), n);
+    let s = sphere_on_ground();
+    let with = |budget_mib: u32, visibility: bool| {
+        let mut o = options(ShadowMode::Regions);
+        o.shadows.map_size = 128;
+        o.shadows.budget_mib = budget_mib;
+        o.shadows.visibility = visibility;
+        let mut renderer = Renderer::new(&ctx, &s, &lighting, o).unwrap();
+        let frame = renderer.render(&ctx).unwrap();
+        (renderer, frame)
+    };
+    // 12 lights of 128² with fine tiles ask for up to 12 · 2 · 128² = 384 Ki texels; 2 MiB
+    // at 12 bytes a texel pays for two pages of 256² (128 Ki texels) of moments and of
+    // depth: the fine tiles and the depth must coarsen.
+    let (roomy, roomy_frame) = with(512, true);
+    let (tight, tight_frame) = with(2, true);
+    let (_, unshadowed) = with(512, false);
+    let (roomy_maps, tight_maps) = (roomy.shadow_maps().unwrap(), tight.shadow_maps().unwrap());
+    for i in 0..n {
+        let p = roomy_maps.planned(i).unwrap();
+        assert_eq!(
+            (p.depth, p.fine.unwrap_or(0)),
+            (0, 0),
+            "light {i} under the budget: {p:?}"
+        );
+    }
+    let coarser = (0..n)
+        .filter(|&i| {
+            let p = tight_maps.planned(i).unwrap();
+            p.depth > 0 || p.fine.is_some_and(|f| f > 0)
+        })
+        .count();
+    assert!(coarser > 0, "the 2 MiB budget coarsened no light");
+    assert!(tight_maps.bytes() < roomy_maps.bytes());
+    let (depth, moments, _) =
+        pemlight_gpu::render::shadow::plan_bytes(tight_maps.plan(), &tight.options().shadows);
+    assert!(depth + moments <= 2 << 20, "{depth} + {moments} bytes");
+    // Every tile is the blur of its own depth tile, at whatever level the budget set.
+    assert!(assert_entries_match_the_cpu_twin(&ctx, tight_maps, n) > n);
+    assert!(assert_entries_match_the_cpu_twin(&ctx, roomy_maps, n) > n);
+    let shadows = mean_abs_difference(&roomy_frame.image, &unshadowed.image);
+    let budget = mean_abs_difference(&roomy_frame.image, &tight_frame.image);
+    assert!(shadows > 0.0);
+    assert!(
+        budget <= BUDGET_CHANGE * shadows,
+        "the budget changed the picture by {budget}, the shadows by {shadows}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------

@@ -55,15 +55,13 @@ fn shade_structs_match_their_rust_twins() {
             direction,
             solid_angle,
             power,
-            shadow_level,
-            fine_level,
+            contact,
             depth_range,
             penumbra_slope,
             sigma_fine,
             sigma_wide,
-            contact,
-            _pad0,
-            _pad1
+            wide_tile,
+            fine_tile
         ]
     );
     let mesh = check_layout!(

@@ -962,7 +962,7 @@ pub fn memory_table(limits: &wgpu::Limits) -> MemoryTable {
                 let moments_bytes = n as u64 * (size as u64).pow(2) * texel_bytes(format);
                 let planned = plan_shadows(limits, n, &settings, ShadowStrategy::default())
                     .map_err(|e| e.to_string())
-                    .map(|plan| plan_bytes(&plan, n, &settings))
+                    .map(|plan| plan_bytes(&plan, &settings))
                     .and_then(|(depth, moments, scratch)| {
                         one_allocation("shadow moments array", moments, limits)?;
                         one_allocation("shadow depth page array", depth, limits)?;

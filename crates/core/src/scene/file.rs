@@ -46,7 +46,8 @@
 //!   (`"single"` | `"paper-multipass"`), `pems_per_pass` (12), `background` (true), `msaa`
 //!   (1, 2, 4 or 8 samples per pixel of the real-time renderer; 4), `exposure` (0 stops), `tonemap` (`"pbr-neutral"` | `"aces"` | `"clamp"`).
 //! - `[shadows]`: `mode` (`"pem"` | `"none"` | `"ao"` | `"lights"`), `map_size`
-//!   (16..=16384, 512), `format` (`"rg32f"` | `"rg16f"`), `blur` (true), `blur_scale` (> 0,
+//!   (16..=16384, 512), `format` (`"rg32f"` | `"rg16f"`), `budget_mib` (memory of all
+//!   shadow maps, 1..=65536 MiB, 512), `blur` (true), `blur_scale` (> 0,
 //!   1), `bleed_reduction` ([0, 1), 0.2). See [`super::settings`].
 //!
 //! A complete example (every key, with its meaning):
@@ -64,7 +65,9 @@ use super::procedural::{
     default_ground, default_knot, ground_material, ground_plane, knot_bounds, DEFAULT_GROUND_SIZE,
     KNOT_BOUND_RADIUS, KNOT_CENTRE,
 };
-use super::settings::{RenderMode, RenderSettings, ShadowFormat, ShadowMode, MSAA_COUNTS};
+use super::settings::{
+    RenderMode, RenderSettings, ShadowFormat, ShadowMode, MAX_SHADOW_BUDGET_MIB, MSAA_COUNTS,
+};
 use super::{Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, Scene, SceneError, ShadowRole};
 use crate::median_cut::SplitMode;
 use crate::pem::FilterKind;
@@ -347,6 +350,8 @@ pub struct ShadowDesc {
     pub map_size: Option<u32>,
     /// Moment format.
     pub format: Option<ShadowFormat>,
+    /// Memory budget of the shadow maps, MiB.
+    pub budget_mib: Option<u32>,
     /// Blur on or off.
     pub blur: Option<bool>,
     /// Blur kernel factor.
@@ -481,6 +486,8 @@ pub struct Overrides {
     pub shadow_map_size: Option<u32>,
     /// `--shadow-format`.
     pub shadow_format: Option<ShadowFormat>,
+    /// `--shadow-budget`.
+    pub shadow_budget_mib: Option<u32>,
     /// `--blur` / `--no-blur`.
     pub blur: Option<bool>,
     /// `--blur-scale`.
@@ -663,6 +670,18 @@ fn resolve_settings(
         &w,
         || format!("must be in {MIN_SHADOW_MAP_SIZE}..={MAX_IMAGE_SIDE} texels, found {map_size}"),
     )?;
+    let (budget_mib, w) = n.pick(
+        o.shadow_budget_mib,
+        "--shadow-budget",
+        s.budget_mib,
+        "shadows.budget_mib",
+        ds.budget_mib,
+    );
+    check(
+        (1..=MAX_SHADOW_BUDGET_MIB).contains(&budget_mib),
+        &w,
+        || format!("must be in 1..={MAX_SHADOW_BUDGET_MIB} MiB, found {budget_mib}"),
+    )?;
     let (blur_scale, w) = n.pick(
         o.blur_scale,
         "--blur-scale",
@@ -695,6 +714,7 @@ fn resolve_settings(
             visibility: o.visibility.or(s.visibility).unwrap_or(ds.visibility),
             map_size,
             format: o.shadow_format.or(s.format).unwrap_or(ds.format),
+            budget_mib,
             blur: o.blur.or(s.blur).unwrap_or(ds.blur),
             blur_scale,
             contact: o.contact.or(s.contact).unwrap_or(ds.contact),

@@ -13,6 +13,13 @@ use serde::Deserialize;
 pub const DEFAULT_LIGHTS: usize = 64;
 /// Default shadow-map size in texels per side (`--shadow-map`).
 pub const DEFAULT_SHADOW_MAP_SIZE: u32 = 512;
+/// Default memory budget of the shadow maps in MiB (`--shadow-budget`): the moments atlas
+/// and the depth pages together. 512 MiB holds 64 lights of 512² maps with contact
+/// hardening at full resolution; past that, the largest maps are halved first
+/// (`pemlight_core::vsm::atlas`).
+pub const DEFAULT_SHADOW_BUDGET_MIB: u32 = 512;
+/// Largest `--shadow-budget` in MiB (64 GiB).
+pub const MAX_SHADOW_BUDGET_MIB: u32 = 65536;
 /// Default light-bleeding reduction of the variance shadow maps (`--bleed`).
 pub const DEFAULT_BLEED_REDUCTION: f32 = 0.2;
 /// PEMs (and their shadow maps) per pass in the paper's multi-pass mode (paper §5
@@ -95,6 +102,9 @@ pub struct ShadowSettings {
     pub map_size: u32,
     /// Moment format; default [`ShadowFormat::Rg32f`].
     pub format: ShadowFormat,
+    /// Memory budget of all shadow maps (moments and depth) in MiB, 1..=65536; default
+    /// [`DEFAULT_SHADOW_BUDGET_MIB`].
+    pub budget_mib: u32,
     /// Blur the shadow maps by the region's solid angle (soft shadows, paper §3.3); default on.
     pub blur: bool,
     /// Factor on the blur kernel derived from the solid angle, > 0; default 1.
@@ -115,6 +125,7 @@ impl Default for ShadowSettings {
             visibility: true,
             map_size: DEFAULT_SHADOW_MAP_SIZE,
             format: ShadowFormat::Rg32f,
+            budget_mib: DEFAULT_SHADOW_BUDGET_MIB,
             blur: true,
             blur_scale: 1.0,
             contact: true,

@@ -59,7 +59,7 @@ use pemlight_core::scene::{Aabb, Camera, Scene};
 use pemlight_core::shadow_fit::Hexahedron;
 use pemlight_core::Rgb;
 use shade::{FrameUniforms, GpuLight, MeshUniforms, ShadeInputs, Shading};
-use shadow::ShadowMaps;
+use shadow::{tile_words, ShadowMaps};
 use std::time::Instant;
 use timing::Timestamps;
 
@@ -556,9 +556,16 @@ impl Renderer {
         let (near, far) = depth_range(&camera, bounds);
         let clip_from_world = camera.clip_from_view(near, far) * camera.view_from_world();
 
+        let no_tile = shadow::Tile {
+            page: 0,
+            origin: [0, 0],
+            size: 1,
+        };
         let unshadowed = shadow::LightShadow {
             level: 0,
             fine_level: 0,
+            wide_tile: no_tile,
+            fine_tile: no_tile,
             sigma_wide: 0.0,
             sigma_fine: 0.0,
             slope: 0.0,
@@ -590,15 +597,13 @@ impl Renderer {
                 direction: l.direction.to_array(),
                 solid_angle: l.solid_angle as f32,
                 power: l.power,
-                shadow_level: sh.level,
-                fine_level: sh.fine_level,
+                contact: sh.contact as u32,
                 depth_range: sh.depth_range,
                 penumbra_slope: sh.slope,
                 sigma_fine: sh.sigma_fine,
                 sigma_wide: sh.sigma_wide,
-                contact: sh.contact as u32,
-                _pad0: 0,
-                _pad1: 0,
+                wide_tile: tile_words(sh.wide_tile),
+                fine_tile: tile_words(sh.fine_tile),
             })
             .collect();
         let (right, up, forward) = camera.basis();

@@ -117,10 +117,8 @@ pub struct GpuLight {
     pub solid_angle: f32,
     /// RGB power of the region, Σ radiance × solid angle.
     pub power: [f32; 3],
-    /// MIP level of the light's moments ([`super::shadow::blur_level`]).
-    pub shadow_level: u32,
-    /// MIP level of its fine moments (contact hardening; `shadow_level` without).
-    pub fine_level: u32,
+    /// 1 to blend the fine and wide tests by the blockers' distance (contact hardening).
+    pub contact: u32,
     /// World-space depth range of its view, metres per unit of light depth.
     pub depth_range: f32,
     /// Penumbra σ per metre of blocker distance ([`super::shadow::penumbra_slope`]).
@@ -129,12 +127,11 @@ pub struct GpuLight {
     pub sigma_fine: f32,
     /// World-space σ of the wide moments' blur.
     pub sigma_wide: f32,
-    /// 1 to blend the fine and wide tests by the blockers' distance (contact hardening).
-    pub contact: u32,
-    /// Padding to 128 bytes.
-    pub _pad0: u32,
-    /// Padding to 128 bytes.
-    pub _pad1: u32,
+    /// The wide moments' tile in the atlas ([`super::shadow`], "Storage"): texel origin x,
+    /// y, edge in texels, page.
+    pub wide_tile: [u32; 4],
+    /// The fine moments' tile (contact hardening; the wide tile without), as `wide_tile`.
+    pub fine_tile: [u32; 4],
 }
 
 /// Per-mesh uniforms (`MeshUniforms` in `shade.wgsl`).

@@ -110,10 +110,8 @@ struct GpuLight {
     solid_angle: f32,
     // RGB power of the region, Σ radiance × solid angle.
     power: vec3<f32>,
-    // MIP level of the light's moments (render::shadow::blur_level).
-    shadow_level: u32,
-    // MIP level of its fine moments (contact hardening; shadow_level without).
-    fine_level: u32,
+    // 1 to blend the fine and wide tests by the blockers' distance.
+    contact: u32,
     // World-space depth range of its view, metres per unit of light depth.
     depth_range: f32,
     // Penumbra σ per metre of blocker distance.
@@ -122,11 +120,10 @@ struct GpuLight {
     sigma_fine: f32,
     // World-space σ of the wide moments' blur.
     sigma_wide: f32,
-    // 1 to blend the fine and wide tests by the blockers' distance.
-    contact: u32,
-    // Padding to 128 bytes.
-    _pad0: u32,
-    _pad1: u32,
+    // The wide moments' tile in the atlas: texel origin x, y, edge in texels, page.
+    wide_tile: vec4<u32>,
+    // The fine moments' tile (contact hardening; the wide tile without).
+    fine_tile: vec4<u32>,
 }
 
 // Twin of the Rust `render::shade::MeshUniforms`.
@@ -286,23 +283,23 @@ fn chebyshev(m: vec2<f32>, z: f32) -> f32 {
     return clamp((p - frame.bleed) / (1.0 - frame.bleed), 0.0, 1.0);
 }
 
-// Bilinear moments of light i at `level` for light-clip position p (texel centres at
-// integers, clamped to the map).
-fn moments_at(i: u32, p: vec3<f32>, level: u32) -> vec2<f32> {
-    let texels = frame.shadow_map_size >> level;
-    let size = f32(texels);
+// Bilinear moments of a tile (origin x, y, edge, page) of the moments atlas for light-clip
+// position p: texel centres at integers, clamped to the tile (render/shadow.rs, "Storage";
+// twin: pemlight_core::vsm::moments_at).
+fn moments_at(tile: vec4<u32>, p: vec3<f32>) -> vec2<f32> {
+    let size = f32(tile.z);
     let st = vec2<f32>(p.x + 1.0, 1.0 - p.y) * 0.5 * size - 0.5;
     let s0 = floor(st);
     let t = st - s0;
-    let hi = i32(texels) - 1;
-    let a = clamp(vec2<i32>(s0), vec2<i32>(0), vec2<i32>(hi));
-    let b = clamp(vec2<i32>(s0) + 1, vec2<i32>(0), vec2<i32>(hi));
-    let layer = i32(i);
-    let l = i32(level);
-    let m00 = textureLoad(moments, vec2<i32>(a.x, a.y), layer, l).xy;
-    let m10 = textureLoad(moments, vec2<i32>(b.x, a.y), layer, l).xy;
-    let m01 = textureLoad(moments, vec2<i32>(a.x, b.y), layer, l).xy;
-    let m11 = textureLoad(moments, vec2<i32>(b.x, b.y), layer, l).xy;
+    let hi = i32(tile.z) - 1;
+    let o = vec2<i32>(tile.xy);
+    let a = clamp(vec2<i32>(s0), vec2<i32>(0), vec2<i32>(hi)) + o;
+    let b = clamp(vec2<i32>(s0) + 1, vec2<i32>(0), vec2<i32>(hi)) + o;
+    let page = i32(tile.w);
+    let m00 = textureLoad(moments, vec2<i32>(a.x, a.y), page, 0).xy;
+    let m10 = textureLoad(moments, vec2<i32>(b.x, a.y), page, 0).xy;
+    let m01 = textureLoad(moments, vec2<i32>(a.x, b.y), page, 0).xy;
+    let m11 = textureLoad(moments, vec2<i32>(b.x, b.y), page, 0).xy;
     return mix(mix(m00, m10, t.x), mix(m01, m11, t.x), t.y);
 }
 
@@ -331,11 +328,11 @@ fn visibility(i: u32, x: vec3<f32>) -> f32 {
         return 1.0;
     }
     let z = min(p.z, 1.0) - frame.depth_bias;
-    let wide = moments_at(i, p, light.shadow_level);
+    let wide = moments_at(light.wide_tile, p);
     if (light.contact == 0u) {
         return chebyshev(wide, z);
     }
-    let fine = moments_at(i, p, light.fine_level);
+    let fine = moments_at(light.fine_tile, p);
     var zb = blocker_depth(wide, z);
     if (zb < 0.0) {
         zb = blocker_depth(fine, z);

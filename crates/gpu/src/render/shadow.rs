@@ -65,18 +65,34 @@
 //! `VIS = linstep(bleed, 1, p)` (Lauritzen 2007), `bleed` the `--bleed` setting
 //! ([`pemlight_core::vsm::chebyshev`] is the CPU twin of `shade.wgsl`'s test).
 //!
-//! # Storage and strategies
+//! # Storage: maps sized by their region, in one atlas
 //!
-//! The N maps live in ONE texture array of N layers (`Rg32Float`, or `Rg16Float` as in the
-//! paper's Fig. 8). Depth is rendered first, by one of two strategies
-//! ([`ShadowStrategy`]):
-//! * **atlas** (the default): the maps are tiles of a few large depth pages (as many tiles as
-//!   the device's largest texture allows); one render pass per page draws every mesh once,
-//!   *instanced* over the page's lights, the vertex shader mapping each instance into its
-//!   tile. With 64 lights of 512² that is one pass and one draw per mesh instead of 64 of
-//!   each;
-//! * **per-layer**: N render passes, one per layer of an N-layer depth array, each drawing
-//!   every mesh once (`first_instance` = the light).
+//! A light's moments are read at one level only (its blur level, or two with contact
+//! hardening), so only those are kept: each is a square tile of `map_size >> level` texels in
+//! the pages of ONE texture array (`Rg32Float`, or `Rg16Float` as in the paper's Fig. 8),
+//! packed by [`pemlight_core::vsm::atlas`]. A large region's wide penumbra takes a small
+//! tile, a small bright region (a sun) a sharp one. All maps together stay within
+//! `--shadow-budget` (moments and depth): the pages are as many as every light at full size
+//! needs, but no more than the budget pays for, and when this frame's tiles do not fit, the
+//! largest are halved first ([`pemlight_core::vsm::atlas::plan_frame`]); the depth is then
+//! rendered at a coarser level too (each moments texel stays a box mean of whole depth
+//! texels, [`pemlight_core::vsm::blur_level_within`]). Under the budget every light keeps the
+//! level its penumbra asks for and its depth is rendered at the full map size, so the budget
+//! changes nothing. The number of lights is bounded by memory, not by the device's array
+//! layers: the tiles of thousands of lights share a few pages.
+//!
+//! The shading pass finds a light's tile in its [`super::shade::GpuLight`] and reads it
+//! bilinearly, clamped to the tile ([`pemlight_core::vsm::moments_at`] is its CPU twin).
+//!
+//! # Strategies
+//!
+//! Depth is rendered first, by one of two strategies ([`ShadowStrategy`]):
+//! * **atlas** (the default): the depth maps are tiles of the depth pages (packed like the
+//!   moments); one render pass per page draws every mesh into each of the page's tiles, each
+//!   light in its own viewport;
+//! * **per-layer**: N render passes, one per layer of an N-layer depth array of full-size
+//!   maps, each drawing every mesh once (`first_instance` = the light). Its depth is outside
+//!   the budget, and its N layers must fit the device's `max_texture_array_layers`.
 //!
 //! The benchmark (`tests/render_bench.rs`, [`crate::render::bench`]: the Stanford dragon,
 //! 47 794 triangles, 64 lights, 512² maps, the strategies interleaved frame by frame) on
@@ -86,10 +102,10 @@
 //! order reversed, 2.92 s against 2.71 s: measure on the target device with
 //! `--shadow-strategy`.
 //!
-//! Then one compute pass per batch of lights of one level (`blur.wgsl`) forms the moments,
-//! blurs rows, blurs columns, and one copy per light writes its level into its layer of the
-//! moments array (which has the MIP chain down to [`MIN_LEVEL_SIZE`]). A batch is as many
-//! layers as fit [`SCRATCH_BUDGET_BYTES`] and the storage-binding limit.
+//! Then one compute pass per batch of lights of one tile size and depth level (`blur.wgsl`)
+//! forms the moments, blurs rows, blurs columns, and one copy per tile writes it into its
+//! place in the moments atlas. A batch is as many tiles as fit [`SCRATCH_BUDGET_BYTES`] and
+//! the storage-binding limit.
 
 use super::error::RenderError;
 use super::geometry::GpuMesh;
@@ -98,14 +114,16 @@ use crate::context::GpuContext;
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
 use pemlight_core::shadow_fit::{occluder_bounds, FitMesh, Hexahedron, ShadowFit};
+use pemlight_core::vsm::atlas::{self, DepthPool, Wanted};
+pub use pemlight_core::vsm::atlas::{Planned, Pool, Tile};
 use serde::Serialize;
 use std::num::NonZeroU64;
 
 pub use pemlight_core::vsm::{
-    blur_level, cap_half_angle, fit_snapped, gaussian_half_kernel, min_variance, moment_levels,
-    penumbra_sigma, penumbra_slope, BlurLevel, BLUR_LEVEL_SIGMA, BLUR_REACH_SIGMAS, DEPTH_BIAS,
-    FINE_SIGMA_TEXELS, MAX_BLUR_RADIUS, MAX_CAP_ANGLE_DEG, MIN_LEVEL_SIZE,
-    OCCLUDER_DISTANCE_FRACTION,
+    blur_at_level, blur_level, cap_half_angle, fit_on_level, fit_snapped, gaussian_half_kernel,
+    min_variance, moment_levels, penumbra_sigma, penumbra_slope, BlurLevel, BLUR_LEVEL_SIGMA,
+    BLUR_REACH_SIGMAS, DEPTH_BIAS, FINE_SIGMA_TEXELS, MAX_BLUR_RADIUS, MAX_CAP_ANGLE_DEG,
+    MIN_LEVEL_SIZE, OCCLUDER_DISTANCE_FRACTION,
 };
 
 /// WGSL of the depth pass.
@@ -198,15 +216,16 @@ pub struct ShadowView {
 pub struct BlurBatch {
     /// Index in the light order of the batch's first light.
     pub first: u32,
-    /// Layers (lights) in the batch.
+    /// Tiles (lights) in the batch.
     pub layers: u32,
-    /// Edge in texels of the batch's level.
+    /// Edge in texels of the batch's tiles.
     pub size: u32,
     /// 1 when the output takes `rg16float` texels, 0 for `rg32float`.
     pub packed_f16: u32,
     /// 32-bit words per output row (the level's texture row padded to the copy alignment).
     pub out_row_words: u32,
-    /// The batch's MIP level: a level texel covers `2^level` depth texels a side.
+    /// Levels between the batch's depth and its moments: a moments texel is the mean of
+    /// `2^level × 2^level` depth texels.
     pub level: u32,
     /// Padding to 32 bytes.
     pub _pad0: u32,
@@ -218,9 +237,9 @@ pub struct BlurBatch {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct BlurLight {
-    /// Texel origin of the light's map in its depth page.
+    /// Texel origin of the light's depth tile in its depth page.
     pub origin: [u32; 2],
-    /// Layer of the depth texture holding the light's map.
+    /// Layer (page) of the depth texture holding the light's depth tile.
     pub source_layer: u32,
     /// Kernel radius along rows, texels of the light's level.
     pub radius_x: u32,
@@ -234,75 +253,31 @@ pub struct BlurLight {
     pub _pad: u32,
 }
 
-/// How the depth views of N lights are laid out.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct DepthLayout {
-    /// Tiles per row (and column) of a page: 1 for [`ShadowStrategy::PerLayer`].
-    pub tiles_per_row: u32,
-    /// Pages (layers of the depth texture): N for per-layer.
-    pub pages: u32,
-    /// Edge of a page in texels.
-    pub page_size: u32,
-}
-
-impl DepthLayout {
-    /// Lights per page.
-    pub fn lights_per_page(&self) -> u32 {
-        self.tiles_per_row * self.tiles_per_row
-    }
-
-    /// Page, and texel origin in it, of light `i`.
-    pub fn place(&self, i: u32, map_size: u32) -> (u32, [u32; 2]) {
-        let per = self.lights_per_page();
-        let t = i % per;
-        (
-            i / per,
-            [
-                (t % self.tiles_per_row) * map_size,
-                (t / self.tiles_per_row) * map_size,
-            ],
-        )
-    }
-}
-
-/// Lays out `n` maps of `map_size` texels for `strategy` within `max_dim` and `max_layers`.
-pub fn depth_layout(strategy: ShadowStrategy, n: u32, map_size: u32, max_dim: u32) -> DepthLayout {
-    match strategy {
-        ShadowStrategy::PerLayer => DepthLayout {
-            tiles_per_row: 1,
-            pages: n,
-            page_size: map_size,
-        },
-        ShadowStrategy::Atlas => {
-            let fit = (max_dim / map_size.max(1)).max(1);
-            let need = (n as f64).sqrt().ceil() as u32;
-            let t = need.clamp(1, fit);
-            DepthLayout {
-                tiles_per_row: t,
-                pages: n.div_ceil(t * t),
-                page_size: t * map_size,
-            }
-        }
-    }
-}
-
 /// What the shadow maps of `n` lights need on a device with `limits`, checked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ShadowPlan {
-    /// Depth pages.
-    pub depth: DepthLayout,
-    /// Layers per blur batch.
+    /// Pages of the moments atlas.
+    pub moments: Pool,
+    /// Where the depth maps go: a shared pool of pages (atlas) or one page per light.
+    pub depth: DepthPool,
+    /// Edge of a depth page in texels.
+    pub depth_side: u32,
+    /// Pages (layers) of the depth texture.
+    pub depth_pages: u32,
+    /// Tiles per blur batch.
     pub batch: u32,
-    /// Bytes per row of the blur output (the texture row padded to 256).
+    /// Bytes per row of the blur output for a full-size map (the texture row padded to 256).
     pub out_row_bytes: u32,
 }
 
-/// Checks `n` shadow maps of `settings` against `limits` (pure: tested without a device).
+/// Checks `n` shadow maps of `settings` against `limits` and sizes their pools within
+/// `settings.budget_mib` (pure: tested without a device).
 ///
 /// Errors: [`RenderError::ShadowMapSize`] for a size of 0, beyond `max_texture_dimension_2d`,
 /// or whose scratch row does not fit `max_storage_buffer_binding_size` (naming the largest
-/// size that fits); [`RenderError::LightsExceedLimit`] when `n` layers exceed
-/// `max_texture_array_layers`.
+/// size that fits); [`RenderError::Setting`] naming `--shadow-budget` when the budget cannot
+/// hold every light at its coarsest level; [`RenderError::LightsExceedLimit`] when the
+/// per-layer strategy's `n` depth layers exceed `max_texture_array_layers`.
 pub fn plan_shadows(
     limits: &wgpu::Limits,
     n: usize,
@@ -319,7 +294,7 @@ pub fn plan_shadows(
             ),
         });
     }
-    // One layer of the f32 scratch (and of the output) must fit one storage binding.
+    // One full-size map of the f32 scratch (and of the output) must fit one storage binding.
     let max_binding = limits
         .max_storage_buffer_binding_size
         .min(limits.max_buffer_size);
@@ -336,21 +311,45 @@ pub fn plan_shadows(
         });
     }
     let max_layers = limits.max_texture_array_layers as usize;
-    if n > max_layers {
+    if strategy == ShadowStrategy::PerLayer && n > max_layers {
         return Err(RenderError::LightsExceedLimit {
             lights: n,
-            what: "shadow-map layers",
+            what: "depth layers with --shadow-strategy per-layer",
             needed: n as u64,
             limit: "max_texture_array_layers",
             value: max_layers as u64,
             max_lights: max_layers,
         });
     }
-    let depth = depth_layout(strategy, n as u32, m, max_dim);
+    let fine = settings.contact && settings.blur;
+    let texel = texel_bytes(settings.format);
+    let budget = (settings.budget_mib as u64) << 20;
+    let pools = atlas::pools(n, m, fine, max_dim, texel, budget)
+        .filter(|(moments, depth)| moments.pages.max(depth.pages) as usize <= max_layers);
+    let Some((moments, shared_depth)) = pools else {
+        let least = atlas::min_budget_bytes(n, m, fine, texel);
+        return Err(RenderError::Setting {
+            flag: "--shadow-budget",
+            value: format!("{} MiB", settings.budget_mib),
+            reason: format!(
+                "cannot hold the shadow maps of {n} lights of {m}² texels even at their \
+                 coarsest level; at least {} MiB is needed (or fewer --lights)",
+                least.div_ceil(1 << 20)
+            ),
+        });
+    };
+    let (depth, depth_side, depth_pages) = match strategy {
+        ShadowStrategy::Atlas => (
+            DepthPool::Shared(shared_depth),
+            shared_depth.side,
+            shared_depth.pages,
+        ),
+        ShadowStrategy::PerLayer => (DepthPool::PerLight, m, n as u32),
+    };
     let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
-    let out_row_bytes = (m as u64 * texel_bytes(settings.format)).div_ceil(align) * align;
-    let layer_bytes = layer_scratch + out_row_bytes * m as u64;
-    let by_budget = (SCRATCH_BUDGET_BYTES / layer_bytes).max(1);
+    let out_row_bytes = (m as u64 * texel).div_ceil(align) * align;
+    let tile_bytes = layer_scratch + out_row_bytes * m as u64;
+    let by_budget = (SCRATCH_BUDGET_BYTES / tile_bytes).max(1);
     let by_binding = max_binding / (layer_scratch.max(out_row_bytes * m as u64));
     let by_dispatch = limits.max_compute_workgroups_per_dimension as u64;
     let batch = by_budget
@@ -358,23 +357,29 @@ pub fn plan_shadows(
         .min(by_dispatch)
         .clamp(1, n.max(1) as u64) as u32;
     Ok(ShadowPlan {
+        moments,
         depth,
+        depth_side,
+        depth_pages,
         batch,
         out_row_bytes: out_row_bytes as u32,
     })
 }
 
-/// Bytes of the shadow resources of a plan: (depth pages, moments array, blur scratch).
-pub fn plan_bytes(plan: &ShadowPlan, n: usize, settings: &ShadowSettings) -> (u64, u64, u64) {
+/// Bytes of the shadow resources of a plan: (depth pages, moments atlas, blur scratch).
+pub fn plan_bytes(plan: &ShadowPlan, settings: &ShadowSettings) -> (u64, u64, u64) {
     let m = settings.map_size as u64;
-    let p = plan.depth.page_size as u64;
-    let depth = p * p * plan.depth.pages as u64 * 4;
-    let texels: u64 = (0..moment_levels(settings.map_size))
-        .map(|k| (m >> k) * (m >> k))
-        .sum();
-    let moments = texels * n as u64 * texel_bytes(settings.format);
+    let p = plan.depth_side as u64;
+    let depth = p * p * plan.depth_pages as u64 * 4;
+    let moments = plan.moments.texels() * texel_bytes(settings.format);
     let scratch = plan.batch as u64 * (m * m * 8 + plan.out_row_bytes as u64 * m);
     (depth, moments, scratch)
+}
+
+/// A tile as the shading pass reads it ([`super::shade::GpuLight::wide_tile`]): origin x,
+/// y, edge, page.
+pub fn tile_words(tile: Tile) -> [u32; 4] {
+    [tile.origin[0], tile.origin[1], tile.size, tile.page]
 }
 
 /// How a light's moments were kept this frame ([`ShadowMaps::update`]), for the shading
@@ -385,6 +390,10 @@ pub struct LightShadow {
     pub level: u32,
     /// MIP level of the fine moments (the wide level without contact hardening).
     pub fine_level: u32,
+    /// Tile of the wide moments in the atlas.
+    pub wide_tile: Tile,
+    /// Tile of the fine moments (the wide tile without contact hardening).
+    pub fine_tile: Tile,
     /// World-space σ of the wide blur.
     pub sigma_wide: f32,
     /// World-space σ of the fine blur.
@@ -397,22 +406,39 @@ pub struct LightShadow {
     pub contact: bool,
 }
 
-/// One blur batch of a frame: entries `order[first..first + lights.len()]`, all at `level`.
+/// One blur batch of a frame: entries `order[first..first + lights.len()]`, all with tiles
+/// of `size` texels made from depth `level` levels finer.
 #[derive(Clone, Debug, PartialEq, Eq)]
 struct Batch {
     first: u32,
     lights: Vec<u32>,
+    size: u32,
     level: u32,
 }
 
-/// Copies a `size²` region of one layer and level of `texture` into a buffer with rows of
+/// How one blur entry (a light's wide or fine moments) was made in the last frame, for
+/// tests ([`pemlight_core::vsm::blur_moments`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EntryBlur {
+    /// Edge of the light's depth tile in texels.
+    pub depth_size: u32,
+    /// Levels between the depth and the moments (the box prefilter is `2^levels` a side).
+    pub levels: u32,
+    /// One-sided row kernel.
+    pub kx: Vec<f32>,
+    /// One-sided column kernel.
+    pub ky: Vec<f32>,
+    /// The moments' tile.
+    pub tile: Tile,
+}
+
+/// Copies a `size²` region at `origin` (x, y, layer) of `texture` into a buffer with rows of
 /// `row` bytes and reads it back.
 fn read_texture(
     ctx: &GpuContext,
     texture: &wgpu::Texture,
     aspect: wgpu::TextureAspect,
-    level: u32,
-    origin: wgpu::Origin3d,
+    origin: [u32; 3],
     size: u32,
     row: u32,
 ) -> Result<Vec<u8>, RenderError> {
@@ -433,8 +459,12 @@ fn read_texture(
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
                 texture,
-                mip_level: level,
-                origin,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: origin[0],
+                    y: origin[1],
+                    z: origin[2],
+                },
                 aspect,
             },
             wgpu::TexelCopyBufferInfo {
@@ -488,9 +518,13 @@ pub struct ShadowMaps {
     out_buffer: wgpu::Buffer,
     /// This frame's batches, set by [`ShadowMaps::update`].
     batches: Vec<Batch>,
-    /// This frame's level and row and column kernels per light, set by
-    /// [`ShadowMaps::update`].
-    kernels: Vec<(u32, Vec<f32>, Vec<f32>)>,
+    /// This frame's blur of every entry (wide ones, then fine ones; `None` for a light
+    /// without fine moments), set by [`ShadowMaps::update`].
+    blurs: Vec<Option<EntryBlur>>,
+    /// This frame's levels and tiles per light, set by [`ShadowMaps::update`].
+    planned: Vec<Planned>,
+    /// Per depth page, the lights whose depth tiles it holds.
+    page_lights: Vec<Vec<u32>>,
     /// Per light, per mesh: whether this frame draws the mesh into the light's map.
     draw: Vec<Vec<bool>>,
     depth_texture: wgpu::Texture,
@@ -533,16 +567,16 @@ impl ShadowMaps {
         let device = &ctx.device;
         let limits = device.limits();
         let plan = plan_shadows(&limits, n, settings, strategy)?;
-        let bytes = plan_bytes(&plan, n, settings);
+        let bytes = plan_bytes(&plan, settings);
         let m = settings.map_size;
 
         let depth_texture = ctx.checked("shadow depth pages", bytes.0, || {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("shadow depth pages"),
                 size: wgpu::Extent3d {
-                    width: plan.depth.page_size,
-                    height: plan.depth.page_size,
-                    depth_or_array_layers: plan.depth.pages,
+                    width: plan.depth_side,
+                    height: plan.depth_side,
+                    depth_or_array_layers: plan.depth_pages,
                 },
                 mip_level_count: 1,
                 sample_count: 1,
@@ -554,7 +588,7 @@ impl ShadowMaps {
                 view_formats: &[],
             })
         })?;
-        let depth_targets = (0..plan.depth.pages)
+        let depth_targets = (0..plan.depth_pages)
             .map(|p| {
                 depth_texture.create_view(&wgpu::TextureViewDescriptor {
                     label: Some(&format!("shadow depth page {p} target")),
@@ -572,15 +606,15 @@ impl ShadowMaps {
             ..Default::default()
         });
 
-        let moments = ctx.checked("shadow moments array", bytes.1, || {
+        let moments = ctx.checked("shadow moments atlas", bytes.1, || {
             device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("shadow moments array"),
+                label: Some("shadow moments atlas"),
                 size: wgpu::Extent3d {
-                    width: m,
-                    height: m,
-                    depth_or_array_layers: n as u32,
+                    width: plan.moments.side,
+                    height: plan.moments.side,
+                    depth_or_array_layers: plan.moments.pages,
                 },
-                mip_level_count: moment_levels(m),
+                mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format: texture_format(settings.format),
@@ -591,7 +625,7 @@ impl ShadowMaps {
             })
         })?;
         let moments_view = moments.create_view(&wgpu::TextureViewDescriptor {
-            label: Some("shadow moments array view"),
+            label: Some("shadow moments atlas view"),
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
@@ -612,7 +646,11 @@ impl ShadowMaps {
             (n * std::mem::size_of::<ShadowView>()) as u64,
             storage,
         )?;
-        let entries = if settings.contact { 2 * n } else { n };
+        let entries = if settings.contact && settings.blur {
+            2 * n
+        } else {
+            n
+        };
         let blur_lights_buffer = buffer(
             "shadow blur lights",
             (entries * std::mem::size_of::<BlurLight>()) as u64,
@@ -812,7 +850,9 @@ impl ShadowMaps {
             order_buffer,
             out_buffer,
             batches: Vec::new(),
-            kernels: Vec::new(),
+            blurs: Vec::new(),
+            planned: Vec::new(),
+            page_lights: Vec::new(),
             draw: Vec::new(),
             depth_texture,
             depth_pipeline,
@@ -824,7 +864,7 @@ impl ShadowMaps {
         })
     }
 
-    /// The moments array (`D2Array` of N layers) for the shading pass.
+    /// The moments atlas (`D2Array` of its pages) for the shading pass.
     pub fn moments_view(&self) -> &wgpu::TextureView {
         &self.moments_view
     }
@@ -844,7 +884,7 @@ impl ShadowMaps {
         self.strategy
     }
 
-    /// Bytes on the device: depth pages, moments array, blur scratch, and the small
+    /// Bytes on the device: depth pages, moments atlas, blur scratch, and the small
     /// per-light buffers.
     pub fn bytes(&self) -> u64 {
         self.bytes.0
@@ -871,41 +911,52 @@ impl ShadowMaps {
     ) -> Vec<(ShadowFit, LightShadow)> {
         let occluders = occluder_bounds(meshes);
         let m = self.settings.map_size;
-        let n = self.n;
-        let stride = MAX_BLUR_RADIUS as usize + 1;
-        let mut views = Vec::with_capacity(n);
-        let mut blur = vec![<BlurLight as bytemuck::Zeroable>::zeroed(); self.entries];
-        let mut weights = vec![0.0f32; self.entries * 2 * stride];
-        let mut out = Vec::with_capacity(n);
-        let mut kernels = Vec::with_capacity(n);
-        // (entry, level) of every blur to run: the wide ones, and the fine ones that land on
-        // a finer level than their light's wide one.
-        let mut runs: Vec<(u32, u32)> = Vec::with_capacity(self.entries);
-        let mut set_entry = |e: usize, level: &BlurLevel, layer: u32, origin: [u32; 2]| {
-            let kx = gaussian_half_kernel(level.sigma[0]);
-            let ky = gaussian_half_kernel(level.sigma[1]);
-            let (wx, wy) = (e * 2 * stride, e * 2 * stride + stride);
-            weights[wx..wx + kx.len()].copy_from_slice(&kx);
-            weights[wy..wy + ky.len()].copy_from_slice(&ky);
-            blur[e] = BlurLight {
-                origin,
-                source_layer: layer,
-                radius_x: kx.len() as u32 - 1,
-                radius_y: ky.len() as u32 - 1,
-                weights_x: wx as u32,
-                weights_y: wy as u32,
-                _pad: 0,
-            };
-            (kx, ky)
-        };
-        self.draw.clear();
-        for (i, &(direction, solid_angle)) in lights.iter().enumerate().take(n) {
+        let n = self.n.min(lights.len());
+        let with_fine = self.entries > self.n;
+        let fine_wanted = blur_level([FINE_SIGMA_TEXELS; 2], m).level;
+
+        // 1. Each light's view and the levels its penumbra asks for.
+        let mut sigmas = Vec::with_capacity(n);
+        let mut fits = Vec::with_capacity(n);
+        let mut wanted = Vec::with_capacity(n);
+        for &(direction, solid_angle) in &lights[..n] {
             let sigma = if self.settings.blur {
                 penumbra_sigma(solid_angle, occluders, self.settings.blur_scale)
             } else {
                 0.0
             };
-            let mut fit = fit_snapped(direction, meshes, frustum, m, sigma);
+            let fit = fit_snapped(direction, meshes, frustum, m, sigma);
+            let texel = fit.extent / m as f32;
+            let wide = blur_level([sigma / texel.x, sigma / texel.y], m).level;
+            wanted.push(Wanted {
+                wide,
+                fine: (with_fine && fine_wanted < wide).then_some(fine_wanted),
+            });
+            sigmas.push(sigma);
+            fits.push(fit);
+        }
+
+        // 2. Their levels and tiles within the budget.
+        let planned = atlas::plan_frame(&wanted, m, self.plan.moments, self.plan.depth);
+
+        // 3. The blur of every entry; a light the budget sent to a coarser level is refitted
+        // on that level's grid.
+        let stride = MAX_BLUR_RADIUS as usize + 1;
+        let mut views = Vec::with_capacity(n);
+        let mut blur = vec![<BlurLight as bytemuck::Zeroable>::zeroed(); self.entries];
+        let mut weights = vec![0.0f32; self.entries * 2 * stride];
+        let mut blurs: Vec<Option<EntryBlur>> = vec![None; self.entries];
+        // (entry, depth levels, tile size) of every blur to run.
+        let mut runs: Vec<(u32, u32, u32)> = Vec::with_capacity(self.entries);
+        let mut out = Vec::with_capacity(n);
+        self.draw.clear();
+        for (i, p) in planned.iter().enumerate() {
+            let (direction, solid_angle) = lights[i];
+            let sigma = sigmas[i];
+            if p.wide > wanted[i].wide {
+                fits[i] = fit_on_level(direction, meshes, frustum, m, sigma, p.wide);
+            }
+            let mut fit = fits[i].clone();
             if !fit.casts {
                 // Nothing it could cast is seen: leave its map empty (every point lit).
                 fit.draw.iter_mut().for_each(|d| *d = false);
@@ -915,47 +966,84 @@ impl ShadowMaps {
                 clip_from_world: fit.light_from_world.to_cols_array_2d(),
             });
             let texel = fit.extent / m as f32;
-            let level = blur_level([sigma / texel.x, sigma / texel.y], m);
-            let (layer, origin) = self.plan.depth.place(i as u32, m);
-            let (kx, ky) = set_entry(i, &level, layer, origin);
-            runs.push((i as u32, level.level));
-            kernels.push((level.level, kx, ky));
+            let mut set_entry = |e: usize, level: &BlurLevel, tile: Tile| {
+                let kx = gaussian_half_kernel(level.sigma[0]);
+                let ky = gaussian_half_kernel(level.sigma[1]);
+                let (wx, wy) = (e * 2 * stride, e * 2 * stride + stride);
+                weights[wx..wx + kx.len()].copy_from_slice(&kx);
+                weights[wy..wy + ky.len()].copy_from_slice(&ky);
+                blur[e] = BlurLight {
+                    origin: p.depth_tile.origin,
+                    source_layer: p.depth_tile.page,
+                    radius_x: kx.len() as u32 - 1,
+                    radius_y: ky.len() as u32 - 1,
+                    weights_x: wx as u32,
+                    weights_y: wy as u32,
+                    _pad: 0,
+                };
+                let levels = level.level - p.depth;
+                runs.push((e as u32, levels, tile.size));
+                blurs[e] = Some(EntryBlur {
+                    depth_size: p.depth_tile.size,
+                    levels,
+                    kx,
+                    ky,
+                    tile,
+                });
+            };
+            let wide = blur_at_level([sigma / texel.x, sigma / texel.y], p.wide, p.depth);
+            set_entry(i, &wide, p.wide_tile);
+            let widest = |b: &BlurLevel| {
+                let [x, y] = b.total_sigma(p.depth);
+                (x * texel.x).max(y * texel.y)
+            };
             let mut shadow = LightShadow {
-                level: level.level,
-                fine_level: level.level,
-                sigma_wide: sigma,
-                sigma_fine: sigma,
+                level: p.wide,
+                fine_level: p.wide,
+                wide_tile: p.wide_tile,
+                fine_tile: p.wide_tile,
+                sigma_wide: widest(&wide).max(sigma),
+                sigma_fine: 0.0,
                 slope: penumbra_slope(solid_angle, self.settings.blur_scale),
                 depth_range: fit.depth_range,
                 contact: false,
             };
-            if self.entries > n && self.settings.blur {
-                let fine = blur_level([FINE_SIGMA_TEXELS; 2], m);
-                if fine.level < level.level {
-                    set_entry(n + i, &fine, layer, origin);
-                    runs.push(((n + i) as u32, fine.level));
-                    shadow.fine_level = fine.level;
-                    shadow.sigma_fine = FINE_SIGMA_TEXELS * texel.x.max(texel.y);
-                    shadow.contact = true;
-                }
+            shadow.sigma_fine = shadow.sigma_wide;
+            if let (Some(level), Some(tile)) = (p.fine, p.fine_tile) {
+                let fine = blur_at_level([FINE_SIGMA_TEXELS; 2], level, p.depth);
+                set_entry(self.n + i, &fine, tile);
+                shadow.fine_level = level;
+                shadow.fine_tile = tile;
+                shadow.sigma_fine = widest(&fine);
+                shadow.contact = true;
             }
             out.push((fit, shadow));
         }
-        self.kernels = kernels;
+        self.blurs = blurs;
+        self.page_lights = vec![Vec::new(); self.plan.depth_pages as usize];
+        for (i, p) in planned.iter().enumerate() {
+            self.page_lights[p.depth_tile.page as usize].push(i as u32);
+        }
+        self.planned = planned;
 
-        // Batches: the entries sorted by level (stable, so by index within a level), cut
-        // into runs of at most `plan.batch` entries of one level.
-        runs.sort_by_key(|&(_, level)| level);
-        let order: Vec<u32> = runs.iter().map(|&(e, _)| e).collect();
+        // Batches: the entries sorted by (depth levels, finest tiles last; stable, so by
+        // index within a class), cut into runs of at most `plan.batch` entries of one class.
+        runs.sort_by_key(|&(_, levels, size)| (levels, std::cmp::Reverse(size)));
+        let order: Vec<u32> = runs.iter().map(|&(e, _, _)| e).collect();
         self.batches.clear();
-        for (at, &(entry, level)) in runs.iter().enumerate() {
+        for (at, &(entry, level, size)) in runs.iter().enumerate() {
             match self.batches.last_mut() {
-                Some(b) if b.level == level && (b.lights.len() as u32) < self.plan.batch => {
+                Some(b)
+                    if b.level == level
+                        && b.size == size
+                        && (b.lights.len() as u32) < self.plan.batch =>
+                {
                     b.lights.push(entry)
                 }
                 _ => self.batches.push(Batch {
                     first: at as u32,
                     lights: vec![entry],
+                    size,
                     level,
                 }),
             }
@@ -963,13 +1051,12 @@ impl ShadowMaps {
         let entry_size = std::mem::size_of::<BlurBatch>();
         let mut batch_bytes = vec![0u8; self.batches.len() * self.batch_stride as usize];
         for (b, batch) in self.batches.iter().enumerate() {
-            let size = m >> batch.level;
             let entry = BlurBatch {
                 first: batch.first,
                 layers: batch.lights.len() as u32,
-                size,
+                size: batch.size,
                 packed_f16: (self.settings.format == ShadowFormat::Rg16f) as u32,
-                out_row_words: level_row_bytes(size, self.settings.format) / 4,
+                out_row_words: level_row_bytes(batch.size, self.settings.format) / 4,
                 level: batch.level,
                 _pad0: 0,
                 _pad1: 0,
@@ -986,68 +1073,75 @@ impl ShadowMaps {
         out
     }
 
-    /// The level and the one-sided row and column kernels light `i` was blurred with in the
-    /// last frame (for tests: [`pemlight_core::vsm::blur_moments`]).
-    pub fn kernel(&self, i: usize) -> Option<&(u32, Vec<f32>, Vec<f32>)> {
-        self.kernels.get(i)
+    /// How entry `e` (light `e`'s wide moments, or for `e = n + i` light i's fine ones) was
+    /// blurred in the last frame, for tests ([`pemlight_core::vsm::blur_moments`]).
+    pub fn entry_blur(&self, e: usize) -> Option<&EntryBlur> {
+        self.blurs.get(e).and_then(Option::as_ref)
     }
 
-    /// Reads light `i`'s depth map of the last frame back (`map_size²` depths, rows from
-    /// the top), for tests. Depth formats copy only whole: the light's page is read and its
-    /// tile cut out.
+    /// Light `i`'s levels and tiles in the last frame.
+    pub fn planned(&self, i: usize) -> Option<&Planned> {
+        self.planned.get(i)
+    }
+
+    /// Reads light `i`'s depth tile of the last frame back (`size²` depths, rows from the
+    /// top, `size` its [`EntryBlur::depth_size`]), for tests. Depth formats copy only whole:
+    /// the tile's page is read and the tile cut out.
     pub fn read_depth(&self, ctx: &GpuContext, i: usize) -> Result<Vec<f32>, RenderError> {
-        let m = self.settings.map_size as usize;
-        let page_size = self.plan.depth.page_size;
-        let (page, origin) = self.plan.depth.place(i as u32, m as u32);
+        let tile = self
+            .planned
+            .get(i)
+            .map(|p| p.depth_tile)
+            .ok_or(RenderError::Setting {
+                flag: "light",
+                value: i.to_string(),
+                reason: "no such light in the last frame".into(),
+            })?;
+        let side = self.plan.depth_side;
         // Depth32Float: 4 bytes a texel, rows padded to the copy alignment.
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let row = (4 * page_size).div_ceil(align) * align;
+        let row = (4 * side).div_ceil(align) * align;
         let bytes = read_texture(
             ctx,
             &self.depth_texture,
             wgpu::TextureAspect::DepthOnly,
-            0,
-            wgpu::Origin3d {
-                x: 0,
-                y: 0,
-                z: page,
-            },
-            page_size,
+            [0, 0, tile.page],
+            side,
             row,
         )?;
-        let whole = unpad::<f32>(&bytes, page_size as usize, row as usize);
-        let p = page_size as usize;
-        let (ox, oy) = (origin[0] as usize, origin[1] as usize);
-        Ok((0..m)
-            .flat_map(|y| whole[(oy + y) * p + ox..(oy + y) * p + ox + m].to_vec())
+        let whole = unpad::<f32>(&bytes, side as usize, row as usize);
+        let (side, size) = (side as usize, tile.size as usize);
+        let [ox, oy] = tile.origin.map(|o| o as usize);
+        Ok((0..size)
+            .flat_map(|y| whole[(oy + y) * side + ox..(oy + y) * side + ox + size].to_vec())
             .collect())
     }
 
-    /// Reads level `level` of light `i`'s moments back as `(μ, m₂)` pairs, for tests.
-    pub fn read_moments(
-        &self,
-        ctx: &GpuContext,
-        i: usize,
-        level: u32,
-    ) -> Result<Vec<[f32; 2]>, RenderError> {
-        let size = self.settings.map_size >> level;
-        let row = level_row_bytes(size, self.settings.format);
+    /// Reads the moments of entry `e` ([`ShadowMaps::entry_blur`]) back as `(μ, m₂)` pairs
+    /// (its tile, rows from the top), for tests.
+    pub fn read_moments(&self, ctx: &GpuContext, e: usize) -> Result<Vec<[f32; 2]>, RenderError> {
+        let tile = self
+            .entry_blur(e)
+            .map(|b| b.tile)
+            .ok_or(RenderError::Setting {
+                flag: "shadow entry",
+                value: e.to_string(),
+                reason: "no such blur in the last frame".into(),
+            })?;
+        let (size, row) = (tile.size, level_row_bytes(tile.size, self.settings.format));
+        let origin = [tile.origin[0], tile.origin[1], tile.page];
         let bytes = read_texture(
             ctx,
             &self.moments,
             wgpu::TextureAspect::All,
-            level,
-            wgpu::Origin3d {
-                x: 0,
-                y: 0,
-                z: i as u32,
-            },
+            origin,
             size,
             row,
         )?;
+        let (size, row) = (size as usize, row as usize);
         Ok(match self.settings.format {
-            ShadowFormat::Rg32f => unpad::<[f32; 2]>(&bytes, size as usize, row as usize),
-            ShadowFormat::Rg16f => unpad::<[half::f16; 2]>(&bytes, size as usize, row as usize)
+            ShadowFormat::Rg32f => unpad::<[f32; 2]>(&bytes, size, row),
+            ShadowFormat::Rg16f => unpad::<[half::f16; 2]>(&bytes, size, row)
                 .into_iter()
                 .map(|[a, b]| [a.to_f32(), b.to_f32()])
                 .collect(),
@@ -1063,12 +1157,8 @@ impl ShadowMaps {
         ts: Option<&Timestamps>,
         k: u32,
     ) -> usize {
-        let n = self.n as u32;
-        let m = self.settings.map_size;
-        let pages = self.plan.depth.pages;
-        let per_page = self.plan.depth.lights_per_page();
+        let pages = self.plan.depth_pages;
         for (p, target) in self.depth_targets.iter().enumerate() {
-            let p = p as u32;
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(&format!("shadow depth page {p} pass")),
                 color_attachments: &[],
@@ -1080,7 +1170,7 @@ impl ShadowMaps {
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: render_writes(ts, k, p == 0, p + 1 == pages),
+                timestamp_writes: render_writes(ts, k, p == 0, p as u32 + 1 == pages),
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -1088,17 +1178,11 @@ impl ShadowMaps {
             pass.set_bind_group(0, &self.depth_bind_group, &[]);
             // Each light draws into its own tile's viewport, which clips what lies outside
             // its window (the fit need not hold every caster).
-            for light in p * per_page..((p + 1) * per_page).min(n) {
-                let (_, origin) = self.plan.depth.place(light, m);
-                pass.set_viewport(
-                    origin[0] as f32,
-                    origin[1] as f32,
-                    m as f32,
-                    m as f32,
-                    0.0,
-                    1.0,
-                );
-                pass.set_scissor_rect(origin[0], origin[1], m, m);
+            for &light in self.page_lights.get(p).map_or(&[][..], Vec::as_slice) {
+                let tile = self.planned[light as usize].depth_tile;
+                let ([x, y], size) = (tile.origin, tile.size);
+                pass.set_viewport(x as f32, y as f32, size as f32, size as f32, 0.0, 1.0);
+                pass.set_scissor_rect(x, y, size, size);
                 let draw = self.draw.get(light as usize);
                 for (k, mesh) in meshes.iter().enumerate() {
                     let wanted = draw.and_then(|d| d.get(k)).copied().unwrap_or(false);
@@ -1122,18 +1206,17 @@ impl ShadowMaps {
         ts: Option<&Timestamps>,
         k: u32,
     ) -> usize {
-        let m = self.settings.map_size;
         let batches = self.batches.len();
         for (b, batch) in self.batches.iter().enumerate() {
-            let size = m >> batch.level;
+            let size = batch.size;
             let groups = size.div_ceil(BLUR_WG);
             let layers = batch.lights.len() as u32;
             let offset = (b as u64 * self.batch_stride) as u32;
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some(&format!(
-                        "shadow blur batch {b} (level {}) pass",
-                        batch.level
+                        "shadow blur batch {b} ({size}² from {}× depth) pass",
+                        1u32 << batch.level
                     )),
                     timestamp_writes: compute_writes(ts, k, b == 0, b + 1 == batches),
                 });
@@ -1145,8 +1228,9 @@ impl ShadowMaps {
             }
             let row = level_row_bytes(size, self.settings.format);
             for (j, &entry) in batch.lights.iter().enumerate() {
-                // A fine entry (n + i) writes the fine level of light i's layer.
-                let light = entry % self.n as u32;
+                let Some(tile) = self.entry_blur(entry as usize).map(|b| b.tile) else {
+                    continue;
+                };
                 encoder.copy_buffer_to_texture(
                     wgpu::TexelCopyBufferInfo {
                         buffer: &self.out_buffer,
@@ -1158,11 +1242,11 @@ impl ShadowMaps {
                     },
                     wgpu::TexelCopyTextureInfo {
                         texture: &self.moments,
-                        mip_level: batch.level,
+                        mip_level: 0,
                         origin: wgpu::Origin3d {
-                            x: 0,
-                            y: 0,
-                            z: light,
+                            x: tile.origin[0],
+                            y: tile.origin[1],
+                            z: tile.page,
                         },
                         aspect: wgpu::TextureAspect::All,
                     },
@@ -1182,29 +1266,6 @@ impl ShadowMaps {
 mod tests {
     use super::*;
 
-    /// Atlas tiles cover the page without overlap and lie inside it.
-    #[test]
-    fn atlas_tiles_partition_the_page() {
-        let layout = depth_layout(ShadowStrategy::Atlas, 10, 64, 16384);
-        assert_eq!(layout.tiles_per_row, 4);
-        assert_eq!(layout.pages, 1);
-        assert_eq!(layout.page_size, 256);
-        let mut seen = std::collections::HashSet::new();
-        for i in 0..10 {
-            let (page, origin) = layout.place(i, 64);
-            assert_eq!(page, 0);
-            assert!(seen.insert(origin));
-            assert!(origin[0] % 64 == 0 && origin[1] % 64 == 0, "{origin:?}");
-            assert!(origin[0] + 64 <= 256 && origin[1] + 64 <= 256, "{origin:?}");
-        }
-        // A page limited by the device's largest texture spills into more pages.
-        let small = depth_layout(ShadowStrategy::Atlas, 10, 64, 128);
-        assert_eq!((small.tiles_per_row, small.pages), (2, 3));
-        let per_layer = depth_layout(ShadowStrategy::PerLayer, 10, 64, 16384);
-        assert_eq!((per_layer.tiles_per_row, per_layer.pages), (1, 10));
-        assert_eq!(per_layer.place(3, 64), (3, [0, 0]));
-    }
-
     fn limits() -> wgpu::Limits {
         wgpu::Limits {
             max_texture_array_layers: 256,
@@ -1219,11 +1280,26 @@ mod tests {
     #[test]
     fn plan_refuses_what_the_device_cannot_hold() {
         let s = ShadowSettings::default();
-        let e = plan_shadows(&limits(), 257, &s, ShadowStrategy::Atlas).unwrap_err();
+        // The atlas holds more lights than the device has array layers; one depth layer per
+        // light does not.
+        assert!(plan_shadows(&limits(), 4096, &s, ShadowStrategy::Atlas).is_ok());
+        let e = plan_shadows(&limits(), 257, &s, ShadowStrategy::PerLayer).unwrap_err();
         let msg = e.to_string();
         assert!(msg.contains("--lights 257"), "{msg}");
+        assert!(msg.contains("per-layer"), "{msg}");
         assert!(msg.contains("max_texture_array_layers is 256"), "{msg}");
         assert!(msg.contains("at most --lights 256"), "{msg}");
+        // 4096 lights of 512² maps need at least 4096 · 2 · 8² texels (their coarsest
+        // level, with fine tiles) of moments and half as many of depth: two 512² pages each,
+        // 6 MiB at 8 + 4 bytes a texel.
+        let tight = ShadowSettings { budget_mib: 5, ..s };
+        let msg = plan_shadows(&limits(), 4096, &tight, ShadowStrategy::Atlas)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("--shadow-budget 5 MiB"), "{msg}");
+        assert!(msg.contains("at least 6 MiB"), "{msg}");
+        let enough = ShadowSettings { budget_mib: 6, ..s };
+        assert!(plan_shadows(&limits(), 4096, &enough, ShadowStrategy::Atlas).is_ok());
         let zero = ShadowSettings { map_size: 0, ..s };
         let msg = plan_shadows(&limits(), 4, &zero, ShadowStrategy::Atlas)
             .unwrap_err()
@@ -1260,7 +1336,7 @@ mod tests {
         assert_eq!(plan.out_row_bytes, 512 * 8);
         let per_layer = 512 * 512 * 8 * 2;
         assert_eq!(plan.batch as u64, SCRATCH_BUDGET_BYTES / per_layer);
-        let (_, _, scratch) = plan_bytes(&plan, 64, &s);
+        let (_, _, scratch) = plan_bytes(&plan, &s);
         assert!(scratch <= SCRATCH_BUDGET_BYTES);
         let small = ShadowSettings {
             map_size: 20,
@@ -1270,5 +1346,35 @@ mod tests {
         let plan = plan_shadows(&limits(), 3, &small, ShadowStrategy::Atlas).unwrap();
         assert_eq!(plan.out_row_bytes, 256);
         assert_eq!(plan.batch, 3);
+    }
+
+    /// The pools grow with the lights up to the budget and never past it; under it they hold
+    /// every light at full size.
+    #[test]
+    fn plan_pools_stay_within_the_budget() {
+        let s = ShadowSettings::default();
+        let mib = 1u64 << 20;
+        // 64 lights of 512² with fine tiles: 64 · 2 · 512² texels of moments = 32 pages of
+        // 1024², 16 of depth; 32 · 8 MiB + 16 · 4 MiB = 320 MiB, under the 512 MiB default.
+        let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::Atlas).unwrap();
+        assert_eq!((plan.moments.side, plan.moments.pages), (1024, 32));
+        assert_eq!(plan.depth_pages, 16);
+        let (depth, moments, _) = plan_bytes(&plan, &s);
+        assert_eq!(depth + moments, 320 * mib);
+        for n in [256, 1024, 4096, 16384] {
+            let plan = plan_shadows(&limits(), n, &s, ShadowStrategy::Atlas).unwrap();
+            let (depth, moments, _) = plan_bytes(&plan, &s);
+            assert!(
+                depth + moments <= (s.budget_mib as u64) * mib,
+                "{n} lights: {depth} + {moments} bytes"
+            );
+        }
+        // Without fine tiles (no contact hardening) the moments pool halves.
+        let plain = ShadowSettings {
+            contact: false,
+            ..s
+        };
+        let plan = plan_shadows(&limits(), 64, &plain, ShadowStrategy::Atlas).unwrap();
+        assert_eq!(plan.moments.pages, 16);
     }
 }

@@ -16,6 +16,8 @@
 //! snapped to that level's texels ([`fit_snapped`]). The GPU crate's `render::shadow` runs
 //! it and explains the choices.
 
+pub mod atlas;
+
 use crate::scene::settings::ShadowFormat;
 use crate::scene::Aabb;
 use crate::shadow_fit::{fit_light, FitGrid, FitMesh, Hexahedron, ShadowFit};
@@ -209,20 +211,77 @@ pub fn moment_levels(map_size: u32) -> u32 {
 /// coarsest of [`moment_levels`]), and the σ at that level that keeps the total variance —
 /// the level's box prefilter, `(4^k − 1)/12`, plus the Gaussian — equal to σ² per axis.
 pub fn blur_level(sigma: [f32; 2], map_size: u32) -> BlurLevel {
+    blur_level_within(sigma, map_size, 0, 0)
+}
+
+/// [`blur_level`] with the level at least `floor` (a budget that cannot pay for finer
+/// moments: [`atlas::plan_frame`]) and the depth rendered at level `depth` (≤ the level) of
+/// the map rather than at its full size: a level-k texel is then the mean of `2^(k − depth)`²
+/// depth texels spaced `2^depth` apart, a box of variance `(4^k − 4^depth)/12` full-map
+/// texels², and the Gaussian makes up the rest of σ² (none when the box alone is wider).
+pub fn blur_level_within(sigma: [f32; 2], map_size: u32, floor: u32, depth: u32) -> BlurLevel {
     let finite = |s: f32| if s.is_finite() { s.max(0.0) } else { 0.0 };
-    let sigma = sigma.map(finite);
-    let widest = sigma[0].max(sigma[1]);
+    let widest = finite(sigma[0]).max(finite(sigma[1]));
     let coarsest = moment_levels(map_size) - 1;
-    let mut level = 0;
+    let mut level = floor.min(coarsest);
     while level < coarsest && widest / (1u32 << level) as f32 > BLUR_LEVEL_SIGMA {
         level += 1;
     }
+    blur_at_level(sigma, level, depth)
+}
+
+/// The Gaussian σ (texels of `level`, per axis) that blurs moments kept at `level`, made
+/// from depth rendered at level `depth` (≤ `level`), to a total of `sigma` full-map texels:
+/// the rest of σ² after the box prefilter's `(4^level − 4^depth)/12`, none when the box alone
+/// is wider ([`blur_level_within`]).
+pub fn blur_at_level(sigma: [f32; 2], level: u32, depth: u32) -> BlurLevel {
+    let finite = |s: f32| if s.is_finite() { s.max(0.0) } else { 0.0 };
     let scale = (1u32 << level) as f32;
-    let box_variance = (scale * scale - 1.0) / 12.0;
+    let fine = (1u32 << depth.min(level)) as f32;
+    let box_variance = (scale * scale - fine * fine) / 12.0;
     BlurLevel {
         level,
-        sigma: sigma.map(|s| (s * s - box_variance).max(0.0).sqrt() / scale),
+        sigma: sigma.map(|s| {
+            let s = finite(s);
+            (s * s - box_variance).max(0.0).sqrt() / scale
+        }),
     }
+}
+
+impl BlurLevel {
+    /// The σ per axis in full-map texels that the moments end up blurred with, made from
+    /// depth at level `depth`: the Gaussian's and the box prefilter's variances added
+    /// ([`blur_at_level`]). At least the σ asked for, more when the level's box is wider.
+    pub fn total_sigma(&self, depth: u32) -> [f32; 2] {
+        let scale = (1u32 << self.level) as f32;
+        let fine = (1u32 << depth.min(self.level)) as f32;
+        let box_variance = (scale * scale - fine * fine) / 12.0;
+        self.sigma
+            .map(|s| ((s * scale).powi(2) + box_variance).sqrt())
+    }
+}
+
+/// Bilinear moments of a tile of `size`² texels (rows from the top) at light-clip position
+/// `(x, y)` ∈ [−1, 1]², texel centres at integers, clamped to the tile: the twin of
+/// `moments_at` in `shade.wgsl`.
+pub fn moments_at(tile: &[[f32; 2]], size: u32, x: f32, y: f32) -> [f32; 2] {
+    let n = size as f32;
+    let st = [(x + 1.0) * 0.5 * n - 0.5, (1.0 - y) * 0.5 * n - 0.5];
+    let s0 = st.map(f32::floor);
+    let t = [st[0] - s0[0], st[1] - s0[1]];
+    let hi = size as i32 - 1;
+    let a = s0.map(|v| (v as i32).clamp(0, hi) as usize);
+    let b = s0.map(|v| (v as i32 + 1).clamp(0, hi) as usize);
+    let at = |x: usize, y: usize| tile[y * size as usize + x];
+    // WGSL's mix(p, q, t) = p (1 − t) + q t.
+    let mix = |p: [f32; 2], q: [f32; 2], t: f32| {
+        [p[0] * (1.0 - t) + q[0] * t, p[1] * (1.0 - t) + q[1] * t]
+    };
+    mix(
+        mix(at(a[0], a[1]), at(b[0], a[1]), t[0]),
+        mix(at(a[0], b[1]), at(b[0], b[1]), t[0]),
+        t[1],
+    )
 }
 
 /// The view of a light whose penumbra has a σ of `sigma` metres, fitted to a map of
@@ -238,18 +297,30 @@ pub fn fit_snapped(
     map_size: u32,
     sigma: f32,
 ) -> ShadowFit {
-    let reach = BLUR_REACH_SIGMAS * sigma;
-    let first = fit_light(direction, meshes, frustum, FitGrid::texels(map_size), reach);
+    let first = fit_on_level(direction, meshes, frustum, map_size, sigma, 0);
     let texel = first.extent / map_size as f32;
     let level = blur_level([sigma / texel.x, sigma / texel.y], map_size).level;
     if level == 0 {
         return first;
     }
+    fit_on_level(direction, meshes, frustum, map_size, sigma, level)
+}
+
+/// The view of a light whose penumbra has a σ of `sigma` metres, its corner snapped to the
+/// texels of MIP level `level` of a map of `map_size` texels (level 0: single texels).
+pub fn fit_on_level(
+    direction: Vec3,
+    meshes: &[FitMesh],
+    frustum: Option<&Hexahedron>,
+    map_size: u32,
+    sigma: f32,
+    level: u32,
+) -> ShadowFit {
     let grid = FitGrid {
         map_size,
         snap_texels: 1 << level,
     };
-    fit_light(direction, meshes, frustum, grid, reach)
+    fit_light(direction, meshes, frustum, grid, BLUR_REACH_SIGMAS * sigma)
 }
 
 /// Angular radius α of the spherical cap of solid angle `solid_angle` (steradians):
@@ -485,5 +556,23 @@ mod tests {
                 sigma: [0.0, 0.0]
             }
         );
+    }
+
+    #[test]
+    fn moments_at_interpolates_inside_and_clamps_to_the_tile() {
+        // A 4² tile whose texel (x, y) holds (x, 10 y): the texel centres lie at
+        // clip x = −1 + (2x + 1)/4, clip y = 1 − (2y + 1)/4.
+        let tile: Vec<[f32; 2]> = (0..16)
+            .map(|k| [(k % 4) as f32, 10.0 * (k / 4) as f32])
+            .collect();
+        let centre = |x: f32, y: f32| (-1.0 + (2.0 * x + 1.0) / 4.0, 1.0 - (2.0 * y + 1.0) / 4.0);
+        let (x, y) = centre(2.0, 1.0);
+        assert_eq!(moments_at(&tile, 4, x, y), [2.0, 10.0]);
+        // Halfway between texels (1, 2) and (2, 3): the mean of the four around it.
+        let (x, y) = centre(1.5, 2.5);
+        assert_eq!(moments_at(&tile, 4, x, y), [1.5, 25.0]);
+        // Beyond the tile's corner texels it repeats them; it never reads past the tile.
+        assert_eq!(moments_at(&tile, 4, -1.0, 1.0), [0.0, 0.0]);
+        assert_eq!(moments_at(&tile, 4, 1.0, -1.0), [3.0, 30.0]);
     }
 }
