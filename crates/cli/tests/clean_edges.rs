@@ -75,6 +75,8 @@ const OUT_OF_RANGE: &[(&str, &[&str])] = &[
     ("--face", &["render", "--face", "1073741824"]),
     ("--size", &["render", "--size", "100000x100000"]),
     ("--shadow-map", &["render", "--shadow-map", "1000000"]),
+    ("--shadow-budget", &["render", "--shadow-budget", "0"]),
+    ("--shadow-budget", &["render", "--shadow-budget", "1000000"]),
     ("--fov", &["render", "--fov", "1e30"]),
     ("--blur-scale", &["render", "--blur-scale", "1e30"]),
     ("--bleed", &["render", "--bleed", "1e30"]),

@@ -509,9 +509,9 @@ fn a_tight_budget_coarsens_the_largest_maps_and_keeps_the_shadows() {
         let frame = renderer.render(&ctx).unwrap();
         (renderer, frame)
     };
-    // 12 lights of 128² with fine tiles ask for up to 12 · 2 · 128² = 384 Ki texels; 2 MiB
-    // at 12 bytes a texel pays for two pages of 256² (128 Ki texels) of moments and of
-    // depth: the fine tiles and the depth must coarsen.
+    // 12 lights of 128² with fine tiles ask for up to 12 · (128² + 64²) = 240 Ki texels of
+    // moments and 192 Ki of depth; 2 MiB at 12 bytes a texel pays for two pages of 256²
+    // (128 Ki texels) of each: the fine tiles and the depth must coarsen.
     let (roomy, roomy_frame) = with(512, true);
     let (tight, tight_frame) = with(2, true);
     let (_, unshadowed) = with(512, false);
@@ -524,10 +524,14 @@ fn a_tight_budget_coarsens_the_largest_maps_and_keeps_the_shadows() {
             "light {i} under the budget: {p:?}"
         );
     }
+    // Coarser: a fine tile above level 0 or gone, or depth below the full size.
     let coarser = (0..n)
         .filter(|&i| {
-            let p = tight_maps.planned(i).unwrap();
-            p.depth > 0 || p.fine.is_some_and(|f| f > 0)
+            let (p, q) = (
+                roomy_maps.planned(i).unwrap(),
+                tight_maps.planned(i).unwrap(),
+            );
+            q.depth > 0 || q.fine != p.fine
         })
         .count();
     assert!(coarser > 0, "the 2 MiB budget coarsened no light");

@@ -162,9 +162,18 @@ pub enum DepthPool {
     PerLight,
 }
 
-/// Texels of the wide and fine tiles of `wanted` lights with every level made at least
-/// `floor`.
-fn moments_texels(wanted: &[Wanted], map_size: u32, floor: u32) -> u64 {
+/// The levels of a light that wants `w` with its wide level made at least `wide_floor` and
+/// its fine level at least `fine_floor` (and at least the wide floor); a fine level as coarse
+/// as the wide one is dropped.
+fn floored(w: &Wanted, coarsest: u32, wide_floor: u32, fine_floor: u32) -> (u32, Option<u32>) {
+    let wide = w.wide.min(coarsest).max(wide_floor);
+    let fine = w.fine.map(|f| f.max(fine_floor).max(wide_floor));
+    (wide, fine.filter(|&f| f < wide))
+}
+
+/// Texels of the tiles of `wanted` lights under the floors of [`floored`].
+fn moments_texels(wanted: &[Wanted], map_size: u32, wide_floor: u32, fine_floor: u32) -> u64 {
+    let coarsest = moment_levels(map_size) - 1;
     let area = |level: u32| {
         let s = (map_size >> level) as u64;
         s * s
@@ -172,17 +181,17 @@ fn moments_texels(wanted: &[Wanted], map_size: u32, floor: u32) -> u64 {
     wanted
         .iter()
         .map(|w| {
-            let wide = w.wide.max(floor);
-            let fine = w.fine.map(|f| f.max(floor)).filter(|&f| f < wide);
+            let (wide, fine) = floored(w, coarsest, wide_floor, fine_floor);
             area(wide) + fine.map_or(0, area)
         })
         .sum()
 }
 
 /// The levels and tiles of a frame's lights within the `moments` and `depth` pools (module
-/// docs). The moments: the smallest common floor on every level such that the tiles fit
-/// (this halves the largest tiles first); a fine level that the floor makes as coarse as its
-/// wide one is dropped. The depth: each light's depth level is its finest moments level less
+/// docs). The moments: the fine tiles of contact hardening give way first, then the wide
+/// ones, each by the smallest common floor on their levels that makes the tiles fit (a floor
+/// halves the largest tiles first, and a fine level as coarse as its wide one is dropped), so
+/// that the sharp wide maps of small regions (a sun) are the last to coarsen. The depth: each light's depth level is its finest moments level less
 /// a common margin, the largest margin (finest depth) that fits, up to full-size depth for
 /// every light. The pools must hold every light at the coarsest level (the shadow plan
 /// checks this when it sizes them); if they do not, the coarsest levels are used regardless.
@@ -193,15 +202,17 @@ pub fn plan_frame(
     depth: DepthPool,
 ) -> Vec<Planned> {
     let coarsest = moment_levels(map_size) - 1;
-    let floor = (0..=coarsest)
-        .find(|&f| moments_texels(wanted, map_size, f) <= moments.texels())
-        .unwrap_or(coarsest);
+    // (wide floor, fine floor): the fine floor rises first, then the wide one.
+    let floors = (0..=coarsest)
+        .map(|f| (0, f))
+        .chain((1..=coarsest).map(|w| (w, coarsest)));
+    let (wide_floor, fine_floor) = floors
+        .clone()
+        .find(|&(w, f)| moments_texels(wanted, map_size, w, f) <= moments.texels())
+        .unwrap_or((coarsest, coarsest));
     let levels: Vec<(u32, Option<u32>)> = wanted
         .iter()
-        .map(|w| {
-            let wide = w.wide.min(coarsest).max(floor);
-            (wide, w.fine.map(|f| f.max(floor)).filter(|&f| f < wide))
-        })
+        .map(|w| floored(w, coarsest, wide_floor, fine_floor))
         .collect();
     let finest = |&(wide, fine): &(u32, Option<u32>)| fine.unwrap_or(wide);
     let depth_levels: Vec<u32> = match depth {
@@ -268,57 +279,79 @@ pub fn plan_frame(
         .collect()
 }
 
-/// Pools for `n` lights with maps of `map_size` texels (`fine`: with a fine tile each)
-/// within `budget_bytes` on a device whose largest 2-D texture is `max_dim`: as many pages as
-/// every light at full size needs, but no more than the budget pays for
-/// (`moments_texel_bytes` + 4 bytes of depth per texel: the two pools get the same number of
-/// texels at most). Pages are the smallest of [`page_sides`] that holds every light at full
-/// size in one page (one depth pass), or the largest the budget affords. Returns `None` when the budget cannot hold every light at the coarsest
-/// level ([`min_budget_bytes`] says how much would).
+/// Pools for `n` lights with maps of `map_size` texels (`fine`: with contact hardening's fine
+/// tiles) within `budget_bytes` on a device whose largest 2-D texture is `max_dim` and whose
+/// arrays hold at most `max_pages` layers: as many
+/// pages as every light at full size needs, but no more than the budget pays for. A texel
+/// costs `moments_texel_bytes` in the moments pool and 4 bytes in the depth pool, and each
+/// pool may take at most `budget / (moments_texel_bytes + 4)` texels. Each pool's pages are
+/// the size of [`page_sides`] that holds the most of what it needs, then allocates the
+/// fewest texels (the larger on a tie); the depth pages are the smallest that holds every
+/// light in one page (one depth pass) when there is one.
+/// Returns `None` when the budget cannot hold every light at the coarsest level
+/// ([`min_budget_bytes`] says how much would).
 pub fn pools(
     n: usize,
     map_size: u32,
     fine: bool,
     max_dim: u32,
+    max_pages: u32,
     moments_texel_bytes: u64,
     budget_bytes: u64,
 ) -> Option<(Pool, Pool)> {
     let full = map_size as u64 * map_size as u64;
-    let per_light = if fine { 2 } else { 1 };
-    let least = min_texels(n, map_size, fine);
-    let need = n as u64 * per_light * full;
-    page_sides(map_size, max_dim).into_iter().find_map(|side| {
+    // A light has a fine tile only while its wide one is coarser: at most one full and one
+    // quarter-size tile.
+    let moments_need = n as u64 * if fine { full + full / 4 } else { full };
+    let depth_need = n as u64 * full;
+    let least = min_texels(n, map_size);
+    let affordable = budget_bytes / (moments_texel_bytes + 4);
+    let sides = page_sides(map_size, max_dim);
+    // The pool of `side` for `need` texels, capped by the budget; None below `least`.
+    let pool = |side: u32, need: u64| {
         let page = side as u64 * side as u64;
-        if side > map_size && page / 4 >= need {
-            return None; // one smaller page holds them all
-        }
-        let affordable = budget_bytes / (moments_texel_bytes + 4) / page;
-        let pages_for = |texels: u64| texels.div_ceil(page).min(affordable) as u32;
-        let moments = Pool {
-            side,
-            pages: pages_for(need),
-        };
-        let depth = Pool {
-            side,
-            pages: pages_for(n as u64 * full),
-        };
-        (moments.texels() >= least && depth.texels() >= least / per_light)
-            .then_some((moments, depth))
-    })
+        let pages = need
+            .div_ceil(page)
+            .min(affordable / page)
+            .min(max_pages as u64) as u32;
+        let pool = Pool { side, pages };
+        (pool.texels() >= least).then_some(pool)
+    };
+    // The pool that holds the most of `need`, then the one that allocates the least, then
+    // the one of larger pages.
+    let best = |need: u64| {
+        sides
+            .iter()
+            .filter_map(|&side| pool(side, need))
+            .min_by_key(|p| {
+                (
+                    need.saturating_sub(p.texels()),
+                    p.texels(),
+                    u32::MAX - p.side,
+                )
+            })
+    };
+    let moments = best(moments_need)?;
+    let one_page = sides
+        .iter()
+        .rev()
+        .filter_map(|&side| pool(side, depth_need))
+        .find(|p| p.pages == 1 && p.texels() >= depth_need);
+    let depth = one_page.or_else(|| best(depth_need))?;
+    Some((moments, depth))
 }
 
-/// Texels every light at the coarsest level needs (`fine`: two tiles each).
-fn min_texels(n: usize, map_size: u32, fine: bool) -> u64 {
+/// Texels of every light at the coarsest level (where no light keeps a fine tile).
+fn min_texels(n: usize, map_size: u32) -> u64 {
     let s = (map_size >> (moment_levels(map_size) - 1)) as u64;
-    n as u64 * s * s * if fine { 2 } else { 1 }
+    n as u64 * s * s
 }
 
-/// The smallest budget in bytes at which [`pools`] succeeds: pages of the map's own size,
-/// as many as every light's moments at the coarsest level fill (the depth needs no more),
-/// for both pools.
-pub fn min_budget_bytes(n: usize, map_size: u32, fine: bool, moments_texel_bytes: u64) -> u64 {
+/// The smallest budget in bytes at which [`pools`] succeeds: pages of the map's own size, as
+/// many as every light at the coarsest level fills, for both pools.
+pub fn min_budget_bytes(n: usize, map_size: u32, moments_texel_bytes: u64) -> u64 {
     let page = map_size as u64 * map_size as u64;
-    min_texels(n, map_size, fine).div_ceil(page) * page * (moments_texel_bytes + 4)
+    min_texels(n, map_size).div_ceil(page) * page * (moments_texel_bytes + 4)
 }
 
 #[cfg(test)]
@@ -459,6 +492,39 @@ mod tests {
     }
 
     #[test]
+    fn the_fine_tiles_give_way_before_the_sharp_wide_ones() {
+        // 4 small regions (a sun: wide level 0, no fine tile) and 60 large ones (wide level 3,
+        // fine level 0) of 128² maps: 4 · 128² + 60 · (16² + 128²) = 1 064 960 texels wanted.
+        // In 8 pages of 128² (131 072 texels) the fine floor rises to 3, where the fine tiles
+        // go (4 · 128² + 60 · 16² = 80 896 fit), and the sun keeps its full-size maps.
+        let mut wanted = vec![
+            Wanted {
+                wide: 0,
+                fine: None
+            };
+            4
+        ];
+        wanted.extend(vec![
+            Wanted {
+                wide: 3,
+                fine: Some(0)
+            };
+            60
+        ]);
+        let plan = plan_frame(&wanted, 128, pool(128, 8), DepthPool::PerLight);
+        assert!(plan[..4]
+            .iter()
+            .all(|p| p.wide == 0 && p.wide_tile.size == 128));
+        assert!(plan[4..].iter().all(|p| p.wide == 3 && p.fine.is_none()));
+        // With 16 pages (262 144 texels) the fine tiles stay, at level 2: level 1 would need
+        // 60 · (16² + 64²) + 4 · 128² = 326 656 texels, level 2 needs 60 · (16² + 32²) +
+        // 65 536 = 142 336.
+        let plan = plan_frame(&wanted, 128, pool(128, 16), DepthPool::PerLight);
+        assert!(plan[..4].iter().all(|p| p.wide == 0));
+        assert!(plan[4..].iter().all(|p| p.fine == Some(2)), "{:?}", plan[4]);
+    }
+
+    #[test]
     fn a_floor_as_coarse_as_the_wide_level_drops_the_fine_tile() {
         let wanted = vec![
             Wanted {
@@ -484,23 +550,28 @@ mod tests {
 
     #[test]
     fn pools_follow_the_lights_up_to_the_budget() {
-        // 6 lights of 512² with fine tiles, pages of 1024²: 6 · 2 · 512² = 3 Mi texels, 3
-        // pages of moments; depth 1.5 Mi texels, 2 pages. The budget affords 512 MiB / 12
-        // bytes = 44.7 Mi texels, 42 pages.
-        let (m, d) = pools(6, 512, true, 16384, 8, 512 << 20).unwrap();
-        assert_eq!((m.side, m.pages, d.pages), (1024, 3, 2));
-        // 4096 lights: both pools stop at the budget's 42 pages.
-        let (m, d) = pools(4096, 512, true, 16384, 8, 512 << 20).unwrap();
-        assert_eq!((m.pages, d.pages), (42, 42));
-        // A few small maps get the smallest page that holds them all: 3 · 2 · 64² = 24 576
-        // texels fit one page of 256² (65 536), not one of 128².
-        let (m, d) = pools(3, 64, true, 16384, 8, 512 << 20).unwrap();
-        assert_eq!((m.side, m.pages, d.pages), (256, 1, 1));
-        // The coarsest level of 512² is 8²: 4096 lights · 2 · 8² = 512 Ki texels, two pages
-        // of 512² at 12 bytes a texel (moments and depth): 6 MiB.
-        assert_eq!(min_budget_bytes(4096, 512, true, 8), 6 << 20);
-        assert!(pools(4096, 512, true, 16384, 8, (6 << 20) - 1).is_none());
-        let (m, d) = pools(4096, 512, true, 16384, 8, 6 << 20).unwrap();
-        assert_eq!((m.side, m.pages, d.pages), (512, 2, 2));
+        // 6 lights of 512² with fine tiles: at most a full and a quarter-size tile each,
+        // 6 · 1.25 · 512² = 1.875 Mi texels, 2 pages of 1024² (8 of 512² allocate as much);
+        // depth 1.5 Mi texels, exactly 6 pages of 512².
+        let (m, d) = pools(6, 512, true, 16384, 2048, 8, 512 << 20).unwrap();
+        assert_eq!((m.side, m.pages), (1024, 2));
+        assert_eq!((d.side, d.pages), (512, 6));
+        // 4096 lights: the budget affords 512 MiB / 12 bytes = 44.7 Mi texels per pool: 170
+        // pages of 512² hold more of it than 42 of 1024².
+        let (m, d) = pools(4096, 512, true, 16384, 2048, 8, 512 << 20).unwrap();
+        assert_eq!((m.side, m.pages, d.side, d.pages), (512, 170, 512, 170));
+        // A device of 100 array layers: 42 pages of 1024² hold more than 100 of 512².
+        let (m, _) = pools(4096, 512, true, 16384, 100, 8, 512 << 20).unwrap();
+        assert_eq!((m.side, m.pages), (1024, 42));
+        // A few small maps get the smallest page that holds them all: 3 · (64² + 32²) = 15 360
+        // texels fit one page of 128² (16 384); a page of 256² would hold four times that.
+        let (m, d) = pools(3, 64, true, 16384, 2048, 8, 512 << 20).unwrap();
+        assert_eq!((m.side, m.pages, d.pages), (128, 1, 1));
+        // The coarsest level of 512² is 8² (and keeps no fine tile): 4096 lights · 8² = 256 Ki
+        // texels, one page of 512² per pool at 12 bytes a texel (moments and depth): 3 MiB.
+        assert_eq!(min_budget_bytes(4096, 512, 8), 3 << 20);
+        assert!(pools(4096, 512, true, 16384, 2048, 8, (3 << 20) - 1).is_none());
+        let (m, d) = pools(4096, 512, true, 16384, 2048, 8, 3 << 20).unwrap();
+        assert_eq!((m.side, m.pages, d.pages), (512, 1, 1));
     }
 }

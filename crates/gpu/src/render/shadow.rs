@@ -324,10 +324,9 @@ pub fn plan_shadows(
     let fine = settings.contact && settings.blur;
     let texel = texel_bytes(settings.format);
     let budget = (settings.budget_mib as u64) << 20;
-    let pools = atlas::pools(n, m, fine, max_dim, texel, budget)
-        .filter(|(moments, depth)| moments.pages.max(depth.pages) as usize <= max_layers);
+    let pools = atlas::pools(n, m, fine, max_dim, max_layers as u32, texel, budget);
     let Some((moments, shared_depth)) = pools else {
-        let least = atlas::min_budget_bytes(n, m, fine, texel);
+        let least = atlas::min_budget_bytes(n, m, texel);
         return Err(RenderError::Setting {
             flag: "--shadow-budget",
             value: format!("{} MiB", settings.budget_mib),
@@ -993,16 +992,23 @@ impl ShadowMaps {
             };
             let wide = blur_at_level([sigma / texel.x, sigma / texel.y], p.wide, p.depth);
             set_entry(i, &wide, p.wide_tile);
-            let widest = |b: &BlurLevel| {
+            // World σ of a blur: the one asked for, or more where the budget's level has a
+            // box wider than it (computed only then, so that under the budget the values are
+            // exactly those asked for).
+            let coarsened = p.wide > wanted[i].wide || p.depth > 0;
+            let widest = |b: &BlurLevel, asked: f32| {
+                if !coarsened {
+                    return asked;
+                }
                 let [x, y] = b.total_sigma(p.depth);
-                (x * texel.x).max(y * texel.y)
+                (x * texel.x).max(y * texel.y).max(asked)
             };
             let mut shadow = LightShadow {
                 level: p.wide,
                 fine_level: p.wide,
                 wide_tile: p.wide_tile,
                 fine_tile: p.wide_tile,
-                sigma_wide: widest(&wide).max(sigma),
+                sigma_wide: widest(&wide, sigma),
                 sigma_fine: 0.0,
                 slope: penumbra_slope(solid_angle, self.settings.blur_scale),
                 depth_range: fit.depth_range,
@@ -1014,7 +1020,7 @@ impl ShadowMaps {
                 set_entry(self.n + i, &fine, tile);
                 shadow.fine_level = level;
                 shadow.fine_tile = tile;
-                shadow.sigma_fine = widest(&fine);
+                shadow.sigma_fine = widest(&fine, FINE_SIGMA_TEXELS * texel.x.max(texel.y));
                 shadow.contact = true;
             }
             out.push((fit, shadow));
@@ -1289,16 +1295,15 @@ mod tests {
         assert!(msg.contains("per-layer"), "{msg}");
         assert!(msg.contains("max_texture_array_layers is 256"), "{msg}");
         assert!(msg.contains("at most --lights 256"), "{msg}");
-        // 4096 lights of 512² maps need at least 4096 · 2 · 8² texels (their coarsest
-        // level, with fine tiles) of moments and half as many of depth: two 512² pages each,
-        // 6 MiB at 8 + 4 bytes a texel.
-        let tight = ShadowSettings { budget_mib: 5, ..s };
+        // 4096 lights of 512² maps need at least 4096 · 8² texels (their coarsest level) of
+        // moments and as many of depth: one 512² page each, 3 MiB at 8 + 4 bytes a texel.
+        let tight = ShadowSettings { budget_mib: 2, ..s };
         let msg = plan_shadows(&limits(), 4096, &tight, ShadowStrategy::Atlas)
             .unwrap_err()
             .to_string();
-        assert!(msg.contains("--shadow-budget 5 MiB"), "{msg}");
-        assert!(msg.contains("at least 6 MiB"), "{msg}");
-        let enough = ShadowSettings { budget_mib: 6, ..s };
+        assert!(msg.contains("--shadow-budget 2 MiB"), "{msg}");
+        assert!(msg.contains("at least 3 MiB"), "{msg}");
+        let enough = ShadowSettings { budget_mib: 3, ..s };
         assert!(plan_shadows(&limits(), 4096, &enough, ShadowStrategy::Atlas).is_ok());
         let zero = ShadowSettings { map_size: 0, ..s };
         let msg = plan_shadows(&limits(), 4, &zero, ShadowStrategy::Atlas)
@@ -1354,13 +1359,13 @@ mod tests {
     fn plan_pools_stay_within_the_budget() {
         let s = ShadowSettings::default();
         let mib = 1u64 << 20;
-        // 64 lights of 512² with fine tiles: 64 · 2 · 512² texels of moments = 32 pages of
-        // 1024², 16 of depth; 32 · 8 MiB + 16 · 4 MiB = 320 MiB, under the 512 MiB default.
+        // 64 lights of 512² with fine tiles: at most 64 · (512² + 256²) texels of moments = 20
+        // pages of 1024², 16 of depth; 20 · 8 MiB + 16 · 4 MiB = 224 MiB, under the default.
         let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::Atlas).unwrap();
-        assert_eq!((plan.moments.side, plan.moments.pages), (1024, 32));
+        assert_eq!((plan.moments.side, plan.moments.pages), (1024, 20));
         assert_eq!(plan.depth_pages, 16);
         let (depth, moments, _) = plan_bytes(&plan, &s);
-        assert_eq!(depth + moments, 320 * mib);
+        assert_eq!(depth + moments, 224 * mib);
         for n in [256, 1024, 4096, 16384] {
             let plan = plan_shadows(&limits(), n, &s, ShadowStrategy::Atlas).unwrap();
             let (depth, moments, _) = plan_bytes(&plan, &s);
