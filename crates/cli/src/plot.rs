@@ -183,7 +183,7 @@ pub fn polar_panels(path: &Path, title: &str, panels: &[Panel], columns: usize) 
 }
 
 /// Side-by-side panels of curves against a logarithmic x axis (the paper's Fig. 5): one
-/// panel per entry, sharing the y range.
+/// panel per entry, sharing the y range and the y label.
 pub fn log_x_panels(
     path: &Path,
     title: &str,
@@ -191,16 +191,33 @@ pub fn log_x_panels(
     y_label: &str,
     panels: &[Panel],
 ) -> Result<()> {
-    let finite = || {
-        panels
+    let labelled: Vec<(&Panel, &str)> = panels.iter().map(|p| (p, y_label)).collect();
+    log_x_plot(path, title, x_label, &labelled, true)
+}
+
+/// Side-by-side panels against a logarithmic x axis, each with its own y label and, unless
+/// `shared_y`, its own y range.
+pub fn log_x_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[(&Panel, &str)],
+    shared_y: bool,
+) -> Result<()> {
+    let points = |p: &Panel| -> Vec<(f64, f64)> {
+        p.curves
             .iter()
-            .flat_map(|p| &p.curves)
             .flat_map(|c| &c.points)
+            .copied()
             .filter(|(x, y)| x.is_finite() && y.is_finite() && *x > 0.0)
+            .collect()
     };
-    let x_min = finite().map(|p| p.0).fold(f64::INFINITY, f64::min);
-    let x_max = finite().map(|p| p.0).fold(0.0f64, f64::max);
-    let y_max = finite().map(|p| p.1).fold(0.0f64, f64::max).max(1e-12) * 1.05;
+    let all: Vec<(f64, f64)> = panels.iter().flat_map(|(p, _)| points(p)).collect();
+    let x_min = all.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let x_max = all.iter().map(|p| p.0).fold(0.0f64, f64::max);
+    let y_top =
+        |pts: &[(f64, f64)]| pts.iter().map(|p| p.1).fold(0.0f64, f64::max).max(1e-12) * 1.05;
+    let shared_max = y_top(&all);
     if x_min >= x_max {
         return Err(anyhow!("nothing to plot in {}", path.display()));
     }
@@ -208,7 +225,12 @@ pub fn log_x_panels(
     render(path, (620 * n as u32, 500), |root| {
         let (top, body) = root.split_vertically(40);
         top.titled(title, (FONT, 24)).map_err(draw_err)?;
-        for (panel, area) in panels.iter().zip(body.split_evenly((1, n))) {
+        for (&(panel, y_label), area) in panels.iter().zip(body.split_evenly((1, n))) {
+            let y_max = if shared_y {
+                shared_max
+            } else {
+                y_top(&points(panel))
+            };
             let mut chart = ChartBuilder::on(&area)
                 .caption(&panel.title, (FONT, 18))
                 .margin(10)

@@ -57,7 +57,7 @@
 
 use super::common::{check_output_dir, write_json};
 use super::info::BackendArg;
-use crate::plot::{log_x_panels, palette, Curve, Panel};
+use crate::plot::{log_x_plot, palette, Curve, Panel};
 use anyhow::{bail, Context};
 use pemlight_core::env::{load_environment, EnvOptions};
 use pemlight_core::median_cut::{median_cut, MedianCutError, SplitMode};
@@ -148,6 +148,9 @@ pub const PAPER_VSM_MIB_ONE_LIGHT: [(u32, f64); 5] = [
 pub const MEMORY_PEM_FORMAT: PemFormat = PemFormat::Rgba16Float;
 /// The shadow formats of the memory table: the paper's `rg16f`, then the renderer's default.
 pub const MEMORY_SHADOW_FORMATS: [ShadowFormat; 2] = [ShadowFormat::Rg16f, ShadowFormat::Rg32f];
+/// The numbers of lights of the shadow-map memory table: the paper's rows, then the counts
+/// the atlas makes possible.
+pub const SHADOW_MEMORY_LIGHTS: [usize; 8] = [1, 12, 32, 64, 128, 256, 1024, 4096];
 
 /// Pass categories of [`Frame::passes`] (see `pemlight_gpu::render::PassTime::name`).
 const SHADOW_RENDER: &str = "shadow render";
@@ -860,6 +863,9 @@ pub struct ShadowMemoryRow {
     pub scratch_bytes: Option<u64>,
     /// Depth pages, moments and scratch together, where the plan fits.
     pub total_bytes: Option<u64>,
+    /// The moments atlas and the depth pages together (what `--shadow-budget` bounds), where
+    /// the plan fits.
+    pub atlas_bytes: Option<u64>,
     /// The paper's Fig. 8 value (`rg16f` only), MiB.
     pub paper_mib: Option<f64>,
     /// `moments_mib / paper_mib`.
@@ -953,7 +959,7 @@ pub fn memory_table(limits: &wgpu::Limits) -> MemoryTable {
     let mut shadow_maps = Vec::new();
     for format in MEMORY_SHADOW_FORMATS {
         for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
-            for n in PAPER_MEMORY_LIGHTS {
+            for n in SHADOW_MEMORY_LIGHTS {
                 let settings = ShadowSettings {
                     map_size: size,
                     format,
@@ -980,6 +986,7 @@ pub fn memory_table(limits: &wgpu::Limits) -> MemoryTable {
                     depth_bytes: ok.map(|b| b.0),
                     scratch_bytes: ok.map(|b| b.2),
                     total_bytes: ok.map(|(d, m, s)| d + m + s),
+                    atlas_bytes: ok.map(|(d, m, _)| d + m),
                     paper_mib: paper,
                     ratio_to_paper: paper.map(|p| moments_mib / p),
                     fits: planned.is_ok(),
@@ -1894,6 +1901,43 @@ pub fn text_report(r: &BenchReport) -> String {
     }
     let _ = writeln!(
         out,
+        "\nshadow atlas: moments and depth pages within --shadow-budget {} MiB, MiB (one map of \
+         each light at full size, N · size² · texel, in brackets; * does not fit this device)",
+        pemlight_core::scene::settings::DEFAULT_SHADOW_BUDGET_MIB
+    );
+    for format in MEMORY_SHADOW_FORMATS {
+        let mut header = format!("{:>5}", "N");
+        for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
+            let _ = write!(
+                header,
+                " {:>22}",
+                format!("atlas {size}² {}", shadow_format_name(format))
+            );
+        }
+        let _ = writeln!(out, "{header}");
+        for n in SHADOW_MEMORY_LIGHTS {
+            let mut line = format!("{n:>5}");
+            for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
+                if let Some(m) = r
+                    .memory
+                    .shadow_maps
+                    .iter()
+                    .find(|m| m.lights == n && m.map_size == size && m.format == format)
+                {
+                    let atlas = m.atlas_bytes.map_or(0.0, |b| b as f64 / MIB);
+                    let text = format!(
+                        "{atlas:.2}{} [{:.1}]",
+                        if m.fits { "" } else { "*" },
+                        m.moments_mib
+                    );
+                    let _ = write!(line, " {text:>22}");
+                }
+            }
+            let _ = writeln!(out, "{line}");
+        }
+    }
+    let _ = writeln!(
+        out,
         "\nsparse PEMs for this run's environment, MiB (× one full-MIP cube of the face; dense \
          layout; the paper's Fig. 8)"
     );
@@ -2092,6 +2136,9 @@ pub fn csv_rows(r: &BenchReport) -> Vec<BenchCsvRow> {
         if let Some(b) = m.total_bytes {
             rows.push(row("total_bytes", Some(b as f64), "bytes", "layout"));
         }
+        if let Some(b) = m.atlas_bytes {
+            rows.push(row("atlas_bytes", Some(b as f64), "bytes", "layout"));
+        }
         if let Some(p) = m.paper_mib {
             rows.push(row("moments_mib", Some(p), "MiB", "paper"));
         }
@@ -2212,15 +2259,29 @@ fn write_plot(path: &Path, r: &BenchReport) -> anyhow::Result<()> {
         "Frame time against N ({}x{}, median of {} frames)",
         s.width, s.height, s.frames
     );
-    log_x_panels(
+    // Beside the frame time, the frame time per light: flat or falling where the frame
+    // grows at most linearly in N.
+    let per_light: Vec<Curve> = curves
+        .iter()
+        .map(|c| Curve {
+            points: c.points.iter().map(|&(n, ms)| (n, ms / n)).collect(),
+            ..c.clone()
+        })
+        .collect();
+    let frame = Panel {
+        title: "solid: single pass, dashed: paper multi-pass".into(),
+        curves,
+    };
+    let per = Panel {
+        title: "frame time / N".into(),
+        curves: per_light,
+    };
+    log_x_plot(
         path,
         &title,
         "number of lights N",
-        "frame time (ms)",
-        &[Panel {
-            title: "solid: single pass, dashed: paper multi-pass".into(),
-            curves,
-        }],
+        &[(&frame, "frame time (ms)"), (&per, "ms per light")],
+        false,
     )
 }
 

@@ -79,7 +79,9 @@ use pemlight_core::scene::file::{
     parse_rgb_or_scalar, parse_size, GroundDesc, MaterialDesc, MeshDesc, ScalarOr3, TransformDesc,
     MAX_FACE_SIZE, MAX_IMAGE_SIDE, MIN_SHADOW_MAP_SIZE,
 };
-use pemlight_core::scene::settings::{RenderSettings, ShadowMode, ShadowSettings};
+use pemlight_core::scene::settings::{
+    RenderSettings, ShadowMode, ShadowSettings, DEFAULT_SHADOW_BUDGET_MIB, MAX_SHADOW_BUDGET_MIB,
+};
 use pemlight_core::scene::{
     build_scene, resolve_scene, EnvSource, Material, Overrides, Scene, SceneDesc,
 };
@@ -242,6 +244,10 @@ pub struct EvalArgs {
     /// Shadow-map size, texels per side. Default: 128 (64 with --quick).
     #[arg(long, value_name = "N")]
     pub shadow_map: Option<u32>,
+    /// Memory budget of all shadow maps of a method, MiB (the renderer's `--shadow-budget`).
+    /// Default: 512.
+    #[arg(long, value_name = "MIB")]
+    pub shadow_budget: Option<u32>,
     /// Diffuse albedo of the meshes (not the ground), `R,G,B` or a grey `X`. Default: 0.3.
     #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
     pub kd: Option<Vec3>,
@@ -563,6 +569,8 @@ pub struct EvalSettings {
     pub face: usize,
     /// Shadow-map size.
     pub shadow_map: u32,
+    /// Memory budget of the shadow maps, MiB.
+    pub shadow_budget_mib: u32,
     /// The rest of the shadow settings (the renderer's defaults).
     pub shadow_format: pemlight_core::scene::settings::ShadowFormat,
     /// Whether the shadow maps are blurred by the region's solid angle.
@@ -726,6 +734,13 @@ impl EvalArgs {
                  {MIN_SHADOW_MAP_SIZE}..={MAX_IMAGE_SIDE}"
             );
         }
+        let shadow_budget_mib = self.shadow_budget.unwrap_or(DEFAULT_SHADOW_BUDGET_MIB);
+        if !(1..=MAX_SHADOW_BUDGET_MIB).contains(&shadow_budget_mib) {
+            bail!(
+                "--shadow-budget {shadow_budget_mib}: the shadow-map budget must be \
+                 1..={MAX_SHADOW_BUDGET_MIB} MiB"
+            );
+        }
         let kd = self.kd.unwrap_or(Vec3::splat(DEFAULT_KD));
         let ks = self.ks.unwrap_or(Vec3::splat(DEFAULT_KS));
         for (flag, v) in [("--kd", kd), ("--ks", ks)] {
@@ -851,6 +866,7 @@ impl EvalArgs {
             seeds: [seed, seed2],
             face,
             shadow_map,
+            shadow_budget_mib,
             shadow_format: shadows.format,
             blur: shadows.blur,
             bleed_reduction: shadows.bleed_reduction,
@@ -929,6 +945,9 @@ impl EvalSettings {
         }
         if !self.visibility {
             cmd.push_str(" --no-visibility");
+        }
+        if self.shadow_budget_mib != DEFAULT_SHADOW_BUDGET_MIB {
+            cmd.push_str(&format!(" --shadow-budget {}", self.shadow_budget_mib));
         }
         cmd
     }
@@ -2084,6 +2103,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                                 Method::Regions(_, RegionsVariant { contact: false, .. })
                             ),
                             map_size: s.shadow_map,
+                            budget_mib: s.shadow_budget_mib,
                             ..ShadowSettings::default()
                         },
                         msaa: s.msaa,

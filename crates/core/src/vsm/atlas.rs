@@ -286,8 +286,9 @@ pub fn plan_frame(
 /// costs `moments_texel_bytes` in the moments pool and 4 bytes in the depth pool, and each
 /// pool may take at most `budget / (moments_texel_bytes + 4)` texels. Each pool's pages are
 /// the size of [`page_sides`] that holds the most of what it needs, then allocates the
-/// fewest texels (the larger on a tie); the depth pages are the smallest that holds every
-/// light in one page (one depth pass) when there is one.
+/// fewest texels (the larger on a tie). Every depth page is a render pass, so the depth pages
+/// are the smallest that holds every light in one page when there is one, else the largest
+/// that holds within a sixteenth as much as the best.
 /// Returns `None` when the budget cannot hold every light at the coarsest level
 /// ([`min_budget_bytes`] says how much would).
 pub fn pools(
@@ -332,12 +333,21 @@ pub fn pools(
             })
     };
     let moments = best(moments_need)?;
+    // Depth: every page is a render pass, so the largest pages that hold within a sixteenth
+    // as much as the best pool does (or the smallest single page that holds it all).
     let one_page = sides
         .iter()
         .rev()
         .filter_map(|&side| pool(side, depth_need))
         .find(|p| p.pages == 1 && p.texels() >= depth_need);
-    let depth = one_page.or_else(|| best(depth_need))?;
+    let held = |p: &Pool| p.texels().min(depth_need);
+    let most = held(&best(depth_need)?);
+    let depth = one_page.or_else(|| {
+        sides
+            .iter()
+            .filter_map(|&side| pool(side, depth_need))
+            .find(|p| held(p) >= most - most / 16)
+    })?;
     Some((moments, depth))
 }
 
@@ -552,14 +562,16 @@ mod tests {
     fn pools_follow_the_lights_up_to_the_budget() {
         // 6 lights of 512² with fine tiles: at most a full and a quarter-size tile each,
         // 6 · 1.25 · 512² = 1.875 Mi texels, 2 pages of 1024² (8 of 512² allocate as much);
-        // depth 1.5 Mi texels, exactly 6 pages of 512².
+        // depth 1.5 Mi texels: 2 pages of 1024² (2 passes) rather than exactly 6 of 512².
         let (m, d) = pools(6, 512, true, 16384, 2048, 8, 512 << 20).unwrap();
         assert_eq!((m.side, m.pages), (1024, 2));
-        assert_eq!((d.side, d.pages), (512, 6));
+        assert_eq!((d.side, d.pages), (1024, 2));
         // 4096 lights: the budget affords 512 MiB / 12 bytes = 44.7 Mi texels per pool: 170
-        // pages of 512² hold more of it than 42 of 1024².
+        // pages of 512² hold more of it than 42 of 1024²; for the depth 42 passes hold within
+        // 1.2 % of what 170 would.
         let (m, d) = pools(4096, 512, true, 16384, 2048, 8, 512 << 20).unwrap();
-        assert_eq!((m.side, m.pages, d.side, d.pages), (512, 170, 512, 170));
+        assert_eq!((m.side, m.pages, d.side, d.pages), (512, 170, 1024, 42));
+        assert!(m.texels() * 8 + d.texels() * 4 <= 512 << 20);
         // A device of 100 array layers: 42 pages of 1024² hold more than 100 of 512².
         let (m, _) = pools(4096, 512, true, 16384, 100, 8, 512 << 20).unwrap();
         assert_eq!((m.side, m.pages), (1024, 42));
