@@ -1926,7 +1926,7 @@ pub fn text_report(r: &BenchReport) -> String {
                 {
                     let atlas = m.atlas_bytes.map_or(0.0, |b| b as f64 / MIB);
                     let text = format!(
-                        "{atlas:.2}{} [{:.1}]",
+                        "{atlas:.2}{} [{:.2}]",
                         if m.fits { "" } else { "*" },
                         m.moments_mib
                     );
