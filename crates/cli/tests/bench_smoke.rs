@@ -108,7 +108,11 @@ fn quick_bench_writes_well_formed_json_csv_and_png() {
         assert!(v["memory"].get(key).is_some(), "memory lacks {key}");
     }
     assert_eq!(v["memory"]["pems"].as_array().unwrap().len(), 12);
-    assert_eq!(v["memory"]["shadow_maps"].as_array().unwrap().len(), 60);
+    // Two formats × five map sizes × the eight numbers of lights of the shadow table.
+    assert_eq!(
+        v["memory"]["shadow_maps"].as_array().unwrap().len(),
+        2 * 5 * 8
+    );
     assert_eq!(v["rebuild"].as_array().unwrap().len(), 2);
     // The renderer's sparse rebuild is measured at every N, and the sparse memory table
     // (faces of 128², N ≤ 256 under --quick) is not empty.

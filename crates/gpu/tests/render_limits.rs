@@ -10,15 +10,17 @@ use pemlight_core::scene::settings::{ShadowMode, ShadowSettings};
 use pemlight_core::{CubeMap, Rgb};
 use pemlight_gpu::pem::max_lights;
 use pemlight_gpu::render::fixtures::uv_sphere;
-use pemlight_gpu::render::{Lighting, RenderError, Renderer, RendererOptions};
+use pemlight_gpu::render::{Lighting, RenderError, Renderer, RendererOptions, ShadowStrategy};
 use pemlight_gpu::PemFormat;
 use render_support::*;
 
-/// The sparse PEMs put no limit on N from texture array layers: one PEM more than a dense
-/// cube array of 6·N layers could hold builds and renders. Shadow maps still take one
-/// layer each, and N beyond the device's layers is refused naming that limit.
+/// Neither the sparse PEMs nor the shadow atlas put a limit on N from texture array layers:
+/// one PEM more than a dense cube array of 6·N layers could hold builds and renders, and so
+/// do more lights than the device has layers, their shadow maps sharing a few atlas pages.
+/// Only the per-layer depth strategy (one depth layer per light) refuses them, naming the
+/// limit.
 #[test]
-fn pems_put_no_layer_limit_on_n_and_shadow_maps_name_theirs() {
+fn neither_pems_nor_shadow_maps_put_a_layer_limit_on_n() {
     let Some(ctx) = ctx() else { return };
     let limits = ctx.device.limits();
     // Faces with enough texels for one region each at the largest N below.
@@ -40,18 +42,32 @@ fn pems_put_no_layer_limit_on_n_and_shadow_maps_name_theirs() {
     if 6 * BIG_FACE * BIG_FACE <= layers {
         return;
     }
-    let lighting = build(layers + 1).expect("sparse PEMs beyond the layer count");
-    let options = RendererOptions {
+    let n = layers + 1;
+    let lighting = build(n).expect("sparse PEMs beyond the layer count");
+    let options = |strategy| RendererOptions {
         shadows: ShadowSettings {
             mode: ShadowMode::Regions,
             map_size: 16,
             ..ShadowSettings::default()
         },
+        strategy,
+        msaa: 1,
         ..RendererOptions::default()
     };
-    let err = Renderer::new(&ctx, &sphere_scene(8, 8), &lighting, options).unwrap_err();
+    let scene = sphere_scene(8, 8);
+    let mut renderer = Renderer::new(&ctx, &scene, &lighting, options(ShadowStrategy::Atlas))
+        .expect("the atlas holds more lights than the device has layers");
+    renderer.render(&ctx).expect("and renders them");
+    let plan = *renderer.shadow_maps().unwrap().plan();
+    assert!(
+        (plan.moments.pages as usize) < layers && (plan.depth_pages as usize) < layers,
+        "{plan:?}"
+    );
+    let err =
+        Renderer::new(&ctx, &scene, &lighting, options(ShadowStrategy::PerLayer)).unwrap_err();
     let msg = err.to_string();
-    assert!(msg.contains(&format!("--lights {}", layers + 1)), "{msg}");
+    assert!(msg.contains(&format!("--lights {n}")), "{msg}");
+    assert!(msg.contains("per-layer"), "{msg}");
     assert!(msg.contains("max_texture_array_layers"), "{msg}");
 }
 
