@@ -312,6 +312,9 @@ struct LevelTables {
     pad: Vec<u32>,
     weights: Vec<f32>,
     border: Vec<Border>,
+    /// Per face, every texel of it that some border position reads: (x, y, index in
+    /// `border`), so that a PEM scans only the sources on its own pages' faces.
+    sources: [Vec<(usize, usize, usize)>; FACES],
 }
 
 impl LevelTables {
@@ -324,6 +327,7 @@ impl LevelTables {
                 pad: Vec::new(),
                 weights,
                 border: Vec::new(),
+                sources: Default::default(),
             };
         }
         let pad = pad_table(size);
@@ -357,11 +361,20 @@ impl LevelTables {
                 }
             }
         }
+        let mut sources: [Vec<(usize, usize, usize)>; FACES] = Default::default();
+        let n = size * size;
+        for (k, b) in border.iter().enumerate() {
+            for &i in &b.sources[..b.count] {
+                let (f, rest) = (i as usize / n, i as usize % n);
+                sources[f].push((rest % size, rest / size, k));
+            }
+        }
         LevelTables {
             size,
             pad,
             weights,
             border,
+            sources,
         }
     }
 }
@@ -434,18 +447,21 @@ fn filter_pages(
         }
     }
     // ... and across the edges, where a page lies within the reach of one.
+    // A border position is in the support when any of its sources lies on a page: scan the
+    // sources on each page's face (a position hit twice adds the same rectangle twice).
     if shrunk
         .iter()
         .any(|p| !p.rect.is_empty() && p.rect.near_edge(PAD, s))
     {
-        let n = s * s;
-        let hit = |i: u32| {
-            let (f, rest) = (i as usize / n, i as usize % n);
-            shrunk[f].rect.contains(rest % s, rest / s)
-        };
-        for b in &tables.border {
-            if b.sources[..b.count].iter().any(|&i| hit(i)) {
-                support[b.face].union(Rect::around(b.x, b.y, PAD as i64, s));
+        for (f, page) in shrunk.iter().enumerate() {
+            if page.rect.is_empty() {
+                continue;
+            }
+            for &(x, y, k) in &tables.sources[f] {
+                if page.rect.contains(x, y) {
+                    let b = &tables.border[k];
+                    support[b.face].union(Rect::around(b.x, b.y, PAD as i64, s));
+                }
             }
         }
     }
@@ -462,9 +478,17 @@ fn filter_pages(
         let pw = w + 2 * PAD;
         // Padded window: padded columns x0 .. x1 + 4, rows y0 .. y1 + 4.
         let mut padded = Vec::with_capacity(pw * (h + 2 * PAD));
+        let inside = |v: usize| (PAD..s + PAD).contains(&v);
         for py in r.y0..r.y1 + 2 * PAD {
             for px in r.x0..r.x1 + 2 * PAD {
-                padded.push(padded_sample_by(value, s, table, &tables.weights, (px, py)));
+                padded.push(if inside(px) && inside(py) {
+                    // Inside the face the pad table maps a texel to itself: read this page
+                    // directly (the same value and weight as through the table).
+                    let (x, y) = (px - PAD, py - PAD);
+                    (shrunk[f].get(x, y), tables.weights[y * s + x])
+                } else {
+                    padded_sample_by(value, s, table, &tables.weights, (px, py))
+                });
             }
         }
         let mut rows = Vec::with_capacity(w * (h + 2 * PAD));
