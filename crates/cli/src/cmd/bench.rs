@@ -1874,68 +1874,20 @@ pub fn text_report(r: &BenchReport) -> String {
         }
         let _ = writeln!(out, "{line}");
     }
-    for format in MEMORY_SHADOW_FORMATS {
-        let mut header = format!("{:>5}", "N");
-        for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
-            let _ = write!(
-                header,
-                " {:>22}",
-                format!("VSM {size}² {}", shadow_format_name(format))
-            );
-        }
-        let _ = writeln!(out, "{header}");
-        for n in PAPER_MEMORY_LIGHTS {
-            let mut line = format!("{n:>5}");
-            for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
-                if let Some(m) = r
-                    .memory
-                    .shadow_maps
-                    .iter()
-                    .find(|m| m.lights == n && m.map_size == size && m.format == format)
-                {
-                    let _ = write!(line, " {:>22}", cell(m.moments_mib, m.paper_mib, m.fits));
-                }
-            }
-            let _ = writeln!(out, "{line}");
-        }
-    }
+    shadow_table(&mut out, r, "VSM", &PAPER_MEMORY_LIGHTS, |m| {
+        cell(m.moments_mib, m.paper_mib, m.fits)
+    });
     let _ = writeln!(
         out,
         "\nshadow atlas: moments and depth pages within --shadow-budget {} MiB, MiB (one map of \
          each light at full size, N · size² · texel, in brackets; * does not fit this device)",
         pemlight_core::scene::settings::DEFAULT_SHADOW_BUDGET_MIB
     );
-    for format in MEMORY_SHADOW_FORMATS {
-        let mut header = format!("{:>5}", "N");
-        for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
-            let _ = write!(
-                header,
-                " {:>22}",
-                format!("atlas {size}² {}", shadow_format_name(format))
-            );
-        }
-        let _ = writeln!(out, "{header}");
-        for n in SHADOW_MEMORY_LIGHTS {
-            let mut line = format!("{n:>5}");
-            for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
-                if let Some(m) = r
-                    .memory
-                    .shadow_maps
-                    .iter()
-                    .find(|m| m.lights == n && m.map_size == size && m.format == format)
-                {
-                    let atlas = m.atlas_bytes.map_or(0.0, |b| b as f64 / MIB);
-                    let text = format!(
-                        "{atlas:.2}{} [{:.2}]",
-                        if m.fits { "" } else { "*" },
-                        m.moments_mib
-                    );
-                    let _ = write!(line, " {text:>22}");
-                }
-            }
-            let _ = writeln!(out, "{line}");
-        }
-    }
+    shadow_table(&mut out, r, "atlas", &SHADOW_MEMORY_LIGHTS, |m| {
+        let atlas = m.atlas_bytes.map_or(0.0, |b| b as f64 / MIB);
+        let mark = if m.fits { "" } else { "*" };
+        format!("{atlas:.2}{mark} [{:.2}]", m.moments_mib)
+    });
     let _ = writeln!(
         out,
         "\nsparse PEMs for this run's environment, MiB (× one full-MIP cube of the face; dense \
@@ -2202,6 +2154,40 @@ fn write_csv(path: &Path, r: &BenchReport) -> anyhow::Result<()> {
 fn scene_colour(i: usize) -> plotters::style::RGBColor {
     const ORDER: [usize; 8] = [2, 4, 3, 5, 0, 6, 7, 1];
     palette(ORDER[i % ORDER.len()])
+}
+
+/// One table per shadow format of the memory report: a row per N of `lights`, a column per
+/// map size of the paper's table, `cell` the text of each entry (`label` heads the columns).
+fn shadow_table(
+    out: &mut String,
+    r: &BenchReport,
+    label: &str,
+    lights: &[usize],
+    cell: impl Fn(&ShadowMemoryRow) -> String,
+) {
+    use std::fmt::Write;
+    for format in MEMORY_SHADOW_FORMATS {
+        let mut header = format!("{:>5}", "N");
+        for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
+            let name = format!("{label} {size}² {}", shadow_format_name(format));
+            let _ = write!(header, " {name:>22}");
+        }
+        let _ = writeln!(out, "{header}");
+        for &n in lights {
+            let mut line = format!("{n:>5}");
+            for (size, _) in PAPER_VSM_MIB_ONE_LIGHT {
+                let row = r
+                    .memory
+                    .shadow_maps
+                    .iter()
+                    .find(|m| m.lights == n && m.map_size == size && m.format == format);
+                if let Some(m) = row {
+                    let _ = write!(line, " {:>22}", cell(m));
+                }
+            }
+            let _ = writeln!(out, "{line}");
+        }
+    }
 }
 
 /// The curves of the plot: median frame time against N, one per scene and mode (dashed for

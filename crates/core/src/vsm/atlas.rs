@@ -203,11 +203,10 @@ pub fn plan_frame(
 ) -> Vec<Planned> {
     let coarsest = moment_levels(map_size) - 1;
     // (wide floor, fine floor): the fine floor rises first, then the wide one.
-    let floors = (0..=coarsest)
+    let mut floors = (0..=coarsest)
         .map(|f| (0, f))
         .chain((1..=coarsest).map(|w| (w, coarsest)));
     let (wide_floor, fine_floor) = floors
-        .clone()
         .find(|&(w, f)| moments_texels(wanted, map_size, w, f) <= moments.texels())
         .unwrap_or((coarsest, coarsest));
     let levels: Vec<(u32, Option<u32>)> = wanted

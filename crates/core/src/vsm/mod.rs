@@ -211,39 +211,40 @@ pub fn moment_levels(map_size: u32) -> u32 {
 /// coarsest of [`moment_levels`]), and the σ at that level that keeps the total variance —
 /// the level's box prefilter, `(4^k − 1)/12`, plus the Gaussian — equal to σ² per axis.
 pub fn blur_level(sigma: [f32; 2], map_size: u32) -> BlurLevel {
-    blur_level_within(sigma, map_size, 0, 0)
-}
-
-/// [`blur_level`] with the level at least `floor` (a budget that cannot pay for finer
-/// moments: [`atlas::plan_frame`]) and the depth rendered at level `depth` (≤ the level) of
-/// the map rather than at its full size: a level-k texel is then the mean of `2^(k − depth)`²
-/// depth texels spaced `2^depth` apart, a box of variance `(4^k − 4^depth)/12` full-map
-/// texels², and the Gaussian makes up the rest of σ² (none when the box alone is wider).
-pub fn blur_level_within(sigma: [f32; 2], map_size: u32, floor: u32, depth: u32) -> BlurLevel {
     let finite = |s: f32| if s.is_finite() { s.max(0.0) } else { 0.0 };
     let widest = finite(sigma[0]).max(finite(sigma[1]));
     let coarsest = moment_levels(map_size) - 1;
-    let mut level = floor.min(coarsest);
+    let mut level = 0;
     while level < coarsest && widest / (1u32 << level) as f32 > BLUR_LEVEL_SIGMA {
         level += 1;
     }
-    blur_at_level(sigma, level, depth)
+    blur_at_level(sigma, level, 0)
+}
+
+/// Variance, in full-map texels², of the box prefilter of moments kept at `level` and made
+/// from depth rendered at level `depth` (≤ `level`; 0: the full map size): a level texel is
+/// the mean of `2^(level − depth)`² depth texels spaced `2^depth` apart, so
+/// `(4^level − 4^depth)/12`.
+fn box_variance(level: u32, depth: u32) -> f32 {
+    let scale = (1u32 << level) as f32;
+    let fine = (1u32 << depth.min(level)) as f32;
+    (scale * scale - fine * fine) / 12.0
 }
 
 /// The Gaussian σ (texels of `level`, per axis) that blurs moments kept at `level`, made
 /// from depth rendered at level `depth` (≤ `level`), to a total of `sigma` full-map texels:
-/// the rest of σ² after the box prefilter's `(4^level − 4^depth)/12`, none when the box alone
-/// is wider ([`blur_level_within`]).
+/// the rest of σ² after the box prefilter's [`box_variance`], none when the box alone is
+/// wider. A budget that cannot pay for finer moments sets a level coarser than
+/// [`blur_level`]'s (`atlas::plan_frame`).
 pub fn blur_at_level(sigma: [f32; 2], level: u32, depth: u32) -> BlurLevel {
     let finite = |s: f32| if s.is_finite() { s.max(0.0) } else { 0.0 };
     let scale = (1u32 << level) as f32;
-    let fine = (1u32 << depth.min(level)) as f32;
-    let box_variance = (scale * scale - fine * fine) / 12.0;
+    let boxed = box_variance(level, depth);
     BlurLevel {
         level,
         sigma: sigma.map(|s| {
             let s = finite(s);
-            (s * s - box_variance).max(0.0).sqrt() / scale
+            (s * s - boxed).max(0.0).sqrt() / scale
         }),
     }
 }

@@ -562,8 +562,6 @@ impl Renderer {
             size: 1,
         };
         let unshadowed = shadow::LightShadow {
-            level: 0,
-            fine_level: 0,
             wide_tile: no_tile,
             fine_tile: no_tile,
             sigma_wide: 0.0,

@@ -76,7 +76,7 @@
 //! needs, but no more than the budget pays for, and when this frame's tiles do not fit, the
 //! largest are halved first ([`pemlight_core::vsm::atlas::plan_frame`]); the depth is then
 //! rendered at a coarser level too (each moments texel stays a box mean of whole depth
-//! texels, [`pemlight_core::vsm::blur_level_within`]). Under the budget every light keeps the
+//! texels, [`pemlight_core::vsm::blur_at_level`]). Under the budget every light keeps the
 //! level its penumbra asks for and its depth is rendered at the full map size, so the budget
 //! changes nothing. The number of lights is bounded by memory, not by the device's array
 //! layers: the tiles of thousands of lights share a few pages.
@@ -385,10 +385,6 @@ pub fn tile_words(tile: Tile) -> [u32; 4] {
 /// pass.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LightShadow {
-    /// MIP level of the wide moments.
-    pub level: u32,
-    /// MIP level of the fine moments (the wide level without contact hardening).
-    pub fine_level: u32,
     /// Tile of the wide moments in the atlas.
     pub wide_tile: Tile,
     /// Tile of the fine moments (the wide tile without contact hardening).
@@ -483,6 +479,15 @@ fn read_texture(
         ctx.queue.submit([encoder.finish()]);
     })?;
     Ok(crate::readback::map_read(ctx, &buffer, bytes, label)?)
+}
+
+/// The error of a read-back of `what` number `i` that the last frame did not make.
+fn not_in_last_frame(what: &'static str, i: usize) -> RenderError {
+    RenderError::Setting {
+        flag: what,
+        value: i.to_string(),
+        reason: "not made by the last frame".into(),
+    }
 }
 
 /// The `size` texels of each of `size` rows of `row` bytes, as `T`s.
@@ -1004,8 +1009,6 @@ impl ShadowMaps {
                 (x * texel.x).max(y * texel.y).max(asked)
             };
             let mut shadow = LightShadow {
-                level: p.wide,
-                fine_level: p.wide,
                 wide_tile: p.wide_tile,
                 fine_tile: p.wide_tile,
                 sigma_wide: widest(&wide, sigma),
@@ -1018,7 +1021,6 @@ impl ShadowMaps {
             if let (Some(level), Some(tile)) = (p.fine, p.fine_tile) {
                 let fine = blur_at_level([FINE_SIGMA_TEXELS; 2], level, p.depth);
                 set_entry(self.n + i, &fine, tile);
-                shadow.fine_level = level;
                 shadow.fine_tile = tile;
                 shadow.sigma_fine = widest(&fine, FINE_SIGMA_TEXELS * texel.x.max(texel.y));
                 shadow.contact = true;
@@ -1098,11 +1100,7 @@ impl ShadowMaps {
             .planned
             .get(i)
             .map(|p| p.depth_tile)
-            .ok_or(RenderError::Setting {
-                flag: "light",
-                value: i.to_string(),
-                reason: "no such light in the last frame".into(),
-            })?;
+            .ok_or_else(|| not_in_last_frame("light", i))?;
         let side = self.plan.depth_side;
         // Depth32Float: 4 bytes a texel, rows padded to the copy alignment.
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -1129,11 +1127,7 @@ impl ShadowMaps {
         let tile = self
             .entry_blur(e)
             .map(|b| b.tile)
-            .ok_or(RenderError::Setting {
-                flag: "shadow entry",
-                value: e.to_string(),
-                reason: "no such blur in the last frame".into(),
-            })?;
+            .ok_or_else(|| not_in_last_frame("shadow entry", e))?;
         let (size, row) = (tile.size, level_row_bytes(tile.size, self.settings.format));
         let origin = [tile.origin[0], tile.origin[1], tile.page];
         let bytes = read_texture(
