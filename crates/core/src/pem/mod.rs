@@ -106,7 +106,9 @@ pub use pyramid::{
     round_to_f16, shrink, solid_angle_table, texel_weights, Pyramid,
 };
 pub use sample::{sample_bilinear_seamless, seamless_bilinear_taps};
-pub use sparse::{build_sparse_pems, build_sparse_pems_scaled, Page, SparsePems};
+pub use sparse::{
+    build_sparse, build_sparse_pems, build_sparse_pems_scaled, Page, SparseBuild, SparsePems,
+};
 
 use serde::{Deserialize, Serialize};
 

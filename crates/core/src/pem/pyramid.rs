@@ -184,33 +184,20 @@ fn padded_sample(
     w: &[f32],
     (px, py): (usize, usize),
 ) -> (Rgb, f32) {
-    padded_sample_by(|i| level.data[i], level.size, table, w, (px, py))
-}
-
-/// [`padded_sample`] with the level's texels read through `value(index)` (index in
-/// [`CubeMap::index`] order on faces of `s` texels): the same arithmetic in the same order, so
-/// that a sparse level whose `value` is 0 outside its pages gives the dense level's results
-/// bit for bit.
-pub(super) fn padded_sample_by(
-    value: impl Fn(usize) -> Rgb,
-    s: usize,
-    table: &[u32],
-    w: &[f32],
-    (px, py): (usize, usize),
-) -> (Rgb, f32) {
+    let s = level.size;
     let p = s + 2 * PAD;
     let n = s * s;
     let inside = |v: usize| (PAD..s + PAD).contains(&v);
     if inside(px) || inside(py) {
         let src = table[py * p + px] as usize;
-        return (value(src), w[src % n]);
+        return (level.data[src], w[src % n]);
     }
     let (cx, cy) = (px.clamp(PAD, s + PAD - 1), py.clamp(PAD, s + PAD - 1));
     let mut num = Rgb::ZERO;
     let mut den = 0.0f32;
     for src in [table[py * p + px], table[py * p + cx], table[cy * p + cx]] {
         let wi = w[src as usize % n];
-        num += wi * value(src as usize);
+        num += wi * level.data[src as usize];
         den += wi;
     }
     (num / den, den / 3.0)

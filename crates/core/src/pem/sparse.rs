@@ -42,18 +42,36 @@
 //! 5 + 5 taps, with a border of two texels around each page) and visits the border of each
 //! face only for pages within two texels of it: its cost follows the stored texels, about
 //! one environment at the fine levels plus a few dozen texels per region at the coarse ones,
-//! not N × the environment.
+//! not N × the environment. Where the constant per page would dominate it is kept small:
+//!
+//! * level 0 is cut from the environment in one pass over the cube in memory order (a face
+//!   per task), whatever N, rather than region by region;
+//! * the border positions of each level are decoded once (their source texels and weights),
+//!   and which border positions read each texel is indexed, so a page near an edge visits
+//!   only its own texels within two texels of the edge;
+//! * the sums `Σ w c` and `Σ w` run as one four-wide vector `(c, 1)`: the same products and
+//!   sums per channel as the dense filter's, so still bit for bit;
+//! * on faces of at most [`DENSE_FACE`] texels a PEM covers nearly every face, and there the
+//!   level is computed on whole faces ([`filter_dense`], the dense arithmetic, zero outside
+//!   the reach exactly) and then trimmed to its pages;
+//! * the texels stay in their pages ([`SparseBuild`]) until the caller puts them where they
+//!   go, so the GPU upload packs them region by region in parallel instead of copying one
+//!   array of all texels first.
 
-use super::pyramid::{level_count, pad_table, padded_sample_by, texel_weights, PAD};
+use super::pyramid::{level_count, pad_table, texel_weights, PAD};
 use super::sample::{seamless_bilinear_taps, trilinear};
 use super::{PemError, PyramidSpec, Storage};
 use crate::cube::CubeMap;
 use crate::Rgb;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 /// Faces of a cube.
 const FACES: usize = 6;
+
+/// Largest face size of the levels built on whole faces ([`filter_dense`]): below it a PEM
+/// covers most of every face and the page bookkeeping costs more than the texels it skips.
+const DENSE_FACE: usize = 2;
 
 /// One page: the texels of one face of one level of one PEM that may be non-zero.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -259,17 +277,18 @@ impl FacePage {
     /// The page cut to the rectangle of its non-zero texels (empty if none).
     fn trimmed(self) -> FacePage {
         let r = self.rect;
+        let w = r.width();
         let mut t = Rect::EMPTY;
-        for y in r.y0..r.y1 {
-            for x in r.x0..r.x1 {
-                if self.get(x, y) != Rgb::ZERO {
-                    t.union(Rect {
-                        x0: x,
-                        y0: y,
-                        x1: x + 1,
-                        y1: y + 1,
-                    });
-                }
+        for (dy, row) in self.data.chunks_exact(w.max(1)).enumerate() {
+            let first = row.iter().position(|&c| c != Rgb::ZERO);
+            if let Some(first) = first {
+                let last = row.iter().rposition(|&c| c != Rgb::ZERO).unwrap_or(first);
+                t.union(Rect {
+                    x0: r.x0 + first,
+                    y0: r.y0 + dy,
+                    x1: r.x0 + last + 1,
+                    y1: r.y0 + dy + 1,
+                });
             }
         }
         if t == r {
@@ -278,10 +297,11 @@ impl FacePage {
         if t.is_empty() {
             return FacePage::EMPTY;
         }
-        let data = (t.y0..t.y1)
-            .flat_map(|y| (t.x0..t.x1).map(move |x| (x, y)))
-            .map(|(x, y)| self.get(x, y))
-            .collect();
+        let mut data = Vec::with_capacity(t.width() * t.height());
+        for y in t.y0..t.y1 {
+            let start = (y - r.y0) * w + t.x0 - r.x0;
+            data.extend_from_slice(&self.data[start..start + t.width()]);
+        }
         FacePage { rect: t, data }
     }
 }
@@ -289,32 +309,81 @@ impl FacePage {
 /// The six faces of one level.
 type LevelPages = [FacePage; FACES];
 
-/// Value of texel `index` ([`CubeMap::index`] order, faces of `s`) of a level held as pages.
-fn level_value(pages: &LevelPages, s: usize, index: usize) -> Rgb {
-    let n = s * s;
-    let (f, rest) = (index / n, index % n);
-    pages[f].get(rest % s, rest / s)
-}
-
-/// A border position of a face whose source may carry a neighbour's support into the face:
-/// the face, the position in face coordinates (outside the face) and its one or three sources.
-struct Border {
+/// A texel of a level: face, column, row.
+#[derive(Clone, Copy, Debug, Default)]
+struct Texel {
     face: usize,
-    x: i64,
-    y: i64,
-    sources: [u32; 3],
-    count: usize,
+    x: usize,
+    y: usize,
 }
 
-/// What every PEM of a level shares: face size, pad table, texel weights, border positions.
+impl Texel {
+    /// The texel of index `i` ([`CubeMap::index`] order) on faces of `s`.
+    fn of_index(i: usize, s: usize) -> Texel {
+        let (face, rest) = (i / (s * s), i % (s * s));
+        Texel {
+            face,
+            x: rest % s,
+            y: rest / s,
+        }
+    }
+
+    /// Its value in a level held as pages.
+    fn value(self, pages: &LevelPages) -> Rgb {
+        pages[self.face].get(self.x, self.y)
+    }
+}
+
+/// A padded position outside its face ([`super::pad_table`]'s border): where it is and what
+/// the filter reads there, decoded once per level. An edge pad reads one texel of the
+/// neighbouring face with that texel's weight; a corner pad reads the mean of three texels,
+/// `c = Σ ω_i c_i / Σ ω_i`, `ω = Σ ω_i / 3` (the dense filter's `padded_sample`, in its order).
+struct Border {
+    /// Face of the padded position.
+    face: usize,
+    /// Column in face coordinates (outside the face: −2, −1, S or S + 1 on some axis).
+    x: i64,
+    /// Row in face coordinates.
+    y: i64,
+    /// The texels read: one for an edge pad, three for a corner pad.
+    sources: [Texel; 3],
+    /// Their weights ω.
+    weights: [f32; 3],
+    /// 1 or 3.
+    count: usize,
+    /// A corner pad's `Σ ω_i`, summed in source order as the dense filter sums it.
+    weight_sum: f32,
+}
+
+impl Border {
+    /// The value and weight the filter reads here from a level whose texels are `value(t)`.
+    fn read(&self, value: impl Fn(Texel) -> Rgb) -> (Rgb, f32) {
+        if self.count == 1 {
+            return (value(self.sources[0]), self.weights[0]);
+        }
+        let mut num = Rgb::ZERO;
+        for (&t, &w) in self.sources.iter().zip(&self.weights) {
+            num += w * value(t);
+        }
+        (num / self.weight_sum, self.weight_sum / 3.0)
+    }
+}
+
+/// What every PEM of a level shares: face size, texel weights, the border positions decoded,
+/// and which border positions read each texel.
 struct LevelTables {
     size: usize,
-    pad: Vec<u32>,
     weights: Vec<f32>,
     border: Vec<Border>,
-    /// Per face, every texel of it that some border position reads: (x, y, index in
-    /// `border`), so that a PEM scans only the sources on its own pages' faces.
-    sources: [Vec<(usize, usize, usize)>; FACES],
+    /// Per face and padded position (`(face · p + py) · p + px`, `p = S + 4`), the index in
+    /// `border`; `u32::MAX` inside the face.
+    border_at: Vec<u32>,
+    /// `readers[readers_start[i] .. readers_start[i + 1]]`: the border positions that read
+    /// texel `i` ([`CubeMap::index`] order), so that a page finds the neighbours it reaches
+    /// from its own texels near the face edges (every source lies within [`PAD`] texels of
+    /// an edge).
+    readers_start: Vec<u32>,
+    readers: Vec<u32>,
 }
 
 impl LevelTables {
@@ -324,16 +393,19 @@ impl LevelTables {
         if !filtered {
             return LevelTables {
                 size,
-                pad: Vec::new(),
                 weights,
                 border: Vec::new(),
-                sources: Default::default(),
+                border_at: Vec::new(),
+                readers_start: Vec::new(),
+                readers: Vec::new(),
             };
         }
         let pad = pad_table(size);
         let p = size + 2 * PAD;
+        let n = size * size;
         let inside = |v: usize| (PAD..size + PAD).contains(&v);
         let mut border = Vec::new();
+        let mut border_at = vec![u32::MAX; FACES * p * p];
         for face in 0..FACES {
             let table = &pad[face * p * p..(face + 1) * p * p];
             for py in 0..p {
@@ -341,52 +413,103 @@ impl LevelTables {
                     if inside(px) && inside(py) {
                         continue;
                     }
-                    let (x, y) = (px as i64 - PAD as i64, py as i64 - PAD as i64);
-                    let at = |qx: usize, qy: usize| table[qy * p + qx];
-                    let (sources, count) = if inside(px) || inside(py) {
+                    let at = |qx: usize, qy: usize| table[qy * p + qx] as usize;
+                    let (indices, count) = if inside(px) || inside(py) {
                         ([at(px, py), 0, 0], 1)
                     } else {
-                        // A corner pad reads three texels (pyramid::padded_sample_by).
+                        // A corner pad reads three texels (pyramid::padded_sample).
                         let (cx, cy) =
                             (px.clamp(PAD, size + PAD - 1), py.clamp(PAD, size + PAD - 1));
                         ([at(px, py), at(cx, py), at(cx, cy)], 3)
                     };
+                    let w = |k: usize| {
+                        if k < count {
+                            weights[indices[k] % n]
+                        } else {
+                            0.0
+                        }
+                    };
+                    let mut weight_sum = 0.0f32;
+                    for k in 0..count {
+                        weight_sum += w(k);
+                    }
+                    border_at[(face * p + py) * p + px] = border.len() as u32;
                     border.push(Border {
                         face,
-                        x,
-                        y,
-                        sources,
+                        x: px as i64 - PAD as i64,
+                        y: py as i64 - PAD as i64,
+                        sources: indices.map(|i| Texel::of_index(i, size)),
+                        weights: [w(0), w(1), w(2)],
                         count,
+                        weight_sum,
                     });
                 }
             }
         }
-        let mut sources: [Vec<(usize, usize, usize)>; FACES] = Default::default();
-        let n = size * size;
+        // Readers of each texel, by counting (a CSR index).
+        let mut readers_start = vec![0u32; FACES * n + 1];
+        for b in &border {
+            for t in &b.sources[..b.count] {
+                debug_assert!(
+                    near_edge(t.x, t.y, size),
+                    "a border source far from the edge"
+                );
+                readers_start[t.face * n + t.y * size + t.x + 1] += 1;
+            }
+        }
+        for i in 0..FACES * n {
+            readers_start[i + 1] += readers_start[i];
+        }
+        let mut fill = readers_start.clone();
+        let mut readers = vec![0u32; readers_start[FACES * n] as usize];
         for (k, b) in border.iter().enumerate() {
-            for &i in &b.sources[..b.count] {
-                let (f, rest) = (i as usize / n, i as usize % n);
-                sources[f].push((rest % size, rest / size, k));
+            for t in &b.sources[..b.count] {
+                let slot = &mut fill[t.face * n + t.y * size + t.x];
+                readers[*slot as usize] = k as u32;
+                *slot += 1;
             }
         }
         LevelTables {
             size,
-            pad,
             weights,
             border,
-            sources,
+            border_at,
+            readers_start,
+            readers,
         }
     }
 }
 
-fn store(v: Rgb, storage: Storage) -> Rgb {
-    match storage {
-        Storage::F32 => v,
-        Storage::F16 => {
-            let r = |v: f32| half::f16::from_f32(v).to_f32();
-            Rgb::new(r(v.x), r(v.y), r(v.z))
-        }
+/// Whether texel `(x, y)` of a face of `s` lies within [`PAD`] texels of an edge.
+fn near_edge(x: usize, y: usize, s: usize) -> bool {
+    x < PAD || y < PAD || x + PAD >= s || y + PAD >= s
+}
+
+/// Rounds `data` to the storage precision in place (the dense pyramid's per-channel
+/// `half::f16::from_f32(v).to_f32()`, converted a slice at a time), using `scratch`.
+fn store_all(data: &mut [Rgb], storage: Storage, scratch: &mut Vec<half::f16>) {
+    if let Storage::F16 = storage {
+        use half::slice::HalfFloatSliceExt;
+        let flat: &mut [f32] = bytemuck::cast_slice_mut(data);
+        scratch.clear();
+        scratch.resize(flat.len(), half::f16::ZERO);
+        scratch.convert_from_f32_slice(flat);
+        scratch.convert_to_f32_slice(flat);
     }
+}
+
+/// Buffers one region's build reuses from page to page.
+#[derive(Default)]
+struct Scratch {
+    /// The padded window's values, `(c, 1)`.
+    padded: Vec<Vec4>,
+    /// The padded window's weights ω.
+    padded_w: Vec<f32>,
+    /// The row pass: `(R, W)`.
+    rows: Vec<Vec4>,
+    /// A level shrunk on whole faces ([`filter_dense`]).
+    dense: Vec<Rgb>,
+    half: Vec<half::f16>,
 }
 
 /// The 2×2 weighted shrink of `prev` (faces of `2 · s`) on the rectangles that can be
@@ -409,19 +532,61 @@ fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables) -> LevelPages {
         let mut data = Vec::with_capacity(rect.width() * rect.height());
         for y in rect.y0..rect.y1 {
             for x in rect.x0..rect.x1 {
-                let mut num = Rgb::ZERO;
-                let mut den = 0.0f32;
+                // (Σ ω c, Σ ω) in one vector: the same products and sums per channel.
+                let mut acc = Vec4::ZERO;
                 for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
                     let (cx, cy) = (2 * x + dx, 2 * y + dy);
                     let i = cy * sp + cx;
-                    num += w[i] * prev[f].get(cx, cy);
-                    den += w[i];
+                    acc += w[i] * prev[f].get(cx, cy).extend(1.0);
                 }
-                data.push(num / den);
+                data.push((acc / acc.w).truncate());
             }
         }
         FacePage { rect, data }
     })
+}
+
+/// The rectangles of level `l + 1` that can be non-zero, from the shrunk level `l + 1`
+/// (module docs, "The arithmetic"): each shrunk page grown by the filter's reach on its face,
+/// and, from its texels within reach of an edge, the border positions that read them.
+fn support(shrunk: &LevelPages, tables: &LevelTables) -> [Rect; FACES] {
+    let s = tables.size;
+    let n = s * s;
+    let mut support = [Rect::EMPTY; FACES];
+    for (f, page) in shrunk.iter().enumerate() {
+        let r = page.rect;
+        if r.is_empty() {
+            continue;
+        }
+        support[f].union(Rect {
+            x0: r.x0.saturating_sub(PAD),
+            y0: r.y0.saturating_sub(PAD),
+            x1: (r.x1 + PAD).min(s),
+            y1: (r.y1 + PAD).min(s),
+        });
+        if !r.near_edge(PAD, s) {
+            continue;
+        }
+        // The page's texels within PAD of an edge: whole rows near the top and bottom, the
+        // first and last PAD columns of the rows between.
+        let mut reach = |x: usize, y: usize| {
+            let i = f * n + y * s + x;
+            let (a, b) = (tables.readers_start[i], tables.readers_start[i + 1]);
+            for &k in &tables.readers[a as usize..b as usize] {
+                let b = &tables.border[k as usize];
+                support[b.face].union(Rect::around(b.x, b.y, PAD as i64, s));
+            }
+        };
+        for y in r.y0..r.y1 {
+            if y < PAD || y + PAD >= s {
+                (r.x0..r.x1).for_each(|x| reach(x, y));
+            } else {
+                (r.x0..r.x1.min(PAD)).for_each(|x| reach(x, y));
+                (r.x0.max(s - PAD)..r.x1).for_each(|x| reach(x, y));
+            }
+        }
+    }
+    support
 }
 
 /// Level `l + 1` of one PEM from its shrunk level (module docs, "The arithmetic").
@@ -430,134 +595,239 @@ fn filter_pages(
     tables: &LevelTables,
     taps: &[f32; 5],
     storage: Storage,
+    scratch: &mut Scratch,
 ) -> LevelPages {
-    let s = tables.size;
-    // Support: each shrunk page grown by the filter's reach on its face...
-    let mut support = [Rect::EMPTY; FACES];
-    for (f, page) in shrunk.iter().enumerate() {
-        let r = page.rect;
-        if !r.is_empty() {
-            let grown = Rect {
-                x0: r.x0.saturating_sub(PAD),
-                y0: r.y0.saturating_sub(PAD),
-                x1: (r.x1 + PAD).min(s),
-                y1: (r.y1 + PAD).min(s),
-            };
-            support[f].union(grown);
-        }
-    }
-    // ... and across the edges, where a page lies within the reach of one.
-    // A border position is in the support when any of its sources lies on a page: scan the
-    // sources on each page's face (a position hit twice adds the same rectangle twice).
-    if shrunk
-        .iter()
-        .any(|p| !p.rect.is_empty() && p.rect.near_edge(PAD, s))
-    {
-        for (f, page) in shrunk.iter().enumerate() {
-            if page.rect.is_empty() {
-                continue;
-            }
-            for &(x, y, k) in &tables.sources[f] {
-                if page.rect.contains(x, y) {
-                    let b = &tables.border[k];
-                    support[b.face].union(Rect::around(b.x, b.y, PAD as i64, s));
-                }
-            }
-        }
-    }
-
-    let p = s + 2 * PAD;
-    let value = |i: usize| level_value(shrunk, s, i);
+    let support = support(shrunk, tables);
     std::array::from_fn(|f| {
         let r = support[f];
         if r.is_empty() {
             return FacePage::EMPTY;
         }
-        let table = &tables.pad[f * p * p..(f + 1) * p * p];
         let (w, h) = (r.width(), r.height());
-        let pw = w + 2 * PAD;
-        // Padded window: padded columns x0 .. x1 + 4, rows y0 .. y1 + 4.
-        let mut padded = Vec::with_capacity(pw * (h + 2 * PAD));
-        let inside = |v: usize| (PAD..s + PAD).contains(&v);
-        for py in r.y0..r.y1 + 2 * PAD {
-            for px in r.x0..r.x1 + 2 * PAD {
-                padded.push(if inside(px) && inside(py) {
-                    // Inside the face the pad table maps a texel to itself: read this page
-                    // directly (the same value and weight as through the table).
-                    let (x, y) = (px - PAD, py - PAD);
-                    (shrunk[f].get(x, y), tables.weights[y * s + x])
-                } else {
-                    padded_sample_by(value, s, table, &tables.weights, (px, py))
-                });
-            }
-        }
-        let mut rows = Vec::with_capacity(w * (h + 2 * PAD));
-        for row in 0..h + 2 * PAD {
-            for x in 0..w {
-                let mut sum = Rgb::ZERO;
-                let mut wsum = 0.0f32;
-                for (k, &t) in taps.iter().enumerate() {
-                    let (c, omega) = padded[row * pw + x + k];
-                    let wk = t * omega;
-                    sum += wk * c;
-                    wsum += wk;
-                }
-                rows.push((sum, wsum));
-            }
-        }
+        gather(f, r, tables, |t| t.value(shrunk), scratch);
         let mut data = Vec::with_capacity(w * h);
-        for y in 0..h {
-            for x in 0..w {
-                let mut num = Rgb::ZERO;
-                let mut den = 0.0f32;
-                for (k, &t) in taps.iter().enumerate() {
-                    let (c, omega) = rows[(y + k) * w + x];
-                    num += t * c;
-                    den += t * omega;
-                }
-                data.push(store(num / den, storage));
-            }
-        }
+        separable(
+            &scratch.padded,
+            &scratch.padded_w,
+            (w, h),
+            taps,
+            &mut scratch.rows,
+            &mut data,
+        );
+        store_all(&mut data, storage, &mut scratch.half);
         FacePage { rect: r, data }.trimmed()
     })
 }
 
-/// Every level of PEM `region`, from its level-0 rectangles `bbox` (one per face).
-#[allow(clippy::too_many_arguments)]
-fn build_region(
-    region: u32,
-    cube: &CubeMap,
-    region_map: &[u32],
-    bbox: &[Rect],
-    scale: f32,
-    spec: &PyramidSpec,
-    tables: &[LevelTables],
-) -> Vec<LevelPages> {
-    let s = cube.size;
-    let level0: LevelPages = std::array::from_fn(|f| {
-        let r = bbox[f];
-        if r.is_empty() {
-            return FacePage::EMPTY;
+/// The padded window of output rectangle `r` of face `f` (padded columns `x0 .. x1 + 4`,
+/// rows `y0 .. y1 + 4`) into `scratch`, the level's texels read through `value`: values as
+/// `(c, 1)`, so that one vector sum carries `Σ w c` and `Σ w`, and weights ω.
+fn gather(
+    f: usize,
+    r: Rect,
+    tables: &LevelTables,
+    value: impl Fn(Texel) -> Rgb,
+    scratch: &mut Scratch,
+) {
+    gather_into(
+        f,
+        r,
+        tables,
+        value,
+        &mut scratch.padded,
+        &mut scratch.padded_w,
+    );
+}
+
+/// [`gather`] into the two buffers.
+fn gather_into(
+    f: usize,
+    r: Rect,
+    tables: &LevelTables,
+    value: impl Fn(Texel) -> Rgb,
+    padded: &mut Vec<Vec4>,
+    padded_w: &mut Vec<f32>,
+) {
+    let s = tables.size;
+    let p = s + 2 * PAD;
+    padded.clear();
+    padded_w.clear();
+    let inside = |v: usize| (PAD..s + PAD).contains(&v);
+    for py in r.y0..r.y1 + 2 * PAD {
+        let row = &tables.border_at[(f * p + py) * p..(f * p + py + 1) * p];
+        for (px, &b) in row.iter().enumerate().take(r.x1 + 2 * PAD).skip(r.x0) {
+            let (c, omega) = if inside(px) && inside(py) {
+                // Inside the face the pad table maps a texel to itself.
+                let (x, y) = (px - PAD, py - PAD);
+                (value(Texel { face: f, x, y }), tables.weights[y * s + x])
+            } else {
+                tables.border[b as usize].read(&value)
+            };
+            padded.push(c.extend(1.0));
+            padded_w.push(omega);
         }
-        let mut data = Vec::with_capacity(r.width() * r.height());
-        for y in r.y0..r.y1 {
-            for x in r.x0..r.x1 {
-                let i = f * s * s + y * s + x;
-                let c = if region_map[i] == region {
-                    cube.data[i] * scale
-                } else {
-                    Rgb::ZERO
-                };
-                data.push(store(c, spec.storage));
+    }
+}
+
+/// The row and column passes of the filter on a padded window of `w × h` outputs (values
+/// `(c, 1)` and weights ω, `(w + 4) × (h + 4)`, row-major), appended to `out` row-major: the
+/// dense filter's sums per channel in its order, with `(Σ w c, Σ w)` carried in one vector.
+fn separable(
+    padded: &[Vec4],
+    padded_w: &[f32],
+    (w, h): (usize, usize),
+    taps: &[f32; 5],
+    rows: &mut Vec<Vec4>,
+    out: &mut Vec<Rgb>,
+) {
+    let pw = w + 2 * PAD;
+    rows.clear();
+    for row in 0..h + 2 * PAD {
+        let (cs, ws) = (
+            &padded[row * pw..(row + 1) * pw],
+            &padded_w[row * pw..(row + 1) * pw],
+        );
+        for x in 0..w {
+            let mut acc = Vec4::ZERO;
+            for (k, &t) in taps.iter().enumerate() {
+                acc += (t * ws[x + k]) * cs[x + k];
+            }
+            rows.push(acc);
+        }
+    }
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = Vec4::ZERO;
+            for (k, &t) in taps.iter().enumerate() {
+                acc += t * rows[(y + k) * w + x];
+            }
+            out.push((acc / acc.w).truncate());
+        }
+    }
+}
+
+/// Level `l + 1` of one PEM computed on whole faces, from its level `l` as pages: the
+/// dense pyramid's shrink and filter of the masked cube, with no page bookkeeping (module
+/// docs, "Cost"). Outside the PEM's reach every sum is zero, so the result is zero there
+/// exactly, and trimming each face gives the same pages as [`filter_pages`].
+fn filter_dense(
+    prev: &LevelPages,
+    prev_tables: &LevelTables,
+    tables: &LevelTables,
+    taps: &[f32; 5],
+    storage: Storage,
+    scratch: &mut Scratch,
+) -> LevelPages {
+    let s = tables.size;
+    let n = s * s;
+    let sp = prev_tables.size;
+    let wp = &prev_tables.weights;
+    let Scratch {
+        padded,
+        padded_w,
+        rows,
+        dense: level,
+        half,
+    } = scratch;
+    // Shrink (the dense shrink's sums; zero where the block is outside the page).
+    level.clear();
+    for page in prev {
+        for y in 0..s {
+            for x in 0..s {
+                let mut acc = Vec4::ZERO;
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (cx, cy) = (2 * x + dx, 2 * y + dy);
+                    acc += wp[cy * sp + cx] * page.get(cx, cy).extend(1.0);
+                }
+                level.push((acc / acc.w).truncate());
             }
         }
-        FacePage { rect: r, data }
-    });
+    }
+    let whole = Rect {
+        x0: 0,
+        y0: 0,
+        x1: s,
+        y1: s,
+    };
+    let value = |t: Texel| level[t.face * n + t.y * s + t.x];
+    std::array::from_fn(|f| {
+        gather_into(f, whole, tables, value, padded, padded_w);
+        let mut data = Vec::with_capacity(n);
+        separable(padded, padded_w, (s, s), taps, rows, &mut data);
+        store_all(&mut data, storage, half);
+        FacePage { rect: whole, data }.trimmed()
+    })
+}
+
+/// Level 0 of every PEM: the environment cut to each region's rectangles (`bbox`, region
+/// after region, one per face), multiplied by the region's scale, zero where the rectangle
+/// holds texels of other regions, rounded to the storage. One pass over the cube in memory
+/// order, a face per task, so that reading the environment costs the same whatever N.
+fn level0_pages(
+    cube: &CubeMap,
+    region_map: &[u32],
+    n_regions: usize,
+    bbox: &[Rect],
+    scales: &[f32],
+    storage: Storage,
+) -> Vec<LevelPages> {
+    let s = cube.size;
+    let n = s * s;
+    let per_face: Vec<Vec<FacePage>> = (0..FACES)
+        .into_par_iter()
+        .map(|f| {
+            let mut pages: Vec<FacePage> = (0..n_regions)
+                .map(|r| {
+                    let rect = bbox[r * FACES + f];
+                    if rect.is_empty() {
+                        return FacePage::EMPTY;
+                    }
+                    let data = vec![Rgb::ZERO; rect.width() * rect.height()];
+                    FacePage { rect, data }
+                })
+                .collect();
+            for y in 0..s {
+                for x in 0..s {
+                    let i = f * n + y * s + x;
+                    let r = region_map[i] as usize;
+                    let scale = scales.get(r).copied().unwrap_or(1.0);
+                    let page = &mut pages[r];
+                    let k = (y - page.rect.y0) * page.rect.width() + x - page.rect.x0;
+                    page.data[k] = cube.data[i] * scale;
+                }
+            }
+            let mut half = Vec::new();
+            for page in &mut pages {
+                store_all(&mut page.data, storage, &mut half);
+            }
+            pages
+        })
+        .collect();
+    let mut faces: Vec<_> = per_face.into_iter().map(Vec::into_iter).collect();
+    (0..n_regions)
+        .map(|_| std::array::from_fn(|f| faces[f].next().unwrap_or(FacePage::EMPTY)))
+        .collect()
+}
+
+/// Every level of one PEM from its level 0.
+fn build_region(level0: LevelPages, spec: &PyramidSpec, tables: &[LevelTables]) -> Vec<LevelPages> {
+    let mut scratch = Scratch::default();
     let mut levels = vec![level0];
     for l in 1..tables.len() {
-        let shrunk = shrink_pages(&levels[l - 1], &tables[l - 1]);
         let taps = spec.taps.for_face_size(tables[l].size);
-        let next = filter_pages(&shrunk, &tables[l], &taps, spec.storage);
+        let next = if tables[l].size <= DENSE_FACE {
+            filter_dense(
+                &levels[l - 1],
+                &tables[l - 1],
+                &tables[l],
+                &taps,
+                spec.storage,
+                &mut scratch,
+            )
+        } else {
+            let shrunk = shrink_pages(&levels[l - 1], &tables[l - 1]);
+            filter_pages(&shrunk, &tables[l], &taps, spec.storage, &mut scratch)
+        };
         levels.push(next);
     }
     levels
@@ -586,6 +856,83 @@ pub fn build_sparse_pems_scaled(
     spec: &PyramidSpec,
     scales: &[f32],
 ) -> Result<SparsePems, PemError> {
+    Ok(build_sparse(cube, region_map, n_regions, spec, scales)?.into_pems())
+}
+
+/// A sparse PEM set as its build leaves it: the page index, and each region's pages still
+/// apart, so that a caller puts the texels where they go — one array
+/// ([`SparseBuild::into_pems`]) or straight into a device buffer, region by region in
+/// parallel ([`SparseBuild::region_texels`]) — with no copy in between.
+pub struct SparseBuild {
+    /// Face size of level 0.
+    pub face_size: usize,
+    /// Levels of every pyramid.
+    pub levels: usize,
+    /// Number of PEMs.
+    pub n_regions: usize,
+    /// Pages, as [`SparsePems::pages`] (offsets into the texels of all regions in order).
+    pub pages: Vec<Page>,
+    regions: Vec<Vec<LevelPages>>,
+}
+
+impl SparseBuild {
+    /// Texels of all pages.
+    pub fn texel_count(&self) -> usize {
+        self.pages.iter().map(Page::texel_count).sum()
+    }
+
+    /// Texels of region `r`'s pages, page after page: the slice of the set's texels that
+    /// starts at the offset of its first page.
+    pub fn region_texels(&self, r: usize) -> impl Iterator<Item = &[Rgb]> {
+        self.regions[r].iter().flatten().map(|p| p.data.as_slice())
+    }
+
+    /// The offset in the set's texels of region `r`'s first texel.
+    pub fn region_offset(&self, r: usize) -> usize {
+        self.pages[r * self.levels * FACES].offset as usize
+    }
+
+    /// The texels in one array ([`SparsePems`]), copied region by region in parallel.
+    pub fn into_pems(self) -> SparsePems {
+        let total = self.texel_count();
+        let mut texels = vec![Rgb::ZERO; total];
+        let mut parts = Vec::with_capacity(self.n_regions);
+        let mut rest = texels.as_mut_slice();
+        for r in 0..self.n_regions {
+            let end = self
+                .pages
+                .get((r + 1) * self.levels * FACES)
+                .map_or(total, |p| p.offset as usize);
+            let (part, tail) = rest.split_at_mut(end - self.region_offset(r));
+            parts.push(part);
+            rest = tail;
+        }
+        let build = &self;
+        parts.into_par_iter().enumerate().for_each(|(r, part)| {
+            let mut at = 0;
+            for data in build.region_texels(r) {
+                part[at..at + data.len()].copy_from_slice(data);
+                at += data.len();
+            }
+        });
+        SparsePems {
+            face_size: self.face_size,
+            levels: self.levels,
+            n_regions: self.n_regions,
+            pages: self.pages,
+            texels,
+        }
+    }
+}
+
+/// [`build_sparse_pems_scaled`] with the texels left in their pages ([`SparseBuild`]).
+pub fn build_sparse(
+    cube: &CubeMap,
+    region_map: &[u32],
+    n_regions: usize,
+    spec: &PyramidSpec,
+    scales: &[f32],
+) -> Result<SparseBuild, PemError> {
     super::check_region_map(cube, region_map, n_regions)?;
     let s = cube.size;
     let levels = level_count(s);
@@ -605,48 +952,37 @@ pub fn build_sparse_pems_scaled(
             y1: y + 1,
         });
     }
-    let built: Vec<Vec<LevelPages>> = (0..n_regions)
+    let level0 = level0_pages(cube, region_map, n_regions, &bbox, scales, spec.storage);
+    let regions: Vec<Vec<LevelPages>> = level0
         .into_par_iter()
-        .map(|r| {
-            let scale = scales.get(r).copied().unwrap_or(1.0);
-            build_region(
-                r as u32,
-                cube,
-                region_map,
-                &bbox[r * FACES..(r + 1) * FACES],
-                scale,
-                spec,
-                &tables,
-            )
-        })
+        .map(|level0| build_region(level0, spec, &tables))
         .collect();
-    let total: usize = built.iter().flatten().flatten().map(|p| p.data.len()).sum();
-    let mut texels = Vec::with_capacity(total);
     let mut pages = Vec::with_capacity(n_regions * levels * FACES);
-    for page in built.into_iter().flatten().flatten() {
+    let mut total = 0usize;
+    for page in regions.iter().flatten().flatten() {
         let r = page.rect;
         pages.push(if r.is_empty() {
             Page {
-                offset: texels.len() as u32,
+                offset: total as u32,
                 ..Page::default()
             }
         } else {
             Page {
-                offset: texels.len() as u32,
+                offset: total as u32,
                 x0: r.x0 as u32,
                 y0: r.y0 as u32,
                 width: r.width() as u32,
                 height: r.height() as u32,
             }
         });
-        texels.extend(page.data);
+        total += page.data.len();
     }
-    Ok(SparsePems {
+    Ok(SparseBuild {
         face_size: s,
         levels,
         n_regions,
         pages,
-        texels,
+        regions,
     })
 }
 

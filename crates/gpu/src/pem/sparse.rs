@@ -25,19 +25,20 @@
 //!
 //! # Build
 //!
-//! [`GpuSparsePems::build`] builds the pages on the CPU ([`build_sparse_pems_scaled`], in
-//! parallel over regions, at a cost that follows the stored texels) and uploads them; the
-//! buffers are allocated to the size of the build.
+//! [`GpuSparsePems::build`] builds the pages on the CPU ([`build_sparse`], in parallel over
+//! regions, at a cost that follows the stored texels), packs each region's texels in parallel
+//! and copies them into the upload's staging memory (`Queue::write_buffer_with`), with no
+//! array of all texels in between; the buffers are allocated to the size of the build.
 
 use super::{check_taps, pem_scale, PemFormat};
 use crate::context::GpuContext;
 use crate::error::GpuError;
 use crate::readback::read_buffer;
 use pemlight_core::pem::{
-    build_sparse_pems_scaled, check_face_size, check_region_map, Page, Pyramid, PyramidSpec,
-    SparsePems,
+    build_sparse, check_face_size, check_region_map, Page, Pyramid, PyramidSpec, SparsePems,
 };
 use pemlight_core::{CubeMap, Rgb};
+use rayon::prelude::*;
 
 /// WGSL of the sparse lookup (`pem_sample(region, direction, level)`), appended to the
 /// shaders that read PEMs.
@@ -78,16 +79,41 @@ pub fn sparse_bytes(texels: usize, n_regions: usize, levels: usize, format: PemF
 
 /// The texel buffer's words for `texels` in `format` (module docs, "Storage").
 pub fn pack_texels(texels: &[Rgb], format: PemFormat) -> Vec<[u32; 2]> {
-    let h = |v: f32| half::f16::from_f32(v).to_bits() as u32;
+    let words = texels.len() * (texel_bytes(format) / 8) as usize;
+    let mut out = vec![[0u32; 2]; words];
+    pack_into(
+        texels,
+        format,
+        bytemuck::cast_slice_mut(&mut out),
+        &mut Vec::new(),
+    );
+    out
+}
+
+/// Writes `texels` in `format` to `out` (exactly `texels.len()` × [`texel_bytes`] bytes,
+/// little-endian words as [`pack_texels`] gives them); `half` is scratch for the
+/// conversion, which runs a slice at a time.
+fn pack_into(texels: &[Rgb], format: PemFormat, out: &mut [u8], half: &mut Vec<half::f16>) {
+    use half::slice::HalfFloatSliceExt;
+    let flat: &[f32] = bytemuck::cast_slice(texels);
     match format {
-        PemFormat::Rgba16Float => texels
-            .iter()
-            .map(|c| [h(c.x) | h(c.y) << 16, h(c.z)])
-            .collect(),
-        PemFormat::Rgba32Float => texels
-            .iter()
-            .flat_map(|c| [[c.x.to_bits(), c.y.to_bits()], [c.z.to_bits(), 0]])
-            .collect(),
+        PemFormat::Rgba16Float => {
+            half.clear();
+            half.resize(flat.len(), half::f16::ZERO);
+            half.convert_from_f32_slice(flat);
+            for (c, o) in half.chunks_exact(3).zip(out.chunks_exact_mut(8)) {
+                let [r, g, b] = [c[0], c[1], c[2]].map(|v| v.to_bits() as u32);
+                o[..4].copy_from_slice(&(r | g << 16).to_le_bytes());
+                o[4..].copy_from_slice(&b.to_le_bytes());
+            }
+        }
+        PemFormat::Rgba32Float => {
+            for (c, o) in flat.chunks_exact(3).zip(out.chunks_exact_mut(16)) {
+                for (k, v) in [c[0], c[1], c[2], 0.0].into_iter().enumerate() {
+                    o[4 * k..4 * k + 4].copy_from_slice(&v.to_bits().to_le_bytes());
+                }
+            }
+        }
     }
 }
 
@@ -112,25 +138,38 @@ pub fn unpack_texels(words: &[[u32; 2]], format: PemFormat) -> Vec<Rgb> {
     }
 }
 
-/// The page buffer's entries: the header, then every page (module docs, "Storage").
-pub fn page_entries(set: &SparsePems, format: PemFormat) -> Vec<[u32; 4]> {
+/// The page buffer's entries of a set with faces of `face_size`, `levels` levels and
+/// `pages` (6 per region and level): the header, then every page (module docs, "Storage").
+pub fn page_entries(
+    face_size: usize,
+    levels: usize,
+    pages: &[Page],
+    format: PemFormat,
+) -> Vec<[u32; 4]> {
     let code = match format {
         PemFormat::Rgba16Float => FORMAT_HALF,
         PemFormat::Rgba32Float => FORMAT_FLOAT,
     };
-    let mut out = Vec::with_capacity(1 + set.pages.len());
-    out.push([
-        set.face_size as u32,
-        set.levels as u32,
-        set.n_regions as u32,
-        code,
-    ]);
+    let n_regions = pages.len() / (6 * levels);
+    let mut out = Vec::with_capacity(1 + pages.len());
+    out.push([face_size as u32, levels as u32, n_regions as u32, code]);
     out.extend(
-        set.pages
+        pages
             .iter()
             .map(|p| [p.offset, p.x0 | p.y0 << 16, p.width | p.height << 16, 0]),
     );
     out
+}
+
+/// Texels stored at `level` by `pages` (6 per region and level, as [`SparsePems::pages`]).
+fn level_texel_count(pages: &[Page], levels: usize, level: usize) -> usize {
+    pages
+        .chunks_exact(6)
+        .skip(level)
+        .step_by(levels)
+        .flatten()
+        .map(Page::texel_count)
+        .sum()
 }
 
 /// A sparse set of N PEMs on the device (module docs).
@@ -200,17 +239,17 @@ impl GpuSparsePems {
         }
         let max = super::region_maxima(cube, region_map, n_regions)?;
         let scales: Vec<f32> = max.iter().map(|&m| pem_scale(m)).collect();
-        let set =
-            build_sparse_pems_scaled(cube, region_map, n_regions, spec, &scales).map_err(|e| {
-                GpuError::InvalidInput {
-                    parameter: "region_map",
-                    reason: e.to_string(),
-                }
-            })?;
-        let words = pack_texels(&set.texels, format);
-        let entries = page_entries(&set, format);
+        let set = build_sparse(cube, region_map, n_regions, spec, &scales).map_err(|e| {
+            GpuError::InvalidInput {
+                parameter: "region_map",
+                reason: e.to_string(),
+            }
+        })?;
+        let texel_count = set.texel_count();
+        let per = texel_bytes(format);
+        let entries = page_entries(set.face_size, set.levels, &set.pages, format);
         let limits = ctx.device.limits();
-        let texel_bytes = (words.len() as u64 * 8).max(8);
+        let texel_bytes = (texel_count as u64 * per).max(8);
         let page_bytes = entries.len() as u64 * PAGE_BYTES;
         for (what, bytes) in [("texels", texel_bytes), ("pages", page_bytes)] {
             for (limit, value) in [
@@ -254,16 +293,47 @@ impl GpuSparsePems {
                 )
             })?;
         let queue = &ctx.queue;
-        queue.write_buffer(&texels_buffer, 0, bytemuck::cast_slice(&words));
+        // The texels go from their pages straight into the upload's staging memory, each
+        // region packed by its own task into its own part.
+        if let Some(size) = wgpu::BufferSize::new(texel_count as u64 * per) {
+            let mut view = ctx.checked("sparse pem texel upload", size.get(), || {
+                queue.write_buffer_with(&texels_buffer, 0, size)
+            })?;
+            let Some(view) = view.as_mut() else {
+                return Err(GpuError::Wgpu {
+                    what: "sparse pem texel upload".into(),
+                    message: "the queue gave no staging memory for the texels".into(),
+                });
+            };
+            let packed: Vec<Vec<u8>> = (0..n_regions)
+                .into_par_iter()
+                .map_init(Vec::new, |half, r| {
+                    let mut bytes = Vec::new();
+                    for data in set.region_texels(r) {
+                        let at = bytes.len();
+                        bytes.resize(at + data.len() * per as usize, 0);
+                        pack_into(data, format, &mut bytes[at..], half);
+                    }
+                    bytes
+                })
+                .collect();
+            let mut at = 0;
+            for bytes in &packed {
+                view.slice(at..at + bytes.len()).copy_from_slice(bytes);
+                at += bytes.len();
+            }
+        }
         queue.write_buffer(&pages_buffer, 0, bytemuck::cast_slice(&entries));
         queue.write_buffer(&scales_buffer, 0, bytemuck::cast_slice(&scales));
-        let level_texels = (0..set.levels).map(|l| set.level_texel_count(l)).collect();
+        let level_texels = (0..set.levels)
+            .map(|l| level_texel_count(&set.pages, set.levels, l))
+            .collect();
         Ok(GpuSparsePems {
             face_size: s,
             levels: set.levels,
             n_regions,
             format,
-            texel_count: set.texels.len(),
+            texel_count,
             level_texels,
             pages: set.pages,
             texels_buffer,
