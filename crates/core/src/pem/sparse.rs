@@ -274,6 +274,20 @@ impl FacePage {
         }
     }
 
+    /// Appends texels `xs` of row `y` as `(c, 1)`, zero outside the page.
+    fn row_into(&self, y: usize, xs: std::ops::Range<usize>, out: &mut Vec<Vec4>) {
+        let r = self.rect;
+        if !(r.y0..r.y1).contains(&y) {
+            out.extend(xs.map(|_| Vec4::W));
+            return;
+        }
+        let (a, b) = (xs.start.clamp(r.x0, r.x1), xs.end.clamp(r.x0, r.x1));
+        out.extend((xs.start..a).map(|_| Vec4::W));
+        let line = &self.data[(y - r.y0) * r.width()..][a - r.x0..b - r.x0];
+        out.extend(line.iter().map(|c| c.extend(1.0)));
+        out.extend((b..xs.end).map(|_| Vec4::W));
+    }
+
     /// The page cut to the rectangle of its non-zero texels (empty if none).
     fn trimmed(self) -> FacePage {
         let r = self.rect;
@@ -514,10 +528,11 @@ struct Scratch {
 
 /// The 2×2 weighted shrink of `prev` (faces of `2 · s`) on the rectangles that can be
 /// non-zero, the dense [`super::shrink`]'s arithmetic in its order.
-fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables) -> LevelPages {
+fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables, scratch: &mut Scratch) -> LevelPages {
     let sp = prev_tables.size;
     let s = sp / 2;
     let w = &prev_tables.weights;
+    let (top, bottom) = (&mut scratch.padded, &mut scratch.rows);
     std::array::from_fn(|f| {
         let r = prev[f].rect;
         if r.is_empty() {
@@ -530,15 +545,26 @@ fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables) -> LevelPages {
             y1: r.y1.div_ceil(2).min(s),
         };
         let mut data = Vec::with_capacity(rect.width() * rect.height());
+        let xs = 2 * rect.x0..2 * rect.x1;
         for y in rect.y0..rect.y1 {
-            for x in rect.x0..rect.x1 {
-                // (Σ ω c, Σ ω) in one vector: the same products and sums per channel.
+            // The two source rows as `(c, 1)` (zero outside the page) and their weights.
+            top.clear();
+            bottom.clear();
+            prev[f].row_into(2 * y, xs.clone(), top);
+            prev[f].row_into(2 * y + 1, xs.clone(), bottom);
+            let (w0, w1) = (
+                &w[2 * y * sp..][xs.clone()],
+                &w[(2 * y + 1) * sp..][xs.clone()],
+            );
+            for x in 0..rect.width() {
+                // (Σ ω c, Σ ω) in one vector, the 2×2 block in the dense shrink's order: the
+                // same products and sums per channel.
+                let (i, j) = (2 * x, 2 * x + 1);
                 let mut acc = Vec4::ZERO;
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let (cx, cy) = (2 * x + dx, 2 * y + dy);
-                    let i = cy * sp + cx;
-                    acc += w[i] * prev[f].get(cx, cy).extend(1.0);
-                }
+                acc += w0[i] * top[i];
+                acc += w0[j] * top[j];
+                acc += w1[i] * bottom[i];
+                acc += w1[j] * bottom[j];
                 data.push((acc / acc.w).truncate());
             }
         }
@@ -604,7 +630,16 @@ fn filter_pages(
             return FacePage::EMPTY;
         }
         let (w, h) = (r.width(), r.height());
-        gather(f, r, tables, |t| t.value(shrunk), scratch);
+        let page = &shrunk[f];
+        gather(
+            f,
+            r,
+            tables,
+            |t| t.value(shrunk),
+            |y, xs, out| page.row_into(y, xs, out),
+            &mut scratch.padded,
+            &mut scratch.padded_w,
+        );
         let mut data = Vec::with_capacity(w * h);
         separable(
             &scratch.padded,
@@ -620,31 +655,16 @@ fn filter_pages(
 }
 
 /// The padded window of output rectangle `r` of face `f` (padded columns `x0 .. x1 + 4`,
-/// rows `y0 .. y1 + 4`) into `scratch`, the level's texels read through `value`: values as
-/// `(c, 1)`, so that one vector sum carries `Σ w c` and `Σ w`, and weights ω.
+/// rows `y0 .. y1 + 4`) into `padded` and `padded_w`: values as `(c, 1)`, so that one vector
+/// sum carries `Σ w c` and `Σ w`, and weights ω. The level's texels are read through `value`
+/// at the border and a row at a time inside the face, `row(y, xs, out)` appending texels
+/// `xs` of row `y` of face `f` as `(c, 1)`.
 fn gather(
     f: usize,
     r: Rect,
     tables: &LevelTables,
     value: impl Fn(Texel) -> Rgb,
-    scratch: &mut Scratch,
-) {
-    gather_into(
-        f,
-        r,
-        tables,
-        value,
-        &mut scratch.padded,
-        &mut scratch.padded_w,
-    );
-}
-
-/// [`gather`] into the two buffers.
-fn gather_into(
-    f: usize,
-    r: Rect,
-    tables: &LevelTables,
-    value: impl Fn(Texel) -> Rgb,
+    row: impl Fn(usize, std::ops::Range<usize>, &mut Vec<Vec4>),
     padded: &mut Vec<Vec4>,
     padded_w: &mut Vec<f32>,
 ) {
@@ -652,20 +672,26 @@ fn gather_into(
     let p = s + 2 * PAD;
     padded.clear();
     padded_w.clear();
-    let inside = |v: usize| (PAD..s + PAD).contains(&v);
+    let (a, b) = (r.x0, r.x1 + 2 * PAD);
+    // Padded columns inside the face: a .. b clipped to PAD .. S + PAD.
+    let (ia, ib) = (a.clamp(PAD, s + PAD), b.clamp(PAD, s + PAD));
+    let border = |px: usize, py: usize, padded: &mut Vec<Vec4>, padded_w: &mut Vec<f32>| {
+        let (c, omega) =
+            tables.border[tables.border_at[(f * p + py) * p + px] as usize].read(&value);
+        padded.push(c.extend(1.0));
+        padded_w.push(omega);
+    };
     for py in r.y0..r.y1 + 2 * PAD {
-        let row = &tables.border_at[(f * p + py) * p..(f * p + py + 1) * p];
-        for (px, &b) in row.iter().enumerate().take(r.x1 + 2 * PAD).skip(r.x0) {
-            let (c, omega) = if inside(px) && inside(py) {
-                // Inside the face the pad table maps a texel to itself.
-                let (x, y) = (px - PAD, py - PAD);
-                (value(Texel { face: f, x, y }), tables.weights[y * s + x])
-            } else {
-                tables.border[b as usize].read(&value)
-            };
-            padded.push(c.extend(1.0));
-            padded_w.push(omega);
+        if !(PAD..s + PAD).contains(&py) {
+            (a..b).for_each(|px| border(px, py, padded, padded_w));
+            continue;
         }
+        let y = py - PAD;
+        (a..ia).for_each(|px| border(px, py, padded, padded_w));
+        // Inside the face the pad table maps a texel to itself.
+        row(y, ia - PAD..ib - PAD, padded);
+        padded_w.extend_from_slice(&tables.weights[y * s + ia - PAD..y * s + ib - PAD]);
+        (ib..b).for_each(|px| border(px, py, padded, padded_w));
     }
 }
 
@@ -751,7 +777,11 @@ fn filter_dense(
     };
     let value = |t: Texel| level[t.face * n + t.y * s + t.x];
     std::array::from_fn(|f| {
-        gather_into(f, whole, tables, value, padded, padded_w);
+        let face = &level[f * n..(f + 1) * n];
+        let row = |y: usize, xs: std::ops::Range<usize>, out: &mut Vec<Vec4>| {
+            out.extend(face[y * s..][xs].iter().map(|c| c.extend(1.0)));
+        };
+        gather(f, whole, tables, value, row, padded, padded_w);
         let mut data = Vec::with_capacity(n);
         separable(padded, padded_w, (s, s), taps, rows, &mut data);
         store_all(&mut data, storage, half);
@@ -825,7 +855,7 @@ fn build_region(level0: LevelPages, spec: &PyramidSpec, tables: &[LevelTables]) 
                 &mut scratch,
             )
         } else {
-            let shrunk = shrink_pages(&levels[l - 1], &tables[l - 1]);
+            let shrunk = shrink_pages(&levels[l - 1], &tables[l - 1], &mut scratch);
             filter_pages(&shrunk, &tables[l], &taps, spec.storage, &mut scratch)
         };
         levels.push(next);
