@@ -9,7 +9,6 @@
 //!
 //! Errors are [`GpuError`]; nothing here exits or panics on user input.
 
-pub mod bench;
 pub mod context;
 pub mod error;
 pub mod pem;

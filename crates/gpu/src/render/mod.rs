@@ -24,7 +24,6 @@
 //! renderer; surfaces are two-sided; shading normals are interpolated vertex normals; pixels
 //! that miss the geometry show the unmasked environment (optional, default on).
 
-pub mod bench;
 #[cfg(any(test, feature = "test-support"))]
 pub mod cpu_twin;
 mod error;

@@ -94,7 +94,8 @@
 //!   maps, each drawing every mesh once (`first_instance` = the light). Its depth is outside
 //!   the budget, and its N layers must fit the device's `max_texture_array_layers`.
 //!
-//! The benchmark (`tests/render_bench.rs`, [`crate::render::bench`]: the Stanford dragon,
+//! The benchmark (`pemlight_study::shadow_strategies`, run by
+//! `crates/study/tests/shadow_strategies.rs`: the Stanford dragon,
 //! 47 794 triangles, 64 lights, 512² maps, the strategies interleaved frame by frame) on
 //! lavapipe with its two CPU cores otherwise idle measured the depth passes at 1.21 s for
 //! the atlas against 1.87 s per-layer (median of 7 frames; a second run of 5 gave the same

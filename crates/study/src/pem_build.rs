@@ -1,15 +1,15 @@
 //! Build-time benchmark of PEM sets on the CPU ([`pemlight_core::pem::build_pems`]) and the
 //! GPU ([`GpuPemSet::build`], including the wait for the device to finish), and the bytes
-//! they occupy (`crates/gpu/benches/pem_build.rs`; the CLI may call [`bench_pem_build`] too).
+//! they occupy (`crates/study/benches/pem_build.rs` runs it).
 //!
 //! Timings are reported, never asserted (docs/design.md, "Testing without a GPU").
 
-use crate::context::{AdapterReport, GpuContext};
-use crate::error::GpuError;
-use crate::pem::{pem_layout, GpuPemSet, PemFormat};
 use pemlight_core::cube::texel_centre;
 use pemlight_core::pem::{build_pems, level_count, FilterKind, PyramidSpec, Weighting};
 use pemlight_core::{CubeMap, Face, Rgb};
+use pemlight_gpu::context::{AdapterReport, GpuContext};
+use pemlight_gpu::pem::{pem_layout, GpuPemSet, PemFormat};
+use pemlight_gpu::GpuError;
 use serde::Serialize;
 use std::time::Instant;
 

@@ -1,15 +1,15 @@
 //! PEM build time on the CPU and the GPU, and the bytes the PEMs occupy
-//! (`cargo bench -p pemlight-gpu --bench pem_build`).
+//! (`cargo bench -p pemlight-study --bench pem_build`).
 //!
-//! Writes the JSON report ([`pemlight_gpu::bench::PemBuildReport`]) to the path in
+//! Writes the JSON report ([`pemlight_study::pem_build::PemBuildReport`]) to the path in
 //! `PEMLIGHT_BENCH_JSON`, or to stdout; a human-readable table goes to stderr. Without a GPU
 //! adapter only the CPU is measured. Environment overrides (all optional):
 //! `PEMLIGHT_BENCH_FACES` (e.g. `128,256`), `PEMLIGHT_BENCH_LIGHTS` (e.g. `6,24,64,256`),
 //! `PEMLIGHT_BENCH_RUNS` (e.g. `3`), `PEMLIGHT_BENCH_FORMAT` (`f16` or `f32`),
 //! `PEMLIGHT_BENCH_CPU` (`0` to skip the CPU builder), `PEMLIGHT_TEST_BACKEND` as for tests.
 
-use pemlight_gpu::bench::{bench_pem_build, BenchConfig, PemBuildReport};
 use pemlight_gpu::{BackendChoice, ContextOptions, GpuContext};
+use pemlight_study::pem_build::{bench_pem_build, BenchConfig, PemBuildReport};
 use std::process::ExitCode;
 
 fn list(name: &str, default: Vec<usize>) -> Result<Vec<usize>, String> {

@@ -1,11 +1,13 @@
 //! Benchmark of the shadow-map strategies ([`ShadowStrategy`]): the same scene, lights and
 //! settings rendered with each, timing the shadow depth passes (and, for context, the blur
-//! and the whole frame). Used by `tests/render_bench.rs` (an ignored test that only reports)
-//! and available to the CLI. Timings are reported, never asserted.
+//! and the whole frame). Run by `tests/shadow_strategies.rs` (an ignored test that only
+//! reports). Timings are reported, never asserted.
 
-use super::{Lighting, RenderError, Renderer, RendererOptions, ShadowStrategy, TimeSource};
-use crate::context::GpuContext;
 use pemlight_core::scene::Scene;
+use pemlight_gpu::context::GpuContext;
+use pemlight_gpu::render::{
+    Lighting, RenderError, Renderer, RendererOptions, ShadowStrategy, TimeSource,
+};
 use serde::Serialize;
 
 /// The measurement of one strategy.

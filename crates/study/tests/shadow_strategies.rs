@@ -2,7 +2,7 @@
 //! only reports). Run:
 //!
 //! ```text
-//! cargo test --release -p pemlight-gpu --test render_bench -- --ignored --nocapture
+//! cargo test --release -p pemlight-study --test shadow_strategies -- --ignored --nocapture
 //! ```
 //!
 //! Environment: `PEMLIGHT_BENCH_LIGHTS` (default 64), `PEMLIGHT_BENCH_MAP` (shadow-map size,
@@ -12,14 +12,33 @@
 //! a sphere on a ground plane, and the dragon is recorded as skipped
 //! (`pemlight_core::test_data::skip`).
 
-mod render_support;
-
 use glam::Vec3;
+use pemlight_core::median_cut::SplitMode;
+use pemlight_core::pem::FilterKind;
 use pemlight_core::scene::settings::{ShadowMode, ShadowSettings};
-use pemlight_gpu::render::bench::bench_shadow_strategies;
+use pemlight_core::scene::{Camera, EnvSource, EnvSpec, Material, Mesh, Scene};
 use pemlight_gpu::render::fixtures::{quad, uv_sphere};
-use pemlight_gpu::render::RendererOptions;
-use render_support::*;
+use pemlight_gpu::render::{Lighting, RendererOptions};
+use pemlight_gpu::PemFormat;
+use pemlight_study::shadow_strategies::bench_shadow_strategies;
+
+/// A grey material.
+fn material(kd: f32, ks: f32, gloss: f32) -> Material {
+    Material {
+        kd: Vec3::splat(kd),
+        ks: Vec3::splat(ks),
+        gloss,
+    }
+}
+
+/// `meshes` seen by a camera at `origin` looking at `target` (the image size is set below).
+fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
+    let env = EnvSpec {
+        source: EnvSource::Constant(Vec3::ONE),
+        ..EnvSpec::default()
+    };
+    Scene::new(meshes, camera, env)
+}
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
@@ -31,7 +50,9 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
 #[test]
 #[ignore = "benchmark: run with --ignored --nocapture"]
 fn bench_shadow_map_strategies() {
-    let Some(ctx) = ctx() else { return };
+    let Some(ctx) = pemlight_gpu::testing::test_context() else {
+        return;
+    };
     let n: usize = env_or("PEMLIGHT_BENCH_LIGHTS", 64);
     let map: u32 = env_or("PEMLIGHT_BENCH_MAP", 512);
     let runs: usize = env_or("PEMLIGHT_BENCH_RUNS", 5);
@@ -48,7 +69,7 @@ fn bench_shadow_map_strategies() {
         (scene(meshes, cam), "dragon_vrip_res3.ply")
     } else {
         pemlight_core::test_data::skip(
-            "pemlight-gpu::render_bench::bench_shadow_map_strategies",
+            "pemlight-study::shadow_strategies::bench_shadow_map_strategies",
             &format!(
                 "no test data: {} missing, benchmarking a sphere instead (set {} to the data \
                  folder, see docs/data.md)",
@@ -67,13 +88,31 @@ fn bench_shadow_map_strategies() {
             quad(0.0, 0.0, 0.0, 3.0, material(0.5, 0.0, 0.0)),
         ];
         (
-            scene(meshes, camera(Vec3::new(3.0, 3.0, 4.0), Vec3::ZERO, 45.0)),
+            scene(
+                meshes,
+                Camera {
+                    origin: Vec3::new(3.0, 3.0, 4.0),
+                    target: Vec3::ZERO,
+                    up: Vec3::Y,
+                    fov_y_deg: 45.0,
+                    width: 256,
+                    height: 256,
+                },
+            ),
             "sphere",
         )
     };
     s.camera.width = 256;
     s.camera.height = 256;
-    let lighting = lighting(&ctx, pemlight_core::env::default_environment(128), n);
+    let lighting = Lighting::new(
+        &ctx,
+        pemlight_core::env::default_environment(128),
+        n,
+        SplitMode::Global,
+        &FilterKind::SqrtCos,
+        PemFormat::Rgba16Float,
+    )
+    .expect("lighting builds");
     let options = RendererOptions {
         shadows: ShadowSettings {
             mode: ShadowMode::Paper,

@@ -1,0 +1,15 @@
+//! # pemlight-study
+//!
+//! The studies of pemlight as a library: each takes resolved settings, reports its progress
+//! through a callback and returns a typed report, and writes no file (the `pemlight` tool
+//! parses the flags, draws the progress bars and writes the reports).
+//!
+//! - [`pem_build`]: build time and bytes of PEM sets on the CPU and the GPU
+//!   (`cargo bench -p pemlight-study --bench pem_build`).
+//! - [`shadow_strategies`]: the shadow depth strategies timed against each other
+//!   (`tests/shadow_strategies.rs`, an ignored test that only reports).
+//!
+//! Timings are reported, never asserted (docs/design.md, "Testing without a GPU").
+
+pub mod pem_build;
+pub mod shadow_strategies;
