@@ -1,12 +1,12 @@
 //! `pemlight`: the command-line tool. It parses arguments, calls the libraries and reports;
-//! all the work lives in `pemlight-core`, `pemlight-gpu` and `pemlight-reference`.
+//! all the work lives in `pemlight-core`, `pemlight-gpu`, `pemlight-reference`,
+//! `pemlight-viewer` and the studies' `pemlight-study`.
 //!
 //! Every failure caused by input (a missing or corrupt file, a bad flag value, a request
 //! beyond the device's limits) is printed as `error: …` naming the file or flag, and the
 //! process exits with status 2 without leaving a partial output file.
 
 mod cmd;
-mod plot;
 mod scene_args;
 
 use clap::{Parser, Subcommand};
@@ -80,7 +80,7 @@ fn init_logging() {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
         EnvFilter::new(
             "warn,wgpu_hal::gles::egl=off,pemlight=info,pemlight_core=info,pemlight_gpu=info,\
-             pemlight_reference=info",
+             pemlight_reference=info,pemlight_study=info",
         )
     });
     tracing_subscriber::fmt()

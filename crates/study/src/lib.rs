@@ -4,6 +4,9 @@
 //! through a callback and returns a typed report, and writes no file (the `pemlight` tool
 //! parses the flags, draws the progress bars and writes the reports).
 //!
+//! - [`eval`]: the quality matrix, every method against the reference (`pemlight eval`).
+//! - [`data`]: the named scenes and environments of the data folder.
+//! - [`plot`]: the figures, as images.
 //! - [`pem_build`]: build time and bytes of PEM sets on the CPU and the GPU
 //!   (`cargo bench -p pemlight-study --bench pem_build`).
 //! - [`shadow_strategies`]: the shadow depth strategies timed against each other
@@ -11,5 +14,9 @@
 //!
 //! Timings are reported, never asserted (docs/design.md, "Testing without a GPU").
 
+pub mod data;
+pub mod eval;
+pub mod limits;
 pub mod pem_build;
+pub mod plot;
 pub mod shadow_strategies;

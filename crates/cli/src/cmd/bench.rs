@@ -57,7 +57,6 @@
 
 use super::common::{check_output_dir, write_json};
 use super::info::BackendArg;
-use crate::plot::{log_x_plot, palette, Curve, Panel};
 use anyhow::{bail, Context};
 use pemlight_core::env::{load_environment, EnvOptions};
 use pemlight_core::median_cut::{median_cut, MedianCutError, SplitMode};
@@ -77,6 +76,7 @@ use pemlight_gpu::render::{
     RendererOptions, ShadowStrategy, TimeSource, WEIGHTING,
 };
 use pemlight_gpu::GpuError;
+use pemlight_study::plot::{log_x_plot, palette, Curve, Panel};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -2262,13 +2262,14 @@ fn write_plot(path: &Path, r: &BenchReport) -> anyhow::Result<()> {
         title: "frame time / N".into(),
         curves: per_light,
     };
-    log_x_plot(
-        path,
+    let img = log_x_plot(
         &title,
         "number of lights N",
         &[(&frame, "frame time (ms)"), (&per, "ms per light")],
         false,
-    )
+    )?;
+    pemlight_core::image_io::write_png_rgb8(path, img.width(), img.height(), img.as_raw())
+        .with_context(|| format!("writing plot {}", path.display()))
 }
 
 #[cfg(test)]

@@ -4,13 +4,13 @@
 //! the fitted filter's per-level taps (`pemlight_core::pem::fit_level_taps`) and prints the
 //! table to store as `pemlight_core::pem::FITTED_TAPS`.
 
-use crate::plot::{self, Curve, Panel};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use pemlight_core::pem::{
     self, phong_lobe, Calibration, EnergyDrift, FilterKind, FitOptions, FitProgress, Impulse,
     ImpulseResponse, LevelTaps, LobeTargets, Weighting, MAX_FIT_S,
 };
+use pemlight_study::plot::{self, Curve, Panel};
 use plotters::style::RGBColor;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -484,14 +484,19 @@ fn plot_lobes(path: &Path, face: usize, weighting: Weighting, cals: &[&Calibrati
             }
         })
         .collect();
-    plot::polar_panels(
-        path,
+    let img = plot::polar_panels(
         &format!(
             "s = 1 lobe cross sections, {face}² faces, {weighting} weighting (E: centre / corner)"
         ),
         &panels,
         3,
-    )
+    )?;
+    write_plot(path, &img)
+}
+
+fn write_plot(path: &Path, img: &image::RgbImage) -> Result<()> {
+    pemlight_core::image_io::write_png_rgb8(path, img.width(), img.height(), img.as_raw())
+        .with_context(|| format!("writing plot {}", path.display()))
 }
 
 /// Fig. 5: E(s) against s for every filter, face-centre and cube-corner impulses in two panels.
@@ -519,13 +524,13 @@ fn plot_errors(
             })
             .collect(),
     };
-    plot::log_x_panels(
-        path,
+    let img = plot::log_x_panels(
         &format!("Lobe error against Phong exponent, {face}² faces, {weighting} weighting"),
         "s (Phong exponent)",
         "E = ∫|K_s − K̃_λ| dω",
         &[panel("face centre", false), panel("cube corner", true)],
-    )
+    )?;
+    write_plot(path, &img)
 }
 
 #[cfg(test)]

@@ -1,15 +1,15 @@
-//! Plots of the tool's studies (plotters, bitmap backend), with the DejaVu Sans font embedded
-//! so that no system font is needed. Every PNG is written atomically through
-//! `pemlight_core::image_io`.
+//! Plots of the studies (plotters, bitmap backend), with the DejaVu Sans font embedded so
+//! that no system font is needed. Each plot is returned as an RGB image for the caller to
+//! write.
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, Result};
+use image::RgbImage;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
 use std::sync::OnceLock;
 
-/// The font family name the plots use.
-const FONT: &str = "sans-serif";
+/// The font family name the plots use (the embedded DejaVu Sans, [`register_fonts`]).
+pub const FONT: &str = "sans-serif";
 
 /// Registers the embedded DejaVu Sans with plotters' `ab_glyph` text renderer (once per
 /// process).
@@ -69,12 +69,11 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plotting failed: {e:?}")
 }
 
-/// Renders `draw` into a `width × height` RGB buffer and writes it as a PNG at `path`.
+/// Renders `draw` into a white `width × height` RGB image.
 fn render(
-    path: &Path,
     (width, height): (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
-) -> Result<()> {
+) -> Result<RgbImage> {
     register_fonts()?;
     let mut buf = vec![255u8; width as usize * height as usize * 3];
     {
@@ -83,8 +82,7 @@ fn render(
         draw(&root)?;
         root.present().map_err(draw_err)?;
     }
-    pemlight_core::image_io::write_png_rgb8(path, width, height, &buf)
-        .with_context(|| format!("writing plot {}", path.display()))
+    RgbImage::from_raw(width, height, buf).ok_or_else(|| anyhow!("the plot has the wrong size"))
 }
 
 fn draw_series<DB: DrawingBackend, CT: plotters::coord::CoordTranslate<From = (f64, f64)>>(
@@ -118,7 +116,7 @@ fn draw_series<DB: DrawingBackend, CT: plotters::coord::CoordTranslate<From = (f
 /// A grid of polar cross-section panels (the paper's Fig. 4): each curve's points are
 /// `(θ, r)` with θ measured from the +y axis of the panel, drawn at `(r sin θ, r cos θ)`. All
 /// panels share one scale so that lobes compare across panels.
-pub fn polar_panels(path: &Path, title: &str, panels: &[Panel], columns: usize) -> Result<()> {
+pub fn polar_panels(title: &str, panels: &[Panel], columns: usize) -> Result<RgbImage> {
     let columns = columns.max(1);
     let rows = panels.len().div_ceil(columns).max(1);
     let r_max = panels
@@ -143,7 +141,7 @@ pub fn polar_panels(path: &Path, title: &str, panels: &[Panel], columns: usize) 
         .filter(|x| x.is_finite())
         .fold(1.1 * r_max * plot_w / plot_h / 2.0, f64::max);
     let size = (panel_w * columns as u32, panel_h * rows as u32 + 40);
-    render(path, size, |root| {
+    render(size, |root| {
         let (top, body) = root.split_vertically(40);
         top.titled(title, (FONT, 24)).map_err(draw_err)?;
         for (panel, area) in panels.iter().zip(body.split_evenly((rows, columns))) {
@@ -185,25 +183,23 @@ pub fn polar_panels(path: &Path, title: &str, panels: &[Panel], columns: usize) 
 /// Side-by-side panels of curves against a logarithmic x axis (the paper's Fig. 5): one
 /// panel per entry, sharing the y range and the y label.
 pub fn log_x_panels(
-    path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     panels: &[Panel],
-) -> Result<()> {
+) -> Result<RgbImage> {
     let labelled: Vec<(&Panel, &str)> = panels.iter().map(|p| (p, y_label)).collect();
-    log_x_plot(path, title, x_label, &labelled, true)
+    log_x_plot(title, x_label, &labelled, true)
 }
 
 /// Side-by-side panels against a logarithmic x axis, each with its own y label and, unless
 /// `shared_y`, its own y range.
 pub fn log_x_plot(
-    path: &Path,
     title: &str,
     x_label: &str,
     panels: &[(&Panel, &str)],
     shared_y: bool,
-) -> Result<()> {
+) -> Result<RgbImage> {
     let points = |p: &Panel| -> Vec<(f64, f64)> {
         p.curves
             .iter()
@@ -219,10 +215,10 @@ pub fn log_x_plot(
         |pts: &[(f64, f64)]| pts.iter().map(|p| p.1).fold(0.0f64, f64::max).max(1e-12) * 1.05;
     let shared_max = y_top(&all);
     if x_min >= x_max {
-        return Err(anyhow!("nothing to plot in {}", path.display()));
+        return Err(anyhow!("nothing to plot in {title}"));
     }
     let n = panels.len().max(1);
-    render(path, (620 * n as u32, 500), |root| {
+    render((620 * n as u32, 500), |root| {
         let (top, body) = root.split_vertically(40);
         top.titled(title, (FONT, 24)).map_err(draw_err)?;
         for (&(panel, y_label), area) in panels.iter().zip(body.split_evenly((1, n))) {
@@ -275,45 +271,41 @@ mod tests {
         }
     }
 
-    /// The plots render with the embedded font and leave a decodable PNG with ink on it.
+    /// The plots render with the embedded font and have ink on them.
     #[test]
-    fn plots_write_pngs_with_content() {
-        let dir = tempfile::tempdir().unwrap();
+    fn plots_have_content() {
         let lobe: Vec<(f64, f64)> = (0..=90)
             .map(|i| {
                 let t = (i as f64 / 90.0 - 0.5) * std::f64::consts::PI;
                 (t, t.cos())
             })
             .collect();
-        let polar = dir.path().join("polar.png");
         let panels = vec![Panel {
             title: "panel".into(),
             curves: vec![curve(lobe.clone(), false), curve(lobe, true)],
         }];
-        polar_panels(&polar, "Polar", &panels, 2).unwrap();
-        let log = dir.path().join("log.png");
+        let polar = polar_panels("Polar", &panels, 2).unwrap();
         let err: Vec<(f64, f64)> = (0..10).map(|i| (10f64.powi(i), 0.1 * i as f64)).collect();
         let panels = vec![Panel {
             title: "errors".into(),
             curves: vec![curve(err, false)],
         }];
-        log_x_panels(&log, "Log", "s", "E", &panels).unwrap();
-        for p in [polar, log] {
-            let img = image::open(&p).unwrap().to_rgb8();
+        let log = log_x_panels("Log", "s", "E", &panels).unwrap();
+        for (name, img) in [("polar", polar), ("log", log)] {
             let dark = img
                 .pixels()
                 .filter(|px| px.0.iter().all(|&c| c < 100))
                 .count();
-            assert!(dark > 100, "{}: {dark} dark pixels", p.display());
+            assert!(dark > 100, "{name}: {dark} dark pixels");
         }
     }
 
     #[test]
-    fn empty_log_plot_is_an_error_naming_the_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("none.png");
-        let err = log_x_panels(&p, "t", "x", "y", &[]).unwrap_err();
-        assert!(err.to_string().contains("none.png"), "{err}");
-        assert!(!p.exists());
+    fn empty_log_plot_is_an_error_naming_the_plot() {
+        let err = log_x_panels("Lobe error", "x", "y", &[]).unwrap_err();
+        assert!(
+            err.to_string().contains("nothing to plot in Lobe error"),
+            "{err}"
+        );
     }
 }

@@ -1,0 +1,213 @@
+//! The named data of the studies: where the data folder is ([`DATA_ENV`], default
+//! [`DEFAULT_DATA_DIR`]), the files the named scenes and environments stand for (the paper's
+//! teapot and dragon, the garment, the sunny and studio skies), and the loading of a bench
+//! scene ([`load_bench_scene`]), which the quality matrix shares for its data meshes.
+//! docs/data.md says what the folder holds and how to get it.
+
+use anyhow::{bail, Context};
+use pemlight_core::scene::{load_scene, resolve_scene, Overrides, Scene};
+use std::path::{Path, PathBuf};
+
+/// Environment variable naming the data folder (`mesh/teapot.obj`, `mesh/dragon_vrip_res3.ply`).
+pub const DATA_ENV: &str = "PEMLIGHT_DATA";
+/// The data folder when [`DATA_ENV`] is unset, relative to the working directory
+/// (docs/data.md says what it holds and how to get it).
+pub const DEFAULT_DATA_DIR: &str = "../shared/data";
+/// The teapot of the paper's Fig. 7, inside the data folder.
+pub const TEAPOT_MESH: &str = "mesh/teapot.obj";
+/// The Stanford dragon of the paper's Fig. 7, inside the data folder.
+pub const DRAGON_MESH: &str = "mesh/dragon_vrip_res3.ply";
+/// The sunny environment inside the data folder: a meadow under a small sun (~69 % of the
+/// energy in 0.1 % of the texels).
+pub const SUNNY_ENV: &str = "env/park.hdr";
+/// The studio environment inside the data folder: softboxes.
+pub const STUDIO_ENV: &str = "env/studio.hdr";
+/// The garment inside the data folder (an open shell, units cm).
+pub const GARMENT_MESH: &str = "mesh/polo.obj";
+/// Scale from the garment's centimetres to the world's metres (docs/design.md "Conventions").
+pub const GARMENT_SCALE: f32 = 0.01;
+
+/// The data folder: [`DATA_ENV`] when set and not empty, else [`DEFAULT_DATA_DIR`].
+pub fn data_dir() -> PathBuf {
+    std::env::var_os(DATA_ENV)
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_DATA_DIR))
+}
+
+/// What a `--scene` value names.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SceneSpec {
+    /// One of the paper's scenes in the data folder.
+    Data {
+        /// `teapot` or `dragon`.
+        name: &'static str,
+        /// The mesh file.
+        path: PathBuf,
+    },
+    /// A mesh file or a scene file (`.toml`).
+    File(PathBuf),
+}
+
+/// Resolves a `--scene` value against the data folder `data`.
+pub fn scene_spec(value: &str, data: &Path) -> SceneSpec {
+    match value {
+        "teapot" => SceneSpec::Data {
+            name: "teapot",
+            path: data.join(TEAPOT_MESH),
+        },
+        "dragon" => SceneSpec::Data {
+            name: "dragon",
+            path: data.join(DRAGON_MESH),
+        },
+        other => SceneSpec::File(PathBuf::from(other)),
+    }
+}
+
+/// A scene of the bench, loaded.
+#[derive(Clone, Debug)]
+pub struct BenchScene {
+    /// Short name: `teapot`, `dragon`, the file's stem, or `built-in`.
+    pub name: String,
+    /// The scene itself (camera at the bench's size).
+    pub scene: Scene,
+    /// What it was loaded from: a path or `built-in`.
+    pub source: String,
+    /// Why it is not what was asked for (the `--quick` fallback), if it is not.
+    pub fallback: Option<String>,
+}
+
+/// Loads the scene `spec` framed at `size` (module docs). Under `quick`, a data scene whose
+/// file is missing is replaced by the built-in scene, with the reason in
+/// [`BenchScene::fallback`].
+///
+/// Errors name the flag and the file: a missing data file (outside `--quick`, with the
+/// variable that moves the data folder), a missing `FILE`, and every loader error.
+pub fn load_bench_scene(
+    spec: &SceneSpec,
+    size: (u32, u32),
+    quick: bool,
+) -> anyhow::Result<BenchScene> {
+    let overrides = Overrides {
+        size: Some(size),
+        ..Overrides::default()
+    };
+    let from_mesh = |path: &Path| -> anyhow::Result<Scene> {
+        let o = Overrides {
+            mesh: Some(path.to_path_buf()),
+            ..overrides.clone()
+        };
+        Ok(resolve_scene(None, &o)
+            .with_context(|| format!("cannot load --scene {}", path.display()))?
+            .0)
+    };
+    match spec {
+        SceneSpec::Data { name, path } if !path.is_file() => {
+            if !quick {
+                bail!(
+                    "--scene {name}: {} does not exist; set {DATA_ENV} to the data folder \
+                     (default {DEFAULT_DATA_DIR}) or pass --quick to fall back to the built-in \
+                     scene",
+                    path.display()
+                );
+            }
+            let (scene, _) =
+                resolve_scene(None, &overrides).context("cannot build the built-in scene")?;
+            Ok(BenchScene {
+                name: "built-in".into(),
+                scene,
+                source: "built-in".into(),
+                fallback: Some(format!(
+                    "--scene {name}: {} does not exist, so --quick uses the built-in scene \
+                     (set {DATA_ENV} to the data folder to bench the {name})",
+                    path.display()
+                )),
+            })
+        }
+        SceneSpec::Data { name, path } => Ok(BenchScene {
+            name: name.to_string(),
+            scene: from_mesh(path)?,
+            source: path.display().to_string(),
+            fallback: None,
+        }),
+        SceneSpec::File(path) => {
+            if !path.is_file() {
+                bail!(
+                    "--scene {}: no such file (the named scenes are teapot and dragon)",
+                    path.display()
+                );
+            }
+            let is_toml = path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+            let scene = if is_toml {
+                load_scene(path, &overrides)
+                    .with_context(|| format!("cannot load --scene {}", path.display()))?
+                    .0
+            } else {
+                from_mesh(path)?
+            };
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| path.display().to_string());
+            Ok(BenchScene {
+                name,
+                scene,
+                source: path.display().to_string(),
+                fallback: None,
+            })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn named_scenes_resolve_in_the_data_folder() {
+        let data = Path::new("/some/data");
+        assert_eq!(
+            scene_spec("teapot", data),
+            SceneSpec::Data {
+                name: "teapot",
+                path: PathBuf::from("/some/data/mesh/teapot.obj")
+            }
+        );
+        assert_eq!(
+            scene_spec("dragon", data),
+            SceneSpec::Data {
+                name: "dragon",
+                path: PathBuf::from("/some/data/mesh/dragon_vrip_res3.ply")
+            }
+        );
+        assert_eq!(
+            scene_spec("a/b.ply", data),
+            SceneSpec::File("a/b.ply".into())
+        );
+    }
+
+    /// Without the data, a named scene is an error naming the file and the variable, except
+    /// under `--quick`, which falls back to the built-in scene and says so.
+    #[test]
+    fn missing_data_fails_or_falls_back_under_quick() {
+        let dir = tempfile::tempdir().unwrap();
+        let spec = scene_spec("teapot", dir.path());
+        let e = format!(
+            "{:#}",
+            load_bench_scene(&spec, (16, 12), false).unwrap_err()
+        );
+        assert!(e.contains("mesh/teapot.obj") && e.contains(DATA_ENV), "{e}");
+        let b = load_bench_scene(&spec, (16, 12), true).unwrap();
+        assert_eq!(b.name, "built-in");
+        assert!(b.fallback.unwrap().contains("teapot.obj"));
+        assert_eq!((b.scene.camera.width, b.scene.camera.height), (16, 12));
+        let e = format!(
+            "{:#}",
+            load_bench_scene(&SceneSpec::File(dir.path().join("no.obj")), (16, 12), true)
+                .unwrap_err()
+        );
+        assert!(e.contains("no.obj"), "{e}");
+    }
+}
