@@ -5,6 +5,7 @@
 //! parses the flags, draws the progress bars and writes the reports).
 //!
 //! - [`eval`]: the quality matrix, every method against the reference (`pemlight eval`).
+//! - [`bench`]: frame time against N, memory and the PEM rebuild (`pemlight bench`).
 //! - [`data`]: the named scenes and environments of the data folder.
 //! - [`plot`]: the figures, as images.
 //! - [`pem_build`]: build time and bytes of PEM sets on the CPU and the GPU
@@ -14,6 +15,7 @@
 //!
 //! Timings are reported, never asserted (docs/design.md, "Testing without a GPU").
 
+pub mod bench;
 pub mod data;
 pub mod eval;
 pub mod limits;
