@@ -7,6 +7,8 @@
 //! - [`eval`]: the quality matrix, every method against the reference (`pemlight eval`).
 //! - [`bench`]: frame time against N, memory and the PEM rebuild (`pemlight bench`).
 //! - [`data`]: the named scenes and environments of the data folder.
+//! - [`lobes`]: the filter study, each pyramid filter against the Phong lobe
+//!   (`pemlight lobes`).
 //! - [`plot`]: the figures, as images.
 //! - [`pem_build`]: build time and bytes of PEM sets on the CPU and the GPU
 //!   (`cargo bench -p pemlight-study --bench pem_build`).
@@ -19,6 +21,7 @@ pub mod bench;
 pub mod data;
 pub mod eval;
 pub mod limits;
+pub mod lobes;
 pub mod pem_build;
 pub mod plot;
 pub mod shadow_strategies;
