@@ -4,9 +4,9 @@
 //! eval; the scenes, N, memory bytes and table rows of the bench).
 //!
 //! Numbers agree to within [`LAST_BITS`] of their size, not bit for bit: the two are different
-//! executables, and FLIP's colour conversion calls the C library's `cbrtf`, of which the
-//! `pemlight` binary links a static copy from one of its dependencies (the viewer's) while
-//! this test's process uses the system's; the two may round the last bit differently.
+//! executables, and FLIP's colour conversion calls `cbrtf`, which the linker resolves to the
+//! Rust runtime's own copy (compiler-builtins' `libm`) in the `pemlight` binary and to the
+//! system's C library in this test's; the two may round the last bit differently.
 //! Everything else — names, counts, pixels, bytes, the markdown's tables, the grid's
 //! pixels — is compared exactly.
 //!
