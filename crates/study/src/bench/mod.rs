@@ -5,10 +5,10 @@
 //!
 //! 1. **Frame time against N** for each scene (`--scene teapot|dragon|FILE`, default both
 //!    data scenes) and render mode (`--mode single|paper-multipass|both`): for every N of
-//!    `--lights`, one [`Lighting`] (median cut, GPU PEMs, calibration) is built and shared by
-//!    all scenes and modes; a [`Renderer`] renders `--warmup` untimed frames, then `--frames`
+//!    `--lights`, one [`Lighting`](pemlight_gpu::render::Lighting) (median cut, GPU PEMs, calibration) is built and shared by
+//!    all scenes and modes; a [`Renderer`](pemlight_gpu::render::Renderer) renders `--warmup` untimed frames, then `--frames`
 //!    K timed ones, and the report gives the **median** of the K frames of each quantity.
-//!    A frame is split into the renderer's pass categories ([`Frame::passes`]): *shadow
+//!    A frame is split into the renderer's pass categories ([`Frame::passes`](pemlight_gpu::render::Frame::passes)): *shadow
 //!    render* (the N light views), *blur* (the moment blur), *shading* (all shading passes),
 //!    and *other* = the frame's CPU wall time minus those three (the depth pre-pass, uniform
 //!    updates, encoding, submission and the read-back), so that the four add up to the
@@ -16,28 +16,28 @@
 //!    per-category wall times, and the report says which ([`TimeSource`]). Each quantity's
 //!    median is taken on its own, so the medians need not add up exactly.
 //! 2. **Memory** (Fig. 8): the bytes the renderer allocates for the PEMs (faces of 128² and
-//!    256², `rgba16float`, full MIP chain: [`pem_layout`]) and for the variance shadow maps
-//!    (64² to 1024², `rg16f` and `rg32f`: [`plan_shadows`] and [`plan_bytes`]) for the
+//!    256², `rgba16float`, full MIP chain: [`pem_layout`](pemlight_gpu::pem::pem_layout)) and for the variance shadow maps
+//!    (64² to 1024², `rg16f` and `rg32f`: [`plan_shadows`](pemlight_gpu::render::shadow::plan_shadows) and [`plan_bytes`](pemlight_gpu::render::shadow::plan_bytes)) for the
 //!    paper's N = 1, 12, 32, 64, 128, 256, beside the paper's numbers. Nothing is allocated:
 //!    the sizes come from the same layout functions the allocations use, checked against
 //!    this device's limits; a case the device refuses is reported as not fitting, with the
 //!    limit. The paper's "MB" are MiB (2²⁰ bytes): its VSM column is exactly `size²·4` bytes.
 //!    Beside it, the **sparse memory table**: the bytes of the renderer's sparse PEMs
-//!    ([`GpuSparsePems`]) for this run's environment at faces of 128² and 256², N = 1 … 4096,
+//!    ([`GpuSparsePems`](pemlight_gpu::pem::GpuSparsePems)) for this run's environment at faces of 128² and 256², N = 1 … 4096,
 //!    as a multiple of one full-MIP cube (cut and built on the CPU, nothing allocated).
 //! 3. **PEM rebuild for a new environment**: at each N of `--rebuild-lights` (default
 //!    `--lights`) and face of `--rebuild-faces` (default `--face`), the environment rotated by
 //!    [`REBUILD_ROTATION_DEG`] about +Y is cut again (median cut, on the CPU) and its PEMs
-//!    built: the sparse pages on the CPU ([`build_sparse_pems`]), the renderer's sparse GPU
-//!    set ([`GpuSparsePems::build`]: pages, upload, wait), and for comparison the dense GPU set
-//!    ([`GpuPemSet::build`], waited for, after one untimed build, where it fits the device and
-//!    [`DENSE_GPU_REBUILD_BUDGET_BYTES`]) and the dense CPU pyramids ([`build_pems`], within
+//!    built: the sparse pages on the CPU ([`build_sparse_pems`](pemlight_core::pem::build_sparse_pems)), the renderer's sparse GPU
+//!    set ([`GpuSparsePems::build`](pemlight_gpu::pem::GpuSparsePems::build): pages, upload, wait), and for comparison the dense GPU set
+//!    ([`GpuPemSet::build`](pemlight_gpu::pem::GpuPemSet::build), waited for, after one untimed build, where it fits the device and
+//!    [`DENSE_GPU_REBUILD_BUDGET_BYTES`]) and the dense CPU pyramids ([`build_pems`](pemlight_core::pem::build_pems), within
 //!    [`CPU_REBUILD_BUDGET_BYTES`]), each the median of `--rebuild-runs` runs. `--no-frames`
 //!    skips section 1, for a memory and rebuild run.
 //!
 //! The scenes: `teapot` is `$PEMLIGHT_DATA/mesh/teapot.obj`, `dragon` is
 //! `$PEMLIGHT_DATA/mesh/dragon_vrip_res3.ply` (the data folder from the environment variable
-//! [`DATA_ENV`], default [`DEFAULT_DATA_DIR`] relative to the working directory); any other
+//! [`DATA_ENV`](crate::data::DATA_ENV), default [`DEFAULT_DATA_DIR`](crate::data::DEFAULT_DATA_DIR) relative to the working directory); any other
 //! value is a mesh file (`.obj`, `.ply`, `.gltf`, `.glb`) or a scene file (`.toml`). Each is
 //! framed by the automatic camera at `--size`, on the default ground plane, with its own or
 //! the default material; the environment is always `--env` (the scene file's is not used), at

@@ -4,7 +4,7 @@
 //! CSV and an image grid.
 //!
 //! **The matrix.** Scenes (`--scenes`): `garment` (`mesh/polo.obj`, an open shell in
-//! centimetres, scaled by [`GARMENT_SCALE`] to metres, shaded two-sided as every surface, no
+//! centimetres, scaled by [`GARMENT_SCALE`](crate::data::GARMENT_SCALE) to metres, shaded two-sided as every surface, no
 //! ground), `dragon` (`mesh/dragon_vrip_res3.ply`) and `teapot` (`mesh/teapot.obj`), both on
 //! the default ground plane exactly as `pemlight bench` loads them, `built-in` (the knot on its
 //! ground), or any mesh file (on the default ground). Each is framed by the automatic camera
@@ -23,9 +23,9 @@
 //! every GPU method see that same cube. For each scene and g the reference is rendered twice,
 //! with seeds `--seed` and `--seed + 1` (`--spp` samples per pixel each); the first is the
 //! reference, and the difference of the two is the **noise floor** of the row. For each
-//! number of lights needed, one [`Lighting`] (median cut, GPU PEMs, calibration) is built and
-//! shared by all scenes and methods of that N; per scene and method one [`Renderer`] is made
-//! and reused across g through [`Renderer::set_materials`] (the PEMs, lights and shadow maps
+//! number of lights needed, one [`Lighting`](pemlight_gpu::render::Lighting) (median cut, GPU PEMs, calibration) is built and
+//! shared by all scenes and methods of that N; per scene and method one [`Renderer`](pemlight_gpu::render::Renderer) is made
+//! and reused across g through [`Renderer::set_materials`](pemlight_gpu::render::Renderer::set_materials) (the PEMs, lights and shadow maps
 //! do not depend on the materials).
 //!
 //! **Metrics** per cell: mean LDR-FLIP of the tone-mapped images and the relative MSE of the
