@@ -142,6 +142,16 @@ pub enum GpuError {
         message: String,
     },
 
+    /// A bind group's resources do not fit its layout (a bug of this crate, reported rather
+    /// than panicking).
+    #[error("{what} does not fit its layout: {reason}")]
+    BindGroupMismatch {
+        /// The bind group or layout, by its label.
+        what: String,
+        /// Which entry differs, and how.
+        reason: String,
+    },
+
     /// Mapping a read-back buffer failed.
     #[error("cannot map {what} for reading: {message}")]
     Map {

@@ -1,0 +1,25 @@
+//! The wgpu plumbing every pass shares, so that a pass constructor says what it binds and
+//! allocates rather than how:
+//!
+//! - [`layout`]: bind-group layouts whose binding numbers come from the order of their
+//!   entries, and bind groups checked against them;
+//! - [`buffer`]: labelled buffers (uniform, storage, vertex and index data, read-back) and
+//!   arrays of uniform structs at the dynamic-offset stride;
+//! - [`texture`]: texture upload (2-D, array layers, MIP levels) and read-back of any region,
+//!   with the row padding of texture-to-buffer copies;
+//! - [`readback`]: mapping buffers back to the CPU.
+//!
+//! Every object is labelled and created inside the context's error scopes
+//! ([`crate::GpuContext::checked`]), so a failure is a [`crate::GpuError`] naming it.
+
+pub mod buffer;
+pub mod layout;
+pub mod readback;
+pub mod texture;
+
+pub use buffer::{
+    buffer, buffer_with, readback_buffer, storage_buffer, uniform_buffer, UniformArray,
+    MIN_BINDING_BYTES,
+};
+pub use layout::{BindLayout, LayoutBuilder};
+pub use texture::{encode_read, read_texture, upload_texture, TexelRows, TextureRegion};
