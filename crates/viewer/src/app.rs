@@ -10,6 +10,7 @@ use pemlight_core::env::load_environment;
 use pemlight_core::image_io::{write_image_pair, write_png_rgb8};
 use pemlight_core::scene::{Camera, EnvSource, Material, Scene};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
+use pemlight_gpu::plumbing::{encode_read, readback_buffer, TexelRows, TextureRegion};
 use pemlight_gpu::readback::map_read;
 use pemlight_gpu::render::{Lighting, Renderer, RendererOptions, ToneMapPass};
 use std::collections::VecDeque;
@@ -941,24 +942,18 @@ impl App {
                 gpu.egui_renderer.render(&mut pass, &jobs, &screen);
             }
             let capture = self.pending_capture.take();
-            let capture_buffer = capture
+            let capture_copy = capture
                 .as_ref()
-                .and_then(|_| encode_capture(&self.ctx, &mut encoder, &texture.texture));
+                .map(|_| encode_capture(&self.ctx, &mut encoder, &texture.texture));
             self.ctx
                 .queue
                 .submit(extra.into_iter().chain(std::iter::once(encoder.finish())));
-            if let Some(path) = capture {
-                match capture_buffer {
-                    Some((buffer, row)) => {
-                        let r = save_capture(&self.ctx, &buffer, row, &texture.texture, &path);
-                        if let Err(e) = r {
-                            self.message(format!("cannot capture the window: {e}"), true);
-                        }
-                    }
-                    None => self.message(
-                        "cannot capture the window: its surface cannot be copied".into(),
-                        true,
-                    ),
+            if let (Some(path), Some(copy)) = (capture, capture_copy) {
+                let saved = copy.and_then(|(buffer, rows)| {
+                    save_capture(&self.ctx, &buffer, &rows, &texture.texture, &path)
+                });
+                if let Err(e) = saved {
+                    self.message(format!("cannot capture the window: {e}"), true);
                 }
             }
             gpu.window.pre_present_notify();
@@ -1039,49 +1034,29 @@ fn serde_name<T: serde::Serialize>(v: &T) -> String {
         .unwrap_or_default()
 }
 
-/// Encodes the copy of the presented texture into a new buffer, when the surface allows it.
+/// Encodes the copy of the presented texture into a new buffer; `Err` says why it cannot be
+/// copied.
 fn encode_capture(
     ctx: &GpuContext,
     encoder: &mut wgpu::CommandEncoder,
     texture: &wgpu::Texture,
-) -> Option<(wgpu::Buffer, u32)> {
+) -> Result<(wgpu::Buffer, TexelRows), String> {
     if !texture.usage().contains(wgpu::TextureUsages::COPY_SRC) {
-        return None;
+        return Err("its surface cannot be copied".into());
     }
-    let size = texture.size();
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let row = (size.width * 4).div_ceil(align) * align;
-    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("window capture"),
-        size: row as u64 * size.height as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    encoder.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo {
-            texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(row),
-                rows_per_image: Some(size.height),
-            },
-        },
-        size,
-    );
-    Some((buffer, row))
+    let region = TextureRegion::level(texture, 0);
+    let rows = region.rows(texture).map_err(|e| e.to_string())?;
+    let buffer =
+        readback_buffer(ctx, "window capture", rows.padded_bytes()).map_err(|e| e.to_string())?;
+    encode_read(encoder, texture, &region, &rows, &buffer);
+    Ok((buffer, rows))
 }
 
 /// Writes the captured presented image (8-bit RGBA or BGRA, already display-encoded) as a PNG.
 fn save_capture(
     ctx: &GpuContext,
     buffer: &wgpu::Buffer,
-    row: u32,
+    rows: &TexelRows,
     texture: &wgpu::Texture,
     path: &Path,
 ) -> Result<(), String> {
@@ -1101,25 +1076,19 @@ fn save_capture(
         ));
     }
     ctx.wait().map_err(|e| e.to_string())?;
-    let bytes = map_read(
-        ctx,
-        buffer,
-        row as u64 * size.height as u64,
-        "window capture",
-    )
-    .map_err(|e| e.to_string())?;
-    let mut rgb = Vec::with_capacity(size.width as usize * size.height as usize * 3);
-    for y in 0..size.height as usize {
-        let line = &bytes[y * row as usize..];
-        for x in 0..size.width as usize {
-            let p = &line[4 * x..4 * x + 4];
+    let bytes =
+        map_read(ctx, buffer, rows.padded_bytes(), "window capture").map_err(|e| e.to_string())?;
+    let rgb: Vec<u8> = rows
+        .unpad(&bytes)
+        .chunks_exact(4)
+        .flat_map(|p| {
             if bgra {
-                rgb.extend_from_slice(&[p[2], p[1], p[0]]);
+                [p[2], p[1], p[0]]
             } else {
-                rgb.extend_from_slice(&p[..3]);
+                [p[0], p[1], p[2]]
             }
-        }
-    }
+        })
+        .collect();
     write_png_rgb8(path, size.width, size.height, &rgb).map_err(|e| e.to_string())
 }
 

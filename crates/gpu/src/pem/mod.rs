@@ -60,10 +60,12 @@ pub use sparse::{GpuSparsePems, SPARSE_LOOKUP_WGSL};
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
+use crate::plumbing::{
+    buffer, storage_buffer, uniform_buffer, BindLayout, LayoutBuilder, UniformArray,
+};
 use crate::readback::read_buffer;
 use pemlight_core::pem::{check_region_map, pad_table, texel_weights, LevelTaps, PyramidSpec};
 use pemlight_core::{CubeMap, Rgb};
-use std::num::NonZeroU64;
 
 /// WGSL source of the PEM kernels, with the `rgba16float` storage format.
 pub const PEM_WGSL: &str = include_str!("pem.wgsl");
@@ -204,11 +206,11 @@ pub struct GpuPemSet {
     level0_pipeline: wgpu::ComputePipeline,
     level_pipeline: wgpu::ComputePipeline,
     readback_pipeline: wgpu::ComputePipeline,
-    readback_bgl: wgpu::BindGroupLayout,
+    readback_layout: BindLayout<3>,
     /// One bind group per level written (index = level).
     bind_groups: Vec<wgpu::BindGroup>,
-    params_buffer: wgpu::Buffer,
-    params_stride: u64,
+    /// Per level its parameters, each bound by that level's bind group.
+    params: UniformArray<LevelParams>,
     cube_buffer: wgpu::Buffer,
     region_buffer: wgpu::Buffer,
     scales_buffer: wgpu::Buffer,
@@ -226,19 +228,6 @@ impl std::fmt::Debug for GpuPemSet {
             .field("scales", &self.scales)
             .field("spec", &self.spec)
             .finish_non_exhaustive()
-    }
-}
-
-fn storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
     }
 }
 
@@ -325,38 +314,19 @@ impl GpuPemSet {
             })
         };
 
-        let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
-        let params_size = std::mem::size_of::<LevelParams>() as u64;
-        let params_stride = params_size.div_ceil(align) * align;
-        let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: size.max(4),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let buffers_bytes = layout.device_bytes() - layout.texture_bytes;
-        let (params_buffer, cube_buffer, region_buffer, scales_buffer, pad_buffer, weight_buffer) =
-            ctx.checked("pem buffers", buffers_bytes, || {
-                (
-                    buffer(
-                        "pem level params",
-                        params_stride * layout.levels as u64,
-                        wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    ),
-                    buffer("pem cube upload", layout.cube_bytes, storage),
-                    buffer("pem region map", layout.region_map_bytes, storage),
-                    buffer(
-                        "pem scales",
-                        4 * n_regions as u64,
-                        storage | wgpu::BufferUsages::COPY_SRC,
-                    ),
-                    buffer("pem pad tables", 4 * layout.pad_len as u64, storage),
-                    buffer("pem texel weights", 4 * layout.weight_len as u64, storage),
-                )
-            })?;
+        let params = UniformArray::new(ctx, "pem level params", layout.levels)?;
+        let storage =
+            |label: &str, size: u64| storage_buffer(ctx, label, size, wgpu::BufferUsages::empty());
+        let cube_buffer = storage("pem cube upload", layout.cube_bytes)?;
+        let region_buffer = storage("pem region map", layout.region_map_bytes)?;
+        let scales_buffer = storage_buffer(
+            ctx,
+            "pem scales",
+            4 * n_regions as u64,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let pad_buffer = storage("pem pad tables", 4 * layout.pad_len as u64)?;
+        let weight_buffer = storage("pem texel weights", 4 * layout.weight_len as u64)?;
         // The pad tables depend on the face size only: written once.
         let mut pads = Vec::with_capacity(layout.pad_len);
         for l in 1..layout.levels {
@@ -367,207 +337,106 @@ impl GpuPemSet {
                 .write_buffer(&pad_buffer, 0, bytemuck::cast_slice(&pads));
         }
 
-        let params_entry = wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: NonZeroU64::new(params_size),
-            },
-            count: None,
-        };
-        let dst_entry = wgpu::BindGroupLayoutEntry {
-            binding: 1,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::StorageTexture {
-                access: wgpu::StorageTextureAccess::WriteOnly,
-                format: tex_format,
-                view_dimension: wgpu::TextureViewDimension::D2Array,
-            },
-            count: None,
-        };
-        let src_entry = wgpu::BindGroupLayoutEntry {
-            binding: 5,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                view_dimension: wgpu::TextureViewDimension::D2Array,
-                multisampled: false,
-            },
-            count: None,
-        };
-        let (level0_bgl, level_bgl, level0_pipeline, level_pipeline) =
-            ctx.checked("pem pipelines", 0, || {
-                let level0_bgl =
-                    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                        label: Some("pem level-0 bind group layout"),
-                        entries: &[
-                            params_entry,
-                            dst_entry,
-                            storage_entry(2),
-                            storage_entry(3),
-                            storage_entry(4),
-                        ],
-                    });
-                let level_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                    label: Some("pem level bind group layout"),
-                    entries: &[
-                        params_entry,
-                        dst_entry,
-                        src_entry,
-                        storage_entry(6),
-                        storage_entry(7),
-                    ],
-                });
-                let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("pem shader"),
-                    source: wgpu::ShaderSource::Wgsl(shader_source(format).into()),
-                });
-                let overrides = pipeline_constants(format);
-                let pipeline = |bgl: &wgpu::BindGroupLayout, entry: &str| {
-                    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                        label: Some(&format!("pem {entry} pipeline layout")),
-                        bind_group_layouts: &[Some(bgl)],
-                        immediate_size: 0,
-                    });
-                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                        label: Some(&format!("pem {entry} pipeline")),
-                        layout: Some(&pl),
-                        module: &module,
-                        entry_point: Some(entry),
-                        compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &overrides,
-                            ..Default::default()
-                        },
-                        cache: None,
-                    })
-                };
-                let p0 = pipeline(&level0_bgl, "write_level0");
-                let pl = pipeline(&level_bgl, "build_level");
-                (level0_bgl, level_bgl, p0, pl)
-            })?;
-
-        let (readback_bgl, readback_pipeline) = ctx.checked("pem read-back pipeline", 0, || {
-            let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("pem read-back bind group layout"),
-                entries: &[
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 0,
-                        visibility: wgpu::ShaderStages::COMPUTE,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: NonZeroU64::new(
-                                std::mem::size_of::<ReadbackParams>() as u64,
-                            ),
-                        },
-                        count: None,
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 1,
-                        ..src_entry
-                    },
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 2,
-                        visibility: wgpu::ShaderStages::COMPUTE,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Storage { read_only: false },
-                            has_dynamic_offset: false,
-                            min_binding_size: None,
-                        },
-                        count: None,
-                    },
-                ],
+        let compute = wgpu::ShaderStages::COMPUTE;
+        let level_array = wgpu::TextureViewDimension::D2Array;
+        let level0_layout = LayoutBuilder::new("pem level-0", compute)
+            .uniform::<LevelParams>()
+            .storage_texture(tex_format, level_array)
+            .storage()
+            .storage()
+            .storage()
+            .build::<5>(ctx)?;
+        // One shader module: the bindings of write_level0 (2-4) are not those of build_level.
+        let level_layout = LayoutBuilder::new("pem level", compute)
+            .uniform::<LevelParams>()
+            .storage_texture(tex_format, level_array)
+            .skip(3)
+            .float_texture(level_array, false)
+            .storage()
+            .storage()
+            .build::<5>(ctx)?;
+        let readback_layout = LayoutBuilder::new("pem read-back", compute)
+            .uniform::<ReadbackParams>()
+            .float_texture(level_array, false)
+            .storage_mut()
+            .build::<3>(ctx)?;
+        let (level0_pipeline, level_pipeline) = ctx.checked("pem pipelines", 0, || {
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("pem shader"),
+                source: wgpu::ShaderSource::Wgsl(shader_source(format).into()),
             });
+            let overrides = pipeline_constants(format);
+            let pipeline = |bgl: &wgpu::BindGroupLayout, entry: &str| {
+                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some(&format!("pem {entry} pipeline layout")),
+                    bind_group_layouts: &[Some(bgl)],
+                    immediate_size: 0,
+                });
+                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(&format!("pem {entry} pipeline")),
+                    layout: Some(&pl),
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &overrides,
+                        ..Default::default()
+                    },
+                    cache: None,
+                })
+            };
+            let p0 = pipeline(level0_layout.layout(), "write_level0");
+            let pl = pipeline(level_layout.layout(), "build_level");
+            (p0, pl)
+        })?;
+
+        let readback_pipeline = ctx.checked("pem read-back pipeline", 0, || {
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("pem read-back shader"),
                 source: wgpu::ShaderSource::Wgsl(READBACK_WGSL.into()),
             });
             let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("pem read-back pipeline layout"),
-                bind_group_layouts: &[Some(&bgl)],
+                bind_group_layouts: &[Some(readback_layout.layout())],
                 immediate_size: 0,
             });
-            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("pem read-back pipeline"),
                 layout: Some(&pl),
                 module: &module,
                 entry_point: Some("read_level"),
                 compilation_options: Default::default(),
                 cache: None,
-            });
-            (bgl, pipeline)
+            })
         })?;
 
-        let params_binding = |level: usize| {
-            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                buffer: &params_buffer,
-                offset: level as u64 * params_stride,
-                size: NonZeroU64::new(params_size),
-            })
-        };
-        let bind_groups = ctx.checked("pem bind groups", 0, || {
-            let mut groups = Vec::with_capacity(layout.levels);
-            let dst0 = level_view(0, "storage");
-            groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("pem level 0 bind group"),
-                layout: &level0_bgl,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_binding(0),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(&dst0),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: cube_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: region_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: scales_buffer.as_entire_binding(),
-                    },
+        let mut bind_groups = Vec::with_capacity(layout.levels);
+        let dst0 = level_view(0, "storage");
+        bind_groups.push(level0_layout.bind(
+            ctx,
+            "pem level 0 bind group",
+            [
+                params.element(0),
+                wgpu::BindingResource::TextureView(&dst0),
+                cube_buffer.as_entire_binding(),
+                region_buffer.as_entire_binding(),
+                scales_buffer.as_entire_binding(),
+            ],
+        )?);
+        for l in 1..layout.levels {
+            let dst = level_view(l, "storage");
+            let src = level_view(l - 1, "source");
+            bind_groups.push(level_layout.bind(
+                ctx,
+                &format!("pem level {l} bind group"),
+                [
+                    params.element(l),
+                    wgpu::BindingResource::TextureView(&dst),
+                    wgpu::BindingResource::TextureView(&src),
+                    pad_buffer.as_entire_binding(),
+                    weight_buffer.as_entire_binding(),
                 ],
-            }));
-            for l in 1..layout.levels {
-                let dst = level_view(l, "storage");
-                let src = level_view(l - 1, "source");
-                groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some(&format!("pem level {l} bind group")),
-                    layout: &level_bgl,
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: params_binding(l),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: wgpu::BindingResource::TextureView(&dst),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 5,
-                            resource: wgpu::BindingResource::TextureView(&src),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 6,
-                            resource: pad_buffer.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 7,
-                            resource: weight_buffer.as_entire_binding(),
-                        },
-                    ],
-                }));
-            }
-            groups
-        })?;
+            )?);
+        }
 
         Ok(GpuPemSet {
             scales: vec![1.0; n_regions],
@@ -578,10 +447,9 @@ impl GpuPemSet {
             level0_pipeline,
             level_pipeline,
             readback_pipeline,
-            readback_bgl,
+            readback_layout,
             bind_groups,
-            params_buffer,
-            params_stride,
+            params,
             cube_buffer,
             region_buffer,
             scales_buffer,
@@ -646,33 +514,31 @@ impl GpuPemSet {
         for l in 0..self.layout.levels {
             weights.extend(texel_weights(self.layout.level_size(l), spec.weighting));
         }
-        let mut params = vec![0u8; self.params_stride as usize * self.layout.levels];
-        for l in 0..self.layout.levels {
-            // Each level's own taps, those of its face size as on the CPU twin (entry 0 drives
-            // write_level0, which does not filter).
-            let taps = spec.taps.for_face_size(self.layout.level_size(l));
-            let p = LevelParams {
-                taps: [taps[0], taps[1], taps[2], taps[3]],
-                tap4: taps[4],
-                size: self.layout.level_size(l) as u32,
-                layers: self.layout.layers,
-                pad_offset: self.layout.pad_offsets[l],
-                weight_src_offset: if l > 0 {
-                    self.layout.weight_offsets[l - 1]
-                } else {
-                    0
-                },
-                weight_dst_offset: self.layout.weight_offsets[l],
-                _padding0: 0,
-                _padding1: 0,
-            };
-            let at = l * self.params_stride as usize;
-            params[at..at + std::mem::size_of::<LevelParams>()]
-                .copy_from_slice(bytemuck::bytes_of(&p));
-        }
+        let params: Vec<LevelParams> = (0..self.layout.levels)
+            .map(|l| {
+                // Each level's own taps, those of its face size as on the CPU twin (entry 0
+                // drives write_level0, which does not filter).
+                let taps = spec.taps.for_face_size(self.layout.level_size(l));
+                LevelParams {
+                    taps: [taps[0], taps[1], taps[2], taps[3]],
+                    tap4: taps[4],
+                    size: self.layout.level_size(l) as u32,
+                    layers: self.layout.layers,
+                    pad_offset: self.layout.pad_offsets[l],
+                    weight_src_offset: if l > 0 {
+                        self.layout.weight_offsets[l - 1]
+                    } else {
+                        0
+                    },
+                    weight_dst_offset: self.layout.weight_offsets[l],
+                    _padding0: 0,
+                    _padding1: 0,
+                }
+            })
+            .collect();
 
         let queue = &ctx.queue;
-        queue.write_buffer(&self.params_buffer, 0, &params);
+        self.params.write(queue, &params);
         queue.write_buffer(&self.cube_buffer, 0, bytemuck::cast_slice(&self.upload));
         queue.write_buffer(&self.region_buffer, 0, bytemuck::cast_slice(region_map));
         queue.write_buffer(&self.scales_buffer, 0, bytemuck::cast_slice(&self.scales));
@@ -804,41 +670,26 @@ impl GpuPemSet {
             mip_level_count: Some(1),
             ..Default::default()
         });
-        let (params, texels) = ctx.checked(&label, chunk_bytes, || {
-            let params = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(&format!("{label} params")),
-                size: std::mem::size_of::<ReadbackParams>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let texels = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(&format!("{label} texels")),
-                size: chunk_bytes,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (params, texels)
-        })?;
-        let bind_group = ctx.checked(&label, 0, || {
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(&format!("{label} bind group")),
-                layout: &self.readback_bgl,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(&view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: texels.as_entire_binding(),
-                    },
-                ],
-            })
-        })?;
+        let params = uniform_buffer(
+            ctx,
+            &format!("{label} params"),
+            std::mem::size_of::<ReadbackParams>() as u64,
+        )?;
+        let texels = buffer(
+            ctx,
+            &format!("{label} texels"),
+            chunk_bytes,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let bind_group = self.readback_layout.bind(
+            ctx,
+            &format!("{label} bind group"),
+            [
+                params.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&view),
+                texels.as_entire_binding(),
+            ],
+        )?;
         let mut out = Vec::with_capacity(self.layout.n_regions);
         let mut first = 0usize;
         while first < self.layout.n_regions {

@@ -222,40 +222,36 @@ impl<const N: usize> BindLayout<N> {
         &self.layout
     }
 
-    /// `resources` paired with the layout's binding numbers, in the order of its entries.
-    ///
-    /// Errors: [`GpuError::BindGroupMismatch`] naming `label` where a resource is not of the
-    /// kind its entry binds.
+    /// `resources` paired with the layout's binding numbers, in the order of its entries
+    /// (for a bind group made outside [`BindLayout::bind`]).
     pub fn entries<'a>(
         &self,
-        label: &str,
         resources: [wgpu::BindingResource<'a>; N],
-    ) -> Result<Vec<wgpu::BindGroupEntry<'a>>, GpuError> {
-        let kinds: Vec<Option<ResourceKind>> =
-            resources.iter().map(ResourceKind::of_resource).collect();
-        check_kinds(&self.slots, &kinds).map_err(|reason| GpuError::BindGroupMismatch {
-            what: label.to_string(),
-            reason,
-        })?;
-        Ok(self
-            .slots
+    ) -> Vec<wgpu::BindGroupEntry<'a>> {
+        self.slots
             .iter()
             .zip(resources)
             .map(|(&(binding, _), resource)| wgpu::BindGroupEntry { binding, resource })
-            .collect())
+            .collect()
     }
 
     /// A bind group of `resources` (in the order of the layout's entries) labelled `label`,
     /// created inside the context's error scopes.
     ///
-    /// Errors: those of [`BindLayout::entries`]; [`GpuError::Wgpu`] where wgpu refuses it.
+    /// Errors: [`GpuError::BindGroupMismatch`] naming `label` where a resource is not of the
+    /// kind its entry binds; [`GpuError::Wgpu`] where wgpu refuses the bind group.
     pub fn bind(
         &self,
         ctx: &GpuContext,
         label: &str,
         resources: [wgpu::BindingResource<'_>; N],
     ) -> Result<wgpu::BindGroup, GpuError> {
-        let entries = self.entries(label, resources)?;
+        let kinds = resources.each_ref().map(ResourceKind::of_resource);
+        check_kinds(&self.slots, &kinds).map_err(|reason| GpuError::BindGroupMismatch {
+            what: label.to_string(),
+            reason,
+        })?;
+        let entries = self.entries(resources);
         ctx.checked(label, 0, || {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(label),

@@ -9,6 +9,7 @@
 
 use super::error::RenderError;
 use crate::context::GpuContext;
+use crate::plumbing::{buffer_with, upload_texture};
 use glam::Vec3;
 use pemlight_core::scene::{check_finite, Aabb, Mesh, ShadowRole};
 use pemlight_core::shadow_fit::{flat_plane, FitMesh, Plane};
@@ -103,81 +104,6 @@ impl GpuMesh {
     }
 }
 
-/// Creates a buffer of `contents` with `usage | COPY_DST`, labelled, inside the context's
-/// error scopes (an allocation failure becomes [`crate::GpuError::OutOfMemory`]).
-pub(crate) fn upload_buffer(
-    ctx: &GpuContext,
-    label: &str,
-    contents: &[u8],
-    usage: wgpu::BufferUsages,
-) -> Result<wgpu::Buffer, RenderError> {
-    // wgpu requires sizes that are multiples of 4 and non-zero for mapped creation.
-    let size = (contents.len() as u64).max(4).div_ceil(4) * 4;
-    let buffer = ctx.checked(label, size, || {
-        ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage: usage | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
-    })?;
-    if !contents.is_empty() {
-        let mut padded = contents.to_vec();
-        padded.resize(size as usize, 0);
-        ctx.queue.write_buffer(&buffer, 0, &padded);
-    }
-    Ok(buffer)
-}
-
-/// A `size = [width, height, layers]` 2-D texture of `format` (one MIP level, sampled and a
-/// copy destination) labelled `label`, created inside an error scope and filled with `texels`:
-/// tightly packed rows of `width` texels of `texel_bytes` bytes, layer after layer. Used for
-/// every texture the renderer uploads from the CPU (kd textures, the environment, the
-/// prefiltered glossy cubes).
-pub(crate) fn upload_texture(
-    ctx: &GpuContext,
-    label: &str,
-    format: wgpu::TextureFormat,
-    size: [u32; 3],
-    texel_bytes: u32,
-    texels: &[u8],
-) -> Result<wgpu::Texture, RenderError> {
-    let [width, height, layers] = size;
-    let extent = wgpu::Extent3d {
-        width,
-        height,
-        depth_or_array_layers: layers,
-    };
-    let texture = ctx.checked(label, texels.len() as u64, || {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: extent,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        })
-    })?;
-    ctx.queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture: &texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d::ZERO,
-            aspect: wgpu::TextureAspect::All,
-        },
-        texels,
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(width * texel_bytes),
-            rows_per_image: Some(height),
-        },
-        extent,
-    );
-    Ok(texture)
-}
-
 /// Uploads the base-colour texture of `mesh` (or a 1×1 white texel).
 fn upload_kd_texture(
     ctx: &GpuContext,
@@ -211,8 +137,8 @@ fn upload_kd_texture(
         &label,
         wgpu::TextureFormat::Rgba32Float,
         [w, h, 1],
-        16,
-        bytemuck::cast_slice(&texels),
+        &[bytemuck::cast_slice(&texels)],
+        wgpu::TextureUsages::TEXTURE_BINDING,
     )?;
     let view = texture.create_view(&wgpu::TextureViewDescriptor {
         label: Some(&format!("mesh {index} kd texture view")),
@@ -239,13 +165,13 @@ impl GpuMesh {
         // and read back by tests.
         let posed = vertex | wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
         let label = |what: &str| format!("mesh {index} {what}");
-        let positions = upload_buffer(
+        let positions = buffer_with(
             ctx,
             &label("positions"),
             bytemuck::cast_slice(&mesh.positions),
             posed,
         )?;
-        let normals = upload_buffer(
+        let normals = buffer_with(
             ctx,
             &label("normals"),
             bytemuck::cast_slice(&mesh.normals),
@@ -256,13 +182,13 @@ impl GpuMesh {
         } else {
             mesh.uvs.clone()
         };
-        let uvs = upload_buffer(
+        let uvs = buffer_with(
             ctx,
             &label("texture coordinates"),
             bytemuck::cast_slice(&uvs_data),
             vertex,
         )?;
-        let indices = upload_buffer(
+        let indices = buffer_with(
             ctx,
             &label("indices"),
             bytemuck::cast_slice(&mesh.indices),

@@ -50,6 +50,7 @@ pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
+use crate::plumbing::{encode_read, TexelRows, TextureRegion};
 use crate::readback::map_read;
 use geometry::GpuMesh;
 use glam::{Mat4, Vec3};
@@ -178,8 +179,10 @@ pub struct Renderer {
     /// The multisampled colour target the shading passes draw into and resolve from (`None`
     /// with one sample, when they draw into the frame's colour target itself).
     multisampled: Option<wgpu::TextureView>,
+    /// The buffer the frame's colour target is copied into for [`Renderer::read_back`].
     readback: wgpu::Buffer,
-    padded_row: u32,
+    /// The rows of that copy.
+    readback_rows: TexelRows,
     diffuse_level: f32,
     env_face_size: u32,
     memory: MemoryReport,
@@ -432,7 +435,7 @@ impl Renderer {
             depth_view,
             multisampled,
             readback,
-            padded_row,
+            readback_rows,
             ..
         } = targets;
         let timestamps = Timestamps::new(ctx)?;
@@ -460,7 +463,7 @@ impl Renderer {
             depth_view,
             multisampled,
             readback,
-            padded_row,
+            readback_rows,
             diffuse_level: lighting.calibration.level_for_gloss(0.0),
             env_face_size: lighting.cube.size as u32,
             memory,
@@ -705,8 +708,6 @@ impl Renderer {
     ) -> Result<Vec<PassTime>, RenderError> {
         let categories = frame.categories;
         let ts = self.timestamps.as_ref();
-        let h = self.camera.height;
-        let w = self.camera.width;
         let mut final_encoder =
             ctx.device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -716,26 +717,12 @@ impl Renderer {
             t.resolve(&mut final_encoder, categories.len() as u32);
         }
         if copy {
-            final_encoder.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &self.color,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &self.readback,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(self.padded_row),
-                        rows_per_image: Some(h),
-                    },
-                },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
+            encode_read(
+                &mut final_encoder,
+                &self.color,
+                &TextureRegion::level(&self.color, 0),
+                &self.readback_rows,
+                &self.readback,
             );
         }
 
@@ -783,11 +770,10 @@ impl Renderer {
     /// The optional last step of a frame: maps the read-back buffer that
     /// [`Renderer::submit`] with `copy` filled and decodes it as a linear image.
     pub fn read_back(&self, ctx: &GpuContext) -> Result<RgbImage, RenderError> {
-        let h = self.camera.height;
         let bytes = map_read(
             ctx,
             &self.readback,
-            self.padded_row as u64 * h as u64,
+            self.readback_rows.padded_bytes(),
             "frame read-back",
         )?;
         Ok(self.decode(&bytes))
@@ -796,11 +782,12 @@ impl Renderer {
     /// The read-back rows as a linear image (alpha dropped).
     fn decode(&self, bytes: &[u8]) -> RgbImage {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
-        let row = self.padded_row as usize;
+        let texels = self.readback_rows.unpad(bytes);
+        let row = self.readback_rows.row_bytes() as usize;
         let mut img = RgbImage::filled(w, h, Rgb::ZERO);
         let half = self.shading.color_format == wgpu::TextureFormat::Rgba16Float;
         for y in 0..h {
-            let line = &bytes[y * row..];
+            let line = &texels[y * row..];
             for x in 0..w {
                 let c = if half {
                     let t: &[half::f16] = bytemuck::cast_slice(&line[x * 8..x * 8 + 8]);
@@ -924,7 +911,7 @@ fn material_bind_group(
         _pad2: 0,
         horizon: std::array::from_fn(|k| std::array::from_fn(|j| horizon[4 * k + j])),
     };
-    let buffer = geometry::upload_buffer(
+    let buffer = crate::plumbing::buffer_with(
         ctx,
         &format!("mesh {index} uniforms"),
         bytemuck::bytes_of(&uniforms),
@@ -932,7 +919,7 @@ fn material_bind_group(
     )?;
     let view = glossy.as_ref().map_or(&shading.no_glossy, |g| &g.view);
     Ok((
-        shading.mesh_bind_group(ctx, index, &buffer, gpu, view),
+        shading.mesh_bind_group(ctx, index, &buffer, gpu, view)?,
         buffer.size() + glossy.as_ref().map_or(0, |g| g.bytes),
     ))
 }

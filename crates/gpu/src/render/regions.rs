@@ -242,13 +242,13 @@ pub(crate) fn upload_glossy_cube(
             ]
         })
         .collect();
-    let texture = super::geometry::upload_texture(
+    let texture = crate::plumbing::upload_texture(
         ctx,
         label,
         wgpu::TextureFormat::Rgba16Float,
         [s, s, 6],
-        8,
-        bytemuck::cast_slice(&texels),
+        &[bytemuck::cast_slice(&texels)],
+        wgpu::TextureUsages::TEXTURE_BINDING,
     )?;
     let view = texture.create_view(&wgpu::TextureViewDescriptor {
         label: Some(&format!("{label} view")),

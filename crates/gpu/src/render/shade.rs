@@ -38,9 +38,13 @@ use super::error::RenderError;
 use super::geometry::{vertex_layouts, GpuMesh};
 use super::timing::{render_writes, Timestamps};
 use crate::context::GpuContext;
+use crate::error::GpuError;
+use crate::plumbing::{
+    buffer_with, storage_buffer, uniform_buffer, upload_texture, BindLayout, LayoutBuilder,
+    UniformArray,
+};
 use pemlight_core::scene::settings::{RenderMode, ShadowMode};
 use pemlight_core::CubeMap;
-use std::num::NonZeroU64;
 use std::ops::Range;
 
 /// WGSL of the depth pre-pass, the shading pass and the background.
@@ -344,11 +348,10 @@ pub(crate) struct ShadeInputs<'a> {
 pub(crate) struct Shading {
     pub frame_buffer: wgpu::Buffer,
     pub lights_buffer: wgpu::Buffer,
-    range_stride: u64,
     ranges: Vec<Range<u32>>,
     global_group: wgpu::BindGroup,
     range_group: wgpu::BindGroup,
-    mesh_layout: wgpu::BindGroupLayout,
+    mesh_layout: BindLayout<3>,
     prepass: wgpu::RenderPipeline,
     background: wgpu::RenderPipeline,
     shade: wgpu::RenderPipeline,
@@ -356,7 +359,8 @@ pub(crate) struct Shading {
     pub color_format: wgpu::TextureFormat,
     /// Bytes of the environment texture.
     pub env_bytes: u64,
-    range_buffer: wgpu::Buffer,
+    /// Per shading pass its range of lights, bound at a dynamic offset per pass.
+    range_uniforms: UniformArray<PassRange>,
     regions_buffer: wgpu::Buffer,
     corners_buffer: wgpu::Buffer,
     cells_buffer: wgpu::Buffer,
@@ -364,49 +368,6 @@ pub(crate) struct Shading {
     pub no_glossy: wgpu::TextureView,
     /// Whether the first shading pass draws the environment behind the scene.
     draw_background: bool,
-}
-
-fn uniform_entry(binding: u32, dynamic: bool, size: u64) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: dynamic,
-            min_binding_size: NonZeroU64::new(size),
-        },
-        count: None,
-    }
-}
-
-fn texture_entry(
-    binding: u32,
-    dimension: wgpu::TextureViewDimension,
-    filterable: bool,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable },
-            view_dimension: dimension,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
-fn fragment_storage_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 /// Uploads the environment cube as a 6-layer `Rgba32Float` array (face order of
@@ -418,13 +379,13 @@ fn upload_environment(
     let s = cube.size as u32;
     let bytes = 6 * s as u64 * s as u64 * 16;
     let texels: Vec<[f32; 4]> = cube.data.iter().map(|c| [c.x, c.y, c.z, 1.0]).collect();
-    let texture = super::geometry::upload_texture(
+    let texture = upload_texture(
         ctx,
         "environment texture",
         wgpu::TextureFormat::Rgba32Float,
         [s, s, 6],
-        16,
-        bytemuck::cast_slice(&texels),
+        &[bytemuck::cast_slice(&texels)],
+        wgpu::TextureUsages::TEXTURE_BINDING,
     )?;
     let view = texture.create_view(&wgpu::TextureViewDescriptor {
         label: Some("environment texture view"),
@@ -456,108 +417,81 @@ impl Shading {
                 source: wgpu::ShaderSource::Wgsl(SHADE_WGSL.into()),
             })
         })?;
-        let frame_size = std::mem::size_of::<FrameUniforms>() as u64;
-        let mesh_size = std::mem::size_of::<MeshUniforms>() as u64;
-        let range_size = std::mem::size_of::<PassRange>() as u64;
         let d = wgpu::TextureViewDimension::D2Array;
-        let global_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shading global bind group layout"),
-            entries: &[
-                uniform_entry(0, false, frame_size),
-                fragment_storage_entry(1),
-                fragment_storage_entry(2),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-                fragment_storage_entry(4),
-                texture_entry(5, d, false),
-                texture_entry(6, d, false),
-                fragment_storage_entry(7),
-                fragment_storage_entry(8),
-                fragment_storage_entry(9),
-                fragment_storage_entry(10),
-            ],
-        });
-        let mesh_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shading mesh bind group layout"),
-            entries: &[
-                uniform_entry(0, false, mesh_size),
-                texture_entry(1, wgpu::TextureViewDimension::D2, false),
-                texture_entry(2, wgpu::TextureViewDimension::Cube, true),
-            ],
-        });
-        let range_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shading pass-range bind group layout"),
-            entries: &[uniform_entry(0, true, range_size)],
-        });
+        let fragment = wgpu::ShaderStages::FRAGMENT;
+        let global_layout =
+            LayoutBuilder::new("shading global", wgpu::ShaderStages::VERTEX_FRAGMENT)
+                .uniform::<FrameUniforms>()
+                .visible(fragment)
+                .storage()
+                .storage()
+                .sampler(wgpu::SamplerBindingType::Filtering)
+                .storage()
+                .float_texture(d, false)
+                .float_texture(d, false)
+                .storage()
+                .storage()
+                .storage()
+                .storage()
+                .build::<11>(ctx)?;
+        let mesh_layout = LayoutBuilder::new("shading mesh", wgpu::ShaderStages::VERTEX_FRAGMENT)
+            .uniform::<MeshUniforms>()
+            .visible(fragment)
+            .float_texture(wgpu::TextureViewDimension::D2, false)
+            .float_texture(wgpu::TextureViewDimension::Cube, true)
+            .build::<3>(ctx)?;
+        let range_layout =
+            LayoutBuilder::new("shading pass-range", wgpu::ShaderStages::VERTEX_FRAGMENT)
+                .dynamic_uniform::<PassRange>()
+                .build::<1>(ctx)?;
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("shading pipeline layout"),
             bind_group_layouts: &[
-                Some(&global_layout),
-                Some(&mesh_layout),
-                Some(&range_layout),
+                Some(global_layout.layout()),
+                Some(mesh_layout.layout()),
+                Some(range_layout.layout()),
             ],
             immediate_size: 0,
         });
 
-        let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            ctx.checked(label, size, || {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: size.max(16),
-                    usage: usage | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-        };
-        let frame_buffer = buffer(
+        let frame_buffer = uniform_buffer(
+            ctx,
             "shading frame uniforms",
-            frame_size,
-            wgpu::BufferUsages::UNIFORM,
+            std::mem::size_of::<FrameUniforms>() as u64,
         )?;
-        let lights_buffer = buffer(
+        let lights_buffer = storage_buffer(
+            ctx,
             "shading lights",
             (n * std::mem::size_of::<GpuLight>()) as u64,
-            wgpu::BufferUsages::STORAGE,
+            wgpu::BufferUsages::empty(),
         )?;
         let ranges = pass_ranges(mode, n, per_pass);
-        let align = device.limits().min_uniform_buffer_offset_alignment.max(1) as u64;
-        let range_stride = range_size.div_ceil(align) * align;
-        let range_buffer = buffer(
-            "shading pass ranges",
-            ranges.len() as u64 * range_stride,
-            wgpu::BufferUsages::UNIFORM,
-        )?;
-        let mut range_bytes = vec![0u8; (ranges.len() as u64 * range_stride) as usize];
-        for (p, r) in ranges.iter().enumerate() {
-            let entry = PassRange {
+        let range_uniforms = UniformArray::new(ctx, "shading pass ranges", ranges.len())?;
+        let range_entries: Vec<PassRange> = ranges
+            .iter()
+            .map(|r| PassRange {
                 first_light: r.start,
                 light_count: r.end - r.start,
                 _pad0: 0,
                 _pad1: 0,
-            };
-            let at = p * range_stride as usize;
-            range_bytes[at..at + range_size as usize].copy_from_slice(bytemuck::bytes_of(&entry));
-        }
-        ctx.queue.write_buffer(&range_buffer, 0, &range_bytes);
+            })
+            .collect();
+        range_uniforms.write(&ctx.queue, &range_entries);
 
         let (env_view, env_bytes) = upload_environment(ctx, inputs.environment)?;
-        let regions_buffer = super::geometry::upload_buffer(
+        let regions_buffer = buffer_with(
             ctx,
             "shading regions",
             bytemuck::cast_slice(&inputs.regions.regions),
             wgpu::BufferUsages::STORAGE,
         )?;
-        let corners_buffer = super::geometry::upload_buffer(
+        let corners_buffer = buffer_with(
             ctx,
             "shading region corners",
             bytemuck::cast_slice(&inputs.regions.corners),
             wgpu::BufferUsages::STORAGE,
         )?;
-        let cells_buffer = super::geometry::upload_buffer(
+        let cells_buffer = buffer_with(
             ctx,
             "shading region cells",
             bytemuck::cast_slice(&inputs.regions.cells),
@@ -569,80 +503,40 @@ impl Shading {
             &CubeMap::filled(1, pemlight_core::Rgb::ZERO),
         )?
         .view;
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("glossy cube trilinear sampler"),
-            address_mode_u: wgpu::AddressMode::ClampToEdge,
-            address_mode_v: wgpu::AddressMode::ClampToEdge,
-            address_mode_w: wgpu::AddressMode::ClampToEdge,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            mipmap_filter: wgpu::MipmapFilterMode::Linear,
-            ..Default::default()
-        });
-        let global_group = ctx.checked("shading global bind group", 0, || {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("shading global bind group"),
-                layout: &global_layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: frame_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: lights_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: inputs.pem_texels.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: wgpu::BindingResource::Sampler(&sampler),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: inputs.pem_scales.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 5,
-                        resource: wgpu::BindingResource::TextureView(inputs.moments),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 6,
-                        resource: wgpu::BindingResource::TextureView(&env_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 7,
-                        resource: regions_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 8,
-                        resource: corners_buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 9,
-                        resource: inputs.pem_pages.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 10,
-                        resource: cells_buffer.as_entire_binding(),
-                    },
-                ],
+        let sampler = ctx.checked("glossy cube trilinear sampler", 0, || {
+            device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("glossy cube trilinear sampler"),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                address_mode_w: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Linear,
+                ..Default::default()
             })
         })?;
-        let range_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("shading pass-range bind group"),
-            layout: &range_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &range_buffer,
-                    offset: 0,
-                    size: NonZeroU64::new(range_size),
-                }),
-            }],
-        });
+        let global_group = global_layout.bind(
+            ctx,
+            "shading global bind group",
+            [
+                frame_buffer.as_entire_binding(),
+                lights_buffer.as_entire_binding(),
+                inputs.pem_texels.as_entire_binding(),
+                wgpu::BindingResource::Sampler(&sampler),
+                inputs.pem_scales.as_entire_binding(),
+                wgpu::BindingResource::TextureView(inputs.moments),
+                wgpu::BindingResource::TextureView(&env_view),
+                regions_buffer.as_entire_binding(),
+                corners_buffer.as_entire_binding(),
+                inputs.pem_pages.as_entire_binding(),
+                cells_buffer.as_entire_binding(),
+            ],
+        )?;
+        let range_group = range_layout.bind(
+            ctx,
+            "shading pass-range bind group",
+            [range_uniforms.binding()],
+        )?;
 
         let buffers = vertex_layouts().map(Some);
         let depth = |compare, write| wgpu::DepthStencilState {
@@ -731,7 +625,6 @@ impl Shading {
         Ok(Shading {
             frame_buffer,
             lights_buffer,
-            range_stride,
             ranges,
             global_group,
             range_group,
@@ -741,7 +634,7 @@ impl Shading {
             shade,
             color_format,
             env_bytes,
-            range_buffer,
+            range_uniforms,
             regions_buffer,
             corners_buffer,
             cells_buffer,
@@ -759,32 +652,23 @@ impl Shading {
         uniforms: &wgpu::Buffer,
         mesh: &GpuMesh,
         glossy: &wgpu::TextureView,
-    ) -> wgpu::BindGroup {
-        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(&format!("mesh {index} shading bind group")),
-            layout: &self.mesh_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&mesh.kd.view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(glossy),
-                },
+    ) -> Result<wgpu::BindGroup, GpuError> {
+        self.mesh_layout.bind(
+            ctx,
+            &format!("mesh {index} shading bind group"),
+            [
+                uniforms.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&mesh.kd.view),
+                wgpu::BindingResource::TextureView(glossy),
             ],
-        })
+        )
     }
 
     /// Bytes of the uniform and light buffers.
     pub fn buffer_bytes(&self) -> u64 {
         self.frame_buffer.size()
             + self.lights_buffer.size()
-            + self.range_buffer.size()
+            + self.range_uniforms.buffer().size()
             + self.regions_buffer.size()
             + self.corners_buffer.size()
             + self.cells_buffer.size()
@@ -880,11 +764,7 @@ impl Shading {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, &self.global_group, &[]);
-            pass.set_bind_group(
-                2,
-                &self.range_group,
-                &[(p as u64 * self.range_stride) as u32],
-            );
+            pass.set_bind_group(2, &self.range_group, &[self.range_uniforms.offset(p)]);
             if p == 0 && self.draw_background {
                 if let Some((_, group)) = meshes.first() {
                     pass.set_bind_group(1, *group, &[]);

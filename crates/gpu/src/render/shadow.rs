@@ -111,13 +111,13 @@ use super::error::RenderError;
 use super::geometry::GpuMesh;
 use super::timing::{compute_writes, render_writes, Timestamps};
 use crate::context::GpuContext;
+use crate::plumbing::{read_texture, storage_buffer, LayoutBuilder, TextureRegion, UniformArray};
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
 use pemlight_core::shadow_fit::{occluder_bounds, FitMesh, Hexahedron, ShadowFit};
 use pemlight_core::vsm::atlas::{self, DepthPool, Wanted};
 pub use pemlight_core::vsm::atlas::{Planned, Pool, Tile};
 use serde::Serialize;
-use std::num::NonZeroU64;
 
 pub use pemlight_core::vsm::{
     blur_at_level, blur_level, cap_half_angle, fit_on_level, fit_snapped, gaussian_half_kernel,
@@ -427,60 +427,6 @@ pub struct EntryBlur {
     pub tile: Tile,
 }
 
-/// Copies a `size²` region at `origin` (x, y, layer) of `texture` into a buffer with rows of
-/// `row` bytes and reads it back.
-fn read_texture(
-    ctx: &GpuContext,
-    texture: &wgpu::Texture,
-    aspect: wgpu::TextureAspect,
-    origin: [u32; 3],
-    size: u32,
-    row: u32,
-) -> Result<Vec<u8>, RenderError> {
-    let bytes = row as u64 * size as u64;
-    let label = "shadow read-back";
-    let buffer = ctx.checked(label, bytes, || {
-        ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
-    })?;
-    ctx.checked(label, 0, || {
-        let mut encoder = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d {
-                    x: origin[0],
-                    y: origin[1],
-                    z: origin[2],
-                },
-                aspect,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(row),
-                    rows_per_image: Some(size),
-                },
-            },
-            wgpu::Extent3d {
-                width: size,
-                height: size,
-                depth_or_array_layers: 1,
-            },
-        );
-        ctx.queue.submit([encoder.finish()]);
-    })?;
-    Ok(crate::readback::map_read(ctx, &buffer, bytes, label)?)
-}
-
 /// The error of a read-back of `what` number `i` that the last frame did not make.
 fn not_in_last_frame(what: &'static str, i: usize) -> RenderError {
     RenderError::Setting {
@@ -488,17 +434,6 @@ fn not_in_last_frame(what: &'static str, i: usize) -> RenderError {
         value: i.to_string(),
         reason: "not made by the last frame".into(),
     }
-}
-
-/// The `size` texels of each of `size` rows of `row` bytes, as `T`s.
-fn unpad<T: bytemuck::Pod>(bytes: &[u8], size: usize, row: usize) -> Vec<T> {
-    let t = std::mem::size_of::<T>();
-    let mut out = vec![<T as bytemuck::Zeroable>::zeroed(); size * size];
-    let dst: &mut [u8] = bytemuck::cast_slice_mut(&mut out);
-    for y in 0..size {
-        dst[y * size * t..(y + 1) * size * t].copy_from_slice(&bytes[y * row..y * row + size * t]);
-    }
-    out
 }
 
 /// The N shadow maps of a frame, their passes and buffers.
@@ -516,8 +451,8 @@ pub struct ShadowMaps {
     views_buffer: wgpu::Buffer,
     blur_lights_buffer: wgpu::Buffer,
     weights_buffer: wgpu::Buffer,
-    batch_buffer: wgpu::Buffer,
-    batch_stride: u64,
+    /// Per blur batch its parameters, bound at a dynamic offset per batch.
+    batch_uniforms: UniformArray<BlurBatch>,
     order_buffer: wgpu::Buffer,
     out_buffer: wgpu::Buffer,
     /// This frame's batches, set by [`ShadowMaps::update`].
@@ -538,24 +473,6 @@ pub struct ShadowMaps {
     blur_v: wgpu::ComputePipeline,
     blur_bind_group: wgpu::BindGroup,
     bytes: (u64, u64, u64),
-}
-
-/// Storage-buffer layout entry visible to `stages`.
-fn storage_entry(
-    binding: u32,
-    stages: wgpu::ShaderStages,
-    read_only: bool,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: stages,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 impl ShadowMaps {
@@ -634,54 +551,36 @@ impl ShadowMaps {
             ..Default::default()
         });
 
-        let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            ctx.checked(label, size, || {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: size.max(16),
-                    usage: usage | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-        };
-        let storage = wgpu::BufferUsages::STORAGE;
-        let views_buffer = buffer(
+        let storage =
+            |label: &str, size: u64| storage_buffer(ctx, label, size, wgpu::BufferUsages::empty());
+        let views_buffer = storage(
             "shadow views",
             (n * std::mem::size_of::<ShadowView>()) as u64,
-            storage,
         )?;
         let entries = if settings.contact && settings.blur {
             2 * n
         } else {
             n
         };
-        let blur_lights_buffer = buffer(
+        let blur_lights_buffer = storage(
             "shadow blur lights",
             (entries * std::mem::size_of::<BlurLight>()) as u64,
-            storage,
         )?;
-        let weights_buffer = buffer(
+        let weights_buffer = storage(
             "shadow blur weights",
             (entries * 2 * (MAX_BLUR_RADIUS as usize + 1) * 4) as u64,
-            storage,
         )?;
-        let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
-        let batch_size = std::mem::size_of::<BlurBatch>() as u64;
-        let batch_stride = batch_size.div_ceil(align) * align;
         // At most one batch per entry (each level's entries are cut into batches).
-        let batch_buffer = buffer(
-            "shadow blur batches",
-            entries as u64 * batch_stride,
-            wgpu::BufferUsages::UNIFORM,
-        )?;
-        let order_buffer = buffer("shadow blur light order", entries as u64 * 4, storage)?;
+        let batch_uniforms = UniformArray::new(ctx, "shadow blur batches", entries)?;
+        let order_buffer = storage("shadow blur light order", entries as u64 * 4)?;
         let temp_bytes = plan.batch as u64 * m as u64 * m as u64 * 8;
         let out_bytes = plan.batch as u64 * m as u64 * plan.out_row_bytes as u64;
-        let temp_buffer = buffer("shadow blur rows", temp_bytes, storage)?;
-        let out_buffer = buffer(
+        let temp_buffer = storage("shadow blur rows", temp_bytes)?;
+        let out_buffer = storage_buffer(
+            ctx,
             "shadow blur columns",
             out_bytes,
-            storage | wgpu::BufferUsages::COPY_SRC,
+            wgpu::BufferUsages::COPY_SRC,
         )?;
 
         // Depth pipeline.
@@ -691,14 +590,13 @@ impl ShadowMaps {
                 source: wgpu::ShaderSource::Wgsl(SHADOW_WGSL.into()),
             })
         })?;
-        let depth_layout_bg = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shadow depth bind group layout"),
-            entries: &[storage_entry(0, wgpu::ShaderStages::VERTEX, true)],
-        });
+        let depth_layout = LayoutBuilder::new("shadow depth", wgpu::ShaderStages::VERTEX)
+            .storage()
+            .build::<1>(ctx)?;
         let depth_pipeline_layout =
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("shadow depth pipeline layout"),
-                bind_group_layouts: &[Some(&depth_layout_bg)],
+                bind_group_layouts: &[Some(depth_layout.layout())],
                 immediate_size: 0,
             });
         let vertex_layouts = super::geometry::vertex_layouts();
@@ -731,14 +629,11 @@ impl ShadowMaps {
                 cache: None,
             })
         })?;
-        let depth_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("shadow depth bind group"),
-            layout: &depth_layout_bg,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: views_buffer.as_entire_binding(),
-            }],
-        });
+        let depth_bind_group = depth_layout.bind(
+            ctx,
+            "shadow depth bind group",
+            [views_buffer.as_entire_binding()],
+        )?;
 
         // Blur pipelines (one layout for both entry points).
         let blur_module = ctx.checked("shadow blur shader", 0, || {
@@ -747,40 +642,18 @@ impl ShadowMaps {
                 source: wgpu::ShaderSource::Wgsl(BLUR_WGSL.into()),
             })
         })?;
-        let compute = wgpu::ShaderStages::COMPUTE;
-        let blur_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shadow blur bind group layout"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: compute,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: true,
-                        min_binding_size: NonZeroU64::new(batch_size),
-                    },
-                    count: None,
-                },
-                storage_entry(1, compute, true),
-                storage_entry(2, compute, true),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: compute,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Depth,
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                storage_entry(4, compute, false),
-                storage_entry(5, compute, false),
-                storage_entry(6, compute, true),
-            ],
-        });
+        let blur_layout = LayoutBuilder::new("shadow blur", wgpu::ShaderStages::COMPUTE)
+            .dynamic_uniform::<BlurBatch>()
+            .storage()
+            .storage()
+            .depth_texture(wgpu::TextureViewDimension::D2Array)
+            .storage_mut()
+            .storage_mut()
+            .storage()
+            .build::<7>(ctx)?;
         let blur_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("shadow blur pipeline layout"),
-            bind_group_layouts: &[Some(&blur_layout)],
+            bind_group_layouts: &[Some(blur_layout.layout())],
             immediate_size: 0,
         });
         let blur_pipeline = |entry: &str| {
@@ -798,44 +671,19 @@ impl ShadowMaps {
         };
         let blur_h = blur_pipeline("blur_h")?;
         let blur_v = blur_pipeline("blur_v")?;
-        let blur_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("shadow blur bind group"),
-            layout: &blur_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer: &batch_buffer,
-                        offset: 0,
-                        size: NonZeroU64::new(batch_size),
-                    }),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: blur_lights_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: weights_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&depth_sampled),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: temp_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 5,
-                    resource: out_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 6,
-                    resource: order_buffer.as_entire_binding(),
-                },
+        let blur_bind_group = blur_layout.bind(
+            ctx,
+            "shadow blur bind group",
+            [
+                batch_uniforms.binding(),
+                blur_lights_buffer.as_entire_binding(),
+                weights_buffer.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&depth_sampled),
+                temp_buffer.as_entire_binding(),
+                out_buffer.as_entire_binding(),
+                order_buffer.as_entire_binding(),
             ],
-        });
+        )?;
 
         Ok(ShadowMaps {
             n,
@@ -849,8 +697,7 @@ impl ShadowMaps {
             entries,
             blur_lights_buffer,
             weights_buffer,
-            batch_buffer,
-            batch_stride,
+            batch_uniforms,
             order_buffer,
             out_buffer,
             batches: Vec::new(),
@@ -897,7 +744,7 @@ impl ShadowMaps {
             + self.views_buffer.size()
             + self.blur_lights_buffer.size()
             + self.weights_buffer.size()
-            + self.batch_buffer.size()
+            + self.batch_uniforms.buffer().size()
     }
 
     /// Fits every light to the `meshes` as the camera's `frustum` sees them (module docs),
@@ -1056,10 +903,10 @@ impl ShadowMaps {
                 }),
             }
         }
-        let entry_size = std::mem::size_of::<BlurBatch>();
-        let mut batch_bytes = vec![0u8; self.batches.len() * self.batch_stride as usize];
-        for (b, batch) in self.batches.iter().enumerate() {
-            let entry = BlurBatch {
+        let batch_entries: Vec<BlurBatch> = self
+            .batches
+            .iter()
+            .map(|batch| BlurBatch {
                 first: batch.first,
                 layers: batch.lights.len() as u32,
                 size: batch.size,
@@ -1068,12 +915,10 @@ impl ShadowMaps {
                 level: batch.level,
                 _pad0: 0,
                 _pad1: 0,
-            };
-            let at = b * self.batch_stride as usize;
-            batch_bytes[at..at + entry_size].copy_from_slice(bytemuck::bytes_of(&entry));
-        }
+            })
+            .collect();
         let q = &ctx.queue;
-        q.write_buffer(&self.batch_buffer, 0, &batch_bytes);
+        self.batch_uniforms.write(q, &batch_entries);
         q.write_buffer(&self.order_buffer, 0, bytemuck::cast_slice(&order));
         q.write_buffer(&self.views_buffer, 0, bytemuck::cast_slice(&views));
         q.write_buffer(&self.blur_lights_buffer, 0, bytemuck::cast_slice(&blur));
@@ -1102,18 +947,10 @@ impl ShadowMaps {
             .map(|p| p.depth_tile)
             .ok_or_else(|| not_in_last_frame("light", i))?;
         let side = self.plan.depth_side;
-        // Depth32Float: 4 bytes a texel, rows padded to the copy alignment.
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let row = (4 * side).div_ceil(align) * align;
-        let bytes = read_texture(
-            ctx,
-            &self.depth_texture,
-            wgpu::TextureAspect::DepthOnly,
-            [0, 0, tile.page],
-            side,
-            row,
-        )?;
-        let whole = unpad::<f32>(&bytes, side as usize, row as usize);
+        let page = TextureRegion::rect([0, 0], tile.page, side, side)
+            .with_aspect(wgpu::TextureAspect::DepthOnly);
+        let bytes = read_texture(ctx, &self.depth_texture, &page, "shadow depth read-back")?;
+        let whole: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
         let (side, size) = (side as usize, tile.size as usize);
         let [ox, oy] = tile.origin.map(|o| o as usize);
         Ok((0..size)
@@ -1128,20 +965,11 @@ impl ShadowMaps {
             .entry_blur(e)
             .map(|b| b.tile)
             .ok_or_else(|| not_in_last_frame("shadow entry", e))?;
-        let (size, row) = (tile.size, level_row_bytes(tile.size, self.settings.format));
-        let origin = [tile.origin[0], tile.origin[1], tile.page];
-        let bytes = read_texture(
-            ctx,
-            &self.moments,
-            wgpu::TextureAspect::All,
-            origin,
-            size,
-            row,
-        )?;
-        let (size, row) = (size as usize, row as usize);
+        let region = TextureRegion::rect(tile.origin, tile.page, tile.size, tile.size);
+        let bytes = read_texture(ctx, &self.moments, &region, "shadow moments read-back")?;
         Ok(match self.settings.format {
-            ShadowFormat::Rg32f => unpad::<[f32; 2]>(&bytes, size, row),
-            ShadowFormat::Rg16f => unpad::<[half::f16; 2]>(&bytes, size, row)
+            ShadowFormat::Rg32f => bytemuck::pod_collect_to_vec(&bytes),
+            ShadowFormat::Rg16f => bytemuck::pod_collect_to_vec::<u8, [half::f16; 2]>(&bytes)
                 .into_iter()
                 .map(|[a, b]| [a.to_f32(), b.to_f32()])
                 .collect(),
@@ -1211,7 +1039,7 @@ impl ShadowMaps {
             let size = batch.size;
             let groups = size.div_ceil(BLUR_WG);
             let layers = batch.lights.len() as u32;
-            let offset = (b as u64 * self.batch_stride) as u32;
+            let offset = self.batch_uniforms.offset(b);
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some(&format!(

@@ -15,6 +15,7 @@ use super::error::RenderError;
 use super::{check_image_size, check_readback_size, create_target, frame_alloc_error, shade};
 use super::{MemoryReport, Renderer};
 use crate::context::GpuContext;
+use crate::plumbing::{readback_buffer, uniform_buffer, BindLayout, LayoutBuilder, TexelRows};
 use pemlight_core::scene::Camera;
 use pemlight_core::tonemap::ToneMapper;
 
@@ -148,7 +149,7 @@ impl Renderer {
         self.multisampled = t.multisampled;
         self.color = t.color;
         self.readback = t.readback;
-        self.padded_row = t.padded_row;
+        self.readback_rows = t.readback_rows;
         self.camera.width = width;
         self.camera.height = height;
         let m = self.memory.clone();
@@ -176,9 +177,10 @@ pub(super) struct FrameTargets {
     pub multisampled: Option<wgpu::TextureView>,
     /// Samples per pixel of the depth and multisampled colour targets.
     pub samples: u32,
+    /// The buffer the colour target is copied into for read-back.
     pub readback: wgpu::Buffer,
-    /// Bytes per read-back row (the colour row padded to the copy alignment).
-    pub padded_row: u32,
+    /// The rows of that copy (the colour rows padded to the copy alignment).
+    pub readback_rows: TexelRows,
     /// Bytes of the read-back buffer.
     pub readback_bytes: u64,
     /// Bytes per colour texel.
@@ -198,9 +200,8 @@ impl FrameTargets {
         samples: u32,
     ) -> Result<FrameTargets, RenderError> {
         let texel = format.block_copy_size(None).unwrap_or(16);
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let padded_row = (width * texel).div_ceil(align) * align;
-        let readback_bytes = padded_row as u64 * height as u64;
+        let readback_rows = TexelRows::new(width, height, 1, texel);
+        let readback_bytes = readback_rows.padded_bytes();
         check_readback_size(limits, width, height, readback_bytes)?;
         let frame_error = |e| frame_alloc_error(e, width, height);
         let color = create_target(
@@ -242,16 +243,8 @@ impl FrameTargets {
         } else {
             None
         };
-        let readback = ctx
-            .checked("frame read-back", readback_bytes, || {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("frame read-back"),
-                    size: readback_bytes,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-            .map_err(frame_error)?;
+        let readback =
+            readback_buffer(ctx, "frame read-back", readback_bytes).map_err(frame_error)?;
         let color_view = color.create_view(&wgpu::TextureViewDescriptor {
             label: Some("frame colour view"),
             ..Default::default()
@@ -267,7 +260,7 @@ impl FrameTargets {
             multisampled,
             samples,
             readback,
-            padded_row,
+            readback_rows,
             readback_bytes,
             texel,
         })
@@ -310,7 +303,7 @@ pub const TONEMAP_WGSL: &str = include_str!("tonemap.wgsl");
 /// frame texel for texel and writes display values into a target of the same size.
 pub struct ToneMapPass {
     pipeline: wgpu::RenderPipeline,
-    layout: wgpu::BindGroupLayout,
+    layout: BindLayout<2>,
     uniforms: wgpu::Buffer,
     target_format: wgpu::TextureFormat,
 }
@@ -346,34 +339,13 @@ impl ToneMapPass {
                 source: wgpu::ShaderSource::Wgsl(TONEMAP_WGSL.into()),
             })
         })?;
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("tone-map bind group layout"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-            ],
-        });
+        let layout = LayoutBuilder::new("tone-map", wgpu::ShaderStages::FRAGMENT)
+            .uniform::<ToneMapUniforms>()
+            .float_texture(wgpu::TextureViewDimension::D2, false)
+            .build::<2>(ctx)?;
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("tone-map pipeline layout"),
-            bind_group_layouts: &[Some(&layout)],
+            bind_group_layouts: &[Some(layout.layout())],
             immediate_size: 0,
         });
         let pipeline = ctx.checked("tone-map pipeline", 0, || {
@@ -403,14 +375,11 @@ impl ToneMapPass {
                 cache: None,
             })
         })?;
-        let uniforms = ctx.checked("tone-map uniforms", 16, || {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("tone-map uniforms"),
-                size: std::mem::size_of::<ToneMapUniforms>() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        })?;
+        let uniforms = uniform_buffer(
+            ctx,
+            "tone-map uniforms",
+            std::mem::size_of::<ToneMapUniforms>() as u64,
+        )?;
         Ok(ToneMapPass {
             pipeline,
             layout,
@@ -432,19 +401,14 @@ impl ToneMapPass {
     /// A bind group reading `source` (a view of a linear frame, such as
     /// [`Renderer::color_view`]); make it anew when the frame is resized.
     pub fn bind(&self, ctx: &GpuContext, source: &wgpu::TextureView) -> wgpu::BindGroup {
+        let entries = self.layout.entries([
+            self.uniforms.as_entire_binding(),
+            wgpu::BindingResource::TextureView(source),
+        ]);
         ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("tone-map bind group"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(source),
-                },
-            ],
+            layout: self.layout.layout(),
+            entries: &entries,
         })
     }
 

@@ -10,6 +10,7 @@
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
+use crate::plumbing::{buffer, readback_buffer};
 use crate::readback::map_read;
 use serde::Serialize;
 
@@ -67,24 +68,13 @@ impl Timestamps {
                 count,
             })
         })?;
-        let buffer = |label: &str, usage| {
-            ctx.checked(label, bytes, || {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: bytes,
-                    usage,
-                    mapped_at_creation: false,
-                })
-            })
-        };
         let resolve = buffer(
+            ctx,
             "render timestamp resolve",
+            bytes,
             wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
         )?;
-        let read = buffer(
-            "render timestamp read-back",
-            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        )?;
+        let read = readback_buffer(ctx, "render timestamp read-back", bytes)?;
         Ok(Some(Timestamps {
             query_set,
             resolve,

@@ -11,10 +11,10 @@
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
+use crate::plumbing::{buffer, buffer_with, BindLayout, LayoutBuilder};
 use crate::readback::read_buffer;
 use glam::Vec3;
 use pemlight_core::anim::{Deformer, Pose};
-use wgpu::util::DeviceExt;
 
 /// WGSL source of the skinning kernel.
 pub const SKIN_WGSL: &str = include_str!("skin.wgsl");
@@ -57,7 +57,8 @@ pub struct SkinVertex {
 /// The compute pipeline and its bind group layout, made once per device user (the
 /// renderer keeps one for all its skinned meshes).
 pub struct SkinPipeline {
-    layout: wgpu::BindGroupLayout,
+    /// The layout of every mesh's bind group.
+    layout: BindLayout<7>,
     pipeline: wgpu::ComputePipeline,
 }
 
@@ -71,34 +72,19 @@ impl SkinPipeline {
                 source: wgpu::ShaderSource::Wgsl(SKIN_WGSL.into()),
             })
         })?;
-        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let read = wgpu::BufferBindingType::Storage { read_only: true };
-        let write = wgpu::BufferBindingType::Storage { read_only: false };
+        let layout = LayoutBuilder::new("skin", wgpu::ShaderStages::COMPUTE)
+            .uniform::<SkinParams>()
+            .storage()
+            .storage()
+            .storage()
+            .storage()
+            .storage_mut()
+            .storage_mut()
+            .build::<7>(ctx)?;
         ctx.checked("skin pipeline", 0, || {
-            let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("skin bind group layout"),
-                entries: &[
-                    entry(0, wgpu::BufferBindingType::Uniform),
-                    entry(1, read),
-                    entry(2, read),
-                    entry(3, read),
-                    entry(4, read),
-                    entry(5, write),
-                    entry(6, write),
-                ],
-            });
             let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("skin pipeline layout"),
-                bind_group_layouts: &[Some(&layout)],
+                bind_group_layouts: &[Some(layout.layout())],
                 immediate_size: 0,
             });
             let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -228,82 +214,57 @@ impl GpuSkin {
             joint_count: joint_count as u32,
             _pad0: 0,
         };
-        let device = &ctx.device;
         let bytes = sizes.iter().sum::<u64>() + 16 + 4 * params.target_count.max(1) as u64;
-        let (params_buf, vertex_buf, delta_buf, joints, morph_weights) =
-            ctx.checked(&format!("{label} skin buffers"), bytes, || {
-                let init = |what: &str, contents: &[u8], usage| {
-                    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(&format!("{label} skin {what}")),
-                        contents,
-                        usage,
-                    })
-                };
-                let storage = wgpu::BufferUsages::STORAGE;
-                let dynamic = storage | wgpu::BufferUsages::COPY_DST;
-                (
-                    init(
-                        "params",
-                        bytemuck::bytes_of(&params),
-                        wgpu::BufferUsages::UNIFORM,
-                    ),
-                    init(
-                        "bind-pose vertices",
-                        bytemuck::cast_slice(&vertices),
-                        storage,
-                    ),
-                    init(
-                        "morph displacements",
-                        bytemuck::cast_slice(&deltas),
-                        storage,
-                    ),
-                    init(
-                        "joint matrices",
-                        bytemuck::cast_slice(&vec![glam::Mat4::IDENTITY; joint_count]),
-                        dynamic,
-                    ),
-                    init(
-                        "morph weights",
-                        bytemuck::cast_slice(&vec![0f32; params.target_count.max(1) as usize]),
-                        dynamic,
-                    ),
-                )
-            })?;
-        let bind_group = ctx.checked(&format!("{label} skin bind group"), 0, || {
-            fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-                wgpu::BindGroupEntry {
-                    binding,
-                    resource: buffer.as_entire_binding(),
-                }
-            }
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(&format!("{label} skin bind group")),
-                layout: &pipeline.layout,
-                entries: &[
-                    entry(0, &params_buf),
-                    entry(1, &vertex_buf),
-                    entry(2, &delta_buf),
-                    entry(3, &joints),
-                    entry(4, &morph_weights),
-                    wgpu::BindGroupEntry {
-                        binding: 5,
-                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                            buffer: positions,
-                            offset: 0,
-                            size: wgpu::BufferSize::new(out_bytes),
-                        }),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 6,
-                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                            buffer: normals,
-                            offset: 0,
-                            size: wgpu::BufferSize::new(out_bytes),
-                        }),
-                    },
-                ],
+        let upload = |what: &str, contents: &[u8], usage| {
+            buffer_with(ctx, &format!("{label} skin {what}"), contents, usage)
+        };
+        let storage = wgpu::BufferUsages::STORAGE;
+        let params_buf = upload(
+            "params",
+            bytemuck::bytes_of(&params),
+            wgpu::BufferUsages::UNIFORM,
+        )?;
+        let vertex_buf = upload(
+            "bind-pose vertices",
+            bytemuck::cast_slice(&vertices),
+            storage,
+        )?;
+        let delta_buf = upload(
+            "morph displacements",
+            bytemuck::cast_slice(&deltas),
+            storage,
+        )?;
+        // Joint matrices and morph weights are rewritten for every pose.
+        let joints = upload(
+            "joint matrices",
+            bytemuck::cast_slice(&vec![glam::Mat4::IDENTITY; joint_count]),
+            storage,
+        )?;
+        let morph_weights = upload(
+            "morph weights",
+            bytemuck::cast_slice(&vec![0f32; params.target_count.max(1) as usize]),
+            storage,
+        )?;
+        let output = |buffer| {
+            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer,
+                offset: 0,
+                size: wgpu::BufferSize::new(out_bytes),
             })
-        })?;
+        };
+        let bind_group = pipeline.layout.bind(
+            ctx,
+            &format!("{label} skin bind group"),
+            [
+                params_buf.as_entire_binding(),
+                vertex_buf.as_entire_binding(),
+                delta_buf.as_entire_binding(),
+                joints.as_entire_binding(),
+                morph_weights.as_entire_binding(),
+                output(positions),
+                output(normals),
+            ],
+        )?;
         Ok(GpuSkin {
             label: label.to_string(),
             params,
@@ -406,14 +367,8 @@ pub fn skin_on_gpu(
     let pipeline = SkinPipeline::new(ctx)?;
     let bytes = 12 * deformer.positions.len().max(1) as u64;
     let make = |what: &str| {
-        ctx.checked(what, bytes, || {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(what),
-                size: bytes.div_ceil(4) * 4,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            })
-        })
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        buffer(ctx, what, bytes.div_ceil(4) * 4, usage)
     };
     let positions = make("skinned positions")?;
     let normals = make("skinned normals")?;

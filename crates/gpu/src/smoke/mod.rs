@@ -4,8 +4,8 @@
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
+use crate::plumbing::{buffer, buffer_with, LayoutBuilder};
 use crate::readback::read_buffer;
-use wgpu::util::DeviceExt;
 
 /// WGSL source of the smoke kernel.
 pub const SMOKE_WGSL: &str = include_str!("smoke.wgsl");
@@ -76,79 +76,53 @@ pub fn run_smoke(
             source: wgpu::ShaderSource::Wgsl(SMOKE_WGSL.into()),
         })
     })?;
-    let buffer_entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
-    let (layout, pipeline) = ctx.checked("smoke pipeline", 0, || {
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("smoke bind group layout"),
-            entries: &[
-                buffer_entry(0, wgpu::BufferBindingType::Uniform),
-                buffer_entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
-                buffer_entry(2, wgpu::BufferBindingType::Storage { read_only: false }),
-            ],
-        });
+    let layout = LayoutBuilder::new("smoke", wgpu::ShaderStages::COMPUTE)
+        .uniform::<SmokeParams>()
+        .storage()
+        .storage_mut()
+        .build::<3>(ctx)?;
+    let pipeline = ctx.checked("smoke pipeline", 0, || {
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("smoke pipeline layout"),
-            bind_group_layouts: &[Some(&layout)],
+            bind_group_layouts: &[Some(layout.layout())],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("smoke pipeline"),
             layout: Some(&pipeline_layout),
             module: &module,
             entry_point: Some("smoke_main"),
             compilation_options: Default::default(),
             cache: None,
-        });
-        (layout, pipeline)
-    })?;
-    let (params_buf, input, output) = ctx.checked("smoke buffers", 2 * bytes, || {
-        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("smoke params"),
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
-        let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("smoke input"),
-            contents: bytemuck::cast_slice(values),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let output = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("smoke output"),
-            size: bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        (params_buf, input, output)
-    })?;
-    let bind_group = ctx.checked("smoke bind group", 0, || {
-        device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("smoke bind group"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: params_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: input.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: output.as_entire_binding(),
-                },
-            ],
         })
     })?;
+    let params_buf = buffer_with(
+        ctx,
+        "smoke params",
+        bytemuck::bytes_of(&params),
+        wgpu::BufferUsages::UNIFORM,
+    )?;
+    let input = buffer_with(
+        ctx,
+        "smoke input",
+        bytemuck::cast_slice(values),
+        wgpu::BufferUsages::STORAGE,
+    )?;
+    let output = buffer(
+        ctx,
+        "smoke output",
+        bytes,
+        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+    )?;
+    let bind_group = layout.bind(
+        ctx,
+        "smoke bind group",
+        [
+            params_buf.as_entire_binding(),
+            input.as_entire_binding(),
+            output.as_entire_binding(),
+        ],
+    )?;
     let groups = (values.len() as u32)
         .div_ceil(WORKGROUP)
         .min(ctx.info.max_compute_workgroups_per_dimension);
