@@ -13,10 +13,12 @@
 //! The planning half says how each light's map is made: the penumbra a region can cast
 //! ([`penumbra_sigma`], [`penumbra_slope`]), the MIP level and Gaussian its moments are
 //! blurred with there ([`blur_level`], [`gaussian_half_kernel`]) and the view fitted and
-//! snapped to that level's texels ([`fit_snapped`]). The GPU crate's `render::shadow` runs
-//! it and explains the choices.
+//! snapped to that level's texels ([`fit_snapped`]); [`atlas`] packs the maps' tiles and
+//! [`plan`] sizes the maps for a device and plans each frame's. The GPU crate's
+//! `render::shadow` runs it and explains the choices.
 
 pub mod atlas;
+pub mod plan;
 
 use crate::scene::settings::ShadowFormat;
 use crate::scene::Aabb;

@@ -114,9 +114,15 @@ use crate::context::GpuContext;
 use crate::plumbing::{read_texture, storage_buffer, LayoutBuilder, TextureRegion, UniformArray};
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
-use pemlight_core::shadow_fit::{occluder_bounds, FitMesh, Hexahedron, ShadowFit};
-use pemlight_core::vsm::atlas::{self, DepthPool, Wanted};
+use pemlight_core::shadow_fit::{FitMesh, Hexahedron, ShadowFit};
 pub use pemlight_core::vsm::atlas::{Planned, Pool, Tile};
+pub use pemlight_core::vsm::plan::{
+    level_row_bytes, plan_bytes, texel_bytes, EntryBlur, LightShadow, ShadowPlan,
+    SCRATCH_BUDGET_BYTES,
+};
+use pemlight_core::vsm::plan::{
+    plan_frame_shadows, weight_offsets, Batch, DepthLayout, PlanError, ShadowLimits,
+};
 use serde::Serialize;
 
 pub use pemlight_core::vsm::{
@@ -135,28 +141,12 @@ pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
 const BLUR_WG: u32 = 64;
 /// Depth format of the shadow depth pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Bytes the blur's two scratch buffers may take together (they are sized for one batch).
-pub const SCRATCH_BUDGET_BYTES: u64 = 64 << 20;
 /// The texture format of `format`.
 pub fn texture_format(format: ShadowFormat) -> wgpu::TextureFormat {
     match format {
         ShadowFormat::Rg32f => wgpu::TextureFormat::Rg32Float,
         ShadowFormat::Rg16f => wgpu::TextureFormat::Rg16Float,
     }
-}
-
-/// Bytes per moments texel of `format`.
-pub fn texel_bytes(format: ShadowFormat) -> u64 {
-    match format {
-        ShadowFormat::Rg32f => 8,
-        ShadowFormat::Rg16f => 4,
-    }
-}
-
-/// Bytes of one row of a moments level of `size` texels, padded to the copy alignment.
-pub fn level_row_bytes(size: u32, format: ShadowFormat) -> u32 {
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    (size * texel_bytes(format) as u32).div_ceil(align) * align
 }
 
 /// How the depth of the N light views is rendered (module docs).
@@ -174,6 +164,14 @@ pub enum ShadowStrategy {
 impl ShadowStrategy {
     /// Both strategies, the default first.
     pub const ALL: [ShadowStrategy; 2] = [ShadowStrategy::Atlas, ShadowStrategy::PerLayer];
+
+    /// Where it renders the depth maps, as the plan sees it.
+    pub fn depth_layout(self) -> DepthLayout {
+        match self {
+            ShadowStrategy::Atlas => DepthLayout::Atlas,
+            ShadowStrategy::PerLayer => DepthLayout::PerLayer,
+        }
+    }
 
     /// The flag spelling: `atlas` or `per-layer`.
     pub fn name(self) -> &'static str {
@@ -253,25 +251,20 @@ pub struct BlurLight {
     pub _pad: u32,
 }
 
-/// What the shadow maps of `n` lights need on a device with `limits`, checked.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ShadowPlan {
-    /// Pages of the moments atlas.
-    pub moments: Pool,
-    /// Where the depth maps go: a shared pool of pages (atlas) or one page per light.
-    pub depth: DepthPool,
-    /// Edge of a depth page in texels.
-    pub depth_side: u32,
-    /// Pages (layers) of the depth texture.
-    pub depth_pages: u32,
-    /// Tiles per blur batch.
-    pub batch: u32,
-    /// Bytes per row of the blur output for a full-size map (the texture row padded to 256).
-    pub out_row_bytes: u32,
+/// The limits of `limits` the shadow maps depend on.
+pub fn shadow_limits(limits: &wgpu::Limits) -> ShadowLimits {
+    ShadowLimits {
+        max_texture_dimension_2d: limits.max_texture_dimension_2d,
+        max_texture_array_layers: limits.max_texture_array_layers,
+        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
+        max_buffer_size: limits.max_buffer_size,
+        max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
+    }
 }
 
 /// Checks `n` shadow maps of `settings` against `limits` and sizes their pools within
-/// `settings.budget_mib` (pure: tested without a device).
+/// `settings.budget_mib` ([`pemlight_core::vsm::plan::plan_shadows`], tested there without a
+/// device).
 ///
 /// Errors: [`RenderError::ShadowMapSize`] for a size of 0, beyond `max_texture_dimension_2d`,
 /// or whose scratch row does not fit `max_storage_buffer_binding_size` (naming the largest
@@ -284,147 +277,31 @@ pub fn plan_shadows(
     settings: &ShadowSettings,
     strategy: ShadowStrategy,
 ) -> Result<ShadowPlan, RenderError> {
-    let m = settings.map_size;
-    let max_dim = limits.max_texture_dimension_2d;
-    if m == 0 || m > max_dim {
-        return Err(RenderError::ShadowMapSize {
-            size: m,
-            reason: format!(
-                "must be between 1 and the device's max_texture_dimension_2d of {max_dim}"
-            ),
-        });
-    }
-    // One full-size map of the f32 scratch (and of the output) must fit one storage binding.
-    let max_binding = limits
-        .max_storage_buffer_binding_size
-        .min(limits.max_buffer_size);
-    let layer_scratch = m as u64 * m as u64 * 8;
-    if layer_scratch > max_binding {
-        let largest = ((max_binding / 8) as f64).sqrt() as u64;
-        return Err(RenderError::ShadowMapSize {
-            size: m,
-            reason: format!(
-                "one map's blur scratch needs {layer_scratch} bytes, but the device's \
-                 max_storage_buffer_binding_size is {max_binding}; at most --shadow-map \
-                 {largest} fits"
-            ),
-        });
-    }
-    let max_layers = limits.max_texture_array_layers as usize;
-    if strategy == ShadowStrategy::PerLayer && n > max_layers {
-        return Err(RenderError::LightsExceedLimit {
-            lights: n,
-            what: "depth layers with --shadow-strategy per-layer",
-            needed: n as u64,
-            limit: "max_texture_array_layers",
-            value: max_layers as u64,
-            max_lights: max_layers,
-        });
-    }
-    let fine = settings.contact && settings.blur;
-    let texel = texel_bytes(settings.format);
-    let budget = (settings.budget_mib as u64) << 20;
-    let pools = atlas::pools(n, m, fine, max_dim, max_layers as u32, texel, budget);
-    let Some((moments, shared_depth)) = pools else {
-        let least = atlas::min_budget_bytes(n, m, texel);
-        return Err(RenderError::Setting {
-            flag: "--shadow-budget",
-            value: format!("{} MiB", settings.budget_mib),
-            reason: format!(
-                "cannot hold the shadow maps of {n} lights of {m}² texels even at their \
-                 coarsest level; at least {} MiB is needed (or fewer --lights)",
-                least.div_ceil(1 << 20)
-            ),
-        });
-    };
-    let (depth, depth_side, depth_pages) = match strategy {
-        ShadowStrategy::Atlas => (
-            DepthPool::Shared(shared_depth),
-            shared_depth.side,
-            shared_depth.pages,
-        ),
-        ShadowStrategy::PerLayer => (DepthPool::PerLight, m, n as u32),
-    };
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
-    let out_row_bytes = (m as u64 * texel).div_ceil(align) * align;
-    let tile_bytes = layer_scratch + out_row_bytes * m as u64;
-    let by_budget = (SCRATCH_BUDGET_BYTES / tile_bytes).max(1);
-    let by_binding = max_binding / (layer_scratch.max(out_row_bytes * m as u64));
-    let by_dispatch = limits.max_compute_workgroups_per_dimension as u64;
-    let batch = by_budget
-        .min(by_binding)
-        .min(by_dispatch)
-        .clamp(1, n.max(1) as u64) as u32;
-    Ok(ShadowPlan {
-        moments,
-        depth,
-        depth_side,
-        depth_pages,
-        batch,
-        out_row_bytes: out_row_bytes as u32,
-    })
-}
-
-/// Bytes of the shadow resources of a plan: (depth pages, moments atlas, blur scratch).
-pub fn plan_bytes(plan: &ShadowPlan, settings: &ShadowSettings) -> (u64, u64, u64) {
-    let m = settings.map_size as u64;
-    let p = plan.depth_side as u64;
-    let depth = p * p * plan.depth_pages as u64 * 4;
-    let moments = plan.moments.texels() * texel_bytes(settings.format);
-    let scratch = plan.batch as u64 * (m * m * 8 + plan.out_row_bytes as u64 * m);
-    (depth, moments, scratch)
+    let limits = shadow_limits(limits);
+    pemlight_core::vsm::plan::plan_shadows(&limits, n, settings, strategy.depth_layout()).map_err(
+        |e| match e {
+            PlanError::MapSize { size, reason } => RenderError::ShadowMapSize { size, reason },
+            PlanError::DepthLayers { lights, max_layers } => RenderError::LightsExceedLimit {
+                lights,
+                what: "depth layers with --shadow-strategy per-layer",
+                needed: lights as u64,
+                limit: "max_texture_array_layers",
+                value: max_layers as u64,
+                max_lights: max_layers,
+            },
+            PlanError::Budget { budget_mib, reason } => RenderError::Setting {
+                flag: "--shadow-budget",
+                value: format!("{budget_mib} MiB"),
+                reason,
+            },
+        },
+    )
 }
 
 /// A tile as the shading pass reads it ([`super::shade::GpuLight::wide_tile`]): origin x,
 /// y, edge, page.
 pub fn tile_words(tile: Tile) -> [u32; 4] {
     [tile.origin[0], tile.origin[1], tile.size, tile.page]
-}
-
-/// How a light's moments were kept this frame ([`ShadowMaps::update`]), for the shading
-/// pass.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LightShadow {
-    /// Tile of the wide moments in the atlas.
-    pub wide_tile: Tile,
-    /// Tile of the fine moments (the wide tile without contact hardening).
-    pub fine_tile: Tile,
-    /// World-space σ of the wide blur.
-    pub sigma_wide: f32,
-    /// World-space σ of the fine blur.
-    pub sigma_fine: f32,
-    /// Penumbra σ per metre of blocker distance ([`penumbra_slope`]).
-    pub slope: f32,
-    /// World-space depth range of the light's view.
-    pub depth_range: f32,
-    /// Whether the light has fine moments to harden contacts with.
-    pub contact: bool,
-}
-
-/// One blur batch of a frame: entries `order[first..first + lights.len()]`, all with tiles
-/// of `size` texels made from depth `level` levels finer.
-#[derive(Clone, Debug, PartialEq, Eq)]
-struct Batch {
-    first: u32,
-    lights: Vec<u32>,
-    size: u32,
-    level: u32,
-}
-
-/// How one blur entry (a light's wide or fine moments) was made in the last frame, for
-/// tests ([`pemlight_core::vsm::blur_moments`]).
-#[derive(Clone, Debug, PartialEq)]
-pub struct EntryBlur {
-    /// Edge of the light's depth tile in texels.
-    pub depth_size: u32,
-    /// Levels between the depth and the moments (the box prefilter is `2^levels` a side).
-    pub levels: u32,
-    /// One-sided row kernel.
-    pub kx: Vec<f32>,
-    /// One-sided column kernel.
-    pub ky: Vec<f32>,
-    /// The moments' tile.
-    pub tile: Tile,
 }
 
 /// The error of a read-back of `what` number `i` that the last frame did not make.
@@ -438,22 +315,31 @@ fn not_in_last_frame(what: &'static str, i: usize) -> RenderError {
 
 /// The N shadow maps of a frame, their passes and buffers.
 pub struct ShadowMaps {
+    /// Lights the maps were made for.
     n: usize,
-    /// Blur entries: `n` wide ones, and with contact hardening `n` fine ones after them.
-    entries: usize,
+    /// The settings the maps were made with.
     settings: ShadowSettings,
+    /// How the depth is rendered.
     strategy: ShadowStrategy,
+    /// The pools and batch size of the maps.
     plan: ShadowPlan,
     /// Depth attachment views, one per page.
     depth_targets: Vec<wgpu::TextureView>,
+    /// The moments atlas: `plan.moments.pages` layers.
     moments: wgpu::Texture,
+    /// Its `D2Array` view, read by the shading pass.
     moments_view: wgpu::TextureView,
+    /// Per light its [`ShadowView`], read by the depth pass.
     views_buffer: wgpu::Buffer,
+    /// Per blur entry its [`BlurLight`].
     blur_lights_buffer: wgpu::Buffer,
+    /// The blur kernels of every entry.
     weights_buffer: wgpu::Buffer,
     /// Per blur batch its parameters, bound at a dynamic offset per batch.
     batch_uniforms: UniformArray<BlurBatch>,
+    /// The entries in the order the batches run them.
     order_buffer: wgpu::Buffer,
+    /// The blurred moments of one batch, rows padded for the copies into the atlas.
     out_buffer: wgpu::Buffer,
     /// This frame's batches, set by [`ShadowMaps::update`].
     batches: Vec<Batch>,
@@ -466,12 +352,19 @@ pub struct ShadowMaps {
     page_lights: Vec<Vec<u32>>,
     /// Per light, per mesh: whether this frame draws the mesh into the light's map.
     draw: Vec<Vec<bool>>,
+    /// The depth pages (or one layer per light).
     depth_texture: wgpu::Texture,
+    /// The depth pass.
     depth_pipeline: wgpu::RenderPipeline,
+    /// Its bind group: the views.
     depth_bind_group: wgpu::BindGroup,
+    /// The row blur (it also forms the moments from the depth).
     blur_h: wgpu::ComputePipeline,
+    /// The column blur.
     blur_v: wgpu::ComputePipeline,
+    /// The bind group of both blurs.
     blur_bind_group: wgpu::BindGroup,
+    /// Bytes of the depth pages, the moments atlas and the blur scratch ([`plan_bytes`]).
     bytes: (u64, u64, u64),
 }
 
@@ -694,7 +587,6 @@ impl ShadowMaps {
             moments,
             moments_view,
             views_buffer,
-            entries,
             blur_lights_buffer,
             weights_buffer,
             batch_uniforms,
@@ -760,150 +652,38 @@ impl ShadowMaps {
         meshes: &[FitMesh],
         frustum: Option<&Hexahedron>,
     ) -> Vec<(ShadowFit, LightShadow)> {
-        let occluders = occluder_bounds(meshes);
-        let m = self.settings.map_size;
-        let n = self.n.min(lights.len());
-        let with_fine = self.entries > self.n;
-        let fine_wanted = blur_level([FINE_SIGMA_TEXELS; 2], m).level;
-
-        // 1. Each light's view and the levels its penumbra asks for.
-        let mut sigmas = Vec::with_capacity(n);
-        let mut fits = Vec::with_capacity(n);
-        let mut wanted = Vec::with_capacity(n);
-        for &(direction, solid_angle) in &lights[..n] {
-            let sigma = if self.settings.blur {
-                penumbra_sigma(solid_angle, occluders, self.settings.blur_scale)
-            } else {
-                0.0
-            };
-            let fit = fit_snapped(direction, meshes, frustum, m, sigma);
-            let texel = fit.extent / m as f32;
-            let wide = blur_level([sigma / texel.x, sigma / texel.y], m).level;
-            wanted.push(Wanted {
-                wide,
-                fine: (with_fine && fine_wanted < wide).then_some(fine_wanted),
-            });
-            sigmas.push(sigma);
-            fits.push(fit);
-        }
-
-        // 2. Their levels and tiles within the budget.
-        let planned = atlas::plan_frame(&wanted, m, self.plan.moments, self.plan.depth);
-
-        // 3. The blur of every entry; a light the budget sent to a coarser level is refitted
-        // on that level's grid.
-        let stride = MAX_BLUR_RADIUS as usize + 1;
-        let mut views = Vec::with_capacity(n);
-        let mut blur = vec![<BlurLight as bytemuck::Zeroable>::zeroed(); self.entries];
-        let mut weights = vec![0.0f32; self.entries * 2 * stride];
-        let mut blurs: Vec<Option<EntryBlur>> = vec![None; self.entries];
-        // (entry, depth levels, tile size) of every blur to run.
-        let mut runs: Vec<(u32, u32, u32)> = Vec::with_capacity(self.entries);
-        let mut out = Vec::with_capacity(n);
-        self.draw.clear();
-        for (i, p) in planned.iter().enumerate() {
-            let (direction, solid_angle) = lights[i];
-            let sigma = sigmas[i];
-            if p.wide > wanted[i].wide {
-                fits[i] = fit_on_level(direction, meshes, frustum, m, sigma, p.wide);
-            }
-            let mut fit = fits[i].clone();
-            if !fit.casts {
-                // Nothing it could cast is seen: leave its map empty (every point lit).
-                fit.draw.iter_mut().for_each(|d| *d = false);
-            }
-            self.draw.push(fit.draw.clone());
-            views.push(ShadowView {
+        let frame = plan_frame_shadows(&self.plan, &self.settings, self.n, lights, meshes, frustum);
+        let views: Vec<ShadowView> = frame
+            .lights
+            .iter()
+            .map(|(fit, _)| ShadowView {
                 clip_from_world: fit.light_from_world.to_cols_array_2d(),
-            });
-            let texel = fit.extent / m as f32;
-            let mut set_entry = |e: usize, level: &BlurLevel, tile: Tile| {
-                let kx = gaussian_half_kernel(level.sigma[0]);
-                let ky = gaussian_half_kernel(level.sigma[1]);
-                let (wx, wy) = (e * 2 * stride, e * 2 * stride + stride);
-                weights[wx..wx + kx.len()].copy_from_slice(&kx);
-                weights[wy..wy + ky.len()].copy_from_slice(&ky);
-                blur[e] = BlurLight {
-                    origin: p.depth_tile.origin,
-                    source_layer: p.depth_tile.page,
-                    radius_x: kx.len() as u32 - 1,
-                    radius_y: ky.len() as u32 - 1,
-                    weights_x: wx as u32,
-                    weights_y: wy as u32,
-                    _pad: 0,
-                };
-                let levels = level.level - p.depth;
-                runs.push((e as u32, levels, tile.size));
-                blurs[e] = Some(EntryBlur {
-                    depth_size: p.depth_tile.size,
-                    levels,
-                    kx,
-                    ky,
-                    tile,
-                });
-            };
-            let wide = blur_at_level([sigma / texel.x, sigma / texel.y], p.wide, p.depth);
-            set_entry(i, &wide, p.wide_tile);
-            // World σ of a blur: the one asked for, or more where the budget's level has a
-            // box wider than it (computed only then, so that under the budget the values are
-            // exactly those asked for).
-            let coarsened = p.wide > wanted[i].wide || p.depth > 0;
-            let widest = |b: &BlurLevel, asked: f32| {
-                if !coarsened {
-                    return asked;
+            })
+            .collect();
+        // Entry e is light e's wide moments, or for e = n + i light i's fine ones.
+        let light_of = |e: usize| if e < self.n { e } else { e - self.n };
+        let blur: Vec<BlurLight> = frame
+            .blurs
+            .iter()
+            .enumerate()
+            .map(|(e, b)| match b {
+                Some(b) => {
+                    let depth_tile = frame.planned[light_of(e)].depth_tile;
+                    let (wx, wy) = weight_offsets(e);
+                    BlurLight {
+                        origin: depth_tile.origin,
+                        source_layer: depth_tile.page,
+                        radius_x: b.kx.len() as u32 - 1,
+                        radius_y: b.ky.len() as u32 - 1,
+                        weights_x: wx as u32,
+                        weights_y: wy as u32,
+                        _pad: 0,
+                    }
                 }
-                let [x, y] = b.total_sigma(p.depth);
-                (x * texel.x).max(y * texel.y).max(asked)
-            };
-            let mut shadow = LightShadow {
-                wide_tile: p.wide_tile,
-                fine_tile: p.wide_tile,
-                sigma_wide: widest(&wide, sigma),
-                sigma_fine: 0.0,
-                slope: penumbra_slope(solid_angle, self.settings.blur_scale),
-                depth_range: fit.depth_range,
-                contact: false,
-            };
-            shadow.sigma_fine = shadow.sigma_wide;
-            if let (Some(level), Some(tile)) = (p.fine, p.fine_tile) {
-                let fine = blur_at_level([FINE_SIGMA_TEXELS; 2], level, p.depth);
-                set_entry(self.n + i, &fine, tile);
-                shadow.fine_tile = tile;
-                shadow.sigma_fine = widest(&fine, FINE_SIGMA_TEXELS * texel.x.max(texel.y));
-                shadow.contact = true;
-            }
-            out.push((fit, shadow));
-        }
-        self.blurs = blurs;
-        self.page_lights = vec![Vec::new(); self.plan.depth_pages as usize];
-        for (i, p) in planned.iter().enumerate() {
-            self.page_lights[p.depth_tile.page as usize].push(i as u32);
-        }
-        self.planned = planned;
-
-        // Batches: the entries sorted by (depth levels, finest tiles last; stable, so by
-        // index within a class), cut into runs of at most `plan.batch` entries of one class.
-        runs.sort_by_key(|&(_, levels, size)| (levels, std::cmp::Reverse(size)));
-        let order: Vec<u32> = runs.iter().map(|&(e, _, _)| e).collect();
-        self.batches.clear();
-        for (at, &(entry, level, size)) in runs.iter().enumerate() {
-            match self.batches.last_mut() {
-                Some(b)
-                    if b.level == level
-                        && b.size == size
-                        && (b.lights.len() as u32) < self.plan.batch =>
-                {
-                    b.lights.push(entry)
-                }
-                _ => self.batches.push(Batch {
-                    first: at as u32,
-                    lights: vec![entry],
-                    size,
-                    level,
-                }),
-            }
-        }
-        let batch_entries: Vec<BlurBatch> = self
+                None => <BlurLight as bytemuck::Zeroable>::zeroed(),
+            })
+            .collect();
+        let batch_entries: Vec<BlurBatch> = frame
             .batches
             .iter()
             .map(|batch| BlurBatch {
@@ -919,11 +699,24 @@ impl ShadowMaps {
             .collect();
         let q = &ctx.queue;
         self.batch_uniforms.write(q, &batch_entries);
-        q.write_buffer(&self.order_buffer, 0, bytemuck::cast_slice(&order));
+        q.write_buffer(&self.order_buffer, 0, bytemuck::cast_slice(&frame.order));
         q.write_buffer(&self.views_buffer, 0, bytemuck::cast_slice(&views));
         q.write_buffer(&self.blur_lights_buffer, 0, bytemuck::cast_slice(&blur));
-        q.write_buffer(&self.weights_buffer, 0, bytemuck::cast_slice(&weights));
-        out
+        q.write_buffer(
+            &self.weights_buffer,
+            0,
+            bytemuck::cast_slice(&frame.weights),
+        );
+        self.draw = frame
+            .lights
+            .iter()
+            .map(|(fit, _)| fit.draw.clone())
+            .collect();
+        self.blurs = frame.blurs;
+        self.batches = frame.batches;
+        self.planned = frame.planned;
+        self.page_lights = frame.page_lights;
+        frame.lights
     }
 
     /// How entry `e` (light `e`'s wide moments, or for `e = n + i` light i's fine ones) was
@@ -1094,114 +887,60 @@ impl ShadowMaps {
 mod tests {
     use super::*;
 
-    fn limits() -> wgpu::Limits {
-        wgpu::Limits {
+    /// The plan pads rows as wgpu's copies need.
+    #[test]
+    fn plan_rows_use_the_copy_alignment() {
+        assert_eq!(
+            pemlight_core::vsm::plan::COPY_ROW_ALIGNMENT,
+            wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+        );
+    }
+
+    /// The plan's refusals come back as the renderer's errors, naming the flag and the limit.
+    #[test]
+    fn plan_refusals_are_render_errors() {
+        let limits = wgpu::Limits {
             max_texture_array_layers: 256,
             max_texture_dimension_2d: 8192,
             max_storage_buffer_binding_size: 128 << 20,
             max_buffer_size: 256 << 20,
             ..wgpu::Limits::default()
-        }
-    }
-
-    /// Bad sizes and counts name the flag, the limit and what fits.
-    #[test]
-    fn plan_refuses_what_the_device_cannot_hold() {
+        };
         let s = ShadowSettings::default();
-        // The atlas holds more lights than the device has array layers; one depth layer per
-        // light does not.
-        assert!(plan_shadows(&limits(), 4096, &s, ShadowStrategy::Atlas).is_ok());
-        let e = plan_shadows(&limits(), 257, &s, ShadowStrategy::PerLayer).unwrap_err();
+        let e = plan_shadows(&limits, 257, &s, ShadowStrategy::PerLayer).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RenderError::LightsExceedLimit {
+                    lights: 257,
+                    max_lights: 256,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let msg = e.to_string();
-        assert!(msg.contains("--lights 257"), "{msg}");
-        assert!(msg.contains("per-layer"), "{msg}");
+        assert!(msg.contains("--lights 257 needs 257 depth layers"), "{msg}");
         assert!(msg.contains("max_texture_array_layers is 256"), "{msg}");
-        assert!(msg.contains("at most --lights 256"), "{msg}");
-        // 4096 lights of 512² maps need at least 4096 · 8² texels (their coarsest level) of
-        // moments and as many of depth: one 512² page each, 3 MiB at 8 + 4 bytes a texel.
         let tight = ShadowSettings { budget_mib: 2, ..s };
-        let msg = plan_shadows(&limits(), 4096, &tight, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("--shadow-budget 2 MiB"), "{msg}");
-        assert!(msg.contains("at least 3 MiB"), "{msg}");
-        let enough = ShadowSettings { budget_mib: 3, ..s };
-        assert!(plan_shadows(&limits(), 4096, &enough, ShadowStrategy::Atlas).is_ok());
+        let e = plan_shadows(&limits, 4096, &tight, ShadowStrategy::Atlas).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RenderError::Setting {
+                    flag: "--shadow-budget",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("--shadow-budget 2 MiB: "), "{e}");
         let zero = ShadowSettings { map_size: 0, ..s };
-        let msg = plan_shadows(&limits(), 4, &zero, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("--shadow-map 0"), "{msg}");
-        let huge = ShadowSettings {
-            map_size: 8192,
-            ..s
-        };
-        let msg = plan_shadows(&limits(), 4, &huge, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        // 8192² · 8 bytes = 512 MiB > 128 MiB: at most √(16 Mi) = 4096 fits.
-        assert!(msg.contains("max_storage_buffer_binding_size"), "{msg}");
-        assert!(msg.contains("at most --shadow-map 4096"), "{msg}");
-        let wide = ShadowSettings {
-            map_size: 9000,
-            ..s
-        };
-        let msg = plan_shadows(&limits(), 4, &wide, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("max_texture_dimension_2d of 8192"), "{msg}");
-    }
-
-    /// Batches respect the scratch budget and the binding limit; rows are padded to 256 bytes.
-    #[test]
-    fn plan_batches_fit_the_budget() {
-        let s = ShadowSettings {
-            map_size: 512,
-            ..ShadowSettings::default()
-        };
-        let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::PerLayer).unwrap();
-        assert_eq!(plan.out_row_bytes, 512 * 8);
-        let per_layer = 512 * 512 * 8 * 2;
-        assert_eq!(plan.batch as u64, SCRATCH_BUDGET_BYTES / per_layer);
-        let (_, _, scratch) = plan_bytes(&plan, &s);
-        assert!(scratch <= SCRATCH_BUDGET_BYTES);
-        let small = ShadowSettings {
-            map_size: 20,
-            format: ShadowFormat::Rg16f,
-            ..s
-        };
-        let plan = plan_shadows(&limits(), 3, &small, ShadowStrategy::Atlas).unwrap();
-        assert_eq!(plan.out_row_bytes, 256);
-        assert_eq!(plan.batch, 3);
-    }
-
-    /// The pools grow with the lights up to the budget and never past it; under it they hold
-    /// every light at full size.
-    #[test]
-    fn plan_pools_stay_within_the_budget() {
-        let s = ShadowSettings::default();
-        let mib = 1u64 << 20;
-        // 64 lights of 512² with fine tiles: at most 64 · (512² + 256²) texels of moments = 20
-        // pages of 1024², 16 of depth; 20 · 8 MiB + 16 · 4 MiB = 224 MiB, under the default.
-        let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::Atlas).unwrap();
-        assert_eq!((plan.moments.side, plan.moments.pages), (1024, 20));
-        assert_eq!(plan.depth_pages, 16);
-        let (depth, moments, _) = plan_bytes(&plan, &s);
-        assert_eq!(depth + moments, 224 * mib);
-        for n in [256, 1024, 4096, 16384] {
-            let plan = plan_shadows(&limits(), n, &s, ShadowStrategy::Atlas).unwrap();
-            let (depth, moments, _) = plan_bytes(&plan, &s);
-            assert!(
-                depth + moments <= (s.budget_mib as u64) * mib,
-                "{n} lights: {depth} + {moments} bytes"
-            );
-        }
-        // Without fine tiles (no contact hardening) the moments pool halves.
-        let plain = ShadowSettings {
-            contact: false,
-            ..s
-        };
-        let plan = plan_shadows(&limits(), 64, &plain, ShadowStrategy::Atlas).unwrap();
-        assert_eq!(plan.moments.pages, 16);
+        let e = plan_shadows(&limits, 4, &zero, ShadowStrategy::Atlas).unwrap_err();
+        assert!(
+            matches!(e, RenderError::ShadowMapSize { size: 0, .. }),
+            "{e}"
+        );
+        assert!(plan_shadows(&limits, 4096, &s, ShadowStrategy::Atlas).is_ok());
     }
 }
