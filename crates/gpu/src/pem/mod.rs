@@ -61,7 +61,8 @@ pub use sparse::{GpuSparsePems, SPARSE_LOOKUP_WGSL};
 use crate::context::GpuContext;
 use crate::error::GpuError;
 use crate::plumbing::{
-    buffer, storage_buffer, uniform_buffer, BindLayout, LayoutBuilder, UniformArray,
+    buffer, compute_pipeline, pipeline_layout, shader_module, storage_buffer, texture,
+    uniform_buffer, BindLayout, LayoutBuilder, TextureSpec, UniformArray,
 };
 use crate::readback::read_buffer;
 use pemlight_core::pem::{check_region_map, pad_table, texel_weights, LevelTaps, PyramidSpec};
@@ -280,25 +281,15 @@ impl GpuPemSet {
                 needed_by: "the PEM build kernels",
             });
         }
-        let device = &ctx.device;
-        let texture = ctx.checked("pem texture", layout.texture_bytes, || {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("pem texture"),
-                size: wgpu::Extent3d {
-                    width: face_size as u32,
-                    height: face_size as u32,
-                    depth_or_array_layers: layout.layers,
-                },
-                mip_level_count: layout.levels as u32,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: tex_format,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING
-                    | wgpu::TextureUsages::STORAGE_BINDING
-                    | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        })?;
+        let spec = TextureSpec::new(
+            tex_format,
+            [face_size as u32, face_size as u32, layout.layers],
+            wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::STORAGE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+        )
+        .mips(layout.levels as u32);
+        let texture = texture(ctx, "pem texture", &spec)?;
         let cube_array_view = texture.create_view(&wgpu::TextureViewDescriptor {
             label: Some("pem cube-array view"),
             dimension: Some(wgpu::TextureViewDimension::CubeArray),
@@ -360,54 +351,24 @@ impl GpuPemSet {
             .float_texture(level_array, false)
             .storage_mut()
             .build::<3>(ctx)?;
-        let (level0_pipeline, level_pipeline) = ctx.checked("pem pipelines", 0, || {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("pem shader"),
-                source: wgpu::ShaderSource::Wgsl(shader_source(format).into()),
-            });
-            let overrides = pipeline_constants(format);
-            let pipeline = |bgl: &wgpu::BindGroupLayout, entry: &str| {
-                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                    label: Some(&format!("pem {entry} pipeline layout")),
-                    bind_group_layouts: &[Some(bgl)],
-                    immediate_size: 0,
-                });
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(&format!("pem {entry} pipeline")),
-                    layout: Some(&pl),
-                    module: &module,
-                    entry_point: Some(entry),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &overrides,
-                        ..Default::default()
-                    },
-                    cache: None,
-                })
-            };
-            let p0 = pipeline(level0_layout.layout(), "write_level0");
-            let pl = pipeline(level_layout.layout(), "build_level");
-            (p0, pl)
-        })?;
-
-        let readback_pipeline = ctx.checked("pem read-back pipeline", 0, || {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("pem read-back shader"),
-                source: wgpu::ShaderSource::Wgsl(READBACK_WGSL.into()),
-            });
-            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("pem read-back pipeline layout"),
-                bind_group_layouts: &[Some(readback_layout.layout())],
-                immediate_size: 0,
-            });
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("pem read-back pipeline"),
-                layout: Some(&pl),
-                module: &module,
-                entry_point: Some("read_level"),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        })?;
+        let module = shader_module(ctx, "pem shader", &shader_source(format))?;
+        let overrides = pipeline_constants(format);
+        let pipeline = |group: &wgpu::BindGroupLayout, entry: &str| {
+            let pl = pipeline_layout(ctx, &format!("pem {entry}"), &[group])?;
+            let label = format!("pem {entry} pipeline");
+            compute_pipeline(ctx, &label, &pl, &module, entry, &overrides)
+        };
+        let level0_pipeline = pipeline(level0_layout.layout(), "write_level0")?;
+        let level_pipeline = pipeline(level_layout.layout(), "build_level")?;
+        let readback_module = shader_module(ctx, "pem read-back shader", READBACK_WGSL)?;
+        let readback_pipeline = compute_pipeline(
+            ctx,
+            "pem read-back pipeline",
+            &pipeline_layout(ctx, "pem read-back", &[readback_layout.layout()])?,
+            &readback_module,
+            "read_level",
+            &[],
+        )?;
 
         let mut bind_groups = Vec::with_capacity(layout.levels);
         let dst0 = level_view(0, "storage");

@@ -6,8 +6,8 @@ use crate::error::GpuError;
 use std::marker::PhantomData;
 use std::num::NonZeroU64;
 
-/// Smallest size of a buffer the passes bind: a binding of zero bytes is invalid, and one
-/// `vec4` is the largest element any of their arrays has.
+/// Smallest size of a uniform or storage buffer made here: wgpu refuses a binding of zero
+/// bytes, so a buffer for no items still has one `vec4`.
 pub const MIN_BINDING_BYTES: u64 = 16;
 
 /// A buffer of exactly `size` bytes with exactly `usage`, labelled `label`, created inside

@@ -5,8 +5,9 @@
 //!   entries, and bind groups checked against them;
 //! - [`buffer`]: labelled buffers (uniform, storage, vertex and index data, read-back) and
 //!   arrays of uniform structs at the dynamic-offset stride;
-//! - [`texture`]: texture upload (2-D, array layers, MIP levels) and read-back of any region,
+//! - [`texture`]: textures, their upload (2-D, array layers, MIP levels) and read-back of any region,
 //!   with the row padding of texture-to-buffer copies;
+//! - [`pipeline`]: shader modules, pipeline layouts and compute pipelines;
 //! - [`readback`]: mapping buffers back to the CPU.
 //!
 //! Every object is labelled and created inside the context's error scopes
@@ -14,6 +15,7 @@
 
 pub mod buffer;
 pub mod layout;
+pub mod pipeline;
 pub mod readback;
 pub mod texture;
 
@@ -22,4 +24,7 @@ pub use buffer::{
     MIN_BINDING_BYTES,
 };
 pub use layout::{BindLayout, LayoutBuilder};
-pub use texture::{encode_read, read_texture, upload_texture, TexelRows, TextureRegion};
+pub use pipeline::{compute_pipeline, pipeline_layout, shader_module};
+pub use texture::{
+    encode_read, read_texture, texture, upload_texture, TexelRows, TextureRegion, TextureSpec,
+};

@@ -209,6 +209,99 @@ pub fn read_texture(
     Ok(rows.unpad(&bytes))
 }
 
+/// What a 2-D texture is: its format, size, levels, samples and usages ([`texture`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TextureSpec {
+    /// Texel format.
+    pub format: wgpu::TextureFormat,
+    /// Width, height and array layers of level 0.
+    pub size: [u32; 3],
+    /// MIP levels.
+    pub mip_levels: u32,
+    /// Samples per texel.
+    pub samples: u32,
+    /// Usages.
+    pub usage: wgpu::TextureUsages,
+}
+
+impl TextureSpec {
+    /// One level and one sample of `size = [width, height, layers]` texels of `format`.
+    pub fn new(
+        format: wgpu::TextureFormat,
+        size: [u32; 3],
+        usage: wgpu::TextureUsages,
+    ) -> TextureSpec {
+        TextureSpec {
+            format,
+            size,
+            mip_levels: 1,
+            samples: 1,
+            usage,
+        }
+    }
+
+    /// The same with `levels` MIP levels.
+    pub fn mips(self, levels: u32) -> TextureSpec {
+        TextureSpec {
+            mip_levels: levels,
+            ..self
+        }
+    }
+
+    /// The same with `samples` samples per texel.
+    pub fn multisampled(self, samples: u32) -> TextureSpec {
+        TextureSpec { samples, ..self }
+    }
+
+    fn extent(&self) -> wgpu::Extent3d {
+        let [width, height, depth_or_array_layers] = self.size;
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers,
+        }
+    }
+
+    /// Bytes of every level, layer and sample (4 a texel for a format without a copy size).
+    pub fn bytes(&self) -> u64 {
+        let texel = self.format.block_copy_size(None).unwrap_or(4) as u64;
+        let extent = self.extent();
+        (0..self.mip_levels)
+            .map(|l| {
+                let e = extent.mip_level_size(l, wgpu::TextureDimension::D2);
+                e.width as u64 * e.height as u64 * e.depth_or_array_layers as u64
+            })
+            .sum::<u64>()
+            * self.samples as u64
+            * texel
+    }
+
+    fn descriptor<'a>(&self, label: &'a str) -> wgpu::TextureDescriptor<'a> {
+        wgpu::TextureDescriptor {
+            label: Some(label),
+            size: self.extent(),
+            mip_level_count: self.mip_levels,
+            sample_count: self.samples,
+            dimension: wgpu::TextureDimension::D2,
+            format: self.format,
+            usage: self.usage,
+            view_formats: &[],
+        }
+    }
+}
+
+/// The texture `spec` labelled `label`, created inside the context's error scopes (an
+/// allocation failure is [`GpuError::OutOfMemory`] naming it and [`TextureSpec::bytes`]).
+pub fn texture(
+    ctx: &GpuContext,
+    label: &str,
+    spec: &TextureSpec,
+) -> Result<wgpu::Texture, GpuError> {
+    ctx.checked(label, spec.bytes(), || {
+        ctx.device.create_texture(&spec.descriptor(label))
+    })
+}
+
 /// A 2-D texture of `format` and `size = [width, height, layers]` with one MIP level per
 /// entry of `levels` (each the level's texels tightly packed, rows from the top, layer after
 /// layer), usage `usage | COPY_DST`, labelled `label`, created and filled inside the
@@ -257,17 +350,10 @@ pub fn upload_texture(
         rows.push((level, r));
     }
     let bytes: u64 = levels.iter().map(|t| t.len() as u64).sum();
+    let spec = TextureSpec::new(format, size, usage | wgpu::TextureUsages::COPY_DST)
+        .mips(levels.len() as u32);
     ctx.checked(label, bytes, || {
-        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: extent,
-            mip_level_count: levels.len() as u32,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: usage | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
+        let texture = ctx.device.create_texture(&spec.descriptor(label));
         for (l, (texels, (level, r))) in levels.iter().zip(&rows).enumerate() {
             ctx.queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
@@ -292,6 +378,22 @@ pub fn upload_texture(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Bytes count every level, layer and sample.
+    #[test]
+    fn spec_bytes_count_levels_layers_and_samples() {
+        let usage = wgpu::TextureUsages::TEXTURE_BINDING;
+        let f32x4 = wgpu::TextureFormat::Rgba32Float;
+        assert_eq!(
+            TextureSpec::new(f32x4, [4, 2, 3], usage).bytes(),
+            4 * 2 * 3 * 16
+        );
+        // 8², 4², 2², 1² texels of 6 layers.
+        let mips = TextureSpec::new(f32x4, [8, 8, 6], usage).mips(4);
+        assert_eq!(mips.bytes(), (64 + 16 + 4 + 1) * 6 * 16);
+        let depth = TextureSpec::new(wgpu::TextureFormat::Depth32Float, [10, 10, 1], usage);
+        assert_eq!(depth.multisampled(4).bytes(), 10 * 10 * 4 * 4);
+    }
 
     #[test]
     fn rows_are_padded_to_the_copy_alignment() {

@@ -50,7 +50,7 @@ pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
-use crate::plumbing::{encode_read, TexelRows, TextureRegion};
+use crate::plumbing::{encode_read, texture, TexelRows, TextureRegion, TextureSpec};
 use crate::readback::map_read;
 use geometry::GpuMesh;
 use glam::{Mat4, Vec3};
@@ -282,39 +282,6 @@ const COLOR_USAGE: wgpu::TextureUsages = wgpu::TextureUsages::RENDER_ATTACHMENT
     .union(wgpu::TextureUsages::COPY_SRC)
     .union(wgpu::TextureUsages::TEXTURE_BINDING);
 
-/// A `width` × `height` render target of `samples` samples per pixel.
-#[allow(clippy::too_many_arguments)]
-fn create_target(
-    ctx: &GpuContext,
-    label: &str,
-    width: u32,
-    height: u32,
-    format: wgpu::TextureFormat,
-    usage: wgpu::TextureUsages,
-    samples: u32,
-) -> Result<wgpu::Texture, GpuError> {
-    let bytes = width as u64
-        * height as u64
-        * samples as u64
-        * format.block_copy_size(None).unwrap_or(4) as u64;
-    ctx.checked(label, bytes, || {
-        ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: samples,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    })
-}
-
 impl Renderer {
     /// Uploads `scene`'s meshes and sets up every pass for `lighting` with `options`.
     ///
@@ -365,15 +332,12 @@ impl Renderer {
         let dummy_moments = match &shadows {
             Some(_) => None,
             None => {
-                let t = create_target(
-                    ctx,
-                    "unused shadow moments",
-                    1,
-                    1,
+                let spec = TextureSpec::new(
                     wgpu::TextureFormat::Rg32Float,
+                    [1, 1, 1],
                     wgpu::TextureUsages::TEXTURE_BINDING,
-                    1,
-                )?;
+                );
+                let t = texture(ctx, "unused shadow moments", &spec)?;
                 Some(t.create_view(&wgpu::TextureViewDescriptor {
                     label: Some("unused shadow moments view"),
                     dimension: Some(wgpu::TextureViewDimension::D2Array),

@@ -40,8 +40,8 @@ use super::timing::{render_writes, Timestamps};
 use crate::context::GpuContext;
 use crate::error::GpuError;
 use crate::plumbing::{
-    buffer_with, storage_buffer, uniform_buffer, upload_texture, BindLayout, LayoutBuilder,
-    UniformArray,
+    buffer_with, pipeline_layout, shader_module, storage_buffer, uniform_buffer, upload_texture,
+    BindLayout, LayoutBuilder, UniformArray,
 };
 use pemlight_core::scene::settings::{RenderMode, ShadowMode};
 use pemlight_core::CubeMap;
@@ -411,12 +411,7 @@ impl Shading {
         inputs: &ShadeInputs<'_>,
     ) -> Result<Shading, RenderError> {
         let device = &ctx.device;
-        let module = ctx.checked("shading shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("shading shader"),
-                source: wgpu::ShaderSource::Wgsl(SHADE_WGSL.into()),
-            })
-        })?;
+        let module = shader_module(ctx, "shading shader", SHADE_WGSL)?;
         let d = wgpu::TextureViewDimension::D2Array;
         let fragment = wgpu::ShaderStages::FRAGMENT;
         let global_layout =
@@ -444,15 +439,15 @@ impl Shading {
             LayoutBuilder::new("shading pass-range", wgpu::ShaderStages::VERTEX_FRAGMENT)
                 .dynamic_uniform::<PassRange>()
                 .build::<1>(ctx)?;
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("shading pipeline layout"),
-            bind_group_layouts: &[
-                Some(global_layout.layout()),
-                Some(mesh_layout.layout()),
-                Some(range_layout.layout()),
+        let layout = pipeline_layout(
+            ctx,
+            "shading",
+            &[
+                global_layout.layout(),
+                mesh_layout.layout(),
+                range_layout.layout(),
             ],
-            immediate_size: 0,
-        });
+        )?;
 
         let frame_buffer = uniform_buffer(
             ctx,

@@ -111,7 +111,10 @@ use super::error::RenderError;
 use super::geometry::GpuMesh;
 use super::timing::{compute_writes, render_writes, Timestamps};
 use crate::context::GpuContext;
-use crate::plumbing::{read_texture, storage_buffer, LayoutBuilder, TextureRegion, UniformArray};
+use crate::plumbing::{
+    compute_pipeline, pipeline_layout, read_texture, shader_module, storage_buffer, texture,
+    LayoutBuilder, TextureRegion, TextureSpec, UniformArray,
+};
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
 use pemlight_core::shadow_fit::{FitMesh, Hexahedron, ShadowFit};
@@ -384,24 +387,17 @@ impl ShadowMaps {
         let bytes = plan_bytes(&plan, settings);
         let m = settings.map_size;
 
-        let depth_texture = ctx.checked("shadow depth pages", bytes.0, || {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("shadow depth pages"),
-                size: wgpu::Extent3d {
-                    width: plan.depth_side,
-                    height: plan.depth_side,
-                    depth_or_array_layers: plan.depth_pages,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: DEPTH_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+        let depth_texture = texture(
+            ctx,
+            "shadow depth pages",
+            &TextureSpec::new(
+                DEPTH_FORMAT,
+                [plan.depth_side, plan.depth_side, plan.depth_pages],
+                wgpu::TextureUsages::RENDER_ATTACHMENT
                     | wgpu::TextureUsages::TEXTURE_BINDING
                     | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        })?;
+            ),
+        )?;
         let depth_targets = (0..plan.depth_pages)
             .map(|p| {
                 depth_texture.create_view(&wgpu::TextureViewDescriptor {
@@ -420,24 +416,17 @@ impl ShadowMaps {
             ..Default::default()
         });
 
-        let moments = ctx.checked("shadow moments atlas", bytes.1, || {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("shadow moments atlas"),
-                size: wgpu::Extent3d {
-                    width: plan.moments.side,
-                    height: plan.moments.side,
-                    depth_or_array_layers: plan.moments.pages,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: texture_format(settings.format),
-                usage: wgpu::TextureUsages::TEXTURE_BINDING
+        let moments = texture(
+            ctx,
+            "shadow moments atlas",
+            &TextureSpec::new(
+                texture_format(settings.format),
+                [plan.moments.side, plan.moments.side, plan.moments.pages],
+                wgpu::TextureUsages::TEXTURE_BINDING
                     | wgpu::TextureUsages::COPY_DST
                     | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        })?;
+            ),
+        )?;
         let moments_view = moments.create_view(&wgpu::TextureViewDescriptor {
             label: Some("shadow moments atlas view"),
             dimension: Some(wgpu::TextureViewDimension::D2Array),
@@ -477,21 +466,11 @@ impl ShadowMaps {
         )?;
 
         // Depth pipeline.
-        let shadow_module = ctx.checked("shadow depth shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("shadow depth shader"),
-                source: wgpu::ShaderSource::Wgsl(SHADOW_WGSL.into()),
-            })
-        })?;
+        let shadow_module = shader_module(ctx, "shadow depth shader", SHADOW_WGSL)?;
         let depth_layout = LayoutBuilder::new("shadow depth", wgpu::ShaderStages::VERTEX)
             .storage()
             .build::<1>(ctx)?;
-        let depth_pipeline_layout =
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("shadow depth pipeline layout"),
-                bind_group_layouts: &[Some(depth_layout.layout())],
-                immediate_size: 0,
-            });
+        let depth_pipeline_layout = pipeline_layout(ctx, "shadow depth", &[depth_layout.layout()])?;
         let vertex_layouts = super::geometry::vertex_layouts();
         let depth_pipeline = ctx.checked("shadow depth pipeline", 0, || {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -529,12 +508,7 @@ impl ShadowMaps {
         )?;
 
         // Blur pipelines (one layout for both entry points).
-        let blur_module = ctx.checked("shadow blur shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("shadow blur shader"),
-                source: wgpu::ShaderSource::Wgsl(BLUR_WGSL.into()),
-            })
-        })?;
+        let blur_module = shader_module(ctx, "shadow blur shader", BLUR_WGSL)?;
         let blur_layout = LayoutBuilder::new("shadow blur", wgpu::ShaderStages::COMPUTE)
             .dynamic_uniform::<BlurBatch>()
             .storage()
@@ -544,23 +518,10 @@ impl ShadowMaps {
             .storage_mut()
             .storage()
             .build::<7>(ctx)?;
-        let blur_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("shadow blur pipeline layout"),
-            bind_group_layouts: &[Some(blur_layout.layout())],
-            immediate_size: 0,
-        });
+        let blur_pipeline_layout = pipeline_layout(ctx, "shadow blur", &[blur_layout.layout()])?;
         let blur_pipeline = |entry: &str| {
             let label = format!("shadow {entry} pipeline");
-            ctx.checked(&label, 0, || {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(&label),
-                    layout: Some(&blur_pipeline_layout),
-                    module: &blur_module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-            })
+            compute_pipeline(ctx, &label, &blur_pipeline_layout, &blur_module, entry, &[])
         };
         let blur_h = blur_pipeline("blur_h")?;
         let blur_v = blur_pipeline("blur_v")?;

@@ -12,10 +12,13 @@
 //! writes goes through (parity: `tests/tonemap_pass.rs`).
 
 use super::error::RenderError;
-use super::{check_image_size, check_readback_size, create_target, frame_alloc_error, shade};
+use super::{check_image_size, check_readback_size, frame_alloc_error, shade};
 use super::{MemoryReport, Renderer};
 use crate::context::GpuContext;
-use crate::plumbing::{readback_buffer, uniform_buffer, BindLayout, LayoutBuilder, TexelRows};
+use crate::plumbing::{
+    pipeline_layout, readback_buffer, shader_module, texture, uniform_buffer, BindLayout,
+    LayoutBuilder, TexelRows, TextureSpec,
+};
 use pemlight_core::scene::Camera;
 use pemlight_core::tonemap::ToneMapper;
 
@@ -204,38 +207,21 @@ impl FrameTargets {
         let readback_bytes = readback_rows.padded_bytes();
         check_readback_size(limits, width, height, readback_bytes)?;
         let frame_error = |e| frame_alloc_error(e, width, height);
-        let color = create_target(
+        let size = [width, height, 1];
+        let attachment = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        let color = texture(
             ctx,
             "frame colour",
-            width,
-            height,
-            format,
-            super::COLOR_USAGE,
-            1,
+            &TextureSpec::new(format, size, super::COLOR_USAGE),
         )
         .map_err(frame_error)?;
-        let depth = create_target(
-            ctx,
-            "frame depth",
-            width,
-            height,
-            shade::CAMERA_DEPTH_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-            samples,
-        )
-        .map_err(frame_error)?;
+        let depth_spec = TextureSpec::new(shade::CAMERA_DEPTH_FORMAT, size, attachment);
+        let depth =
+            texture(ctx, "frame depth", &depth_spec.multisampled(samples)).map_err(frame_error)?;
         let multisampled = if samples > 1 {
             // Only drawn into and resolved: no copy or binding usage.
-            let t = create_target(
-                ctx,
-                "frame multisampled colour",
-                width,
-                height,
-                format,
-                wgpu::TextureUsages::RENDER_ATTACHMENT,
-                samples,
-            )
-            .map_err(frame_error)?;
+            let spec = TextureSpec::new(format, size, attachment).multisampled(samples);
+            let t = texture(ctx, "frame multisampled colour", &spec).map_err(frame_error)?;
             Some(t.create_view(&wgpu::TextureViewDescriptor {
                 label: Some("frame multisampled colour view"),
                 ..Default::default()
@@ -333,21 +319,12 @@ impl ToneMapPass {
         target_format: wgpu::TextureFormat,
     ) -> Result<ToneMapPass, RenderError> {
         let device = &ctx.device;
-        let module = ctx.checked("tone-map shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("tone-map shader"),
-                source: wgpu::ShaderSource::Wgsl(TONEMAP_WGSL.into()),
-            })
-        })?;
+        let module = shader_module(ctx, "tone-map shader", TONEMAP_WGSL)?;
         let layout = LayoutBuilder::new("tone-map", wgpu::ShaderStages::FRAGMENT)
             .uniform::<ToneMapUniforms>()
             .float_texture(wgpu::TextureViewDimension::D2, false)
             .build::<2>(ctx)?;
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("tone-map pipeline layout"),
-            bind_group_layouts: &[Some(layout.layout())],
-            immediate_size: 0,
-        });
+        let pipeline_layout = pipeline_layout(ctx, "tone-map", &[layout.layout()])?;
         let pipeline = ctx.checked("tone-map pipeline", 0, || {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some("tone-map pipeline"),

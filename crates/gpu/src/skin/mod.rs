@@ -11,7 +11,10 @@
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
-use crate::plumbing::{buffer, buffer_with, BindLayout, LayoutBuilder};
+use crate::plumbing::{
+    buffer, buffer_with, compute_pipeline, pipeline_layout, shader_module, BindLayout,
+    LayoutBuilder,
+};
 use crate::readback::read_buffer;
 use glam::Vec3;
 use pemlight_core::anim::{Deformer, Pose};
@@ -65,13 +68,7 @@ pub struct SkinPipeline {
 impl SkinPipeline {
     /// Compiles `skin.wgsl` and makes the pipeline.
     pub fn new(ctx: &GpuContext) -> Result<SkinPipeline, GpuError> {
-        let device = &ctx.device;
-        let module = ctx.checked("skin shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("skin shader"),
-                source: wgpu::ShaderSource::Wgsl(SKIN_WGSL.into()),
-            })
-        })?;
+        let module = shader_module(ctx, "skin shader", SKIN_WGSL)?;
         let layout = LayoutBuilder::new("skin", wgpu::ShaderStages::COMPUTE)
             .uniform::<SkinParams>()
             .storage()
@@ -81,22 +78,15 @@ impl SkinPipeline {
             .storage_mut()
             .storage_mut()
             .build::<7>(ctx)?;
-        ctx.checked("skin pipeline", 0, || {
-            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("skin pipeline layout"),
-                bind_group_layouts: &[Some(layout.layout())],
-                immediate_size: 0,
-            });
-            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("skin pipeline"),
-                layout: Some(&pipeline_layout),
-                module: &module,
-                entry_point: Some("skin_main"),
-                compilation_options: Default::default(),
-                cache: None,
-            });
-            SkinPipeline { layout, pipeline }
-        })
+        let pipeline = compute_pipeline(
+            ctx,
+            "skin pipeline",
+            &pipeline_layout(ctx, "skin", &[layout.layout()])?,
+            &module,
+            "skin_main",
+            &[],
+        )?;
+        Ok(SkinPipeline { layout, pipeline })
     }
 }
 

@@ -4,7 +4,9 @@
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
-use crate::plumbing::{buffer, buffer_with, LayoutBuilder};
+use crate::plumbing::{
+    buffer, buffer_with, compute_pipeline, pipeline_layout, shader_module, LayoutBuilder,
+};
 use crate::readback::read_buffer;
 
 /// WGSL source of the smoke kernel.
@@ -70,32 +72,20 @@ pub fn run_smoke(
         offset,
         _padding: 0,
     };
-    let module = ctx.checked("smoke shader", 0, || {
-        device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("smoke shader"),
-            source: wgpu::ShaderSource::Wgsl(SMOKE_WGSL.into()),
-        })
-    })?;
+    let module = shader_module(ctx, "smoke shader", SMOKE_WGSL)?;
     let layout = LayoutBuilder::new("smoke", wgpu::ShaderStages::COMPUTE)
         .uniform::<SmokeParams>()
         .storage()
         .storage_mut()
         .build::<3>(ctx)?;
-    let pipeline = ctx.checked("smoke pipeline", 0, || {
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("smoke pipeline layout"),
-            bind_group_layouts: &[Some(layout.layout())],
-            immediate_size: 0,
-        });
-        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("smoke pipeline"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("smoke_main"),
-            compilation_options: Default::default(),
-            cache: None,
-        })
-    })?;
+    let pipeline = compute_pipeline(
+        ctx,
+        "smoke pipeline",
+        &pipeline_layout(ctx, "smoke", &[layout.layout()])?,
+        &module,
+        "smoke_main",
+        &[],
+    )?;
     let params_buf = buffer_with(
         ctx,
         "smoke params",
