@@ -3,10 +3,10 @@
 //!
 //! - [`layout`]: bind-group layouts whose binding numbers come from the order of their
 //!   entries, and bind groups checked against them;
-//! - [`buffer`]: labelled buffers (uniform, storage, vertex and index data, read-back) and
-//!   arrays of uniform structs at the dynamic-offset stride;
-//! - [`texture`]: textures, their upload (2-D, array layers, MIP levels) and read-back of any region,
-//!   with the row padding of texture-to-buffer copies;
+//! - [`buffer`](mod@buffer): labelled buffers (uniform, storage, vertex and index data,
+//!   read-back) and arrays of uniform structs at the dynamic-offset stride;
+//! - [`texture`](mod@texture): textures, their upload (2-D, array layers, MIP levels) and
+//!   read-back of any region, with the row padding of texture-to-buffer copies;
 //! - [`pipeline`]: shader modules, pipeline layouts and compute pipelines;
 //! - [`readback`]: mapping buffers back to the CPU.
 //!
