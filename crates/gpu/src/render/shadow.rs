@@ -112,13 +112,22 @@ use super::error::RenderError;
 use super::geometry::GpuMesh;
 use super::timing::{compute_writes, render_writes, Timestamps};
 use crate::context::GpuContext;
+use crate::plumbing::{
+    compute_pipeline, pipeline_layout, read_texture, shader_module, storage_buffer, texture,
+    LayoutBuilder, TextureRegion, TextureSpec, UniformArray,
+};
 use glam::Vec3;
 use pemlight_core::scene::settings::{ShadowFormat, ShadowSettings};
-use pemlight_core::shadow_fit::{occluder_bounds, FitMesh, Hexahedron, ShadowFit};
-use pemlight_core::vsm::atlas::{self, DepthPool, Wanted};
+use pemlight_core::shadow_fit::{FitMesh, Hexahedron, ShadowFit};
 pub use pemlight_core::vsm::atlas::{Planned, Pool, Tile};
+pub use pemlight_core::vsm::plan::{
+    level_row_bytes, plan_bytes, texel_bytes, EntryBlur, LightShadow, ShadowPlan,
+    SCRATCH_BUDGET_BYTES,
+};
+use pemlight_core::vsm::plan::{
+    plan_frame_shadows, weight_offsets, Batch, DepthLayout, PlanError, ShadowLimits,
+};
 use serde::Serialize;
-use std::num::NonZeroU64;
 
 pub use pemlight_core::vsm::{
     blur_at_level, blur_level, cap_half_angle, fit_on_level, fit_snapped, gaussian_half_kernel,
@@ -136,28 +145,12 @@ pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
 const BLUR_WG: u32 = 64;
 /// Depth format of the shadow depth pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Bytes the blur's two scratch buffers may take together (they are sized for one batch).
-pub const SCRATCH_BUDGET_BYTES: u64 = 64 << 20;
 /// The texture format of `format`.
 pub fn texture_format(format: ShadowFormat) -> wgpu::TextureFormat {
     match format {
         ShadowFormat::Rg32f => wgpu::TextureFormat::Rg32Float,
         ShadowFormat::Rg16f => wgpu::TextureFormat::Rg16Float,
     }
-}
-
-/// Bytes per moments texel of `format`.
-pub fn texel_bytes(format: ShadowFormat) -> u64 {
-    match format {
-        ShadowFormat::Rg32f => 8,
-        ShadowFormat::Rg16f => 4,
-    }
-}
-
-/// Bytes of one row of a moments level of `size` texels, padded to the copy alignment.
-pub fn level_row_bytes(size: u32, format: ShadowFormat) -> u32 {
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    (size * texel_bytes(format) as u32).div_ceil(align) * align
 }
 
 /// How the depth of the N light views is rendered (module docs).
@@ -175,6 +168,14 @@ pub enum ShadowStrategy {
 impl ShadowStrategy {
     /// Both strategies, the default first.
     pub const ALL: [ShadowStrategy; 2] = [ShadowStrategy::Atlas, ShadowStrategy::PerLayer];
+
+    /// Where it renders the depth maps, as the plan sees it.
+    pub fn depth_layout(self) -> DepthLayout {
+        match self {
+            ShadowStrategy::Atlas => DepthLayout::Atlas,
+            ShadowStrategy::PerLayer => DepthLayout::PerLayer,
+        }
+    }
 
     /// The flag spelling: `atlas` or `per-layer`.
     pub fn name(self) -> &'static str {
@@ -254,25 +255,20 @@ pub struct BlurLight {
     pub _pad: u32,
 }
 
-/// What the shadow maps of `n` lights need on a device with `limits`, checked.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ShadowPlan {
-    /// Pages of the moments atlas.
-    pub moments: Pool,
-    /// Where the depth maps go: a shared pool of pages (atlas) or one page per light.
-    pub depth: DepthPool,
-    /// Edge of a depth page in texels.
-    pub depth_side: u32,
-    /// Pages (layers) of the depth texture.
-    pub depth_pages: u32,
-    /// Tiles per blur batch.
-    pub batch: u32,
-    /// Bytes per row of the blur output for a full-size map (the texture row padded to 256).
-    pub out_row_bytes: u32,
+/// The limits of `limits` the shadow maps depend on.
+pub fn shadow_limits(limits: &wgpu::Limits) -> ShadowLimits {
+    ShadowLimits {
+        max_texture_dimension_2d: limits.max_texture_dimension_2d,
+        max_texture_array_layers: limits.max_texture_array_layers,
+        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
+        max_buffer_size: limits.max_buffer_size,
+        max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
+    }
 }
 
 /// Checks `n` shadow maps of `settings` against `limits` and sizes their pools within
-/// `settings.budget_mib` (pure: tested without a device).
+/// `settings.budget_mib` ([`pemlight_core::vsm::plan::plan_shadows`], tested there without a
+/// device).
 ///
 /// Errors: [`RenderError::ShadowMapSize`] for a size of 0, beyond `max_texture_dimension_2d`,
 /// or whose scratch row does not fit `max_storage_buffer_binding_size` (naming the largest
@@ -285,201 +281,31 @@ pub fn plan_shadows(
     settings: &ShadowSettings,
     strategy: ShadowStrategy,
 ) -> Result<ShadowPlan, RenderError> {
-    let m = settings.map_size;
-    let max_dim = limits.max_texture_dimension_2d;
-    if m == 0 || m > max_dim {
-        return Err(RenderError::ShadowMapSize {
-            size: m,
-            reason: format!(
-                "must be between 1 and the device's max_texture_dimension_2d of {max_dim}"
-            ),
-        });
-    }
-    // One full-size map of the f32 scratch (and of the output) must fit one storage binding.
-    let max_binding = limits
-        .max_storage_buffer_binding_size
-        .min(limits.max_buffer_size);
-    let layer_scratch = m as u64 * m as u64 * 8;
-    if layer_scratch > max_binding {
-        let largest = ((max_binding / 8) as f64).sqrt() as u64;
-        return Err(RenderError::ShadowMapSize {
-            size: m,
-            reason: format!(
-                "one map's blur scratch needs {layer_scratch} bytes, but the device's \
-                 max_storage_buffer_binding_size is {max_binding}; at most --shadow-map \
-                 {largest} fits"
-            ),
-        });
-    }
-    let max_layers = limits.max_texture_array_layers as usize;
-    if strategy == ShadowStrategy::PerLayer && n > max_layers {
-        return Err(RenderError::LightsExceedLimit {
-            lights: n,
-            what: "depth layers with --shadow-strategy per-layer",
-            needed: n as u64,
-            limit: "max_texture_array_layers",
-            value: max_layers as u64,
-            max_lights: max_layers,
-        });
-    }
-    let fine = settings.contact && settings.blur;
-    let texel = texel_bytes(settings.format);
-    let budget = (settings.budget_mib as u64) << 20;
-    let pools = atlas::pools(n, m, fine, max_dim, max_layers as u32, texel, budget);
-    let Some((moments, shared_depth)) = pools else {
-        let least = atlas::min_budget_bytes(n, m, texel);
-        return Err(RenderError::Setting {
-            flag: "--shadow-budget",
-            value: format!("{} MiB", settings.budget_mib),
-            reason: format!(
-                "cannot hold the shadow maps of {n} lights of {m}² texels even at their \
-                 coarsest level; at least {} MiB is needed (or fewer --lights)",
-                least.div_ceil(1 << 20)
-            ),
-        });
-    };
-    let (depth, depth_side, depth_pages) = match strategy {
-        ShadowStrategy::Atlas => (
-            DepthPool::Shared(shared_depth),
-            shared_depth.side,
-            shared_depth.pages,
-        ),
-        ShadowStrategy::PerLayer => (DepthPool::PerLight, m, n as u32),
-    };
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
-    let out_row_bytes = (m as u64 * texel).div_ceil(align) * align;
-    let tile_bytes = layer_scratch + out_row_bytes * m as u64;
-    let by_budget = (SCRATCH_BUDGET_BYTES / tile_bytes).max(1);
-    let by_binding = max_binding / (layer_scratch.max(out_row_bytes * m as u64));
-    let by_dispatch = limits.max_compute_workgroups_per_dimension as u64;
-    let batch = by_budget
-        .min(by_binding)
-        .min(by_dispatch)
-        .clamp(1, n.max(1) as u64) as u32;
-    Ok(ShadowPlan {
-        moments,
-        depth,
-        depth_side,
-        depth_pages,
-        batch,
-        out_row_bytes: out_row_bytes as u32,
-    })
-}
-
-/// Bytes of the shadow resources of a plan: (depth pages, moments atlas, blur scratch).
-pub fn plan_bytes(plan: &ShadowPlan, settings: &ShadowSettings) -> (u64, u64, u64) {
-    let m = settings.map_size as u64;
-    let p = plan.depth_side as u64;
-    let depth = p * p * plan.depth_pages as u64 * 4;
-    let moments = plan.moments.texels() * texel_bytes(settings.format);
-    let scratch = plan.batch as u64 * (m * m * 8 + plan.out_row_bytes as u64 * m);
-    (depth, moments, scratch)
+    let limits = shadow_limits(limits);
+    pemlight_core::vsm::plan::plan_shadows(&limits, n, settings, strategy.depth_layout()).map_err(
+        |e| match e {
+            PlanError::MapSize { size, reason } => RenderError::ShadowMapSize { size, reason },
+            PlanError::DepthLayers { lights, max_layers } => RenderError::LightsExceedLimit {
+                lights,
+                what: "depth layers with --shadow-strategy per-layer",
+                needed: lights as u64,
+                limit: "max_texture_array_layers",
+                value: max_layers as u64,
+                max_lights: max_layers,
+            },
+            PlanError::Budget { budget_mib, reason } => RenderError::Setting {
+                flag: "--shadow-budget",
+                value: format!("{budget_mib} MiB"),
+                reason,
+            },
+        },
+    )
 }
 
 /// A tile as the shading pass reads it ([`super::shade::GpuLight::wide_tile`]): origin x,
 /// y, edge, page.
 pub fn tile_words(tile: Tile) -> [u32; 4] {
     [tile.origin[0], tile.origin[1], tile.size, tile.page]
-}
-
-/// How a light's moments were kept this frame ([`ShadowMaps::update`]), for the shading
-/// pass.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LightShadow {
-    /// Tile of the wide moments in the atlas.
-    pub wide_tile: Tile,
-    /// Tile of the fine moments (the wide tile without contact hardening).
-    pub fine_tile: Tile,
-    /// World-space σ of the wide blur.
-    pub sigma_wide: f32,
-    /// World-space σ of the fine blur.
-    pub sigma_fine: f32,
-    /// Penumbra σ per metre of blocker distance ([`penumbra_slope`]).
-    pub slope: f32,
-    /// World-space depth range of the light's view.
-    pub depth_range: f32,
-    /// Whether the light has fine moments to harden contacts with.
-    pub contact: bool,
-}
-
-/// One blur batch of a frame: entries `order[first..first + lights.len()]`, all with tiles
-/// of `size` texels made from depth `level` levels finer.
-#[derive(Clone, Debug, PartialEq, Eq)]
-struct Batch {
-    first: u32,
-    lights: Vec<u32>,
-    size: u32,
-    level: u32,
-}
-
-/// How one blur entry (a light's wide or fine moments) was made in the last frame, for
-/// tests ([`pemlight_core::vsm::blur_moments`]).
-#[derive(Clone, Debug, PartialEq)]
-pub struct EntryBlur {
-    /// Edge of the light's depth tile in texels.
-    pub depth_size: u32,
-    /// Levels between the depth and the moments (the box prefilter is `2^levels` a side).
-    pub levels: u32,
-    /// One-sided row kernel.
-    pub kx: Vec<f32>,
-    /// One-sided column kernel.
-    pub ky: Vec<f32>,
-    /// The moments' tile.
-    pub tile: Tile,
-}
-
-/// Copies a `size²` region at `origin` (x, y, layer) of `texture` into a buffer with rows of
-/// `row` bytes and reads it back.
-fn read_texture(
-    ctx: &GpuContext,
-    texture: &wgpu::Texture,
-    aspect: wgpu::TextureAspect,
-    origin: [u32; 3],
-    size: u32,
-    row: u32,
-) -> Result<Vec<u8>, RenderError> {
-    let bytes = row as u64 * size as u64;
-    let label = "shadow read-back";
-    let buffer = ctx.checked(label, bytes, || {
-        ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
-    })?;
-    ctx.checked(label, 0, || {
-        let mut encoder = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d {
-                    x: origin[0],
-                    y: origin[1],
-                    z: origin[2],
-                },
-                aspect,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(row),
-                    rows_per_image: Some(size),
-                },
-            },
-            wgpu::Extent3d {
-                width: size,
-                height: size,
-                depth_or_array_layers: 1,
-            },
-        );
-        ctx.queue.submit([encoder.finish()]);
-    })?;
-    Ok(crate::readback::map_read(ctx, &buffer, bytes, label)?)
 }
 
 /// The error of a read-back of `what` number `i` that the last frame did not make.
@@ -491,35 +317,33 @@ fn not_in_last_frame(what: &'static str, i: usize) -> RenderError {
     }
 }
 
-/// The `size` texels of each of `size` rows of `row` bytes, as `T`s.
-fn unpad<T: bytemuck::Pod>(bytes: &[u8], size: usize, row: usize) -> Vec<T> {
-    let t = std::mem::size_of::<T>();
-    let mut out = vec![<T as bytemuck::Zeroable>::zeroed(); size * size];
-    let dst: &mut [u8] = bytemuck::cast_slice_mut(&mut out);
-    for y in 0..size {
-        dst[y * size * t..(y + 1) * size * t].copy_from_slice(&bytes[y * row..y * row + size * t]);
-    }
-    out
-}
-
 /// The N shadow maps of a frame, their passes and buffers.
 pub struct ShadowMaps {
+    /// Lights the maps were made for.
     n: usize,
-    /// Blur entries: `n` wide ones, and with contact hardening `n` fine ones after them.
-    entries: usize,
+    /// The settings the maps were made with.
     settings: ShadowSettings,
+    /// How the depth is rendered.
     strategy: ShadowStrategy,
+    /// The pools and batch size of the maps.
     plan: ShadowPlan,
     /// Depth attachment views, one per page.
     depth_targets: Vec<wgpu::TextureView>,
+    /// The moments atlas: `plan.moments.pages` layers.
     moments: wgpu::Texture,
+    /// Its `D2Array` view, read by the shading pass.
     moments_view: wgpu::TextureView,
+    /// Per light its [`ShadowView`], read by the depth pass.
     views_buffer: wgpu::Buffer,
+    /// Per blur entry its [`BlurLight`].
     blur_lights_buffer: wgpu::Buffer,
+    /// The blur kernels of every entry.
     weights_buffer: wgpu::Buffer,
-    batch_buffer: wgpu::Buffer,
-    batch_stride: u64,
+    /// Per blur batch its parameters, bound at a dynamic offset per batch.
+    batch_uniforms: UniformArray<BlurBatch>,
+    /// The entries in the order the batches run them.
     order_buffer: wgpu::Buffer,
+    /// The blurred moments of one batch, rows padded for the copies into the atlas.
     out_buffer: wgpu::Buffer,
     /// This frame's batches, set by [`ShadowMaps::update`].
     batches: Vec<Batch>,
@@ -532,31 +356,20 @@ pub struct ShadowMaps {
     page_lights: Vec<Vec<u32>>,
     /// Per light, per mesh: whether this frame draws the mesh into the light's map.
     draw: Vec<Vec<bool>>,
+    /// The depth pages (or one layer per light).
     depth_texture: wgpu::Texture,
+    /// The depth pass.
     depth_pipeline: wgpu::RenderPipeline,
+    /// Its bind group: the views.
     depth_bind_group: wgpu::BindGroup,
+    /// The row blur (it also forms the moments from the depth).
     blur_h: wgpu::ComputePipeline,
+    /// The column blur.
     blur_v: wgpu::ComputePipeline,
+    /// The bind group of both blurs.
     blur_bind_group: wgpu::BindGroup,
+    /// Bytes of the depth pages, the moments atlas and the blur scratch ([`plan_bytes`]).
     bytes: (u64, u64, u64),
-}
-
-/// Storage-buffer layout entry visible to `stages`.
-fn storage_entry(
-    binding: u32,
-    stages: wgpu::ShaderStages,
-    read_only: bool,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: stages,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 impl ShadowMaps {
@@ -575,24 +388,17 @@ impl ShadowMaps {
         let bytes = plan_bytes(&plan, settings);
         let m = settings.map_size;
 
-        let depth_texture = ctx.checked("shadow depth pages", bytes.0, || {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("shadow depth pages"),
-                size: wgpu::Extent3d {
-                    width: plan.depth_side,
-                    height: plan.depth_side,
-                    depth_or_array_layers: plan.depth_pages,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: DEPTH_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+        let depth_texture = texture(
+            ctx,
+            "shadow depth pages",
+            &TextureSpec::new(
+                DEPTH_FORMAT,
+                [plan.depth_side, plan.depth_side, plan.depth_pages],
+                wgpu::TextureUsages::RENDER_ATTACHMENT
                     | wgpu::TextureUsages::TEXTURE_BINDING
                     | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        })?;
+            ),
+        )?;
         let depth_targets = (0..plan.depth_pages)
             .map(|p| {
                 depth_texture.create_view(&wgpu::TextureViewDescriptor {
@@ -611,97 +417,61 @@ impl ShadowMaps {
             ..Default::default()
         });
 
-        let moments = ctx.checked("shadow moments atlas", bytes.1, || {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("shadow moments atlas"),
-                size: wgpu::Extent3d {
-                    width: plan.moments.side,
-                    height: plan.moments.side,
-                    depth_or_array_layers: plan.moments.pages,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: texture_format(settings.format),
-                usage: wgpu::TextureUsages::TEXTURE_BINDING
+        let moments = texture(
+            ctx,
+            "shadow moments atlas",
+            &TextureSpec::new(
+                texture_format(settings.format),
+                [plan.moments.side, plan.moments.side, plan.moments.pages],
+                wgpu::TextureUsages::TEXTURE_BINDING
                     | wgpu::TextureUsages::COPY_DST
                     | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        })?;
+            ),
+        )?;
         let moments_view = moments.create_view(&wgpu::TextureViewDescriptor {
             label: Some("shadow moments atlas view"),
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
 
-        let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            ctx.checked(label, size, || {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: size.max(16),
-                    usage: usage | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-        };
-        let storage = wgpu::BufferUsages::STORAGE;
-        let views_buffer = buffer(
+        let storage =
+            |label: &str, size: u64| storage_buffer(ctx, label, size, wgpu::BufferUsages::empty());
+        let views_buffer = storage(
             "shadow views",
             (n * std::mem::size_of::<ShadowView>()) as u64,
-            storage,
         )?;
         let entries = if settings.contact && settings.blur {
             2 * n
         } else {
             n
         };
-        let blur_lights_buffer = buffer(
+        let blur_lights_buffer = storage(
             "shadow blur lights",
             (entries * std::mem::size_of::<BlurLight>()) as u64,
-            storage,
         )?;
-        let weights_buffer = buffer(
+        let weights_buffer = storage(
             "shadow blur weights",
             (entries * 2 * (MAX_BLUR_RADIUS as usize + 1) * 4) as u64,
-            storage,
         )?;
-        let align = limits.min_uniform_buffer_offset_alignment.max(1) as u64;
-        let batch_size = std::mem::size_of::<BlurBatch>() as u64;
-        let batch_stride = batch_size.div_ceil(align) * align;
         // At most one batch per entry (each level's entries are cut into batches).
-        let batch_buffer = buffer(
-            "shadow blur batches",
-            entries as u64 * batch_stride,
-            wgpu::BufferUsages::UNIFORM,
-        )?;
-        let order_buffer = buffer("shadow blur light order", entries as u64 * 4, storage)?;
+        let batch_uniforms = UniformArray::new(ctx, "shadow blur batches", entries)?;
+        let order_buffer = storage("shadow blur light order", entries as u64 * 4)?;
         let temp_bytes = plan.batch as u64 * m as u64 * m as u64 * 8;
         let out_bytes = plan.batch as u64 * m as u64 * plan.out_row_bytes as u64;
-        let temp_buffer = buffer("shadow blur rows", temp_bytes, storage)?;
-        let out_buffer = buffer(
+        let temp_buffer = storage("shadow blur rows", temp_bytes)?;
+        let out_buffer = storage_buffer(
+            ctx,
             "shadow blur columns",
             out_bytes,
-            storage | wgpu::BufferUsages::COPY_SRC,
+            wgpu::BufferUsages::COPY_SRC,
         )?;
 
         // Depth pipeline.
-        let shadow_module = ctx.checked("shadow depth shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("shadow depth shader"),
-                source: wgpu::ShaderSource::Wgsl(SHADOW_WGSL.into()),
-            })
-        })?;
-        let depth_layout_bg = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shadow depth bind group layout"),
-            entries: &[storage_entry(0, wgpu::ShaderStages::VERTEX, true)],
-        });
-        let depth_pipeline_layout =
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("shadow depth pipeline layout"),
-                bind_group_layouts: &[Some(&depth_layout_bg)],
-                immediate_size: 0,
-            });
+        let shadow_module = shader_module(ctx, "shadow depth shader", SHADOW_WGSL)?;
+        let depth_layout = LayoutBuilder::new("shadow depth", wgpu::ShaderStages::VERTEX)
+            .storage()
+            .build::<1>(ctx)?;
+        let depth_pipeline_layout = pipeline_layout(ctx, "shadow depth", &[depth_layout.layout()])?;
         let vertex_layouts = super::geometry::vertex_layouts();
         let depth_pipeline = ctx.checked("shadow depth pipeline", 0, || {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -732,111 +502,43 @@ impl ShadowMaps {
                 cache: None,
             })
         })?;
-        let depth_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("shadow depth bind group"),
-            layout: &depth_layout_bg,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: views_buffer.as_entire_binding(),
-            }],
-        });
+        let depth_bind_group = depth_layout.bind(
+            ctx,
+            "shadow depth bind group",
+            [views_buffer.as_entire_binding()],
+        )?;
 
         // Blur pipelines (one layout for both entry points).
-        let blur_module = ctx.checked("shadow blur shader", 0, || {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("shadow blur shader"),
-                source: wgpu::ShaderSource::Wgsl(BLUR_WGSL.into()),
-            })
-        })?;
-        let compute = wgpu::ShaderStages::COMPUTE;
-        let blur_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("shadow blur bind group layout"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: compute,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: true,
-                        min_binding_size: NonZeroU64::new(batch_size),
-                    },
-                    count: None,
-                },
-                storage_entry(1, compute, true),
-                storage_entry(2, compute, true),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: compute,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Depth,
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                storage_entry(4, compute, false),
-                storage_entry(5, compute, false),
-                storage_entry(6, compute, true),
-            ],
-        });
-        let blur_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("shadow blur pipeline layout"),
-            bind_group_layouts: &[Some(&blur_layout)],
-            immediate_size: 0,
-        });
+        let blur_module = shader_module(ctx, "shadow blur shader", BLUR_WGSL)?;
+        let blur_layout = LayoutBuilder::new("shadow blur", wgpu::ShaderStages::COMPUTE)
+            .dynamic_uniform::<BlurBatch>()
+            .storage()
+            .storage()
+            .depth_texture(wgpu::TextureViewDimension::D2Array)
+            .storage_mut()
+            .storage_mut()
+            .storage()
+            .build::<7>(ctx)?;
+        let blur_pipeline_layout = pipeline_layout(ctx, "shadow blur", &[blur_layout.layout()])?;
         let blur_pipeline = |entry: &str| {
             let label = format!("shadow {entry} pipeline");
-            ctx.checked(&label, 0, || {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(&label),
-                    layout: Some(&blur_pipeline_layout),
-                    module: &blur_module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-            })
+            compute_pipeline(ctx, &label, &blur_pipeline_layout, &blur_module, entry, &[])
         };
         let blur_h = blur_pipeline("blur_h")?;
         let blur_v = blur_pipeline("blur_v")?;
-        let blur_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("shadow blur bind group"),
-            layout: &blur_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer: &batch_buffer,
-                        offset: 0,
-                        size: NonZeroU64::new(batch_size),
-                    }),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: blur_lights_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: weights_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&depth_sampled),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: temp_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 5,
-                    resource: out_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 6,
-                    resource: order_buffer.as_entire_binding(),
-                },
+        let blur_bind_group = blur_layout.bind(
+            ctx,
+            "shadow blur bind group",
+            [
+                batch_uniforms.binding(),
+                blur_lights_buffer.as_entire_binding(),
+                weights_buffer.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&depth_sampled),
+                temp_buffer.as_entire_binding(),
+                out_buffer.as_entire_binding(),
+                order_buffer.as_entire_binding(),
             ],
-        });
+        )?;
 
         Ok(ShadowMaps {
             n,
@@ -847,11 +549,9 @@ impl ShadowMaps {
             moments,
             moments_view,
             views_buffer,
-            entries,
             blur_lights_buffer,
             weights_buffer,
-            batch_buffer,
-            batch_stride,
+            batch_uniforms,
             order_buffer,
             out_buffer,
             batches: Vec::new(),
@@ -898,7 +598,7 @@ impl ShadowMaps {
             + self.views_buffer.size()
             + self.blur_lights_buffer.size()
             + self.weights_buffer.size()
-            + self.batch_buffer.size()
+            + self.batch_uniforms.buffer().size()
     }
 
     /// Fits every light to the `meshes` as the camera's `frustum` sees them (module docs),
@@ -914,153 +614,41 @@ impl ShadowMaps {
         meshes: &[FitMesh],
         frustum: Option<&Hexahedron>,
     ) -> Vec<(ShadowFit, LightShadow)> {
-        let occluders = occluder_bounds(meshes);
-        let m = self.settings.map_size;
-        let n = self.n.min(lights.len());
-        let with_fine = self.entries > self.n;
-        let fine_wanted = blur_level([FINE_SIGMA_TEXELS; 2], m).level;
-
-        // 1. Each light's view and the levels its penumbra asks for.
-        let mut sigmas = Vec::with_capacity(n);
-        let mut fits = Vec::with_capacity(n);
-        let mut wanted = Vec::with_capacity(n);
-        for &(direction, solid_angle) in &lights[..n] {
-            let sigma = if self.settings.blur {
-                penumbra_sigma(solid_angle, occluders, self.settings.blur_scale)
-            } else {
-                0.0
-            };
-            let fit = fit_snapped(direction, meshes, frustum, m, sigma);
-            let texel = fit.extent / m as f32;
-            let wide = blur_level([sigma / texel.x, sigma / texel.y], m).level;
-            wanted.push(Wanted {
-                wide,
-                fine: (with_fine && fine_wanted < wide).then_some(fine_wanted),
-            });
-            sigmas.push(sigma);
-            fits.push(fit);
-        }
-
-        // 2. Their levels and tiles within the budget.
-        let planned = atlas::plan_frame(&wanted, m, self.plan.moments, self.plan.depth);
-
-        // 3. The blur of every entry; a light the budget sent to a coarser level is refitted
-        // on that level's grid.
-        let stride = MAX_BLUR_RADIUS as usize + 1;
-        let mut views = Vec::with_capacity(n);
-        let mut blur = vec![<BlurLight as bytemuck::Zeroable>::zeroed(); self.entries];
-        let mut weights = vec![0.0f32; self.entries * 2 * stride];
-        let mut blurs: Vec<Option<EntryBlur>> = vec![None; self.entries];
-        // (entry, depth levels, tile size) of every blur to run.
-        let mut runs: Vec<(u32, u32, u32)> = Vec::with_capacity(self.entries);
-        let mut out = Vec::with_capacity(n);
-        self.draw.clear();
-        for (i, p) in planned.iter().enumerate() {
-            let (direction, solid_angle) = lights[i];
-            let sigma = sigmas[i];
-            if p.wide > wanted[i].wide {
-                fits[i] = fit_on_level(direction, meshes, frustum, m, sigma, p.wide);
-            }
-            let mut fit = fits[i].clone();
-            if !fit.casts {
-                // Nothing it could cast is seen: leave its map empty (every point lit).
-                fit.draw.iter_mut().for_each(|d| *d = false);
-            }
-            self.draw.push(fit.draw.clone());
-            views.push(ShadowView {
+        let frame = plan_frame_shadows(&self.plan, &self.settings, self.n, lights, meshes, frustum);
+        let views: Vec<ShadowView> = frame
+            .lights
+            .iter()
+            .map(|(fit, _)| ShadowView {
                 clip_from_world: fit.light_from_world.to_cols_array_2d(),
-            });
-            let texel = fit.extent / m as f32;
-            let mut set_entry = |e: usize, level: &BlurLevel, tile: Tile| {
-                let kx = gaussian_half_kernel(level.sigma[0]);
-                let ky = gaussian_half_kernel(level.sigma[1]);
-                let (wx, wy) = (e * 2 * stride, e * 2 * stride + stride);
-                weights[wx..wx + kx.len()].copy_from_slice(&kx);
-                weights[wy..wy + ky.len()].copy_from_slice(&ky);
-                blur[e] = BlurLight {
-                    origin: p.depth_tile.origin,
-                    source_layer: p.depth_tile.page,
-                    radius_x: kx.len() as u32 - 1,
-                    radius_y: ky.len() as u32 - 1,
-                    weights_x: wx as u32,
-                    weights_y: wy as u32,
-                    _pad: 0,
-                };
-                let levels = level.level - p.depth;
-                runs.push((e as u32, levels, tile.size));
-                blurs[e] = Some(EntryBlur {
-                    depth_size: p.depth_tile.size,
-                    levels,
-                    kx,
-                    ky,
-                    tile,
-                });
-            };
-            let wide = blur_at_level([sigma / texel.x, sigma / texel.y], p.wide, p.depth);
-            set_entry(i, &wide, p.wide_tile);
-            // World σ of a blur: the one asked for, or more where the budget's level has a
-            // box wider than it (computed only then, so that under the budget the values are
-            // exactly those asked for).
-            let coarsened = p.wide > wanted[i].wide || p.depth > 0;
-            let widest = |b: &BlurLevel, asked: f32| {
-                if !coarsened {
-                    return asked;
+            })
+            .collect();
+        // Entry e is light e's wide moments, or for e = n + i light i's fine ones.
+        let light_of = |e: usize| if e < self.n { e } else { e - self.n };
+        let blur: Vec<BlurLight> = frame
+            .blurs
+            .iter()
+            .enumerate()
+            .map(|(e, b)| match b {
+                Some(b) => {
+                    let depth_tile = frame.planned[light_of(e)].depth_tile;
+                    let (wx, wy) = weight_offsets(e);
+                    BlurLight {
+                        origin: depth_tile.origin,
+                        source_layer: depth_tile.page,
+                        radius_x: b.kx.len() as u32 - 1,
+                        radius_y: b.ky.len() as u32 - 1,
+                        weights_x: wx as u32,
+                        weights_y: wy as u32,
+                        _pad: 0,
+                    }
                 }
-                let [x, y] = b.total_sigma(p.depth);
-                (x * texel.x).max(y * texel.y).max(asked)
-            };
-            let mut shadow = LightShadow {
-                wide_tile: p.wide_tile,
-                fine_tile: p.wide_tile,
-                sigma_wide: widest(&wide, sigma),
-                sigma_fine: 0.0,
-                slope: penumbra_slope(solid_angle, self.settings.blur_scale),
-                depth_range: fit.depth_range,
-                contact: false,
-            };
-            shadow.sigma_fine = shadow.sigma_wide;
-            if let (Some(level), Some(tile)) = (p.fine, p.fine_tile) {
-                let fine = blur_at_level([FINE_SIGMA_TEXELS; 2], level, p.depth);
-                set_entry(self.n + i, &fine, tile);
-                shadow.fine_tile = tile;
-                shadow.sigma_fine = widest(&fine, FINE_SIGMA_TEXELS * texel.x.max(texel.y));
-                shadow.contact = true;
-            }
-            out.push((fit, shadow));
-        }
-        self.blurs = blurs;
-        self.page_lights = vec![Vec::new(); self.plan.depth_pages as usize];
-        for (i, p) in planned.iter().enumerate() {
-            self.page_lights[p.depth_tile.page as usize].push(i as u32);
-        }
-        self.planned = planned;
-
-        // Batches: the entries sorted by (depth levels, finest tiles last; stable, so by
-        // index within a class), cut into runs of at most `plan.batch` entries of one class.
-        runs.sort_by_key(|&(_, levels, size)| (levels, std::cmp::Reverse(size)));
-        let order: Vec<u32> = runs.iter().map(|&(e, _, _)| e).collect();
-        self.batches.clear();
-        for (at, &(entry, level, size)) in runs.iter().enumerate() {
-            match self.batches.last_mut() {
-                Some(b)
-                    if b.level == level
-                        && b.size == size
-                        && (b.lights.len() as u32) < self.plan.batch =>
-                {
-                    b.lights.push(entry)
-                }
-                _ => self.batches.push(Batch {
-                    first: at as u32,
-                    lights: vec![entry],
-                    size,
-                    level,
-                }),
-            }
-        }
-        let entry_size = std::mem::size_of::<BlurBatch>();
-        let mut batch_bytes = vec![0u8; self.batches.len() * self.batch_stride as usize];
-        for (b, batch) in self.batches.iter().enumerate() {
-            let entry = BlurBatch {
+                None => <BlurLight as bytemuck::Zeroable>::zeroed(),
+            })
+            .collect();
+        let batch_entries: Vec<BlurBatch> = frame
+            .batches
+            .iter()
+            .map(|batch| BlurBatch {
                 first: batch.first,
                 layers: batch.lights.len() as u32,
                 size: batch.size,
@@ -1069,17 +657,28 @@ impl ShadowMaps {
                 level: batch.level,
                 _pad0: 0,
                 _pad1: 0,
-            };
-            let at = b * self.batch_stride as usize;
-            batch_bytes[at..at + entry_size].copy_from_slice(bytemuck::bytes_of(&entry));
-        }
+            })
+            .collect();
         let q = &ctx.queue;
-        q.write_buffer(&self.batch_buffer, 0, &batch_bytes);
-        q.write_buffer(&self.order_buffer, 0, bytemuck::cast_slice(&order));
+        self.batch_uniforms.write(q, &batch_entries);
+        q.write_buffer(&self.order_buffer, 0, bytemuck::cast_slice(&frame.order));
         q.write_buffer(&self.views_buffer, 0, bytemuck::cast_slice(&views));
         q.write_buffer(&self.blur_lights_buffer, 0, bytemuck::cast_slice(&blur));
-        q.write_buffer(&self.weights_buffer, 0, bytemuck::cast_slice(&weights));
-        out
+        q.write_buffer(
+            &self.weights_buffer,
+            0,
+            bytemuck::cast_slice(&frame.weights),
+        );
+        self.draw = frame
+            .lights
+            .iter()
+            .map(|(fit, _)| fit.draw.clone())
+            .collect();
+        self.blurs = frame.blurs;
+        self.batches = frame.batches;
+        self.planned = frame.planned;
+        self.page_lights = frame.page_lights;
+        frame.lights
     }
 
     /// How entry `e` (light `e`'s wide moments, or for `e = n + i` light i's fine ones) was
@@ -1103,18 +702,10 @@ impl ShadowMaps {
             .map(|p| p.depth_tile)
             .ok_or_else(|| not_in_last_frame("light", i))?;
         let side = self.plan.depth_side;
-        // Depth32Float: 4 bytes a texel, rows padded to the copy alignment.
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let row = (4 * side).div_ceil(align) * align;
-        let bytes = read_texture(
-            ctx,
-            &self.depth_texture,
-            wgpu::TextureAspect::DepthOnly,
-            [0, 0, tile.page],
-            side,
-            row,
-        )?;
-        let whole = unpad::<f32>(&bytes, side as usize, row as usize);
+        let page = TextureRegion::rect([0, 0], tile.page, side, side)
+            .with_aspect(wgpu::TextureAspect::DepthOnly);
+        let bytes = read_texture(ctx, &self.depth_texture, &page, "shadow depth read-back")?;
+        let whole: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
         let (side, size) = (side as usize, tile.size as usize);
         let [ox, oy] = tile.origin.map(|o| o as usize);
         Ok((0..size)
@@ -1129,20 +720,11 @@ impl ShadowMaps {
             .entry_blur(e)
             .map(|b| b.tile)
             .ok_or_else(|| not_in_last_frame("shadow entry", e))?;
-        let (size, row) = (tile.size, level_row_bytes(tile.size, self.settings.format));
-        let origin = [tile.origin[0], tile.origin[1], tile.page];
-        let bytes = read_texture(
-            ctx,
-            &self.moments,
-            wgpu::TextureAspect::All,
-            origin,
-            size,
-            row,
-        )?;
-        let (size, row) = (size as usize, row as usize);
+        let region = TextureRegion::rect(tile.origin, tile.page, tile.size, tile.size);
+        let bytes = read_texture(ctx, &self.moments, &region, "shadow moments read-back")?;
         Ok(match self.settings.format {
-            ShadowFormat::Rg32f => unpad::<[f32; 2]>(&bytes, size, row),
-            ShadowFormat::Rg16f => unpad::<[half::f16; 2]>(&bytes, size, row)
+            ShadowFormat::Rg32f => bytemuck::pod_collect_to_vec(&bytes),
+            ShadowFormat::Rg16f => bytemuck::pod_collect_to_vec::<u8, [half::f16; 2]>(&bytes)
                 .into_iter()
                 .map(|[a, b]| [a.to_f32(), b.to_f32()])
                 .collect(),
@@ -1212,7 +794,7 @@ impl ShadowMaps {
             let size = batch.size;
             let groups = size.div_ceil(BLUR_WG);
             let layers = batch.lights.len() as u32;
-            let offset = (b as u64 * self.batch_stride) as u32;
+            let offset = self.batch_uniforms.offset(b);
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some(&format!(
@@ -1267,114 +849,60 @@ impl ShadowMaps {
 mod tests {
     use super::*;
 
-    fn limits() -> wgpu::Limits {
-        wgpu::Limits {
+    /// The plan pads rows as wgpu's copies need.
+    #[test]
+    fn plan_rows_use_the_copy_alignment() {
+        assert_eq!(
+            pemlight_core::vsm::plan::COPY_ROW_ALIGNMENT,
+            wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+        );
+    }
+
+    /// The plan's refusals come back as the renderer's errors, naming the flag and the limit.
+    #[test]
+    fn plan_refusals_are_render_errors() {
+        let limits = wgpu::Limits {
             max_texture_array_layers: 256,
             max_texture_dimension_2d: 8192,
             max_storage_buffer_binding_size: 128 << 20,
             max_buffer_size: 256 << 20,
             ..wgpu::Limits::default()
-        }
-    }
-
-    /// Bad sizes and counts name the flag, the limit and what fits.
-    #[test]
-    fn plan_refuses_what_the_device_cannot_hold() {
+        };
         let s = ShadowSettings::default();
-        // The atlas holds more lights than the device has array layers; one depth layer per
-        // light does not.
-        assert!(plan_shadows(&limits(), 4096, &s, ShadowStrategy::Atlas).is_ok());
-        let e = plan_shadows(&limits(), 257, &s, ShadowStrategy::PerLayer).unwrap_err();
+        let e = plan_shadows(&limits, 257, &s, ShadowStrategy::PerLayer).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RenderError::LightsExceedLimit {
+                    lights: 257,
+                    max_lights: 256,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let msg = e.to_string();
-        assert!(msg.contains("--lights 257"), "{msg}");
-        assert!(msg.contains("per-layer"), "{msg}");
+        assert!(msg.contains("--lights 257 needs 257 depth layers"), "{msg}");
         assert!(msg.contains("max_texture_array_layers is 256"), "{msg}");
-        assert!(msg.contains("at most --lights 256"), "{msg}");
-        // 4096 lights of 512² maps need at least 4096 · 8² texels (their coarsest level) of
-        // moments and as many of depth: one 512² page each, 3 MiB at 8 + 4 bytes a texel.
         let tight = ShadowSettings { budget_mib: 2, ..s };
-        let msg = plan_shadows(&limits(), 4096, &tight, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("--shadow-budget 2 MiB"), "{msg}");
-        assert!(msg.contains("at least 3 MiB"), "{msg}");
-        let enough = ShadowSettings { budget_mib: 3, ..s };
-        assert!(plan_shadows(&limits(), 4096, &enough, ShadowStrategy::Atlas).is_ok());
+        let e = plan_shadows(&limits, 4096, &tight, ShadowStrategy::Atlas).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RenderError::Setting {
+                    flag: "--shadow-budget",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("--shadow-budget 2 MiB: "), "{e}");
         let zero = ShadowSettings { map_size: 0, ..s };
-        let msg = plan_shadows(&limits(), 4, &zero, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("--shadow-map 0"), "{msg}");
-        let huge = ShadowSettings {
-            map_size: 8192,
-            ..s
-        };
-        let msg = plan_shadows(&limits(), 4, &huge, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        // 8192² · 8 bytes = 512 MiB > 128 MiB: at most √(16 Mi) = 4096 fits.
-        assert!(msg.contains("max_storage_buffer_binding_size"), "{msg}");
-        assert!(msg.contains("at most --shadow-map 4096"), "{msg}");
-        let wide = ShadowSettings {
-            map_size: 9000,
-            ..s
-        };
-        let msg = plan_shadows(&limits(), 4, &wide, ShadowStrategy::Atlas)
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("max_texture_dimension_2d of 8192"), "{msg}");
-    }
-
-    /// Batches respect the scratch budget and the binding limit; rows are padded to 256 bytes.
-    #[test]
-    fn plan_batches_fit_the_budget() {
-        let s = ShadowSettings {
-            map_size: 512,
-            ..ShadowSettings::default()
-        };
-        let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::PerLayer).unwrap();
-        assert_eq!(plan.out_row_bytes, 512 * 8);
-        let per_layer = 512 * 512 * 8 * 2;
-        assert_eq!(plan.batch as u64, SCRATCH_BUDGET_BYTES / per_layer);
-        let (_, _, scratch) = plan_bytes(&plan, &s);
-        assert!(scratch <= SCRATCH_BUDGET_BYTES);
-        let small = ShadowSettings {
-            map_size: 20,
-            format: ShadowFormat::Rg16f,
-            ..s
-        };
-        let plan = plan_shadows(&limits(), 3, &small, ShadowStrategy::Atlas).unwrap();
-        assert_eq!(plan.out_row_bytes, 256);
-        assert_eq!(plan.batch, 3);
-    }
-
-    /// The pools grow with the lights up to the budget and never past it; under it they hold
-    /// every light at full size.
-    #[test]
-    fn plan_pools_stay_within_the_budget() {
-        let s = ShadowSettings::default();
-        let mib = 1u64 << 20;
-        // 64 lights of 512² with fine tiles: at most 64 · (512² + 256²) texels of moments = 20
-        // pages of 1024², 16 of depth; 20 · 8 MiB + 16 · 4 MiB = 224 MiB, under the default.
-        let plan = plan_shadows(&limits(), 64, &s, ShadowStrategy::Atlas).unwrap();
-        assert_eq!((plan.moments.side, plan.moments.pages), (1024, 20));
-        assert_eq!(plan.depth_pages, 16);
-        let (depth, moments, _) = plan_bytes(&plan, &s);
-        assert_eq!(depth + moments, 224 * mib);
-        for n in [256, 1024, 4096, 16384] {
-            let plan = plan_shadows(&limits(), n, &s, ShadowStrategy::Atlas).unwrap();
-            let (depth, moments, _) = plan_bytes(&plan, &s);
-            assert!(
-                depth + moments <= (s.budget_mib as u64) * mib,
-                "{n} lights: {depth} + {moments} bytes"
-            );
-        }
-        // Without fine tiles (no contact hardening) the moments pool halves.
-        let plain = ShadowSettings {
-            contact: false,
-            ..s
-        };
-        let plan = plan_shadows(&limits(), 64, &plain, ShadowStrategy::Atlas).unwrap();
-        assert_eq!(plan.moments.pages, 16);
+        let e = plan_shadows(&limits, 4, &zero, ShadowStrategy::Atlas).unwrap_err();
+        assert!(
+            matches!(e, RenderError::ShadowMapSize { size: 0, .. }),
+            "{e}"
+        );
+        assert!(plan_shadows(&limits, 4096, &s, ShadowStrategy::Atlas).is_ok());
     }
 }
