@@ -13,7 +13,7 @@ use pemlight_gpu::render::shade::{
     SHADOW_MODE_LIGHTS, SHADOW_MODE_NONE, SHADOW_MODE_PAPER, SHADOW_MODE_REGIONS,
 };
 use pemlight_gpu::render::shadow::{
-    BlurBatch, BlurLight, ShadowView, BLUR_WGSL, MAX_BLUR_RADIUS, SHADOW_WGSL,
+    BlurBatch, BlurLight, ShadowView, BLUR_WG, BLUR_WGSL, MAX_BLUR_RADIUS, SHADOW_WGSL,
 };
 
 #[test]
@@ -166,7 +166,8 @@ fn shadow_structs_match_their_rust_twins() {
 }
 
 /// The blur's radius cap and workgroup are what the Rust side sizes kernels and dispatches
-/// with; its workgroup memory holds a segment plus the reach on both sides.
+/// with (`MAX_BLUR_RADIUS`, `BLUR_WG`); its workgroup memory holds a segment plus the reach on
+/// both sides.
 #[test]
 fn blur_constants_match_the_rust_side() {
     let module = common::validate("blur.wgsl", BLUR_WGSL);
@@ -175,6 +176,7 @@ fn blur_constants_match_the_rust_side() {
         MAX_BLUR_RADIUS
     );
     let wg = common::wgsl_u32_const(&module, "WG");
+    assert_eq!(wg, BLUR_WG, "the dispatch divides by BLUR_WG");
     assert_eq!(common::workgroup_size(&module, "blur_h"), [wg, 1, 1]);
     assert_eq!(common::workgroup_size(&module, "blur_v"), [1, wg, 1]);
     assert_eq!(

@@ -142,7 +142,7 @@ pub const SHADOW_WGSL: &str = include_str!("shadow.wgsl");
 pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
 
 /// Texels per blur workgroup along the blurred axis (`WG` in `blur.wgsl`).
-const BLUR_WG: u32 = 64;
+pub const BLUR_WG: u32 = 64;
 /// Depth format of the shadow depth pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// The texture format of `format`.
