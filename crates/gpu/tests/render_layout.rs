@@ -219,3 +219,64 @@ fn a_drifted_member_is_caught() {
     );
     assert!(common::compare_layout(&module, "FrameUniforms", size, &members).is_err());
 }
+
+/// Every bind-group layout the Rust side builds has the binding numbers and kinds of the
+/// resources its shader declares (naga's reflection), and leaves none of them out; the two
+/// PEM kernels share a module, so each covers part of its group 0 and together all of it.
+#[test]
+fn bind_group_layouts_match_the_shaders() {
+    use pemlight_gpu::pem::{pem_layouts, shader_source, PemFormat, READBACK_WGSL};
+    use pemlight_gpu::render::shade::shading_layouts;
+    use pemlight_gpu::render::shadow::{blur_layout, depth_layout};
+    use pemlight_gpu::render::{tone_map_layout, TONEMAP_WGSL};
+    use pemlight_gpu::skin::{skin_layout, SKIN_WGSL};
+    use pemlight_gpu::smoke::{smoke_layout, SMOKE_WGSL};
+    let check = |name: &str, source: &str, layouts: &[pemlight_gpu::plumbing::LayoutBuilder]| {
+        let module = common::validate(name, source);
+        for (group, layout) in layouts.iter().enumerate() {
+            if let Err(e) = common::check_bindings(&module, group as u32, layout.entries(), true) {
+                panic!("{name}: {e}");
+            }
+        }
+    };
+    check("shade.wgsl", SHADE_WGSL, &shading_layouts());
+    check("shadow.wgsl", SHADOW_WGSL, &[depth_layout()]);
+    check("blur.wgsl", BLUR_WGSL, &[blur_layout()]);
+    check("tonemap.wgsl", TONEMAP_WGSL, &[tone_map_layout()]);
+    check("skin.wgsl", SKIN_WGSL, &[skin_layout()]);
+    check("smoke.wgsl", SMOKE_WGSL, &[smoke_layout()]);
+    for format in [PemFormat::Rgba16Float, PemFormat::Rgba32Float] {
+        let [level0, level, readback] = pem_layouts(format);
+        check("readback.wgsl", READBACK_WGSL, &[readback]);
+        let module = common::validate("pem.wgsl", &shader_source(format));
+        let mut both = level0.entries().to_vec();
+        both.extend_from_slice(level.entries());
+        for (entries, all) in [
+            (level0.entries(), false),
+            (level.entries(), false),
+            (&both, true),
+        ] {
+            if let Err(e) = common::check_bindings(&module, 0, entries, all) {
+                panic!("pem.wgsl ({format:?}): {e}");
+            }
+        }
+    }
+}
+
+/// The binding check is not vacuous: a moved binding and a read-only buffer made writable
+/// are both caught.
+#[test]
+fn a_drifted_binding_is_caught() {
+    use pemlight_gpu::render::shade::shading_layouts;
+    let layouts = shading_layouts();
+    let module = common::validate("shade.wgsl", SHADE_WGSL);
+    assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_ok());
+    let moved = SHADE_WGSL.replacen("@group(0) @binding(1)", "@group(0) @binding(11)", 1);
+    assert_ne!(moved, SHADE_WGSL, "the replacement applies");
+    let module = common::validate("shade.wgsl", &moved);
+    assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_err());
+    let writable = SHADE_WGSL.replacen("var<storage, read>", "var<storage, read_write>", 1);
+    assert_ne!(writable, SHADE_WGSL, "the replacement applies");
+    let module = naga::front::wgsl::parse_str(&writable).expect("still parses");
+    assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_err());
+}

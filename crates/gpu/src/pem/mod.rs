@@ -80,6 +80,34 @@ const STORAGE_DECL: &str = "texture_storage_2d_array<rgba16float, write>";
 /// Each PEM's level-0 maximum is scaled to at most this value (module docs).
 pub const SCALE_TARGET: f32 = 4096.0;
 
+/// The bind-group layouts of the PEM kernels in `format`: `write_level0` and `build_level`
+/// (one module, group 0 each; the bindings of write_level0, 2-4, are not those of
+/// build_level) and the read-back kernel.
+pub fn pem_layouts(format: PemFormat) -> [LayoutBuilder; 3] {
+    let compute = wgpu::ShaderStages::COMPUTE;
+    let level_array = wgpu::TextureViewDimension::D2Array;
+    let tex_format = format.texture_format();
+    [
+        LayoutBuilder::new("pem level-0", compute)
+            .uniform::<LevelParams>()
+            .storage_texture(tex_format, level_array)
+            .storage()
+            .storage()
+            .storage(),
+        LayoutBuilder::new("pem level", compute)
+            .uniform::<LevelParams>()
+            .storage_texture(tex_format, level_array)
+            .skip(3)
+            .float_texture(level_array, false)
+            .storage()
+            .storage(),
+        LayoutBuilder::new("pem read-back", compute)
+            .uniform::<ReadbackParams>()
+            .float_texture(level_array, false)
+            .storage_mut(),
+    ]
+}
+
 /// The PEM kernels' WGSL for `format` (the storage texture's texel format substituted).
 pub fn shader_source(format: PemFormat) -> String {
     PEM_WGSL.replace(
@@ -328,29 +356,10 @@ impl GpuPemSet {
                 .write_buffer(&pad_buffer, 0, bytemuck::cast_slice(&pads));
         }
 
-        let compute = wgpu::ShaderStages::COMPUTE;
-        let level_array = wgpu::TextureViewDimension::D2Array;
-        let level0_layout = LayoutBuilder::new("pem level-0", compute)
-            .uniform::<LevelParams>()
-            .storage_texture(tex_format, level_array)
-            .storage()
-            .storage()
-            .storage()
-            .build::<5>(ctx)?;
-        // One shader module: the bindings of write_level0 (2-4) are not those of build_level.
-        let level_layout = LayoutBuilder::new("pem level", compute)
-            .uniform::<LevelParams>()
-            .storage_texture(tex_format, level_array)
-            .skip(3)
-            .float_texture(level_array, false)
-            .storage()
-            .storage()
-            .build::<5>(ctx)?;
-        let readback_layout = LayoutBuilder::new("pem read-back", compute)
-            .uniform::<ReadbackParams>()
-            .float_texture(level_array, false)
-            .storage_mut()
-            .build::<3>(ctx)?;
+        let [level0_layout, level_layout, readback_layout] = pem_layouts(format);
+        let level0_layout = level0_layout.build::<5>(ctx)?;
+        let level_layout = level_layout.build::<5>(ctx)?;
+        let readback_layout = readback_layout.build::<3>(ctx)?;
         let module = shader_module(ctx, "pem shader", &shader_source(format))?;
         let overrides = pipeline_constants(format);
         let pipeline = |group: &wgpu::BindGroupLayout, entry: &str| {

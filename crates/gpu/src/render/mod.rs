@@ -44,7 +44,7 @@ pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
 pub use skinning::rotate_pose;
 pub use stats::{FrameTotals, MemoryReport, RenderStats};
-pub use target::{EncodedFrame, ToneMapPass, ToneMapUniforms, TONEMAP_WGSL};
+pub use target::{tone_map_layout, EncodedFrame, ToneMapPass, ToneMapUniforms, TONEMAP_WGSL};
 pub use timing::{PassTime, TimeSource};
 
 use crate::context::GpuContext;

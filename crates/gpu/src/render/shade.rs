@@ -395,6 +395,36 @@ fn upload_environment(
     Ok((view, bytes))
 }
 
+/// The shading pass's bind-group layouts, groups 0, 1 and 2 of `shade.wgsl`: the frame
+/// (uniforms, lights, PEMs, shadow atlas, regions), the mesh (uniforms, kd texture, glossy
+/// cube) and the pass range.
+pub fn shading_layouts() -> [LayoutBuilder; 3] {
+    let d = wgpu::TextureViewDimension::D2Array;
+    let fragment = wgpu::ShaderStages::FRAGMENT;
+    [
+        LayoutBuilder::new("shading global", wgpu::ShaderStages::VERTEX_FRAGMENT)
+            .uniform::<FrameUniforms>()
+            .visible(fragment)
+            .storage()
+            .storage()
+            .sampler(wgpu::SamplerBindingType::Filtering)
+            .storage()
+            .float_texture(d, false)
+            .float_texture(d, false)
+            .storage()
+            .storage()
+            .storage()
+            .storage(),
+        LayoutBuilder::new("shading mesh", wgpu::ShaderStages::VERTEX_FRAGMENT)
+            .uniform::<MeshUniforms>()
+            .visible(fragment)
+            .float_texture(wgpu::TextureViewDimension::D2, false)
+            .float_texture(wgpu::TextureViewDimension::Cube, true),
+        LayoutBuilder::new("shading pass-range", wgpu::ShaderStages::VERTEX_FRAGMENT)
+            .dynamic_uniform::<PassRange>(),
+    ]
+}
+
 impl Shading {
     /// Pipelines and bind groups for `n` lights in `mode` with `per_pass` lights a pass,
     /// drawing the environment behind the scene when `draw_background`, into colour targets
@@ -412,33 +442,10 @@ impl Shading {
     ) -> Result<Shading, RenderError> {
         let device = &ctx.device;
         let module = shader_module(ctx, "shading shader", SHADE_WGSL)?;
-        let d = wgpu::TextureViewDimension::D2Array;
-        let fragment = wgpu::ShaderStages::FRAGMENT;
-        let global_layout =
-            LayoutBuilder::new("shading global", wgpu::ShaderStages::VERTEX_FRAGMENT)
-                .uniform::<FrameUniforms>()
-                .visible(fragment)
-                .storage()
-                .storage()
-                .sampler(wgpu::SamplerBindingType::Filtering)
-                .storage()
-                .float_texture(d, false)
-                .float_texture(d, false)
-                .storage()
-                .storage()
-                .storage()
-                .storage()
-                .build::<11>(ctx)?;
-        let mesh_layout = LayoutBuilder::new("shading mesh", wgpu::ShaderStages::VERTEX_FRAGMENT)
-            .uniform::<MeshUniforms>()
-            .visible(fragment)
-            .float_texture(wgpu::TextureViewDimension::D2, false)
-            .float_texture(wgpu::TextureViewDimension::Cube, true)
-            .build::<3>(ctx)?;
-        let range_layout =
-            LayoutBuilder::new("shading pass-range", wgpu::ShaderStages::VERTEX_FRAGMENT)
-                .dynamic_uniform::<PassRange>()
-                .build::<1>(ctx)?;
+        let [global_layout, mesh_layout, range_layout] = shading_layouts();
+        let global_layout = global_layout.build::<11>(ctx)?;
+        let mesh_layout = mesh_layout.build::<3>(ctx)?;
+        let range_layout = range_layout.build::<1>(ctx)?;
         let layout = pipeline_layout(
             ctx,
             "shading",

@@ -143,6 +143,23 @@ pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
 
 /// Texels per blur workgroup along the blurred axis (`WG` in `blur.wgsl`).
 pub const BLUR_WG: u32 = 64;
+/// The depth pass's bind-group layout (group 0 of `shadow.wgsl`: the light views).
+pub fn depth_layout() -> LayoutBuilder {
+    LayoutBuilder::new("shadow depth", wgpu::ShaderStages::VERTEX).storage()
+}
+
+/// The moment blur's bind-group layout (group 0 of `blur.wgsl`, both entry points).
+pub fn blur_layout() -> LayoutBuilder {
+    LayoutBuilder::new("shadow blur", wgpu::ShaderStages::COMPUTE)
+        .dynamic_uniform::<BlurBatch>()
+        .storage()
+        .storage()
+        .depth_texture(wgpu::TextureViewDimension::D2Array)
+        .storage_mut()
+        .storage_mut()
+        .storage()
+}
+
 /// Depth format of the shadow depth pass.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// The texture format of `format`.
@@ -468,9 +485,7 @@ impl ShadowMaps {
 
         // Depth pipeline.
         let shadow_module = shader_module(ctx, "shadow depth shader", SHADOW_WGSL)?;
-        let depth_layout = LayoutBuilder::new("shadow depth", wgpu::ShaderStages::VERTEX)
-            .storage()
-            .build::<1>(ctx)?;
+        let depth_layout = depth_layout().build::<1>(ctx)?;
         let depth_pipeline_layout = pipeline_layout(ctx, "shadow depth", &[depth_layout.layout()])?;
         let vertex_layouts = super::geometry::vertex_layouts();
         let depth_pipeline = ctx.checked("shadow depth pipeline", 0, || {
@@ -510,15 +525,7 @@ impl ShadowMaps {
 
         // Blur pipelines (one layout for both entry points).
         let blur_module = shader_module(ctx, "shadow blur shader", BLUR_WGSL)?;
-        let blur_layout = LayoutBuilder::new("shadow blur", wgpu::ShaderStages::COMPUTE)
-            .dynamic_uniform::<BlurBatch>()
-            .storage()
-            .storage()
-            .depth_texture(wgpu::TextureViewDimension::D2Array)
-            .storage_mut()
-            .storage_mut()
-            .storage()
-            .build::<7>(ctx)?;
+        let blur_layout = blur_layout().build::<7>(ctx)?;
         let blur_pipeline_layout = pipeline_layout(ctx, "shadow blur", &[blur_layout.layout()])?;
         let blur_pipeline = |entry: &str| {
             let label = format!("shadow {entry} pipeline");

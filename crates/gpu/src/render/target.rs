@@ -302,6 +302,13 @@ impl std::fmt::Debug for ToneMapPass {
     }
 }
 
+/// The tone-map pass's bind-group layout (group 0 of `tonemap.wgsl`).
+pub fn tone_map_layout() -> LayoutBuilder {
+    LayoutBuilder::new("tone-map", wgpu::ShaderStages::FRAGMENT)
+        .uniform::<ToneMapUniforms>()
+        .float_texture(wgpu::TextureViewDimension::D2, false)
+}
+
 impl ToneMapPass {
     /// The code of `curve` in [`ToneMapUniforms::curve`].
     pub fn curve_code(curve: ToneMapper) -> u32 {
@@ -320,10 +327,7 @@ impl ToneMapPass {
     ) -> Result<ToneMapPass, RenderError> {
         let device = &ctx.device;
         let module = shader_module(ctx, "tone-map shader", TONEMAP_WGSL)?;
-        let layout = LayoutBuilder::new("tone-map", wgpu::ShaderStages::FRAGMENT)
-            .uniform::<ToneMapUniforms>()
-            .float_texture(wgpu::TextureViewDimension::D2, false)
-            .build::<2>(ctx)?;
+        let layout = tone_map_layout().build::<2>(ctx)?;
         let pipeline_layout = pipeline_layout(ctx, "tone-map", &[layout.layout()])?;
         let pipeline = ctx.checked("tone-map pipeline", 0, || {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {

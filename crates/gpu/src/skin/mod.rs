@@ -65,19 +65,23 @@ pub struct SkinPipeline {
     pipeline: wgpu::ComputePipeline,
 }
 
+/// The skinning kernel's bind-group layout (group 0 of `skin.wgsl`).
+pub fn skin_layout() -> LayoutBuilder {
+    LayoutBuilder::new("skin", wgpu::ShaderStages::COMPUTE)
+        .uniform::<SkinParams>()
+        .storage()
+        .storage()
+        .storage()
+        .storage()
+        .storage_mut()
+        .storage_mut()
+}
+
 impl SkinPipeline {
     /// Compiles `skin.wgsl` and makes the pipeline.
     pub fn new(ctx: &GpuContext) -> Result<SkinPipeline, GpuError> {
         let module = shader_module(ctx, "skin shader", SKIN_WGSL)?;
-        let layout = LayoutBuilder::new("skin", wgpu::ShaderStages::COMPUTE)
-            .uniform::<SkinParams>()
-            .storage()
-            .storage()
-            .storage()
-            .storage()
-            .storage_mut()
-            .storage_mut()
-            .build::<7>(ctx)?;
+        let layout = skin_layout().build::<7>(ctx)?;
         let pipeline = compute_pipeline(
             ctx,
             "skin pipeline",

@@ -35,6 +35,14 @@ pub fn smoke_cpu(x: f32, i: u32, scale: f32, offset: f32) -> f32 {
     (x * x) * scale + offset + (i % 7) as f32
 }
 
+/// The smoke kernel's bind-group layout (group 0 of `smoke.wgsl`).
+pub fn smoke_layout() -> LayoutBuilder {
+    LayoutBuilder::new("smoke", wgpu::ShaderStages::COMPUTE)
+        .uniform::<SmokeParams>()
+        .storage()
+        .storage_mut()
+}
+
 /// Runs the smoke kernel over `values` on the device and reads the result back.
 ///
 /// Errors: [`GpuError::InvalidInput`] for an empty input or one longer than `u32::MAX`
@@ -73,11 +81,7 @@ pub fn run_smoke(
         _padding: 0,
     };
     let module = shader_module(ctx, "smoke shader", SMOKE_WGSL)?;
-    let layout = LayoutBuilder::new("smoke", wgpu::ShaderStages::COMPUTE)
-        .uniform::<SmokeParams>()
-        .storage()
-        .storage_mut()
-        .build::<3>(ctx)?;
+    let layout = smoke_layout().build::<3>(ctx)?;
     let pipeline = compute_pipeline(
         ctx,
         "smoke pipeline",

@@ -192,3 +192,131 @@ pub fn workgroup_bytes(module: &naga::Module) -> u32 {
         .map(|(_, v)| layouter[v.ty].size)
         .sum()
 }
+
+/// What a binding is, in words both sides can be reduced to: `uniform`, `storage read`,
+/// `storage read-write`, `texture float D2Array`, `texture depth D2Array`, `storage texture
+/// D2Array`, `sampler`, `comparison sampler` (multisampled textures say so).
+fn layout_kind(ty: &wgpu::BindingType) -> String {
+    use wgpu::{BindingType as B, BufferBindingType as Buf, TextureSampleType as T};
+    match ty {
+        B::Buffer {
+            ty: Buf::Uniform, ..
+        } => "uniform".into(),
+        B::Buffer {
+            ty: Buf::Storage { read_only },
+            ..
+        } => format!("storage {}", if *read_only { "read" } else { "read-write" }),
+        B::Texture {
+            sample_type,
+            view_dimension,
+            multisampled,
+        } => {
+            let kind = match sample_type {
+                T::Float { .. } => "float",
+                T::Depth => "depth",
+                T::Sint => "sint",
+                T::Uint => "uint",
+            };
+            let ms = if *multisampled { " multisampled" } else { "" };
+            format!("texture {kind} {view_dimension:?}{ms}")
+        }
+        B::StorageTexture { view_dimension, .. } => format!("storage texture {view_dimension:?}"),
+        B::Sampler(wgpu::SamplerBindingType::Comparison) => "comparison sampler".into(),
+        B::Sampler(_) => "sampler".into(),
+        other => format!("{other:?}"),
+    }
+}
+
+/// [`layout_kind`] of a shader resource, from naga's reflection.
+fn shader_kind(module: &naga::Module, var: &naga::GlobalVariable) -> String {
+    use naga::{AddressSpace, ImageClass, ImageDimension as D, ScalarKind, TypeInner};
+    match var.space {
+        AddressSpace::Uniform => return "uniform".into(),
+        AddressSpace::Storage { access } => {
+            let rw = access.contains(naga::StorageAccess::STORE);
+            return format!("storage {}", if rw { "read-write" } else { "read" });
+        }
+        _ => {}
+    }
+    match &module.types[var.ty].inner {
+        TypeInner::Image {
+            dim,
+            arrayed,
+            class,
+        } => {
+            let view = match (dim, arrayed) {
+                (D::D1, _) => "D1",
+                (D::D2, false) => "D2",
+                (D::D2, true) => "D2Array",
+                (D::Cube, false) => "Cube",
+                (D::Cube, true) => "CubeArray",
+                (D::D3, _) => "D3",
+            };
+            match class {
+                ImageClass::Sampled { kind, multi } => {
+                    let kind = match kind {
+                        ScalarKind::Sint => "sint",
+                        ScalarKind::Uint => "uint",
+                        _ => "float",
+                    };
+                    let ms = if *multi { " multisampled" } else { "" };
+                    format!("texture {kind} {view}{ms}")
+                }
+                ImageClass::Depth { multi } => {
+                    let ms = if *multi { " multisampled" } else { "" };
+                    format!("texture depth {view}{ms}")
+                }
+                ImageClass::Storage { .. } => format!("storage texture {view}"),
+                other => format!("{other:?}"),
+            }
+        }
+        TypeInner::Sampler { comparison: true } => "comparison sampler".into(),
+        TypeInner::Sampler { comparison: false } => "sampler".into(),
+        other => format!("{other:?}"),
+    }
+}
+
+/// Checks the entries of a bind-group layout against the resources `module` declares in
+/// `group`: each entry has a resource at its binding number, of its kind; with `all`, every
+/// resource of the group has an entry. Errors list what differs.
+pub fn check_bindings(
+    module: &naga::Module,
+    group: u32,
+    entries: &[wgpu::BindGroupLayoutEntry],
+    all: bool,
+) -> Result<(), String> {
+    let shader: std::collections::BTreeMap<u32, String> = module
+        .global_variables
+        .iter()
+        .filter_map(|(_, var)| {
+            let b = var.binding.as_ref()?;
+            (b.group == group).then(|| (b.binding, shader_kind(module, var)))
+        })
+        .collect();
+    let mut wrong = Vec::new();
+    for e in entries {
+        let ours = layout_kind(&e.ty);
+        match shader.get(&e.binding) {
+            Some(theirs) if *theirs == ours => {}
+            Some(theirs) => wrong.push(format!(
+                "binding {}: layout {ours}, shader {theirs}",
+                e.binding
+            )),
+            None => wrong.push(format!(
+                "binding {}: layout {ours}, not in the shader",
+                e.binding
+            )),
+        }
+    }
+    if all {
+        for (b, kind) in &shader {
+            if !entries.iter().any(|e| e.binding == *b) {
+                wrong.push(format!("binding {b}: shader {kind}, not in the layout"));
+            }
+        }
+    }
+    match wrong.is_empty() {
+        true => Ok(()),
+        false => Err(format!("group {group}: {}", wrong.join("; "))),
+    }
+}
