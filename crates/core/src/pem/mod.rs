@@ -65,13 +65,7 @@
 //! normalisation of each level's tap matrix (a Sinkhorn scaling), which this pyramid does not
 //! do. The plain MIP pyramid (`none`) conserves power exactly.
 //!
-//! Corner pads used to repeat the x-neighbour's texel instead of the three-texel mean. That
-//! counted the faces that are the x-neighbours of others twice and the others not at all, an
-//! orientation-dependent gain that no geometry justifies: a one-texel light on ±X kept 1.64
-//! times its power through one box filter of 1² faces, one on ±Y 0.36 times, and a
-//! face-centre light on 128² faces ended at 1.31 (+Z) or 0.98 (+Y) of its power at the 1×1
-//! level with the paper's filter. Tests now check exact conservation at one and two texels a
-//! face and equal powers for lights at equivalent places.
+//! (Why corner pads read the three-texel mean: docs/decisions.md, "Corner pads".)
 //!
 //! The GPU may contract `a + b·c` into a fused multiply-add, so parity with this reference
 //! holds to a few `f32` ulps per operation, not bit for bit.

@@ -94,13 +94,8 @@
 //!   maps, each drawing every mesh once (`first_instance` = the light). Its depth is outside
 //!   the budget, and its N layers must fit the device's `max_texture_array_layers`.
 //!
-//! The benchmark (`pemlight_study::shadow_strategies`, run by
-//! `crates/study/tests/shadow_strategies.rs`: the Stanford dragon,
-//! 47 794 triangles, 64 lights, 512² maps, the strategies interleaved frame by frame) on
-//! lavapipe with its two CPU cores otherwise idle measured the depth passes at 1.21 s for
-//! the atlas against 1.87 s per-layer (median of 7 frames; a second run of 5 gave the same
-//! to 1 %), so the atlas is the default. With the cores shared by other jobs (load 6–9) the
-//! order reversed, 2.92 s against 2.71 s: measure on the target device with
+//! The atlas is the default because it drew the depth faster on an idle machine
+//! (docs/decisions.md, "Depth strategy"); measure on the target device with
 //! `--shadow-strategy`.
 //!
 //! Then one compute pass per batch of lights of one tile size and depth level (`blur.wgsl`)

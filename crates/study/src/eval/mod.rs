@@ -42,8 +42,8 @@
 //! surface point, which is what the matrix measures. `--msaa 4 --pixel-filter box` compares
 //! the anti-aliased frames (the renderer's default) with box-filtered references instead;
 //! on a software rasteriser that costs an order of magnitude more, because lavapipe runs
-//! the fragment shader once per sample (the dragon at N = 256, 160×120: shading pass 7.1 s
-//! at `--msaa 1`, 78 s at 4), and the silhouettes it adds are the renderer's
+//! the fragment shader once per sample (docs/decisions.md, "Eval at pixel centres"), and
+//! the silhouettes it adds are the renderer's
 //! anti-aliasing, which its own tests check. The noise floor is the same pair between the two references: for
 //! the relative MSE that is about twice a reference's own variance against the truth, which
 //! every cell's relative MSE also contains once.
