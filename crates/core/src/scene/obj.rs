@@ -16,7 +16,8 @@ use glam::{Mat4, Vec2, Vec3};
 use std::cell::RefCell;
 use std::path::Path;
 
-/// Checks every face index of an OBJ file before `tobj` uses it: `tobj` turns an index of 0,
+/// Checks every element index of an OBJ file (faces `f`, and the lines `l` and points `p`,
+/// whose indices `tobj` resolves the same way) before `tobj` uses it: `tobj` turns an index of 0,
 /// or a relative (negative) index past the start, into a huge `usize` and multiplies it
 /// unchecked for texture coordinates and normals (an overflow panic in debug builds, a
 /// wrapped index otherwise). An index must lie in `1..=total` (the file's count of `v`, `vt`
@@ -44,7 +45,7 @@ fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
             so_far[k] += 1;
             continue;
         }
-        if first != "f" {
+        if !matches!(first, "f" | "l" | "p") {
             continue;
         }
         for token in words {
@@ -52,8 +53,8 @@ fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
                 let Ok(i) = part.parse::<i64>() else { continue };
                 if !((1..=total[k]).contains(&i) || (-so_far[k]..=-1).contains(&i)) {
                     return Err(format!(
-                        "line {}: face index {token} refers to {} {i}, but the file has {} ({} \
-                         before this line)",
+                        "line {}: index {token} (in a `{first}` statement) refers to {} {i}, but the \
+                         file has {} ({} before this line)",
                         n + 1,
                         kinds[k],
                         total[k],

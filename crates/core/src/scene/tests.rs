@@ -1510,7 +1510,8 @@ fn overflowing_cross_product_is_degenerate() {
 #[test]
 fn obj_face_indices_out_of_range_are_errors() {
     // tobj multiplies a wrapped normal or texture-coordinate index unchecked (an overflow
-    // panic in a debug build): 0, a relative index before the first, or past the end.
+    // panic in a debug build): 0, a relative index before the first, or past the end, in a
+    // face, a line or a point element.
     let dir = tempfile::tempdir().unwrap();
     let head = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n";
     load(&write(
@@ -1523,6 +1524,9 @@ fn obj_face_indices_out_of_range_are_errors() {
         ("before.obj", "f 1//1 3//1 2//-11"),
         ("past.obj", "f 1/9223372036854775807 2/1 3/1"),
         ("vertex.obj", "f 1 2 -4"),
+        // Line and point elements resolve their indices as faces do (found by the fuzzer).
+        ("line.obj", "l 3 2/-8 1"),
+        ("point.obj", "p 1/5"),
     ] {
         let e = refused(&write(dir.path(), name, format!("{head}{face}\n")));
         assert!(matches!(e, SceneError::Obj { .. }), "{face}: {e:?}");
