@@ -177,10 +177,7 @@ impl SparsePems {
 
     /// Texels stored at `level`, all PEMs.
     pub fn level_texel_count(&self, level: usize) -> usize {
-        (0..self.n_regions)
-            .flat_map(|r| (0..FACES).map(move |f| (r, f)))
-            .map(|(r, f)| self.pages[self.page_index(r, level, f)].texel_count())
-            .sum()
+        level_texel_count(&self.pages, self.levels, level)
     }
 
     /// Texels the dense layout of the same set holds: N × 6 × Σ_l (S >> l)².
@@ -188,6 +185,18 @@ impl SparsePems {
         let per: usize = (0..self.levels).map(|l| (self.face_size >> l).pow(2)).sum();
         self.n_regions * FACES * per
     }
+}
+
+/// Texels stored at `level` by `pages` (6 per region and level, in [`SparsePems::pages`]'s
+/// order, `levels` levels a region).
+fn level_texel_count(pages: &[Page], levels: usize, level: usize) -> usize {
+    pages
+        .chunks_exact(FACES)
+        .skip(level)
+        .step_by(levels)
+        .flatten()
+        .map(Page::texel_count)
+        .sum()
 }
 
 /// A half-open texel rectangle `[x0, x1) × [y0, y1)` of one face.
@@ -532,6 +541,7 @@ fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables, scratch: &mut Scra
     let sp = prev_tables.size;
     let s = sp / 2;
     let w = &prev_tables.weights;
+    // The two source rows of an output row, in buffers the filter reuses afterwards.
     let (top, bottom) = (&mut scratch.padded, &mut scratch.rows);
     std::array::from_fn(|f| {
         let r = prev[f].rect;
@@ -917,9 +927,22 @@ impl SparseBuild {
         self.regions[r].iter().flatten().map(|p| p.data.as_slice())
     }
 
-    /// The offset in the set's texels of region `r`'s first texel.
-    pub fn region_offset(&self, r: usize) -> usize {
-        self.pages[r * self.levels * FACES].offset as usize
+    /// Texels stored at `level`, all regions.
+    pub fn level_texel_count(&self, level: usize) -> usize {
+        level_texel_count(&self.pages, self.levels, level)
+    }
+
+    /// Where region `r`'s texels lie in the set's texels (its pages' offsets and sizes).
+    pub fn region_range(&self, r: usize) -> std::ops::Range<usize> {
+        let end = self
+            .pages
+            .last()
+            .map_or(0, |p| p.offset as usize + p.texel_count());
+        let start = |r: usize| match self.pages.get(r * self.levels * FACES) {
+            Some(p) => p.offset as usize,
+            None => end,
+        };
+        start(r)..start(r + 1)
     }
 
     /// The texels in one array ([`SparsePems`]), copied region by region in parallel.
@@ -929,11 +952,7 @@ impl SparseBuild {
         let mut parts = Vec::with_capacity(self.n_regions);
         let mut rest = texels.as_mut_slice();
         for r in 0..self.n_regions {
-            let end = self
-                .pages
-                .get((r + 1) * self.levels * FACES)
-                .map_or(total, |p| p.offset as usize);
-            let (part, tail) = rest.split_at_mut(end - self.region_offset(r));
+            let (part, tail) = rest.split_at_mut(self.region_range(r).len());
             parts.push(part);
             rest = tail;
         }

@@ -161,17 +161,6 @@ pub fn page_entries(
     out
 }
 
-/// Texels stored at `level` by `pages` (6 per region and level, as [`SparsePems::pages`]).
-fn level_texel_count(pages: &[Page], levels: usize, level: usize) -> usize {
-    pages
-        .chunks_exact(6)
-        .skip(level)
-        .step_by(levels)
-        .flatten()
-        .map(Page::texel_count)
-        .sum()
-}
-
 /// A sparse set of N PEMs on the device (module docs).
 pub struct GpuSparsePems {
     face_size: usize,
@@ -293,8 +282,8 @@ impl GpuSparsePems {
                 )
             })?;
         let queue = &ctx.queue;
-        // The texels go from their pages straight into the upload's staging memory, each
-        // region packed by its own task into its own part.
+        // Each region's pages are packed by a task of their own, then copied in order into
+        // the upload's staging memory (no array of all texels in between).
         if let Some(size) = wgpu::BufferSize::new(texel_count as u64 * per) {
             let mut view = ctx.checked("sparse pem texel upload", size.get(), || {
                 queue.write_buffer_with(&texels_buffer, 0, size)
@@ -325,9 +314,7 @@ impl GpuSparsePems {
         }
         queue.write_buffer(&pages_buffer, 0, bytemuck::cast_slice(&entries));
         queue.write_buffer(&scales_buffer, 0, bytemuck::cast_slice(&scales));
-        let level_texels = (0..set.levels)
-            .map(|l| level_texel_count(&set.pages, set.levels, l))
-            .collect();
+        let level_texels = (0..set.levels).map(|l| set.level_texel_count(l)).collect();
         Ok(GpuSparsePems {
             face_size: s,
             levels: set.levels,

@@ -17,6 +17,15 @@ pub fn padded_row_bytes(row_bytes: u32) -> u32 {
     row_bytes.div_ceil(align) * align
 }
 
+/// `[width, height, depth or layers]` as a wgpu extent.
+fn extent([width, height, depth_or_array_layers]: [u32; 3]) -> wgpu::Extent3d {
+    wgpu::Extent3d {
+        width,
+        height,
+        depth_or_array_layers,
+    }
+}
+
 /// The rows of a copy of `width × height` texels of `texel_bytes` bytes, `layers` images one
 /// after the other, between a texture and a buffer (module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -155,12 +164,7 @@ impl TextureRegion {
     }
 
     fn extent(&self) -> wgpu::Extent3d {
-        let [width, height, depth_or_array_layers] = self.size;
-        wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers,
-        }
+        extent(self.size)
     }
 }
 
@@ -254,12 +258,7 @@ impl TextureSpec {
     }
 
     fn extent(&self) -> wgpu::Extent3d {
-        let [width, height, depth_or_array_layers] = self.size;
-        wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers,
-        }
+        extent(self.size)
     }
 
     /// Bytes of every level, layer and sample (4 a texel for a format without a copy size).
