@@ -46,17 +46,20 @@
 //!
 //! * level 0 is cut from the environment in one pass over the cube in memory order (a face
 //!   per task), whatever N, rather than region by region;
-//! * the border positions of each level are decoded once (their source texels and weights),
-//!   and which border positions read each texel is indexed, so a page near an edge visits
-//!   only its own texels within two texels of the edge;
+//! * each level is shrunk into one array of the whole cube at that level, `(c, 1)` per texel
+//!   and zero outside the region's pages (cleared page by page once the level is filtered,
+//!   so it is allocated once per task, not per region), so the filter reads its window's
+//!   rows as slices and its border through per-level tables with no bounds tests per page;
+//! * the border of each level is decoded once: per padded position the texel it reads (or
+//!   its corner pad's three) and the weight ω the filter gives it, and per texel near an edge
+//!   the output rectangles it reaches on other faces, merged per face, so a page near an edge
+//!   finds the support it gives its neighbours from its own texels within two of the edge;
 //! * the sums `Σ w c` and `Σ w` run as one four-wide vector `(c, 1)`: the same products and
 //!   sums per channel as the dense filter's, so still bit for bit;
-//! * on faces of at most [`DENSE_FACE`] texels a PEM covers nearly every face, and there the
-//!   level is computed on whole faces ([`filter_dense`], the dense arithmetic, zero outside
-//!   the reach exactly) and then trimmed to its pages;
-//! * the texels stay in their pages ([`SparseBuild`]) until the caller puts them where they
-//!   go, so the GPU upload packs them region by region in parallel instead of copying one
-//!   array of all texels first.
+//! * a region's pages past level 0 are appended to one texel array of its own, and level 0
+//!   of all regions lies in one array, face after face, so the build allocates no page;
+//!   the caller puts the texels where they go ([`SparseBuild`]), so the GPU upload packs them
+//!   region by region in parallel instead of copying one array of all texels first.
 
 use super::pyramid::{level_count, pad_table, texel_weights, PAD};
 use super::sample::{seamless_bilinear_taps, trilinear};
@@ -65,13 +68,10 @@ use crate::cube::CubeMap;
 use crate::Rgb;
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Faces of a cube.
 const FACES: usize = 6;
-
-/// Largest face size of the levels built on whole faces ([`filter_dense`]): below it a PEM
-/// covers most of every face and the page bookkeeping costs more than the texels it skips.
-const DENSE_FACE: usize = 2;
 
 /// One page: the texels of one face of one level of one PEM that may be non-zero.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -89,6 +89,24 @@ pub struct Page {
 }
 
 impl Page {
+    /// The page of rectangle `r` whose texels start at `offset` (an empty page keeps the
+    /// offset and no rectangle).
+    fn at(r: Rect, offset: usize) -> Page {
+        if r.is_empty() {
+            return Page {
+                offset: offset as u32,
+                ..Page::default()
+            };
+        }
+        Page {
+            offset: offset as u32,
+            x0: r.x0 as u32,
+            y0: r.y0 as u32,
+            width: r.width() as u32,
+            height: r.height() as u32,
+        }
+    }
+
     /// Whether the page holds no texel.
     pub fn is_empty(&self) -> bool {
         self.width == 0 || self.height == 0
@@ -228,8 +246,9 @@ impl Rect {
         self.y1.saturating_sub(self.y0)
     }
 
-    fn contains(&self, x: usize, y: usize) -> bool {
-        (self.x0..self.x1).contains(&x) && (self.y0..self.y1).contains(&y)
+    /// Texels inside (0 if empty).
+    fn area(&self) -> usize {
+        self.width() * self.height()
     }
 
     /// Grows the rectangle to hold `other`.
@@ -262,29 +281,16 @@ impl Rect {
     }
 }
 
-/// One face of one level of one PEM while it is built: its rectangle and texels (row-major).
-#[derive(Clone, Debug)]
-struct FacePage {
+/// One page of a level being read: its rectangle on the face and its texels, row-major.
+#[derive(Clone, Copy)]
+struct PageRef<'a> {
     rect: Rect,
-    data: Vec<Rgb>,
+    data: &'a [Rgb],
 }
 
-impl FacePage {
-    const EMPTY: FacePage = FacePage {
-        rect: Rect::EMPTY,
-        data: Vec::new(),
-    };
-
-    fn get(&self, x: usize, y: usize) -> Rgb {
-        if self.rect.contains(x, y) {
-            self.data[(y - self.rect.y0) * self.rect.width() + x - self.rect.x0]
-        } else {
-            Rgb::ZERO
-        }
-    }
-
+impl PageRef<'_> {
     /// Appends texels `xs` of row `y` as `(c, 1)`, zero outside the page.
-    fn row_into(&self, y: usize, xs: std::ops::Range<usize>, out: &mut Vec<Vec4>) {
+    fn row_into(&self, y: usize, xs: Range<usize>, out: &mut Vec<Vec4>) {
         let r = self.rect;
         if !(r.y0..r.y1).contains(&y) {
             out.extend(xs.map(|_| Vec4::W));
@@ -296,210 +302,171 @@ impl FacePage {
         out.extend(line.iter().map(|c| c.extend(1.0)));
         out.extend((b..xs.end).map(|_| Vec4::W));
     }
-
-    /// The page cut to the rectangle of its non-zero texels (empty if none).
-    fn trimmed(self) -> FacePage {
-        let r = self.rect;
-        let w = r.width();
-        let mut t = Rect::EMPTY;
-        for (dy, row) in self.data.chunks_exact(w.max(1)).enumerate() {
-            let first = row.iter().position(|&c| c != Rgb::ZERO);
-            if let Some(first) = first {
-                let last = row.iter().rposition(|&c| c != Rgb::ZERO).unwrap_or(first);
-                t.union(Rect {
-                    x0: r.x0 + first,
-                    y0: r.y0 + dy,
-                    x1: r.x0 + last + 1,
-                    y1: r.y0 + dy + 1,
-                });
-            }
-        }
-        if t == r {
-            return self;
-        }
-        if t.is_empty() {
-            return FacePage::EMPTY;
-        }
-        let mut data = Vec::with_capacity(t.width() * t.height());
-        for y in t.y0..t.y1 {
-            let start = (y - r.y0) * w + t.x0 - r.x0;
-            data.extend_from_slice(&self.data[start..start + t.width()]);
-        }
-        FacePage { rect: t, data }
-    }
 }
 
-/// The six faces of one level.
-type LevelPages = [FacePage; FACES];
+/// The flag of a corner pad in [`LevelTables::sources`]: a padded position past two edges
+/// of its face, which reads the mean of three texels ([`Corner`]).
+const CORNER: u32 = 1 << 31;
 
-/// A texel of a level: face, column, row.
-#[derive(Clone, Copy, Debug, Default)]
-struct Texel {
-    face: usize,
-    x: usize,
-    y: usize,
-}
-
-impl Texel {
-    /// The texel of index `i` ([`CubeMap::index`] order) on faces of `s`.
-    fn of_index(i: usize, s: usize) -> Texel {
-        let (face, rest) = (i / (s * s), i % (s * s));
-        Texel {
-            face,
-            x: rest % s,
-            y: rest / s,
-        }
-    }
-
-    /// Its value in a level held as pages.
-    fn value(self, pages: &LevelPages) -> Rgb {
-        pages[self.face].get(self.x, self.y)
-    }
-}
-
-/// A padded position outside its face ([`super::pad_table`]'s border): where it is and what
-/// the filter reads there, decoded once per level. An edge pad reads one texel of the
-/// neighbouring face with that texel's weight; a corner pad reads the mean of three texels,
-/// `c = Σ ω_i c_i / Σ ω_i`, `ω = Σ ω_i / 3` (the dense filter's `padded_sample`, in its order).
-struct Border {
-    /// Face of the padded position.
-    face: usize,
-    /// Column in face coordinates (outside the face: −2, −1, S or S + 1 on some axis).
-    x: i64,
-    /// Row in face coordinates.
-    y: i64,
-    /// The texels read: one for an edge pad, three for a corner pad.
-    sources: [Texel; 3],
+/// A corner pad: `c = Σ ω_i c_i / Σ ω_i`, `ω = Σ ω_i / 3` over three texels (the dense
+/// filter's `padded_sample`, in its order).
+struct Corner {
+    /// The texels read ([`CubeMap::index`] order on the level).
+    sources: [u32; 3],
     /// Their weights ω.
     weights: [f32; 3],
-    /// 1 or 3.
-    count: usize,
-    /// A corner pad's `Σ ω_i`, summed in source order as the dense filter sums it.
+    /// `Σ ω_i`, summed in source order as the dense filter sums it.
     weight_sum: f32,
 }
 
-impl Border {
-    /// The value and weight the filter reads here from a level whose texels are `value(t)`.
-    fn read(&self, value: impl Fn(Texel) -> Rgb) -> (Rgb, f32) {
-        if self.count == 1 {
-            return (value(self.sources[0]), self.weights[0]);
-        }
-        let mut num = Rgb::ZERO;
-        for (&t, &w) in self.sources.iter().zip(&self.weights) {
-            num += w * value(t);
-        }
-        (num / self.weight_sum, self.weight_sum / 3.0)
-    }
+/// Where a texel of a level is read from the border of some face: that face and the output
+/// rectangle of the filter that reads it there (its pads' texels within [`PAD`], merged).
+#[derive(Clone, Copy)]
+struct Reach {
+    face: usize,
+    rect: Rect,
 }
 
-/// What every PEM of a level shares: face size, texel weights, the border positions decoded,
-/// and which border positions read each texel.
+/// What every PEM of a level shares: face size, texel weights, the border decoded, and which
+/// outputs on other faces each texel near an edge reaches through it.
 struct LevelTables {
     size: usize,
     weights: Vec<f32>,
-    border: Vec<Border>,
-    /// Per face and padded position (`(face · p + py) · p + px`, `p = S + 4`), the index in
-    /// `border`; `u32::MAX` inside the face.
-    border_at: Vec<u32>,
-    /// `readers[readers_start[i] .. readers_start[i + 1]]`: the border positions that read
-    /// texel `i` ([`CubeMap::index`] order), so that a page finds the neighbours it reaches
-    /// from its own texels near the face edges (every source lies within [`PAD`] texels of
-    /// an edge).
-    readers_start: Vec<u32>,
-    readers: Vec<u32>,
+    /// Per face and padded position (`(face · p + py) · p + px`, `p = S + 4`) what the filter
+    /// reads there ([`super::pad_table`]): a texel ([`CubeMap::index`] order on the level; the
+    /// position's own texel inside the face, a texel of the neighbouring face on an edge
+    /// pad), or [`CORNER`] plus the corner pad's index in `corners`.
+    sources: Vec<u32>,
+    /// The weight ω the filter gives each padded position: its texel's, or a corner pad's
+    /// `Σ ω_i / 3`.
+    padded_weights: Vec<f32>,
+    corners: Vec<Corner>,
+    /// `reach[reach_start[i] .. reach_start[i + 1]]`: the faces and output rectangles that
+    /// read texel `i` ([`CubeMap::index`] order) through their border, one entry per face,
+    /// so that a page finds the support it gives other faces from its own texels near the
+    /// face edges (every source lies within [`PAD`] texels of an edge).
+    reach_start: Vec<u32>,
+    reach: Vec<Reach>,
 }
 
 impl LevelTables {
     /// The tables of a level of `size`; only the weights for level 0, which is never filtered.
     fn new(size: usize, spec: &PyramidSpec, filtered: bool) -> LevelTables {
         let weights = texel_weights(size, spec.weighting);
+        let mut tables = LevelTables {
+            size,
+            weights,
+            sources: Vec::new(),
+            padded_weights: Vec::new(),
+            corners: Vec::new(),
+            reach_start: Vec::new(),
+            reach: Vec::new(),
+        };
         if !filtered {
-            return LevelTables {
-                size,
-                weights,
-                border: Vec::new(),
-                border_at: Vec::new(),
-                readers_start: Vec::new(),
-                readers: Vec::new(),
-            };
+            return tables;
         }
         let pad = pad_table(size);
         let p = size + 2 * PAD;
         let n = size * size;
+        debug_assert!(
+            FACES * n < CORNER as usize,
+            "a level too large for its pad table"
+        );
         let inside = |v: usize| (PAD..size + PAD).contains(&v);
-        let mut border = Vec::new();
-        let mut border_at = vec![u32::MAX; FACES * p * p];
+        let weights = &tables.weights;
+        let mut sources = Vec::with_capacity(FACES * p * p);
+        let mut padded_weights = Vec::with_capacity(FACES * p * p);
+        let mut corners = Vec::new();
+        // (texel read, face of the pad, the outputs that read the pad).
+        let mut reads: Vec<(u32, usize, Rect)> = Vec::new();
         for face in 0..FACES {
             let table = &pad[face * p * p..(face + 1) * p * p];
             for py in 0..p {
                 for px in 0..p {
-                    if inside(px) && inside(py) {
+                    let at = |qx: usize, qy: usize| table[qy * p + qx];
+                    if inside(px) || inside(py) {
+                        let source = at(px, py);
+                        sources.push(source);
+                        padded_weights.push(weights[source as usize % n]);
+                        if !(inside(px) && inside(py)) {
+                            let outputs = Rect::around(
+                                px as i64 - PAD as i64,
+                                py as i64 - PAD as i64,
+                                PAD as i64,
+                                size,
+                            );
+                            reads.push((source, face, outputs));
+                        }
                         continue;
                     }
-                    let at = |qx: usize, qy: usize| table[qy * p + qx] as usize;
-                    let (indices, count) = if inside(px) || inside(py) {
-                        ([at(px, py), 0, 0], 1)
-                    } else {
-                        // A corner pad reads three texels (pyramid::padded_sample).
-                        let (cx, cy) =
-                            (px.clamp(PAD, size + PAD - 1), py.clamp(PAD, size + PAD - 1));
-                        ([at(px, py), at(cx, py), at(cx, cy)], 3)
-                    };
-                    let w = |k: usize| {
-                        if k < count {
-                            weights[indices[k] % n]
-                        } else {
-                            0.0
-                        }
-                    };
+                    // A corner pad reads three texels (pyramid::padded_sample).
+                    let (cx, cy) = (px.clamp(PAD, size + PAD - 1), py.clamp(PAD, size + PAD - 1));
+                    let texels = [at(px, py), at(cx, py), at(cx, cy)];
+                    let weights = texels.map(|i| weights[i as usize % n]);
                     let mut weight_sum = 0.0f32;
-                    for k in 0..count {
-                        weight_sum += w(k);
+                    for w in weights {
+                        weight_sum += w;
                     }
-                    border_at[(face * p + py) * p + px] = border.len() as u32;
-                    border.push(Border {
-                        face,
-                        x: px as i64 - PAD as i64,
-                        y: py as i64 - PAD as i64,
-                        sources: indices.map(|i| Texel::of_index(i, size)),
-                        weights: [w(0), w(1), w(2)],
-                        count,
+                    sources.push(CORNER | corners.len() as u32);
+                    padded_weights.push(weight_sum / 3.0);
+                    corners.push(Corner {
+                        sources: texels,
+                        weights,
                         weight_sum,
                     });
+                    let outputs = Rect::around(
+                        px as i64 - PAD as i64,
+                        py as i64 - PAD as i64,
+                        PAD as i64,
+                        size,
+                    );
+                    reads.extend(texels.map(|i| (i, face, outputs)));
                 }
             }
         }
-        // Readers of each texel, by counting (a CSR index).
-        let mut readers_start = vec![0u32; FACES * n + 1];
-        for b in &border {
-            for t in &b.sources[..b.count] {
-                debug_assert!(
-                    near_edge(t.x, t.y, size),
-                    "a border source far from the edge"
-                );
-                readers_start[t.face * n + t.y * size + t.x + 1] += 1;
+        // Merge the reads of each texel per face (a CSR index).
+        reads.sort_unstable_by_key(|&(i, face, _)| (i, face));
+        let mut reach_start = vec![0u32; FACES * n + 1];
+        let mut reach: Vec<Reach> = Vec::new();
+        let mut last: Option<(u32, usize)> = None;
+        for (i, face, rect) in reads {
+            let rest = i as usize % n;
+            debug_assert!(
+                near_edge(rest % size, rest / size, size),
+                "a border source far from the edge"
+            );
+            match reach.last_mut() {
+                Some(r) if last == Some((i, face)) => r.rect.union(rect),
+                _ => {
+                    reach.push(Reach { face, rect });
+                    reach_start[i as usize + 1] += 1;
+                }
             }
+            last = Some((i, face));
         }
         for i in 0..FACES * n {
-            readers_start[i + 1] += readers_start[i];
+            reach_start[i + 1] += reach_start[i];
         }
-        let mut fill = readers_start.clone();
-        let mut readers = vec![0u32; readers_start[FACES * n] as usize];
-        for (k, b) in border.iter().enumerate() {
-            for t in &b.sources[..b.count] {
-                let slot = &mut fill[t.face * n + t.y * size + t.x];
-                readers[*slot as usize] = k as u32;
-                *slot += 1;
-            }
+        tables.sources = sources;
+        tables.padded_weights = padded_weights;
+        tables.corners = corners;
+        tables.reach_start = reach_start;
+        tables.reach = reach;
+        tables
+    }
+
+    /// The value `(c, 1)` the filter reads at a padded position whose source is `source`
+    /// ([`LevelTables::sources`]) from a level held as `(c, 1)` on whole faces.
+    fn value(&self, source: u32, level: &[Vec4]) -> Vec4 {
+        if source & CORNER == 0 {
+            return level[source as usize];
         }
-        LevelTables {
-            size,
-            weights,
-            border,
-            border_at,
-            readers_start,
-            readers,
+        let corner = &self.corners[(source & !CORNER) as usize];
+        let mut num = Rgb::ZERO;
+        for (&i, &w) in corner.sources.iter().zip(&corner.weights) {
+            num += w * level[i as usize].truncate();
         }
+        (num / corner.weight_sum).extend(1.0)
     }
 }
 
@@ -521,32 +488,61 @@ fn store_all(data: &mut [Rgb], storage: Storage, scratch: &mut Vec<half::f16>) {
     }
 }
 
-/// Buffers one region's build reuses from page to page.
-#[derive(Default)]
+/// Buffers a task's region builds reuse, region after region.
 struct Scratch {
+    /// The level being built, shrunk, as `(c, 1)` on whole faces ([`CubeMap::index`] order
+    /// on that level's faces): zero `(0, 0, 0, 1)` outside the shrunk pages, and all zero
+    /// again once the level is filtered (module docs, "Cost").
+    level: Vec<Vec4>,
     /// The padded window's values, `(c, 1)`.
     padded: Vec<Vec4>,
     /// The padded window's weights ω.
     padded_w: Vec<f32>,
     /// The row pass: `(R, W)`.
     rows: Vec<Vec4>,
-    /// A level shrunk on whole faces ([`filter_dense`]).
-    dense: Vec<Rgb>,
+    /// The shrink's two source rows, `(c, 1)`.
+    top: Vec<Vec4>,
+    bottom: Vec<Vec4>,
+    /// A page's filtered texels before they are trimmed.
+    out: Vec<Rgb>,
     half: Vec<half::f16>,
 }
 
+impl Scratch {
+    /// Buffers for pyramids whose level 1 has faces of `s1`.
+    fn new(s1: usize) -> Scratch {
+        Scratch {
+            level: vec![Vec4::W; FACES * s1 * s1],
+            padded: Vec::new(),
+            padded_w: Vec::new(),
+            rows: Vec::new(),
+            top: Vec::new(),
+            bottom: Vec::new(),
+            out: Vec::new(),
+            half: Vec::new(),
+        }
+    }
+}
+
 /// The 2×2 weighted shrink of `prev` (faces of `2 · s`) on the rectangles that can be
-/// non-zero, the dense [`super::shrink`]'s arithmetic in its order.
-fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables, scratch: &mut Scratch) -> LevelPages {
+/// non-zero, the dense [`super::shrink`]'s arithmetic in its order, into `scratch.level`
+/// (faces of `s`). Returns the shrunk rectangles.
+fn shrink(
+    prev: &[PageRef; FACES],
+    prev_tables: &LevelTables,
+    scratch: &mut Scratch,
+) -> [Rect; FACES] {
     let sp = prev_tables.size;
     let s = sp / 2;
+    let n = s * s;
     let w = &prev_tables.weights;
-    // The two source rows of an output row, in buffers the filter reuses afterwards.
-    let (top, bottom) = (&mut scratch.padded, &mut scratch.rows);
+    let Scratch {
+        level, top, bottom, ..
+    } = scratch;
     std::array::from_fn(|f| {
         let r = prev[f].rect;
         if r.is_empty() {
-            return FacePage::EMPTY;
+            return Rect::EMPTY;
         }
         let rect = Rect {
             x0: r.x0 / 2,
@@ -554,7 +550,6 @@ fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables, scratch: &mut Scra
             x1: r.x1.div_ceil(2).min(s),
             y1: r.y1.div_ceil(2).min(s),
         };
-        let mut data = Vec::with_capacity(rect.width() * rect.height());
         let xs = 2 * rect.x0..2 * rect.x1;
         for y in rect.y0..rect.y1 {
             // The two source rows as `(c, 1)` (zero outside the page) and their weights.
@@ -566,7 +561,8 @@ fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables, scratch: &mut Scra
                 &w[2 * y * sp..][xs.clone()],
                 &w[(2 * y + 1) * sp..][xs.clone()],
             );
-            for x in 0..rect.width() {
+            let row = &mut level[f * n + y * s..][rect.x0..rect.x1];
+            for (x, texel) in row.iter_mut().enumerate() {
                 // (Σ ω c, Σ ω) in one vector, the 2×2 block in the dense shrink's order: the
                 // same products and sums per channel.
                 let (i, j) = (2 * x, 2 * x + 1);
@@ -575,22 +571,22 @@ fn shrink_pages(prev: &LevelPages, prev_tables: &LevelTables, scratch: &mut Scra
                 acc += w0[j] * top[j];
                 acc += w1[i] * bottom[i];
                 acc += w1[j] * bottom[j];
-                data.push((acc / acc.w).truncate());
+                *texel = (acc / acc.w).truncate().extend(1.0);
             }
         }
-        FacePage { rect, data }
+        rect
     })
 }
 
-/// The rectangles of level `l + 1` that can be non-zero, from the shrunk level `l + 1`
-/// (module docs, "The arithmetic"): each shrunk page grown by the filter's reach on its face,
-/// and, from its texels within reach of an edge, the border positions that read them.
-fn support(shrunk: &LevelPages, tables: &LevelTables) -> [Rect; FACES] {
+/// The rectangles of level `l + 1` that can be non-zero, from the rectangles of the shrunk
+/// level `l + 1` (module docs, "The arithmetic"): each shrunk page grown by the filter's reach
+/// on its face, and, from its texels within reach of an edge, the border positions that read
+/// them.
+fn support(shrunk: &[Rect; FACES], tables: &LevelTables) -> [Rect; FACES] {
     let s = tables.size;
     let n = s * s;
     let mut support = [Rect::EMPTY; FACES];
-    for (f, page) in shrunk.iter().enumerate() {
-        let r = page.rect;
+    for (f, &r) in shrunk.iter().enumerate() {
         if r.is_empty() {
             continue;
         }
@@ -607,10 +603,9 @@ fn support(shrunk: &LevelPages, tables: &LevelTables) -> [Rect; FACES] {
         // first and last PAD columns of the rows between.
         let mut reach = |x: usize, y: usize| {
             let i = f * n + y * s + x;
-            let (a, b) = (tables.readers_start[i], tables.readers_start[i + 1]);
-            for &k in &tables.readers[a as usize..b as usize] {
-                let b = &tables.border[k as usize];
-                support[b.face].union(Rect::around(b.x, b.y, PAD as i64, s));
+            let (a, b) = (tables.reach_start[i], tables.reach_start[i + 1]);
+            for r in &tables.reach[a as usize..b as usize] {
+                support[r.face].union(r.rect);
             }
         };
         for y in r.y0..r.y1 {
@@ -625,83 +620,130 @@ fn support(shrunk: &LevelPages, tables: &LevelTables) -> [Rect; FACES] {
     support
 }
 
-/// Level `l + 1` of one PEM from its shrunk level (module docs, "The arithmetic").
-fn filter_pages(
-    shrunk: &LevelPages,
+/// Where a page's texels went: its rectangle and the index of its first texel in the
+/// region's texels.
+#[derive(Clone, Copy)]
+struct Placed {
+    rect: Rect,
+    start: usize,
+}
+
+/// Level `l + 1` of one PEM from its shrunk level in `scratch.level` (module docs, "The
+/// arithmetic"): each face's support filtered, rounded to the storage, trimmed to its
+/// non-zero texels and appended to `texels`.
+fn filter_level(
+    shrunk: &[Rect; FACES],
     tables: &LevelTables,
     taps: &[f32; 5],
     storage: Storage,
     scratch: &mut Scratch,
-) -> LevelPages {
+    texels: &mut Vec<Rgb>,
+) -> [Placed; FACES] {
     let support = support(shrunk, tables);
     std::array::from_fn(|f| {
         let r = support[f];
+        let start = texels.len();
         if r.is_empty() {
-            return FacePage::EMPTY;
+            return Placed {
+                rect: Rect::EMPTY,
+                start,
+            };
         }
-        let (w, h) = (r.width(), r.height());
-        let page = &shrunk[f];
         gather(
             f,
             r,
             tables,
-            |t| t.value(shrunk),
-            |y, xs, out| page.row_into(y, xs, out),
+            &scratch.level,
             &mut scratch.padded,
             &mut scratch.padded_w,
         );
-        let mut data = Vec::with_capacity(w * h);
+        scratch.out.clear();
         separable(
             &scratch.padded,
             &scratch.padded_w,
-            (w, h),
+            (r.width(), r.height()),
             taps,
             &mut scratch.rows,
-            &mut data,
+            &mut scratch.out,
         );
-        store_all(&mut data, storage, &mut scratch.half);
-        FacePage { rect: r, data }.trimmed()
+        store_all(&mut scratch.out, storage, &mut scratch.half);
+        let t = nonzero_rect(r, &scratch.out);
+        for y in t.y0..t.y1 {
+            let first = (y - r.y0) * r.width() + t.x0 - r.x0;
+            texels.extend_from_slice(&scratch.out[first..first + t.width()]);
+        }
+        Placed { rect: t, start }
     })
+}
+
+/// The rectangle of the non-zero texels of `data` (row-major on `r`), empty if none.
+fn nonzero_rect(r: Rect, data: &[Rgb]) -> Rect {
+    let mut t = Rect::EMPTY;
+    for (dy, row) in data.chunks_exact(r.width().max(1)).enumerate() {
+        if let Some(first) = row.iter().position(|&c| c != Rgb::ZERO) {
+            let last = row.iter().rposition(|&c| c != Rgb::ZERO).unwrap_or(first);
+            t.union(Rect {
+                x0: r.x0 + first,
+                y0: r.y0 + dy,
+                x1: r.x0 + last + 1,
+                y1: r.y0 + dy + 1,
+            });
+        }
+    }
+    if t.is_empty() {
+        Rect::EMPTY
+    } else {
+        t
+    }
 }
 
 /// The padded window of output rectangle `r` of face `f` (padded columns `x0 .. x1 + 4`,
 /// rows `y0 .. y1 + 4`) into `padded` and `padded_w`: values as `(c, 1)`, so that one vector
-/// sum carries `Σ w c` and `Σ w`, and weights ω. The level's texels are read through `value`
-/// at the border and a row at a time inside the face, `row(y, xs, out)` appending texels
-/// `xs` of row `y` of face `f` as `(c, 1)`.
+/// sum carries `Σ w c` and `Σ w`, and weights ω, read from the level held as `(c, 1)` on
+/// whole faces: rows inside the face as slices, the border through its decoded sources.
 fn gather(
     f: usize,
     r: Rect,
     tables: &LevelTables,
-    value: impl Fn(Texel) -> Rgb,
-    row: impl Fn(usize, std::ops::Range<usize>, &mut Vec<Vec4>),
+    level: &[Vec4],
     padded: &mut Vec<Vec4>,
     padded_w: &mut Vec<f32>,
 ) {
     let s = tables.size;
     let p = s + 2 * PAD;
-    padded.clear();
-    padded_w.clear();
+    let face = &level[f * s * s..(f + 1) * s * s];
     let (a, b) = (r.x0, r.x1 + 2 * PAD);
+    let pw = b - a;
+    let rows = r.y0..r.y1 + 2 * PAD;
+    padded.clear();
+    padded.resize(pw * rows.len(), Vec4::ZERO);
+    padded_w.clear();
+    padded_w.resize(pw * rows.len(), 0.0);
     // Padded columns inside the face: a .. b clipped to PAD .. S + PAD.
     let (ia, ib) = (a.clamp(PAD, s + PAD), b.clamp(PAD, s + PAD));
-    let border = |px: usize, py: usize, padded: &mut Vec<Vec4>, padded_w: &mut Vec<f32>| {
-        let (c, omega) =
-            tables.border[tables.border_at[(f * p + py) * p + px] as usize].read(&value);
-        padded.push(c.extend(1.0));
-        padded_w.push(omega);
+    let border = |out: &mut [Vec4], sources: &[u32]| {
+        for (o, &source) in out.iter_mut().zip(sources) {
+            *o = tables.value(source, level);
+        }
     };
-    for py in r.y0..r.y1 + 2 * PAD {
+    let windows = padded
+        .chunks_exact_mut(pw)
+        .zip(padded_w.chunks_exact_mut(pw));
+    for (py, (out, out_w)) in rows.zip(windows) {
+        let at = (f * p + py) * p;
+        out_w.copy_from_slice(&tables.padded_weights[at + a..at + b]);
+        let sources = &tables.sources[at..at + p];
         if !(PAD..s + PAD).contains(&py) {
-            (a..b).for_each(|px| border(px, py, padded, padded_w));
+            border(out, &sources[a..b]);
             continue;
         }
         let y = py - PAD;
-        (a..ia).for_each(|px| border(px, py, padded, padded_w));
+        let (left, rest) = out.split_at_mut(ia - a);
+        let (inner, right) = rest.split_at_mut(ib - ia);
+        border(left, &sources[a..ia]);
         // Inside the face the pad table maps a texel to itself.
-        row(y, ia - PAD..ib - PAD, padded);
-        padded_w.extend_from_slice(&tables.weights[y * s + ia - PAD..y * s + ib - PAD]);
-        (ib..b).for_each(|px| border(px, py, padded, padded_w));
+        inner.copy_from_slice(&face[y * s + ia - PAD..y * s + ib - PAD]);
+        border(right, &sources[ib..b]);
     }
 }
 
@@ -718,159 +760,178 @@ fn separable(
 ) {
     let pw = w + 2 * PAD;
     rows.clear();
-    for row in 0..h + 2 * PAD {
-        let (cs, ws) = (
-            &padded[row * pw..(row + 1) * pw],
-            &padded_w[row * pw..(row + 1) * pw],
-        );
-        for x in 0..w {
+    rows.resize((h + 2 * PAD) * w, Vec4::ZERO);
+    let padded_rows = padded.chunks_exact(pw).zip(padded_w.chunks_exact(pw));
+    for (row, (cs, ws)) in rows.chunks_exact_mut(w).zip(padded_rows) {
+        for (x, r) in row.iter_mut().enumerate() {
+            let (c, o): (&[Vec4; 5], &[f32; 5]) = (
+                cs[x..x + 5].try_into().expect("five taps"),
+                ws[x..x + 5].try_into().expect("five taps"),
+            );
             let mut acc = Vec4::ZERO;
-            for (k, &t) in taps.iter().enumerate() {
-                acc += (t * ws[x + k]) * cs[x + k];
+            for k in 0..5 {
+                acc += (taps[k] * o[k]) * c[k];
             }
-            rows.push(acc);
+            *r = acc;
         }
     }
     for y in 0..h {
-        for x in 0..w {
+        let r: [&[Vec4]; 5] = std::array::from_fn(|k| &rows[(y + k) * w..(y + k + 1) * w]);
+        let columns = r[0].iter().zip(r[1]).zip(r[2]).zip(r[3]).zip(r[4]);
+        out.extend(columns.map(|((((a, b), c), d), e)| {
             let mut acc = Vec4::ZERO;
-            for (k, &t) in taps.iter().enumerate() {
-                acc += t * rows[(y + k) * w + x];
+            for (t, v) in taps.iter().zip([a, b, c, d, e]) {
+                acc += *t * *v;
             }
-            out.push((acc / acc.w).truncate());
-        }
+            (acc / acc.w).truncate()
+        }));
     }
 }
 
-/// Level `l + 1` of one PEM computed on whole faces, from its level `l` as pages: the
-/// dense pyramid's shrink and filter of the masked cube, with no page bookkeeping (module
-/// docs, "Cost"). Outside the PEM's reach every sum is zero, so the result is zero there
-/// exactly, and trimming each face gives the same pages as [`filter_pages`].
-fn filter_dense(
-    prev: &LevelPages,
-    prev_tables: &LevelTables,
-    tables: &LevelTables,
-    taps: &[f32; 5],
-    storage: Storage,
-    scratch: &mut Scratch,
-) -> LevelPages {
-    let s = tables.size;
-    let n = s * s;
-    let sp = prev_tables.size;
-    let wp = &prev_tables.weights;
-    let Scratch {
-        padded,
-        padded_w,
-        rows,
-        dense: level,
-        half,
-    } = scratch;
-    // Shrink (the dense shrink's sums; zero where the block is outside the page).
-    level.clear();
-    for page in prev {
-        for y in 0..s {
-            for x in 0..s {
-                let mut acc = Vec4::ZERO;
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let (cx, cy) = (2 * x + dx, 2 * y + dy);
-                    acc += wp[cy * sp + cx] * page.get(cx, cy).extend(1.0);
+/// Level 0 of every PEM: the environment cut to each region's rectangle on each face, times
+/// the region's scale, zero where the rectangle holds texels of other regions, rounded to the
+/// storage. The pages lie face after face and, on a face, region after region, so that one
+/// pass over each face in memory order (a face per task) fills them, whatever N.
+struct Level0 {
+    /// Rectangles, `region · 6 + face`.
+    rects: Vec<Rect>,
+    /// Index of each page's first texel in `texels`, `region · 6 + face`.
+    starts: Vec<usize>,
+    texels: Vec<Rgb>,
+}
+
+impl Level0 {
+    fn new(
+        cube: &CubeMap,
+        region_map: &[u32],
+        n_regions: usize,
+        scales: &[f32],
+        storage: Storage,
+    ) -> Level0 {
+        let s = cube.size;
+        let n = s * s;
+        // The rectangles: one pass over the region map.
+        let mut rects = vec![Rect::EMPTY; n_regions * FACES];
+        for (f, face) in region_map.chunks_exact(n).enumerate() {
+            for (y, row) in face.chunks_exact(s).enumerate() {
+                for (x, &r) in row.iter().enumerate() {
+                    rects[r as usize * FACES + f].union(Rect {
+                        x0: x,
+                        y0: y,
+                        x1: x + 1,
+                        y1: y + 1,
+                    });
                 }
-                level.push((acc / acc.w).truncate());
             }
         }
-    }
-    let whole = Rect {
-        x0: 0,
-        y0: 0,
-        x1: s,
-        y1: s,
-    };
-    let value = |t: Texel| level[t.face * n + t.y * s + t.x];
-    std::array::from_fn(|f| {
-        let face = &level[f * n..(f + 1) * n];
-        let row = |y: usize, xs: std::ops::Range<usize>, out: &mut Vec<Vec4>| {
-            out.extend(face[y * s..][xs].iter().map(|c| c.extend(1.0)));
-        };
-        gather(f, whole, tables, value, row, padded, padded_w);
-        let mut data = Vec::with_capacity(n);
-        separable(padded, padded_w, (s, s), taps, rows, &mut data);
-        store_all(&mut data, storage, half);
-        FacePage { rect: whole, data }.trimmed()
-    })
-}
-
-/// Level 0 of every PEM: the environment cut to each region's rectangles (`bbox`, region
-/// after region, one per face), multiplied by the region's scale, zero where the rectangle
-/// holds texels of other regions, rounded to the storage. One pass over the cube in memory
-/// order, a face per task, so that reading the environment costs the same whatever N.
-fn level0_pages(
-    cube: &CubeMap,
-    region_map: &[u32],
-    n_regions: usize,
-    bbox: &[Rect],
-    scales: &[f32],
-    storage: Storage,
-) -> Vec<LevelPages> {
-    let s = cube.size;
-    let n = s * s;
-    let per_face: Vec<Vec<FacePage>> = (0..FACES)
-        .into_par_iter()
-        .map(|f| {
-            let mut pages: Vec<FacePage> = (0..n_regions)
-                .map(|r| {
-                    let rect = bbox[r * FACES + f];
-                    if rect.is_empty() {
-                        return FacePage::EMPTY;
+        let mut starts = vec![0; n_regions * FACES];
+        let mut face_ends = [0; FACES];
+        let mut total = 0;
+        for (f, end) in face_ends.iter_mut().enumerate() {
+            for r in 0..n_regions {
+                starts[r * FACES + f] = total;
+                total += rects[r * FACES + f].area();
+            }
+            *end = total;
+        }
+        let mut texels = vec![Rgb::ZERO; total];
+        let mut faces = Vec::with_capacity(FACES);
+        let mut rest = texels.as_mut_slice();
+        let mut first = 0;
+        for end in face_ends {
+            let (part, tail) = rest.split_at_mut(end - first);
+            faces.push((first, part));
+            rest = tail;
+            first = end;
+        }
+        faces
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(f, (first, part))| {
+                let texels = cube.data[f * n..(f + 1) * n].chunks_exact(s);
+                for (y, (map, row)) in region_map[f * n..(f + 1) * n]
+                    .chunks_exact(s)
+                    .zip(texels)
+                    .enumerate()
+                {
+                    for (x, (&r, &c)) in map.iter().zip(row).enumerate() {
+                        let r = r as usize;
+                        let rect = rects[r * FACES + f];
+                        let at = starts[r * FACES + f] - first + (y - rect.y0) * rect.width() + x
+                            - rect.x0;
+                        part[at] = c * scales.get(r).copied().unwrap_or(1.0);
                     }
-                    let data = vec![Rgb::ZERO; rect.width() * rect.height()];
-                    FacePage { rect, data }
-                })
-                .collect();
-            for y in 0..s {
-                for x in 0..s {
-                    let i = f * n + y * s + x;
-                    let r = region_map[i] as usize;
-                    let scale = scales.get(r).copied().unwrap_or(1.0);
-                    let page = &mut pages[r];
-                    let k = (y - page.rect.y0) * page.rect.width() + x - page.rect.x0;
-                    page.data[k] = cube.data[i] * scale;
                 }
+                store_all(part, storage, &mut Vec::new());
+            });
+        Level0 {
+            rects,
+            starts,
+            texels,
+        }
+    }
+
+    /// Region `r`'s pages.
+    fn pages(&self, r: usize) -> [PageRef<'_>; FACES] {
+        std::array::from_fn(|f| {
+            let (rect, start) = (self.rects[r * FACES + f], self.starts[r * FACES + f]);
+            PageRef {
+                rect,
+                data: &self.texels[start..start + rect.area()],
             }
-            let mut half = Vec::new();
-            for page in &mut pages {
-                store_all(&mut page.data, storage, &mut half);
-            }
-            pages
         })
-        .collect();
-    let mut faces: Vec<_> = per_face.into_iter().map(Vec::into_iter).collect();
-    (0..n_regions)
-        .map(|_| std::array::from_fn(|f| faces[f].next().unwrap_or(FacePage::EMPTY)))
-        .collect()
+    }
 }
 
-/// Every level of one PEM from its level 0.
-fn build_region(level0: LevelPages, spec: &PyramidSpec, tables: &[LevelTables]) -> Vec<LevelPages> {
-    let mut scratch = Scratch::default();
-    let mut levels = vec![level0];
+/// The levels past level 0 of one PEM: every page's rectangle, level after level and on a
+/// level face after face, and their texels in that order.
+struct RegionPages {
+    rects: Vec<Rect>,
+    texels: Vec<Rgb>,
+}
+
+/// Levels 1 and up of one PEM from its level 0 (module docs, "The arithmetic").
+fn build_region(
+    level0: [PageRef<'_>; FACES],
+    spec: &PyramidSpec,
+    tables: &[LevelTables],
+    scratch: &mut Scratch,
+) -> RegionPages {
+    let mut texels = Vec::new();
+    let mut rects = Vec::with_capacity(tables.len().saturating_sub(1) * FACES);
+    let mut placed = [Placed {
+        rect: Rect::EMPTY,
+        start: 0,
+    }; FACES];
     for l in 1..tables.len() {
-        let taps = spec.taps.for_face_size(tables[l].size);
-        let next = if tables[l].size <= DENSE_FACE {
-            filter_dense(
-                &levels[l - 1],
-                &tables[l - 1],
-                &tables[l],
-                &taps,
-                spec.storage,
-                &mut scratch,
-            )
+        let shrunk = if l == 1 {
+            shrink(&level0, &tables[0], scratch)
         } else {
-            let shrunk = shrink_pages(&levels[l - 1], &tables[l - 1], &mut scratch);
-            filter_pages(&shrunk, &tables[l], &taps, spec.storage, &mut scratch)
+            let pages = placed.map(|p| PageRef {
+                rect: p.rect,
+                data: &texels[p.start..p.start + p.rect.area()],
+            });
+            shrink(&pages, &tables[l - 1], scratch)
         };
-        levels.push(next);
+        let taps = spec.taps.for_face_size(tables[l].size);
+        placed = filter_level(
+            &shrunk,
+            &tables[l],
+            &taps,
+            spec.storage,
+            scratch,
+            &mut texels,
+        );
+        // Leave the level's array all zero for the next level and the next region.
+        let s = tables[l].size;
+        for (f, r) in shrunk.iter().enumerate() {
+            for y in r.y0..r.y1 {
+                scratch.level[f * s * s + y * s..][r.x0..r.x1].fill(Vec4::W);
+            }
+        }
+        rects.extend(placed.iter().map(|p| p.rect));
     }
-    levels
+    RegionPages { rects, texels }
 }
 
 /// The sparse PEMs of all `n_regions` regions of `region_map` (one region per texel of
@@ -899,10 +960,11 @@ pub fn build_sparse_pems_scaled(
     Ok(build_sparse(cube, region_map, n_regions, spec, scales)?.into_pems())
 }
 
-/// A sparse PEM set as its build leaves it: the page index, and each region's pages still
-/// apart, so that a caller puts the texels where they go — one array
-/// ([`SparseBuild::into_pems`]) or straight into a device buffer, region by region in
-/// parallel ([`SparseBuild::region_texels`]) — with no copy in between.
+/// A sparse PEM set as its build leaves it: the page index, and the texels still where the
+/// build put them (level 0 of every region in one array, the other levels one array per
+/// region), so that a caller puts them where they go — one array ([`SparseBuild::into_pems`])
+/// or straight into a device buffer, region by region in parallel
+/// ([`SparseBuild::region_texels`]) — with no copy in between.
 pub struct SparseBuild {
     /// Face size of level 0.
     pub face_size: usize,
@@ -912,7 +974,8 @@ pub struct SparseBuild {
     pub n_regions: usize,
     /// Pages, as [`SparsePems::pages`] (offsets into the texels of all regions in order).
     pub pages: Vec<Page>,
-    regions: Vec<Vec<LevelPages>>,
+    level0: Level0,
+    regions: Vec<RegionPages>,
 }
 
 impl SparseBuild {
@@ -921,10 +984,14 @@ impl SparseBuild {
         self.pages.iter().map(Page::texel_count).sum()
     }
 
-    /// Texels of region `r`'s pages, page after page: the slice of the set's texels that
-    /// starts at the offset of its first page.
+    /// Texels of region `r`'s pages in page order, as consecutive slices: the slice of the
+    /// set's texels that starts at the offset of its first page.
     pub fn region_texels(&self, r: usize) -> impl Iterator<Item = &[Rgb]> {
-        self.regions[r].iter().flatten().map(|p| p.data.as_slice())
+        self.level0
+            .pages(r)
+            .into_iter()
+            .map(|p| p.data)
+            .chain(std::iter::once(self.regions[r].texels.as_slice()))
     }
 
     /// Texels stored at `level`, all regions.
@@ -933,7 +1000,7 @@ impl SparseBuild {
     }
 
     /// Where region `r`'s texels lie in the set's texels (its pages' offsets and sizes).
-    pub fn region_range(&self, r: usize) -> std::ops::Range<usize> {
+    pub fn region_range(&self, r: usize) -> Range<usize> {
         let end = self
             .pages
             .last()
@@ -974,7 +1041,8 @@ impl SparseBuild {
     }
 }
 
-/// [`build_sparse_pems_scaled`] with the texels left in their pages ([`SparseBuild`]).
+/// [`build_sparse_pems_scaled`] with the texels left where the build put them
+/// ([`SparseBuild`]).
 pub fn build_sparse(
     cube: &CubeMap,
     region_map: &[u32],
@@ -989,48 +1057,29 @@ pub fn build_sparse(
         .into_par_iter()
         .map(|l| LevelTables::new(s >> l, spec, l > 0))
         .collect();
-    // Level-0 rectangles: one pass over the region map, whatever N.
-    let mut bbox = vec![Rect::EMPTY; n_regions * FACES];
-    for (i, &r) in region_map.iter().enumerate() {
-        let (f, rest) = (i / (s * s), i % (s * s));
-        let (x, y) = (rest % s, rest / s);
-        bbox[r as usize * FACES + f].union(Rect {
-            x0: x,
-            y0: y,
-            x1: x + 1,
-            y1: y + 1,
-        });
-    }
-    let level0 = level0_pages(cube, region_map, n_regions, &bbox, scales, spec.storage);
-    let regions: Vec<Vec<LevelPages>> = level0
+    let level0 = Level0::new(cube, region_map, n_regions, scales, spec.storage);
+    let regions: Vec<RegionPages> = (0..n_regions)
         .into_par_iter()
-        .map(|level0| build_region(level0, spec, &tables))
+        .map_init(
+            || Scratch::new(s / 2),
+            |scratch, r| build_region(level0.pages(r), spec, &tables, scratch),
+        )
         .collect();
     let mut pages = Vec::with_capacity(n_regions * levels * FACES);
-    let mut total = 0usize;
-    for page in regions.iter().flatten().flatten() {
-        let r = page.rect;
-        pages.push(if r.is_empty() {
-            Page {
-                offset: total as u32,
-                ..Page::default()
-            }
-        } else {
-            Page {
-                offset: total as u32,
-                x0: r.x0 as u32,
-                y0: r.y0 as u32,
-                width: r.width() as u32,
-                height: r.height() as u32,
-            }
-        });
-        total += page.data.len();
+    let mut offset = 0usize;
+    for (r, region) in regions.iter().enumerate() {
+        let level0_rects = &level0.rects[r * FACES..(r + 1) * FACES];
+        for &rect in level0_rects.iter().chain(&region.rects) {
+            pages.push(Page::at(rect, offset));
+            offset += rect.area();
+        }
     }
     Ok(SparseBuild {
         face_size: s,
         levels,
         n_regions,
         pages,
+        level0,
         regions,
     })
 }
@@ -1155,6 +1204,23 @@ mod tests {
         ] {
             assert_parity(&cube, &map, 24, &spec(&filter, weighting, storage));
         }
+    }
+
+    /// Many regions a few texels wide: most pages are small, near an edge, or both, at every
+    /// level, and the coarse levels of every PEM overlap the others'.
+    #[test]
+    fn sparse_equals_dense_for_many_small_regions() {
+        let cube = crate::env::default_environment(32);
+        let n = 96;
+        let map = median_cut(&cube, n, SplitMode::Global)
+            .unwrap()
+            .region_map();
+        assert_parity(
+            &cube,
+            &map,
+            n,
+            &spec(&FilterKind::SqrtCos, Weighting::SolidAngle, Storage::F16),
+        );
     }
 
     #[test]
