@@ -291,6 +291,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// What was chosen and what it can do.
     pub info: AdapterReport,
+    /// The buffers [`GpuContext::upload`] keeps between uploads.
+    pub(crate) uploads: std::sync::Mutex<crate::plumbing::upload::Uploads>,
 }
 
 impl fmt::Debug for GpuContext {
@@ -384,6 +386,7 @@ impl GpuContext {
             device,
             queue,
             info,
+            uploads: Default::default(),
         })
     }
 

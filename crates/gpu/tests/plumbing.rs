@@ -191,3 +191,36 @@ fn uniform_array_is_read_at_its_dynamic_offsets() {
     assert!(matches!(e, GpuError::BindGroupMismatch { .. }), "{e}");
     assert!(e.to_string().contains("binding 1 takes a Buffer"), "{e}");
 }
+
+/// [`pemlight_gpu::GpuContext::upload`] writes what its fill wrote, upload after upload: a
+/// second, smaller one into another buffer (reusing the kept buffers, whose first bytes still
+/// hold the first upload's), a third larger than both (new ones), each read back exactly; the
+/// host slice is exactly the upload's size; a size that is no multiple of 4 is refused.
+#[test]
+fn uploads_reuse_their_buffers_and_write_exactly_what_was_filled() {
+    let Some(ctx) = test_context() else { return };
+    for (k, words) in [1024usize, 100, 5000].into_iter().enumerate() {
+        let size = 4 * words as u64;
+        let dst =
+            storage_buffer(&ctx, "upload target", size, wgpu::BufferUsages::COPY_SRC).unwrap();
+        let expected: Vec<u32> = (0..words as u32)
+            .map(|i| ((k as u32 + 1) << 24) ^ i)
+            .collect();
+        let mut seen = 0;
+        ctx.upload("test upload", &dst, size, |bytes| {
+            seen = bytes.len();
+            bytes.copy_from_slice(bytemuck::cast_slice(&expected));
+        })
+        .unwrap();
+        assert_eq!(seen as u64, size, "upload {k}: the host slice's length");
+        let back = read_buffer(&ctx, &dst, size, "upload read-back").unwrap();
+        assert_eq!(
+            bytemuck::cast_slice::<u8, u32>(&back),
+            &expected[..],
+            "upload {k}"
+        );
+    }
+    let dst = storage_buffer(&ctx, "upload target", 16, wgpu::BufferUsages::empty()).unwrap();
+    let err = ctx.upload("odd upload", &dst, 6, |_| {}).unwrap_err();
+    assert!(err.to_string().contains("odd upload"), "{err}");
+}

@@ -27,8 +27,9 @@
 //!
 //! [`GpuSparsePems::build`] builds the pages on the CPU ([`build_sparse`], in parallel over
 //! regions, at a cost that follows the stored texels), packs each region's texels in parallel
-//! and copies them into the upload's staging memory (`Queue::write_buffer_with`), with no
-//! array of all texels in between; the buffers are allocated to the size of the build.
+//! into the host memory of [`GpuContext::upload`], which keeps it and its staging buffer from
+//! one rebuild to the next, and submits the upload; the buffers are allocated to the size of
+//! the build.
 
 use super::{check_taps, pem_scale, PemFormat};
 use crate::context::GpuContext;
@@ -281,39 +282,33 @@ impl GpuSparsePems {
                     buffer("sparse pem scales", 4 * n_regions as u64),
                 )
             })?;
-        let queue = &ctx.queue;
-        // Each region's pages are packed by a task of their own, then copied in order into
-        // the upload's staging memory (no array of all texels in between).
-        if let Some(size) = wgpu::BufferSize::new(texel_count as u64 * per) {
-            let mut view = ctx.checked("sparse pem texel upload", size.get(), || {
-                queue.write_buffer_with(&texels_buffer, 0, size)
-            })?;
-            let Some(view) = view.as_mut() else {
-                return Err(GpuError::Wgpu {
-                    what: "sparse pem texel upload".into(),
-                    message: "the queue gave no staging memory for the texels".into(),
-                });
-            };
-            let packed: Vec<Vec<u8>> = (0..n_regions)
-                .into_par_iter()
-                .map_init(Vec::new, |half, r| {
-                    let mut bytes = Vec::new();
-                    for data in set.region_texels(r) {
-                        let at = bytes.len();
-                        bytes.resize(at + data.len() * per as usize, 0);
-                        pack_into(data, format, &mut bytes[at..], half);
-                    }
-                    bytes
-                })
-                .collect();
-            let mut at = 0;
-            for bytes in &packed {
-                view.slice(at..at + bytes.len()).copy_from_slice(bytes);
-                at += bytes.len();
+        ctx.queue
+            .write_buffer(&pages_buffer, 0, bytemuck::cast_slice(&entries));
+        ctx.queue
+            .write_buffer(&scales_buffer, 0, bytemuck::cast_slice(&scales));
+        // Each region's pages are packed by a task of their own into the upload's host
+        // memory, which the upload then copies and submits with the writes above.
+        let size = texel_count as u64 * per;
+        ctx.upload("sparse pem texel upload", &texels_buffer, size, |bytes| {
+            let mut parts = Vec::with_capacity(n_regions);
+            let mut rest = bytes;
+            for r in 0..n_regions {
+                let (part, tail) = rest.split_at_mut(set.region_range(r).len() * per as usize);
+                parts.push(part);
+                rest = tail;
             }
-        }
-        queue.write_buffer(&pages_buffer, 0, bytemuck::cast_slice(&entries));
-        queue.write_buffer(&scales_buffer, 0, bytemuck::cast_slice(&scales));
+            parts
+                .into_par_iter()
+                .enumerate()
+                .for_each_init(Vec::new, |half, (r, part)| {
+                    let mut at = 0;
+                    for data in set.region_texels(r) {
+                        let len = data.len() * per as usize;
+                        pack_into(data, format, &mut part[at..at + len], half);
+                        at += len;
+                    }
+                });
+        })?;
         let level_texels = (0..set.levels).map(|l| set.level_texel_count(l)).collect();
         Ok(GpuSparsePems {
             face_size: s,

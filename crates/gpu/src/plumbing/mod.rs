@@ -8,7 +8,9 @@
 //! - [`texture`](mod@texture): textures, their upload (2-D, array layers, MIP levels) and
 //!   read-back of any region, with the row padding of texture-to-buffer copies;
 //! - [`pipeline`]: shader modules, pipeline layouts and compute pipelines;
-//! - [`readback`]: mapping buffers back to the CPU.
+//! - [`readback`]: mapping buffers back to the CPU;
+//! - [`upload`]: large uploads through a host and a staging buffer kept between them
+//!   ([`crate::GpuContext::upload`]).
 //!
 //! Every object is labelled and created inside the context's error scopes
 //! ([`crate::GpuContext::checked`]), so a failure is a [`crate::GpuError`] naming it.
@@ -18,6 +20,7 @@ pub mod layout;
 pub mod pipeline;
 pub mod readback;
 pub mod texture;
+pub mod upload;
 
 pub use buffer::{
     buffer, buffer_with, readback_buffer, storage_buffer, uniform_buffer, UniformArray,
