@@ -697,6 +697,15 @@ fn nonzero_rect(r: Rect, data: &[Rgb]) -> Rect {
     }
 }
 
+/// The first `len` elements of `buffer`, grown to hold them if it is shorter (with no
+/// values the caller may rely on: it writes every one before reading it).
+fn at_least<T: Copy + Default>(buffer: &mut Vec<T>, len: usize) -> &mut [T] {
+    if buffer.len() < len {
+        buffer.resize(len, T::default());
+    }
+    &mut buffer[..len]
+}
+
 /// The padded window of output rectangle `r` of face `f` (padded columns `x0 .. x1 + 4`,
 /// rows `y0 .. y1 + 4`) into `padded` and `padded_w`: values as `(c, 1)`, so that one vector
 /// sum carries `Σ w c` and `Σ w`, and weights ω, read from the level held as `(c, 1)` on
@@ -715,10 +724,8 @@ fn gather(
     let (a, b) = (r.x0, r.x1 + 2 * PAD);
     let pw = b - a;
     let rows = r.y0..r.y1 + 2 * PAD;
-    padded.clear();
-    padded.resize(pw * rows.len(), Vec4::ZERO);
-    padded_w.clear();
-    padded_w.resize(pw * rows.len(), 0.0);
+    let len = pw * rows.len();
+    let (padded, padded_w) = (at_least(padded, len), at_least(padded_w, len));
     // Padded columns inside the face: a .. b clipped to PAD .. S + PAD.
     let (ia, ib) = (a.clamp(PAD, s + PAD), b.clamp(PAD, s + PAD));
     let border = |out: &mut [Vec4], sources: &[u32]| {
@@ -759,8 +766,7 @@ fn separable(
     out: &mut Vec<Rgb>,
 ) {
     let pw = w + 2 * PAD;
-    rows.clear();
-    rows.resize((h + 2 * PAD) * w, Vec4::ZERO);
+    let rows = at_least(rows, (h + 2 * PAD) * w);
     let padded_rows = padded.chunks_exact(pw).zip(padded_w.chunks_exact(pw));
     for (row, (cs, ws)) in rows.chunks_exact_mut(w).zip(padded_rows) {
         for (x, r) in row.iter_mut().enumerate() {
@@ -897,7 +903,9 @@ fn build_region(
     tables: &[LevelTables],
     scratch: &mut Scratch,
 ) -> RegionPages {
-    let mut texels = Vec::new();
+    // About what the levels past 0 store: a third of level 0 and a border at each level.
+    let area: usize = level0.iter().map(|p| p.rect.area()).sum();
+    let mut texels = Vec::with_capacity(area * 3 / 8 + 64 * tables.len());
     let mut rects = Vec::with_capacity(tables.len().saturating_sub(1) * FACES);
     let mut placed = [Placed {
         rect: Rect::EMPTY,
@@ -1058,8 +1066,11 @@ pub fn build_sparse(
         .map(|l| LevelTables::new(s >> l, spec, l > 0))
         .collect();
     let level0 = Level0::new(cube, region_map, n_regions, scales, spec.storage);
+    // A few tasks per thread, each with its scratch (a whole level-1 cube to fill once).
+    let per_task = n_regions.div_ceil(4 * rayon::current_num_threads()).max(1);
     let regions: Vec<RegionPages> = (0..n_regions)
         .into_par_iter()
+        .with_min_len(per_task)
         .map_init(
             || Scratch::new(s / 2),
             |scratch, r| build_region(level0.pages(r), spec, &tables, scratch),
