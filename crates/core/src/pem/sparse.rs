@@ -56,6 +56,9 @@
 //!   finds the support it gives its neighbours from its own texels within two of the edge;
 //! * the sums `Σ w c` and `Σ w` run as one four-wide vector `(c, 1)`: the same products and
 //!   sums per channel as the dense filter's, so still bit for bit;
+//! * on faces of at most [`WHOLE_FACE`] texels, where a PEM covers most of every face, the
+//!   level is filtered on whole faces ([`filter_whole`]: the padded cube gathered in one pass,
+//!   zero outside the PEM's reach exactly) and then trimmed to its pages;
 //! * a region's pages past level 0 are appended to one texel array of its own, and level 0
 //!   of all regions lies in one array, face after face, so the build allocates no page;
 //!   the caller puts the texels where they go ([`SparseBuild`]), so the GPU upload packs them
@@ -72,6 +75,12 @@ use std::ops::Range;
 
 /// Faces of a cube.
 const FACES: usize = 6;
+
+/// Largest face size of the levels filtered on whole faces ([`filter_whole`]): there a PEM
+/// covers most of every face, and the per-page bookkeeping costs more than the texels it
+/// skips. Chosen by instruction counts of the build at N = 1024 on faces of 256²
+/// (353 / 346 / 335 / **332** / 378 million for whole faces at ≤ 0, 1, 2, 4, 8 texels).
+const WHOLE_FACE: usize = 4;
 
 /// One page: the texels of one face of one level of one PEM that may be non-zero.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -676,6 +685,60 @@ fn filter_level(
     })
 }
 
+/// [`filter_level`] on whole faces, for faces of at most [`WHOLE_FACE`] texels, where a PEM
+/// covers most of every face (module docs, "Cost"): the padded cube gathered in one pass,
+/// each face filtered whole, all rounded at once, each face trimmed. Outside the PEM's reach
+/// every sum is zero, so the pages are [`filter_level`]'s.
+fn filter_whole(
+    shrunk: &[Rect; FACES],
+    tables: &LevelTables,
+    taps: &[f32; 5],
+    storage: Storage,
+    scratch: &mut Scratch,
+    texels: &mut Vec<Rgb>,
+) -> [Placed; FACES] {
+    let s = tables.size;
+    let (n, p) = (s * s, s + 2 * PAD);
+    if shrunk.iter().all(Rect::is_empty) {
+        return [Placed {
+            rect: Rect::EMPTY,
+            start: texels.len(),
+        }; FACES];
+    }
+    let padded = at_least(&mut scratch.padded, FACES * p * p);
+    for (o, &source) in padded.iter_mut().zip(&tables.sources) {
+        *o = tables.value(source, &scratch.level);
+    }
+    scratch.out.clear();
+    for f in 0..FACES {
+        let window = f * p * p..(f + 1) * p * p;
+        separable(
+            &padded[window.clone()],
+            &tables.padded_weights[window],
+            (s, s),
+            taps,
+            &mut scratch.rows,
+            &mut scratch.out,
+        );
+    }
+    store_all(&mut scratch.out, storage, &mut scratch.half);
+    let whole = Rect {
+        x0: 0,
+        y0: 0,
+        x1: s,
+        y1: s,
+    };
+    std::array::from_fn(|f| {
+        let face = &scratch.out[f * n..(f + 1) * n];
+        let t = nonzero_rect(whole, face);
+        let start = texels.len();
+        for y in t.y0..t.y1 {
+            texels.extend_from_slice(&face[y * s + t.x0..y * s + t.x1]);
+        }
+        Placed { rect: t, start }
+    })
+}
+
 /// The rectangle of the non-zero texels of `data` (row-major on `r`), empty if none.
 fn nonzero_rect(r: Rect, data: &[Rgb]) -> Rect {
     let mut t = Rect::EMPTY;
@@ -922,7 +985,12 @@ fn build_region(
             shrink(&pages, &tables[l - 1], scratch)
         };
         let taps = spec.taps.for_face_size(tables[l].size);
-        placed = filter_level(
+        let filter = if tables[l].size <= WHOLE_FACE {
+            filter_whole
+        } else {
+            filter_level
+        };
+        placed = filter(
             &shrunk,
             &tables[l],
             &taps,
