@@ -207,9 +207,9 @@ fn uploads_reuse_their_buffers_and_write_exactly_what_was_filled() {
             .map(|i| ((k as u32 + 1) << 24) ^ i)
             .collect();
         let mut seen = 0;
-        ctx.upload("test upload", &dst, size, |bytes| {
-            seen = bytes.len();
-            bytes.copy_from_slice(bytemuck::cast_slice(&expected));
+        ctx.upload("test upload", &dst, size, |words| {
+            seen = 4 * words.len();
+            words.copy_from_slice(&expected);
         })
         .unwrap();
         assert_eq!(seen as u64, size, "upload {k}: the host slice's length");

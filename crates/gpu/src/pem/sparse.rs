@@ -91,10 +91,10 @@ pub fn pack_texels(texels: &[Rgb], format: PemFormat) -> Vec<[u32; 2]> {
     out
 }
 
-/// Writes `texels` in `format` to `out` (exactly `texels.len()` × [`texel_bytes`] bytes,
-/// little-endian words as [`pack_texels`] gives them); `half` is scratch for the
-/// conversion, which runs a slice at a time.
-fn pack_into(texels: &[Rgb], format: PemFormat, out: &mut [u8], half: &mut Vec<half::f16>) {
+/// Writes `texels` in `format` to `out` (exactly `texels.len()` × [`texel_bytes`] / 4 words,
+/// as [`pack_texels`] gives them); `half` is scratch for the conversion, which runs a slice
+/// at a time.
+fn pack_into(texels: &[Rgb], format: PemFormat, out: &mut [u32], half: &mut Vec<half::f16>) {
     use half::slice::HalfFloatSliceExt;
     let flat: &[f32] = bytemuck::cast_slice(texels);
     match format {
@@ -102,17 +102,16 @@ fn pack_into(texels: &[Rgb], format: PemFormat, out: &mut [u8], half: &mut Vec<h
             half.clear();
             half.resize(flat.len(), half::f16::ZERO);
             half.convert_from_f32_slice(flat);
-            for (c, o) in half.chunks_exact(3).zip(out.chunks_exact_mut(8)) {
+            for (c, o) in half.chunks_exact(3).zip(out.chunks_exact_mut(2)) {
                 let [r, g, b] = [c[0], c[1], c[2]].map(|v| v.to_bits() as u32);
-                o[..4].copy_from_slice(&(r | g << 16).to_le_bytes());
-                o[4..].copy_from_slice(&b.to_le_bytes());
+                o[0] = r | g << 16;
+                o[1] = b;
             }
         }
         PemFormat::Rgba32Float => {
-            for (c, o) in flat.chunks_exact(3).zip(out.chunks_exact_mut(16)) {
-                for (k, v) in [c[0], c[1], c[2], 0.0].into_iter().enumerate() {
-                    o[4 * k..4 * k + 4].copy_from_slice(&v.to_bits().to_le_bytes());
-                }
+            for (c, o) in flat.chunks_exact(3).zip(out.chunks_exact_mut(4)) {
+                o[..3].copy_from_slice(&[c[0], c[1], c[2]].map(f32::to_bits));
+                o[3] = 0;
             }
         }
     }
@@ -289,11 +288,12 @@ impl GpuSparsePems {
         // Each region's pages are packed by a task of their own into the upload's host
         // memory, which the upload then copies and submits with the writes above.
         let size = texel_count as u64 * per;
-        ctx.upload("sparse pem texel upload", &texels_buffer, size, |bytes| {
+        let per_words = (per / 4) as usize;
+        ctx.upload("sparse pem texel upload", &texels_buffer, size, |words| {
             let mut parts = Vec::with_capacity(n_regions);
-            let mut rest = bytes;
+            let mut rest = words;
             for r in 0..n_regions {
-                let (part, tail) = rest.split_at_mut(set.region_range(r).len() * per as usize);
+                let (part, tail) = rest.split_at_mut(set.region_range(r).len() * per_words);
                 parts.push(part);
                 rest = tail;
             }
@@ -303,7 +303,7 @@ impl GpuSparsePems {
                 .for_each_init(Vec::new, |half, (r, part)| {
                     let mut at = 0;
                     for data in set.region_texels(r) {
-                        let len = data.len() * per as usize;
+                        let len = data.len() * per_words;
                         pack_into(data, format, &mut part[at..at + len], half);
                         at += len;
                     }

@@ -25,8 +25,8 @@ const MAP_FAILED: u8 = 2;
 /// The buffers [`GpuContext::upload`] keeps between uploads.
 #[derive(Default)]
 pub(crate) struct Uploads {
-    /// Host bytes the caller fills.
-    host: Vec<u8>,
+    /// Host words the caller fills.
+    host: Vec<u32>,
     /// The mapped staging buffer, if one was made.
     staging: Option<Staging>,
 }
@@ -39,10 +39,12 @@ struct Staging {
 
 impl GpuContext {
     /// Writes `size` bytes to the start of `dst` (which needs `COPY_DST`): `fill` gets a host
-    /// slice of exactly `size` bytes (reused from the last upload, so with any contents) to
-    /// write in full, which then goes to `dst` through a staging buffer kept from the last
-    /// upload, the copy submitted (with any pending `write_buffer` calls) before this returns
-    /// (module docs). `size` must be a multiple of [`wgpu::COPY_BUFFER_ALIGNMENT`].
+    /// slice of exactly `size / 4` 32-bit words (reused from the last upload, so with any
+    /// contents) to write in full; their bytes in host order (little-endian, as the device
+    /// reads them, on every host this project builds for) go to `dst` through a staging
+    /// buffer kept from the last upload, the copy submitted (with any pending `write_buffer`
+    /// calls) before this returns (module docs). `size` must be a multiple of
+    /// [`wgpu::COPY_BUFFER_ALIGNMENT`].
     ///
     /// Errors name `what`: a size not a multiple of 4, [`GpuError::OutOfMemory`] for the
     /// staging buffer, a validation error of the copy, a lost device while waiting for the
@@ -52,7 +54,7 @@ impl GpuContext {
         what: &str,
         dst: &wgpu::Buffer,
         size: u64,
-        fill: impl FnOnce(&mut [u8]),
+        fill: impl FnOnce(&mut [u32]),
     ) -> Result<(), GpuError> {
         if !size.is_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT) {
             return Err(GpuError::InvalidInput {
@@ -65,7 +67,7 @@ impl GpuContext {
         }
         let mut uploads = self.uploads.lock().unwrap_or_else(PoisonError::into_inner);
         let uploads = &mut *uploads;
-        uploads.host.resize(size as usize, 0);
+        uploads.host.resize((size / 4) as usize, 0);
         fill(&mut uploads.host);
         let staging = match uploads.staging.take() {
             Some(st) if st.buffer.size() >= size => match self.wait_for_map(&st)? {
@@ -83,7 +85,8 @@ impl GpuContext {
                         what: format!("{what} staging"),
                         message: e.to_string(),
                     })?;
-            view.slice(..).copy_from_slice(&uploads.host);
+            view.slice(..)
+                .copy_from_slice(bytemuck::cast_slice(&uploads.host));
         }
         staging.buffer.unmap();
         self.checked(what, size, || {
