@@ -770,9 +770,10 @@ fn at_least<T: Copy + Default>(buffer: &mut Vec<T>, len: usize) -> &mut [T] {
 }
 
 /// The padded window of output rectangle `r` of face `f` (padded columns `x0 .. x1 + 4`,
-/// rows `y0 .. y1 + 4`) into `padded` and `padded_w`: values as `(c, 1)`, so that one vector
-/// sum carries `Σ w c` and `Σ w`, and weights ω, read from the level held as `(c, 1)` on
-/// whole faces: rows inside the face as slices, the border through its decoded sources.
+/// rows `y0 .. y1 + 4`) into the first `(w + 4)(h + 4)` elements of `padded` and `padded_w`
+/// (grown if shorter): values as `(c, 1)`, so that one vector sum carries `Σ w c` and `Σ w`,
+/// and weights ω, read from the level held as `(c, 1)` on whole faces: rows inside the face
+/// as slices, the border through its decoded sources.
 fn gather(
     f: usize,
     r: Rect,
@@ -818,7 +819,8 @@ fn gather(
 }
 
 /// The row and column passes of the filter on a padded window of `w × h` outputs (values
-/// `(c, 1)` and weights ω, `(w + 4) × (h + 4)`, row-major), appended to `out` row-major: the
+/// `(c, 1)` and weights ω, the first `(w + 4) × (h + 4)` of each, row-major; `rows` is
+/// scratch), appended to `out` row-major: the
 /// dense filter's sums per channel in its order, with `(Σ w c, Σ w)` carried in one vector.
 fn separable(
     padded: &[Vec4],
@@ -870,6 +872,8 @@ struct Level0 {
 }
 
 impl Level0 {
+    /// The pages of `n_regions` regions of `region_map` cut from `cube`, PEM `r` times
+    /// `scales[r]` (1 where `scales` is short), rounded to `storage`.
     fn new(
         cube: &CubeMap,
         region_map: &[u32],
