@@ -204,7 +204,7 @@ fn padded_sample(
 }
 
 /// The seamless separable 5-tap filter of one level (module docs, "filter"): the padded face
-/// gathered through [`pad_table`] (corner pads as [`padded_sample`] reads them), a row pass
+/// gathered through [`pad_table`] (corner pads as `padded_sample` reads them), a row pass
 /// over all `S + 4` padded rows, then a column pass, each tap weighted by the sample's ω,
 /// normalised by the summed weights. `taps` must be non-negative with a positive sum (every
 /// [`super::FilterKind`]'s are).

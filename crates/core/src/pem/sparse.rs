@@ -134,7 +134,7 @@ impl Page {
     }
 }
 
-/// The PEM pyramids of N regions, stored sparsely ([module docs](self)).
+/// The PEM pyramids of N regions, stored sparsely (the `pem::sparse` module docs in the source).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SparsePems {
     /// Face size of level 0.

@@ -284,7 +284,7 @@ pub fn plan_frame(
 /// pages as every light at full size needs, but no more than the budget pays for. A texel
 /// costs `moments_texel_bytes` in the moments pool and 4 bytes in the depth pool, and each
 /// pool may take at most `budget / (moments_texel_bytes + 4)` texels. Each pool's pages are
-/// the size of [`page_sides`] that holds the most of what it needs, then allocates the
+/// the size of `page_sides` that holds the most of what it needs, then allocates the
 /// fewest texels (the larger on a tie). Every depth page is a render pass, so the depth pages
 /// are the smallest that holds every light in one page when there is one, else the largest
 /// that holds within a sixteenth as much as the best.

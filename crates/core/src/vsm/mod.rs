@@ -235,7 +235,7 @@ fn box_variance(level: u32, depth: u32) -> f32 {
 
 /// The Gaussian σ (texels of `level`, per axis) that blurs moments kept at `level`, made
 /// from depth rendered at level `depth` (≤ `level`), to a total of `sigma` full-map texels:
-/// the rest of σ² after the box prefilter's [`box_variance`], none when the box alone is
+/// the rest of σ² after the box prefilter's `box_variance`, none when the box alone is
 /// wider. A budget that cannot pay for finer moments sets a level coarser than
 /// [`blur_level`]'s (`atlas::plan_frame`).
 pub fn blur_at_level(sigma: [f32; 2], level: u32, depth: u32) -> BlurLevel {

@@ -662,7 +662,7 @@ impl Renderer {
 
     /// The third step of a frame: submits `frame`'s passes, with the copy of the renderer's
     /// own colour target into its read-back buffer when `copy` is set, waits for the device,
-    /// and returns the time of each category of passes ([`timing`]).
+    /// and returns the time of each category of passes (the `timing` module).
     pub fn submit(
         &self,
         ctx: &GpuContext,

@@ -606,7 +606,7 @@ impl ShadowMaps {
     /// Fits every light to the `meshes` as the camera's `frustum` sees them (module docs),
     /// chooses its blur level and kernel, forms this frame's batches and uploads it all.
     /// `lights` gives (direction towards the light, solid angle in sr) per light; `meshes`
-    /// are in the order [`ShadowMaps::encode_depth`] gets them. Returns each light's fit
+    /// are in the order `ShadowMaps::encode_depth` gets them. Returns each light's fit
     /// (its `light_from_world` is what the shading pass tests against) and its
     /// [`LightShadow`].
     pub fn update(
