@@ -43,8 +43,8 @@ impl GpuContext {
     /// contents) to write in full; their bytes in host order (little-endian, as the device
     /// reads them, on every host this project builds for) go to `dst` through a staging
     /// buffer kept from the last upload, the copy submitted (with any pending `write_buffer`
-    /// calls) before this returns (module docs). `size` must be a multiple of
-    /// [`wgpu::COPY_BUFFER_ALIGNMENT`].
+    /// calls) before this returns (module docs); for `size` 0 nothing is filled or submitted.
+    /// `size` must be a multiple of [`wgpu::COPY_BUFFER_ALIGNMENT`].
     ///
     /// Errors name `what`: a size not a multiple of 4, [`GpuError::OutOfMemory`] for the
     /// staging buffer, a validation error of the copy, a lost device while waiting for the
