@@ -651,11 +651,10 @@ fn filter_level(
     let support = support(shrunk, tables);
     std::array::from_fn(|f| {
         let r = support[f];
-        let start = texels.len();
         if r.is_empty() {
             return Placed {
                 rect: Rect::EMPTY,
-                start,
+                start: texels.len(),
             };
         }
         gather(
@@ -676,13 +675,19 @@ fn filter_level(
             &mut scratch.out,
         );
         store_all(&mut scratch.out, storage, &mut scratch.half);
-        let t = nonzero_rect(r, &scratch.out);
-        for y in t.y0..t.y1 {
-            let first = (y - r.y0) * r.width() + t.x0 - r.x0;
-            texels.extend_from_slice(&scratch.out[first..first + t.width()]);
-        }
-        Placed { rect: t, start }
+        append_trimmed(r, &scratch.out, texels)
     })
+}
+
+/// Appends the texels of `data` (row-major on `r`) inside the rectangle of its non-zero ones
+/// to `texels`: where that page went.
+fn append_trimmed(r: Rect, data: &[Rgb], texels: &mut Vec<Rgb>) -> Placed {
+    let (t, start) = (nonzero_rect(r, data), texels.len());
+    for y in t.y0..t.y1 {
+        let first = (y - r.y0) * r.width() + t.x0 - r.x0;
+        texels.extend_from_slice(&data[first..first + t.width()]);
+    }
+    Placed { rect: t, start }
 }
 
 /// [`filter_level`] on whole faces, for faces of at most [`WHOLE_FACE`] texels, where a PEM
@@ -728,15 +733,7 @@ fn filter_whole(
         x1: s,
         y1: s,
     };
-    std::array::from_fn(|f| {
-        let face = &scratch.out[f * n..(f + 1) * n];
-        let t = nonzero_rect(whole, face);
-        let start = texels.len();
-        for y in t.y0..t.y1 {
-            texels.extend_from_slice(&face[y * s + t.x0..y * s + t.x1]);
-        }
-        Placed { rect: t, start }
-    })
+    std::array::from_fn(|f| append_trimmed(whole, &scratch.out[f * n..(f + 1) * n], texels))
 }
 
 /// The rectangle of the non-zero texels of `data` (row-major on `r`), empty if none.
