@@ -103,17 +103,24 @@ fn unshadowed_render_matches_the_cpu_twin() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, test_environment(), 12);
     let mut ground = quad(0.0, -1.0, 0.0, 3.0, material(0.5, 0.2, 0.5));
-    // A 2×2 checker texture exercises kd_at (bilinear, repeat) on the ground.
-    ground.kd_texture = Some(std::sync::Arc::new(RgbImage {
-        width: 2,
-        height: 2,
-        data: vec![
-            Rgb::new(1.0, 0.2, 0.2),
-            Rgb::new(0.2, 1.0, 0.2),
-            Rgb::new(0.2, 0.2, 1.0),
-            Rgb::ONE,
+    // A 2×2 checker texture exercises the base-colour texture (bilinear, repeat) on the
+    // ground.
+    let checker = pemlight_core::scene::texture::Texture::new(
+        "checker",
+        2,
+        2,
+        vec![
+            [255, 124, 124, 255],
+            [124, 255, 124, 255],
+            [124, 124, 255, 255],
+            [255, 255, 255, 255],
         ],
-    }));
+        pemlight_core::scene::texture::ColorSpace::Srgb,
+    )
+    .unwrap();
+    ground.textures.base_color = Some(pemlight_core::scene::texture::TextureRef::new(
+        std::sync::Arc::new(checker),
+    ));
     let s = scene(
         vec![
             uv_sphere(Vec3::ZERO, 1.0, 48, 64, material(0.3, 0.6, 0.9)),
@@ -165,15 +172,20 @@ fn unshadowed_render_matches_the_cpu_twin() {
                     let mesh = &s.meshes[hit.mesh];
                     let (p, n) = surface_at(mesh, &hit);
                     let v = (cam.origin - p).normalize();
-                    let kd = mesh.kd_at(hit.triangle, hit.b1, hit.b2);
-                    let glossy_level = cal.level_for_gloss(mesh.material.gloss);
+                    let attrs = mesh.attributes_at(hit.triangle, hit.b1, hit.b2);
+                    let kd = match mesh.surface_at(&attrs, 0.0) {
+                        pemlight_core::scene::surface::SurfacePoint::Phong { kd, .. } => kd,
+                        other => panic!("a Phong scene, got {other:?}"),
+                    };
+                    let phong = *mesh.material.as_phong().expect("a Phong scene");
+                    let glossy_level = cal.level_for_gloss(phong.gloss);
                     shade_unshadowed(
                         &pyramids,
                         n,
                         geometric_normal(mesh, &hit),
                         v,
                         kd,
-                        &mesh.material,
+                        &phong,
                         diffuse_level,
                         glossy_level,
                     )

@@ -132,7 +132,7 @@ fn bad_materials_are_refused_and_change_nothing() {
 /// Materials at and beyond the edges of the rule, each with the answer derived from the rule
 /// itself (kd and ks finite and ≥ 0 per channel, g ∈ [0, 1]), not from any renderer.
 fn edge_materials() -> Vec<(&'static str, Material, bool)> {
-    let rgb = |kd: Vec3, ks: Vec3, gloss: f32| Material { kd, ks, gloss };
+    let rgb = |kd: Vec3, ks: Vec3, gloss: f32| Material::phong(kd, ks, gloss);
     vec![
         ("matte", material(0.5, 0.0, 0.0), true),
         ("black", material(0.0, 0.0, 0.0), true),

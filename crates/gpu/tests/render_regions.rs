@@ -141,7 +141,8 @@ fn unshadowed_regions_match_the_cpu_twin() {
                 let hit = cast(&s, o, d).expect("hit");
                 let mesh = &s.meshes[hit.mesh];
                 let (p, n) = surface_at(mesh, &hit);
-                let lobe = Lobe::from_gloss(mesh.material.gloss);
+                let phong = *mesh.material.as_phong().expect("a Phong scene");
+                let lobe = Lobe::from_gloss(phong.gloss);
                 let expect = shade_regions_unshadowed(
                     &lighting.regions,
                     &pyramids,
@@ -151,10 +152,10 @@ fn unshadowed_regions_match_the_cpu_twin() {
                     n,
                     geometric_normal(mesh, &hit),
                     (cam.origin - p).normalize(),
-                    mesh.kd_at(hit.triangle, hit.b1, hit.b2),
-                    &mesh.material,
+                    phong.kd,
+                    &phong,
                     pemlight_gpu::render::regions::share_level(
-                        lighting.calibration.level_for_gloss(mesh.material.gloss),
+                        lighting.calibration.level_for_gloss(phong.gloss),
                         lobe,
                     ),
                 );

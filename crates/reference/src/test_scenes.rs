@@ -103,5 +103,5 @@ pub fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
 
 /// A material.
 pub fn material(kd: Vec3, ks: Vec3, gloss: f32) -> Material {
-    Material { kd, ks, gloss }
+    Material::phong(kd, ks, gloss)
 }

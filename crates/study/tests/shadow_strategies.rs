@@ -24,11 +24,7 @@ use pemlight_study::shadow_strategies::bench_shadow_strategies;
 
 /// A grey material.
 fn material(kd: f32, ks: f32, gloss: f32) -> Material {
-    Material {
-        kd: Vec3::splat(kd),
-        ks: Vec3::splat(ks),
-        gloss,
-    }
+    Material::phong(Vec3::splat(kd), Vec3::splat(ks), gloss)
 }
 
 /// `meshes` seen by a camera at `origin` looking at `target` (the image size is set below).

@@ -717,9 +717,9 @@ impl App {
             Control::Split(s) => c.split = s,
             Control::ShadowMap(s) => c.shadow_map = s,
             Control::Background(b) => c.background = b,
-            Control::Kd(i, v) if mesh_ok(i) => c.materials[i].kd = v,
-            Control::Ks(i, v) if mesh_ok(i) => c.materials[i].ks = v,
-            Control::Gloss(i, g) if mesh_ok(i) => c.materials[i].gloss = g,
+            Control::Kd(i, v) if mesh_ok(i) => phong_mut(&mut c.materials[i]).kd = v,
+            Control::Ks(i, v) if mesh_ok(i) => phong_mut(&mut c.materials[i]).ks = v,
+            Control::Gloss(i, g) if mesh_ok(i) => phong_mut(&mut c.materials[i]).gloss = g,
             Control::SequenceFps(f) => match c.playback.sequence_fps.as_mut() {
                 Some(fps) => *fps = f,
                 None => {
@@ -1191,5 +1191,18 @@ impl ApplicationHandler for App {
         if let Some(gpu) = &self.gpu {
             gpu.window.request_redraw();
         }
+    }
+}
+
+/// The Phong parameters of `m`, which a Phong control turns it into (a glTF material becomes
+/// Phong's matte default first).
+fn phong_mut(m: &mut pemlight_core::scene::Material) -> &mut pemlight_core::scene::Phong {
+    use pemlight_core::scene::Material;
+    if !matches!(m, Material::Phong(_)) {
+        *m = Material::default();
+    }
+    match m {
+        Material::Phong(p) => p,
+        Material::Pbr(_) => unreachable!("made Phong above"),
     }
 }

@@ -405,6 +405,10 @@ pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Ac
                     for (i, m) in c.materials.iter_mut().enumerate() {
                         let name = info.mesh_names.get(i).copied().unwrap_or("mesh");
                         ui.label(format!("{i}: {name}"));
+                        let pemlight_core::scene::Material::Phong(m) = m else {
+                            ui.label("glTF material");
+                            continue;
+                        };
                         ui.horizontal(|ui| {
                             let mut kd = m.kd.to_array();
                             ui.label("kd");

@@ -48,11 +48,7 @@ fn lighting(ctx: &GpuContext, rotate_deg: f32) -> Lighting {
 }
 
 fn scene() -> Scene {
-    let m = |kd: f32, ks: f32, g: f32| Material {
-        kd: Vec3::splat(kd),
-        ks: Vec3::splat(ks),
-        gloss: g,
-    };
+    let m = |kd: f32, ks: f32, g: f32| Material::phong(Vec3::splat(kd), Vec3::splat(ks), g);
     Scene::new(
         vec![
             uv_sphere(Vec3::new(-0.6, 0.7, 0.0), 0.7, 24, 36, m(0.3, 0.5, 0.85)),

@@ -630,10 +630,19 @@ impl Calibration {
     /// first point (g < 0) clamps to it; `g ≥ 1` (a perfect mirror), `s` beyond the grid's
     /// last point (the mirror end) and a NaN `g` give level 0, the mirror.
     pub fn level_for_gloss(&self, g: f32) -> f32 {
-        if g.is_nan() || g >= 1.0 || self.s.is_empty() {
+        if g.is_nan() || g >= 1.0 {
             return 0.0;
         }
-        let s = 1.0 / (1.0 - g as f64);
+        self.level_for_exponent(1.0 / (1.0 - g as f64))
+    }
+
+    /// The fractional MIP level of the Phong exponent `s` ([`Calibration::level_for_gloss`]
+    /// with `s = 1/(1 − g)`): the glTF model's lobes are placed on the pyramid through their
+    /// equivalent exponent (`pemlight_core::model::ggx::equivalent_phong_exponent`).
+    pub fn level_for_exponent(&self, s: f64) -> f32 {
+        if s.is_nan() || self.s.is_empty() {
+            return 0.0;
+        }
         let n = self.s.len();
         if s <= self.s[0] {
             return self.lambda[0] as f32;

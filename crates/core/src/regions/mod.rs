@@ -34,7 +34,9 @@
 //! See [`glossy`]: the unshadowed glossy integral `U_s(r) = ∫ L K_s(r, ·)` is prefiltered
 //! per material exponent, and the PEMs give each region's share of it for the visibility.
 
+pub mod ggx;
 pub mod glossy;
+pub mod pbr;
 pub mod polygon;
 
 use crate::cube::{Face, Rgb};
@@ -50,6 +52,9 @@ pub struct RegionLight {
     pub vector_irradiance: [Vec3; 3],
     /// `L̄_R = P_R / Ω_R`, the region's mean radiance (RGB).
     pub mean_radiance: Rgb,
+    /// `Φ_R = ∫_R ω dω`, the region's vector solid angle: `n·Φ_R` is the cosine integral of
+    /// a region wholly above n's horizon under unit radiance ([`RegionTerms::unit`]).
+    pub vector_solid_angle: Vec3,
     /// The region's spherical quadrilaterals: one per face it covers (one, except for
     /// whole-face regions of N < 6), unit corner directions in order around the rectangle.
     pub quads: Vec<[Vec3; 4]>,
@@ -128,6 +133,7 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
             let [x0, y0, x1, y1] = light.rect;
             let (sx, sy) = (CELLS_PER_SIDE.min(x1 - x0), CELLS_PER_SIDE.min(y1 - y0));
             let mut d = [DVec3::ZERO; 3];
+            let mut phi_sum = DVec3::ZERO;
             let mut quads = Vec::with_capacity(light.faces.len());
             let mut cells = Vec::with_capacity(light.faces.len() * sx * sy);
             for &face in &light.faces {
@@ -145,6 +151,7 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
                                     size,
                                 ));
                                 let w = crate::cube::texel_solid_angle(x, y, size);
+                                phi_sum += phi;
                                 let l = cube.get(face, x, y).to_array();
                                 for ch in 0..3 {
                                     dc[ch] += phi * l[ch] as f64;
@@ -183,6 +190,7 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
                 },
                 vector_irradiance: d.map(|v| v.as_vec3()),
                 mean_radiance: Rgb::from_array(light.power.map(|p| (p / omega) as f32)),
+                vector_solid_angle: phi_sum.as_vec3(),
                 quads,
                 cells,
                 direction: light.direction,
@@ -232,6 +240,10 @@ pub struct RegionTerms {
     /// its polygon towards n and −n. It clips each region's share of the glossy lobe
     /// ([`glossy`]).
     pub above: f32,
+    /// `(1/π) ∫_{R, n·ω>0} (n·ω) dω`, the diffuse term under unit radiance: `n·Φ_R/π`
+    /// above, the clipped cosine integral of its polygons for a straddling region, 0 below.
+    /// The glTF model's lobes weigh regions by it ([`pbr`]).
+    pub unit: f32,
 }
 
 /// The diffuse term and horizon fraction of `region` at unit normal `n`; the diffuse term
@@ -247,10 +259,12 @@ pub fn region_terms(region: &RegionLight, n: Vec3) -> RegionTerms {
         Side::Below => RegionTerms {
             diffuse: Rgb::ZERO,
             above: 0.0,
+            unit: 0.0,
         },
         Side::Above => RegionTerms {
             diffuse: d.max(Rgb::ZERO) / PI,
             above: 1.0,
+            unit: n.dot(region.vector_solid_angle).max(0.0) / PI,
         },
         Side::Straddles => {
             let (mut up, mut down) = (0.0f32, 0.0f32);
@@ -270,6 +284,7 @@ pub fn region_terms(region: &RegionLight, n: Vec3) -> RegionTerms {
                 } else {
                     0.5
                 },
+                unit: up / PI,
             }
         }
     }

@@ -869,12 +869,23 @@ fn apply_material(
     n: &Namer,
     key: &str,
 ) -> Result<bool, SceneError> {
+    let any_set = flags.0.is_some()
+        || flags.1.is_some()
+        || flags.2.is_some()
+        || desc.kd.is_some()
+        || desc.ks.is_some()
+        || desc.gloss.is_some();
+    let cur = match m {
+        Material::Phong(p) => *p,
+        Material::Pbr(_) if !any_set => return Ok(false),
+        Material::Pbr(_) => crate::scene::Phong::default(),
+    };
     let (kd, w) = n.pick(
         flags.0,
         "--kd",
         desc.kd.map(ScalarOr3::to_vec3),
         &format!("{key}.kd"),
-        m.kd,
+        cur.kd,
     );
     check_unit_rgb(kd, &w)?;
     let (ks, w) = n.pick(
@@ -882,7 +893,7 @@ fn apply_material(
         "--ks",
         desc.ks.map(ScalarOr3::to_vec3),
         &format!("{key}.ks"),
-        m.ks,
+        cur.ks,
     );
     check_unit_rgb(ks, &w)?;
     let (gloss, w) = n.pick(
@@ -890,7 +901,7 @@ fn apply_material(
         "--gloss",
         desc.gloss,
         &format!("{key}.gloss"),
-        m.gloss,
+        cur.gloss,
     );
     check_gloss(gloss, &w)?;
     let gloss_set = flags.2.is_some() || desc.gloss.is_some();
@@ -906,7 +917,7 @@ fn apply_material(
         ks
     };
     let kd_set = flags.0.is_some() || desc.kd.is_some();
-    *m = Material { kd, ks, gloss };
+    *m = Material::phong(kd, ks, gloss);
     Ok(kd_set)
 }
 
@@ -1018,7 +1029,7 @@ pub fn build_scene(
                     &format!("{key}.material"),
                 )?;
                 if kd_set {
-                    m.kd_texture = None;
+                    m.textures.base_color = None;
                 }
                 m.shadows = o.shadow_role.or(entry.shadows).unwrap_or_default();
             }

@@ -18,11 +18,10 @@
 //!    face oriented like its valid neighbours ([`repair_normals`]).
 
 use super::load::LoadReport;
+use super::texture::MaterialTextures;
 use super::{Material, Mesh, SceneError};
-use crate::image_io::RgbImage;
 use glam::{Mat3, Mat4, Vec2, Vec3};
 use std::path::Path;
-use std::sync::Arc;
 
 /// A mesh as read from a file, before validation: indices are signed and unchecked so that
 /// an out-of-range or negative index can be reported as the file holds it.
@@ -40,8 +39,8 @@ pub struct RawMesh {
     pub triangles: Vec<[i64; 3]>,
     /// The file's material, or [`Material::default`] when it has none.
     pub material: Material,
-    /// The file's base-colour texture (linear RGB).
-    pub kd_texture: Option<Arc<RgbImage>>,
+    /// The file's textures.
+    pub textures: MaterialTextures,
 }
 
 /// Relative area threshold of [`is_degenerate`]: a triangle is zero-area when
@@ -365,10 +364,10 @@ pub fn finish_mesh_mapped(
     if let Some(uvs) = uvs {
         mesh.uvs = uvs;
     }
-    if raw.kd_texture.is_some() {
+    if !raw.textures.is_empty() {
         report.textured_meshes += 1;
     }
-    mesh.kd_texture = raw.kd_texture;
+    mesh.textures = raw.textures;
     Ok(Some((mesh, kept_from)))
 }
 

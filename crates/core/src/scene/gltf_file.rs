@@ -23,10 +23,10 @@
 //! how geometry is stored (mesh compression, quantisation, …) is an error, as the glTF
 //! specification asks; required material or lighting extensions are only warned about.
 
-use super::geometry::{finish_mesh, finish_mesh_mapped, srgb_decode, RawMesh};
+use super::geometry::{finish_mesh, finish_mesh_mapped, RawMesh};
 use super::load::LoadReport;
+use super::texture::{ColorSpace, MaterialTextures, Texture, TextureRef};
 use super::{Material, Mesh, SceneError};
-use crate::image_io::RgbImage;
 use crate::input::{read_bounded, MAX_INPUT_BYTES};
 use crate::Rgb;
 use glam::{Mat4, Vec2, Vec3};
@@ -90,46 +90,23 @@ pub fn material_from_metallic_roughness(base: Rgb, metallic: f32, roughness: f32
             (1.0 - 1.0 / s).clamp(0.0, 1.0)
         }
     };
-    Material {
-        kd: base * (1.0 - metallic),
-        ks: Rgb::splat(DIELECTRIC_F0).lerp(base, metallic),
+    Material::phong(
+        base * (1.0 - metallic),
+        Rgb::splat(DIELECTRIC_F0).lerp(base, metallic),
         gloss,
-    }
+    )
 }
 
-/// A decoded glTF image → linear RGB: 8- and 16-bit channels are sRGB-decoded (glTF stores
-/// base colour in sRGB), float channels are taken as linear; grey images are replicated and
-/// alpha is dropped.
-fn linear_image(img: image::DynamicImage) -> RgbImage {
-    use image::DynamicImage as D;
+/// A decoded image as 8-bit RGBA texels of `color_space` (16-bit channels are rounded to
+/// 8 bits, what the GPU stores), with its MIP chain.
+fn texture_of(
+    img: image::DynamicImage,
+    name: &str,
+    color_space: ColorSpace,
+) -> Result<Texture, String> {
     let (width, height) = (img.width() as usize, img.height() as usize);
-    let data = match img {
-        D::ImageRgb32F(_) | D::ImageRgba32F(_) => img
-            .to_rgb32f()
-            .pixels()
-            .map(|p| Rgb::new(p[0], p[1], p[2]))
-            .collect(),
-        D::ImageLuma16(_) | D::ImageLumaA16(_) | D::ImageRgb16(_) | D::ImageRgba16(_) => {
-            let c = |v: u16| srgb_decode(v as f32 / 65535.0);
-            img.to_rgb16()
-                .pixels()
-                .map(|p| Rgb::new(c(p[0]), c(p[1]), c(p[2])))
-                .collect()
-        }
-        _ => {
-            let lut: Vec<f32> = (0..256).map(|i| srgb_decode(i as f32 / 255.0)).collect();
-            let c = |v: u8| lut[v as usize];
-            img.to_rgb8()
-                .pixels()
-                .map(|p| Rgb::new(c(p[0]), c(p[1]), c(p[2])))
-                .collect()
-        }
-    };
-    RgbImage {
-        width,
-        height,
-        data,
-    }
+    let texels = img.to_rgba8().pixels().map(|p| p.0).collect();
+    Texture::new(name, width, height, texels, color_space)
 }
 
 /// Decodes an embedded or referenced image (PNG or JPEG, by `mime` or else by its bytes)
@@ -137,7 +114,12 @@ fn linear_image(img: image::DynamicImage) -> RgbImage {
 /// size is checked against the budget and against the bytes present (PNG:
 /// [`crate::input::check_png_size`]; JPEG: at least one bit per 8×8 block) before any pixel
 /// storage is allocated.
-fn decode_image_bytes(bytes: &[u8], mime: Option<&str>) -> Result<RgbImage, String> {
+fn decode_image_bytes(
+    bytes: &[u8],
+    mime: Option<&str>,
+    name: &str,
+    color_space: ColorSpace,
+) -> Result<Texture, String> {
     use image::ImageFormat;
     let format = match mime {
         Some("image/png") => ImageFormat::Png,
@@ -175,7 +157,7 @@ fn decode_image_bytes(bytes: &[u8], mime: Option<&str>) -> Result<RgbImage, Stri
         _ => {}
     }
     let img = reader().decode().map_err(|e| e.to_string())?;
-    Ok(linear_image(img))
+    texture_of(img, name, color_space)
 }
 
 /// A `data:` URI's bytes, or `None` when `uri` is not one.
@@ -554,7 +536,7 @@ pub fn load_gltf_motion(
         buffers: &buffers,
         base: &base,
     };
-    let mut textures: HashMap<usize, Arc<RgbImage>> = HashMap::new();
+    let mut textures: HashMap<usize, Arc<Texture>> = HashMap::new();
     let mut meshes = Vec::new();
     // Vertices and indices all instances will read, checked before any is read: instancing
     // multiplies what the file's buffers hold.
@@ -702,7 +684,7 @@ fn read_primitive(
     label: String,
     files: &Files,
     path: &Path,
-    textures: &mut HashMap<usize, Arc<RgbImage>>,
+    textures: &mut HashMap<usize, Arc<Texture>>,
     report: &mut LoadReport,
 ) -> Result<Option<RawMesh>, SceneError> {
     use gltf::accessor::{DataType, Dimensions};
@@ -844,12 +826,12 @@ fn read_primitive(
         let tex = match textures.get(&image.index()) {
             Some(t) => t.clone(),
             None => {
-                let t = Arc::new(decode_image(&image, files, path)?);
+                let t = Arc::new(decode_image(&image, files, path, ColorSpace::Srgb)?);
                 textures.insert(image.index(), t.clone());
                 t
             }
         };
-        kd_texture = Some(tex);
+        kd_texture = Some(TextureRef::new(tex));
     }
     let uv_accessor_ok = primitive
         .get(&Semantic::TexCoords(uv_set))
@@ -880,7 +862,10 @@ fn read_primitive(
         uvs,
         triangles,
         material: mat,
-        kd_texture,
+        textures: MaterialTextures {
+            base_color: kd_texture,
+            ..Default::default()
+        },
     }))
 }
 
@@ -888,7 +873,12 @@ fn read_primitive(
 /// glTF file's folder, read within [`MAX_INPUT_BYTES`]) to linear RGB ([`decode_image_bytes`]).
 /// A file that does not exist is [`SceneError::MissingTexture`]; one outside the folder is
 /// [`SceneError::Confined`].
-fn decode_image(image: &gltf::Image, files: &Files, path: &Path) -> Result<RgbImage, SceneError> {
+fn decode_image(
+    image: &gltf::Image,
+    files: &Files,
+    path: &Path,
+    color_space: ColorSpace,
+) -> Result<Texture, SceneError> {
     let Files {
         root,
         buffers,
@@ -946,5 +936,5 @@ fn decode_image(image: &gltf::Image, files: &Files, path: &Path) -> Result<RgbIm
         (None, None) => return Err(terr(&label, "neither uri nor bufferView".into())),
     };
     let mime = json.mime_type.as_ref().map(|m| m.0.as_str());
-    decode_image_bytes(slice, mime).map_err(|e| terr(&label, e))
+    decode_image_bytes(slice, mime, &label, color_space).map_err(|e| terr(&label, e))
 }

@@ -12,12 +12,15 @@ pub mod geometry;
 pub mod gltf_anim;
 pub mod gltf_file;
 pub mod load;
+pub mod material;
 pub mod motion;
 pub mod obj;
 pub mod ply;
 pub mod procedural;
 pub mod sequence;
 pub mod settings;
+pub mod surface;
+pub mod texture;
 
 #[cfg(test)]
 mod anim_tests;
@@ -28,65 +31,14 @@ pub use camera::auto_camera;
 pub use error::SceneError;
 pub use file::{build_scene, load_scene, resolve_scene, Overrides, SceneDesc};
 pub use load::{load_mesh_file, LoadReport};
+pub use material::{AlphaMode, Material, ModelKind, Pbr, Phong};
 pub use motion::{AnimationInfo, MeshUpdate, Motion};
 pub use procedural::default_scene;
 pub use settings::RenderSettings;
 
-use glam::Vec3;
+use glam::{Vec2, Vec3, Vec4};
 use std::path::PathBuf;
-
-/// The material of docs/design.md's shading model:
-/// `L_o = kd·∫L V (n·ω)/π dω + ks·∫L V K_s(r, ω) dω`, `K_s = (s+1)/(2π)·max(0, r·ω)^s`,
-/// `s = 1/(1 − g)`; `g = 1` is a perfect mirror.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Material {
-    /// Diffuse albedo, linear RGB in [0, 1].
-    pub kd: Vec3,
-    /// Glossy weight, linear RGB in [0, 1].
-    pub ks: Vec3,
-    /// Glossiness g ∈ [0, 1]; 1 means a perfect mirror.
-    pub gloss: f32,
-}
-
-impl Default for Material {
-    fn default() -> Self {
-        Material {
-            kd: Vec3::splat(0.5),
-            ks: Vec3::splat(0.0),
-            gloss: 0.0,
-        }
-    }
-}
-
-impl Material {
-    /// The glossy lobe of this material ([`crate::model::Lobe::from_gloss`]).
-    pub fn lobe(&self) -> crate::model::Lobe {
-        crate::model::Lobe::from_gloss(self.gloss)
-    }
-
-    /// Phong exponent `s = 1/(1 − g)` of [`Material::lobe`]; `f32::INFINITY` for the mirror.
-    pub fn phong_exponent(&self) -> f32 {
-        self.lobe().exponent() as f32
-    }
-
-    /// The rules every renderer applies to a material before drawing it (the GPU renderer
-    /// when it is built and in `set_materials`, the reference renderer when it is built):
-    /// `kd` and `ks` finite and non-negative in every channel, `g` in [0, 1]. `Err` is the
-    /// reason, naming the field and its value. (Scene files and flags are held to the
-    /// stricter [0, 1] per channel where they are read, naming the flag or key.)
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.kd.is_finite() && self.kd.min_element() >= 0.0) {
-            return Err(format!("kd {} must be finite and non-negative", self.kd));
-        }
-        if !(self.ks.is_finite() && self.ks.min_element() >= 0.0) {
-            return Err(format!("ks {} must be finite and non-negative", self.ks));
-        }
-        if !(0.0..=1.0).contains(&self.gloss) {
-            return Err(format!("gloss {} must lie in [0, 1]", self.gloss));
-        }
-        Ok(())
-    }
-}
+use texture::MaterialTextures;
 
 /// A triangle mesh in world space (its transform already applied).
 #[derive(Clone, Debug, PartialEq)]
@@ -99,20 +51,28 @@ pub struct Mesh {
     pub normals: Vec<Vec3>,
     /// Counter-clockwise triangles as vertex indices.
     pub indices: Vec<[u32; 3]>,
-    /// Texture coordinates, one per vertex, or empty when the mesh has none.
-    pub uvs: Vec<glam::Vec2>,
+    /// Texture coordinates of set 0 (`TEXCOORD_0`), one per vertex, or empty when the mesh
+    /// has none.
+    pub uvs: Vec<Vec2>,
+    /// Texture coordinates of set 1 (`TEXCOORD_1`), one per vertex, or empty.
+    pub uvs1: Vec<Vec2>,
+    /// Tangents for the normal texture, one per vertex (xyz unit, w = ±1 the handedness of
+    /// the bitangent `w · n × t`), or empty: from the file, else generated the MikkTSpace way
+    /// where a normal texture needs them.
+    pub tangents: Vec<Vec4>,
     /// One material for the whole mesh.
     pub material: Material,
-    /// Optional base-colour texture (linear RGB), multiplied onto `material.kd` at `uvs`.
-    pub kd_texture: Option<std::sync::Arc<crate::image_io::RgbImage>>,
+    /// The textures that multiply the material's factors.
+    pub textures: MaterialTextures,
     /// Whether it casts shadows, receives them, or both (the default).
     pub shadows: ShadowRole,
 }
 
 impl Mesh {
     /// The rules every renderer applies to a mesh before drawing it: one normal per vertex,
-    /// one texture coordinate per vertex where there are any, finite positions and normals,
-    /// every index naming a vertex, a kd texture whose texel count matches its size, and a
+    /// one texture coordinate (of each set) and tangent per vertex where there are any,
+    /// finite positions, normals, coordinates and tangents, every index naming a vertex,
+    /// every texture reading a set the mesh has (and a normal texture its tangents), and a
     /// valid [`Material`]. `Err` is the reason, naming the first offending element. (A mesh
     /// without triangles is valid: it draws nothing.)
     pub fn validate(&self) -> Result<(), String> {
@@ -123,11 +83,25 @@ impl Mesh {
                 self.normals.len()
             ));
         }
-        if !self.uvs.is_empty() && self.uvs.len() != n {
-            return Err(format!(
-                "{} texture coordinates for {n} vertices",
-                self.uvs.len()
-            ));
+        for (set, uvs) in [(0, &self.uvs), (1, &self.uvs1)] {
+            if !uvs.is_empty() && uvs.len() != n {
+                return Err(format!(
+                    "{} texture coordinates of set {set} for {n} vertices",
+                    uvs.len()
+                ));
+            }
+            if let Some(i) = uvs.iter().position(|uv| !uv.is_finite()) {
+                return Err(format!(
+                    "texture coordinate {i} of set {set} is {} (not finite)",
+                    uvs[i]
+                ));
+            }
+        }
+        if !self.tangents.is_empty() && self.tangents.len() != n {
+            return Err(format!("{} tangents for {n} vertices", self.tangents.len()));
+        }
+        if let Some(i) = self.tangents.iter().position(|t| !t.is_finite()) {
+            return Err(format!("tangent {i} is {} (not finite)", self.tangents[i]));
         }
         check_finite(&self.positions, "position of vertex")?;
         check_finite(&self.normals, "normal of vertex")?;
@@ -141,15 +115,21 @@ impl Mesh {
                 "triangle {t} uses vertex {tri:?}, but there are only {n} vertices"
             ));
         }
-        if let Some(t) = &self.kd_texture {
-            if t.width == 0 || t.height == 0 || t.data.len() != t.width * t.height {
+        for (slot, t) in self.textures.iter() {
+            let has = match t.texcoord {
+                0 => !self.uvs.is_empty(),
+                1 => !self.uvs1.is_empty(),
+                _ => false,
+            };
+            if !has && n > 0 {
                 return Err(format!(
-                    "kd texture of {}×{} has {} texels",
-                    t.width,
-                    t.height,
-                    t.data.len()
+                    "{slot} reads texture coordinates TEXCOORD_{}, which the mesh does not have",
+                    t.texcoord
                 ));
             }
+        }
+        if self.textures.normal.is_some() && self.tangents.is_empty() && n > 0 {
+            return Err("normalTexture without tangents".into());
         }
         self.material.validate()
     }
@@ -212,22 +192,6 @@ impl std::str::FromStr for ShadowRole {
             .find(|r| r.name() == s)
             .ok_or_else(|| format!("expected both, caster or receiver, found '{s}'"))
     }
-}
-
-/// Bilinear sample of a linear texture at `uv` with repeat wrapping; texel centres at
-/// `(i + 0.5)/W`. The GPU samples the same way (`AddressMode::Repeat`, linear filter).
-pub fn sample_texture_bilinear(tex: &crate::image_io::RgbImage, uv: glam::Vec2) -> Vec3 {
-    let (w, h) = (tex.width as f32, tex.height as f32);
-    let fx = uv.x * w - 0.5;
-    let fy = uv.y * h - 0.5;
-    let (x0, y0) = (fx.floor(), fy.floor());
-    let (tx, ty) = (fx - x0, fy - y0);
-    let wrap = |i: f32, n: usize| (i as i64).rem_euclid(n as i64) as usize;
-    let (xa, xb) = (wrap(x0, tex.width), wrap(x0 + 1.0, tex.width));
-    let (ya, yb) = (wrap(y0, tex.height), wrap(y0 + 1.0, tex.height));
-    let top = tex.get(xa, ya).lerp(tex.get(xb, ya), tx);
-    let bottom = tex.get(xa, yb).lerp(tex.get(xb, yb), tx);
-    top.lerp(bottom, ty)
 }
 
 /// The shading normal of a two-sided surface seen along `v` (unit, from the surface towards
@@ -317,25 +281,12 @@ impl Mesh {
             normals,
             indices,
             uvs: Vec::new(),
+            uvs1: Vec::new(),
+            tangents: Vec::new(),
             material,
-            kd_texture: None,
+            textures: MaterialTextures::default(),
             shadows: ShadowRole::Both,
         }
-    }
-
-    /// Diffuse albedo at barycentric coordinates `(b1, b2)` of triangle `tri` (the point is
-    /// `(1 − b1 − b2)·p0 + b1·p1 + b2·p2`): `kd` times the texture, sampled bilinearly with
-    /// repeat wrapping at the interpolated texture coordinate (v down the image, as glTF).
-    pub fn kd_at(&self, tri: usize, b1: f32, b2: f32) -> Vec3 {
-        let kd = self.material.kd;
-        let (Some(tex), false) = (&self.kd_texture, self.uvs.is_empty()) else {
-            return kd;
-        };
-        let [i0, i1, i2] = self.indices[tri];
-        let uv = self.uvs[i0 as usize] * (1.0 - b1 - b2)
-            + self.uvs[i1 as usize] * b1
-            + self.uvs[i2 as usize] * b2;
-        kd * sample_texture_bilinear(tex, uv)
     }
 
     /// Bounds of the positions.

@@ -47,20 +47,12 @@ pub const DEFAULT_GROUND_SIZE: f32 = 2.0;
 
 /// The knot's material: a red lacquer, glossy (g = 0.9, i.e. Phong exponent 10).
 pub fn knot_material() -> Material {
-    Material {
-        kd: Vec3::new(0.50, 0.09, 0.06),
-        ks: Vec3::splat(0.35),
-        gloss: 0.9,
-    }
+    Material::phong(Vec3::new(0.50, 0.09, 0.06), Vec3::splat(0.35), 0.9)
 }
 
 /// The ground's material: a matte mid grey.
 pub fn ground_material() -> Material {
-    Material {
-        kd: Vec3::splat(0.5),
-        ks: Vec3::ZERO,
-        gloss: 0.0,
-    }
+    Material::phong(Vec3::splat(0.5), Vec3::ZERO, 0.0)
 }
 
 /// Trefoil curve and its first two derivatives at `u`.

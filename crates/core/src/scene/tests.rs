@@ -401,9 +401,9 @@ fn gltf_with_embedded_buffer_composes_node_transforms_and_maps_the_material() {
     }
     assert_eq!(m.indices, TETRA_F.to_vec());
     // metallic 0, roughness 0.5: kd = base, ks = 0.04, α = 0.25, s = 2/α² − 2 = 30, g = 29/30.
-    assert!((m.material.kd - Vec3::new(0.8, 0.6, 0.4)).length() < EPS);
-    assert!((m.material.ks - Vec3::splat(0.04)).length() < EPS);
-    assert!((m.material.gloss - 29.0 / 30.0).abs() < EPS);
+    assert!((m.material.as_phong().unwrap().kd - Vec3::new(0.8, 0.6, 0.4)).length() < EPS);
+    assert!((m.material.as_phong().unwrap().ks - Vec3::splat(0.04)).length() < EPS);
+    assert!((m.material.as_phong().unwrap().gloss - 29.0 / 30.0).abs() < EPS);
     assert_eq!(m.uvs.len(), 4);
     assert!(report.unsupported.is_empty(), "{:?}", report.unsupported);
 }
@@ -445,20 +445,25 @@ fn glb_with_texture_loads_it_linear_and_reports_unsupported_features() {
     assert_eq!(report.format, MeshFormat::Glb);
     assert_eq!(meshes.len(), 1, "the line primitive is skipped");
     let m = &meshes[0];
-    let tex = m.kd_texture.as_ref().expect("texture loaded");
-    assert_eq!((tex.width, tex.height), (2, 1));
+    let tex = &m
+        .textures
+        .base_color
+        .as_ref()
+        .expect("texture loaded")
+        .texture;
+    assert_eq!(tex.size(), (2, 1));
     // sRGB 128/255 decodes to ((128/255 + 0.055)/1.055)^2.4 = 0.2158605 (IEC 61966-2-1).
     let expected = Vec3::new(0.0, 0.215_860_5, 1.0);
     assert!(
-        (tex.get(0, 0) - expected).length() < 1e-6,
+        (tex.texel(0, 0, 0).truncate() - expected).length() < 1e-6,
         "{}",
-        tex.get(0, 0)
+        tex.texel(0, 0, 0)
     );
-    assert_eq!(tex.get(1, 0), Vec3::ONE);
+    assert_eq!(tex.texel(0, 1, 0).truncate(), Vec3::ONE);
     // metallic 1, default base colour 1: kd = 0, ks = 1, roughness 1 → g = 0.
-    assert_eq!(m.material.kd, Vec3::ZERO);
-    assert_eq!(m.material.ks, Vec3::ONE);
-    assert_eq!(m.material.gloss, 0.0);
+    assert_eq!(m.material.as_phong().unwrap().kd, Vec3::ZERO);
+    assert_eq!(m.material.as_phong().unwrap().ks, Vec3::ONE);
+    assert_eq!(m.material.as_phong().unwrap().gloss, 0.0);
     assert_eq!(report.textured_meshes, 1);
     for feature in [
         "primitive mode Lines",
@@ -479,17 +484,28 @@ fn metallic_roughness_mapping_end_points() {
     let base = Vec3::new(0.9, 0.5, 0.1);
     let dielectric = material_from_metallic_roughness(base, 0.0, 0.0);
     assert_eq!(
-        (dielectric.kd, dielectric.ks, dielectric.gloss),
+        (
+            dielectric.as_phong().unwrap().kd,
+            dielectric.as_phong().unwrap().ks,
+            dielectric.as_phong().unwrap().gloss
+        ),
         (base, Vec3::splat(0.04), 1.0)
     );
     let metal = material_from_metallic_roughness(base, 1.0, 1.0);
-    assert_eq!((metal.kd, metal.ks, metal.gloss), (Vec3::ZERO, base, 0.0));
+    assert_eq!(
+        (
+            metal.as_phong().unwrap().kd,
+            metal.as_phong().unwrap().ks,
+            metal.as_phong().unwrap().gloss
+        ),
+        (Vec3::ZERO, base, 0.0)
+    );
     // Half metallic: kd = base/2, ks = (0.04 + base)/2; roughness 0.8: α = 0.64,
     // s = 2/0.4096 − 2 = 2.8828, g = 1 − 1/s = 0.65312.
     let half = material_from_metallic_roughness(base, 0.5, 0.8);
-    assert!((half.kd - 0.5 * base).length() < EPS);
-    assert!((half.ks - 0.5 * (Vec3::splat(0.04) + base)).length() < EPS);
-    assert!((half.gloss - (1.0 - 1.0 / (2.0 / 0.4096 - 2.0))).abs() < EPS);
+    assert!((half.as_phong().unwrap().kd - 0.5 * base).length() < EPS);
+    assert!((half.as_phong().unwrap().ks - 0.5 * (Vec3::splat(0.04) + base)).length() < EPS);
+    assert!((half.as_phong().unwrap().gloss - (1.0 - 1.0 / (2.0 / 0.4096 - 2.0))).abs() < EPS);
 }
 
 #[test]
@@ -823,7 +839,7 @@ fn out_of_range_values_name_the_key_or_the_flag() {
     let e = load_scene(&path, &Overrides::default()).unwrap_err();
     let msg = e.to_string();
     assert!(
-        msg.contains("mesh[0].material.gloss") && msg.contains("s.toml"),
+        msg.contains("mesh[0].material.as_phong().unwrap().gloss") && msg.contains("s.toml"),
         "{msg}"
     );
     // The same bad value from the flag names the flag.
@@ -870,8 +886,14 @@ fn overrides_win_over_the_file() {
     let (s, r) = load_scene(&path, &Overrides::default()).unwrap();
     assert_eq!(s.env.source, EnvSource::File(dir.path().join("sky.hdr")));
     assert_eq!((s.env.rotate_deg, s.face_size), (10.0, 64));
-    assert_eq!(s.meshes[0].material.kd, Vec3::splat(0.2));
-    assert_eq!(s.meshes[0].material.ks, Vec3::new(0.1, 0.2, 0.3));
+    assert_eq!(
+        s.meshes[0].material.as_phong().unwrap().kd,
+        Vec3::splat(0.2)
+    );
+    assert_eq!(
+        s.meshes[0].material.as_phong().unwrap().ks,
+        Vec3::new(0.1, 0.2, 0.3)
+    );
     assert_eq!(
         (s.camera.fov_y_deg, s.camera.width, s.camera.height),
         (30.0, 320, 200)
@@ -906,13 +928,16 @@ fn overrides_win_over_the_file() {
     let (s, r) = load_scene(&path, &o).unwrap();
     assert_eq!(s.env.source, EnvSource::Default);
     assert_eq!((s.env.rotate_deg, s.face_size), (45.0, 32));
-    assert_eq!(s.meshes[0].material.kd, Vec3::new(0.9, 0.8, 0.7));
     assert_eq!(
-        s.meshes[0].material.ks,
+        s.meshes[0].material.as_phong().unwrap().kd,
+        Vec3::new(0.9, 0.8, 0.7)
+    );
+    assert_eq!(
+        s.meshes[0].material.as_phong().unwrap().ks,
         Vec3::new(0.1, 0.2, 0.3),
         "no --ks: file's ks"
     );
-    assert_eq!(s.meshes[0].material.gloss, 0.75);
+    assert_eq!(s.meshes[0].material.as_phong().unwrap().gloss, 0.75);
     assert_eq!(
         (s.camera.fov_y_deg, s.camera.width, s.camera.height),
         (50.0, 64, 48)
@@ -966,8 +991,14 @@ fn documented_example_parses_and_builds() {
     assert_eq!(s.env.source, EnvSource::File(dir.path().join("park.hdr")));
     assert_eq!(s.env.rotate_deg, 90.0);
     assert_eq!(s.meshes.len(), 4, "three meshes and the ground");
-    assert_eq!(s.meshes[0].material.kd, Vec3::new(0.7, 0.2, 0.1));
-    assert_eq!(s.meshes[0].material.ks, Vec3::splat(0.3));
+    assert_eq!(
+        s.meshes[0].material.as_phong().unwrap().kd,
+        Vec3::new(0.7, 0.2, 0.1)
+    );
+    assert_eq!(
+        s.meshes[0].material.as_phong().unwrap().ks,
+        Vec3::splat(0.3)
+    );
     assert_eq!(
         s.meshes.iter().map(|m| m.shadows).collect::<Vec<_>>(),
         [
@@ -1204,7 +1235,10 @@ fn no_scene_file_and_no_mesh_is_the_default_scene() {
         s.meshes[0].positions,
         default_scene(1.0).meshes[0].positions
     );
-    assert_eq!(s.meshes[0].material.ks, Vec3::splat(0.5));
+    assert_eq!(
+        s.meshes[0].material.as_phong().unwrap().ks,
+        Vec3::splat(0.5)
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1271,12 +1305,14 @@ fn real_cesium_man_glb_is_skinned_and_loads_its_texture() {
     assert_eq!(r.unsupported_count("skins"), 0, "{:?}", r.unsupported);
     assert_eq!(r.unsupported_count("animations"), 0, "{:?}", r.unsupported);
     assert_eq!(r.triangles + r.degenerate_skipped, 4672);
-    let tex = m[0].kd_texture.as_ref().expect("embedded JPEG loaded");
-    assert!(tex.width > 1 && tex.height > 1);
-    assert!(tex
-        .data
-        .iter()
-        .all(|c| c.is_finite() && c.min_element() >= 0.0));
+    let tex = &m[0]
+        .textures
+        .base_color
+        .as_ref()
+        .expect("embedded JPEG loaded")
+        .texture;
+    let (w, h) = tex.size();
+    assert!(w > 1 && h > 1);
     assert_eq!(m[0].uvs.len(), m[0].positions.len());
     // Standing up after the node transforms (glTF is +Y up): tallest along Y.
     let e = m
@@ -1434,10 +1470,10 @@ fn a_glossiness_without_a_glossy_weight_gets_one() {
             ..Overrides::default()
         };
         let (s, _) = file::build_scene(file::SceneDesc::default(), dir.path(), &o).unwrap();
-        s.meshes[0].material
+        *s.meshes[0].material.as_phong().unwrap()
     };
     // The OBJ has no material: ks = 0 (Material::default), so --gloss alone would show nothing.
-    assert_eq!(Material::default().ks, Vec3::ZERO);
+    assert_eq!(Material::default().as_phong().unwrap().ks, Vec3::ZERO);
     assert_eq!(
         build(None, None).ks,
         Vec3::ZERO,
@@ -1876,8 +1912,10 @@ fn one_triangle() -> Mesh {
         normals: vec![Vec3::Z; 3],
         indices: vec![[0, 1, 2]],
         uvs: Vec::new(),
+        uvs1: Vec::new(),
+        tangents: Vec::new(),
         material: Material::default(),
-        kd_texture: None,
+        textures: Default::default(),
         shadows: ShadowRole::Both,
     }
 }
@@ -1914,25 +1952,47 @@ fn mesh_validation_names_the_first_offending_element() {
         "triangle 1 uses vertex [0, 1, 3]",
     );
     fails(
-        &|m| {
-            m.kd_texture = Some(std::sync::Arc::new(crate::image_io::RgbImage {
-                width: 2,
-                height: 2,
-                data: vec![crate::Rgb::ZERO; 3],
-            }))
-        },
-        "kd texture of 2×2 has 3 texels",
+        &|m| m.uvs1 = vec![glam::Vec2::ZERO; 1],
+        "1 texture coordinates of set 1",
     );
-    fails(&|m| m.material.gloss = 2.0, "gloss 2 must lie in [0, 1]");
+    fails(
+        &|m| m.tangents = vec![glam::Vec4::X; 3 - 1],
+        "2 tangents for 3 vertices",
+    );
+    fails(
+        &|m| m.tangents = vec![glam::Vec4::new(f32::NAN, 0.0, 0.0, 1.0); 3],
+        "tangent 0",
+    );
+    let white = std::sync::Arc::new(
+        crate::scene::texture::Texture::new(
+            "white",
+            1,
+            1,
+            vec![[255; 4]],
+            crate::scene::texture::ColorSpace::Linear,
+        )
+        .unwrap(),
+    );
+    fails(
+        &|m| m.textures.occlusion = Some(crate::scene::texture::TextureRef::new(white.clone())),
+        "occlusionTexture reads texture coordinates TEXCOORD_0",
+    );
+    fails(
+        &|m| {
+            m.uvs = vec![glam::Vec2::ZERO; 3];
+            m.textures.normal = Some(crate::scene::texture::TextureRef::new(white.clone()));
+        },
+        "normalTexture without tangents",
+    );
+    fails(
+        &|m| m.material = Material::phong(Vec3::ONE, Vec3::ZERO, 2.0),
+        "gloss 2 must lie in [0, 1]",
+    );
 }
 
 #[test]
 fn material_validation_follows_the_rule() {
-    let m = |kd: f32, ks: f32, gloss: f32| Material {
-        kd: Vec3::splat(kd),
-        ks: Vec3::splat(ks),
-        gloss,
-    };
+    let m = |kd: f32, ks: f32, gloss: f32| Material::phong(Vec3::splat(kd), Vec3::splat(ks), gloss);
     // kd and ks finite and ≥ 0 in every channel (no upper bound: a renderer draws kd = 2),
     // g in [0, 1] with both ends included.
     for ok in [m(0.0, 0.0, 0.0), m(2.0, 0.0, 1.0), m(0.5, 0.5, 0.5)] {
@@ -1952,9 +2012,9 @@ fn material_validation_follows_the_rule() {
 
 #[test]
 fn the_material_lobe_is_the_model_lobe() {
-    let m = |gloss: f32| Material {
+    let m = |gloss: f32| crate::scene::Phong {
         gloss,
-        ..Material::default()
+        ..Default::default()
     };
     assert_eq!(m(0.0).phong_exponent(), 1.0);
     assert!((m(0.9).phong_exponent() - 10.0).abs() < 1e-5);

@@ -14,7 +14,7 @@ use crate::error::GpuError;
 use crate::pem::GpuSparsePems;
 use glam::Vec3;
 use pemlight_core::pem::Pyramid;
-use pemlight_core::scene::{Camera, Material, Mesh, Scene};
+use pemlight_core::scene::{Camera, Mesh, Phong, Scene};
 use pemlight_core::Rgb;
 
 /// The shading normal and reflected direction of `fs_shade`: `n` the interpolated `normal`,
@@ -42,7 +42,7 @@ pub fn shade_unshadowed(
     ng: Vec3,
     v: Vec3,
     kd: Rgb,
-    material: &Material,
+    material: &Phong,
     diffuse_level: f32,
     glossy_level: f32,
 ) -> Rgb {
@@ -73,7 +73,7 @@ pub fn shade_regions_unshadowed(
     ng: Vec3,
     v: Vec3,
     kd: Rgb,
-    material: &Material,
+    material: &Phong,
     glossy_level: f32,
 ) -> Rgb {
     use pemlight_core::model::Lobe;
@@ -219,7 +219,7 @@ mod tests {
     #[test]
     fn cast_finds_the_nearest_triangle() {
         use super::super::fixtures::quad;
-        let m = Material::default();
+        let m = pemlight_core::scene::Material::default();
         let scene = Scene::new(
             vec![quad(0.0, 0.0, 0.0, 1.0, m), quad(0.0, 1.0, 0.0, 1.0, m)],
             Camera {

@@ -110,13 +110,23 @@ fn upload_kd_texture(
     index: usize,
     mesh: &Mesh,
 ) -> Result<KdTexture, RenderError> {
-    let tex = mesh.kd_texture.as_deref().filter(|_| !mesh.uvs.is_empty());
+    let tex = mesh
+        .textures
+        .base_color
+        .as_ref()
+        .map(|t| &t.texture)
+        .filter(|_| !mesh.uvs.is_empty());
     let (w, h, texels): (u32, u32, Vec<[f32; 4]>) = match tex {
-        Some(t) => (
-            t.width as u32,
-            t.height as u32,
-            t.data.iter().map(|c| [c.x, c.y, c.z, 1.0]).collect(),
-        ),
+        Some(t) => {
+            let (w, h) = t.size();
+            let texels = (0..w * h)
+                .map(|k| {
+                    let c = t.texel(0, k % w, k / w);
+                    [c.x, c.y, c.z, 1.0]
+                })
+                .collect();
+            (w as u32, h as u32, texels)
+        }
         None => (1, 1, vec![[1.0; 4]]),
     };
     let max = ctx.device.limits().max_texture_dimension_2d;

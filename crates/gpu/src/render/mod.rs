@@ -840,6 +840,7 @@ fn material_bind_group(
     material: &pemlight_core::scene::Material,
     gpu: &GpuMesh,
 ) -> Result<(wgpu::BindGroup, u64), RenderError> {
+    let material = &interim_phong(material);
     let lobe = pemlight_core::model::Lobe::from_gloss(material.gloss);
     let kind = match mode {
         ShadowMode::Regions => regions::glossy_kind(lobe, material.ks.max_element() > 0.0),
@@ -885,6 +886,20 @@ fn material_bind_group(
         shading.mesh_bind_group(ctx, index, &buffer, gpu, view)?,
         buffer.size() + glossy.as_ref().map_or(0, |g| g.bytes),
     ))
+}
+
+/// The Phong lobe nearest to a glTF material (its diffuse colour, F0 and a glossiness from
+/// its roughness), while the shading pass has no glTF lighting of its own.
+fn interim_phong(material: &pemlight_core::scene::Material) -> pemlight_core::scene::Phong {
+    use pemlight_core::scene::Material;
+    match material {
+        Material::Phong(p) => *p,
+        Material::Pbr(p) => pemlight_core::scene::Phong {
+            kd: p.base_color * (1.0 - p.metallic),
+            ks: p.point().f0(),
+            gloss: 1.0 - p.roughness,
+        },
+    }
 }
 
 #[cfg(test)]

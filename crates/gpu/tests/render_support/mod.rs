@@ -81,11 +81,7 @@ pub fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
 
 /// A material.
 pub fn material(kd: f32, ks: f32, gloss: f32) -> Material {
-    Material {
-        kd: Vec3::splat(kd),
-        ks: Vec3::splat(ks),
-        gloss,
-    }
+    Material::phong(Vec3::splat(kd), Vec3::splat(ks), gloss)
 }
 
 /// A cube map lit only on the faces in `lit`, each with radiance `value` (others black).

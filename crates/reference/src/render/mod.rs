@@ -486,14 +486,21 @@ impl<'a> Renderer<'a> {
         let v = -d;
         let n = pemlight_core::scene::two_sided_normal(ns, ng, v);
         let r = (2.0 * n.dot(v) * n - v).normalize();
+        let attrs = mesh.attributes_at(hit.tri, b1, b2);
+        let (kd, ks, gloss) = match mesh.surface_at(&attrs, 0.0) {
+            pemlight_core::scene::surface::SurfacePoint::Phong { kd, ks, gloss } => (kd, ks, gloss),
+            pemlight_core::scene::surface::SurfacePoint::Pbr { point, .. } => {
+                (point.diffuse_color(), point.f0(), 1.0 - point.roughness)
+            }
+        };
         Surface {
             p,
             ng,
             n,
             r,
-            kd: mesh.kd_at(hit.tri, b1, b2),
-            ks: mesh.material.ks,
-            gloss: mesh.material.gloss,
+            kd,
+            ks,
+            gloss,
             receives: mesh.shadows.receives(),
         }
     }

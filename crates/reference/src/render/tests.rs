@@ -287,8 +287,20 @@ fn white_furnace_reads_the_kd_texture() {
         material(Vec3::splat(0.5), Vec3::ZERO, 0.0),
     );
     plane.uvs = vec![glam::Vec2::ZERO; 4];
+    // Linear texels (the texture's colour space is data) give exact values.
     let texel = Vec3::new(1.0, 0.5, 0.25);
-    plane.kd_texture = Some(std::sync::Arc::new(RgbImage::filled(1, 1, texel)));
+    let tex = pemlight_core::scene::texture::Texture::new(
+        "texel",
+        1,
+        1,
+        vec![[255, 128, 64, 255]],
+        pemlight_core::scene::texture::ColorSpace::Linear,
+    )
+    .unwrap();
+    let texel = texel * Vec3::new(1.0, 128.0 / 127.5, 64.0 / 63.75);
+    plane.textures.base_color = Some(pemlight_core::scene::texture::TextureRef::new(
+        std::sync::Arc::new(tex),
+    ));
     let cam = camera(Vec3::new(0.0, 2.0, 1.0), Vec3::ZERO, 40.0, 12, 12);
     let s = scene(vec![plane], cam);
     // Cosine sampling of a white furnace over an unoccluded plane is exact per sample.
@@ -927,7 +939,7 @@ fn bad_inputs_are_errors_naming_the_culprit() {
     assert!(matches!(e, ReferenceError::Mesh { .. }), "{e}");
 
     let mut bad = good.clone();
-    bad.material.gloss = 1.5;
+    bad.material = pemlight_core::scene::Material::phong(Vec3::splat(0.5), Vec3::ZERO, 1.5);
     let e = render(&scene(vec![bad], cam), &env, &settings(1, Strategy::Mis)).unwrap_err();
     assert!(e.to_string().contains("gloss"), "{e}");
 

@@ -369,7 +369,7 @@ pub fn markdown(report: &EvalReport) -> String {
         serde_name(&s.split),
         rgb_text(s.kd),
         rgb_text(s.ks),
-        rgb_text(s.ground.kd.to_array()),
+        rgb_text(s.ground.as_phong().map_or([0.0; 3], |p| p.kd.to_array())),
         s.baseline_lights,
         s.envs
             .iter()

@@ -52,7 +52,7 @@ impl EvalScene {
                 if self.ground && i + 1 == n {
                     m.material
                 } else {
-                    Material { kd, ks, gloss: g }
+                    Material::phong(kd, ks, g)
                 }
             })
             .collect()

@@ -1,11 +1,20 @@
-//! The shading model in one place: the glossiness → lobe mapping, the normalised Phong lobe
-//! and the part of it above a surface's horizon (docs: "The shading model").
+//! The shading models in one place, used by every renderer (docs/design.md "The shading
+//! model" and "The glTF model").
 //!
-//! At a surface point with normal n and mirrored view direction r, the glossy term is
-//! `ks · ∫_{n·ω>0} L(ω) V(ω) K_s(r, ω) dω` with `K_s(r, ω) = (s+1)/(2π) · max(0, r·ω)^s` and
-//! `s = 1/(1 − g)`; `g = 1` is a perfect mirror. `K_s` integrates to exactly 1 over the
-//! sphere, so under a constant environment `L ≡ 1` with nothing in the way the glossy term is
-//! `ks · H_s(n·r)`, the lobe's fraction above the horizon ([`horizon_fraction`]).
+//! - **Phong** (the paper's model, `model = "phong"`): this module. At a surface point with
+//!   normal n and mirrored view direction r, the glossy term is
+//!   `ks · ∫_{n·ω>0} L(ω) V(ω) K_s(r, ω) dω` with `K_s(r, ω) = (s+1)/(2π) · max(0, r·ω)^s` and
+//!   `s = 1/(1 − g)`; `g = 1` is a perfect mirror. `K_s` integrates to exactly 1 over the
+//!   sphere, so under a constant environment `L ≡ 1` with nothing in the way the glossy term
+//!   is `ks · H_s(n·r)`, the lobe's fraction above the horizon ([`horizon_fraction`]).
+//! - **glTF metallic-roughness with sheen** (`model = "gltf"`, the default of glTF assets):
+//!   [`pbr`] (the BRDF of a point), [`ggx`] (the microfacet specular), [`sheen`] (the fibre
+//!   layer) and [`tables`] (their directional albedos).
+
+pub mod ggx;
+pub mod pbr;
+pub mod sheen;
+pub mod tables;
 
 use std::f64::consts::PI;
 
