@@ -129,7 +129,10 @@ pub fn region_weights(px: &PbrPixel, l: Vec3, tables: &AlbedoTables) -> RegionWe
     let h = (px.v + l).normalize_or(px.n);
     let vh = px.v.dot(h).clamp(0.0, 1.0);
     let nh = px.n.dot(h);
-    let x = (1.0 - vh).powi(5);
+    // (1 − v·h)⁵ as the shader multiplies it out.
+    let a1 = 1.0 - vh;
+    let a2 = a1 * a1;
+    let x = a2 * a2 * a1;
     let fd = 1.0 - (DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * x);
     let scaling = if px.point.has_sheen() {
         let e = tables.sheen(nl, px.point.sheen_roughness);

@@ -9,10 +9,11 @@ use crate::pem::{GpuSparsePems, PemFormat};
 use pemlight_core::median_cut::{median_cut, LightSet, SplitMode};
 use pemlight_core::model::Lobe;
 use pemlight_core::pem::{calibrate, Calibration, FilterKind, PyramidSpec, Weighting};
+use pemlight_core::regions::ggx::GgxCube;
 use pemlight_core::regions::{glossy::prefilter_phong, region_lights, RegionLight};
 use pemlight_core::CubeMap;
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// The texel weighting of the pyramids the renderer builds: solid-angle weights conserve
 /// each region's energy through the levels (`pemlight_core::pem::energy_drift`), where the
@@ -37,6 +38,9 @@ pub struct Lighting {
     /// Prefiltered unshadowed glossy lobes `U_s`, by the bits of the exponent s, made on
     /// first use ([`Lighting::prefiltered`]).
     prefiltered: Mutex<HashMap<u64, Arc<CubeMap>>>,
+    /// The environment prefiltered with the GGX lobe at a ladder of roughness values, made
+    /// on first use ([`Lighting::ggx`]).
+    ggx: OnceLock<Arc<GgxCube>>,
 }
 
 impl std::fmt::Debug for Lighting {
@@ -107,6 +111,7 @@ impl Lighting {
             spec,
             regions,
             prefiltered: Mutex::new(HashMap::new()),
+            ggx: OnceLock::new(),
         })
     }
 
@@ -128,6 +133,36 @@ impl Lighting {
             m.insert(key, cube.clone());
         }
         cube
+    }
+
+    /// The environment prefiltered with the GGX lobe ([`GgxCube`]), computed once and shared
+    /// by every renderer and glTF material of this lighting.
+    pub fn ggx(&self) -> Arc<GgxCube> {
+        self.ggx
+            .get_or_init(|| Arc::new(GgxCube::new(&self.cube)))
+            .clone()
+    }
+
+    /// The PEM levels of a GGX lobe of perceptual roughness `j/(S − 1)` for each node j of
+    /// the albedo tables' grid (S = [`pemlight_core::model::tables::TABLE_SIZE`]):
+    /// `(calibrated, shares)`, the calibrated level of the lobe's equivalent Phong exponent
+    /// ([`pemlight_core::model::ggx::equivalent_phong_exponent`]; what the paper's pipeline
+    /// looks up) and that level widened for narrow lobes as the Phong shares are
+    /// ([`super::regions::share_level`]); node 0 is the mirror. The shader interpolates both
+    /// linearly in roughness.
+    pub fn ggx_levels(&self) -> (Vec<f32>, Vec<f32>) {
+        let s = pemlight_core::model::tables::TABLE_SIZE;
+        (0..s)
+            .map(|j| {
+                if j == 0 {
+                    return (0.0, super::regions::share_level(0.0, Lobe::Mirror));
+                }
+                let r = j as f64 / (s - 1) as f64;
+                let exponent = pemlight_core::model::ggx::equivalent_phong_exponent(r * r);
+                let level = self.calibration.level_for_exponent(exponent);
+                (level, super::regions::share_level(level, Lobe::Phong { exponent }))
+            })
+            .unzip()
     }
 
     /// Number of lights (PEMs).

@@ -31,6 +31,7 @@ mod error;
 pub mod fixtures;
 mod geometry;
 mod lighting;
+pub mod material;
 pub mod regions;
 pub mod shade;
 pub mod shadow;
