@@ -1,24 +1,43 @@
 //! CPU-only checks of the renderer's WGSL (no device needed): every struct shared with Rust
 //! has the size and member offsets of its `#[repr(C)]` `Pod` twin by naga's layouter, every
 //! bound struct is checked, and the constants the Rust side dispatches with are the shaders'.
+//! The shading shader is checked in the module of every lighting method
+//! (`render::shade::manifest`), as the renderer compiles it.
 
 mod common;
 
 use common::check_layout;
+use pemlight_core::scene::settings::ShadowMode;
 use pemlight_gpu::render::regions::{
     GpuCell, GpuRegion, GLOSSY_MIRROR, GLOSSY_MOMENT, GLOSSY_NONE, GLOSSY_PHONG,
 };
 use pemlight_gpu::render::shade::{
-    FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADE_WGSL, SHADOW_MODE_AO,
-    SHADOW_MODE_LIGHTS, SHADOW_MODE_NONE, SHADOW_MODE_PAPER, SHADOW_MODE_REGIONS,
+    shading_source, FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADING_METHODS,
 };
 use pemlight_gpu::render::shadow::{
     BlurBatch, BlurLight, ShadowView, BLUR_WG, BLUR_WGSL, MAX_BLUR_RADIUS, SHADOW_WGSL,
 };
 
+/// The shading module of every lighting method, validated, with its name.
+fn shading_modules() -> Vec<(String, naga::Module)> {
+    SHADING_METHODS
+        .iter()
+        .map(|&method| {
+            let name = format!("shading module ({method:?})");
+            let module = common::validate(&name, &shading_source(method));
+            (name, module)
+        })
+        .collect()
+}
+
 #[test]
 fn shade_structs_match_their_rust_twins() {
-    let module = common::validate("shade.wgsl", SHADE_WGSL);
+    for (_, module) in shading_modules() {
+        shade_structs_match(&module);
+    }
+}
+
+fn shade_structs_match(module: &naga::Module) {
     let frame = check_layout!(
         module,
         "FrameUniforms",
@@ -32,7 +51,7 @@ fn shade_structs_match_their_rust_twins() {
             camera_up,
             aspect,
             camera_forward,
-            shadow_mode,
+            visibility,
             image_size,
             diffuse_level,
             bleed,
@@ -40,10 +59,6 @@ fn shade_structs_match_their_rust_twins() {
             depth_bias,
             shadow_map_size,
             env_face_size,
-            visibility,
-            _pad0,
-            _pad1,
-            _pad2,
         ]
     );
     let light = check_layout!(
@@ -99,20 +114,20 @@ fn shade_structs_match_their_rust_twins() {
         PassRange,
         [first_light, light_count, _pad0, _pad1]
     );
-    common::assert_bound_structs_checked(&module, &[frame, light, mesh, range, region, cell]);
+    common::assert_bound_structs_checked(module, &[frame, light, mesh, range, region, cell]);
 }
 
-/// The mode and glossy-kind codes the Rust side writes are the ones `shade.wgsl` tests for,
-/// and the horizon table has the length the shader interpolates over.
+/// The glossy-kind codes the Rust side writes are the ones the shading modules test for, and
+/// the horizon table has the length the shader interpolates over.
 #[test]
 fn shade_codes_match_the_rust_side() {
-    let module = common::validate("shade.wgsl", SHADE_WGSL);
+    for (name, module) in shading_modules() {
+        shade_codes_match(&name, &module);
+    }
+}
+
+fn shade_codes_match(module_name: &str, module: &naga::Module) {
     for (name, value) in [
-        ("MODE_PAPER", SHADOW_MODE_PAPER),
-        ("MODE_NONE", SHADOW_MODE_NONE),
-        ("MODE_AO", SHADOW_MODE_AO),
-        ("MODE_LIGHTS", SHADOW_MODE_LIGHTS),
-        ("MODE_REGIONS", SHADOW_MODE_REGIONS),
         ("GLOSSY_NONE", GLOSSY_NONE),
         ("GLOSSY_PHONG", GLOSSY_PHONG),
         ("GLOSSY_MIRROR", GLOSSY_MIRROR),
@@ -122,7 +137,33 @@ fn shade_codes_match_the_rust_side() {
             pemlight_core::model::HORIZON_TABLE_LEN as u32,
         ),
     ] {
-        assert_eq!(common::wgsl_u32_const(&module, name), value, "{name}");
+        assert_eq!(
+            common::wgsl_u32_const(module, name),
+            value,
+            "{module_name}: {name}"
+        );
+    }
+}
+
+/// Every shading module has the entry points the pipelines name, with the stages they are
+/// bound to.
+#[test]
+fn shading_modules_have_the_pipelines_entry_points() {
+    for (name, module) in shading_modules() {
+        for (entry, stage) in [
+            ("vs_mesh", naga::ShaderStage::Vertex),
+            ("fs_shade", naga::ShaderStage::Fragment),
+            ("vs_background", naga::ShaderStage::Vertex),
+            ("fs_background", naga::ShaderStage::Fragment),
+        ] {
+            assert!(
+                module
+                    .entry_points
+                    .iter()
+                    .any(|e| e.name == entry && e.stage == stage),
+                "{name}: no {stage:?} entry point {entry}"
+            );
+        }
     }
 }
 
@@ -189,13 +230,14 @@ fn blur_constants_match_the_rust_side() {
 /// The layout check is not vacuous for these structs: a swapped member is caught.
 #[test]
 fn a_drifted_member_is_caught() {
-    let drifted = SHADE_WGSL.replacen(
+    let source = shading_source(ShadowMode::Regions);
+    let drifted = source.replacen(
         "    diffuse_level: f32,\n    // Light-bleeding reduction of the VSM test, in [0, 1).\n    bleed: f32,",
         "    bleed: f32,\n    diffuse_level: f32,",
         1,
     );
-    assert_ne!(drifted, SHADE_WGSL, "the replacement applies");
-    let module = common::validate("drifted shade.wgsl", &drifted);
+    assert_ne!(drifted, source, "the replacement applies");
+    let module = common::validate("drifted shading module", &drifted);
     let (size, members) = common::rust_layout!(
         FrameUniforms,
         [
@@ -207,7 +249,7 @@ fn a_drifted_member_is_caught() {
             camera_up,
             aspect,
             camera_forward,
-            shadow_mode,
+            visibility,
             image_size,
             diffuse_level,
             bleed,
@@ -239,7 +281,23 @@ fn bind_group_layouts_match_the_shaders() {
             }
         }
     };
-    check("shade.wgsl", SHADE_WGSL, &shading_layouts());
+    for method in SHADING_METHODS {
+        let name = format!("shading module ({method:?})");
+        check(&name, &shading_source(method), &shading_layouts());
+    }
+    // The sparse lookup's part declares the two PEM buffers it reads, bindings 2 and 9 of
+    // the shading pass's group 0, and nothing else.
+    let lookup = common::validate("sparse_lookup.wgsl", pemlight_gpu::pem::SPARSE_LOOKUP_WGSL);
+    let pages: Vec<_> = shading_layouts()[0]
+        .entries()
+        .iter()
+        .filter(|e| [2, 9].contains(&e.binding))
+        .copied()
+        .collect();
+    assert_eq!(pages.len(), 2);
+    if let Err(e) = common::check_bindings(&lookup, 0, &pages, true) {
+        panic!("sparse_lookup.wgsl: {e}");
+    }
     check("shadow.wgsl", SHADOW_WGSL, &[depth_layout()]);
     check("blur.wgsl", BLUR_WGSL, &[blur_layout()]);
     check("tonemap.wgsl", TONEMAP_WGSL, &[tone_map_layout()]);
@@ -269,14 +327,15 @@ fn bind_group_layouts_match_the_shaders() {
 fn a_drifted_binding_is_caught() {
     use pemlight_gpu::render::shade::shading_layouts;
     let layouts = shading_layouts();
-    let module = common::validate("shade.wgsl", SHADE_WGSL);
+    let source = shading_source(ShadowMode::Regions);
+    let module = common::validate("shading module", &source);
     assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_ok());
-    let moved = SHADE_WGSL.replacen("@group(0) @binding(1)", "@group(0) @binding(11)", 1);
-    assert_ne!(moved, SHADE_WGSL, "the replacement applies");
-    let module = common::validate("shade.wgsl", &moved);
+    let moved = source.replacen("@group(0) @binding(1)", "@group(0) @binding(11)", 1);
+    assert_ne!(moved, source, "the replacement applies");
+    let module = common::validate("shading module", &moved);
     assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_err());
-    let writable = SHADE_WGSL.replacen("var<storage, read>", "var<storage, read_write>", 1);
-    assert_ne!(writable, SHADE_WGSL, "the replacement applies");
+    let writable = source.replacen("var<storage, read>", "var<storage, read_write>", 1);
+    assert_ne!(writable, source, "the replacement applies");
     let module = naga::front::wgsl::parse_str(&writable).expect("still parses");
     assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_err());
 }

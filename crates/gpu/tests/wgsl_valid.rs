@@ -1,5 +1,7 @@
 //! CPU-only checks of every WGSL module (docs/design.md, "Shape of the code"): each `.wgsl` file
-//! under `crates/gpu/src/` parses and validates with naga, and every struct the PEM and smoke
+//! under `crates/gpu/src/` parses and validates with naga — the parts of the shading shader
+//! (`render/shade/`) within the module of every lighting method that holds them, and a part
+//! that no method holds is an error — and every struct the PEM and smoke
 //! kernels share with Rust has the size and member offsets of its `#[repr(C)]` `Pod` twin,
 //! computed by naga's `proc::Layouter` — so the Rust struct is the one source of truth and a
 //! drifting WGSL struct fails here rather than on a GPU. Other passes check their own structs
@@ -9,6 +11,7 @@ mod common;
 
 use common::check_layout;
 use pemlight_gpu::pem::{self, LevelParams, PemFormat, ReadbackParams};
+use pemlight_gpu::render::shade::{shading_parts, shading_source, SHADING_METHODS};
 use pemlight_gpu::smoke::{self, SmokeParams};
 
 #[test]
@@ -21,13 +24,33 @@ fn every_wgsl_file_parses_and_validates() {
         .collect();
     // The walk must find the shaders this crate is known to have (guards against a wrong
     // root making the test vacuous).
-    for known in ["pem/pem.wgsl", "pem/readback.wgsl", "smoke/smoke.wgsl"] {
+    for known in [
+        "pem/pem.wgsl",
+        "pem/readback.wgsl",
+        "smoke/smoke.wgsl",
+        "render/shade/main.wgsl",
+    ] {
         assert!(
             names.iter().any(|n| n == known),
             "{known} not found in {names:?}"
         );
     }
+    let parts: Vec<&str> = SHADING_METHODS
+        .iter()
+        .flat_map(|&method| shading_parts(method))
+        .map(|part| part.path)
+        .collect();
     for (path, name) in files.iter().zip(&names) {
+        if name.starts_with("render/shade/") {
+            // A part of the shading modules, not a module by itself: validated below in
+            // every module that holds it.
+            assert!(
+                parts.contains(&name.as_str()),
+                "{name} is a part of no lighting method's module: list it in \
+                 render::shade::manifest or delete it"
+            );
+            continue;
+        }
         let mut source = std::fs::read_to_string(path).expect("readable shader");
         // A module the Rust side compiles with another appended is validated so.
         for (file, appended) in APPENDED {
@@ -37,14 +60,36 @@ fn every_wgsl_file_parses_and_validates() {
         }
         common::validate(name, &source);
     }
+    for method in SHADING_METHODS {
+        common::validate(
+            &format!("shading module ({method:?})"),
+            &shading_source(method),
+        );
+    }
 }
 
-/// Shaders compiled with another file appended (`render::SHADE_WGSL`,
-/// `pem::sparse::PROBE_WGSL`).
-const APPENDED: [(&str, &str); 2] = [
-    ("render/shade.wgsl", "pem/sparse_lookup.wgsl"),
-    ("pem/sparse_probe.wgsl", "pem/sparse_lookup.wgsl"),
-];
+/// Shaders compiled with another file appended (`pem::sparse::PROBE_WGSL`).
+const APPENDED: [(&str, &str); 1] = [("pem/sparse_probe.wgsl", "pem/sparse_lookup.wgsl")];
+
+/// The shading modules are assembled from the files on disk that their parts name, each
+/// part once, in order.
+#[test]
+fn shading_parts_are_the_files_on_disk() {
+    let root = common::shader_root();
+    for method in SHADING_METHODS {
+        let source = shading_source(method);
+        let mut rest = source.as_str();
+        for part in shading_parts(method) {
+            let on_disk = std::fs::read_to_string(root.join(part.path))
+                .unwrap_or_else(|e| panic!("{method:?}: part {}: {e}", part.path));
+            assert_eq!(on_disk, part.source, "{method:?}: {}", part.path);
+            let at = rest
+                .find(part.source)
+                .unwrap_or_else(|| panic!("{method:?}: {} not in order", part.path));
+            rest = &rest[at + part.source.len()..];
+        }
+    }
+}
 
 /// The sources the Rust side compiles — the embedded files and the format-substituted PEM
 /// variant — are the files on disk and valid.

@@ -41,8 +41,9 @@ use pemlight_core::pem::{
 use pemlight_core::{CubeMap, Rgb};
 use rayon::prelude::*;
 
-/// WGSL of the sparse lookup (`pem_sample(region, direction, level)`), appended to the
-/// shaders that read PEMs.
+/// WGSL of the sparse lookup (`pem_sample(region, direction, level)`) with the two bindings
+/// it reads: a part of every shading module ([`crate::render::shade::manifest`]) and
+/// appended to the lookup probe.
 pub const SPARSE_LOOKUP_WGSL: &str = include_str!("sparse_lookup.wgsl");
 
 /// WGSL of the lookup probe ([`GpuSparsePems::probe`]), the lookup appended.

@@ -1,8 +1,9 @@
 // Sparse PEM lookup (pemlight_gpu::pem::sparse): the trilinear, seamless cube lookup of the
 // paper's Fig. 3 (Knuth et al. 2014, §3.2) on the sparse pages of pemlight_core::pem::SparsePems,
-// whose CPU twin is SparsePems::sample (equal to the dense Pyramid::sample). Appended to every
-// shader that reads PEMs (the shading pass, the lookup probe of the parity test), which bind
-// the two buffers below at these slots.
+// whose CPU twin is SparsePems::sample (equal to the dense Pyramid::sample). It declares the
+// two buffers it reads, bindings 2 and 9 of group 0: a part of every shading module
+// (render::shade::manifest) and appended to the lookup probe of the parity test, which both
+// bind them at these slots.
 //
 // pem_pages[0] = (face size of level 0, levels, regions, texel format: 0 half, 1 float);
 // entry 1 + (region · levels + level) · 6 + face is the page of that face =

@@ -353,6 +353,7 @@ impl Renderer {
         let color_format = shade::frame_color_format(ctx, options.mode, options.msaa)?;
         let shading = Shading::new(
             ctx,
+            options.shadows.mode,
             n,
             options.mode,
             options.pems_per_pass,
@@ -581,7 +582,7 @@ impl Renderer {
             camera_up: up.to_array(),
             aspect: camera.width as f32 / camera.height as f32,
             camera_forward: forward.to_array(),
-            shadow_mode: shade::shadow_mode_code(s.mode),
+            visibility: (s.visibility && self.shadows.is_some()) as u32,
             image_size: [camera.width as f32, camera.height as f32],
             diffuse_level: self.diffuse_level,
             bleed: s.bleed_reduction,
@@ -589,10 +590,6 @@ impl Renderer {
             depth_bias: shadow::DEPTH_BIAS,
             shadow_map_size: s.map_size,
             env_face_size: self.env_face_size,
-            visibility: (s.visibility && self.shadows.is_some()) as u32,
-            _pad0: 0,
-            _pad1: 0,
-            _pad2: 0,
         };
         ctx.queue
             .write_buffer(&self.shading.frame_buffer, 0, bytemuck::bytes_of(&uniforms));

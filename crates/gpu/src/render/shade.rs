@@ -1,6 +1,8 @@
 //! Shading: the per-pixel PEM sum (Knuth et al. 2014, §3.4, Eq. 5; docs/design.md "The shading
-//! model") and its baselines, drawn after a depth pre-pass (see `shade.wgsl` for the
-//! arithmetic).
+//! model") and its baselines, drawn after a depth pre-pass. The WGSL is a set of parts in
+//! `render/shade/`, one per lighting method besides the shared ones; [`manifest`] lists them
+//! and assembles the module of the renderer's own method, the only one it compiles (see the
+//! parts for the arithmetic).
 //!
 //! # Passes
 //!
@@ -47,11 +49,9 @@ use pemlight_core::scene::settings::{RenderMode, ShadowMode};
 use pemlight_core::CubeMap;
 use std::ops::Range;
 
-/// WGSL of the depth pre-pass, the shading pass and the background.
-pub const SHADE_WGSL: &str = concat!(
-    include_str!("shade.wgsl"),
-    include_str!("../pem/sparse_lookup.wgsl")
-);
+pub mod manifest;
+
+pub use manifest::{shading_parts, shading_source, ShaderPart, SHADING_METHODS};
 
 /// Depth format of the camera's depth buffer.
 pub const CAMERA_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -61,7 +61,7 @@ pub const CAMERA_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth3
 /// light into a set of measure zero.
 pub const MAX_PHONG_EXPONENT: f32 = 1e4;
 
-/// Per-frame uniforms (`FrameUniforms` in `shade.wgsl`).
+/// Per-frame uniforms (`FrameUniforms` in `shade/bindings.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct FrameUniforms {
@@ -81,8 +81,8 @@ pub struct FrameUniforms {
     pub aspect: f32,
     /// Camera viewing direction.
     pub camera_forward: [f32; 3],
-    /// 0 paper, 1 none, 2 ao, 3 lights, 4 regions ([`shadow_mode_code`]).
-    pub shadow_mode: u32,
+    /// 1 to apply the shadow maps, 0 for every region fully visible (`--no-visibility`).
+    pub visibility: u32,
     /// Image size in pixels.
     pub image_size: [f32; 2],
     /// λ(0), the MIP level of the diffuse lobe.
@@ -98,17 +98,9 @@ pub struct FrameUniforms {
     /// Face size of the environment cube (background, and the mirror of the regions
     /// method).
     pub env_face_size: u32,
-    /// 1 to apply the shadow maps, 0 for every region fully visible (`--no-visibility`).
-    pub visibility: u32,
-    /// Padding to 176 bytes.
-    pub _pad0: u32,
-    /// Padding to 176 bytes.
-    pub _pad1: u32,
-    /// Padding to 176 bytes.
-    pub _pad2: u32,
 }
 
-/// One light (`GpuLight` in `shade.wgsl`).
+/// One light (`GpuLight` in `shade/bindings.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GpuLight {
@@ -138,7 +130,7 @@ pub struct GpuLight {
     pub fine_tile: [u32; 4],
 }
 
-/// Per-mesh uniforms (`MeshUniforms` in `shade.wgsl`).
+/// Per-mesh uniforms (`MeshUniforms` in `shade/bindings.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct MeshUniforms {
@@ -173,7 +165,7 @@ pub struct MeshUniforms {
     pub horizon: [[f32; 4]; 16],
 }
 
-/// The lights of one shading pass (`PassRange` in `shade.wgsl`).
+/// The lights of one shading pass (`PassRange` in `shade/bindings.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct PassRange {
@@ -185,28 +177,6 @@ pub struct PassRange {
     pub _pad0: u32,
     /// Padding to 16 bytes.
     pub _pad1: u32,
-}
-
-/// `shadow_mode` of the paper's PEM sum (`MODE_PAPER` in `shade.wgsl`).
-pub const SHADOW_MODE_PAPER: u32 = 0;
-/// `shadow_mode` of the unshadowed PEM sum (`MODE_NONE`).
-pub const SHADOW_MODE_NONE: u32 = 1;
-/// `shadow_mode` of the PEMs times ambient occlusion (`MODE_AO`).
-pub const SHADOW_MODE_AO: u32 = 2;
-/// `shadow_mode` of the directional lights (`MODE_LIGHTS`).
-pub const SHADOW_MODE_LIGHTS: u32 = 3;
-/// `shadow_mode` of the regions method (`MODE_REGIONS`).
-pub const SHADOW_MODE_REGIONS: u32 = 4;
-
-/// The `shadow_mode` code of [`FrameUniforms`].
-pub fn shadow_mode_code(mode: ShadowMode) -> u32 {
-    match mode {
-        ShadowMode::Paper => SHADOW_MODE_PAPER,
-        ShadowMode::None => SHADOW_MODE_NONE,
-        ShadowMode::Ao => SHADOW_MODE_AO,
-        ShadowMode::Lights => SHADOW_MODE_LIGHTS,
-        ShadowMode::Regions => SHADOW_MODE_REGIONS,
-    }
 }
 
 /// The light ranges of the shading passes: one range of all `n` lights, or ranges of
@@ -395,7 +365,8 @@ fn upload_environment(
     Ok((view, bytes))
 }
 
-/// The shading pass's bind-group layouts, groups 0, 1 and 2 of `shade.wgsl`: the frame
+/// The shading pass's bind-group layouts, groups 0, 1 and 2 of `shade/bindings.wgsl` (and
+/// the PEM pages of `pem/sparse_lookup.wgsl`), the same for every method: the frame
 /// (uniforms, lights, PEMs, shadow atlas, regions), the mesh (uniforms, kd texture, glossy
 /// cube) and the pass range.
 pub fn shading_layouts() -> [LayoutBuilder; 3] {
@@ -426,12 +397,14 @@ pub fn shading_layouts() -> [LayoutBuilder; 3] {
 }
 
 impl Shading {
-    /// Pipelines and bind groups for `n` lights in `mode` with `per_pass` lights a pass,
-    /// drawing the environment behind the scene when `draw_background`, into colour targets
-    /// of `color_format` ([`frame_color_format`]) with `samples` samples per pixel.
+    /// Pipelines and bind groups of lighting method `method` ([`shading_source`]) for `n`
+    /// lights in `mode` with `per_pass` lights a pass, drawing the environment behind the
+    /// scene when `draw_background`, into colour targets of `color_format`
+    /// ([`frame_color_format`]) with `samples` samples per pixel.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         ctx: &GpuContext,
+        method: ShadowMode,
         n: usize,
         mode: RenderMode,
         per_pass: usize,
@@ -441,7 +414,11 @@ impl Shading {
         inputs: &ShadeInputs<'_>,
     ) -> Result<Shading, RenderError> {
         let device = &ctx.device;
-        let module = shader_module(ctx, "shading shader", SHADE_WGSL)?;
+        let module = shader_module(
+            ctx,
+            &format!("shading shader ({method:?})"),
+            &shading_source(method),
+        )?;
         let [global_layout, mesh_layout, range_layout] = shading_layouts();
         let global_layout = global_layout.build::<11>(ctx)?;
         let mesh_layout = mesh_layout.build::<3>(ctx)?;

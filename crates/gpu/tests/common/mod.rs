@@ -6,9 +6,9 @@
 //! `use common::check_layout;`:
 //!
 //! ```ignore
-//! let module = common::validate("shade.wgsl", SHADE_WGSL);
-//! let frame = check_layout!(module, "FrameUniforms", FrameUniforms, [clip_from_world, eye]);
-//! common::assert_bound_structs_checked(&module, &[frame]);
+//! let module = common::validate("pem.wgsl", pem::PEM_WGSL);
+//! let level = check_layout!(module, "LevelParams", LevelParams, [taps, tap4, size]);
+//! common::assert_bound_structs_checked(&module, &[level]);
 //! ```
 
 #![allow(dead_code, unused_macros, unused_imports)]
