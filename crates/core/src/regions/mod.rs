@@ -236,7 +236,7 @@ pub struct RegionTerms {
 
 /// The diffuse term and horizon fraction of `region` at unit normal `n`; the diffuse term
 /// is exact for a region above the horizon (module docs). The twin of `region_terms` in the
-/// renderer's `shade.wgsl`.
+/// renderer's `render/shade/region_terms.wgsl`.
 pub fn region_terms(region: &RegionLight, n: Vec3) -> RegionTerms {
     let d = Rgb::new(
         n.dot(region.vector_irradiance[0]),

@@ -9,7 +9,7 @@
 //! * [`clipped_cosine`]: `∫_{P ∩ {m·ω>0}} m·ω dω`, the same formula after clipping the
 //!   polygon to the hemisphere of m (Sutherland–Hodgman against the plane m·ω = 0, whose
 //!   trace on the sphere is itself a great circle). This is the twin of `clipped_cosine` in
-//!   the renderer's `shade.wgsl`, in `f32` as the shader computes it.
+//!   the renderer's `render/shade/region_terms.wgsl`, in `f32` as the shader computes it.
 
 use glam::{DVec3, Vec3};
 

@@ -1,5 +1,5 @@
-//! Variance shadow maps (docs/design.md, the shading model's visibility): the maths that `shade.wgsl` and
-//! `blur.wgsl` run on the GPU, as CPU twins for the parity tests and as the reference of what
+//! Variance shadow maps (docs/design.md, the shading model's visibility): the maths that the
+//! renderer's `render/shade/visibility.wgsl` and `blur.wgsl` run on the GPU, as CPU twins for the parity tests and as the reference of what
 //! each step means.
 //!
 //! A light's map holds the moments `(z, z²)` of the depth seen from the light, averaged by the
@@ -25,7 +25,7 @@ use crate::scene::Aabb;
 use crate::shadow_fit::{fit_light, FitGrid, FitMesh, Hexahedron, ShadowFit};
 use glam::Vec3;
 
-/// Chebyshev's one-sided bound with light-bleeding reduction, as `chebyshev` in `shade.wgsl`:
+/// Chebyshev's one-sided bound with light-bleeding reduction, as `chebyshev` in `visibility.wgsl`:
 /// 1 where `z ≤ μ`; else `p = σ²/(σ² + (z − μ)²)`, `σ² = max(m₂ − μ², min_variance)`, and
 /// the result is `clamp((p − bleed)/(1 − bleed), 0, 1)`.
 pub fn chebyshev(moments: [f32; 2], z: f32, min_variance: f32, bleed: f32) -> f32 {
@@ -72,7 +72,7 @@ pub fn blocker_depth(moments: [f32; 2], z: f32, min_variance: f32) -> Option<f32
     Some(((mu - p * z) / (1.0 - p).max(1e-4)).min(z))
 }
 
-/// The contact-hardening visibility of `shade.wgsl`'s `contact_visibility`: the penumbra a
+/// The contact-hardening visibility of `visibility` in `visibility.wgsl`: the penumbra a
 /// region's light can cast grows with the distance from the receiver to its blockers
 /// (`σ = slope · d`), so the test blends the tests of the finely and the widely blurred
 /// moments by where σ lies between their blurs. The blockers' depth comes from the wide
@@ -266,7 +266,7 @@ impl BlurLevel {
 
 /// Bilinear moments of a tile of `size`² texels (rows from the top) at light-clip position
 /// `(x, y)` ∈ [−1, 1]², texel centres at integers, clamped to the tile: the twin of
-/// `moments_at` in `shade.wgsl`.
+/// `moments_at` in `visibility.wgsl`.
 pub fn moments_at(tile: &[[f32; 2]], size: u32, x: f32, y: f32) -> [f32; 2] {
     let n = size as f32;
     let st = [(x + 1.0) * 0.5 * n - 0.5, (1.0 - y) * 0.5 * n - 0.5];

@@ -3,8 +3,9 @@
 //!
 //! The trilinear, seamless cube-array lookup itself is
 //! [`pemlight_core::pem::Pyramid::sample`] (the twin of `textureSampleLevel` on a cube map);
-//! this module adds what `shade.wgsl` does around it — the two-sided normal, the reflected
-//! direction, the sum over PEMs — and a brute-force ray cast
+//! this module adds what the shading parts (`render/shade/`) do around it — the two-sided
+//! normal and the reflected direction (`surface.wgsl`), the sum over PEMs (`pem_sum.wgsl`),
+//! the regions method unshadowed (`regions.wgsl`) — and a brute-force ray cast
 //! that finds the shading point of a pixel exactly as the rasteriser does (the camera ray of
 //! [`Camera::ray`] through the pixel centre, barycentric interpolation of vertex normals).
 //! The variance-shadow-map maths and the blur's twin are in [`pemlight_core::vsm`].
@@ -17,7 +18,7 @@ use pemlight_core::pem::Pyramid;
 use pemlight_core::scene::{Camera, Material, Mesh, Scene};
 use pemlight_core::Rgb;
 
-/// The shading normal and reflected direction of `fs_shade`: `n` the interpolated `normal`,
+/// The shading normal and reflected direction of `surface_at` (`shade/surface.wgsl`): `n` the interpolated `normal`,
 /// normalised, on the side of the triangle (geometric normal `ng`, either winding) that the
 /// viewer sees ([`pemlight_core::scene::two_sided_normal`]), and
 /// `r = reflect(−v, n) = 2(n·v)n − v`.
@@ -56,7 +57,7 @@ pub fn shade_unshadowed(
     kd * diffuse + material.ks * glossy
 }
 
-/// The unshadowed regions method of `fs_shade` (`--shadows regions --no-visibility`):
+/// The unshadowed regions method of `shade/regions.wgsl` (`--shadows regions --no-visibility`):
 /// `kd · Σ_i D_i(n) + ks · H_s(n·r) U_s(r) · Σ_i w_i / Σ_i w_i` (module docs of
 /// [`pemlight_core::regions`]), or for a lobe wide enough `ks · Σ_i G_i` from the regions'
 /// moments ([`pemlight_core::regions::glossy::moment_glossy`]), with `prefiltered` the material's `U_s` (unused for the

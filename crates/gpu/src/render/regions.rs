@@ -10,7 +10,7 @@ use pemlight_core::model::Lobe;
 use pemlight_core::regions::RegionLight;
 use pemlight_core::CubeMap;
 
-/// One region (`GpuRegion` in `shade.wgsl`).
+/// One region (`GpuRegion` in `shade/bindings.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GpuRegion {
@@ -68,7 +68,7 @@ fn gpu_grid(grid: &pemlight_core::regions::CellGrid) -> ([f32; 4], [f32; 4], f32
     )
 }
 
-/// One cell of a region (`GpuCell` in `shade.wgsl`; [`pemlight_core::regions::RegionCell`]).
+/// One cell of a region (`GpuCell` in `shade/bindings.wgsl`; [`pemlight_core::regions::RegionCell`]).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GpuCell {

@@ -63,7 +63,7 @@
 //! and applies Chebyshev's one-sided bound: `VIS = 1` where `z ≤ μ`, otherwise
 //! `p = σ²/(σ² + (z − μ)²)` with `σ² = max(m₂ − μ², min_variance)`; light bleeding is reduced by
 //! `VIS = linstep(bleed, 1, p)` (Lauritzen 2007), `bleed` the `--bleed` setting
-//! ([`pemlight_core::vsm::chebyshev`] is the CPU twin of `shade.wgsl`'s test).
+//! ([`pemlight_core::vsm::chebyshev`] is the CPU twin of the test in `shade/visibility.wgsl`).
 //!
 //! # Storage: maps sized by their region, in one atlas
 //!
