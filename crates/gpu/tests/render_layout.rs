@@ -8,11 +8,13 @@ mod common;
 
 use common::check_layout;
 use pemlight_core::scene::settings::ShadowMode;
+use pemlight_gpu::render::material::{GpuTables, NORMAL_SLOT, SLOTS};
 use pemlight_gpu::render::regions::{
     GpuCell, GpuRegion, GLOSSY_MIRROR, GLOSSY_MOMENT, GLOSSY_NONE, GLOSSY_PHONG,
 };
 use pemlight_gpu::render::shade::{
-    shading_source, FrameUniforms, GpuLight, MeshUniforms, PassRange, SHADING_METHODS,
+    shading_source, FrameUniforms, GpuLight, MeshUniforms, PassRange, MODEL_GLTF, MODEL_PHONG,
+    SHADING_METHODS,
 };
 use pemlight_gpu::render::shadow::{
     BlurBatch, BlurLight, ShadowView, BLUR_WG, BLUR_WGSL, MAX_BLUR_RADIUS, SHADOW_WGSL,
@@ -88,13 +90,20 @@ fn shade_structs_match(module: &naga::Module) {
             glossy_level,
             ks,
             phong_exponent,
-            texture_size,
-            has_texture,
+            base_color,
+            emissive,
+            model,
+            sheen_color,
+            sheen_roughness,
+            metallic,
+            roughness,
+            normal_scale,
+            occlusion_strength,
+            alpha_cutoff,
             glossy_kind,
             glossy_scale,
             receives_shadows,
-            _pad1,
-            _pad2,
+            textures,
             horizon
         ]
     );
@@ -104,7 +113,7 @@ fn shade_structs_match(module: &naga::Module) {
         GpuRegion,
         [
             red, green, blue, cone, first_quad, quad_count, first_cell, cell_count, cell_u, cell_v,
-            cell_u_end, cell_v_end, cell_grid, faces
+            cell_u_end, cell_v_end, cell_grid, faces, solid
         ]
     );
     let cell = check_layout!(module, "GpuCell", GpuCell, [red, green, blue, corners]);
@@ -114,7 +123,28 @@ fn shade_structs_match(module: &naga::Module) {
         PassRange,
         [first_light, light_count, _pad0, _pad1]
     );
-    common::assert_bound_structs_checked(module, &[frame, light, mesh, range, region, cell]);
+    let tables = check_layout!(
+        module,
+        "AlbedoTables",
+        GpuTables,
+        [
+            specular_a,
+            specular_b,
+            sheen,
+            diffuse_fresnel,
+            share_level,
+            paper_level,
+            ggx_roughness,
+            ggx_levels,
+            _pad0,
+            _pad1,
+            _pad2
+        ]
+    );
+    common::assert_bound_structs_checked(
+        module,
+        &[frame, light, mesh, range, region, cell, tables],
+    );
 }
 
 /// The glossy-kind codes the Rust side writes are the ones the shading modules test for, and
@@ -136,9 +166,35 @@ fn shade_codes_match(module_name: &str, module: &naga::Module) {
             "HORIZON_TABLE_LEN",
             pemlight_core::model::HORIZON_TABLE_LEN as u32,
         ),
+        ("MODEL_PHONG", MODEL_PHONG),
+        ("MODEL_GLTF", MODEL_GLTF),
+        ("SLOT_NORMAL", NORMAL_SLOT as u32),
+        ("SLOT_SHEEN_ROUGHNESS", SLOTS.len() as u32 - 1),
+        (
+            "TABLE_SIZE",
+            pemlight_core::model::tables::TABLE_SIZE as u32,
+        ),
     ] {
         assert_eq!(
             common::wgsl_u32_const(module, name),
+            value,
+            "{module_name}: {name}"
+        );
+    }
+    // The glTF lobes' constants are the CPU twin's.
+    use pemlight_core::regions::pbr;
+    for (name, value) in [
+        ("DIELECTRIC_F0", pemlight_core::model::pbr::DIELECTRIC_F0),
+        ("MIN_NL", pbr::MIN_NL),
+        ("WIDE_START", pbr::WIDE_START),
+        ("WIDE_END", pbr::WIDE_END),
+        (
+            "SHEEN_MIN_ALPHA",
+            pemlight_core::model::sheen::MIN_ALPHA as f32,
+        ),
+    ] {
+        assert_eq!(
+            common::wgsl_f32_const(module, name),
             value,
             "{module_name}: {name}"
         );
@@ -155,6 +211,7 @@ fn shading_modules_have_the_pipelines_entry_points() {
             ("fs_shade", naga::ShaderStage::Fragment),
             ("vs_background", naga::ShaderStage::Vertex),
             ("fs_background", naga::ShaderStage::Fragment),
+            ("fs_mask", naga::ShaderStage::Fragment),
         ] {
             assert!(
                 module
@@ -269,7 +326,7 @@ fn a_drifted_member_is_caught() {
 fn bind_group_layouts_match_the_shaders() {
     use pemlight_gpu::pem::{pem_layouts, shader_source, PemFormat, READBACK_WGSL};
     use pemlight_gpu::render::shade::shading_layouts;
-    use pemlight_gpu::render::shadow::{blur_layout, depth_layout};
+    use pemlight_gpu::render::shadow::{blur_layout, depth_layout, shadow_mask_source};
     use pemlight_gpu::render::{tone_map_layout, TONEMAP_WGSL};
     use pemlight_gpu::skin::{skin_layout, SKIN_WGSL};
     use pemlight_gpu::smoke::{smoke_layout, SMOKE_WGSL};
@@ -299,6 +356,21 @@ fn bind_group_layouts_match_the_shaders() {
         panic!("sparse_lookup.wgsl: {e}");
     }
     check("shadow.wgsl", SHADOW_WGSL, &[depth_layout()]);
+    // The masked depth pass reads the uniforms and the base-colour slot of the shading pass's
+    // mesh group, and nothing else of it.
+    let masked = common::validate("masked shadow module", &shadow_mask_source());
+    if let Err(e) = common::check_bindings(&masked, 0, depth_layout().entries(), true) {
+        panic!("masked shadow module: {e}");
+    }
+    let read: Vec<_> = shading_layouts()[1]
+        .entries()
+        .iter()
+        .filter(|e| [0, 2, 3].contains(&e.binding))
+        .copied()
+        .collect();
+    if let Err(e) = common::check_bindings(&masked, 1, &read, true) {
+        panic!("masked shadow module: {e}");
+    }
     check("blur.wgsl", BLUR_WGSL, &[blur_layout()]);
     check("tonemap.wgsl", TONEMAP_WGSL, &[tone_map_layout()]);
     check("skin.wgsl", SKIN_WGSL, &[skin_layout()]);
@@ -330,7 +402,7 @@ fn a_drifted_binding_is_caught() {
     let source = shading_source(ShadowMode::Regions);
     let module = common::validate("shading module", &source);
     assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_ok());
-    let moved = source.replacen("@group(0) @binding(1)", "@group(0) @binding(11)", 1);
+    let moved = source.replacen("@group(0) @binding(1)", "@group(0) @binding(12)", 1);
     assert_ne!(moved, source, "the replacement applies");
     let module = common::validate("shading module", &moved);
     assert!(common::check_bindings(&module, 0, layouts[0].entries(), true).is_err());

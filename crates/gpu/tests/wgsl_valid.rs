@@ -51,6 +51,14 @@ fn every_wgsl_file_parses_and_validates() {
             );
             continue;
         }
+        if name == "render/shadow_mask.wgsl" {
+            // The masked shadow pass's fragment, compiled after the depth pass and the mesh
+            // uniforms' struct (render::shadow::shadow_mask_source).
+            let source = pemlight_gpu::render::shadow::shadow_mask_source();
+            assert!(source.ends_with(&std::fs::read_to_string(path).expect("readable shader")));
+            common::validate(name, &source);
+            continue;
+        }
         let mut source = std::fs::read_to_string(path).expect("readable shader");
         // A module the Rust side compiles with another appended is validated so.
         for (file, appended) in APPENDED {

@@ -186,6 +186,26 @@ pub fn equivalent_phong_exponent(alpha: f64) -> f64 {
     (0.5 * (a + b)).exp().max(1.0)
 }
 
+/// [`equivalent_phong_exponent`] at the roughness nodes `j/(S − 1)` of the albedo tables
+/// (`S =` [`super::tables::TABLE_SIZE`]; node 0, the mirror, is infinite), computed once per
+/// process.
+pub fn node_exponents() -> &'static [f64] {
+    static NODES: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    NODES.get_or_init(|| {
+        let s = super::tables::TABLE_SIZE;
+        (0..s)
+            .map(|j| {
+                let r = j as f64 / (s - 1) as f64;
+                if j == 0 {
+                    f64::INFINITY
+                } else {
+                    equivalent_phong_exponent(r * r)
+                }
+            })
+            .collect()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -146,22 +146,32 @@ fn prefilter_level(chain: &[CubeMap], face: usize, roughness: f32) -> CubeMap {
     CubeMap { size: face, data }
 }
 
+/// The ladder of an environment of faces of `env_face` texels: each level's face size and
+/// roughness (module docs), without prefiltering anything.
+pub fn ladder(env_face: usize) -> Vec<(usize, f32)> {
+    let first = env_face.clamp(1, MAX_FACE);
+    let mut faces = vec![first];
+    while let Some(&f) = faces.last() {
+        if f / 2 < MIN_FACE || level_roughness(f) >= 1.0 {
+            break;
+        }
+        faces.push(f / 2);
+    }
+    let last = faces.len() - 1;
+    faces
+        .iter()
+        .enumerate()
+        .map(|(k, &f)| (f, if k == last { 1.0 } else { level_roughness(f) }))
+        .collect()
+}
+
 impl GgxCube {
     /// The ladder of `env` (module docs).
     pub fn new(env: &CubeMap) -> GgxCube {
         let chain = mip_chain(env);
-        let first = env.size.clamp(1, MAX_FACE);
-        let mut faces = vec![first];
-        while let Some(&f) = faces.last() {
-            if f / 2 < MIN_FACE || level_roughness(f) >= 1.0 {
-                break;
-            }
-            faces.push(f / 2);
-        }
-        let mut roughness: Vec<f32> = faces.iter().map(|&f| level_roughness(f)).collect();
-        if let Some(last) = roughness.last_mut() {
-            *last = 1.0;
-        }
+        let steps = ladder(env.size);
+        let faces: Vec<usize> = steps.iter().map(|s| s.0).collect();
+        let roughness: Vec<f32> = steps.iter().map(|s| s.1).collect();
         let levels = faces
             .iter()
             .zip(&roughness)

@@ -9,7 +9,7 @@
 
 use super::error::RenderError;
 use crate::context::GpuContext;
-use crate::plumbing::{buffer_with, upload_texture};
+use crate::plumbing::buffer_with;
 use glam::Vec3;
 use pemlight_core::scene::{check_finite, Aabb, Mesh, ShadowRole};
 use pemlight_core::shadow_fit::{flat_plane, FitMesh, Plane};
@@ -19,12 +19,17 @@ pub(crate) const VEC3_BYTES: u64 = 12;
 /// Bytes of one texture coordinate (two `f32`).
 pub(crate) const VEC2_BYTES: u64 = 8;
 
-/// Vertex-buffer layouts of the mesh pipelines: slot 0 positions, 1 normals, 2 texture
-/// coordinates, each tightly packed `f32` vectors.
-pub(crate) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 3] {
+/// Bytes of one tangent (four `f32`).
+pub(crate) const VEC4_BYTES: u64 = 16;
+
+/// Vertex-buffer layouts of the mesh pipelines: slot 0 positions, 1 normals, 2 and 3 the
+/// texture coordinates of sets 0 and 1, 4 tangents, each tightly packed `f32` vectors.
+pub(crate) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 5] {
     const POSITION: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![0 => Float32x3];
     const NORMAL: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![1 => Float32x3];
     const UV: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![2 => Float32x2];
+    const UV1: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![3 => Float32x2];
+    const TANGENT: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![4 => Float32x4];
     [
         wgpu::VertexBufferLayout {
             array_stride: VEC3_BYTES,
@@ -41,21 +46,17 @@ pub(crate) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 3] {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &UV,
         },
+        wgpu::VertexBufferLayout {
+            array_stride: VEC2_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &UV1,
+        },
+        wgpu::VertexBufferLayout {
+            array_stride: VEC4_BYTES,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &TANGENT,
+        },
     ]
-}
-
-/// The base-colour texture of a mesh as uploaded: linear RGB in `Rgba32Float`, read with
-/// `textureLoad` and filtered in the shader exactly as
-/// [`pemlight_core::scene::sample_texture_bilinear`] does (so both renderers agree).
-pub(crate) struct KdTexture {
-    /// The texture (1×1 white for a mesh without one).
-    pub view: wgpu::TextureView,
-    /// Its size in texels.
-    pub size: [u32; 2],
-    /// Whether the mesh has a texture and texture coordinates.
-    pub present: bool,
-    /// Bytes on the device.
-    pub bytes: u64,
 }
 
 /// One scene mesh on the device.
@@ -70,14 +71,24 @@ pub(crate) struct GpuMesh {
     pub positions: wgpu::Buffer,
     /// Unit shading normals, `vec3<f32>` per vertex.
     pub normals: wgpu::Buffer,
-    /// Texture coordinates, `vec2<f32>` per vertex (zeros without a texture).
+    /// Texture coordinates of set 0, `vec2<f32>` per vertex (zeros without).
     pub uvs: wgpu::Buffer,
+    /// Texture coordinates of set 1, `vec2<f32>` per vertex (zeros without).
+    pub uvs1: wgpu::Buffer,
+    /// Tangents, `vec4<f32>` per vertex (zeros without: the shader then leaves the normal
+    /// unbent); written by the skinning kernel for a posed mesh.
+    pub tangents: wgpu::Buffer,
     /// Triangle indices, `u32`.
     pub indices: wgpu::Buffer,
     /// Bounds of the current positions.
     pub bounds: Aabb,
-    /// Base-colour texture.
-    pub kd: KdTexture,
+    /// The material's textures.
+    pub textures: super::material::GpuTextures,
+    /// Whether its material masks by alpha (drawn by the masked pre-pass and shadow pass).
+    pub masked: bool,
+    /// What the shader needs of each texture slot: transform, set, presence
+    /// ([`super::shade::texture_rows`]).
+    pub texture_rows: [[f32; 4]; 14],
     /// Whether it casts shadows, receives them, or both.
     pub shadows: ShadowRole,
     /// Its plane while all its vertices lie in one (the shadow fit's flat casters).
@@ -99,72 +110,22 @@ impl GpuMesh {
         self.positions.size()
             + self.normals.size()
             + self.uvs.size()
+            + self.uvs1.size()
+            + self.tangents.size()
             + self.indices.size()
-            + self.kd.bytes
+            + self.textures.bytes
     }
-}
-
-/// Uploads the base-colour texture of `mesh` (or a 1×1 white texel).
-fn upload_kd_texture(
-    ctx: &GpuContext,
-    index: usize,
-    mesh: &Mesh,
-) -> Result<KdTexture, RenderError> {
-    let tex = mesh
-        .textures
-        .base_color
-        .as_ref()
-        .map(|t| &t.texture)
-        .filter(|_| !mesh.uvs.is_empty());
-    let (w, h, texels): (u32, u32, Vec<[f32; 4]>) = match tex {
-        Some(t) => {
-            let (w, h) = t.size();
-            let texels = (0..w * h)
-                .map(|k| {
-                    let c = t.texel(0, k % w, k / w);
-                    [c.x, c.y, c.z, 1.0]
-                })
-                .collect();
-            (w as u32, h as u32, texels)
-        }
-        None => (1, 1, vec![[1.0; 4]]),
-    };
-    let max = ctx.device.limits().max_texture_dimension_2d;
-    if w > max || h > max {
-        return Err(RenderError::Mesh {
-            index,
-            name: mesh.name.clone(),
-            reason: format!(
-                "kd texture of {w}x{h} texels is beyond the device's \
-                 max_texture_dimension_2d of {max}"
-            ),
-        });
-    }
-    let label = format!("mesh {index} kd texture");
-    let bytes = w as u64 * h as u64 * 16;
-    let texture = upload_texture(
-        ctx,
-        &label,
-        wgpu::TextureFormat::Rgba32Float,
-        [w, h, 1],
-        &[bytemuck::cast_slice(&texels)],
-        wgpu::TextureUsages::TEXTURE_BINDING,
-    )?;
-    let view = texture.create_view(&wgpu::TextureViewDescriptor {
-        label: Some(&format!("mesh {index} kd texture view")),
-        ..Default::default()
-    });
-    Ok(KdTexture {
-        view,
-        size: [w, h],
-        present: tex.is_some(),
-        bytes,
-    })
 }
 
 impl GpuMesh {
-    /// Uploads scene mesh `index`.
-    pub fn new(ctx: &GpuContext, index: usize, mesh: &Mesh) -> Result<GpuMesh, RenderError> {
+    /// Uploads scene mesh `index` (its textures shared through `cache` with the meshes that
+    /// use the same images).
+    pub fn new(
+        ctx: &GpuContext,
+        index: usize,
+        mesh: &Mesh,
+        cache: &mut super::material::TextureCache,
+    ) -> Result<GpuMesh, RenderError> {
         mesh.validate().map_err(|reason| RenderError::Mesh {
             index,
             name: mesh.name.clone(),
@@ -198,13 +159,35 @@ impl GpuMesh {
             bytemuck::cast_slice(&uvs_data),
             vertex,
         )?;
+        let uvs1_data = if mesh.uvs1.is_empty() {
+            vec![glam::Vec2::ZERO; mesh.positions.len()]
+        } else {
+            mesh.uvs1.clone()
+        };
+        let uvs1 = buffer_with(
+            ctx,
+            &label("texture coordinates of set 1"),
+            bytemuck::cast_slice(&uvs1_data),
+            vertex,
+        )?;
+        let tangents_data = if mesh.tangents.is_empty() {
+            vec![glam::Vec4::ZERO; mesh.positions.len()]
+        } else {
+            mesh.tangents.clone()
+        };
+        let tangents = buffer_with(
+            ctx,
+            &label("tangents"),
+            bytemuck::cast_slice(&tangents_data),
+            posed,
+        )?;
         let indices = buffer_with(
             ctx,
             &label("indices"),
             bytemuck::cast_slice(&mesh.indices),
             wgpu::BufferUsages::INDEX,
         )?;
-        let kd = upload_kd_texture(ctx, index, mesh)?;
+        let textures = super::material::GpuTextures::new(ctx, index, mesh, cache)?;
         Ok(GpuMesh {
             name: mesh.name.clone(),
             vertex_count: mesh.positions.len(),
@@ -212,9 +195,16 @@ impl GpuMesh {
             positions,
             normals,
             uvs,
+            uvs1,
+            tangents,
             indices,
             bounds: mesh.bounds(),
-            kd,
+            texture_rows: super::shade::texture_rows(&mesh.textures),
+            textures,
+            masked: matches!(
+                mesh.material.alpha_mode(),
+                pemlight_core::scene::AlphaMode::Mask { .. }
+            ),
             shadows: mesh.shadows,
             plane: flat_plane(&mesh.positions),
         })

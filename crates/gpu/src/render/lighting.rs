@@ -41,6 +41,8 @@ pub struct Lighting {
     /// The environment prefiltered with the GGX lobe at a ladder of roughness values, made
     /// on first use ([`Lighting::ggx`]).
     ggx: OnceLock<Arc<GgxCube>>,
+    /// The ladder on the device, uploaded on first use ([`Lighting::gpu_ggx`]).
+    gpu_ggx: Mutex<Option<Arc<super::material::GpuGgxCube>>>,
 }
 
 impl std::fmt::Debug for Lighting {
@@ -112,6 +114,7 @@ impl Lighting {
             regions,
             prefiltered: Mutex::new(HashMap::new()),
             ggx: OnceLock::new(),
+            gpu_ggx: Mutex::new(None),
         })
     }
 
@@ -143,6 +146,35 @@ impl Lighting {
             .clone()
     }
 
+    /// The GGX ladder on the device (computed and uploaded once, shared by every renderer of
+    /// this lighting).
+    pub(crate) fn gpu_ggx(
+        &self,
+        ctx: &GpuContext,
+    ) -> Result<Arc<super::material::GpuGgxCube>, RenderError> {
+        let mut slot = self.gpu_ggx.lock().map_err(|_| {
+            RenderError::from(GpuError::InvalidInput {
+                parameter: "lighting",
+                reason: "the GGX ladder's lock was poisoned by a panic".into(),
+            })
+        })?;
+        if let Some(g) = slot.as_ref() {
+            return Ok(g.clone());
+        }
+        let g = Arc::new(super::material::upload_ggx_cube(ctx, &self.ggx())?);
+        *slot = Some(g.clone());
+        Ok(g)
+    }
+
+    /// The tables the glTF lobes read ([`super::material::GpuTables`]).
+    pub fn tables(&self) -> super::material::GpuTables {
+        let ladder: Vec<f32> = pemlight_core::regions::ggx::ladder(self.cube.size)
+            .iter()
+            .map(|s| s.1)
+            .collect();
+        super::material::GpuTables::new(&ladder, &self.ggx_levels())
+    }
+
     /// The PEM levels of a GGX lobe of perceptual roughness `j/(S − 1)` for each node j of
     /// the albedo tables' grid (S = [`pemlight_core::model::tables::TABLE_SIZE`]):
     /// `(calibrated, shares)`, the calibrated level of the lobe's equivalent Phong exponent
@@ -151,16 +183,17 @@ impl Lighting {
     /// ([`super::regions::share_level`]); node 0 is the mirror. The shader interpolates both
     /// linearly in roughness.
     pub fn ggx_levels(&self) -> (Vec<f32>, Vec<f32>) {
-        let s = pemlight_core::model::tables::TABLE_SIZE;
-        (0..s)
-            .map(|j| {
-                if j == 0 {
+        pemlight_core::model::ggx::node_exponents()
+            .iter()
+            .map(|&exponent| {
+                if exponent.is_infinite() {
                     return (0.0, super::regions::share_level(0.0, Lobe::Mirror));
                 }
-                let r = j as f64 / (s - 1) as f64;
-                let exponent = pemlight_core::model::ggx::equivalent_phong_exponent(r * r);
                 let level = self.calibration.level_for_exponent(exponent);
-                (level, super::regions::share_level(level, Lobe::Phong { exponent }))
+                (
+                    level,
+                    super::regions::share_level(level, Lobe::Phong { exponent }),
+                )
             })
             .unzip()
     }

@@ -39,8 +39,6 @@ pub(crate) struct SlotTexture {
     pub view: wgpu::TextureView,
     /// Its sampler (the material's wrap modes and filters).
     pub sampler: wgpu::Sampler,
-    /// Whether the material has a texture in this slot.
-    pub present: bool,
 }
 
 /// A mesh's textures on the device, one per slot of [`SLOTS`].
@@ -157,7 +155,7 @@ impl GpuTextures {
         let mut bytes = 0;
         for (k, (slot, t)) in SLOTS.iter().zip(slots(&mesh.textures)).enumerate() {
             let label = format!("mesh {index} {slot}");
-            let (texture, sampler, present) = match t {
+            let (texture, sampler) = match t {
                 Some(t) => {
                     let key = Arc::as_ptr(&t.texture) as usize;
                     let texture = match cache.uploaded.get(&key) {
@@ -185,7 +183,7 @@ impl GpuTextures {
                             ..Default::default()
                         })
                     })?;
-                    (texture, sampler, true)
+                    (texture, sampler)
                 }
                 None => {
                     let texel = if k == NORMAL_SLOT {
@@ -200,18 +198,14 @@ impl GpuTextures {
                             ..Default::default()
                         })
                     })?;
-                    (texture, sampler, false)
+                    (texture, sampler)
                 }
             };
             let view = texture.create_view(&wgpu::TextureViewDescriptor {
                 label: Some(&format!("{label} view")),
                 ..Default::default()
             });
-            out.push(SlotTexture {
-                view,
-                sampler,
-                present,
-            });
+            out.push(SlotTexture { view, sampler });
         }
         Ok(GpuTextures { slots: out, bytes })
     }
@@ -302,12 +296,12 @@ pub struct GpuTables {
     pub ggx_roughness: [[f32; 4]; 2],
     /// Levels of the ladder.
     pub ggx_levels: u32,
-    /// The factor the ladder's texels are stored multiplied by.
-    pub ggx_scale: f32,
     /// Padding to 16 bytes.
     pub _pad0: u32,
     /// Padding to 16 bytes.
     pub _pad1: u32,
+    /// Padding to 16 bytes.
+    pub _pad2: u32,
 }
 
 /// `values` packed four to a vector (the rest zero).
@@ -316,12 +310,13 @@ fn pack<const N: usize>(values: &[f32]) -> [[f32; 4]; N] {
 }
 
 impl GpuTables {
-    /// The tables for `ggx` (its roughness ladder and storage scale) and the PEM levels of
-    /// the GGX lobe per roughness node, `(calibrated, shares)` ([`super::Lighting::ggx_levels`]).
-    pub fn new(ggx: &GgxCube, scale: f32, levels: &(Vec<f32>, Vec<f32>)) -> GpuTables {
+    /// The tables for the roughness of each level of the GGX ladder
+    /// ([`pemlight_core::regions::ggx::ladder`]) and the PEM levels of the GGX lobe per
+    /// roughness node, `(calibrated, shares)` ([`super::Lighting::ggx_levels`]).
+    pub fn new(ladder: &[f32], levels: &(Vec<f32>, Vec<f32>)) -> GpuTables {
         let t = pemlight_core::model::tables::albedo_tables();
         let mut rough = [2.0f32; 8];
-        for (r, &x) in rough.iter_mut().zip(&ggx.roughness) {
+        for (r, &x) in rough.iter_mut().zip(ladder) {
             *r = x;
         }
         GpuTables {
@@ -332,10 +327,10 @@ impl GpuTables {
             share_level: pack(&levels.1),
             paper_level: pack(&levels.0),
             ggx_roughness: pack(&rough),
-            ggx_levels: ggx.levels.len().min(8) as u32,
-            ggx_scale: scale,
+            ggx_levels: ladder.len().min(8) as u32,
             _pad0: 0,
             _pad1: 0,
+            _pad2: 0,
         }
     }
 }

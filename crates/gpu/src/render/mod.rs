@@ -368,14 +368,16 @@ impl Renderer {
                 moments,
                 environment: &lighting.cube,
                 regions: &region_data,
+                tables: &lighting.tables(),
             },
         )?;
 
         let mut meshes = Vec::with_capacity(scene.meshes.len());
         let mut uniform_bytes = 0u64;
         let mut mesh_groups = Vec::with_capacity(scene.meshes.len());
+        let mut textures = material::TextureCache::default();
         for (i, m) in scene.meshes.iter().enumerate() {
-            let gpu = GpuMesh::new(ctx, i, m)?;
+            let gpu = GpuMesh::new(ctx, i, m, &mut textures)?;
             let (group, bytes) = material_bind_group(
                 ctx,
                 &shading,
@@ -390,6 +392,15 @@ impl Renderer {
             meshes.push(gpu);
         }
 
+        // The GGX ladder is the lighting's, shared by its renderers; counted once here.
+        if options.shadows.mode == ShadowMode::Regions
+            && scene
+                .meshes
+                .iter()
+                .any(|m| m.material.kind() == pemlight_core::scene::ModelKind::Gltf)
+        {
+            uniform_bytes += lighting.gpu_ggx(ctx)?.bytes;
+        }
         let (w, h) = (camera.width, camera.height);
         let targets =
             target::FrameTargets::new(ctx, &limits, w, h, shading.color_format, options.msaa)?;
@@ -633,7 +644,7 @@ impl Renderer {
             let mut k = 0u32;
             if let Some(sh) = &self.shadows {
                 let mut e = encoder("shadow depth encoder");
-                let pages = sh.encode_depth(&mut e, &self.meshes, ts, k);
+                let pages = sh.encode_depth(&mut e, &self.meshes, &self.mesh_groups, ts, k);
                 categories.push(("shadow render", pages, e.finish()));
                 k += 1;
                 let mut e = encoder("shadow blur encoder");
@@ -821,6 +832,9 @@ impl Renderer {
             groups.push(material_bind_group(ctx, &self.shading, lighting, mode, i, m, gpu)?.0);
         }
         self.mesh_groups = groups;
+        for (m, gpu) in materials.iter().zip(&mut self.meshes) {
+            gpu.masked = matches!(m.alpha_mode(), pemlight_core::scene::AlphaMode::Mask { .. });
+        }
         Ok(())
     }
 }
@@ -838,66 +852,95 @@ fn material_bind_group(
     material: &pemlight_core::scene::Material,
     gpu: &GpuMesh,
 ) -> Result<(wgpu::BindGroup, u64), RenderError> {
-    let material = &interim_phong(material);
-    let lobe = pemlight_core::model::Lobe::from_gloss(material.gloss);
-    let kind = match mode {
-        ShadowMode::Regions => regions::glossy_kind(lobe, material.ks.max_element() > 0.0),
-        _ => regions::GLOSSY_NONE,
-    };
-    let glossy = if kind == regions::GLOSSY_PHONG {
-        Some(regions::upload_glossy_cube(
-            ctx,
-            &format!("mesh {index} prefiltered glossy cube"),
-            &lighting.prefiltered(lobe),
-        )?)
-    } else {
-        None
-    };
-    let horizon = pemlight_core::model::HorizonTable::new(lobe).values;
-    let uniforms = MeshUniforms {
-        kd: material.kd.to_array(),
-        glossy_level: match mode {
-            ShadowMode::Regions => {
-                regions::share_level(lighting.calibration.level_for_gloss(material.gloss), lobe)
-            }
-            _ => lighting.calibration.level_for_gloss(material.gloss),
-        },
-        ks: material.ks.to_array(),
-        phong_exponent: material.phong_exponent().min(shade::MAX_PHONG_EXPONENT),
-        texture_size: gpu.kd.size,
-        has_texture: gpu.kd.present as u32,
-        glossy_kind: kind,
-        glossy_scale: glossy.as_ref().map_or(1.0, |g| g.scale),
+    use pemlight_core::scene::{AlphaMode, Material};
+    let mut uniforms = MeshUniforms {
+        kd: [0.0; 3],
+        glossy_level: 0.0,
+        ks: [0.0; 3],
+        phong_exponent: 1.0,
+        base_color: [0.0; 4],
+        emissive: [0.0; 3],
+        model: shade::MODEL_PHONG,
+        sheen_color: [0.0; 3],
+        sheen_roughness: 0.0,
+        metallic: 0.0,
+        roughness: 0.0,
+        normal_scale: 1.0,
+        occlusion_strength: 0.0,
+        alpha_cutoff: -1.0,
+        glossy_kind: regions::GLOSSY_NONE,
+        glossy_scale: 1.0,
         receives_shadows: gpu.shadows.receives() as u32,
-        _pad1: 0,
-        _pad2: 0,
-        horizon: std::array::from_fn(|k| std::array::from_fn(|j| horizon[4 * k + j])),
+        textures: gpu.texture_rows,
+        horizon: [[1.0; 4]; 16],
     };
+    // The glossy cube the mesh binds, and the bytes it adds (a Phong lobe's own cube; the
+    // GGX ladder is the lighting's and counted there).
+    let mut phong_cube = None;
+    let mut ggx = None;
+    match material {
+        Material::Phong(p) => {
+            let lobe = p.lobe();
+            let kind = match mode {
+                ShadowMode::Regions => regions::glossy_kind(lobe, p.ks.max_element() > 0.0),
+                _ => regions::GLOSSY_NONE,
+            };
+            if kind == regions::GLOSSY_PHONG {
+                phong_cube = Some(regions::upload_glossy_cube(
+                    ctx,
+                    &format!("mesh {index} prefiltered glossy cube"),
+                    &lighting.prefiltered(lobe),
+                )?);
+            }
+            let horizon = pemlight_core::model::HorizonTable::new(lobe).values;
+            uniforms.kd = p.kd.to_array();
+            uniforms.ks = p.ks.to_array();
+            uniforms.glossy_level = match mode {
+                ShadowMode::Regions => {
+                    regions::share_level(lighting.calibration.level_for_gloss(p.gloss), lobe)
+                }
+                _ => lighting.calibration.level_for_gloss(p.gloss),
+            };
+            uniforms.phong_exponent = p.phong_exponent().min(shade::MAX_PHONG_EXPONENT);
+            uniforms.glossy_kind = kind;
+            uniforms.glossy_scale = phong_cube.as_ref().map_or(1.0, |g| g.scale);
+            uniforms.horizon = std::array::from_fn(|k| std::array::from_fn(|j| horizon[4 * k + j]));
+        }
+        Material::Pbr(p) => {
+            uniforms.model = shade::MODEL_GLTF;
+            uniforms.base_color = p.base_color.extend(p.alpha).to_array();
+            uniforms.emissive = p.emissive.to_array();
+            uniforms.sheen_color = p.sheen_color.to_array();
+            uniforms.sheen_roughness = p.sheen_roughness;
+            uniforms.metallic = p.metallic;
+            uniforms.roughness = p.roughness;
+            uniforms.normal_scale = p.normal_scale;
+            uniforms.occlusion_strength = p.occlusion_strength;
+            if let AlphaMode::Mask { cutoff } = p.alpha_mode {
+                uniforms.alpha_cutoff = cutoff;
+            }
+            if mode == ShadowMode::Regions {
+                let g = lighting.gpu_ggx(ctx)?;
+                uniforms.glossy_scale = g.scale;
+                ggx = Some(g);
+            }
+        }
+    }
     let buffer = crate::plumbing::buffer_with(
         ctx,
         &format!("mesh {index} uniforms"),
         bytemuck::bytes_of(&uniforms),
         wgpu::BufferUsages::UNIFORM,
     )?;
-    let view = glossy.as_ref().map_or(&shading.no_glossy, |g| &g.view);
+    let view = match (&phong_cube, &ggx) {
+        (Some(c), _) => &c.view,
+        (None, Some(g)) => &g.view,
+        (None, None) => &shading.no_glossy,
+    };
     Ok((
         shading.mesh_bind_group(ctx, index, &buffer, gpu, view)?,
-        buffer.size() + glossy.as_ref().map_or(0, |g| g.bytes),
+        buffer.size() + phong_cube.as_ref().map_or(0, |g| g.bytes),
     ))
-}
-
-/// The Phong lobe nearest to a glTF material (its diffuse colour, F0 and a glossiness from
-/// its roughness), while the shading pass has no glTF lighting of its own.
-fn interim_phong(material: &pemlight_core::scene::Material) -> pemlight_core::scene::Phong {
-    use pemlight_core::scene::Material;
-    match material {
-        Material::Phong(p) => *p,
-        Material::Pbr(p) => pemlight_core::scene::Phong {
-            kd: p.base_color * (1.0 - p.metallic),
-            ks: p.point().f0(),
-            gloss: 1.0 - p.roughness,
-        },
-    }
 }
 
 #[cfg(test)]

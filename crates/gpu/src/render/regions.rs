@@ -45,6 +45,9 @@ pub struct GpuRegion {
     pub cell_grid: u32,
     /// The face (layer index) of quadrilateral q in bits 3q to 3q + 2.
     pub faces: u32,
+    /// `Φ_R = ∫_R ω dω`, the region's vector solid angle (xyz,
+    /// [`pemlight_core::regions::RegionLight::vector_solid_angle`]; w = 0).
+    pub solid: [f32; 4],
 }
 
 /// The cell-grid fields of [`GpuRegion`] for `grid`.
@@ -167,6 +170,12 @@ pub fn region_data(regions: &[RegionLight]) -> RegionData {
                 quad_count: r.quads.len() as u32,
                 first_cell,
                 cell_count: r.cells.len() as u32,
+                solid: [
+                    r.vector_solid_angle.x,
+                    r.vector_solid_angle.y,
+                    r.vector_solid_angle.z,
+                    0.0,
+                ],
             }
         })
         .collect();

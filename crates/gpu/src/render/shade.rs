@@ -130,39 +130,79 @@ pub struct GpuLight {
     pub fine_tile: [u32; 4],
 }
 
-/// Per-mesh uniforms (`MeshUniforms` in `shade/bindings.wgsl`).
+/// Per-mesh uniforms (`MeshUniforms` in `shade/bindings.wgsl`): the material's factors (one
+/// model's fields are used, the other's are zero) and what the shader needs of its textures.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct MeshUniforms {
-    /// Diffuse albedo (linear RGB), multiplied by the texture.
+    /// Phong: diffuse albedo (linear RGB), multiplied by the base-colour texture.
     pub kd: [f32; 3],
-    /// λ(g), the MIP level of the glossy lobe.
+    /// Phong: λ(g), the MIP level of the glossy lobe.
     pub glossy_level: f32,
-    /// Glossy weight (linear RGB).
+    /// Phong: glossy weight (linear RGB).
     pub ks: [f32; 3],
-    /// Phong exponent `min(1/(1 − g), MAX_PHONG_EXPONENT)` of the directional-light baseline.
+    /// Phong: exponent `min(1/(1 − g), MAX_PHONG_EXPONENT)` of the directional-light
+    /// baseline.
     pub phong_exponent: f32,
-    /// Size of the kd texture in texels.
-    pub texture_size: [u32; 2],
-    /// 1 when the mesh has a kd texture and texture coordinates.
-    pub has_texture: u32,
-    /// The regions method's glossy lookup: [`super::regions::GLOSSY_NONE`],
-    /// [`super::regions::GLOSSY_PHONG`] (the mesh's prefiltered cube),
-    /// [`super::regions::GLOSSY_MIRROR`] (the environment along r) or
-    /// [`super::regions::GLOSSY_MOMENT`] (the regions' moments, for the widest lobes).
+    /// glTF: `baseColorFactor` (RGB, alpha).
+    pub base_color: [f32; 4],
+    /// glTF: emitted radiance (`emissiveFactor` × `emissiveStrength`).
+    pub emissive: [f32; 3],
+    /// [`MODEL_PHONG`] or [`MODEL_GLTF`].
+    pub model: u32,
+    /// glTF: `sheenColorFactor`.
+    pub sheen_color: [f32; 3],
+    /// glTF: `sheenRoughnessFactor`.
+    pub sheen_roughness: f32,
+    /// glTF: `metallicFactor`.
+    pub metallic: f32,
+    /// glTF: `roughnessFactor` (perceptual).
+    pub roughness: f32,
+    /// glTF: `normalTexture.scale`.
+    pub normal_scale: f32,
+    /// glTF: `occlusionTexture.strength`.
+    pub occlusion_strength: f32,
+    /// glTF: the `alphaCutoff` of a masked material, −1 for an opaque one.
+    pub alpha_cutoff: f32,
+    /// Phong, regions method: [`super::regions::GLOSSY_NONE`], [`super::regions::GLOSSY_PHONG`]
+    /// (the mesh's prefiltered cube), [`super::regions::GLOSSY_MIRROR`] (the environment
+    /// along r) or [`super::regions::GLOSSY_MOMENT`] (the regions' moments, for the widest
+    /// lobes).
     pub glossy_kind: u32,
-    /// The factor the mesh's prefiltered glossy cube is stored multiplied by.
+    /// The factor the mesh's glossy cube (the Phong lobe's, or the GGX ladder) is stored
+    /// multiplied by.
     pub glossy_scale: f32,
     /// 1 when the shadow maps' visibility applies to the mesh; 0 for a caster-only mesh,
     /// which is lit as if nothing stood in its way.
     pub receives_shadows: u32,
-    /// Padding to a 16-byte boundary.
-    pub _pad1: u32,
-    /// Padding to a 16-byte boundary.
-    pub _pad2: u32,
-    /// The lobe's fraction above the horizon `H_s(μ)` at `√μ = k/63`, k = 0 … 63
+    /// Per texture slot k ([`super::material::SLOTS`]): rows 2k and 2k + 1 of its
+    /// `KHR_texture_transform`, `(m00, m01, m02, texcoord set)` and `(m10, m11, m12,
+    /// present)` ([`texture_rows`]).
+    pub textures: [[f32; 4]; 14],
+    /// Phong: the lobe's fraction above the horizon `H_s(μ)` at `√μ = k/63`, k = 0 … 63
     /// ([`pemlight_core::model::HorizonTable`]), four to a vector.
     pub horizon: [[f32; 4]; 16],
+}
+
+/// `MeshUniforms::model` of a Phong material (`MODEL_PHONG` in `shade/material.wgsl`).
+pub const MODEL_PHONG: u32 = 0;
+/// `MeshUniforms::model` of a glTF material (`MODEL_GLTF`).
+pub const MODEL_GLTF: u32 = 1;
+
+/// The rows of [`MeshUniforms::textures`] for `textures`: each slot's transform (the
+/// identity without a texture), its texture-coordinate set and whether it is present.
+pub fn texture_rows(textures: &pemlight_core::scene::texture::MaterialTextures) -> [[f32; 4]; 14] {
+    let mut rows = [[0.0f32; 4]; 14];
+    for (k, slot) in super::material::slots(textures).into_iter().enumerate() {
+        let (m, set, present) = match slot {
+            Some(t) => (t.transform.matrix(), t.texcoord as f32, 1.0),
+            None => (glam::Mat3::IDENTITY, 0.0, 0.0),
+        };
+        // Column-major: column c holds (m0c, m1c, m2c).
+        rows[2 * k] = [m.x_axis.x, m.y_axis.x, m.z_axis.x, set];
+        rows[2 * k + 1] = [m.x_axis.y, m.y_axis.y, m.z_axis.y, present];
+    }
+    rows
 }
 
 /// The lights of one shading pass (`PassRange` in `shade/bindings.wgsl`).
@@ -312,6 +352,8 @@ pub(crate) struct ShadeInputs<'a> {
     pub environment: &'a CubeMap,
     /// The regions of the regions method, their quadrilaterals' corners and their cells.
     pub regions: &'a super::regions::RegionData,
+    /// The glTF lobes' tables.
+    pub tables: &'a super::material::GpuTables,
 }
 
 /// Pipelines, bind groups and uniform buffers of the pre-pass and the shading passes.
@@ -321,8 +363,10 @@ pub(crate) struct Shading {
     ranges: Vec<Range<u32>>,
     global_group: wgpu::BindGroup,
     range_group: wgpu::BindGroup,
-    mesh_layout: BindLayout<3>,
+    mesh_layout: BindLayout<MESH_ENTRIES>,
     prepass: wgpu::RenderPipeline,
+    /// The pre-pass of meshes whose material masks by alpha (`fs_mask`).
+    masked_prepass: wgpu::RenderPipeline,
     background: wgpu::RenderPipeline,
     shade: wgpu::RenderPipeline,
     /// Format of the colour target.
@@ -334,6 +378,7 @@ pub(crate) struct Shading {
     regions_buffer: wgpu::Buffer,
     corners_buffer: wgpu::Buffer,
     cells_buffer: wgpu::Buffer,
+    tables_buffer: wgpu::Buffer,
     /// A 1×1 cube bound by meshes that have no prefiltered glossy cube.
     pub no_glossy: wgpu::TextureView,
     /// Whether the first shading pass draws the environment behind the scene.
@@ -365,10 +410,28 @@ fn upload_environment(
     Ok((view, bytes))
 }
 
+/// The layout of a mesh's bind group (group 1): its uniforms, its glossy cube, then every
+/// texture slot's texture and sampler ([`super::material::SLOTS`]).
+fn mesh_layout() -> LayoutBuilder {
+    let mut b = LayoutBuilder::new("shading mesh", wgpu::ShaderStages::VERTEX_FRAGMENT)
+        .uniform::<MeshUniforms>()
+        .visible(wgpu::ShaderStages::FRAGMENT)
+        .float_texture(wgpu::TextureViewDimension::Cube, true);
+    for _ in super::material::SLOTS {
+        b = b
+            .float_texture(wgpu::TextureViewDimension::D2, true)
+            .sampler(wgpu::SamplerBindingType::Filtering);
+    }
+    b
+}
+
+/// Entries of the mesh group: uniforms, glossy cube, a texture and a sampler per slot.
+pub const MESH_ENTRIES: usize = 2 + 2 * super::material::SLOTS.len();
+
 /// The shading pass's bind-group layouts, groups 0, 1 and 2 of `shade/bindings.wgsl` (and
 /// the PEM pages of `pem/sparse_lookup.wgsl`), the same for every method: the frame
-/// (uniforms, lights, PEMs, shadow atlas, regions), the mesh (uniforms, kd texture, glossy
-/// cube) and the pass range.
+/// (uniforms, lights, PEMs, shadow atlas, regions, the glTF lobes' tables), the mesh
+/// (uniforms, glossy cube, textures) and the pass range.
 pub fn shading_layouts() -> [LayoutBuilder; 3] {
     let d = wgpu::TextureViewDimension::D2Array;
     let fragment = wgpu::ShaderStages::FRAGMENT;
@@ -385,12 +448,9 @@ pub fn shading_layouts() -> [LayoutBuilder; 3] {
             .storage()
             .storage()
             .storage()
-            .storage(),
-        LayoutBuilder::new("shading mesh", wgpu::ShaderStages::VERTEX_FRAGMENT)
-            .uniform::<MeshUniforms>()
-            .visible(fragment)
-            .float_texture(wgpu::TextureViewDimension::D2, false)
-            .float_texture(wgpu::TextureViewDimension::Cube, true),
+            .storage()
+            .uniform::<super::material::GpuTables>(),
+        mesh_layout(),
         LayoutBuilder::new("shading pass-range", wgpu::ShaderStages::VERTEX_FRAGMENT)
             .dynamic_uniform::<PassRange>(),
     ]
@@ -420,8 +480,8 @@ impl Shading {
             &shading_source(method),
         )?;
         let [global_layout, mesh_layout, range_layout] = shading_layouts();
-        let global_layout = global_layout.build::<11>(ctx)?;
-        let mesh_layout = mesh_layout.build::<3>(ctx)?;
+        let global_layout = global_layout.build::<12>(ctx)?;
+        let mesh_layout = mesh_layout.build::<MESH_ENTRIES>(ctx)?;
         let range_layout = range_layout.build::<1>(ctx)?;
         let layout = pipeline_layout(
             ctx,
@@ -476,6 +536,12 @@ impl Shading {
             bytemuck::cast_slice(&inputs.regions.cells),
             wgpu::BufferUsages::STORAGE,
         )?;
+        let tables_buffer = buffer_with(
+            ctx,
+            "shading albedo tables",
+            bytemuck::bytes_of(inputs.tables),
+            wgpu::BufferUsages::UNIFORM,
+        )?;
         let no_glossy = super::regions::upload_glossy_cube(
             ctx,
             "unused glossy cube",
@@ -509,6 +575,7 @@ impl Shading {
                 corners_buffer.as_entire_binding(),
                 inputs.pem_pages.as_entire_binding(),
                 cells_buffer.as_entire_binding(),
+                tables_buffer.as_entire_binding(),
             ],
         )?;
         let range_group = range_layout.bind(
@@ -573,7 +640,8 @@ impl Shading {
                         module: &module,
                         entry_point: Some(fs),
                         compilation_options: Default::default(),
-                        targets: &targets,
+                        // The masked pre-pass writes depth only.
+                        targets: if fs == "fs_mask" { &[] } else { &targets },
                     }),
                     multiview_mask: None,
                     cache: None,
@@ -584,6 +652,13 @@ impl Shading {
             "depth pre-pass pipeline",
             "vs_mesh",
             None,
+            &buffers,
+            depth(wgpu::CompareFunction::Less, true),
+        )?;
+        let masked_prepass = pipeline(
+            "masked depth pre-pass pipeline",
+            "vs_mesh",
+            Some("fs_mask"),
             &buffers,
             depth(wgpu::CompareFunction::Less, true),
         )?;
@@ -609,6 +684,7 @@ impl Shading {
             range_group,
             mesh_layout,
             prepass,
+            masked_prepass,
             background,
             shade,
             color_format,
@@ -617,6 +693,7 @@ impl Shading {
             regions_buffer,
             corners_buffer,
             cells_buffer,
+            tables_buffer,
             no_glossy,
             draw_background,
         })
@@ -632,15 +709,21 @@ impl Shading {
         mesh: &GpuMesh,
         glossy: &wgpu::TextureView,
     ) -> Result<wgpu::BindGroup, GpuError> {
-        self.mesh_layout.bind(
-            ctx,
-            &format!("mesh {index} shading bind group"),
-            [
-                uniforms.as_entire_binding(),
-                wgpu::BindingResource::TextureView(&mesh.kd.view),
-                wgpu::BindingResource::TextureView(glossy),
-            ],
-        )
+        let mut entries = vec![
+            uniforms.as_entire_binding(),
+            wgpu::BindingResource::TextureView(glossy),
+        ];
+        for slot in &mesh.textures.slots {
+            entries.push(wgpu::BindingResource::TextureView(&slot.view));
+            entries.push(wgpu::BindingResource::Sampler(&slot.sampler));
+        }
+        let entries: [wgpu::BindingResource<'_>; MESH_ENTRIES] =
+            entries.try_into().map_err(|_| GpuError::InvalidInput {
+                parameter: "textures",
+                reason: format!("mesh {index}: a texture slot is missing"),
+            })?;
+        self.mesh_layout
+            .bind(ctx, &format!("mesh {index} shading bind group"), entries)
     }
 
     /// Bytes of the uniform and light buffers.
@@ -651,6 +734,7 @@ impl Shading {
             + self.regions_buffer.size()
             + self.corners_buffer.size()
             + self.cells_buffer.size()
+            + self.tables_buffer.size()
     }
 
     /// Number of shading passes per frame.
@@ -682,13 +766,17 @@ impl Shading {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&self.prepass);
         pass.set_bind_group(0, &self.global_group, &[]);
         pass.set_bind_group(2, &self.range_group, &[0]);
         for (mesh, group) in meshes {
             if mesh.index_count == 0 {
                 continue;
             }
+            pass.set_pipeline(if mesh.masked {
+                &self.masked_prepass
+            } else {
+                &self.prepass
+            });
             pass.set_bind_group(1, *group, &[]);
             bind_vertices(&mut pass, mesh);
             pass.draw_indexed(0..mesh.index_count, 0, 0..1);
@@ -768,6 +856,8 @@ fn bind_vertices(pass: &mut wgpu::RenderPass<'_>, mesh: &GpuMesh) {
     pass.set_vertex_buffer(0, mesh.positions.slice(..));
     pass.set_vertex_buffer(1, mesh.normals.slice(..));
     pass.set_vertex_buffer(2, mesh.uvs.slice(..));
+    pass.set_vertex_buffer(3, mesh.uvs1.slice(..));
+    pass.set_vertex_buffer(4, mesh.tangents.slice(..));
     pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
 }
 

@@ -133,6 +133,17 @@ pub use pemlight_core::vsm::{
 
 /// WGSL of the depth pass.
 pub const SHADOW_WGSL: &str = include_str!("shadow.wgsl");
+
+/// WGSL of the masked depth pass: [`SHADOW_WGSL`], the mesh uniforms' struct and
+/// `shadow_mask.wgsl` (the alpha test of a material that masks by alpha).
+pub fn shadow_mask_source() -> String {
+    [
+        SHADOW_WGSL,
+        super::shade::manifest::MESH_UNIFORMS.source,
+        include_str!("shadow_mask.wgsl"),
+    ]
+    .join("\n")
+}
 /// WGSL of the moment blur.
 pub const BLUR_WGSL: &str = include_str!("blur.wgsl");
 
@@ -372,6 +383,11 @@ pub struct ShadowMaps {
     depth_texture: wgpu::Texture,
     /// The depth pass.
     depth_pipeline: wgpu::RenderPipeline,
+    /// The depth pipeline of meshes whose material masks by alpha (`shadow_mask.wgsl`).
+    masked_depth_pipeline: wgpu::RenderPipeline,
+    /// The mesh bind-group layout of that pipeline, kept alive so that wgpu keeps it
+    /// deduplicated with the shading pass's.
+    _mask_mesh_layout: crate::plumbing::BindLayout<{ super::shade::MESH_ENTRIES }>,
     /// Its bind group: the views.
     depth_bind_group: wgpu::BindGroup,
     /// The row blur (it also forms the moments from the depth).
@@ -512,6 +528,56 @@ impl ShadowMaps {
                 cache: None,
             })
         })?;
+        // The masked depth pipeline: the mesh's shading bind group (group 1) gives the alpha
+        // test its uniforms and base-colour texture; its layout is built from the shading
+        // pass's builder, so the two are group-equivalent and share the mesh bind groups.
+        let mask_module = shader_module(ctx, "masked shadow depth shader", &shadow_mask_source())?;
+        let mask_mesh_layout = super::shade::shading_layouts()[1]
+            .clone()
+            .build::<{ super::shade::MESH_ENTRIES }>(ctx)?;
+        let mask_pipeline_layout = pipeline_layout(
+            ctx,
+            "masked shadow depth",
+            &[depth_layout.layout(), mask_mesh_layout.layout()],
+        )?;
+        let masked_depth_pipeline = ctx.checked("masked shadow depth pipeline", 0, || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("masked shadow depth pipeline"),
+                layout: Some(&mask_pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &mask_module,
+                    entry_point: Some("vs_shadow_masked"),
+                    compilation_options: Default::default(),
+                    buffers: &[
+                        Some(vertex_layouts[0].clone()),
+                        None,
+                        Some(vertex_layouts[2].clone()),
+                        Some(vertex_layouts[3].clone()),
+                    ],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &mask_module,
+                    entry_point: Some("fs_shadow_mask"),
+                    compilation_options: Default::default(),
+                    targets: &[],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })?;
         let depth_bind_group = depth_layout.bind(
             ctx,
             "shadow depth bind group",
@@ -563,6 +629,8 @@ impl ShadowMaps {
             draw: Vec::new(),
             depth_texture,
             depth_pipeline,
+            masked_depth_pipeline,
+            _mask_mesh_layout: mask_mesh_layout,
             depth_bind_group,
             blur_h,
             blur_v,
@@ -733,12 +801,14 @@ impl ShadowMaps {
         })
     }
 
-    /// Records the depth passes (timestamp category `k`): one per page. Returns the number
-    /// of passes.
+    /// Records the depth passes (timestamp category `k`): one per page; a mesh whose
+    /// material masks by alpha is drawn with its shading bind group `groups[k]`. Returns the
+    /// number of passes.
     pub(crate) fn encode_depth(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         meshes: &[GpuMesh],
+        groups: &[wgpu::BindGroup],
         ts: Option<&Timestamps>,
         k: u32,
     ) -> usize {
@@ -759,7 +829,6 @@ impl ShadowMaps {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.depth_pipeline);
             pass.set_bind_group(0, &self.depth_bind_group, &[]);
             // Each light draws into its own tile's viewport, which clips what lies outside
             // its window (the fit need not hold every caster).
@@ -773,6 +842,15 @@ impl ShadowMaps {
                     let wanted = draw.and_then(|d| d.get(k)).copied().unwrap_or(false);
                     if mesh.index_count == 0 || !wanted {
                         continue;
+                    }
+                    match groups.get(k).filter(|_| mesh.masked) {
+                        Some(group) => {
+                            pass.set_pipeline(&self.masked_depth_pipeline);
+                            pass.set_bind_group(1, group, &[]);
+                            pass.set_vertex_buffer(2, mesh.uvs.slice(..));
+                            pass.set_vertex_buffer(3, mesh.uvs1.slice(..));
+                        }
+                        None => pass.set_pipeline(&self.depth_pipeline),
                     }
                     pass.set_vertex_buffer(0, mesh.positions.slice(..));
                     pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);

@@ -169,6 +169,20 @@ pub fn wgsl_u32_const(module: &naga::Module, name: &str) -> u32 {
     }
 }
 
+/// The value of the `f32` constant `name` of `module`.
+pub fn wgsl_f32_const(module: &naga::Module, name: &str) -> f32 {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("constant {name} not in the module"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::F32(v)) => v,
+        naga::Expression::Literal(naga::Literal::AbstractFloat(v)) => v as f32,
+        ref other => panic!("{name} is not an f32 literal: {other:?}"),
+    }
+}
+
 /// The workgroup size of entry point `name` of `module`.
 pub fn workgroup_size(module: &naga::Module, name: &str) -> [u32; 3] {
     module

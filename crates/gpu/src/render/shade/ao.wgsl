@@ -19,7 +19,12 @@ fn shade_pixel(surface: Surface) -> vec3<f32> {
             }
         }
         if (weight > 0.0) {
-            c *= lit / weight;
+            // A glTF material's emission is not occluded.
+            var emitted = vec3<f32>(0.0);
+            if (mesh.model == MODEL_GLTF) {
+                emitted = surface.gltf.emissive;
+            }
+            c = (c - emitted) * (lit / weight) + emitted;
         }
     }
     return c;

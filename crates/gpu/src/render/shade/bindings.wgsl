@@ -4,8 +4,9 @@
 // holds this part first (render::shade::manifest).
 //
 // Each struct is the twin of a `#[repr(C)]` Rust struct, its layout checked by
-// tests/render_layout.rs: FrameUniforms, GpuLight, MeshUniforms and PassRange of
-// render::shade, GpuRegion and GpuCell of render::regions.
+// tests/render_layout.rs: FrameUniforms, GpuLight and PassRange of render::shade, GpuRegion
+// and GpuCell of render::regions (MeshUniforms is in mesh_uniforms.wgsl, which the masked
+// shadow pass reads too).
 
 const PI: f32 = 3.14159265358979;
 
@@ -79,33 +80,6 @@ struct GpuLight {
     fine_tile: vec4<u32>,
 }
 
-// Twin of the Rust `render::shade::MeshUniforms`.
-struct MeshUniforms {
-    // Diffuse albedo (linear RGB), multiplied by the texture.
-    kd: vec3<f32>,
-    // λ(g): the MIP level of the glossy lobe.
-    glossy_level: f32,
-    // Glossy weight (linear RGB).
-    ks: vec3<f32>,
-    // Phong exponent s = 1/(1 − g) for the directional-light baseline (capped).
-    phong_exponent: f32,
-    // Size of the kd texture in texels.
-    texture_size: vec2<u32>,
-    // 1 when the mesh has a kd texture and texture coordinates.
-    has_texture: u32,
-    // GLOSSY_NONE, GLOSSY_PHONG (glossy_env) or GLOSSY_MIRROR (the environment along r).
-    glossy_kind: u32,
-    // The factor glossy_env's texels are stored multiplied by.
-    glossy_scale: f32,
-    // 1 when the shadow maps' visibility applies (0: a caster-only mesh, lit unshadowed).
-    receives_shadows: u32,
-    // Padding to a 16-byte boundary.
-    _pad1: u32,
-    _pad2: u32,
-    // H_s(μ), the lobe's fraction above the horizon, at √μ = k/63, four to a vector.
-    horizon: array<vec4<f32>, 16>,
-}
-
 // Twin of the Rust `render::regions::GpuRegion`.
 struct GpuRegion {
     // ∫_R L_red ω dω (xyz) and the mean red radiance (w).
@@ -136,6 +110,8 @@ struct GpuRegion {
     cell_grid: u32,
     // Face of quadrilateral q in bits 3q to 3q + 2.
     faces: u32,
+    // ∫_R ω dω, the region's vector solid angle (xyz; w = 0).
+    solid: vec4<f32>,
 }
 
 // Twin of the Rust `render::regions::GpuCell`: a texel rectangle inside a region.
@@ -174,9 +150,25 @@ struct PassRange {
 @group(0) @binding(7) var<storage, read> regions: array<GpuRegion>;
 @group(0) @binding(8) var<storage, read> corners: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read> cells: array<GpuCell>;
+@group(0) @binding(11) var<uniform> tables: AlbedoTables;
 
 @group(1) @binding(0) var<uniform> mesh: MeshUniforms;
-@group(1) @binding(1) var kd_texture: texture_2d<f32>;
-@group(1) @binding(2) var glossy_env: texture_cube<f32>;
+// The Phong material's prefiltered lobe, or the environment's GGX ladder for a glTF one.
+@group(1) @binding(1) var glossy_env: texture_cube<f32>;
+// The material's textures (render::material::SLOTS), each with its sampler.
+@group(1) @binding(2) var tex_base: texture_2d<f32>;
+@group(1) @binding(3) var smp_base: sampler;
+@group(1) @binding(4) var tex_mr: texture_2d<f32>;
+@group(1) @binding(5) var smp_mr: sampler;
+@group(1) @binding(6) var tex_normal: texture_2d<f32>;
+@group(1) @binding(7) var smp_normal: sampler;
+@group(1) @binding(8) var tex_occlusion: texture_2d<f32>;
+@group(1) @binding(9) var smp_occlusion: sampler;
+@group(1) @binding(10) var tex_emissive: texture_2d<f32>;
+@group(1) @binding(11) var smp_emissive: sampler;
+@group(1) @binding(12) var tex_sheen_color: texture_2d<f32>;
+@group(1) @binding(13) var smp_sheen_color: sampler;
+@group(1) @binding(14) var tex_sheen_roughness: texture_2d<f32>;
+@group(1) @binding(15) var smp_sheen_roughness: sampler;
 
 @group(2) @binding(0) var<uniform> range: PassRange;

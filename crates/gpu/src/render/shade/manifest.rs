@@ -12,10 +12,12 @@
 //!
 //! | part | holds | CPU twin |
 //! |---|---|---|
+//! | `mesh_uniforms.wgsl` | the struct of a mesh's uniforms (also in the masked shadow pass's module) | [`crate::render::shade::MeshUniforms`] |
 //! | `bindings.wgsl` | constants, the structs shared with Rust, the bind groups (all but the PEM pages) | the `#[repr(C)]` structs of [`crate::render::shade`] and [`crate::render::regions`] |
 //! | `pem/sparse_lookup.wgsl` | the sparse PEM lookup `pem_sample` (Knuth et al. 2014, Fig. 3) and its two bindings, `pem_cube_face` | [`pemlight_core::pem::SparsePems::sample`] |
 //! | `vertex_background.wgsl` | `vs_mesh`, the environment behind the scene (`vs_background`, `fs_background`, `environment_texel`) | [`pemlight_core::scene::Camera::ray`], [`pemlight_core::CubeMap::texel_at`] |
-//! | `surface.wgsl` | the `Surface` a method shades: two-sided normal, mirror direction, kd texture | `render::cpu_twin::shading_frame`, [`pemlight_core::scene::sample_texture_bilinear`] |
+//! | `material.wgsl` | glTF materials: the texture slots and their transforms, the material at a pixel, the normal texture, the GGX and Charlie lobes, the albedo tables, the GGX ladder, the regions' lobe weights | [`pemlight_core::scene::surface`], [`pemlight_core::scene::texture::TextureRef::sample`], [`pemlight_core::model`], [`pemlight_core::regions::ggx::GgxCube::sample`], [`pemlight_core::regions::pbr`] |
+//! | `surface.wgsl` | the `Surface` a method shades: two-sided normal bent by the normal texture, mirror direction, the material there; the masked pre-pass's alpha test `fs_mask` | `render::cpu_twin::shading_frame`, [`pemlight_core::scene::surface::material_at`] |
 //! | `visibility.wgsl` | the VSM test: moments, Chebyshev, blocker depth, contact hardening | [`pemlight_core::vsm`] |
 //! | `pem_sum.wgsl` | the paper's Eq. 5, `Σ VIS_i · PEM_i` | `render::cpu_twin::shade_unshadowed` |
 //! | `region_terms.wgsl` | the regions' geometry and terms: `region_terms`, clipping, cells, `moment_glossy`, `shared_glossy`, the horizon table | [`pemlight_core::regions`] |
@@ -63,6 +65,7 @@ macro_rules! part {
 
 /// The parts every method's module starts with, in order.
 pub const COMMON_PARTS: &[ShaderPart] = &[
+    MESH_UNIFORMS,
     part!("bindings.wgsl"),
     // Declares bindings 2 and 9 of group 0, the PEM texels and pages, beside the lookup that
     // reads them; the background reads its `pem_cube_face` in every method.
@@ -71,9 +74,14 @@ pub const COMMON_PARTS: &[ShaderPart] = &[
         source: crate::pem::SPARSE_LOOKUP_WGSL,
     },
     part!("vertex_background.wgsl"),
+    part!("material.wgsl"),
     part!("surface.wgsl"),
     part!("visibility.wgsl"),
 ];
+
+/// The struct of a mesh's uniforms, shared with the masked shadow pass
+/// (`render/shadow_mask.wgsl`).
+pub const MESH_UNIFORMS: ShaderPart = part!("mesh_uniforms.wgsl");
 
 /// The part every method's module ends with: the fragment entry point `fs_shade`.
 pub const MAIN_PART: ShaderPart = part!("main.wgsl");

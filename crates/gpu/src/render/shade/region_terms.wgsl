@@ -79,6 +79,42 @@ fn region_terms(i: u32, n: vec3<f32>, with_fraction: bool) -> vec4<f32> {
     return vec4<f32>(straddling_diffuse(i, n) / PI, fraction);
 }
 
+// What the glTF lobes read of region i at normal n (twin: pemlight_core::regions::region_terms
+// with RegionTerms::unit): the diffuse term, the fraction above the horizon and the diffuse
+// term under unit radiance, (1/π) ∫_{R, n·ω>0} (n·ω) dω.
+struct UnitTerms {
+    diffuse: vec3<f32>,
+    above: f32,
+    unit: f32,
+}
+
+fn region_terms_unit(i: u32, n: vec3<f32>) -> UnitTerms {
+    let reg = regions[i];
+    let side = region_side(i, n);
+    if (side == 0u) {
+        return UnitTerms(vec3<f32>(0.0), 0.0, 0.0);
+    }
+    let d = vec3<f32>(dot(n, reg.red.xyz), dot(n, reg.green.xyz), dot(n, reg.blue.xyz));
+    if (side == 2u) {
+        return UnitTerms(max(d, vec3<f32>(0.0)) / PI, 1.0, max(dot(n, reg.solid.xyz), 0.0) / PI);
+    }
+    let first = reg.first_quad;
+    let last = first + reg.quad_count;
+    var up = 0.0;
+    var down = 0.0;
+    for (var q = first; q < last; q++) {
+        let quad = array<vec3<f32>, 4>(corners[4u * q].xyz, corners[4u * q + 1u].xyz,
+                                       corners[4u * q + 2u].xyz, corners[4u * q + 3u].xyz);
+        up += clipped_cosine(quad, n);
+        down += clipped_cosine(quad, -n);
+    }
+    var fraction = 0.5;
+    if (up + down > 0.0) {
+        fraction = up / (up + down);
+    }
+    return UnitTerms(straddling_diffuse(i, n) / PI, fraction, up / PI);
+}
+
 // The (unnormalised) direction through face coordinates (a, b) of face f: the twin of
 // pemlight_core's Face::direction.
 fn face_point(f: u32, a: f32, b: f32) -> vec3<f32> {

@@ -1,43 +1,25 @@
 // Shading part "surface": what every lighting method reads of the point it shades — the
-// two-sided shading frame (n, r) and the diffuse albedo from the kd texture — gathered into
-// a Surface by `surface_at`; in every method's module. CPU twins:
-// render::cpu_twin::shading_frame (n and r, after pemlight_core::scene::two_sided_normal)
-// and pemlight_core::scene::sample_texture_bilinear (kd_at).
+// two-sided shading frame (n, r, v), bent by the normal texture of a glTF material, and the
+// material there (material.wgsl): the Phong albedo kd times the base-colour texture, or the
+// glTF point — gathered into a Surface by `surface_at`; in every method's module. CPU twins:
+// render::cpu_twin::shading_frame (n and r, after pemlight_core::scene::two_sided_normal),
+// pemlight_core::scene::Mesh::shading_normal and pemlight_core::scene::surface::material_at.
 
 // The point a fragment shades, as the lighting methods read it (docs/design.md "The shading
-// model").
+// model", "The glTF model").
 struct Surface {
     // World position (where the shadow maps are tested).
     x: vec3<f32>,
     // Unit shading normal, turned towards the viewer (`two_sided_normal`).
     n: vec3<f32>,
-    // The mirror direction reflect(−v, n), v the unit direction towards the viewer.
+    // The mirror direction reflect(−v, n).
     r: vec3<f32>,
-    // Diffuse albedo kd (linear RGB), times the kd texture where the mesh has one.
+    // The unit direction towards the viewer.
+    v: vec3<f32>,
+    // Phong: diffuse albedo kd (linear RGB), times the base-colour texture.
     kd: vec3<f32>,
-}
-
-// Bilinear texel fetch with repeat wrapping, texel centres at (i + 0.5)/W: the twin of
-// pemlight_core::scene::sample_texture_bilinear.
-fn kd_at(uv: vec2<f32>) -> vec3<f32> {
-    if (mesh.has_texture == 0u) {
-        return mesh.kd;
-    }
-    let size = vec2<f32>(mesh.texture_size);
-    let f = uv * size - 0.5;
-    let f0 = floor(f);
-    let t = f - f0;
-    let n = vec2<i32>(mesh.texture_size);
-    let a = vec2<i32>(f0);
-    let xa = ((a.x % n.x) + n.x) % n.x;
-    let xb = ((a.x + 1) % n.x + n.x) % n.x;
-    let ya = ((a.y % n.y) + n.y) % n.y;
-    let yb = ((a.y + 1) % n.y + n.y) % n.y;
-    let top = mix(textureLoad(kd_texture, vec2<i32>(xa, ya), 0).rgb,
-                  textureLoad(kd_texture, vec2<i32>(xb, ya), 0).rgb, t.x);
-    let bottom = mix(textureLoad(kd_texture, vec2<i32>(xa, yb), 0).rgb,
-                     textureLoad(kd_texture, vec2<i32>(xb, yb), 0).rgb, t.x);
-    return mesh.kd * mix(top, bottom, t.y);
+    // glTF: the material here (unused for Phong).
+    gltf: GltfPoint,
 }
 
 // The shading normal of a two-sided surface (twin: pemlight_core::scene::two_sided_normal):
@@ -77,7 +59,31 @@ fn surface_at(in: VsOut) -> Surface {
     // The triangle's plane from the screen derivatives of the interpolated position (exact
     // for a plane, whichever way the mesh is wound).
     let ng = cross(dpdx(in.world), dpdy(in.world));
-    let n = two_sided_normal(in.normal, ng, v);
+    let f = uv_frame(in.uv, in.uv1);
+    let bent = mapped_normal(in.normal, vec4<f32>(in.tangent, in.handedness), f);
+    let n = two_sided_normal(bent, ng, v);
     let r = reflect(-v, n);
-    return Surface(in.world, n, r, kd_at(in.uv));
+    var s: Surface;
+    s.x = in.world;
+    s.n = n;
+    s.r = r;
+    s.v = v;
+    if (mesh.model == MODEL_GLTF) {
+        s.gltf = gltf_point(f);
+        s.kd = vec3<f32>(0.0);
+    } else {
+        s.kd = mesh.kd * slot_sample(SLOT_BASE, f).rgb;
+    }
+    return s;
+}
+
+// The alpha test of a masked material's depth pre-pass: a fragment whose base-colour alpha
+// (factor × texture) is below the cutoff is not there (AlphaMode::Mask).
+@fragment
+fn fs_mask(in: VsOut) {
+    let f = uv_frame(in.uv, in.uv1);
+    let alpha = mesh.base_color.a * slot_sample(SLOT_BASE, f).a;
+    if (alpha < mesh.alpha_cutoff) {
+        discard;
+    }
 }

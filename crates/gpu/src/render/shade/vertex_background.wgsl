@@ -16,8 +16,13 @@ struct VsOut {
     @location(0) world: vec3<f32>,
     // Interpolated vertex normal (not normalised).
     @location(1) normal: vec3<f32>,
-    // Texture coordinates of the kd texture.
+    // Texture coordinates of set 0.
     @location(2) uv: vec2<f32>,
+    // Texture coordinates of set 1.
+    @location(3) uv1: vec2<f32>,
+    // Interpolated tangent (xyz) and handedness (w, from the provoking vertex: flat).
+    @location(4) tangent: vec3<f32>,
+    @location(5) @interpolate(flat) handedness: f32,
 }
 
 @vertex
@@ -25,12 +30,17 @@ fn vs_mesh(
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
+    @location(3) uv1: vec2<f32>,
+    @location(4) tangent: vec4<f32>,
 ) -> VsOut {
     var out: VsOut;
     out.clip = frame.clip_from_world * vec4<f32>(position, 1.0);
     out.world = position;
     out.normal = normal;
     out.uv = uv;
+    out.uv1 = uv1;
+    out.tangent = tangent.xyz;
+    out.handedness = tangent.w;
     return out;
 }
 

@@ -49,15 +49,37 @@ struct AlbedoTables {
     ggx_roughness: array<vec4<f32>, 2>,
     // Levels of the GGX ladder.
     ggx_levels: u32,
-    // The factor the ladder's texels are stored multiplied by.
-    ggx_scale: f32,
     // Padding to 16 bytes.
     _pad0: u32,
     _pad1: u32,
+    _pad2: u32,
 }
 
-fn table_entry(t: ptr<uniform, array<vec4<f32>, 256>>, k: u32) -> f32 {
-    return (*t)[k / 4u][k % 4u];
+// Which 32 × 32 table albedo_lookup reads.
+const TABLE_SPECULAR_A: u32 = 0u;
+const TABLE_SPECULAR_B: u32 = 1u;
+const TABLE_SHEEN: u32 = 2u;
+// Which 32-entry table small_lookup reads.
+const ROW_DIFFUSE_FRESNEL: u32 = 0u;
+const ROW_SHARE_LEVEL: u32 = 1u;
+const ROW_PAPER_LEVEL: u32 = 2u;
+
+// Entry k of 32 × 32 table `which` (uniform arrays cannot be passed by pointer).
+fn table_entry(which: u32, k: u32) -> f32 {
+    switch which {
+        case 0u: { return tables.specular_a[k / 4u][k % 4u]; }
+        case 1u: { return tables.specular_b[k / 4u][k % 4u]; }
+        default: { return tables.sheen[k / 4u][k % 4u]; }
+    }
+}
+
+// Entry k of 32-entry table `which`.
+fn row_entry(which: u32, k: u32) -> f32 {
+    switch which {
+        case 0u: { return tables.diffuse_fresnel[k / 4u][k % 4u]; }
+        case 1u: { return tables.share_level[k / 4u][k % 4u]; }
+        default: { return tables.paper_level[k / 4u][k % 4u]; }
+    }
 }
 
 // Node and weight of x on the grid k/(S−1) (twin: model::tables::cell).
@@ -67,29 +89,27 @@ fn table_cell(x: f32) -> vec2<f32> {
     return vec2<f32>(k, s - k);
 }
 
-// Linear interpolation in one row of 32 entries starting at `first` of a 256-vector table.
-fn table_row(t: ptr<uniform, array<vec4<f32>, 256>>, first: u32, mu: f32) -> f32 {
+// Linear interpolation in the row of 32 entries of table `which` starting at `first`.
+fn table_row(which: u32, first: u32, mu: f32) -> f32 {
     let c = table_cell(mu);
     let i = first + u32(c.x);
-    return table_entry(t, i) * (1.0 - c.y) + table_entry(t, i + 1u) * c.y;
+    return table_entry(which, i) * (1.0 - c.y) + table_entry(which, i + 1u) * c.y;
 }
 
 // A 32 × 32 table at (mu, roughness), bilinear between nodes (twin: model::tables::lookup).
-fn albedo_lookup(t: ptr<uniform, array<vec4<f32>, 256>>, mu: f32, roughness: f32) -> f32 {
+fn albedo_lookup(which: u32, mu: f32, roughness: f32) -> f32 {
     let c = table_cell(roughness);
     let j = u32(c.x);
-    let lo = table_row(t, j * TABLE_SIZE, mu);
-    let hi = table_row(t, (j + 1u) * TABLE_SIZE, mu);
+    let lo = table_row(which, j * TABLE_SIZE, mu);
+    let hi = table_row(which, (j + 1u) * TABLE_SIZE, mu);
     return lo * (1.0 - c.y) + hi * c.y;
 }
 
 // A 32-entry table at x (twin: model::tables::lookup_row).
-fn small_lookup(t: ptr<uniform, array<vec4<f32>, 8>>, x: f32) -> f32 {
+fn small_lookup(which: u32, x: f32) -> f32 {
     let c = table_cell(x);
     let i = u32(c.x);
-    let a = (*t)[i / 4u][i % 4u];
-    let b = (*t)[(i + 1u) / 4u][(i + 1u) % 4u];
-    return a * (1.0 - c.y) + b * c.y;
+    return row_entry(which, i) * (1.0 - c.y) + row_entry(which, i + 1u) * c.y;
 }
 
 // The texture-coordinate derivatives of both sets at a pixel (taken once, in uniform
@@ -310,12 +330,12 @@ fn pbr_pixel(n: vec3<f32>, v: vec3<f32>, p: GltfPoint) -> PbrPixel {
     px.v = v;
     px.p = p;
     px.mu = clamp(dot(n, v), 1e-4, 1.0);
-    let t = small_lookup(&tables.diffuse_fresnel, px.mu);
+    let t = small_lookup(ROW_DIFFUSE_FRESNEL, px.mu);
     px.diffuse_albedo = 1.0 - (DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * t);
-    let a = albedo_lookup(&tables.specular_a, px.mu, p.roughness);
-    let b = albedo_lookup(&tables.specular_b, px.mu, p.roughness);
+    let a = albedo_lookup(TABLE_SPECULAR_A, px.mu, p.roughness);
+    let b = albedo_lookup(TABLE_SPECULAR_B, px.mu, p.roughness);
     px.specular_albedo = f0_of(p) * a + vec3<f32>(b);
-    px.sheen_albedo = albedo_lookup(&tables.sheen, px.mu, p.sheen_roughness);
+    px.sheen_albedo = albedo_lookup(TABLE_SHEEN, px.mu, p.sheen_roughness);
     px.sheen_max = max(max(max(p.sheen_color.x, p.sheen_color.y), p.sheen_color.z), 0.0);
     px.sheen_view_scaling = clamp(1.0 - px.sheen_max * px.sheen_albedo, 0.0, 1.0);
     px.alpha = max(p.roughness * p.roughness, 1e-4);
@@ -345,7 +365,7 @@ fn region_weights(px: PbrPixel, l: vec3<f32>) -> vec4<f32> {
     var scaling = 1.0;
     var sheen = 0.0;
     if (px.sheen_max > 0.0) {
-        let e = albedo_lookup(&tables.sheen, nl, px.p.sheen_roughness);
+        let e = albedo_lookup(TABLE_SHEEN, nl, px.p.sheen_roughness);
         scaling = clamp(1.0 - px.sheen_max * max(px.sheen_albedo, e), 0.0, 1.0);
         sheen = charlie_d(px.sheen_alpha, nh) * charlie_vis(px.sheen_alpha, px.mu, nl);
     }
@@ -354,4 +374,80 @@ fn region_weights(px: PbrPixel, l: vec3<f32>) -> vec4<f32> {
         spec = ggx_d(px.alpha, nh) * ggx_vis(px.alpha, px.mu, nl);
     }
     return vec4<f32>(fd, spec, sheen, scaling);
+}
+
+// The three lobes of the glTF BRDF for light along l, each a BRDF value times n·l (twin:
+// pemlight_core::model::pbr::brdf, in f32): the directional-light baseline's evaluation.
+// The GGX α is at least LIGHTS_MIN_ALPHA, as the Phong exponent of that baseline is capped:
+// a perfect mirror reflects a directional light into a set of measure zero.
+const LIGHTS_MIN_ALPHA: f32 = 0.01;
+
+struct GltfLobes {
+    diffuse: vec3<f32>,
+    specular: vec3<f32>,
+    sheen: vec3<f32>,
+}
+
+fn gltf_brdf_cos(px: PbrPixel, l: vec3<f32>) -> GltfLobes {
+    var out = GltfLobes(vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    let nl = dot(px.n, l);
+    if (nl <= 0.0) {
+        return out;
+    }
+    let nv = clamp(dot(px.n, px.v), 0.0, 1.0);
+    var h = px.v + l;
+    let hl = length(h);
+    if (hl > 0.0) {
+        h = h / hl;
+    }
+    let vh = clamp(dot(px.v, h), 0.0, 1.0);
+    let nh = dot(px.n, h);
+    let a1 = 1.0 - vh;
+    let a2 = a1 * a1;
+    let x = a2 * a2 * a1;
+    let fd = DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * x;
+    var scaling = 1.0;
+    if (px.sheen_max > 0.0) {
+        let e = albedo_lookup(TABLE_SHEEN, nl, px.p.sheen_roughness);
+        scaling = clamp(1.0 - px.sheen_max * max(px.sheen_albedo, e), 0.0, 1.0);
+        out.sheen = px.p.sheen_color * (charlie_d(px.sheen_alpha, nh)
+            * charlie_vis(px.sheen_alpha, nv, nl) * nl);
+    }
+    out.diffuse = px.p.base_color * (1.0 - px.p.metallic) * ((1.0 - fd) * scaling / PI * nl);
+    let alpha = max(px.alpha, LIGHTS_MIN_ALPHA);
+    let f = f0_of(px.p) + (vec3<f32>(1.0) - f0_of(px.p)) * x;
+    out.specular = f * (ggx_d(alpha, nh) * ggx_vis(alpha, nv, nl) * scaling * nl);
+    return out;
+}
+
+// U(r): the environment prefiltered with the GGX lobe of `roughness` — the ladder's levels
+// blended linearly in roughness, and below its first level a blend with the environment
+// itself, the mirror (twin: pemlight_core::regions::ggx::GgxCube::sample).
+fn ggx_lobe(r: vec3<f32>, roughness: f32) -> vec3<f32> {
+    let rough = clamp(roughness, 0.0, 1.0);
+    let first = tables.ggx_roughness[0].x;
+    let scale = mesh.glossy_scale;
+    if (rough < first) {
+        let level0 = textureSampleLevel(glossy_env, pem_sampler, r, 0.0).rgb / scale;
+        return mix(environment_texel(r), level0, rough / first);
+    }
+    let count = tables.ggx_levels;
+    var k = 0u;
+    for (var j = 1u; j < count; j++) {
+        if (tables.ggx_roughness[j / 4u][j % 4u] <= rough) {
+            k = j;
+        }
+    }
+    var level = f32(k);
+    if (k + 1u < count) {
+        let a = tables.ggx_roughness[k / 4u][k % 4u];
+        let b = tables.ggx_roughness[(k + 1u) / 4u][(k + 1u) % 4u];
+        level += clamp((rough - a) / (b - a), 0.0, 1.0);
+    }
+    return textureSampleLevel(glossy_env, pem_sampler, r, level).rgb / scale;
+}
+
+// Each lobe's light, min(shadowed, ao · unshadowed) (twin: regions::pbr::PbrTerms::occluded).
+fn occluded(shadowed: vec3<f32>, unshadowed: vec3<f32>, ao: f32) -> vec3<f32> {
+    return min(shadowed, unshadowed * ao);
 }
