@@ -232,15 +232,16 @@ fn perturb_normal(n: vec3<f32>, t: vec4<f32>, m: vec3<f32>) -> vec3<f32> {
 }
 
 // The interpolated normal bent by the normal texture, before the two-sided rule (twin:
-// Mesh::shading_normal).
+// Mesh::shading_normal); without a normal texture the interpolated normal as it is (the
+// two-sided rule normalises it).
 fn mapped_normal(normal: vec3<f32>, tangent: vec4<f32>, f: UvFrame) -> vec3<f32> {
+    if (mesh.model != MODEL_GLTF || !slot_present(SLOT_NORMAL) || all(tangent == vec4<f32>(0.0))) {
+        return normal;
+    }
     let len = length(normal);
     var n = vec3<f32>(0.0);
     if (len > 0.0) {
         n = normal / len;
-    }
-    if (mesh.model != MODEL_GLTF || !slot_present(SLOT_NORMAL) || all(tangent == vec4<f32>(0.0))) {
-        return n;
     }
     return perturb_normal(n, tangent, texel_normal(slot_sample(SLOT_NORMAL, f), mesh.normal_scale));
 }
