@@ -346,6 +346,7 @@ fn apply_motion_turns_the_pose_by_the_rotation() {
             mesh: 1,
             positions: shifted.clone(),
             normals: given.normals.clone(),
+            tangents: None,
         },
     ];
     r.apply_motion(&ctx, &updates, q).unwrap();

@@ -85,6 +85,16 @@ pub enum SceneError {
     /// A texture the mesh file refers to does not exist.
     #[error("{path}: texture file {texture} does not exist")]
     MissingTexture { path: PathBuf, texture: PathBuf },
+    /// A material that cannot be drawn as the file gives it: a factor out of range or not
+    /// finite, an extension of the wrong JSON type, a texture reading texture coordinates the
+    /// mesh lacks, a normal texture without the coordinates to build tangents from.
+    #[error("{path}: mesh '{mesh}', material '{material}': {message}")]
+    Material {
+        path: PathBuf,
+        mesh: String,
+        material: String,
+        message: String,
+    },
     /// A texture could not be decoded.
     #[error("{path}: cannot decode texture {texture}: {message}")]
     Texture {

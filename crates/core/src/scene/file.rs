@@ -1046,9 +1046,15 @@ pub fn build_scene(
             None => (!motion.animations.is_empty()).then_some(0),
         };
         motion.time = t;
-        for (mesh, p, nn) in motion.posed_vertices(motion.selected, t)? {
-            meshes[mesh].positions = p;
-            meshes[mesh].normals = nn;
+        for p in motion.posed(motion.selected, t)? {
+            let Some(m) = meshes.get_mut(p.mesh) else {
+                continue;
+            };
+            m.positions = p.positions;
+            m.normals = p.normals;
+            if let Some(tangents) = p.tangents {
+                m.tangents = tangents;
+            }
         }
     }
 

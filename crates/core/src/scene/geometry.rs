@@ -20,7 +20,7 @@
 use super::load::LoadReport;
 use super::texture::MaterialTextures;
 use super::{Material, Mesh, SceneError};
-use glam::{Mat3, Mat4, Vec2, Vec3};
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 use std::path::Path;
 
 /// A mesh as read from a file, before validation: indices are signed and unchecked so that
@@ -35,12 +35,19 @@ pub struct RawMesh {
     pub normals: Option<Vec<Vec3>>,
     /// Texture coordinates, one per position, v down the image (glTF's convention).
     pub uvs: Option<Vec<Vec2>>,
+    /// Texture coordinates of set 1 (`TEXCOORD_1`), when a texture reads them.
+    pub uvs1: Option<Vec<Vec2>>,
+    /// Object-space tangents from the file (xyz, w the handedness), when a normal texture
+    /// needs them and the file has them; else [`finish_mesh`] generates them.
+    pub tangents: Option<Vec<Vec4>>,
     /// Triangles as the file holds them.
     pub triangles: Vec<[i64; 3]>,
     /// The file's material, or [`Material::default`] when it has none.
     pub material: Material,
     /// The file's textures.
     pub textures: MaterialTextures,
+    /// The material's name in the file, for messages (`None`: the file has none).
+    pub material_name: Option<String>,
 }
 
 /// Relative area threshold of [`is_degenerate`]: a triangle is zero-area when
@@ -225,7 +232,7 @@ pub fn finish_mesh_mapped(
             first,
         });
     }
-    if let Some(uvs) = &raw.uvs {
+    for uvs in [&raw.uvs, &raw.uvs1].into_iter().flatten() {
         if let Some((count, first)) = non_finite(uvs, |t: Vec2| t.is_finite()) {
             return Err(SceneError::NonFiniteUvs {
                 path: path.to_path_buf(),
@@ -233,6 +240,43 @@ pub fn finish_mesh_mapped(
                 count,
                 first,
             });
+        }
+    }
+    for (what, len) in [
+        ("TEXCOORD_0", raw.uvs.as_ref().map(Vec::len)),
+        ("TEXCOORD_1", raw.uvs1.as_ref().map(Vec::len)),
+        ("normals", raw.normals.as_ref().map(Vec::len)),
+        ("tangents", raw.tangents.as_ref().map(Vec::len)),
+    ] {
+        if let Some(len) = len.filter(|&l| l != n) {
+            return Err(mesh_error(
+                path,
+                &raw,
+                format!("{len} {what} for {n} vertices (one per vertex expected)"),
+            ));
+        }
+    }
+    // Every texture reads a set of texture coordinates the mesh has.
+    for (slot, t) in raw.textures.iter() {
+        let has = match t.texcoord {
+            0 => raw.uvs.is_some(),
+            1 => raw.uvs1.is_some(),
+            _ => false,
+        };
+        if !has {
+            return Err(mesh_error(
+                path,
+                &raw,
+                format!(
+                    "{slot} reads texture coordinates TEXCOORD_{}, which the mesh does not have{}",
+                    t.texcoord,
+                    if slot == "normalTexture" {
+                        " (tangents for a normal texture are built from its texture coordinates)"
+                    } else {
+                        ""
+                    }
+                ),
+            ));
         }
     }
     let mut checked = Vec::with_capacity(raw.triangles.len());
@@ -308,15 +352,17 @@ pub fn finish_mesh_mapped(
             kept_from[r as usize] = i as u32;
         }
     }
-    let (positions, file_normals, uvs) = if unused > 0 {
+    let (positions, file_normals, uvs, uvs1, file_tangents) = if unused > 0 {
         let k = kept as usize;
         (
             compact(positions, &remap, k),
             raw.normals.map(|v| compact(v, &remap, k)),
             raw.uvs.map(|v| compact(v, &remap, k)),
+            raw.uvs1.map(|v| compact(v, &remap, k)),
+            raw.tangents.map(|v| compact(v, &remap, k)),
         )
     } else {
-        (positions, raw.normals, raw.uvs)
+        (positions, raw.normals, raw.uvs, raw.uvs1, raw.tangents)
     };
     if unused > 0 {
         tracing::info!(
@@ -360,15 +406,103 @@ pub fn finish_mesh_mapped(
     report.meshes += 1;
     report.vertices += n;
     report.triangles += triangles.len();
+    // Tangents, where a normal texture needs them: the file's moved to world space, else
+    // generated (super::tangents).
+    let tangents = match &raw.textures.normal {
+        Some(normal_texture) => {
+            let set = if normal_texture.texcoord == 1 {
+                uvs1.as_deref()
+            } else {
+                uvs.as_deref()
+            };
+            let moved: Option<Vec<Vec4>> = file_tangents.as_ref().and_then(|ts| {
+                ts.iter()
+                    .map(|&t| super::tangents::transform_tangent(t, linear))
+                    .collect()
+            });
+            match (moved, set) {
+                (Some(t), _) => {
+                    report.tangents_from_file += n;
+                    t
+                }
+                (None, Some(set)) => {
+                    if file_tangents.is_some() {
+                        report.unsupported(
+                            "unusable tangents (zero-length or non-finite) in TANGENT",
+                            1,
+                            &format!("{}: all its tangents generated instead", raw.name),
+                        );
+                    }
+                    let g = super::tangents::generate(&positions, &normals, set, &triangles)
+                        .map_err(|e| SceneError::Material {
+                            path: path.to_path_buf(),
+                            mesh: raw.name.clone(),
+                            material: raw
+                                .material_name
+                                .clone()
+                                .unwrap_or_else(|| "(unnamed)".into()),
+                            message: e.to_string(),
+                        })?;
+                    report.tangents_generated += n;
+                    report_generated(report, &raw.name, &g);
+                    g.tangents
+                }
+                // Checked above: a normal texture reads a set the mesh has.
+                (None, None) => Vec::new(),
+            }
+        }
+        None => Vec::new(),
+    };
+
+    let material_name = raw.material_name.clone();
     let mut mesh = Mesh::new(raw.name, positions, normals, triangles, raw.material);
     if let Some(uvs) = uvs {
         mesh.uvs = uvs;
     }
+    if let Some(uvs1) = uvs1 {
+        mesh.uvs1 = uvs1;
+    }
+    mesh.tangents = tangents;
     if !raw.textures.is_empty() {
         report.textured_meshes += 1;
     }
     mesh.textures = raw.textures;
+    if let Err(message) = mesh.validate() {
+        return Err(SceneError::Material {
+            path: path.to_path_buf(),
+            mesh: mesh.name,
+            material: material_name.unwrap_or_else(|| "(unnamed)".into()),
+            message,
+        });
+    }
     Ok(Some((mesh, kept_from)))
+}
+
+/// A [`SceneError::Material`] about `raw`'s mesh and material.
+fn mesh_error(path: &Path, raw: &RawMesh, message: String) -> SceneError {
+    SceneError::Material {
+        path: path.to_path_buf(),
+        mesh: raw.name.clone(),
+        material: raw
+            .material_name
+            .clone()
+            .unwrap_or_else(|| "(unnamed)".into()),
+        message,
+    }
+}
+
+/// Records in `report` what generating tangents for mesh `name` could not do well.
+pub fn report_generated(report: &mut LoadReport, name: &str, g: &super::tangents::Generated) {
+    report.unsupported(
+        "vertices whose triangles disagree on the tangent handedness (a welded mirror seam)",
+        g.mixed,
+        &format!("{name}: the majority's handedness kept"),
+    );
+    report.unsupported(
+        "vertices without a tangent (degenerate texture coordinates)",
+        g.fallback,
+        &format!("{name}: a tangent perpendicular to the normal used"),
+    );
 }
 
 /// `v` reordered so that element `i` moves to `remap[i]`; elements with `remap[i] ==

@@ -4,35 +4,51 @@
 //! What is read: every node of the default scene (the first scene when none is marked
 //! default), its transform composed with its parents' and then with the caller's
 //! `world_from_object`; every primitive of every mesh instance in triangle mode (one
-//! [`Mesh`] each), with `POSITION`, `NORMAL` and the texture coordinates of the base-colour
-//! texture; the material's base colour (factor and texture) and metallic/roughness factors,
-//! mapped to the model of docs/design.md by [`material_from_metallic_roughness`].
+//! [`Mesh`] each), with `POSITION`, `NORMAL`, `TEXCOORD_0`, `TEXCOORD_1` (when a texture
+//! reads it) and `TANGENT` (when the material has a normal texture; else tangents are
+//! generated, [`super::tangents`]); the material as glTF's metallic-roughness model with its
+//! textures, sheen and emission ([`super::gltf_material`]), a [`Material::Pbr`]. (A scene
+//! file's `model = "phong"` turns it into the paper's model with
+//! [`material_from_metallic_roughness`].)
 //!
 //! Skins (`JOINTS_0`/`WEIGHTS_0`, four influences per vertex), morph targets (position and
 //! normal displacements, default weights) and animations are read by
 //! [`super::gltf_anim`]: a mesh they move is kept in its own space with its
 //! [`crate::anim::Deformer`] and placed in its rest pose (no animation); [`load_gltf_motion`]
-//! returns the deformers and the node hierarchy with the animations.
+//! returns the deformers and the node hierarchy with the animations. Its tangents are kept
+//! in the bind pose too, with the targets' `TANGENT` displacements
+//! ([`super::tangents::BindTangents`], in [`super::motion::FileMotion::tangents`]), and
+//! posed with the mesh.
 //!
-//! Everything else is named in a `tracing::warn!` and counted in the [`LoadReport`]
-//! (`unsupported`), never dropped silently: influences beyond four (`JOINTS_1`), cameras,
-//! non-triangle primitive modes (skipped), vertex colours, extra texture-coordinate sets,
-//! metallic-roughness / normal / occlusion / emissive textures, emissive factors, alpha
-//! modes other than opaque, texture wrap modes other than repeat, other scenes than the
-//! default, and every extension the file uses. A file that *requires* an extension changing
-//! how geometry is stored (mesh compression, quantisation, …) is an error, as the glTF
-//! specification asks; required material or lighting extensions are only warned about.
+//! # Bad input
+//!
+//! One rule for every loader (docs/design.md "Textures"): what the file asks for but cannot be
+//! shown as it asks is an **error** naming the file, the mesh or material and the member — a
+//! texture that is missing, unreadable, corrupt, of a kind not decoded (PNG and JPEG are), or
+//! beyond the pixel budget ([`crate::env::MAX_PIXELS`]); a factor out of its range, not
+//! finite, or of the wrong JSON type (also inside `KHR_materials_sheen`,
+//! `KHR_materials_emissive_strength` and `KHR_texture_transform`); a texture reading
+//! texture coordinates the primitive lacks (a normal texture needs them for its tangents
+//! too); a texture index that does not exist; a reference leaving the file's folder. Nothing
+//! is drawn then, and nothing written. What this renderer does not implement but can draw
+//! around is a **warning** with its fallback, named in a `tracing::warn!` and counted in the
+//! [`LoadReport`] (`unsupported`), never dropped silently: `alphaMode` `BLEND` (drawn as
+//! `MASK` at 0.5), texture coordinates beyond set 1 (the texture is left out), influences
+//! beyond four (`JOINTS_1`), cameras, non-triangle primitive modes (skipped), vertex
+//! colours, other scenes than the default, unusable file tangents (regenerated), and every
+//! extension the file uses that is not read here. A file that *requires* an extension
+//! changing how geometry is stored (mesh compression, quantisation, …) is an error, as the
+//! glTF specification asks; required material or lighting extensions are only warned about.
 
 use super::geometry::{finish_mesh, finish_mesh_mapped, RawMesh};
 use super::load::LoadReport;
-use super::texture::{ColorSpace, MaterialTextures, Texture, TextureRef};
+use super::texture::{ColorSpace, Texture};
 use super::{Material, Mesh, SceneError};
 use crate::input::{read_bounded, MAX_INPUT_BYTES};
 use crate::Rgb;
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// Specular reflectance of dielectrics in the metallic-roughness model (glTF 2.0 spec,
 /// Appendix B: F0 = 0.04).
@@ -74,7 +90,8 @@ fn required_extension_is_harmless(name: &str) -> bool {
 ///   (`s ≤ 1`, i.e. roughness ≥ 0.76, gives the broadest lobe `g = 0`; roughness 0 a mirror).
 ///
 /// Inputs are clamped to [0, 1]. With a base-colour texture, `kd` is further multiplied by
-/// the texture at each point (by the renderer, [`Mesh::kd_at`]); `ks` uses the factor only.
+/// the texture at each point (by the renderer, [`super::surface::material_at`]); `ks` uses
+/// the factor only. This is how the paper's model (`model = "phong"`) shows a glTF material.
 pub fn material_from_metallic_roughness(base: Rgb, metallic: f32, roughness: f32) -> Material {
     let base = base.clamp(Rgb::ZERO, Rgb::ONE);
     let metallic = metallic.clamp(0.0, 1.0);
@@ -448,7 +465,10 @@ pub fn load_gltf_motion(
             fatal.join(", ")
         )));
     }
-    for ext in document.extensions_used() {
+    for ext in document
+        .extensions_used()
+        .filter(|e| !super::gltf_material::READ_EXTENSIONS.contains(e))
+    {
         report.unsupported(&format!("extension {ext}"), 1, "ignored");
     }
     check_attribute_indices(document.as_json()).map_err(gerr)?;
@@ -536,7 +556,9 @@ pub fn load_gltf_motion(
         buffers: &buffers,
         base: &base,
     };
-    let mut textures: HashMap<usize, Arc<Texture>> = HashMap::new();
+    let mut images = super::gltf_material::ImageCache::new();
+    let mut materials: HashMap<Option<usize>, super::gltf_material::ReadMaterial> =
+        HashMap::new();
     let mut meshes = Vec::new();
     // Vertices and indices all instances will read, checked before any is read: instancing
     // multiplies what the file's buffers hold.
@@ -556,6 +578,7 @@ pub fn load_gltf_motion(
         )));
     }
     let mut deformed = Vec::new();
+    let mut bind_tangents = Vec::new();
     for (mesh, world, node) in instances {
         let mesh_name = mesh
             .name()
@@ -576,7 +599,23 @@ pub fn load_gltf_motion(
                 );
                 continue;
             }
-            let raw = read_primitive(&primitive, label, &files, path, &mut textures, report)?;
+            let material = primitive.material();
+            let read = match materials.get(&material.index()) {
+                Some(r) => r.clone(),
+                None => {
+                    let r = super::gltf_material::MaterialReader {
+                        document: &document,
+                        files: &files,
+                        path,
+                        images: &mut images,
+                        report,
+                    }
+                    .read(&material)?;
+                    materials.insert(material.index(), r.clone());
+                    r
+                }
+            };
+            let raw = read_primitive(&primitive, label, read, &files, path, report)?;
             let Some(raw) = raw else { continue };
             // A primitive that a skin, a morph target or an animated node moves is kept in
             // its mesh's own space and posed (here at rest) by its deformer.
@@ -640,14 +679,87 @@ pub fn load_gltf_motion(
             let (p, n) = crate::anim::skin_vertices(&deformer, &pose);
             m.positions = p;
             m.normals = n;
+            if !m.tangents.is_empty() {
+                let targets = morph_tangents(&primitive, &buffers, &kept, m.tangents.len())
+                    .map_err(|e| gerr(format!("{label}: {e}")))?;
+                let bind = super::tangents::BindTangents {
+                    tangents: std::mem::take(&mut m.tangents),
+                    targets,
+                };
+                m.tangents = super::tangents::skin_tangents(&deformer, &pose, &bind, &m.normals);
+                bind_tangents.push((meshes.len(), bind));
+            }
             deformed.push((meshes.len(), deformer));
             meshes.push(m);
         }
     }
     Ok((
         meshes,
-        rig.map(|rig| super::motion::FileMotion { rig, deformed }),
+        rig.map(|rig| super::motion::FileMotion {
+            rig,
+            deformed,
+            tangents: bind_tangents,
+        }),
     ))
+}
+
+/// The `TANGENT` displacements of `primitive`'s morph targets for the kept vertices `kept`
+/// (one list per target, empty for a target without them, and for all when the primitive
+/// has no `TANGENT` of its own: then its tangents were generated and do not follow the
+/// morph). `vertices` is the mesh's vertex count, which each list must match.
+fn morph_tangents(
+    primitive: &gltf::Primitive,
+    buffers: &[gltf::buffer::Data],
+    kept: &[u32],
+    vertices: usize,
+) -> Result<Vec<Vec<Vec3>>, String> {
+    use gltf::accessor::{DataType, Dimensions};
+    let targets = primitive.morph_targets().count();
+    if primitive.get(&gltf::mesh::Semantic::Tangents).is_none() {
+        return Ok(vec![Vec::new(); targets]);
+    }
+    let file_count = primitive
+        .get(&gltf::mesh::Semantic::Positions)
+        .map_or(0, |a| a.count());
+    for (k, t) in primitive.morph_targets().enumerate() {
+        if let Some(a) = t.tangents() {
+            if a.dimensions() != Dimensions::Vec3 || a.data_type() != DataType::F32 {
+                return Err(format!(
+                    "morph target {k} TANGENT is {:?} {:?}, expected float VEC3",
+                    a.data_type(),
+                    a.dimensions()
+                ));
+            }
+            if a.count() != file_count {
+                return Err(format!(
+                    "morph target {k} TANGENT has {} elements for {file_count} vertices",
+                    a.count()
+                ));
+            }
+        }
+    }
+    let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.0.as_slice()));
+    let mut out = Vec::with_capacity(targets);
+    for (k, (_, _, t)) in reader.read_morph_targets().enumerate() {
+        let Some(t) = t else {
+            out.push(Vec::new());
+            continue;
+        };
+        let all: Vec<[f32; 3]> = t.collect();
+        let picked: Option<Vec<Vec3>> = kept
+            .iter()
+            .map(|&i| all.get(i as usize).map(|&d| Vec3::from(d)))
+            .collect();
+        match picked {
+            Some(p) if p.len() == vertices && p.iter().all(|d| d.is_finite()) => out.push(p),
+            _ => {
+                return Err(format!(
+                    "morph target {k}: TANGENT displacements cannot be read or are not finite"
+                ))
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// Runs the `gltf` crate's validation (indices, accessor bounds, …), leaving out the
@@ -672,7 +784,7 @@ fn validate(document: &gltf::Document) -> Result<(), String> {
 /// Where a primitive's data comes from: the glTF JSON, the loaded buffers, and the folder
 /// that relative URIs are resolved (and confined) in.
 #[derive(Clone, Copy)]
-struct Files<'a> {
+pub(super) struct Files<'a> {
     root: &'a gltf::json::Root,
     buffers: &'a [gltf::buffer::Data],
     base: &'a Path,
@@ -682,9 +794,9 @@ struct Files<'a> {
 fn read_primitive(
     primitive: &gltf::Primitive,
     label: String,
+    material: super::gltf_material::ReadMaterial,
     files: &Files,
     path: &Path,
-    textures: &mut HashMap<usize, Arc<Texture>>,
     report: &mut LoadReport,
 ) -> Result<Option<RawMesh>, SceneError> {
     use gltf::accessor::{DataType, Dimensions};
@@ -757,115 +869,89 @@ fn read_primitive(
                 1,
                 &format!("{label}: ignored"),
             ),
-            Semantic::TexCoords(set) if set > 0 => report.unsupported(
+            Semantic::TexCoords(set) if set > 1 => report.unsupported(
                 &format!("texture coordinates TEXCOORD_{set}"),
                 1,
-                &format!("{label}: only the set of the base-colour texture is read"),
+                &format!("{label}: sets 0 and 1 are read"),
             ),
             _ => {}
         }
     }
 
-    // Material.
-    let material = primitive.material();
-    let pbr = material.pbr_metallic_roughness();
-    let [r, g, b, _alpha] = pbr.base_color_factor();
-    let mat = material_from_metallic_roughness(
-        Rgb::new(r, g, b),
-        pbr.metallic_factor(),
-        pbr.roughness_factor(),
-    );
-    let mname = material
-        .name()
-        .map(str::to_string)
-        .unwrap_or_else(|| match material.index() {
-            Some(i) => format!("material {i}"),
-            None => "default material".into(),
-        });
-    let unused_texture = |report: &mut LoadReport, what: &str| {
-        report.unsupported(what, 1, &format!("{label} ({mname}): ignored"))
-    };
-    if pbr.metallic_roughness_texture().is_some() {
-        unused_texture(report, "metallicRoughnessTexture");
-    }
-    if material.normal_texture().is_some() {
-        unused_texture(report, "normalTexture");
-    }
-    if material.occlusion_texture().is_some() {
-        unused_texture(report, "occlusionTexture");
-    }
-    if material.emissive_texture().is_some() {
-        unused_texture(report, "emissiveTexture");
-    }
-    if material.emissive_factor() != [0.0; 3] {
-        unused_texture(report, "emissiveFactor");
-    }
-    if material.alpha_mode() != gltf::material::AlphaMode::Opaque {
-        unused_texture(report, &format!("alphaMode {:?}", material.alpha_mode()));
-    }
-
-    let mut uv_set = 0;
-    let mut kd_texture = None;
-    if let Some(info) = pbr.base_color_texture() {
-        uv_set = info.tex_coord();
-        let texture = info.texture();
-        let sampler = texture.sampler();
-        use gltf::texture::WrappingMode;
-        if sampler.wrap_s() != WrappingMode::Repeat || sampler.wrap_t() != WrappingMode::Repeat {
-            report.unsupported(
-                &format!(
-                    "texture wrap mode {:?}/{:?}",
-                    sampler.wrap_s(),
-                    sampler.wrap_t()
-                ),
-                1,
-                &format!("{label}: sampled with repeat"),
-            );
-        }
-        let image = texture.source();
-        let tex = match textures.get(&image.index()) {
-            Some(t) => t.clone(),
-            None => {
-                let t = Arc::new(decode_image(&image, files, path, ColorSpace::Srgb)?);
-                textures.insert(image.index(), t.clone());
-                t
-            }
+    // Texture coordinates: set 0 whenever the file has it (a scene file may add textures),
+    // set 1 where a texture reads it. Unsigned bytes and shorts are normalised (glTF allows
+    // them normalised only); anything else is an error naming the set.
+    let read_set = |set: u32| -> Result<Option<Vec<Vec2>>, SceneError> {
+        let Some(a) = primitive.get(&Semantic::TexCoords(set)) else {
+            return Ok(None);
         };
-        kd_texture = Some(TextureRef::new(tex));
-    }
-    let uv_accessor_ok = primitive
-        .get(&Semantic::TexCoords(uv_set))
-        .is_some_and(|a| {
-            a.dimensions() == Dimensions::Vec2
-                && matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::F32)
-        });
-    let uvs = match reader.read_tex_coords(uv_set).filter(|_| uv_accessor_ok) {
-        Some(t) => {
-            let t: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
-            (t.len() == positions.len()).then_some(t)
+        if a.dimensions() != Dimensions::Vec2
+            || !matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::F32)
+        {
+            return Err(gerr(format!(
+                "{label}: TEXCOORD_{set} is {:?} {:?}, expected VEC2 of floats or normalised \
+                 unsigned bytes or shorts",
+                a.data_type(),
+                a.dimensions(),
+            )));
         }
-        None => None,
+        let t: Vec<Vec2> = reader
+            .read_tex_coords(set)
+            .ok_or_else(|| gerr(format!("{label}: TEXCOORD_{set} lies outside its buffer")))?
+            .into_f32()
+            .map(Vec2::from)
+            .collect();
+        if t.len() != positions.len() {
+            return Err(gerr(format!(
+                "{label}: {} TEXCOORD_{set} for {} vertices",
+                t.len(),
+                positions.len()
+            )));
+        }
+        Ok(Some(t))
     };
-    if kd_texture.is_some() && uvs.is_none() {
-        report.unsupported(
-            "base-colour texture without texture coordinates",
-            1,
-            &format!("{label}: texture ignored"),
-        );
-        kd_texture = None;
-    }
+    let uvs = read_set(0)?;
+    let uses_set1 = material.textures.iter().any(|(_, t)| t.texcoord == 1);
+    let uvs1 = if uses_set1 { read_set(1)? } else { None };
+
+    // Tangents where the normal texture needs them (else generated by finish_mesh).
+    let tangents = match (&material.textures.normal, primitive.get(&Semantic::Tangents)) {
+        (Some(_), Some(a)) => {
+            if a.dimensions() != Dimensions::Vec4 || a.data_type() != DataType::F32 {
+                return Err(gerr(format!(
+                    "{label}: TANGENT is {:?} {:?}, expected float VEC4",
+                    a.data_type(),
+                    a.dimensions()
+                )));
+            }
+            let t: Vec<Vec4> = reader
+                .read_tangents()
+                .ok_or_else(|| gerr(format!("{label}: TANGENT lies outside its buffer")))?
+                .map(Vec4::from)
+                .collect();
+            if t.len() != positions.len() {
+                return Err(gerr(format!(
+                    "{label}: {} TANGENT for {} vertices",
+                    t.len(),
+                    positions.len()
+                )));
+            }
+            Some(t)
+        }
+        _ => None,
+    };
 
     Ok(Some(RawMesh {
         name: label,
         positions,
         normals,
         uvs,
+        uvs1,
+        tangents,
         triangles,
-        material: mat,
-        textures: MaterialTextures {
-            base_color: kd_texture,
-            ..Default::default()
-        },
+        material: material.material,
+        textures: material.textures,
+        material_name: Some(material.name),
     }))
 }
 
@@ -873,7 +959,7 @@ fn read_primitive(
 /// glTF file's folder, read within [`MAX_INPUT_BYTES`]) to linear RGB ([`decode_image_bytes`]).
 /// A file that does not exist is [`SceneError::MissingTexture`]; one outside the folder is
 /// [`SceneError::Confined`].
-fn decode_image(
+pub(super) fn decode_image(
     image: &gltf::Image,
     files: &Files,
     path: &Path,

@@ -65,8 +65,12 @@ pub struct LoadReport {
     pub normals_computed: usize,
     /// File normals that were zero-length or non-finite and were recomputed.
     pub normals_repaired: usize,
-    /// Meshes with a base-colour texture.
+    /// Meshes with at least one texture.
     pub textured_meshes: usize,
+    /// Vertices whose tangent came from the file (`TANGENT`).
+    pub tangents_from_file: usize,
+    /// Vertices whose tangent was generated (MikkTSpace) for a normal texture.
+    pub tangents_generated: usize,
     /// Skinned vertices whose four joint weights did not sum to 1 (within 2⁻⁸) and were
     /// divided by their sum.
     pub weights_normalised: usize,
@@ -90,6 +94,8 @@ impl LoadReport {
             normals_computed: 0,
             normals_repaired: 0,
             textured_meshes: 0,
+            tangents_from_file: 0,
+            tangents_generated: 0,
             weights_normalised: 0,
             unsupported: BTreeMap::new(),
         }

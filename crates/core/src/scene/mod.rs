@@ -11,6 +11,7 @@ pub mod file;
 pub mod geometry;
 pub mod gltf_anim;
 pub mod gltf_file;
+pub mod gltf_material;
 pub mod load;
 pub mod material;
 pub mod motion;
@@ -20,6 +21,7 @@ pub mod procedural;
 pub mod sequence;
 pub mod settings;
 pub mod surface;
+pub mod tangents;
 pub mod texture;
 
 #[cfg(test)]

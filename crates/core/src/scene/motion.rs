@@ -10,9 +10,10 @@
 //! ([`Motion::knot`]: its vertices at `t` are [`super::procedural::default_knot`]'s).
 
 use super::sequence::FrameSequence;
+use super::tangents::{skin_tangents, BindTangents};
 use super::{Scene, SceneError};
 use crate::anim::{skin_vertices, Deformer, Pose, Rig};
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -24,6 +25,9 @@ pub struct FileMotion {
     pub rig: Rig,
     /// `(mesh index in the file's meshes, deformer)`.
     pub deformed: Vec<(usize, Deformer)>,
+    /// `(mesh index in the file's meshes, bind-pose tangents)` of the deformed meshes with a
+    /// normal texture.
+    pub tangents: Vec<(usize, BindTangents)>,
 }
 
 /// A scene mesh moved by a rig.
@@ -35,6 +39,9 @@ pub struct SkinnedMesh {
     pub rig: usize,
     /// Its bind pose, joints, weights and morph targets.
     pub deformer: Arc<Deformer>,
+    /// Its bind-pose tangents, where a normal texture needs them (posed by
+    /// [`super::tangents::skin_tangents`]).
+    pub tangents: Option<Arc<BindTangents>>,
 }
 
 /// A scene mesh that is a sequence of frame files.
@@ -103,7 +110,24 @@ pub enum MeshUpdate {
         positions: Vec<Vec3>,
         /// Unit normals.
         normals: Vec<Vec3>,
+        /// Tangents (xyz unit, w the handedness) where the mesh has a normal texture,
+        /// generated for this frame the way the loader made the first frame's
+        /// ([`super::tangents`]); `None` for a mesh without.
+        tangents: Option<Vec<Vec4>>,
     },
+}
+
+/// A posed mesh with its tangents: [`Motion::posed`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Posed {
+    /// Index into [`Scene::meshes`].
+    pub mesh: usize,
+    /// World-space positions.
+    pub positions: Vec<Vec3>,
+    /// Unit normals.
+    pub normals: Vec<Vec3>,
+    /// Tangents where the mesh has them (a normal texture), `None` otherwise.
+    pub tangents: Option<Vec<Vec4>>,
 }
 
 impl Motion {
@@ -119,11 +143,17 @@ impl Motion {
                 index,
             });
         }
+        let mut tangents = motion.tangents;
         for (m, d) in motion.deformed {
+            let t = tangents
+                .iter()
+                .position(|(tm, _)| *tm == m)
+                .map(|i| Arc::new(tangents.swap_remove(i).1));
             self.skinned.push(SkinnedMesh {
                 mesh: first_mesh + m,
                 rig,
                 deformer: Arc::new(d),
+                tangents: t,
             });
         }
         self.rigs.push(Arc::new(motion.rig));
@@ -151,11 +181,12 @@ impl Motion {
             });
         }
         for s in &self.sequences {
-            let (positions, normals) = s.sequence.load_frame(s.sequence.frame_at(t))?;
+            let frame = s.sequence.load_frame_with_tangents(s.sequence.frame_at(t))?;
             out.push(MeshUpdate::Vertices {
                 mesh: s.mesh,
-                positions,
-                normals,
+                positions: frame.0,
+                normals: frame.1,
+                tangents: frame.2,
             });
         }
         if let Some(mesh) = self.knot {
@@ -164,6 +195,7 @@ impl Motion {
                 mesh,
                 positions: knot.positions,
                 normals: knot.normals,
+                tangents: None,
             });
         }
         Ok(out)
@@ -176,27 +208,51 @@ impl Motion {
         animation: Option<usize>,
         t: f32,
     ) -> Result<Vec<PosedMesh>, SceneError> {
-        let updates = self.pose(animation, t)?;
-        Ok(updates
+        Ok(self
+            .posed(animation, t)?
             .into_iter()
-            .map(|u| match u {
+            .map(|p| (p.mesh, p.positions, p.normals))
+            .collect())
+    }
+
+    /// [`Motion::posed_vertices`] with the tangents of the meshes that have them: skinned
+    /// and morphed meshes' bind-pose tangents posed with them
+    /// ([`super::tangents::skin_tangents`]), sequence frames' generated per frame.
+    pub fn posed(&self, animation: Option<usize>, t: f32) -> Result<Vec<Posed>, SceneError> {
+        let updates = self.pose(animation, t)?;
+        let mut out = Vec::with_capacity(updates.len());
+        for u in updates {
+            out.push(match u {
                 MeshUpdate::Skinned { mesh, pose } => {
-                    let d = &self
-                        .skinned
-                        .iter()
-                        .find(|s| s.mesh == mesh)
-                        .expect("pose() only names skinned meshes it found")
-                        .deformer;
-                    let (p, n) = skin_vertices(d, &pose);
-                    (mesh, p, n)
+                    let Some(s) = self.skinned.iter().find(|s| s.mesh == mesh) else {
+                        continue;
+                    };
+                    let (p, n) = skin_vertices(&s.deformer, &pose);
+                    let tangents = s
+                        .tangents
+                        .as_ref()
+                        .map(|b| skin_tangents(&s.deformer, &pose, b, &n));
+                    Posed {
+                        mesh,
+                        positions: p,
+                        normals: n,
+                        tangents,
+                    }
                 }
                 MeshUpdate::Vertices {
                     mesh,
                     positions,
                     normals,
-                } => (mesh, positions, normals),
-            })
-            .collect())
+                    tangents,
+                } => Posed {
+                    mesh,
+                    positions,
+                    normals,
+                    tangents,
+                },
+            });
+        }
+        Ok(out)
     }
 
     /// Whether anything changes over time: an animation is chosen, a sequence plays, or the
@@ -290,9 +346,15 @@ impl Scene {
     /// Poses the scene's meshes at time `t` of its chosen animation
     /// ([`Motion::selected`]) on the CPU, and records the time.
     pub fn set_time(&mut self, t: f32) -> Result<(), SceneError> {
-        for (mesh, p, n) in self.posed_vertices(self.motion.selected, t)? {
-            self.meshes[mesh].positions = p;
-            self.meshes[mesh].normals = n;
+        for p in self.motion.posed(self.motion.selected, t)? {
+            let Some(m) = self.meshes.get_mut(p.mesh) else {
+                continue;
+            };
+            m.positions = p.positions;
+            m.normals = p.normals;
+            if let Some(tangents) = p.tangents {
+                m.tangents = tangents;
+            }
         }
         self.motion.time = t;
         Ok(())

@@ -45,6 +45,10 @@ pub struct FrameSequence {
     /// Vertices and triangles as every file stores them.
     raw_vertices: usize,
     raw_triangles: Vec<[i64; 3]>,
+    /// The first frame's texture coordinates of its normal texture's set, when it has a
+    /// normal texture: every frame's tangents are generated from them
+    /// ([`FrameSequence::load_frame_with_tangents`]).
+    tangent_uvs: Option<Vec<glam::Vec2>>,
 }
 
 /// Whether `path` names a sequence rather than one file: a folder, or a name with `%`.
@@ -217,6 +221,13 @@ pub fn load_sequence(
             degenerate: report.degenerate_skipped,
         })?;
     mesh.name = spec.display().to_string();
+    let tangent_uvs = mesh.textures.normal.as_ref().map(|t| {
+        if t.texcoord == 1 {
+            mesh.uvs1.clone()
+        } else {
+            mesh.uvs.clone()
+        }
+    });
     let seq = FrameSequence {
         files,
         fps,
@@ -225,6 +236,7 @@ pub fn load_sequence(
         triangles: mesh.indices.clone(),
         raw_vertices,
         raw_triangles,
+        tangent_uvs,
     };
     for k in 1..seq.files.len() {
         seq.load_frame(k)?;
@@ -253,6 +265,32 @@ impl FrameSequence {
         // A time computed as k / fps may land a rounding below frame k's start.
         let f = (t as f64 * self.fps as f64 + 1e-6).floor() as i64;
         f.rem_euclid(self.files.len() as i64) as usize
+    }
+
+    /// [`FrameSequence::load_frame`] with the frame's tangents where the first frame has a
+    /// normal texture: generated the MikkTSpace way ([`super::tangents`]) on the frame's
+    /// positions and normals with the first frame's texture coordinates (a sequence keeps
+    /// its texture mapping), `None` without a normal texture.
+    pub fn load_frame_with_tangents(
+        &self,
+        k: usize,
+    ) -> Result<(Vec<Vec3>, Vec<Vec3>, Option<Vec<glam::Vec4>>), SceneError> {
+        let (positions, normals) = self.load_frame(k)?;
+        let tangents = match &self.tangent_uvs {
+            Some(uvs) => {
+                let path = &self.files[k % self.files.len()];
+                let g = super::tangents::generate(&positions, &normals, uvs, &self.triangles)
+                    .map_err(|e| seq_err(path, format!("tangents: {e}")))?;
+                Some(g.tangents)
+            }
+            None => None,
+        };
+        Ok((positions, normals, tangents))
+    }
+
+    /// Whether every frame comes with tangents (the first has a normal texture).
+    pub fn has_tangents(&self) -> bool {
+        self.tangent_uvs.is_some()
     }
 
     /// World-space positions and unit normals of frame `k`. Errors name the file: another

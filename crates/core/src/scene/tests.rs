@@ -400,10 +400,11 @@ fn gltf_with_embedded_buffer_composes_node_transforms_and_maps_the_material() {
         assert!((*p - expected).length() < EPS, "{p} vs {expected}");
     }
     assert_eq!(m.indices, TETRA_F.to_vec());
-    // metallic 0, roughness 0.5: kd = base, ks = 0.04, α = 0.25, s = 2/α² − 2 = 30, g = 29/30.
-    assert!((m.material.as_phong().unwrap().kd - Vec3::new(0.8, 0.6, 0.4)).length() < EPS);
-    assert!((m.material.as_phong().unwrap().ks - Vec3::splat(0.04)).length() < EPS);
-    assert!((m.material.as_phong().unwrap().gloss - 29.0 / 30.0).abs() < EPS);
+    // glTF materials load as glTF's model (issue 33; the Phong mapping of the paper's model
+    // is `metallic_roughness_mapping_end_points` and `model = "phong"`).
+    let p = m.material.as_pbr().expect("a glTF material");
+    assert_eq!(p.base_color, Vec3::new(0.8, 0.6, 0.4));
+    assert_eq!((p.metallic, p.roughness, p.alpha), (0.0, 0.5, 1.0));
     assert_eq!(m.uvs.len(), 4);
     assert!(report.unsupported.is_empty(), "{:?}", report.unsupported);
 }
@@ -460,16 +461,17 @@ fn glb_with_texture_loads_it_linear_and_reports_unsupported_features() {
         tex.texel(0, 0, 0)
     );
     assert_eq!(tex.texel(0, 1, 0).truncate(), Vec3::ONE);
-    // metallic 1, default base colour 1: kd = 0, ks = 1, roughness 1 → g = 0.
-    assert_eq!(m.material.as_phong().unwrap().kd, Vec3::ZERO);
-    assert_eq!(m.material.as_phong().unwrap().ks, Vec3::ONE);
-    assert_eq!(m.material.as_phong().unwrap().gloss, 0.0);
+    // The factors as the file gives them; the emission and its extension are read now.
+    let p = m.material.as_pbr().expect("a glTF material");
+    assert_eq!((p.base_color, p.metallic, p.roughness), (Vec3::ONE, 1.0, 1.0));
+    assert_eq!(p.emissive, Vec3::X);
     assert_eq!(report.textured_meshes, 1);
-    for feature in [
-        "primitive mode Lines",
-        "emissiveFactor",
-        "extension KHR_materials_emissive_strength",
-    ] {
+    assert_eq!(
+        report.unsupported_count("extension KHR_materials_emissive_strength"),
+        0,
+        "read, not ignored"
+    );
+    for feature in ["primitive mode Lines"] {
         assert_eq!(
             report.unsupported_count(feature),
             1,
@@ -839,7 +841,7 @@ fn out_of_range_values_name_the_key_or_the_flag() {
     let e = load_scene(&path, &Overrides::default()).unwrap_err();
     let msg = e.to_string();
     assert!(
-        msg.contains("mesh[0].material.as_phong().unwrap().gloss") && msg.contains("s.toml"),
+        msg.contains("mesh[0].material.gloss") && msg.contains("s.toml"),
         "{msg}"
     );
     // The same bad value from the flag names the flag.
@@ -1204,6 +1206,7 @@ fn the_built_in_knot_moves_with_the_scene_motion() {
             mesh: 0,
             positions: knot.positions,
             normals: knot.normals,
+            tangents: None,
         }]
     );
     assert_eq!(

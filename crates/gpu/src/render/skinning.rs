@@ -176,6 +176,7 @@ impl Renderer {
                     mesh,
                     positions,
                     normals,
+                    ..
                 } if turned => {
                     let p: Vec<Vec3> = positions.iter().map(|&p| rotation * p).collect();
                     let n: Vec<Vec3> = normals.iter().map(|&n| rotation * n).collect();
@@ -185,6 +186,7 @@ impl Renderer {
                     mesh,
                     positions,
                     normals,
+                    ..
                 } => self.update_mesh(*mesh, positions, normals)?,
             }
         }
