@@ -15,7 +15,7 @@ use pemlight_core::pem::FilterKind;
 use pemlight_core::scene::file::{parse_rgb_or_scalar, parse_size, CameraOverride};
 use pemlight_core::scene::settings::{parse_name, RenderMode, ShadowFormat, ShadowMode};
 use pemlight_core::scene::{
-    resolve_scene, EnvSource, Overrides, RenderSettings, Scene, ShadowRole,
+    resolve_scene, EnvSource, ModelKind, Overrides, RenderSettings, Scene, ShadowRole,
 };
 use pemlight_core::tonemap::ToneMapper;
 use std::path::PathBuf;
@@ -54,6 +54,10 @@ fn parse_render_mode(s: &str) -> Result<RenderMode, String> {
 
 fn parse_tonemap(s: &str) -> Result<ToneMapper, String> {
     parse_name(s)
+}
+
+fn parse_model(s: &str) -> Result<ModelKind, String> {
+    s.parse()
 }
 
 fn parse_camera(s: &str) -> Result<CameraOverride, String> {
@@ -98,6 +102,35 @@ pub struct SceneArgs {
     /// Glossiness g in [0, 1] of the meshes (not the ground); 1 is a mirror. Default: 0.
     #[arg(long, value_name = "G")]
     pub gloss: Option<f32>,
+    /// Shading model of the meshes (not the ground): `phong` (the paper's diffuse + Phong
+    /// lobe, with `--kd/--ks/--gloss`; a glTF material is converted to it) or `gltf` (glTF's
+    /// metallic-roughness with sheen, with `--base-color`, `--metallic`, ...). A flag of the
+    /// other model is an error. Default: each mesh's own (glTF files and OBJ files with a
+    /// material library: gltf; others: phong), or the scene file's `model`.
+    #[arg(long, value_name = "phong|gltf", value_parser = parse_model)]
+    pub model: Option<ModelKind>,
+    /// Base colour of the meshes (gltf model), `R,G,B` or a grey `X`, linear in [0, 1].
+    /// Default: the file's (it multiplies the base-colour texture).
+    #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
+    pub base_color: Option<glam::Vec3>,
+    /// Metallic factor in [0, 1] of the meshes (gltf model). Default: the file's.
+    #[arg(long, value_name = "M")]
+    pub metallic: Option<f32>,
+    /// Perceptual roughness in [0, 1] of the meshes (gltf model; α = r²). Default: the
+    /// file's.
+    #[arg(long, value_name = "R")]
+    pub roughness: Option<f32>,
+    /// Sheen colour of the meshes (gltf model), `R,G,B` or `X` in [0, 1]; 0 turns the sheen
+    /// off. Default: the file's.
+    #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
+    pub sheen_color: Option<glam::Vec3>,
+    /// Sheen roughness in [0, 1] of the meshes (gltf model). Default: the file's.
+    #[arg(long, value_name = "R")]
+    pub sheen_roughness: Option<f32>,
+    /// Emission of the meshes (gltf model), `R,G,B` or `X` in [0, 1] (linear radiance).
+    /// Default: the file's.
+    #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
+    pub emissive: Option<glam::Vec3>,
     /// Number of lights / PEMs (regions). Default: 64.
     #[arg(long, value_name = "N")]
     pub lights: Option<usize>,
@@ -228,6 +261,13 @@ impl SceneArgs {
             kd: self.kd,
             ks: self.ks,
             gloss: self.gloss,
+            model: self.model,
+            base_color: self.base_color,
+            metallic: self.metallic,
+            roughness: self.roughness,
+            sheen_color: self.sheen_color,
+            sheen_roughness: self.sheen_roughness,
+            emissive: self.emissive,
             lights: self.lights,
             split: self.split,
             filter: self.filter,
@@ -419,8 +459,65 @@ mod tests {
         // Range errors come from resolve and name the flag too.
         let e = parse(&["--gloss", "2"]).unwrap().resolve().unwrap_err();
         assert!(format!("{e:#}").contains("--gloss"), "{e:#}");
+        let e = parse(&["--model", "ggx"]).unwrap_err().to_string();
+        assert!(e.contains("--model") && e.contains("phong or gltf"), "{e}");
+        let e = parse(&["--model", "gltf", "--roughness", "1.5"])
+            .unwrap()
+            .resolve()
+            .unwrap_err();
+        assert!(format!("{e:#}").contains("--roughness"), "{e:#}");
+        // A flag of the other model names itself and the model to choose.
+        let e = parse(&["--metallic", "1"]).unwrap().resolve().unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("--metallic") && msg.contains("--model gltf"),
+            "{msg}"
+        );
+        let e = parse(&["--model", "gltf", "--kd", "0.5"])
+            .unwrap()
+            .resolve()
+            .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("--kd") && msg.contains("--model phong"),
+            "{msg}"
+        );
         let e = parse(&["--face", "100"]).unwrap().resolve().unwrap_err();
         assert!(format!("{e:#}").contains("--face"), "{e:#}");
+    }
+
+    /// The glTF flags turn the built-in knot into a glTF material with their values.
+    #[test]
+    fn gltf_flags_set_the_gltf_material() {
+        let (scene, _) = parse(&[
+            "--model",
+            "gltf",
+            "--base-color",
+            "0.8,0.1,0.1",
+            "--metallic",
+            "0.25",
+            "--roughness",
+            "0.4",
+            "--sheen-color",
+            "0.5",
+            "--sheen-roughness",
+            "0.3",
+            "--emissive",
+            "0,0,0.2",
+        ])
+        .unwrap()
+        .resolve()
+        .unwrap();
+        let p = scene.meshes[0].material.as_pbr().expect("--model gltf");
+        assert_eq!(p.base_color, glam::Vec3::new(0.8, 0.1, 0.1));
+        assert_eq!((p.metallic, p.roughness), (0.25, 0.4));
+        assert_eq!(
+            (p.sheen_color, p.sheen_roughness),
+            (glam::Vec3::splat(0.5), 0.3)
+        );
+        assert_eq!(p.emissive, glam::Vec3::new(0.0, 0.0, 0.2));
+        // The ground keeps its own material.
+        assert!(scene.meshes[1].material.as_phong().is_some());
     }
 
     #[test]

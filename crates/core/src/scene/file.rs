@@ -68,7 +68,10 @@ use super::procedural::{
 use super::settings::{
     RenderMode, RenderSettings, ShadowFormat, ShadowMode, MAX_SHADOW_BUDGET_MIB, MSAA_COUNTS,
 };
-use super::{Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, Scene, SceneError, ShadowRole};
+use super::{
+    Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, ModelKind, Pbr, Phong, Scene, SceneError,
+    ShadowRole,
+};
 use crate::median_cut::SplitMode;
 use crate::pem::FilterKind;
 use crate::tonemap::ToneMapper;
@@ -265,20 +268,79 @@ pub struct TransformDesc {
     pub scale: Option<ScalarOr3>,
 }
 
-/// A `material` table: each key that is set replaces the file's value.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+/// A `material` table: each key that is set replaces the file's value (module docs, "The
+/// `material` table").
+#[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialDesc {
-    /// Diffuse albedo.
+    /// `"phong"` or `"gltf"`: the model the mesh is drawn with (default: its file's).
+    pub model: Option<ModelKind>,
+    /// Diffuse albedo (phong).
     pub kd: Option<ScalarOr3>,
-    /// Glossy weight.
+    /// Glossy weight (phong).
     pub ks: Option<ScalarOr3>,
-    /// Glossiness g.
+    /// Glossiness g (phong).
     pub gloss: Option<f32>,
+    /// Base colour factor, linear (gltf).
+    pub base_color: Option<ScalarOr3>,
+    /// Metallic factor (gltf).
+    pub metallic: Option<f32>,
+    /// Perceptual roughness factor (gltf).
+    pub roughness: Option<f32>,
+    /// Emission factor, linear (gltf).
+    pub emissive: Option<ScalarOr3>,
+    /// `KHR_materials_emissive_strength` (gltf).
+    pub emissive_strength: Option<f32>,
+    /// Sheen colour (gltf).
+    pub sheen_color: Option<ScalarOr3>,
+    /// Sheen roughness (gltf).
+    pub sheen_roughness: Option<f32>,
+    /// Alpha cutoff: the material becomes masked (gltf).
+    pub alpha_cutoff: Option<f32>,
+    /// Normal texture scale (gltf).
+    pub normal_scale: Option<f32>,
+    /// Occlusion strength (gltf).
+    pub occlusion_strength: Option<f32>,
+    /// Base-colour texture (sRGB PNG or JPEG, relative to the scene file).
+    pub base_color_texture: Option<PathBuf>,
+    /// Metallic-roughness texture (linear; B metallic, G roughness).
+    pub metallic_roughness_texture: Option<PathBuf>,
+    /// Tangent-space normal texture (linear).
+    pub normal_texture: Option<PathBuf>,
+    /// Occlusion texture (linear, R).
+    pub occlusion_texture: Option<PathBuf>,
+    /// Emissive texture (sRGB).
+    pub emissive_texture: Option<PathBuf>,
+    /// Sheen colour texture (sRGB).
+    pub sheen_color_texture: Option<PathBuf>,
+    /// Texture-coordinate scale of the textures this table sets (a number or `[su, sv]`).
+    pub uv_scale: Option<ScalarOr2>,
+}
+
+/// A number (both) or a pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScalarOr2(pub [f32; 2]);
+
+impl<'de> Deserialize<'de> for ScalarOr2 {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Helper {
+            Scalar(f32),
+            Pair([f32; 2]),
+        }
+        match Helper::deserialize(d) {
+            Ok(Helper::Scalar(s)) => Ok(ScalarOr2([s, s])),
+            Ok(Helper::Pair(p)) => Ok(ScalarOr2(p)),
+            Err(_) => Err(D::Error::custom(
+                "expected a number or an array of two numbers",
+            )),
+        }
+    }
 }
 
 /// `[ground]`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GroundDesc {
     /// Whether to add it (default true).
@@ -460,6 +522,20 @@ pub struct Overrides {
     pub ks: Option<Vec3>,
     /// `--gloss`: glossiness of every mesh except the ground.
     pub gloss: Option<f32>,
+    /// `--model`: the shading model of every mesh except the ground.
+    pub model: Option<ModelKind>,
+    /// `--base-color` (gltf).
+    pub base_color: Option<Vec3>,
+    /// `--metallic` (gltf).
+    pub metallic: Option<f32>,
+    /// `--roughness` (gltf).
+    pub roughness: Option<f32>,
+    /// `--sheen-color` (gltf).
+    pub sheen_color: Option<Vec3>,
+    /// `--sheen-roughness` (gltf).
+    pub sheen_roughness: Option<f32>,
+    /// `--emissive` (gltf).
+    pub emissive: Option<Vec3>,
     /// `--lights`.
     pub lights: Option<usize>,
     /// `--split`.
@@ -860,65 +936,440 @@ fn world_from_object(t: &TransformDesc, n: &Namer, key: &str) -> Result<Mat4, Sc
     ))
 }
 
-/// Applies a material table and then the flags to `m`; names problems by `key`. Setting
-/// kd (either way) drops the file's texture (returns whether it did).
+/// The material flags (every mesh but the ground), or none.
+#[derive(Clone, Copy, Debug, Default)]
+struct MaterialFlags {
+    model: Option<ModelKind>,
+    kd: Option<Vec3>,
+    ks: Option<Vec3>,
+    gloss: Option<f32>,
+    base_color: Option<Vec3>,
+    metallic: Option<f32>,
+    roughness: Option<f32>,
+    sheen_color: Option<Vec3>,
+    sheen_roughness: Option<f32>,
+    emissive: Option<Vec3>,
+}
+
+impl MaterialFlags {
+    fn of(o: &Overrides) -> MaterialFlags {
+        MaterialFlags {
+            model: o.model,
+            kd: o.kd,
+            ks: o.ks,
+            gloss: o.gloss,
+            base_color: o.base_color,
+            metallic: o.metallic,
+            roughness: o.roughness,
+            sheen_color: o.sheen_color,
+            sheen_roughness: o.sheen_roughness,
+            emissive: o.emissive,
+        }
+    }
+}
+
+/// The roughness whose lobe matches glossiness `g` (the inverse of
+/// [`super::gltf_file::material_from_metallic_roughness`]'s Phong–Beckmann relation:
+/// `s = 1/(1 − g)`, `r = (2/(s + 2))^¼`; `g = 1` is roughness 0).
+pub fn roughness_from_gloss(g: f32) -> f32 {
+    if g >= 1.0 {
+        return 0.0;
+    }
+    let s = 1.0 / (1.0 - g.clamp(0.0, 1.0));
+    (2.0 / (s + 2.0)).powf(0.25)
+}
+
+/// Applies a material table and then the flags to `mesh` (module docs, "The `material`
+/// table"); names problems by `key` or the flag. Textures named by the table are read from
+/// `base_dir` through `files`.
 fn apply_material(
-    m: &mut Material,
+    mesh: &mut Mesh,
     desc: &MaterialDesc,
-    flags: (Option<Vec3>, Option<Vec3>, Option<f32>),
+    flags: &MaterialFlags,
     n: &Namer,
     key: &str,
-) -> Result<bool, SceneError> {
-    let any_set = flags.0.is_some()
-        || flags.1.is_some()
-        || flags.2.is_some()
-        || desc.kd.is_some()
-        || desc.ks.is_some()
-        || desc.gloss.is_some();
-    let cur = match m {
-        Material::Phong(p) => *p,
-        Material::Pbr(_) if !any_set => return Ok(false),
-        Material::Pbr(_) => crate::scene::Phong::default(),
+    base_dir: &Path,
+    files: &mut super::texture_file::TextureFiles,
+) -> Result<(), SceneError> {
+    let k = |name: &str| format!("{key}.{name}");
+    // The model: flag > key > the file's.
+    let (model, model_from) = match (flags.model, desc.model) {
+        (Some(m), _) => (m, "`--model`".to_string()),
+        (None, Some(m)) => (m, n.key(&k("model"))),
+        (None, None) => (
+            mesh.material.kind(),
+            format!("the file's material ({})", mesh.name),
+        ),
     };
-    let (kd, w) = n.pick(
-        flags.0,
-        "--kd",
-        desc.kd.map(ScalarOr3::to_vec3),
-        &format!("{key}.kd"),
-        cur.kd,
-    );
-    check_unit_rgb(kd, &w)?;
-    let (ks, w) = n.pick(
-        flags.1,
-        "--ks",
-        desc.ks.map(ScalarOr3::to_vec3),
-        &format!("{key}.ks"),
-        cur.ks,
-    );
-    check_unit_rgb(ks, &w)?;
-    let (gloss, w) = n.pick(
-        flags.2,
-        "--gloss",
-        desc.gloss,
-        &format!("{key}.gloss"),
-        cur.gloss,
-    );
-    check_gloss(gloss, &w)?;
-    let gloss_set = flags.2.is_some() || desc.gloss.is_some();
-    let ks_set = flags.1.is_some() || desc.ks.is_some();
-    let ks = if gloss_set && !ks_set && ks == Vec3::ZERO {
-        tracing::info!(
-            mesh = key,
-            ks = GLOSS_ONLY_KS,
-            "a glossiness without a glossy weight: ks set so that it shows (give --ks to choose)"
-        );
-        Vec3::splat(GLOSS_ONLY_KS)
-    } else {
-        ks
+    // Keys and flags of the other model are errors naming them.
+    let phong_given = [
+        ("--kd", flags.kd.is_some(), "kd", desc.kd.is_some()),
+        ("--ks", flags.ks.is_some(), "ks", desc.ks.is_some()),
+        (
+            "--gloss",
+            flags.gloss.is_some(),
+            "gloss",
+            desc.gloss.is_some(),
+        ),
+    ];
+    let gltf_given = [
+        (
+            "--base-color",
+            flags.base_color.is_some(),
+            "base_color",
+            desc.base_color.is_some(),
+        ),
+        (
+            "--metallic",
+            flags.metallic.is_some(),
+            "metallic",
+            desc.metallic.is_some(),
+        ),
+        (
+            "--roughness",
+            flags.roughness.is_some(),
+            "roughness",
+            desc.roughness.is_some(),
+        ),
+        (
+            "--sheen-color",
+            flags.sheen_color.is_some(),
+            "sheen_color",
+            desc.sheen_color.is_some(),
+        ),
+        (
+            "--sheen-roughness",
+            flags.sheen_roughness.is_some(),
+            "sheen_roughness",
+            desc.sheen_roughness.is_some(),
+        ),
+        (
+            "--emissive",
+            flags.emissive.is_some(),
+            "emissive",
+            desc.emissive.is_some(),
+        ),
+        (
+            "",
+            false,
+            "emissive_strength",
+            desc.emissive_strength.is_some(),
+        ),
+        ("", false, "alpha_cutoff", desc.alpha_cutoff.is_some()),
+        ("", false, "normal_scale", desc.normal_scale.is_some()),
+        (
+            "",
+            false,
+            "occlusion_strength",
+            desc.occlusion_strength.is_some(),
+        ),
+        (
+            "",
+            false,
+            "metallic_roughness_texture",
+            desc.metallic_roughness_texture.is_some(),
+        ),
+        ("", false, "normal_texture", desc.normal_texture.is_some()),
+        (
+            "",
+            false,
+            "occlusion_texture",
+            desc.occlusion_texture.is_some(),
+        ),
+        (
+            "",
+            false,
+            "emissive_texture",
+            desc.emissive_texture.is_some(),
+        ),
+        (
+            "",
+            false,
+            "sheen_color_texture",
+            desc.sheen_color_texture.is_some(),
+        ),
+    ];
+    let (wrong, other) = match model {
+        ModelKind::Gltf => (&phong_given[..], "phong"),
+        ModelKind::Phong => (&gltf_given[..], "gltf"),
     };
-    let kd_set = flags.0.is_some() || desc.kd.is_some();
-    *m = Material::phong(kd, ks, gloss);
-    Ok(kd_set)
+    for &(flag, flag_set, name, key_set) in wrong {
+        if flag_set || key_set {
+            let what = if flag_set {
+                format!("`{flag}`")
+            } else {
+                n.key(&k(name))
+            };
+            return Err(invalid(
+                what,
+                format!(
+                    "belongs to the {other} model, but the material of {} follows the {} model \
+                     ({model_from}); set `model = \"{other}\"` (or `--model {other}`) to use it",
+                    mesh.name,
+                    model.name()
+                ),
+            ));
+        }
+    }
+
+    match model {
+        ModelKind::Phong => {
+            let cur = match &mesh.material {
+                Material::Phong(p) => *p,
+                Material::Pbr(p) => match super::gltf_file::material_from_metallic_roughness(
+                    p.base_color,
+                    p.metallic,
+                    p.roughness,
+                ) {
+                    Material::Phong(q) => q,
+                    Material::Pbr(_) => Phong::default(),
+                },
+            };
+            let (kd, w) = n.pick(
+                flags.kd,
+                "--kd",
+                desc.kd.map(ScalarOr3::to_vec3),
+                &k("kd"),
+                cur.kd,
+            );
+            check_unit_rgb(kd, &w)?;
+            let (ks, w) = n.pick(
+                flags.ks,
+                "--ks",
+                desc.ks.map(ScalarOr3::to_vec3),
+                &k("ks"),
+                cur.ks,
+            );
+            check_unit_rgb(ks, &w)?;
+            let (gloss, w) = n.pick(flags.gloss, "--gloss", desc.gloss, &k("gloss"), cur.gloss);
+            check_gloss(gloss, &w)?;
+            let gloss_set = flags.gloss.is_some() || desc.gloss.is_some();
+            let ks_set = flags.ks.is_some() || desc.ks.is_some();
+            let ks = if gloss_set && !ks_set && ks == Vec3::ZERO {
+                tracing::info!(
+                    mesh = key,
+                    ks = GLOSS_ONLY_KS,
+                    "a glossiness without a glossy weight: ks set so that it shows (give --ks to choose)"
+                );
+                Vec3::splat(GLOSS_ONLY_KS)
+            } else {
+                ks
+            };
+            if flags.kd.is_some() || desc.kd.is_some() {
+                // A flat colour was asked for.
+                mesh.textures.base_color = None;
+            }
+            mesh.material = Material::phong(kd, ks, gloss);
+        }
+        ModelKind::Gltf => {
+            let mut p = match &mesh.material {
+                Material::Pbr(p) => *p,
+                // The paper's material as glTF's: its diffuse colour as a dielectric's base
+                // colour, its lobe's roughness (roughness_from_gloss).
+                Material::Phong(q) => Pbr {
+                    base_color: q.kd.clamp(Vec3::ZERO, Vec3::ONE),
+                    metallic: 0.0,
+                    roughness: roughness_from_gloss(q.gloss),
+                    ..Pbr::default()
+                },
+            };
+            let rgb =
+                |flag: Option<Vec3>, fname: &str, v: Option<ScalarOr3>, name: &str, cur: Vec3| {
+                    let (c, w) = n.pick(flag, fname, v.map(ScalarOr3::to_vec3), &k(name), cur);
+                    check_unit_rgb(c, &w).map(|()| c)
+                };
+            let unit = |flag: Option<f32>, fname: &str, v: Option<f32>, name: &str, cur: f32| {
+                let (x, w) = n.pick(flag, fname, v, &k(name), cur);
+                check((0.0..=1.0).contains(&x), &w, || {
+                    format!("must be in [0, 1], found {x}")
+                })
+                .map(|()| x)
+            };
+            p.base_color = rgb(
+                flags.base_color,
+                "--base-color",
+                desc.base_color,
+                "base_color",
+                p.base_color,
+            )?;
+            p.metallic = unit(
+                flags.metallic,
+                "--metallic",
+                desc.metallic,
+                "metallic",
+                p.metallic,
+            )?;
+            p.roughness = unit(
+                flags.roughness,
+                "--roughness",
+                desc.roughness,
+                "roughness",
+                p.roughness,
+            )?;
+            p.sheen_color = rgb(
+                flags.sheen_color,
+                "--sheen-color",
+                desc.sheen_color,
+                "sheen_color",
+                p.sheen_color,
+            )?;
+            p.sheen_roughness = unit(
+                flags.sheen_roughness,
+                "--sheen-roughness",
+                desc.sheen_roughness,
+                "sheen_roughness",
+                p.sheen_roughness,
+            )?;
+            p.occlusion_strength = unit(
+                None,
+                "",
+                desc.occlusion_strength,
+                "occlusion_strength",
+                p.occlusion_strength,
+            )?;
+            let emission_set = flags.emissive.is_some()
+                || desc.emissive.is_some()
+                || desc.emissive_strength.is_some();
+            if emission_set {
+                let e = rgb(
+                    flags.emissive,
+                    "--emissive",
+                    desc.emissive,
+                    "emissive",
+                    p.emissive.min(Vec3::ONE),
+                )?;
+                let strength = desc.emissive_strength.unwrap_or(1.0);
+                check(
+                    strength.is_finite() && strength >= 0.0,
+                    &n.key(&k("emissive_strength")),
+                    || format!("must be finite and ≥ 0, found {strength}"),
+                )?;
+                p.emissive = e * strength;
+            }
+            if let Some(c) = desc.alpha_cutoff {
+                check((0.0..=1.0).contains(&c), &n.key(&k("alpha_cutoff")), || {
+                    format!("must be in [0, 1], found {c}")
+                })?;
+                p.alpha_mode = super::AlphaMode::Mask { cutoff: c };
+            }
+            if let Some(s) = desc.normal_scale {
+                check(s.is_finite(), &n.key(&k("normal_scale")), || {
+                    format!("must be finite, found {s}")
+                })?;
+                p.normal_scale = s;
+            }
+            mesh.material = Material::Pbr(p);
+        }
+    }
+
+    // Textures named by the table.
+    let scale = match desc.uv_scale {
+        Some(ScalarOr2([su, sv])) => {
+            let v = glam::Vec2::new(su, sv);
+            check(
+                v.is_finite() && su != 0.0 && sv != 0.0,
+                &n.key(&k("uv_scale")),
+                || format!("must be finite and non-zero, found {v}"),
+            )?;
+            v
+        }
+        None => glam::Vec2::ONE,
+    };
+    use super::texture::{ColorSpace, TexTransform, TextureRef};
+    let slots: [(&str, &Option<PathBuf>, ColorSpace); 6] = [
+        (
+            "base_color_texture",
+            &desc.base_color_texture,
+            ColorSpace::Srgb,
+        ),
+        (
+            "metallic_roughness_texture",
+            &desc.metallic_roughness_texture,
+            ColorSpace::Linear,
+        ),
+        ("normal_texture", &desc.normal_texture, ColorSpace::Linear),
+        (
+            "occlusion_texture",
+            &desc.occlusion_texture,
+            ColorSpace::Linear,
+        ),
+        ("emissive_texture", &desc.emissive_texture, ColorSpace::Srgb),
+        (
+            "sheen_color_texture",
+            &desc.sheen_color_texture,
+            ColorSpace::Srgb,
+        ),
+    ];
+    let referrer = n
+        .file
+        .map_or_else(|| PathBuf::from("(flags)"), Path::to_path_buf);
+    for (name, file, space) in slots {
+        let Some(file) = file else { continue };
+        let what = n.key(&k(name));
+        if mesh.uvs.is_empty() {
+            return Err(invalid(
+                what,
+                format!(
+                    "{} has no texture coordinates to read a texture with",
+                    mesh.name
+                ),
+            ));
+        }
+        let texture = files.load(&referrer, &base_dir.join(file), space, &what)?;
+        let r = Some(TextureRef {
+            transform: TexTransform {
+                scale,
+                ..TexTransform::IDENTITY
+            },
+            ..TextureRef::new(texture)
+        });
+        match name {
+            "base_color_texture" => mesh.textures.base_color = r,
+            "metallic_roughness_texture" => mesh.textures.metallic_roughness = r,
+            "normal_texture" => mesh.textures.normal = r,
+            "occlusion_texture" => mesh.textures.occlusion = r,
+            "emissive_texture" => mesh.textures.emissive = r,
+            _ => mesh.textures.sheen_color = r,
+        }
+        if name == "emissive_texture"
+            && mesh
+                .material
+                .as_pbr()
+                .is_some_and(|p| p.emissive == Vec3::ZERO)
+        {
+            if let Material::Pbr(p) = &mut mesh.material {
+                p.emissive = Vec3::ONE * desc.emissive_strength.unwrap_or(1.0);
+            }
+        }
+        if name == "sheen_color_texture"
+            && mesh
+                .material
+                .as_pbr()
+                .is_some_and(|p| p.sheen_color == Vec3::ZERO)
+        {
+            if let Material::Pbr(p) = &mut mesh.material {
+                p.sheen_color = Vec3::ONE;
+            }
+        }
+    }
+    // A normal texture needs tangents (super::tangents), built from set 0 if the file gave
+    // none.
+    if let Some(t) = &mesh.textures.normal {
+        if mesh.tangents.is_empty() {
+            let set = if t.texcoord == 1 {
+                &mesh.uvs1
+            } else {
+                &mesh.uvs
+            };
+            let g = super::tangents::generate(&mesh.positions, &mesh.normals, set, &mesh.indices)
+                .map_err(|e| {
+                invalid(n.key(&k("normal_texture")), format!("{}: {e}", mesh.name))
+            })?;
+            mesh.tangents = g.tangents;
+        }
+    }
+    mesh.validate()
+        .map_err(|e| invalid(n.key(key), format!("{}: {e}", mesh.name)))
 }
 
 /// The glossy weight a mesh gets when a glossiness is asked for (`--gloss` or `gloss` in the
@@ -967,7 +1418,8 @@ pub fn build_scene(
     let mut meshes: Vec<Mesh> = Vec::new();
     let mut sources = Vec::new();
     let mut motion = super::motion::Motion::default();
-    let flags = (o.kd, o.ks, o.gloss);
+    let flags = MaterialFlags::of(o);
+    let mut texture_files = super::texture_file::TextureFiles::new();
     let t = o.time.unwrap_or(0.0);
     check(t.is_finite() && t.abs() <= MAX_TIME_S, "`--time`", || {
         format!("must be finite and within ±{MAX_TIME_S} s, found {t}")
@@ -982,11 +1434,13 @@ pub fn build_scene(
         let mut knot = default_knot(t);
         knot.shadows = o.shadow_role.unwrap_or_default();
         apply_material(
-            &mut knot.material,
+            &mut knot,
             &MaterialDesc::default(),
-            flags,
+            &flags,
             &n,
             "knot",
+            base_dir,
+            &mut texture_files,
         )?;
         meshes.push(knot);
         motion.knot = Some(0);
@@ -1021,17 +1475,29 @@ pub fn build_scene(
                 (loaded, report)
             };
             for m in &mut loaded {
-                let kd_set = apply_material(
-                    &mut m.material,
+                apply_material(
+                    m,
                     &entry.material,
-                    flags,
+                    &flags,
                     &n,
                     &format!("{key}.material"),
+                    base_dir,
+                    &mut texture_files,
                 )?;
-                if kd_set {
-                    m.textures.base_color = None;
-                }
                 m.shadows = o.shadow_role.or(entry.shadows).unwrap_or_default();
+            }
+            // A sequence whose material gained a normal texture here generates tangents for
+            // every frame too.
+            if let (Some(seq), Some(m)) = (
+                motion.sequences.iter_mut().find(|s| s.mesh == first),
+                loaded.first(),
+            ) {
+                if let Some(t) = &m.textures.normal {
+                    if !seq.sequence.has_tangents() {
+                        let uvs = if t.texcoord == 1 { &m.uvs1 } else { &m.uvs };
+                        std::sync::Arc::make_mut(&mut seq.sequence).set_tangent_uvs(uvs.clone());
+                    }
+                }
             }
             meshes.extend(loaded);
             sources.push(report);
@@ -1067,7 +1533,7 @@ pub fn build_scene(
     };
 
     // Ground.
-    let gd = desc.ground.unwrap_or_default();
+    let gd = desc.ground.clone().unwrap_or_default();
     let ground_on = o.ground.or(gd.enabled).unwrap_or(true);
     if ground_on {
         let size = gd.size.unwrap_or(DEFAULT_GROUND_SIZE);
@@ -1082,19 +1548,20 @@ pub fn build_scene(
                 format!("must be finite or \"auto\", found {h}")
             })?;
         }
-        let mut material = ground_material();
-        apply_material(
-            &mut material,
-            &gd.material,
-            (None, None, None),
-            &n,
-            "ground.material",
-        )?;
         let mut ground = if builtin && desc.ground.is_none() {
             default_ground()
         } else {
-            ground_plane(bounds, height, size, material)
+            ground_plane(bounds, height, size, ground_material())
         };
+        apply_material(
+            &mut ground,
+            &gd.material,
+            &MaterialFlags::default(),
+            &n,
+            "ground.material",
+            base_dir,
+            &mut texture_files,
+        )?;
         ground.shadows = o.ground_shadow_role.or(gd.shadows).unwrap_or_default();
         meshes.push(ground);
     }

@@ -225,7 +225,10 @@ impl<'a> MaterialReader<'a> {
             gltf::material::AlphaMode::Mask => {
                 let cutoff = m.alpha_cutoff().unwrap_or(0.5);
                 if !(cutoff.is_finite() && cutoff >= 0.0) {
-                    return Err(e(self, format!("alphaCutoff {cutoff} must be finite and ≥ 0")));
+                    return Err(e(
+                        self,
+                        format!("alphaCutoff {cutoff} must be finite and ≥ 0"),
+                    ));
                 }
                 AlphaMode::Mask { cutoff }
             }
@@ -306,9 +309,7 @@ impl<'a> MaterialReader<'a> {
             self.sheen(&name, v, &mut p, &mut t)?;
         }
         let material = Material::Pbr(p);
-        material
-            .validate()
-            .map_err(|x| self.err(&name, x))?;
+        material.validate().map_err(|x| self.err(&name, x))?;
         Ok(ReadMaterial {
             material,
             textures: t,
@@ -370,9 +371,10 @@ impl<'a> MaterialReader<'a> {
             .ok_or_else(|| format!("{what} has no index"))
             .and_then(|i| index(i, &format!("{what}.index")))? as usize;
         let count = self.document.textures().count();
-        let texture = self.document.textures().nth(i).ok_or_else(|| {
-            format!("{what}.index {i} names a texture, but the file has {count}")
-        })?;
+        let texture =
+            self.document.textures().nth(i).ok_or_else(|| {
+                format!("{what}.index {i} names a texture, but the file has {count}")
+            })?;
         let tex_coord = match o.get("texCoord") {
             Some(c) => index(c, &format!("{what}.texCoord"))?,
             None => 0,
@@ -422,8 +424,8 @@ impl<'a> MaterialReader<'a> {
             Some(t) => t.clone(),
             None => {
                 let t = Arc::new(
-                    decode_image(&image, self.files, self.path, color_space).map_err(|e| {
-                        match e {
+                    decode_image(&image, self.files, self.path, color_space).map_err(
+                        |e| match e {
                             SceneError::Texture {
                                 path,
                                 texture,
@@ -434,8 +436,8 @@ impl<'a> MaterialReader<'a> {
                                 message: format!("{message} (the {slot} of material '{name}')"),
                             },
                             other => other,
-                        }
-                    })?,
+                        },
+                    )?,
                 );
                 self.images.insert(key, t.clone());
                 t

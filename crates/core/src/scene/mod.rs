@@ -15,6 +15,7 @@ pub mod gltf_material;
 pub mod load;
 pub mod material;
 pub mod motion;
+pub mod mtl;
 pub mod obj;
 pub mod ply;
 pub mod procedural;
@@ -22,10 +23,14 @@ pub mod sequence;
 pub mod settings;
 pub mod surface;
 pub mod tangents;
+pub mod test_assets;
 pub mod texture;
+pub mod texture_file;
 
 #[cfg(test)]
 mod anim_tests;
+#[cfg(test)]
+mod loader_tests;
 #[cfg(test)]
 mod tests;
 

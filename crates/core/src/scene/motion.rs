@@ -181,7 +181,9 @@ impl Motion {
             });
         }
         for s in &self.sequences {
-            let frame = s.sequence.load_frame_with_tangents(s.sequence.frame_at(t))?;
+            let frame = s
+                .sequence
+                .load_frame_with_tangents(s.sequence.frame_at(t))?;
             out.push(MeshUpdate::Vertices {
                 mesh: s.mesh,
                 positions: frame.0,

@@ -1,12 +1,17 @@
 //! Wavefront OBJ through `tobj`: polygons triangulated (fan), one index per vertex (a vertex
 //! is a distinct position/normal/texture-coordinate triple, so files whose normal indices
-//! differ from their position indices — like DiffAvatar's poncho.obj — load correctly), all
-//! objects and groups merged into one [`Mesh`] named after the file.
+//! differ from their position indices — like DiffAvatar's poncho.obj — load correctly).
 //!
-//! Materials: the mesh gets [`Material::default`]; the scene file or flags set the material.
-//! A referenced material library (`mtllib`) and per-vertex colours are reported as
-//! unsupported. Texture coordinates are flipped to v down the image (`v' = 1 − v`), the
-//! convention of [`Mesh::kd_at`] (OBJ's v points up).
+//! Materials: the `mtllib` libraries are read ([`super::mtl`], each confined to the OBJ's
+//! folder with [`crate::input::confined`] and read within a budget), and the faces of each
+//! material the file uses (`usemtl`) become one [`Mesh`] of glTF's model ([`super::mtl`]'s
+//! mapping), named `file.obj (material)`; a file without materials is one mesh named after
+//! the file with [`Material::default`], the paper's Phong grey, which the scene file or flags
+//! then set. A library that does not exist is a warning (exporters name libraries they do
+//! not ship: every DiffAvatar garment does) and its materials the default; one outside the
+//! folder, unreadable or invalid is an error naming it. Per-vertex colours are reported as
+//! unsupported. Texture coordinates are flipped to v down the image (`v' = 1 − v`, glTF's
+//! convention; OBJ's v points up), and MTL texture options follow.
 
 use super::geometry::{finish_mesh, RawMesh};
 use super::load::LoadReport;
@@ -67,21 +72,57 @@ fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-/// Loads the OBJ file at `path` (see the module docs).
+/// Loads the OBJ file at `path` (see the module docs): one mesh per material.
 pub fn load_obj(
     path: &Path,
     world_from_object: Mat4,
     report: &mut LoadReport,
 ) -> Result<Vec<Mesh>, SceneError> {
-    let raw = read_obj(path, report)?;
-    Ok(finish_mesh(raw, world_from_object, path, report)?
-        .into_iter()
-        .collect())
+    let mut meshes = Vec::new();
+    for raw in read_obj_parts(path, report, true)? {
+        meshes.extend(finish_mesh(raw, world_from_object, path, report)?);
+    }
+    Ok(meshes)
 }
 
-/// The OBJ file at `path` as it holds it, before validation (a frame of a sequence is
-/// checked against the first frame's topology on this).
+/// The OBJ file at `path` as it holds it, before validation, as one mesh (a frame of a
+/// sequence is checked against the first frame's topology on this): every object and group
+/// merged, with the first one's material (others are reported).
 pub fn read_obj(path: &Path, report: &mut LoadReport) -> Result<RawMesh, SceneError> {
+    let mut parts = read_obj_parts(path, report, false)?;
+    Ok(if parts.is_empty() {
+        RawMesh::default()
+    } else {
+        parts.swap_remove(0)
+    })
+}
+
+/// Most bytes of one MTL file (text of a few kilobytes; 16 MiB bounds what a wrong name
+/// makes us read).
+const MAX_MTL_BYTES: u64 = 16 << 20;
+
+/// What the `mtllib` loader collected for [`read_obj_parts`].
+#[derive(Default)]
+struct Libraries {
+    /// Every material of every library read, in tobj's order.
+    materials: Vec<super::mtl::MtlMaterial>,
+    /// The file each material came from.
+    sources: Vec<std::path::PathBuf>,
+    /// Libraries named but absent.
+    missing: Vec<String>,
+    /// The first error (a library outside the folder, unreadable or invalid).
+    error: Option<SceneError>,
+    /// Statements the libraries hold that are not read, with their counts.
+    unsupported: std::collections::BTreeMap<String, usize>,
+}
+
+/// The OBJ file at `path` as meshes before validation: with `split`, one per material that
+/// its faces use (module docs), else all in one.
+pub fn read_obj_parts(
+    path: &Path,
+    report: &mut LoadReport,
+    split: bool,
+) -> Result<Vec<RawMesh>, SceneError> {
     let bytes = read_bounded(path, MAX_INPUT_BYTES)?;
     check_face_indices(&bytes).map_err(|message| SceneError::Obj {
         path: path.to_path_buf(),
@@ -93,41 +134,166 @@ pub fn read_obj(path: &Path, report: &mut LoadReport) -> Result<RawMesh, SceneEr
         ignore_points: true,
         ignore_lines: true,
     };
-    // tobj asks for each `mtllib`; we only record the names.
-    let libraries = RefCell::new(Vec::<String>::new());
-    let (models, _materials) = tobj::load_obj_buf(&mut bytes.as_slice(), &options, |lib| {
-        libraries.borrow_mut().push(lib.display().to_string());
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|e| SceneError::Obj {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    // tobj asks for each `mtllib`: read here, confined to the OBJ's folder and within
+    // budget; tobj gets the names only (its material ids index `libs.materials`).
+    let libs = RefCell::new(Libraries::default());
+    let format = report.format;
+    let load_library = |lib: &Path| -> tobj::MTLLoadResult {
+        let mut l = libs.borrow_mut();
+        if l.error.is_some() {
+            return Err(tobj::LoadError::OpenFileFailed);
+        }
+        let name = lib.to_string_lossy().into_owned();
+        let file = match crate::input::confined(&dir, &name) {
+            Ok(f) => f,
+            Err(source) => {
+                l.error = Some(SceneError::Confined {
+                    path: path.to_path_buf(),
+                    what: format!("material library (mtllib) {name:?}"),
+                    source,
+                });
+                return Err(tobj::LoadError::OpenFileFailed);
+            }
+        };
+        if !file.exists() {
+            l.missing.push(name);
+            return Err(tobj::LoadError::OpenFileFailed);
+        }
+        let text = match read_bounded(&file, MAX_MTL_BYTES) {
+            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+            Err(e) => {
+                l.error = Some(e.into());
+                return Err(tobj::LoadError::OpenFileFailed);
+            }
+        };
+        let mut lib_report = LoadReport::new(&file, format);
+        match super::mtl::parse_mtl(&text, &file, &mut lib_report) {
+            Ok(materials) => {
+                let mut map = std::collections::HashMap::new();
+                let mut names = Vec::new();
+                for (i, m) in materials.into_iter().enumerate() {
+                    map.insert(m.name.clone(), i);
+                    names.push(tobj::Material {
+                        name: m.name.clone(),
+                        ..tobj::Material::default()
+                    });
+                    l.materials.push(m);
+                    l.sources.push(file.clone());
+                }
+                for (k, c) in lib_report.unsupported {
+                    *l.unsupported.entry(k).or_insert(0) += c;
+                }
+                Ok((names, map))
+            }
+            Err(e) => {
+                l.error = Some(e);
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+        }
+    };
+    let parsed = tobj::load_obj_buf(&mut bytes.as_slice(), &options, load_library);
+    let libs = libs.into_inner();
+    if let Some(e) = libs.error {
+        return Err(e);
+    }
+    let (models, _) = parsed.map_err(|e| SceneError::Obj {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    let libraries = libraries.into_inner();
-    if !libraries.is_empty() {
+    for (k, c) in &libs.unsupported {
+        report.unsupported(k, *c, "ignored (no use in the glTF model)");
+    }
+    if !libs.missing.is_empty() {
         report.unsupported(
-            "OBJ material library (mtllib)",
-            libraries.len(),
+            "missing OBJ material library (mtllib)",
+            libs.missing.len(),
             &format!(
-                "{} not read; the material comes from the scene file or flags",
-                libraries.join(", ")
+                "{} not found beside {}: the default material (exporters name libraries they \
+                 do not ship; the scene file or flags set the material)",
+                libs.missing.join(", "),
+                path.display()
             ),
         );
     }
 
-    let name = path
+    let file_name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| path.display().to_string());
-    let mut raw = RawMesh {
-        name,
-        material: Material::default(),
-        ..RawMesh::default()
-    };
+    // Groups of models by material (one group when not splitting).
+    let mut groups: Vec<(Option<usize>, Vec<&tobj::Model>)> = Vec::new();
+    for model in &models {
+        let id = model.mesh.material_id.filter(|&i| i < libs.materials.len());
+        let key = if split {
+            id
+        } else {
+            groups.first().map_or(id, |g| g.0)
+        };
+        match groups.iter_mut().find(|g| g.0 == key) {
+            Some(g) => g.1.push(model),
+            None => groups.push((key, vec![model])),
+        }
+        if !split && id != key {
+            report.unsupported(
+                "OBJ materials after the first in a one-mesh file (a sequence frame)",
+                1,
+                &format!("{file_name}: drawn with the first material"),
+            );
+        }
+    }
+    if groups.is_empty() {
+        groups.push((None, Vec::new()));
+    }
+    let several = groups.len() > 1;
+    let mut textures = super::texture_file::TextureFiles::new();
+    let mut out = Vec::new();
+    for (id, models) in groups {
+        let (material, mtextures, material_name) =
+            match id.and_then(|i| Some((libs.materials.get(i)?, libs.sources.get(i)?))) {
+                Some((m, source)) => {
+                    let mtl_dir = match source.parent() {
+                        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                        _ => std::path::PathBuf::from("."),
+                    };
+                    let mut files = super::mtl::MapFiles {
+                        mtl: source,
+                        dir: &mtl_dir,
+                        files: &mut textures,
+                    };
+                    let (mat, t) = super::mtl::to_pbr(m, &mut files, report)?;
+                    (mat, t, Some(m.name.clone()))
+                }
+                None => (Material::default(), Default::default(), None),
+            };
+        let name = match (&material_name, several) {
+            (Some(m), true) => format!("{file_name} ({m})"),
+            (None, true) => format!("{file_name} (no material)"),
+            _ => file_name.clone(),
+        };
+        let mut raw = RawMesh {
+            name,
+            material,
+            textures: mtextures,
+            material_name,
+            ..RawMesh::default()
+        };
+        append_models(&mut raw, &models, report);
+        out.push(raw);
+    }
+    Ok(out)
+}
+
+/// `models` appended to `raw` (positions, normals and texture coordinates where every model
+/// has them, triangles).
+fn append_models(raw: &mut RawMesh, models: &[&tobj::Model], report: &mut LoadReport) {
     let (mut normals, mut uvs) = (Vec::new(), Vec::new());
     let (mut all_normals, mut all_uvs) = (true, true);
     let mut coloured = 0;
-    for model in &models {
+    for model in models {
         let m = &model.mesh;
         let base = raw.positions.len() as i64;
         let count = m.positions.len() / 3;
@@ -166,7 +332,7 @@ pub fn read_obj(path: &Path, report: &mut LoadReport) -> Result<RawMesh, SceneEr
     report.unsupported(
         "OBJ vertex colours",
         coloured,
-        "ignored; kd comes from the material",
+        "ignored; the colour comes from the material",
     );
     let any_normals = !normals.is_empty();
     if all_normals && any_normals {
@@ -181,5 +347,4 @@ pub fn read_obj(path: &Path, report: &mut LoadReport) -> Result<RawMesh, SceneEr
     if all_uvs && !uvs.is_empty() {
         raw.uvs = Some(uvs);
     }
-    Ok(raw)
 }

@@ -288,6 +288,12 @@ impl FrameSequence {
         Ok((positions, normals, tangents))
     }
 
+    /// Makes every frame come with tangents generated from `uvs` (the first frame's texture
+    /// coordinates of a normal texture a scene file gave the sequence).
+    pub fn set_tangent_uvs(&mut self, uvs: Vec<glam::Vec2>) {
+        self.tangent_uvs = Some(uvs);
+    }
+
     /// Whether every frame comes with tangents (the first has a normal texture).
     pub fn has_tangents(&self) -> bool {
         self.tangent_uvs.is_some()

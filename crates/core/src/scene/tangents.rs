@@ -119,7 +119,10 @@ pub fn generate(
     triangles: &[[u32; 3]],
 ) -> Result<Generated, TangentError> {
     let n = positions.len();
-    for (what, len) in [("normals", normals.len()), ("texture coordinates", uvs.len())] {
+    for (what, len) in [
+        ("normals", normals.len()),
+        ("texture coordinates", uvs.len()),
+    ] {
         if len != n {
             return Err(TangentError::Length {
                 what,
@@ -246,9 +249,14 @@ pub fn skin_tangents(
             }
             let (j, w) = (
                 deformer.joints.get(v).copied().unwrap_or([0; 4]),
-                deformer.weights.get(v).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]),
+                deformer
+                    .weights
+                    .get(v)
+                    .copied()
+                    .unwrap_or([1.0, 0.0, 0.0, 0.0]),
             );
-            let m = joint(j[0]) * w[0] + joint(j[1]) * w[1] + joint(j[2]) * w[2] + joint(j[3]) * w[3];
+            let m =
+                joint(j[0]) * w[0] + joint(j[1]) * w[1] + joint(j[2]) * w[2] + joint(j[3]) * w[3];
             let a = Mat3::from_mat4(m);
             let normal = posed_normals.get(v).copied().unwrap_or(Vec3::Y);
             transform_tangent(t.extend(t0.w), a)

@@ -463,7 +463,10 @@ fn glb_with_texture_loads_it_linear_and_reports_unsupported_features() {
     assert_eq!(tex.texel(0, 1, 0).truncate(), Vec3::ONE);
     // The factors as the file gives them; the emission and its extension are read now.
     let p = m.material.as_pbr().expect("a glTF material");
-    assert_eq!((p.base_color, p.metallic, p.roughness), (Vec3::ONE, 1.0, 1.0));
+    assert_eq!(
+        (p.base_color, p.metallic, p.roughness),
+        (Vec3::ONE, 1.0, 1.0)
+    );
     assert_eq!(p.emissive, Vec3::X);
     assert_eq!(report.textured_meshes, 1);
     assert_eq!(
