@@ -16,11 +16,8 @@
 //!   to the scene file); `transform = { translate = [x, y, z], rotate_deg = [rx, ry, rz],
 //!   quaternion = [x, y, z, w], scale = s | [sx, sy, sz] }` — `world_from_object =
 //!   T · R · S`, where `rotate_deg` rotates about the fixed X, then Y, then Z axes
-//!   (`R = Rz·Ry·Rx`) and `quaternion` is the alternative (not both); `material = { kd, ks,
-//!   gloss }` — `kd`, `ks` a number (grey) or `[r, g, b]` in [0, 1], `gloss` in [0, 1]. A key
-//!   that is set replaces the file's value (glTF materials, see
-//!   [`super::gltf_file::material_from_metallic_roughness`]); setting `kd` also drops the
-//!   file's base-colour texture (a flat colour was asked for). OBJ and PLY meshes start from
+//!   (`R = Rz·Ry·Rx`) and `quaternion` is the alternative (not both); `material = { … }`,
+//!   below. OBJ (without a material library) and PLY meshes start from
 //!   [`super::Material::default`].
 //!   **No `[[mesh]]` at all** (and no `--mesh`) means the built-in animated knot of
 //!   [`super::procedural`], which `pemlight render` without arguments shows.
@@ -49,6 +46,31 @@
 //!   (16..=16384, 512), `format` (`"rg32f"` | `"rg16f"`), `budget_mib` (memory of all
 //!   shadow maps, 1..=65536 MiB, 512), `blur` (true), `blur_scale` (> 0,
 //!   1), `bleed_reduction` ([0, 1), 0.2). See [`super::settings`].
+//!
+//! # The `material` table
+//!
+//! Each key that is set replaces the file's value; flags (`--kd`, `--base-color`, …) win
+//! over the keys and apply to every mesh but the ground. `model` (`"phong"` | `"gltf"`,
+//! flag `--model`) is the model the mesh is drawn with; without it, its file's (glTF, and
+//! OBJ with a material library: gltf; others: phong). **Keys and flags of the other model
+//! are errors** naming the key or flag and the `model` to set (rather than silently
+//! converting, which would change a material the user did not ask to change).
+//!
+//! - phong: `kd`, `ks` (a number or `[r, g, b]` in [0, 1]), `gloss` in [0, 1]. Setting `kd`
+//!   drops the base-colour texture (a flat colour was asked for). `model = "phong"` on a
+//!   glTF material converts it with [`super::gltf_file::material_from_metallic_roughness`]
+//!   (the paper's results stay reproducible).
+//! - gltf: `base_color`, `sheen_color`, `emissive` (a number or `[r, g, b]` in [0, 1]; the
+//!   base colour multiplies its texture), `metallic`, `roughness`, `sheen_roughness`,
+//!   `occlusion_strength` in [0, 1], `emissive_strength` ≥ 0, `alpha_cutoff` in [0, 1] (the
+//!   material becomes masked), `normal_scale` finite; textures `base_color_texture`,
+//!   `metallic_roughness_texture`, `normal_texture`, `occlusion_texture`,
+//!   `emissive_texture`, `sheen_color_texture` (PNG or JPEG, relative to the scene file,
+//!   read from texture coordinates 0; a mesh without any is an error), scaled by `uv_scale`
+//!   (a number or `[su, sv]`, non-zero). A normal texture gets MikkTSpace tangents
+//!   ([`super::tangents`]), also on every frame of a sequence. `model = "gltf"` on a Phong
+//!   material starts from a dielectric of base colour `kd` with its lobe's roughness
+//!   ([`roughness_from_gloss`]).
 //!
 //! A complete example (every key, with its meaning):
 //!

@@ -170,7 +170,6 @@ fn file_tangents_are_transformed_and_mirrors_flip_their_handedness() {
     }
     std::fs::write(&files.bin, &bin).unwrap();
     let mut json = std::fs::read_to_string(&files.gltf).unwrap();
-    json = json.replace(r#""byteLength": "#, "\"byteLength\": ");
     json = json.replacen(
         &format!(r#""uri": "textured.bin", "byteLength": {at}"#),
         &format!(r#""uri": "textured.bin", "byteLength": {}"#, bin.len()),

@@ -29,6 +29,10 @@ pub const DEFAULT_SEQUENCE_FPS: f32 = 24.0;
 /// Most frames per second of a sequence.
 pub const MAX_SEQUENCE_FPS: f32 = 1000.0;
 
+/// A frame's world-space positions, unit normals and, where the sequence has a normal
+/// texture, tangents.
+pub type FrameVertices = (Vec<Vec3>, Vec<Vec3>, Option<Vec<glam::Vec4>>);
+
 /// A sequence opened and checked: its files and the first frame's topology.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameSequence {
@@ -271,10 +275,7 @@ impl FrameSequence {
     /// normal texture: generated the MikkTSpace way ([`super::tangents`]) on the frame's
     /// positions and normals with the first frame's texture coordinates (a sequence keeps
     /// its texture mapping), `None` without a normal texture.
-    pub fn load_frame_with_tangents(
-        &self,
-        k: usize,
-    ) -> Result<(Vec<Vec3>, Vec<Vec3>, Option<Vec<glam::Vec4>>), SceneError> {
+    pub fn load_frame_with_tangents(&self, k: usize) -> Result<FrameVertices, SceneError> {
         let (positions, normals) = self.load_frame(k)?;
         let tangents = match &self.tangent_uvs {
             Some(uvs) => {

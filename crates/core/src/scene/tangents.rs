@@ -344,7 +344,7 @@ mod tests {
             .map(|q| Vec2::new(1.0 - q.x.abs(), 1.0 - q.y))
             .collect();
         let t = vec![[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]];
-        let g = generate(&p, &vec![Vec3::Z; 6], &uv, &t).unwrap();
+        let g = generate(&p, &[Vec3::Z; 6], &uv, &t).unwrap();
         assert_eq!(g.mixed, 2, "{:?}", g.tangents);
         assert_eq!(g.tangents[0].w, 1.0);
         assert_eq!(g.tangents[4].w, -1.0);

@@ -136,7 +136,7 @@ pub fn write_textured_gltf(dir: &Path) -> io::Result<TexturedGltf> {
     }
     let mut bin = Vec::new();
     let view = |bytes: Vec<u8>, bin: &mut Vec<u8>| {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let at = bin.len();
@@ -174,7 +174,7 @@ pub fn write_textured_gltf(dir: &Path) -> io::Result<TexturedGltf> {
         indices.iter().flat_map(|i| i.to_le_bytes()).collect(),
         &mut bin,
     );
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
 

@@ -474,14 +474,12 @@ fn glb_with_texture_loads_it_linear_and_reports_unsupported_features() {
         0,
         "read, not ignored"
     );
-    for feature in ["primitive mode Lines"] {
-        assert_eq!(
-            report.unsupported_count(feature),
-            1,
-            "{feature}: {:?}",
-            report.unsupported
-        );
-    }
+    assert_eq!(
+        report.unsupported_count("primitive mode Lines"),
+        1,
+        "{:?}",
+        report.unsupported
+    );
 }
 
 #[test]

@@ -374,7 +374,8 @@ impl TextureRef {
         let t = &self.texture;
         let s = &self.sampler;
         let top = (t.levels.len() - 1) as f32;
-        if !(lod > 0.0) {
+        // Also NaN: read the first level.
+        if lod.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return t.sample_level(0, uv, s.mag, s);
         }
         match s.mipmap {
