@@ -124,6 +124,15 @@ fn panic_gltf_mat4_indices() {
     mesh_fails("panic-gltf-a3bd182aa8b3afa2.glb");
 }
 
+/// TEXCOORD_0 of component type BYTE: `unreachable!()` in the gltf crate's reader before;
+/// now an error naming the set (the texture-coordinate reader checks the type first).
+#[test]
+fn panic_gltf_texcoord_i8() {
+    if let Some(e) = mesh_fails("panic-gltf-texcoord-i8.gltf") {
+        assert!(e.to_string().contains("TEXCOORD_0"), "{e}");
+    }
+}
+
 #[test]
 fn oom_ply_property_less_element() {
     if let Some(e) = mesh_fails("oom-ply-noprop-element.ply") {
