@@ -11,19 +11,26 @@ pub mod file;
 pub mod geometry;
 pub mod gltf_anim;
 pub mod gltf_file;
+pub mod gltf_material;
 pub mod load;
 pub mod material;
 pub mod motion;
+pub mod mtl;
 pub mod obj;
 pub mod ply;
 pub mod procedural;
 pub mod sequence;
 pub mod settings;
 pub mod surface;
+pub mod tangents;
+pub mod test_assets;
 pub mod texture;
+pub mod texture_file;
 
 #[cfg(test)]
 mod anim_tests;
+#[cfg(test)]
+mod loader_tests;
 #[cfg(test)]
 mod tests;
 
