@@ -150,7 +150,7 @@ impl GgxCube {
     /// The ladder of `env` (module docs).
     pub fn new(env: &CubeMap) -> GgxCube {
         let chain = mip_chain(env);
-        let first = env.size.min(MAX_FACE).max(1);
+        let first = env.size.clamp(1, MAX_FACE);
         let mut faces = vec![first];
         while let Some(&f) = faces.last() {
             if f / 2 < MIN_FACE || level_roughness(f) >= 1.0 {

@@ -374,7 +374,7 @@ impl TextureRef {
         let t = &self.texture;
         let s = &self.sampler;
         let top = (t.levels.len() - 1) as f32;
-        if !(lod > 0.0) {
+        if lod.is_nan() || lod <= 0.0 {
             return t.sample_level(0, uv, s.mag, s);
         }
         match s.mipmap {
