@@ -61,6 +61,20 @@ struct PreparedTriangle {
     tri: u32,
 }
 
+impl PreparedTriangle {
+    /// The hit at distance `t` and barycentrics `(b1, b2)` of this triangle.
+    #[inline]
+    fn hit(&self, t: f32, b1: f32, b2: f32) -> Hit {
+        Hit {
+            t,
+            b1,
+            b2,
+            mesh: self.mesh as usize,
+            tri: self.tri as usize,
+        }
+    }
+}
+
 /// A ray–triangle hit: distance along the ray, barycentrics, and which triangle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
@@ -209,12 +223,30 @@ impl Accel {
 
     /// The closest hit of the ray `o + t·d` with `t_min < t < t_max`, if any.
     pub fn intersect(&self, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<Hit> {
+        self.intersect_where(o, d, t_min, t_max, |_| true)
+    }
+
+    /// The closest hit of the ray `o + t·d` with `t_min < t < t_max` among the candidate
+    /// hits that `keep` accepts: a rejected hit (a point of an alpha-masked surface whose
+    /// alpha is below its cutoff) lets the ray through to whatever lies behind it. `keep` is
+    /// called with each candidate's distance, barycentrics and triangle; with a filter that
+    /// accepts everything this is [`Accel::intersect`] (the same code, monomorphised).
+    pub fn intersect_where(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t_min: f32,
+        t_max: f32,
+        keep: impl Fn(&Hit) -> bool,
+    ) -> Option<Hit> {
         let bvh = self.bvh.as_ref()?;
         let mut hit = obvhs::ray::RayHit::none();
         let found = bvh.ray_traverse(Self::ray(o, d, t_min, t_max), &mut hit, |ray, id| {
             let tr = &self.triangles[id];
-            intersect_triangle(o, d, tr.p0, tr.e1, tr.e2, ray.tmin, ray.tmax)
-                .map_or(f32::INFINITY, |h| h.0)
+            match intersect_triangle(o, d, tr.p0, tr.e1, tr.e2, ray.tmin, ray.tmax) {
+                Some((t, b1, b2)) if keep(&tr.hit(t, b1, b2)) => t,
+                _ => f32::INFINITY,
+            }
         });
         if !found {
             return None;
@@ -223,26 +255,32 @@ impl Accel {
         // from one more test of that triangle.
         let tr = &self.triangles[hit.primitive_id as usize];
         let (t, b1, b2) = intersect_triangle(o, d, tr.p0, tr.e1, tr.e2, t_min, t_max)?;
-        Some(Hit {
-            t,
-            b1,
-            b2,
-            mesh: tr.mesh as usize,
-            tri: tr.tri as usize,
-        })
+        Some(tr.hit(t, b1, b2))
     }
 
     /// Whether anything blocks the ray `o + t·d` for `t > t_min` (a shadow ray towards the
     /// distant environment). Stops at the first hit.
     pub fn occluded(&self, o: Vec3, d: Vec3, t_min: f32) -> bool {
+        self.occluded_where(o, d, t_min, |_| true)
+    }
+
+    /// Whether a hit that `keep` accepts blocks the ray `o + t·d` for `t > t_min`; rejected
+    /// hits let it through ([`Accel::intersect_where`]). Stops at the first accepted hit.
+    pub fn occluded_where(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t_min: f32,
+        keep: impl Fn(&Hit) -> bool,
+    ) -> bool {
         let Some(bvh) = self.bvh.as_ref() else {
             return false;
         };
         let miss = bvh.ray_traverse_miss(Self::ray(o, d, t_min, f32::INFINITY), |ray, id| {
             let tr = &self.triangles[id];
             match intersect_triangle(o, d, tr.p0, tr.e1, tr.e2, ray.tmin, ray.tmax) {
-                Some((t, _, _)) => t,
-                None => f32::INFINITY,
+                Some((t, b1, b2)) if keep(&tr.hit(t, b1, b2)) => t,
+                _ => f32::INFINITY,
             }
         });
         !miss
@@ -326,6 +364,55 @@ mod tests {
             }
         }
         assert!(hits > 300, "{hits}");
+    }
+
+    /// With a hit filter the BVH finds what testing every accepted triangle finds: the
+    /// closest accepted hit (rejected triangles let the ray through) and the same occlusion
+    /// answer; the filter sees each candidate's own barycentrics.
+    #[test]
+    fn filtered_traversal_agrees_with_brute_force() {
+        let mut rng = Pcg32::seed_from_u64(12);
+        let mesh = soup(&mut rng, 400);
+        let s = scene(vec![mesh.clone()], camera(Vec3::Z, Vec3::ZERO, 40.0, 1, 1));
+        let accel = Accel::new(&s).unwrap();
+        // Rejects every third triangle, and the part of the others with b1 > 0.6.
+        let keep = |h: &Hit| !h.tri.is_multiple_of(3) && h.b1 <= 0.6;
+        let mut hits = 0;
+        for _ in 0..3000 {
+            let o = random_point(&mut rng, 3.0);
+            let d = random_point(&mut rng, 1.0).normalize();
+            let mut best: Option<(f32, usize)> = None;
+            for (t, idx) in mesh.indices.iter().enumerate() {
+                let [p0, p1, p2] = idx.map(|i| mesh.positions[i as usize]);
+                if let Some((h, b1, b2)) =
+                    intersect_triangle(o, d, p0, p1 - p0, p2 - p0, 0.0, f32::INFINITY)
+                {
+                    let candidate = Hit {
+                        t: h,
+                        b1,
+                        b2,
+                        mesh: 0,
+                        tri: t,
+                    };
+                    if keep(&candidate) && best.is_none_or(|(b, _)| h < b) {
+                        best = Some((h, t));
+                    }
+                }
+            }
+            let got = accel.intersect_where(o, d, 0.0, f32::INFINITY, keep);
+            assert_eq!(got.is_some(), best.is_some(), "ray {o} {d}");
+            assert_eq!(accel.occluded_where(o, d, 0.0, keep), best.is_some());
+            if let (Some(g), Some((t, tri))) = (got, best) {
+                hits += 1;
+                assert!(keep(&g), "{g:?}");
+                if g.tri != tri {
+                    assert!((g.t - t).abs() < 1e-5, "{} vs {t}", g.t);
+                } else {
+                    assert_eq!(g.t, t);
+                }
+            }
+        }
+        assert!(hits > 200, "{hits}");
     }
 
     /// A closed sphere is watertight: rays from inside, through shared edges and vertices
