@@ -105,3 +105,42 @@ pub fn scene(meshes: Vec<Mesh>, camera: Camera) -> Scene {
 pub fn material(kd: Vec3, ks: Vec3, gloss: f32) -> Material {
     Material::phong(kd, ks, gloss)
 }
+
+/// A glTF material of one colour without sheen, emission or textures.
+pub fn pbr(base_color: Vec3, metallic: f32, roughness: f32) -> Material {
+    Material::Pbr(pemlight_core::scene::Pbr::new(
+        base_color, metallic, roughness,
+    ))
+}
+
+/// Gives a quad made by [`quad`] or [`floor`] texture coordinates (u from its first corner
+/// to its second, v from its second to its third, so that `u` runs along `c1 − c0`) and the
+/// matching tangents (`c1 − c0`, handedness +1).
+pub fn with_uvs(mut mesh: Mesh) -> Mesh {
+    use glam::{Vec2, Vec4};
+    mesh.uvs = vec![
+        Vec2::new(0.0, 0.0),
+        Vec2::new(1.0, 0.0),
+        Vec2::new(1.0, 1.0),
+        Vec2::new(0.0, 1.0),
+    ];
+    let t = (mesh.positions[1] - mesh.positions[0]).normalize();
+    mesh.tangents = vec![Vec4::new(t.x, t.y, t.z, 1.0); 4];
+    mesh
+}
+
+/// A texture of `width × height` texels in `color_space`, read with the nearest texel when
+/// magnified (the reference reads level 0 with the magnification filter).
+pub fn texture(
+    width: usize,
+    height: usize,
+    texels: Vec<[u8; 4]>,
+    color_space: pemlight_core::scene::texture::ColorSpace,
+) -> pemlight_core::scene::texture::TextureRef {
+    use pemlight_core::scene::texture::{Filter, Texture, TextureRef};
+    let t = Texture::new("test texture", width, height, texels, color_space)
+        .expect("test texture sizes match");
+    let mut r = TextureRef::new(std::sync::Arc::new(t));
+    r.sampler.mag = Filter::Nearest;
+    r
+}

@@ -1,16 +1,30 @@
-//! The Monte Carlo reference renderer of docs/design.md's shading model.
+//! The Monte Carlo reference renderer of docs/design.md's shading models: the paper's
+//! Phong model and glTF's metallic-roughness model with sheen.
 //!
 //! For the first surface point `x` seen through each pixel, with shading normal `n`, view
-//! direction `v` and mirror direction `r = reflect(−v, n)`, it estimates
+//! direction `v` and mirror direction `r = reflect(−v, n)`, it estimates, for a **Phong**
+//! material,
 //!
 //! ```text
 //! L_o = kd·∫_{n·ω>0} L(ω) V(x,ω) (n·ω)/π dω  +  ks·∫_{n·ω>0} L(ω) V(x,ω) K_s(r,ω) dω
 //! K_s(r, ω) = (s+1)/(2π)·max(0, r·ω)^s,  s = 1/(1 − g)
 //! ```
 //!
-//! with exact binary visibility `V` (a shadow ray against every mesh of the scene) and no
-//! interreflection: occluded directions are black, as in the paper. `g = 1` is the perfect
-//! mirror `ks·L(r)·V(x, r)` where `n·r > 0`, evaluated with one deterministic ray.
+//! and for a **glTF** material, lobe by lobe (diffuse, specular, sheen of
+//! [`pemlight_core::model::pbr::brdf`], each with the sheen's albedo scaling),
+//!
+//! ```text
+//! L_o = L_e + Σ_lobes min(S_lobe, ao·U_lobe)
+//! S_lobe = ∫_{n·ω>0} L(ω) V(x,ω) f_lobe(v, ω) (n·ω) dω     U_lobe = the same with V ≡ 1
+//! ```
+//!
+//! with exact binary visibility `V` (a shadow ray against every mesh of the scene that casts
+//! shadows) and no interreflection: occluded directions are black, as in the paper. `g = 1`
+//! (Phong) and roughness 0 (glTF) are the perfect mirror, evaluated with one deterministic
+//! ray along r: `ks·L(r)·V(x, r)`, respectively `mirror_reflectance·L(r)·V(x, r)`, where
+//! `n·r > 0`. `L_e` is the glTF material's emission, added unshadowed; `ao` is its
+//! occlusion texture, which darkens only what the shadow rays do not
+//! ([`pemlight_core::regions::pbr`]: the real-time method's rule).
 //!
 //! Conventions (docs/design.md "Conventions"):
 //! - the pixel filter is a box over the pixel square ([`PixelFilter::Box`], the default):
@@ -25,34 +39,57 @@
 //!   a mesh ([`Aovs::coverage`]), and a pixel is in the mask when at least half of them do
 //!   ([`Aovs::hit`]; with the centre filter, exactly when the centre ray hits);
 //! - shading normals are the interpolated vertex normals (renormalised; where they cancel
-//!   to zero length the geometric normal stands in), on the side of the triangle the viewer
+//!   to zero length the geometric normal stands in), bent by a glTF material's normal
+//!   texture ([`Mesh::shading_normal`]), then put on the side of the triangle the viewer
 //!   sees and tilted to grazing where they still face away, at silhouettes
 //!   ([`pemlight_core::scene::two_sided_normal`], two-sided surfaces);
+//! - textures (base colour, metallic-roughness, normal, occlusion, emission, sheen) are read
+//!   at MIP level 0 with their sampler's magnification filter ([`Mesh::surface_at`] at LOD
+//!   0): the reference point-samples each texture at the hit, and its pixel filter averages
+//!   the hits, so a texture finer than the pixels is averaged by the box filter's samples
+//!   rather than by a MIP level;
+//! - alpha masks: a point of a glTF material in `AlphaMode::Mask` whose alpha (factor times
+//!   the base-colour texture) is below the cutoff is not there: primary and shadow rays pass
+//!   through it ([`Accel::intersect_where`]); scenes without masks trace as before;
 //! - `L(ω)` is the environment cube map's texel in direction `ω`, piecewise constant (see
 //!   [`crate::sampling`]); the cube map is taken as placed, its rotation and scale already
 //!   applied by the loader;
 //! - a primary ray that hits nothing shows `L(ω)` or black ([`ReferenceSettings::show_background`]).
 //!
-//! Estimator: each sample draws one direction from the environment, one from the cosine lobe
-//! (for the `kd` term) and one from the Phong lobe (for the `ks` term), and combines them per
-//! term by the balance heuristic (multi-sample MIS, Veach 1997 §9.2): the environment sample
-//! counts towards both terms with weights `p_env/(p_env + p_cos)` and
+//! Estimator, Phong: each sample draws one direction from the environment, one from the
+//! cosine lobe (for the `kd` term) and one from the Phong lobe (for the `ks` term), and
+//! combines them per term by the balance heuristic (multi-sample MIS, Veach 1997 §9.2): the
+//! environment sample counts towards both terms with weights `p_env/(p_env + p_cos)` and
 //! `p_env/(p_env + p_phong)`, each lobe sample towards its own term with the complementary
 //! weight. As every density is positive wherever its term's integrand is (the environment
 //! density has a uniform floor), the weights of each term sum to one and the estimator is
 //! unbiased; [`Strategy`] switches to a single strategy for tests.
 //!
+//! Estimator, glTF (`render/gltf.rs`): the same scheme with the cosine serving the diffuse
+//! and sheen lobes and the GGX visible normals the specular one. The occlusion rule is
+//! applied after averaging: per pixel and lobe the samples' shadowed radiance and their
+//! `ao·unshadowed` radiance (the same directions, without the shadow ray) are summed apart,
+//! and the pixel takes the per-channel minimum of the two means. With the box filter each sample's primary
+//! hit has its own `ao`, which multiplies that sample's unshadowed radiance before the sum.
+//! Without an occlusion texture (`ao = 1`) every sample's shadowed radiance is at most its
+//! unshadowed one, so the minimum is the shadowed mean.
+//!
 //! Determinism: pixel `(i, j)` draws from its own PCG32 stream, seeded by `(seed, j·W + i)`,
 //! and accumulates its samples in a fixed order, so the image is bit-identical for a given
 //! seed whatever the number of threads.
 
-use crate::accel::{offset_origin, Accel};
+mod gltf;
+
+use crate::accel::{offset_origin, Accel, Hit};
 use crate::sampling::{
     balance_heuristic, cosine_pdf, phong_pdf, sample_cosine, sample_phong, uniform, EnvSampler,
     SamplingError,
 };
-use glam::Vec3;
+use glam::{DVec3, Vec3};
+use gltf::{GltfSurface, LobeSample, LOBES};
 use pemlight_core::image_io::RgbImage;
+use pemlight_core::scene::material::AlphaMode;
+use pemlight_core::scene::surface::SurfacePoint;
 use pemlight_core::scene::{Mesh, Scene};
 use pemlight_core::CubeMap;
 use rand_pcg::Pcg32;
@@ -60,6 +97,8 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+#[cfg(test)]
+mod gltf_tests;
 #[cfg(test)]
 mod tests;
 
@@ -70,9 +109,11 @@ pub enum Strategy {
     /// Environment and material lobes combined by the balance heuristic (the default).
     #[default]
     Mis,
-    /// Environment samples only (weight 1 for both terms).
+    /// Environment samples only (weight 1 for every term).
     EnvironmentOnly,
-    /// Cosine-lobe samples for `kd`, Phong-lobe samples for `ks` (weight 1).
+    /// The material's own samples only (weight 1): cosine-lobe samples for Phong's `kd` and
+    /// for glTF's diffuse and sheen lobes, Phong-lobe samples for `ks`, GGX visible-normal
+    /// samples for glTF's specular lobe.
     MaterialOnly,
 }
 
@@ -131,7 +172,9 @@ pub struct ReferenceSettings {
     pub strategy: Strategy,
     /// Trace shadow rays (binary visibility V); `false` renders the unshadowed image of the
     /// same shading model (V ≡ 1), which separates a real-time method's lighting error from
-    /// its visibility error (`--no-visibility`).
+    /// its visibility error (`--no-visibility`). A glTF occlusion texture still applies
+    /// there: each lobe is `min(U, ao·U) = ao·U`, as the real-time method computes it with
+    /// every visibility 1.
     pub visibility: bool,
     /// Where the primary rays go: the box filter by default, or the pixel centre.
     #[serde(default)]
@@ -250,6 +293,13 @@ pub struct Renderer<'a> {
     /// The shadow casters alone, when some mesh is receiver-only (else `accel` serves).
     casters: Option<Accel>,
     sampler: EnvSampler,
+    /// Per scene mesh: whether its material is alpha-masked (its hits are filtered).
+    masked: Vec<bool>,
+    /// Whether any mesh is (else rays are traced without a hit filter).
+    any_masked: bool,
+    /// Which glTF lobes contribute (diffuse, specular, sheen): all of them, except in tests
+    /// that isolate one lobe.
+    lobes: [bool; LOBES],
     setup_seconds: f64,
 }
 
@@ -318,11 +368,102 @@ struct Surface {
     n: Vec3,
     /// Unit mirror direction `reflect(−v, n)`.
     r: Vec3,
+    /// The material there.
+    shading: Shading,
+    /// Whether shadows fall on it (false for a caster-only mesh).
+    receives: bool,
+}
+
+/// A Phong material at a point.
+#[derive(Clone, Copy, Debug)]
+struct PhongPoint {
     kd: Vec3,
     ks: Vec3,
     gloss: f32,
-    /// Whether shadows fall on it (false for a caster-only mesh).
-    receives: bool,
+}
+
+/// The material at a hit, by model.
+enum Shading {
+    Phong(PhongPoint),
+    Gltf(GltfSurface),
+}
+
+/// What a pixel's samples add up to.
+#[derive(Default)]
+struct PixelAcc {
+    /// Every sample's value outside the occlusion rule (misses, Phong hits, emission): all of
+    /// a pixel without glTF hits.
+    plain: Moments,
+    /// Sums over the samples of each glTF lobe's shadowed radiance, per channel.
+    shadowed: [DVec3; LOBES],
+    /// Sums of each glTF lobe's `ao · unshadowed` radiance.
+    occluded: [DVec3; LOBES],
+    /// From the first glTF sample on: the moments of every sample's total for each choice of
+    /// branch per lobe (bit i set: lobe i's occluded branch), so that the standard error is
+    /// that of the estimate the minimum picks. Before it, every total equals `plain`, so the
+    /// first glTF sample starts them as copies of it.
+    totals: Option<Box<[Moments; 1 << LOBES]>>,
+}
+
+impl PixelAcc {
+    /// A sample outside the occlusion rule.
+    fn add_plain(&mut self, f: Vec3) {
+        self.plain.add(f);
+        if let Some(t) = &mut self.totals {
+            for m in t.iter_mut() {
+                m.add(f);
+            }
+        }
+    }
+
+    /// A sample of a glTF hit: `plain` (its emission) and its lobes.
+    fn add_gltf(&mut self, plain: Vec3, l: &LobeSample) {
+        let before = &self.plain;
+        let totals = self
+            .totals
+            .get_or_insert_with(|| Box::new(std::array::from_fn(|_| before.clone())));
+        self.plain.add(plain);
+        for i in 0..LOBES {
+            self.shadowed[i] += l.shadowed[i].as_dvec3();
+            self.occluded[i] += l.occluded[i].as_dvec3();
+        }
+        for (c, m) in totals.iter_mut().enumerate() {
+            let mut f = plain;
+            for i in 0..LOBES {
+                f += if c >> i & 1 == 1 {
+                    l.occluded[i]
+                } else {
+                    l.shadowed[i]
+                };
+            }
+            m.add(f);
+        }
+    }
+
+    /// The pixel's value and standard error over `n` samples: the plain mean plus, per lobe
+    /// and channel, the smaller of the shadowed and the `ao · unshadowed` means.
+    fn finish(&self, n: u32) -> (Vec3, Vec3) {
+        let Some(totals) = &self.totals else {
+            return (self.plain.mean(n), self.plain.std_error(n));
+        };
+        let (mut value, mut error) = (Vec3::ZERO, Vec3::ZERO);
+        for ch in 0..3 {
+            let mut sum = self.plain.sum[ch];
+            let mut combo = 0;
+            for i in 0..LOBES {
+                let (s, o) = (self.shadowed[i][ch], self.occluded[i][ch]);
+                if o < s {
+                    combo |= 1 << i;
+                    sum += o;
+                } else {
+                    sum += s;
+                }
+            }
+            value[ch] = (sum / n as f64) as f32;
+            error[ch] = totals[combo].std_error(n)[ch];
+        }
+        (value, error)
+    }
 }
 
 impl<'a> Renderer<'a> {
@@ -354,14 +495,31 @@ impl<'a> Renderer<'a> {
         } else {
             Some(Accel::of_meshes(scene, |m| m.shadows.casts())?)
         };
+        let masked: Vec<bool> = scene
+            .meshes
+            .iter()
+            .map(|m| matches!(m.material.alpha_mode(), AlphaMode::Mask { .. }))
+            .collect();
         Ok(Renderer {
             scene,
             env,
             accel,
             casters,
             sampler,
+            any_masked: masked.iter().any(|&m| m),
+            masked,
+            lobes: [true; LOBES],
             setup_seconds: start.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Keeps only the glTF lobes marked in `lobes` (diffuse, specular, sheen): how the
+    /// tests isolate one lobe. The sampling is unchanged (each term's weights still sum to
+    /// one), so each lobe's image is its own unbiased estimate.
+    #[cfg(test)]
+    pub(crate) fn only_lobes(mut self, lobes: [bool; LOBES]) -> Self {
+        self.lobes = lobes;
+        self
     }
 
     /// Renders with `settings`.
@@ -458,18 +616,42 @@ impl<'a> Renderer<'a> {
         self.env.data[self.sampler.lookup(w).0]
     }
 
+    /// Whether the candidate hit `h` is there: false at points of an alpha-masked material
+    /// whose alpha is below its cutoff.
+    #[inline]
+    fn present(&self, h: &Hit) -> bool {
+        !self.masked[h.mesh] || gltf::alpha_keeps(&self.scene.meshes[h.mesh], h.tri, h.b1, h.b2)
+    }
+
+    /// The closest hit of a primary ray, through alpha-masked points.
+    #[inline]
+    fn intersect(&self, o: Vec3, d: Vec3) -> Option<Hit> {
+        if self.any_masked {
+            self.accel
+                .intersect_where(o, d, 0.0, f32::INFINITY, |h| self.present(h))
+        } else {
+            self.accel.intersect(o, d, 0.0, f32::INFINITY)
+        }
+    }
+
     /// Whether direction `w` is unoccluded from the surface point (a shadow ray to the
-    /// distant environment, started off the surface).
+    /// distant environment, started off the surface, through alpha-masked points).
     #[inline]
     fn visible(&self, s: &Surface, w: Vec3, settings: &ReferenceSettings) -> bool {
+        if !settings.visibility || !s.receives {
+            return true;
+        }
         let casters = self.casters.as_ref().unwrap_or(&self.accel);
-        !settings.visibility
-            || !s.receives
-            || !casters.occluded(offset_origin(s.p, s.ng, w), w, 0.0)
+        let o = offset_origin(s.p, s.ng, w);
+        if self.any_masked {
+            !casters.occluded_where(o, w, 0.0, |h| self.present(h))
+        } else {
+            !casters.occluded(o, w, 0.0)
+        }
     }
 
     /// The shading frame at a primary hit seen along `d`.
-    fn surface(&self, hit: &crate::accel::Hit, d: Vec3) -> Surface {
+    fn surface(&self, hit: &Hit, d: Vec3) -> Surface {
         let mesh = &self.scene.meshes[hit.mesh];
         let [i0, i1, i2] = mesh.indices[hit.tri].map(|i| i as usize);
         let (b1, b2) = (hit.b1, hit.b2);
@@ -477,30 +659,32 @@ impl<'a> Renderer<'a> {
         let [p0, p1, p2] = [i0, i1, i2].map(|i| mesh.positions[i]);
         let p = p0 * b0 + p1 * b1 + p2 * b2;
         let ng = (p1 - p0).cross(p2 - p0).normalize();
-        let ns = mesh.normals[i0] * b0 + mesh.normals[i1] * b1 + mesh.normals[i2] * b2;
-        let ns = if ns.is_finite() && ns.length_squared() > 1e-12 {
-            ns.normalize()
-        } else {
-            ng
+        let attrs = mesh.attributes_at(hit.tri, b1, b2);
+        let ns = attrs.normal;
+        // The interpolated normal (bent by a normal texture), or the geometric normal where
+        // the vertex normals cancel.
+        let ns = match mesh.shading_normal(&attrs, 0.0) {
+            n if ns.is_finite() && ns.length_squared() > 1e-12 && n != Vec3::ZERO => n,
+            _ => ng,
         };
         let v = -d;
         let n = pemlight_core::scene::two_sided_normal(ns, ng, v);
         let r = (2.0 * n.dot(v) * n - v).normalize();
-        let attrs = mesh.attributes_at(hit.tri, b1, b2);
-        let (kd, ks, gloss) = match mesh.surface_at(&attrs, 0.0) {
-            pemlight_core::scene::surface::SurfacePoint::Phong { kd, ks, gloss } => (kd, ks, gloss),
-            pemlight_core::scene::surface::SurfacePoint::Pbr { point, .. } => {
-                (point.diffuse_color(), point.f0(), 1.0 - point.roughness)
-            }
+        let shading = match mesh.surface_at(&attrs, 0.0) {
+            SurfacePoint::Phong { kd, ks, gloss } => Shading::Phong(PhongPoint { kd, ks, gloss }),
+            SurfacePoint::Pbr {
+                point,
+                occlusion,
+                emissive,
+                ..
+            } => Shading::Gltf(GltfSurface::new(point, occlusion, emissive, n, v)),
         };
         Surface {
             p,
             ng,
             n,
             r,
-            kd,
-            ks,
-            gloss,
+            shading,
             receives: mesh.shadows.receives(),
         }
     }
@@ -528,12 +712,18 @@ impl<'a> Renderer<'a> {
         }
     }
 
-    /// The mirror term (g = 1) at `s`: one deterministic ray along r.
-    fn mirror(&self, s: &Surface, settings: &ReferenceSettings, out: &mut PixelOut) -> Vec3 {
-        if s.gloss >= 1.0 && s.ks.max_element() > 0.0 && s.n.dot(s.r) > 0.0 {
+    /// The Phong mirror term (g = 1) at `s`: one deterministic ray along r.
+    fn mirror(
+        &self,
+        s: &Surface,
+        m: &PhongPoint,
+        settings: &ReferenceSettings,
+        out: &mut PixelOut,
+    ) -> Vec3 {
+        if m.gloss >= 1.0 && m.ks.max_element() > 0.0 && s.n.dot(s.r) > 0.0 {
             out.shadow_rays += settings.visibility as u64;
             if self.visible(s, s.r, settings) {
-                return s.ks * self.radiance(s.r);
+                return m.ks * self.radiance(s.r);
             }
         }
         Vec3::ZERO
@@ -543,7 +733,7 @@ impl<'a> Renderer<'a> {
     fn pixel_centre(&self, i: usize, j: usize, settings: &ReferenceSettings) -> PixelOut {
         let cam = &self.scene.camera;
         let (o, d) = cam.ray(i as f32 + 0.5, j as f32 + 0.5);
-        let Some(hit) = self.accel.intersect(o, d, 0.0, f32::INFINITY) else {
+        let Some(hit) = self.intersect(o, d) else {
             return PixelOut {
                 radiance: self.miss(d, settings),
                 primary_rays: 1,
@@ -558,16 +748,30 @@ impl<'a> Renderer<'a> {
             primary_rays: 1,
             ..PixelOut::default()
         };
-        let mirror = self.mirror(&s, settings, &mut out);
-        let is_mirror = s.gloss >= 1.0;
-
         let mut rng = self.rng(i, j, settings);
-        let mut acc = Moments::default();
-        for _ in 0..settings.spp {
-            acc.add(self.sample(&s, is_mirror, settings, &mut rng, &mut out));
+        let mut acc = PixelAcc::default();
+        match &s.shading {
+            Shading::Phong(m) => {
+                let mirror = self.mirror(&s, m, settings, &mut out);
+                let is_mirror = m.gloss >= 1.0;
+                for _ in 0..settings.spp {
+                    acc.add_plain(self.sample(&s, m, is_mirror, settings, &mut rng, &mut out));
+                }
+                let (value, error) = acc.finish(settings.spp);
+                out.radiance = value + mirror;
+                out.std_error = error;
+            }
+            Shading::Gltf(g) => {
+                // The mirror is deterministic: traced once, part of every sample.
+                let mirror = self.gltf_mirror(&s, g, settings, &mut out.shadow_rays);
+                for _ in 0..settings.spp {
+                    let mut l = self.gltf_sample(&s, g, settings, &mut rng, &mut out.shadow_rays);
+                    l.add(&mirror);
+                    acc.add_gltf(g.emissive, &l);
+                }
+                (out.radiance, out.std_error) = acc.finish(settings.spp);
+            }
         }
-        out.radiance = acc.mean(settings.spp) + mirror;
-        out.std_error = acc.std_error(settings.spp);
         out
     }
 
@@ -581,49 +785,58 @@ impl<'a> Renderer<'a> {
             ..PixelOut::default()
         };
         let (o, d) = cam.ray(i as f32 + 0.5, j as f32 + 0.5);
-        if let Some(hit) = self.accel.intersect(o, d, 0.0, f32::INFINITY) {
+        if let Some(hit) = self.intersect(o, d) {
             let s = self.surface(&hit, d);
             out.position = s.p;
             out.normal = s.n;
         }
         let mut rng = self.rng(i, j, settings);
-        let mut acc = Moments::default();
+        let mut acc = PixelAcc::default();
         let mut hits = 0u32;
         for k in 0..settings.spp {
             let (u, v) = jitter(k, settings.spp, uniform(&mut rng), uniform(&mut rng));
             let (o, d) = cam.ray(i as f32 + u, j as f32 + v);
-            let f = match self.accel.intersect(o, d, 0.0, f32::INFINITY) {
-                None => self.miss(d, settings),
-                Some(hit) => {
-                    hits += 1;
-                    let s = self.surface(&hit, d);
-                    let mirror = self.mirror(&s, settings, &mut out);
-                    mirror + self.sample(&s, s.gloss >= 1.0, settings, &mut rng, &mut out)
-                }
+            let Some(hit) = self.intersect(o, d) else {
+                acc.add_plain(self.miss(d, settings));
+                continue;
             };
-            acc.add(f);
+            hits += 1;
+            let s = self.surface(&hit, d);
+            match &s.shading {
+                Shading::Phong(m) => {
+                    let mirror = self.mirror(&s, m, settings, &mut out);
+                    let f = self.sample(&s, m, m.gloss >= 1.0, settings, &mut rng, &mut out);
+                    acc.add_plain(mirror + f);
+                }
+                Shading::Gltf(g) => {
+                    let mut l = self.gltf_mirror(&s, g, settings, &mut out.shadow_rays);
+                    l.add(&self.gltf_sample(&s, g, settings, &mut rng, &mut out.shadow_rays));
+                    acc.add_gltf(g.emissive, &l);
+                }
+            }
         }
         out.coverage = hits as f32 / settings.spp as f32;
-        out.radiance = acc.mean(settings.spp);
-        out.std_error = acc.std_error(settings.spp);
+        (out.radiance, out.std_error) = acc.finish(settings.spp);
         out
     }
 
-    /// One sample of the two Monte Carlo terms (diffuse, and glossy unless a mirror).
+    /// One sample of the two Monte Carlo terms of a Phong point (diffuse, and glossy unless a
+    /// mirror).
     fn sample(
         &self,
         s: &Surface,
+        m: &PhongPoint,
         is_mirror: bool,
         settings: &ReferenceSettings,
         rng: &mut Pcg32,
         out: &mut PixelOut,
     ) -> Vec3 {
-        let diffuse = s.kd.max_element() > 0.0;
-        let glossy = !is_mirror && s.ks.max_element() > 0.0;
+        let diffuse = m.kd.max_element() > 0.0;
+        let glossy = !is_mirror && m.ks.max_element() > 0.0;
         if !diffuse && !glossy {
             return Vec3::ZERO;
         }
-        let exponent = pemlight_core::model::Lobe::from_gloss(s.gloss).exponent() as f32;
+        let exponent = pemlight_core::model::Lobe::from_gloss(m.gloss).exponent() as f32;
         let strategy = settings.strategy;
         let mis = strategy == Strategy::Mis;
         let mut f = Vec3::ZERO;
@@ -638,12 +851,12 @@ impl<'a> Renderer<'a> {
                 if diffuse {
                     let pc = cosine_pdf(s.n, w);
                     let wt = if mis { balance_heuristic(pe, pc) } else { 1.0 };
-                    lobe += s.kd * (pc * wt);
+                    lobe += m.kd * (pc * wt);
                 }
                 if glossy {
                     let pp = phong_pdf(s.r, exponent, w);
                     let wt = if mis { balance_heuristic(pe, pp) } else { 1.0 };
-                    lobe += s.ks * (pp * wt);
+                    lobe += m.ks * (pp * wt);
                 }
                 if lobe != Vec3::ZERO {
                     out.shadow_rays += settings.visibility as u64;
@@ -667,7 +880,7 @@ impl<'a> Renderer<'a> {
                     };
                     out.shadow_rays += settings.visibility as u64;
                     if self.visible(s, w, settings) {
-                        f += le * s.kd * wt;
+                        f += le * m.kd * wt;
                     }
                 }
             }
@@ -684,7 +897,7 @@ impl<'a> Renderer<'a> {
                     };
                     out.shadow_rays += settings.visibility as u64;
                     if self.visible(s, w, settings) {
-                        f += le * s.ks * wt;
+                        f += le * m.ks * wt;
                     }
                 }
             }
@@ -694,7 +907,7 @@ impl<'a> Renderer<'a> {
 }
 
 /// Running sums of a pixel's sample values, per channel, in f64.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct Moments {
     sum: [f64; 3],
     sum_sq: [f64; 3],

@@ -11,7 +11,7 @@ use pemlight_core::scene::ShadowRole;
 /// known answer. Such a mean is Gaussian to good accuracy (hundreds of independent pixels);
 /// 5σ has a false-alarm probability of 6e-7 per check, while a bias of a few percent (a
 /// missing MIS weight, a wrong pdf) exceeds it many times over at these sample counts.
-const K_SIGMA: f64 = 5.0;
+pub(super) const K_SIGMA: f64 = 5.0;
 
 /// Pixels pooled into one block of the z-score check. 16 pixels of ≥ 16 samples pool
 /// ≥ 256 samples, enough for a block mean to be close to Gaussian even where single samples
@@ -28,14 +28,14 @@ const Z_RMS_MAX: f64 = 1.5;
 
 /// Rounding of a deterministic f32 estimate (sums of a few f32 products of values ≤ 1):
 /// relative.
-const F32_REL: f32 = 1e-5;
+pub(super) const F32_REL: f32 = 1e-5;
 
 /// A pixel with its known answer: the expectation lies in `[lo, hi]` (equal bounds for an
 /// exact answer; an interval where only bounds are known on paper).
-struct Expect {
-    pixel: usize,
-    lo: Vec3,
-    hi: Vec3,
+pub(super) struct Expect {
+    pub pixel: usize,
+    pub lo: Vec3,
+    pub hi: Vec3,
 }
 
 /// Mean value, mean bounds and standard error of the mean of one channel over `expects`.
@@ -55,7 +55,7 @@ fn pooled(out: &ReferenceImage, expects: &[Expect], c: usize) -> (f64, f64, f64,
 /// standard errors of the mean of the known intervals, per channel; with `blocks`, also
 /// that the RMS z-score of blocks of [`BLOCK`] pixels stays below [`Z_RMS_MAX`] (a block of
 /// zero standard error must then be exact up to [`F32_REL`]).
-fn check(out: &ReferenceImage, expects: &[Expect], blocks: bool, what: &str) {
+pub(super) fn check(out: &ReferenceImage, expects: &[Expect], blocks: bool, what: &str) {
     assert!(expects.len() >= 50, "{what}: only {} pixels", expects.len());
     for c in 0..3 {
         let (v, lo, hi, sigma) = pooled(out, expects, c);
@@ -98,7 +98,7 @@ fn check(out: &ReferenceImage, expects: &[Expect], blocks: bool, what: &str) {
 
 /// Settings of the tests that check pixels against values on paper at the pixel centres:
 /// the centre filter (the box filter has its own tests below).
-fn settings(spp: u32, strategy: Strategy) -> ReferenceSettings {
+pub(super) fn settings(spp: u32, strategy: Strategy) -> ReferenceSettings {
     ReferenceSettings {
         spp,
         seed: 1,
@@ -110,18 +110,18 @@ fn settings(spp: u32, strategy: Strategy) -> ReferenceSettings {
     }
 }
 
-const ALL: [Strategy; 3] = [
+pub(super) const ALL: [Strategy; 3] = [
     Strategy::Mis,
     Strategy::EnvironmentOnly,
     Strategy::MaterialOnly,
 ];
 
 /// View direction (towards the eye) at a hit pixel, from its AOV position.
-fn view_dir(cam: &Camera, out: &ReferenceImage, k: usize) -> Vec3 {
+pub(super) fn view_dir(cam: &Camera, out: &ReferenceImage, k: usize) -> Vec3 {
     (cam.origin - out.aovs.position.data[k]).normalize()
 }
 
-fn hit_pixels(out: &ReferenceImage) -> impl Iterator<Item = usize> + '_ {
+pub(super) fn hit_pixels(out: &ReferenceImage) -> impl Iterator<Item = usize> + '_ {
     (0..out.aovs.hit.len()).filter(|&k| out.aovs.hit[k])
 }
 
@@ -341,7 +341,7 @@ fn vector_irradiance(p: &[glam::DVec3]) -> glam::DVec3 {
 
 /// Corners of texel (x, y) of the +Y face of a cube of `size`, as unit vectors, and its
 /// face-coordinate rectangle.
-fn texel_on_top(x: usize, y: usize, size: usize) -> ([glam::DVec3; 4], [f64; 4]) {
+pub(super) fn texel_on_top(x: usize, y: usize, size: usize) -> ([glam::DVec3; 4], [f64; 4]) {
     let f = |i: usize| 2.0 * i as f64 / size as f64 - 1.0;
     let (a0, a1, b0, b1) = (f(x), f(x + 1), f(y), f(y + 1));
     // +Y face: direction (a, 1, b).
@@ -378,7 +378,7 @@ fn paper_formulas_for_a_texel_agree() {
 }
 
 /// The single bright texel of `size`-cube at (x, y) on +Y, of radiance `l0`.
-fn one_texel_env(size: usize, x: usize, y: usize, l0: Vec3) -> CubeMap {
+pub(super) fn one_texel_env(size: usize, x: usize, y: usize, l0: Vec3) -> CubeMap {
     CubeMap::from_fn(size, |f, i, j| {
         if (f, i, j) == (Face::PosY, x, y) {
             l0
