@@ -21,7 +21,13 @@
 //!   that is set replaces the file's value (glTF materials, see
 //!   [`super::gltf_file::material_from_metallic_roughness`]); setting `kd` also drops the
 //!   file's base-colour texture (a flat colour was asked for). OBJ and PLY meshes start from
-//!   [`super::Material::default`].
+//!   [`super::Material::default`]. A glTF material instead: `material = { model = "gltf",
+//!   base_color, metallic, roughness, sheen_color, sheen_roughness }` (colours as `kd`,
+//!   scalars in [0, 1]; `model` may be left out when a glTF key is set), starting from the
+//!   file's glTF material or glTF's default one; `base_color` drops the base-colour
+//!   texture. The two models' keys do not mix, and `--kd`, `--ks`, `--gloss` refuse a glTF
+//!   material. (Minimal keys for the reference's validation; the loaders' full material
+//!   keys may supersede them.)
 //!   **No `[[mesh]]` at all** (and no `--mesh`) means the built-in animated knot of
 //!   [`super::procedural`], which `pemlight render` without arguments shows.
 //! - `[[mesh]]` also takes `shadows`: `"both"` (the default), `"caster"` (casts shadows, is
@@ -68,7 +74,9 @@ use super::procedural::{
 use super::settings::{
     RenderMode, RenderSettings, ShadowFormat, ShadowMode, MAX_SHADOW_BUDGET_MIB, MSAA_COUNTS,
 };
-use super::{Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, Scene, SceneError, ShadowRole};
+use super::{
+    Aabb, Camera, EnvSource, EnvSpec, Material, Mesh, ModelKind, Scene, SceneError, ShadowRole,
+};
 use crate::median_cut::SplitMode;
 use crate::pem::FilterKind;
 use crate::tonemap::ToneMapper;
@@ -275,6 +283,36 @@ pub struct MaterialDesc {
     pub ks: Option<ScalarOr3>,
     /// Glossiness g.
     pub gloss: Option<f32>,
+    /// Which model the keys describe: `"phong"` (`kd`, `ks`, `gloss`) or `"gltf"`
+    /// (`base_color`, `metallic`, `roughness`, `sheen_color`, `sheen_roughness`). Without it,
+    /// the keys that are set decide.
+    pub model: Option<ModelKind>,
+    /// glTF `baseColorFactor` RGB.
+    pub base_color: Option<ScalarOr3>,
+    /// glTF `metallicFactor`.
+    pub metallic: Option<f32>,
+    /// glTF `roughnessFactor` (perceptual).
+    pub roughness: Option<f32>,
+    /// `KHR_materials_sheen` `sheenColorFactor`.
+    pub sheen_color: Option<ScalarOr3>,
+    /// `KHR_materials_sheen` `sheenRoughnessFactor`.
+    pub sheen_roughness: Option<f32>,
+}
+
+impl MaterialDesc {
+    /// Whether a key of the glTF model is set.
+    fn has_gltf_keys(&self) -> bool {
+        self.base_color.is_some()
+            || self.metallic.is_some()
+            || self.roughness.is_some()
+            || self.sheen_color.is_some()
+            || self.sheen_roughness.is_some()
+    }
+
+    /// Whether a key of the Phong model is set.
+    fn has_phong_keys(&self) -> bool {
+        self.kd.is_some() || self.ks.is_some() || self.gloss.is_some()
+    }
 }
 
 /// `[ground]`.
@@ -860,8 +898,51 @@ fn world_from_object(t: &TransformDesc, n: &Namer, key: &str) -> Result<Mat4, Sc
     ))
 }
 
+/// Applies the glTF keys of a material table to `m` (the file's glTF material, or glTF's
+/// default material when it has none); names problems by `key`. Returns whether
+/// `base_color` was set (which drops the file's base-colour texture, as `kd` does).
+fn apply_gltf_material(
+    m: &mut Material,
+    desc: &MaterialDesc,
+    n: &Namer,
+    key: &str,
+) -> Result<bool, SceneError> {
+    let mut p = match m {
+        Material::Pbr(p) => *p,
+        Material::Phong(_) => crate::scene::Pbr::default(),
+    };
+    let unit = |v: Option<f32>, name: &str, cur: f32| -> Result<f32, SceneError> {
+        match v {
+            None => Ok(cur),
+            Some(x) => {
+                check(
+                    (0.0..=1.0).contains(&x),
+                    &n.key(&format!("{key}.{name}")),
+                    || format!("must be in [0, 1], found {x}"),
+                )?;
+                Ok(x)
+            }
+        }
+    };
+    if let Some(c) = desc.base_color {
+        p.base_color = c.to_vec3();
+        check_unit_rgb(p.base_color, &n.key(&format!("{key}.base_color")))?;
+    }
+    if let Some(c) = desc.sheen_color {
+        p.sheen_color = c.to_vec3();
+        check_unit_rgb(p.sheen_color, &n.key(&format!("{key}.sheen_color")))?;
+    }
+    p.metallic = unit(desc.metallic, "metallic", p.metallic)?;
+    p.roughness = unit(desc.roughness, "roughness", p.roughness)?;
+    p.sheen_roughness = unit(desc.sheen_roughness, "sheen_roughness", p.sheen_roughness)?;
+    *m = Material::Pbr(p);
+    Ok(desc.base_color.is_some())
+}
+
 /// Applies a material table and then the flags to `m`; names problems by `key`. Setting
-/// kd (either way) drops the file's texture (returns whether it did).
+/// kd (either way) or base_color drops the file's texture (returns whether it did). A table
+/// with `model = "gltf"` or any glTF key describes a glTF material
+/// ([`apply_gltf_material`]); it takes no Phong key and no Phong flag.
 fn apply_material(
     m: &mut Material,
     desc: &MaterialDesc,
@@ -869,6 +950,37 @@ fn apply_material(
     n: &Namer,
     key: &str,
 ) -> Result<bool, SceneError> {
+    let gltf = match desc.model {
+        Some(ModelKind::Gltf) => true,
+        Some(ModelKind::Phong) => false,
+        None => desc.has_gltf_keys(),
+    };
+    if gltf {
+        if desc.has_phong_keys() {
+            return Err(invalid(
+                n.key(key),
+                "kd, ks and gloss are keys of the Phong model; a glTF material takes \
+                 base_color, metallic, roughness, sheen_color and sheen_roughness",
+            ));
+        }
+        if flags.0.is_some() || flags.1.is_some() || flags.2.is_some() {
+            return Err(invalid(
+                "`--kd`, `--ks`, `--gloss`",
+                format!(
+                    "these set Phong materials, but {} is a glTF material",
+                    n.key(key)
+                ),
+            ));
+        }
+        return apply_gltf_material(m, desc, n, key);
+    }
+    if desc.has_gltf_keys() {
+        return Err(invalid(
+            n.key(key),
+            "base_color, metallic, roughness, sheen_color and sheen_roughness are keys of the \
+             glTF model, but the table says model = \"phong\"",
+        ));
+    }
     let any_set = flags.0.is_some()
         || flags.1.is_some()
         || flags.2.is_some()

@@ -576,6 +576,77 @@ fn scene_file_transform_is_translate_rotate_scale() {
     assert!((p - Vec3::new(2.0, 1.0, 0.0)).length() < EPS, "{p}");
 }
 
+/// A `material` table with the glTF model's keys gives a glTF material (the rest of glTF's
+/// defaults kept); the two models' keys do not mix, Phong flags refuse a glTF material, and a
+/// factor out of range names its key.
+#[test]
+fn scene_file_gltf_material_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "t.ply", tetra_ply_ascii(None));
+    let scene = |name: &str, material: &str| {
+        write(
+            dir.path(),
+            name,
+            format!(
+                "[[mesh]]\npath = \"t.ply\"\nmaterial = {material}\n[ground]\nenabled = false\n"
+            ),
+        )
+    };
+    let ok = scene(
+        "ok.toml",
+        "{ model = \"gltf\", base_color = [0.8, 0.5, 0.2], metallic = 0.0, roughness = 0.4, \
+         sheen_color = 0.3, sheen_roughness = 0.6 }",
+    );
+    let (s, _) = load_scene(&ok, &Overrides::default()).unwrap();
+    let want = Pbr {
+        sheen_color: Vec3::splat(0.3),
+        sheen_roughness: 0.6,
+        ..Pbr::new(Vec3::new(0.8, 0.5, 0.2), 0.0, 0.4)
+    };
+    assert_eq!(s.meshes[0].material, Material::Pbr(want));
+    // Without `model`, a glTF key decides; unset factors are glTF's defaults.
+    let implied = scene("implied.toml", "{ roughness = 0.25 }");
+    let (s, _) = load_scene(&implied, &Overrides::default()).unwrap();
+    assert_eq!(
+        s.meshes[0].material,
+        Material::Pbr(Pbr {
+            roughness: 0.25,
+            ..Pbr::default()
+        })
+    );
+    for (name, material, what) in [
+        (
+            "mixed.toml",
+            "{ kd = 0.5, roughness = 0.3 }",
+            "kd, ks and gloss",
+        ),
+        (
+            "phong.toml",
+            "{ model = \"phong\", metallic = 1.0 }",
+            "model = \"phong\"",
+        ),
+        (
+            "range.toml",
+            "{ model = \"gltf\", metallic = 1.5 }",
+            "mesh[0].material.metallic",
+        ),
+        (
+            "colour.toml",
+            "{ base_color = [0.5, 2.0, 0.5] }",
+            "mesh[0].material.base_color",
+        ),
+    ] {
+        let e = load_scene(&scene(name, material), &Overrides::default()).unwrap_err();
+        assert!(e.to_string().contains(what), "{name}: {e}");
+    }
+    let o = Overrides {
+        kd: Some(Vec3::splat(0.5)),
+        ..Overrides::default()
+    };
+    let e = load_scene(&ok, &o).unwrap_err();
+    assert!(e.to_string().contains("`--kd`"), "{e}");
+}
+
 #[test]
 fn quaternion_and_xyz_rotation_agree() {
     let dir = tempfile::tempdir().unwrap();
