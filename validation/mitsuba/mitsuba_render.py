@@ -2,7 +2,8 @@
 
 - Materials (docs/design.md "Ground truth"): the kd term is Mitsuba's `diffuse`, the mirror (g = 1)
   its `conductor` with `material = "none"` (reflectance 1) scaled by `specular_reflectance = ks`,
-  the glossy lobe our `pemlight_phong` plugin (phong.py); each wrapped in `twosided`, which
+  the glossy lobe our `pemlight_phong` plugin (phong.py), a glTF material our `pemlight_gltf`
+  plugin (gltf_brdf.py); each wrapped in `twosided`, which
   evaluates the back side with the shading frame flipped towards the viewer, as docs/design.md's
   two-sided shading does.
 - Light transport: the `path` integrator with `max_depth = 2`, i.e. emitter light reaching the
@@ -24,11 +25,20 @@ import numpy as np
 
 
 def bsdf_dict(material):
-    """The Mitsuba BSDF of one (kd, ks, gloss) material that has exactly one term."""
+    """The Mitsuba BSDF of one (kd, ks, gloss) material that has exactly one term, or of a
+    glTF material (scenes.gltf: the `pemlight_gltf` plugin of gltf_brdf.py)."""
     from scenes import case_kind
 
-    kd, ks, g = material
     kind = case_kind(material)
+    if kind == "gltf":
+        from gltf_brdf import PARAMETERS, PLUGIN_NAME
+
+        inner = {"type": PLUGIN_NAME}
+        for name in PARAMETERS:
+            value = material[name]
+            inner[name] = list(value) if isinstance(value, tuple) else float(value)
+        return {"type": "twosided", "bsdf": inner}
+    kd, ks, g = material
     if kind == "diffuse":
         inner = {"type": "diffuse", "reflectance": {"type": "rgb", "value": list(kd)}}
     elif kind == "mirror":

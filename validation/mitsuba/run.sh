@@ -2,9 +2,9 @@
 # Entry point of the Mitsuba 3 validation, for scripts/test.sh and CI:
 #   bash validation/mitsuba/run.sh [PEMLIGHT_BINARY] [run_agreement.py options…]
 # 1. makes the pinned venv (setup_venv.sh; installs Debian's libllvm19 when missing),
-# 2. runs the validation's own tests (the Phong plugin and the render harness against known
-#    answers, test_phong.py),
-# 3. runs run_agreement.py: Mitsuba against `pemlight reference` on three cases; without a
+# 2. runs the validation's own tests (the Phong and glTF plugins and the render harness against
+#    known answers: test_phong.py, test_gltf.py, test_scenes.py),
+# 3. runs run_agreement.py: Mitsuba against `pemlight reference` on six cases; without a
 #    binary argument it builds pemlight with `cargo build -p pemlight` (debug) and uses
 #    target/debug/pemlight (honouring CARGO_TARGET_DIR).
 # Writes out/mitsuba/ (images, summary.json). Exit status: 0 agreement, 1 disagreement or a
@@ -23,7 +23,7 @@ if [ $# -gt 0 ] && [[ "$1" != -* ]]; then
   shift
 fi
 
-echo "mitsuba validation: self-tests (test_phong.py, test_scenes.py)" >&2
+echo "mitsuba validation: self-tests (test_phong.py, test_gltf.py, test_scenes.py)" >&2
 "$py" -m pytest -q -p no:cacheprovider "$here"
 echo "mitsuba validation: agreement with pemlight reference" >&2
 "$py" "$here/run_agreement.py" "${bin_args[@]}" --out "$root/out/mitsuba" "$@"

@@ -2,8 +2,11 @@
 """Independent validation of pemlight's CPU reference renderer against Mitsuba 3.
 
 Renders the validation scene (scenes.py: a box and a sphere on a plane under a smooth analytic
-environment) in three cases — every surface diffuse (kd only), a mirror (g = 1), glossy
-(g = 0.9, s = 10) — with Mitsuba (mitsuba_render.py) and with `pemlight reference`, each twice
+environment) in six cases — three of the Phong model: every surface diffuse (kd only), a mirror
+(g = 1), glossy (g = 0.9, s = 10); three of the glTF model: GGX dielectrics (diffuse and
+specular, roughness 0.25 to 0.5), GGX metals (roughness 0.25 to 0.45) and sheen over rough
+dielectrics — with Mitsuba (mitsuba_render.py; the glTF cases through gltf_brdf.py's plugin)
+and with `pemlight reference`, each twice
 with independent seeds at the same sample count, and decides whether they agree within the
 Monte Carlo noise that the seed pairs measure. Writes a JSON summary and side-by-side PNGs
 (Mitsuba | pemlight | 4×|difference − E|, E below); exits 0 when every check passes, 1 when one disagrees,
@@ -28,7 +31,8 @@ The representation difference. pemlight holds L(ω) as a cube map, piecewise con
 (each texel the mean of L over it); Mitsuba interpolates an equirect image bilinearly, i.e.
 follows the smooth L(ω) itself. Integrated over a diffuse or glossy lobe the two differ only
 to second order in the texel size: `scenes.representation_residual` measures the largest
-relative change (~3e-5), and that times the pixel value is the floor of those cases. The
+relative change (~3e-5; `scenes.representation_residual_gltf` for the glTF materials' whole
+BRDF), and that times the pixel value is the floor of those cases. The
 mirror is a pure lookup L(r), deterministic on both sides, so the first-order difference
 shows per pixel (~0.3 % mean): it is predicted exactly, E = M̄·(1 − L_cube(r)/L_mitsuba(r))
 where r is unoccluded (r and the visibility from Mitsuba's own pixel-centre hits, L_cube from
@@ -42,8 +46,9 @@ Two more checks:
   pemlight's equirect convention is Mitsuba 3's (docs/design.md): no rotation, no mirroring.
 - power: the diffuse case rendered by Mitsuba with max_depth = 3 (one bounce of
   interreflection) must FAIL the agreement against pemlight, showing that the statistics see
-  interreflection and that max_depth = 2 is what removes it; and the glossy case rendered by
-  Mitsuba with a slightly wider lobe (POWER_GLOSS) must fail too.
+  interreflection and that max_depth = 2 is what removes it; the glossy case rendered by
+  Mitsuba with a slightly wider lobe (POWER_GLOSS) must fail too, and so must each glTF case
+  rendered by Mitsuba with one parameter slightly off (POWER_GLTF).
 """
 
 import argparse
@@ -105,6 +110,15 @@ DEFAULT_SPP_SCALAR = 64
 # pemlight's g = 0.9 must fail; measured at 256 spp it misses by A/N ≈ 1.5 and bias z ≈ 16, and
 # g = 0.89 (s = 9.1) already gives z ≈ 9.
 POWER_GLOSS = 0.88
+# The glTF cases' power checks: Mitsuba with one parameter of every mesh scaled, against
+# pemlight's case, must fail. Measured at 256 spp (A/N, bias z): roughness × 1.1 of the GGX
+# dielectric (lobes ~10 % wider), roughness × 1.1 of the metal, sheen roughness × 1.2 of the
+# sheen case; see the summary's `gltf_power` for the numbers of a run.
+POWER_GLTF = {
+    "ggx_dielectric": ("roughness", 1.1),
+    "ggx_metal": ("roughness", 1.1),
+    "sheen": ("sheen_roughness", 1.2),
+}
 SEEDS = (1, 2)
 
 
@@ -276,7 +290,9 @@ def main(argv=None):
     )
     ap.add_argument("--variant", default="auto", help="auto, llvm_ad_rgb or scalar_rgb")
     ap.add_argument("--threads", type=int, help="pemlight --threads")
-    ap.add_argument("--cases", default="diffuse,mirror,glossy", help="comma-separated subset of the cases")
+    ap.add_argument(
+        "--cases", default="diffuse,mirror,glossy,ggx_dielectric,ggx_metal,sheen", help="comma-separated subset of the cases"
+    )
     args = ap.parse_args(argv)
     try:
         return run(args)
@@ -301,11 +317,13 @@ def run(args):
         args.spp = DEFAULT_SPP_SCALAR if chosen == "scalar_rgb" else DEFAULT_SPP
     if args.spp < 2:
         raise SetupError(f"--spp must be at least 2, got {args.spp}")
+    import gltf_brdf
     import mitsuba_render as mr
     import phong
     import scenes
 
     phong.register()
+    gltf_brdf.register()
     cases = [c for c in args.cases.split(",") if c]
     for c in cases:
         if c not in scenes.CASES:
@@ -327,6 +345,7 @@ def run(args):
             "MAX_MASK_MISMATCH": MAX_MASK_MISMATCH,
             "MAX_PATCH_SHIFT_PX": MAX_PATCH_SHIFT_PX,
             "POWER_GLOSS": POWER_GLOSS,
+            "POWER_GLTF": POWER_GLTF,
             "face_size": scenes.FACE_SIZE,
             "env_size": [scenes.ENV_WIDTH, scenes.ENV_HEIGHT],
         },
@@ -381,7 +400,14 @@ def run(args):
             c["representation_mean_abs"] = float(np.mean(np.abs(expected[mask])))
         else:
             expected = np.zeros_like(Mbar)
-            floor = rep[kind] * float(np.mean(Mbar[mask]))
+            if kind == "gltf":
+                t0 = time.time()
+                rel = scenes.representation_residual_gltf(list(scenes.CASES[case].values()))
+                c["representation_residual_rel"] = rel
+                summary["seconds_representation"] += time.time() - t0
+            else:
+                rel = rep[kind]
+            floor = rel * float(np.mean(Mbar[mask]))
             c["representation_mean_abs"] = floor
         c.update(agreement_stats(M[0], M[1], P[0], P[1], mask, expected, floor))
         c["mask_mismatch_pixels"] = mismatch
@@ -426,6 +452,29 @@ def run(args):
                 f"{verdict(rejected)} power    Mitsuba gloss {POWER_GLOSS} (s = {phong.phong_exponent(POWER_GLOSS):.2f}) "
                 f"vs pemlight gloss 0.9 (s = 10): A/N={st['agreement']['A_over_N']:.3g}, "
                 f"bias z={st['bias']['z']:.3g}: {'rejected' if rejected else 'NOT rejected'}",
+                file=sys.stderr,
+            )
+
+        if kind == "gltf" and case in POWER_GLTF:
+            # Power: one parameter slightly off in Mitsuba must be rejected too.
+            key, factor = POWER_GLTF[case]
+            off = {k: dict(m, **{key: min(1.0, m[key] * factor)}) for k, m in scenes.CASES[case].items()}
+            scene_o = mr.load_scene(paths["meshes"], off, scenes.CAMERA, env=paths["env_mitsuba"])
+            Mo = [mr.render_centres(scene_o, integrator, args.spp, s + 300) for s in SEEDS]
+            st = agreement_stats(Mo[0], Mo[1], P[0], P[1], mask, expected, floor)
+            rejected = not (st["agreement"]["pass"] and st["bias"]["pass"])
+            summary.setdefault("gltf_power", {})[case] = {
+                "parameter": key,
+                "factor": factor,
+                "vs_pemlight": st,
+                "rejected": rejected,
+                "pass": rejected,
+            }
+            ok &= rejected
+            print(
+                f"{verdict(rejected)} power    Mitsuba {case} with {key} × {factor} vs pemlight: "
+                f"A/N={st['agreement']['A_over_N']:.3g}, bias z={st['bias']['z']:.3g}: "
+                f"{'rejected' if rejected else 'NOT rejected'}",
                 file=sys.stderr,
             )
 

@@ -229,6 +229,48 @@ def representation_residual(face_size=FACE_SIZE, s=10.0, n_dirs=12, k=3, seed=7)
     }
 
 
+def representation_residual_gltf(materials, face_size=FACE_SIZE, n_dirs=4, k=2, seed=7):
+    """`representation_residual` for glTF materials: the largest relative change, over the
+    materials and `n_dirs` random normals, of the unoccluded integral of L against the whole
+    BRDF times the cosine, f(n, v = n, ω)·(n·ω) (gltf_brdf.brdf_np, all lobes, grey), when L is
+    replaced by its texel means. The view along the normal puts every lobe about the normal,
+    where it is narrowest."""
+    import gltf_brdf
+
+    data = gltf_brdf.load_data()
+    table, size = np.asarray(data["sheen_albedo"], float), int(data["table_size"])
+    rng = np.random.default_rng(seed)
+    normals = rng.normal(size=(n_dirs, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    sub = (np.arange(k) + 0.5) / k
+    cells = np.arange(face_size)
+    a = 2.0 * (cells[None, :, None, None] + sub[None, None, None, :]) / face_size - 1.0
+    b = 2.0 * (cells[:, None, None, None] + sub[None, None, :, None]) / face_size - 1.0
+    a, b = np.broadcast_arrays(a, b)
+    w = (2.0 / (face_size * k)) ** 2 * (1.0 + a * a + b * b) ** -1.5
+    true = np.zeros((len(materials), n_dirs, 3))
+    pem = np.zeros_like(true)
+    for face in range(6):
+        d = cube_face_direction(face, a, b)
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        L = env_radiance(d)
+        mean = (L * w[..., None]).sum(axis=(2, 3), keepdims=True) / w.sum(axis=(2, 3))[..., None, None, None]
+        Lbar = np.broadcast_to(mean, L.shape)
+        d2, L2, Lb2, w2 = d.reshape(-1, 3), L.reshape(-1, 3), Lbar.reshape(-1, 3), w.reshape(-1)
+        for mi_, params in enumerate(materials):
+            for i, n in enumerate(normals):
+                cos_n = d2 @ n
+                up = cos_n > 0.0
+                h = n + d2[up]
+                h /= np.linalg.norm(h, axis=-1, keepdims=True)
+                vh = h @ n
+                lobes = gltf_brdf.brdf_np(params, np.ones(up.sum()), cos_n[up], vh, vh, table, size)
+                f = sum(lobes).mean(axis=-1) * cos_n[up] * w2[up]
+                true[mi_, i] += f @ L2[up]
+                pem[mi_, i] += f @ Lb2[up]
+    return float(np.max(np.abs(pem - true) / true))
+
+
 # --- geometry ----------------------------------------------------------------------------
 
 
@@ -317,7 +359,26 @@ CAMERA = {
 
 # --- cases -------------------------------------------------------------------------------
 
-# Per mesh (kd, ks, gloss). Each case isolates one term of the model on every surface.
+
+def gltf(base_color, metallic, roughness, sheen_color=(0.0, 0.0, 0.0), sheen_roughness=0.0):
+    """A glTF material (docs/design.md "The glTF model"): base colour, metallic, perceptual
+    roughness, sheen colour and roughness; pemlight's scene key `material = { model = "gltf",
+    … }`, Mitsuba's `pemlight_gltf` plugin (gltf_brdf.py)."""
+    return {
+        "model": "gltf",
+        "base_color": tuple(float(c) for c in base_color),
+        "metallic": float(metallic),
+        "roughness": float(roughness),
+        "sheen_color": tuple(float(c) for c in sheen_color),
+        "sheen_roughness": float(sheen_roughness),
+    }
+
+
+# Per mesh (kd, ks, gloss) for the Phong cases, each isolating one term of the model on every
+# surface; the glTF cases (gltf(...)) have every lobe of their kind: the dielectric a diffuse
+# and a GGX lobe (F0 = 0.04) of several roughness values, the metal a coloured GGX lobe, the
+# sheen case rough dielectrics under sheens of three roughness values (the albedo scaling
+# dims their base).
 CASES = {
     "diffuse": {
         "ground": ((0.70, 0.70, 0.70), (0.0, 0.0, 0.0), 0.0),
@@ -334,11 +395,29 @@ CASES = {
         "box": ((0.0, 0.0, 0.0), (0.90, 0.55, 0.35), 0.9),
         "sphere": ((0.0, 0.0, 0.0), (0.45, 0.65, 0.90), 0.9),
     },
+    "ggx_dielectric": {
+        "ground": gltf((0.70, 0.70, 0.70), 0.0, 0.35),
+        "box": gltf((0.80, 0.35, 0.25), 0.0, 0.5),
+        "sphere": gltf((0.30, 0.50, 0.80), 0.0, 0.25),
+    },
+    "ggx_metal": {
+        "ground": gltf((0.80, 0.80, 0.80), 1.0, 0.3),
+        "box": gltf((0.90, 0.60, 0.40), 1.0, 0.45),
+        "sphere": gltf((0.60, 0.75, 0.95), 1.0, 0.25),
+    },
+    "sheen": {
+        "ground": gltf((0.30, 0.30, 0.30), 0.0, 0.8, (0.90, 0.90, 0.90), 0.5),
+        "box": gltf((0.50, 0.20, 0.15), 0.0, 0.6, (1.00, 0.70, 0.50), 0.3),
+        "sphere": gltf((0.20, 0.30, 0.60), 0.0, 0.7, (0.80, 0.80, 1.00), 0.8),
+    },
 }
 
 
 def case_kind(material):
-    """'diffuse', 'mirror' or 'glossy' for a (kd, ks, gloss) that has exactly one term."""
+    """'diffuse', 'mirror' or 'glossy' for a (kd, ks, gloss) that has exactly one term;
+    'gltf' for a glTF material."""
+    if isinstance(material, dict):
+        return "gltf"
     kd, ks, g = material
     if max(ks) == 0.0:
         return "diffuse"
@@ -349,6 +428,20 @@ def case_kind(material):
 
 def _toml_vec(v):
     return "[" + ", ".join(f"{float(x):.9g}" for x in v) + "]"
+
+
+def _toml_material(material):
+    """The scene file's material table (crates/core/src/scene/file.rs) of a (kd, ks, gloss) or
+    a gltf(...) material."""
+    if isinstance(material, dict):
+        m = material
+        return (
+            f'{{ model = "gltf", base_color = {_toml_vec(m["base_color"])}, metallic = {m["metallic"]:.9g}, '
+            f'roughness = {m["roughness"]:.9g}, sheen_color = {_toml_vec(m["sheen_color"])}, '
+            f'sheen_roughness = {m["sheen_roughness"]:.9g} }}'
+        )
+    kd, ks, g = material
+    return f"{{ kd = {_toml_vec(kd)}, ks = {_toml_vec(ks)}, gloss = {float(g):.9g} }}"
 
 
 def write_pemlight_scene(path, env_file, case, face_size=FACE_SIZE, background=False):
@@ -376,13 +469,8 @@ def write_pemlight_scene(path, env_file, case, face_size=FACE_SIZE, background=F
         "[render]",
         f"background = {'true' if background else 'false'}",
     ]
-    for name, (kd, ks, g) in CASES[case].items():
-        lines += [
-            "",
-            "[[mesh]]",
-            f'path = "{name}.obj"',
-            f"material = {{ kd = {_toml_vec(kd)}, ks = {_toml_vec(ks)}, gloss = {float(g):.9g} }}",
-        ]
+    for name, material in CASES[case].items():
+        lines += ["", "[[mesh]]", f'path = "{name}.obj"', f"material = {_toml_material(material)}"]
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")
 

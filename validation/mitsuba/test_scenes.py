@@ -93,3 +93,26 @@ def test_representation_residual_of_a_constant_is_zero():
     finally:
         scenes.env_radiance = saved
     assert rep["diffuse"] < 1e-12 and rep["glossy"] < 1e-12
+
+
+def test_pemlight_scene_files_carry_each_cases_materials(tmp_path):
+    """The scene TOML of every case parses and gives each mesh its case's material: Phong's
+    (kd, ks, gloss), or the glTF keys (model = "gltf", base_color, metallic, roughness,
+    sheen_color, sheen_roughness) that crates/core/src/scene/file.rs reads."""
+    import tomllib
+
+    for case, materials in scenes.CASES.items():
+        path = tmp_path / f"{case}.toml"
+        scenes.write_pemlight_scene(path, tmp_path / "env.exr", case)
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+        assert [m["path"] for m in doc["mesh"]] == [f"{name}.obj" for name in materials]
+        for entry, material in zip(doc["mesh"], materials.values()):
+            got = entry["material"]
+            if scenes.case_kind(material) == "gltf":
+                assert got["model"] == "gltf"
+                for key in ("base_color", "metallic", "roughness", "sheen_color", "sheen_roughness"):
+                    assert np.allclose(got[key], material[key], rtol=1e-9, atol=0.0), (case, key)
+            else:
+                kd, ks, g = material
+                assert np.allclose(got["kd"], kd) and np.allclose(got["ks"], ks) and got["gloss"] == g
