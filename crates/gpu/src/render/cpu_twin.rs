@@ -119,6 +119,63 @@ pub fn shade_regions_unshadowed(
     kd * diffuse + material.ks * glossy
 }
 
+/// What the glTF regions method needs of the environment for its twin
+/// ([`shade_gltf_regions_unshadowed`]).
+pub struct GltfLighting<'a> {
+    /// The regions.
+    pub regions: &'a [pemlight_core::regions::RegionLight],
+    /// The unscaled PEM pyramids (the shares).
+    pub pems: &'a [Pyramid],
+    /// The environment (the mirror's texels).
+    pub env: &'a pemlight_core::CubeMap,
+    /// The GGX ladder.
+    pub ggx: &'a pemlight_core::regions::ggx::GgxCube,
+    /// The PEM level of the shares per roughness node ([`crate::render::Lighting::ggx_levels`]).
+    pub share_levels: &'a [f32],
+}
+
+/// The glTF regions method of `shade_gltf_regions` (`shade/regions.wgsl`) with every
+/// visibility 1, at a point of interpolated `normal` (the normal texture already applied),
+/// geometric normal `ng`, view `v`, for the material there (`point` with its occlusion `ao`
+/// and emission): [`pemlight_core::regions::pbr`]'s sums over the regions, the shares read
+/// at the level of the point's roughness, finished and occluded, plus the emission.
+pub fn shade_gltf_regions_unshadowed(
+    l: &GltfLighting<'_>,
+    normal: Vec3,
+    ng: Vec3,
+    v: Vec3,
+    point: pemlight_core::model::pbr::PbrPoint,
+    ao: f32,
+    emissive: Rgb,
+) -> Rgb {
+    use pemlight_core::regions::pbr::{PbrPixel, PbrRegion, PbrSums};
+    let (n, r) = shading_frame(normal, ng, v);
+    let tables = pemlight_core::model::tables::albedo_tables();
+    let px = PbrPixel::new(n, v, point, tables);
+    let level = pemlight_core::model::tables::lookup_row(l.share_levels, point.roughness);
+    let shares = px.wide < 1.0;
+    let mut sums = PbrSums::default();
+    for (reg, pem) in l.regions.iter().zip(l.pems) {
+        sums.add(
+            &px,
+            &PbrRegion {
+                terms: pemlight_core::regions::region_terms(reg, n),
+                direction: reg.direction,
+                weight: if shares {
+                    pem.sample(r, level)
+                } else {
+                    Rgb::ZERO
+                },
+                mean_radiance: reg.mean_radiance,
+                visibility: 1.0,
+            },
+            tables,
+        );
+    }
+    let lobe = l.ggx.sample(l.env, r, point.roughness);
+    sums.finish(&px, lobe).occluded(ao) + emissive
+}
+
 /// Reads every level of every PEM of `pems` back from the device as unscaled dense
 /// pyramids, for
 /// [`shade_unshadowed`].
