@@ -139,8 +139,52 @@ fn gpu_skinning_matches_the_cpu_twin() {
     let Some(ctx) = ctx() else { return };
     let (d, pose) = synthetic();
     let cpu = skin_vertices(&d, &pose);
-    let gpu = skin_on_gpu(&ctx, &d, &pose).expect("GPU skinning");
-    compare("synthetic skin", &cpu, &gpu);
+    let gpu = skin_on_gpu(&ctx, &d, None, &pose).expect("GPU skinning");
+    compare("synthetic skin", &cpu, &(gpu.0, gpu.1));
+    assert!(
+        gpu.2.iter().all(|t| *t == glam::Vec4::ZERO),
+        "no tangents in, none out"
+    );
+}
+
+/// Tangents posed on the GPU against the CPU twin
+/// (`pemlight_core::scene::tangents::skin_tangents`): directions within the normals'
+/// tolerance, handedness exactly (the synthetic skin's joint 3 mirrors, so both signs occur).
+#[test]
+fn gpu_skinning_poses_tangents_like_the_cpu_twin() {
+    use pemlight_core::scene::tangents::{skin_tangents, BindTangents};
+    let Some(ctx) = ctx() else { return };
+    let (d, pose) = synthetic();
+    let n = d.positions.len();
+    let f = |i: usize, k: f32| ((i as f32 * 0.37 + k).sin() * 3.0).sin();
+    let bind = BindTangents {
+        tangents: (0..n)
+            .map(|i| {
+                let t = d.normals[i].any_orthonormal_vector();
+                t.extend(if i % 3 == 0 { -1.0 } else { 1.0 })
+            })
+            .collect(),
+        targets: vec![
+            (0..n)
+                .map(|i| Vec3::new(0.1 * f(i, 0.5), 0.05, 0.0))
+                .collect(),
+            Vec::new(),
+        ],
+    };
+    let cpu = skin_vertices(&d, &pose);
+    let want = skin_tangents(&d, &pose, &bind, &cpu.1);
+    let gpu = skin_on_gpu(&ctx, &d, Some(&bind), &pose).expect("GPU skinning");
+    assert_eq!(gpu.2.len(), want.len());
+    let mut signs = [0usize; 2];
+    for (i, (g, c)) in gpu.2.iter().zip(&want).enumerate() {
+        assert!(
+            (g.truncate() - c.truncate()).length() <= NORMAL_TOL,
+            "tangent {i}: GPU {g} against CPU {c}"
+        );
+        assert_eq!(g.w, c.w, "tangent {i}: handedness");
+        signs[(g.w > 0.0) as usize] += 1;
+    }
+    assert!(signs[0] > 0 && signs[1] > 0, "both handednesses: {signs:?}");
 }
 
 fn data_scene(test: &str, file: &str, time: f32) -> Option<Scene> {
@@ -184,11 +228,11 @@ fn real_figures_skin_on_the_gpu_like_the_cpu() {
                         .unwrap()
                         .deformer;
                     let cpu = skin_vertices(d, &pose);
-                    let gpu = skin_on_gpu(&ctx, d, &pose).expect("GPU skinning");
+                    let gpu = skin_on_gpu(&ctx, d, None, &pose).expect("GPU skinning");
                     compare(
                         &format!("{file} animation {a} t = {t} mesh {mesh}"),
                         &cpu,
-                        &gpu,
+                        &(gpu.0, gpu.1),
                     );
                 }
             }
@@ -252,7 +296,7 @@ fn the_renderer_draws_the_gpu_pose() {
         ..options(ShadowMode::Regions)
     };
     let mut posed = Renderer::new(&ctx, &s, &lighting, options).unwrap();
-    posed.add_skin(&ctx, 0, &d).unwrap();
+    posed.add_skin(&ctx, 0, &d, None).unwrap();
     posed.pose_mesh(&ctx, 0, &pose).unwrap();
     let on_gpu = posed.read_mesh_vertices(&ctx, 0).unwrap();
     let cpu = skin_vertices(&d, &pose);
@@ -331,7 +375,7 @@ fn apply_motion_turns_the_pose_by_the_rotation() {
     );
     let lighting = lighting(&ctx, test_environment(), 4);
     let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Regions)).unwrap();
-    r.add_skin(&ctx, 0, &d).unwrap();
+    r.add_skin(&ctx, 0, &d, None).unwrap();
     let shifted: Vec<Vec3> = given
         .positions
         .iter()
@@ -397,17 +441,32 @@ fn report_skinning_time() {
     let s = &scene.motion.skinned[0];
     let pipeline = pemlight_gpu::skin::SkinPipeline::new(&ctx).unwrap();
     let bytes = 12 * s.deformer.positions.len() as u64;
-    let buffer = |what: &str| {
+    let buffer = |what: &str, size: u64| {
         ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(what),
-            size: bytes,
+            size,
             usage: wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         })
     };
-    let (p, n) = (buffer("report positions"), buffer("report normals"));
-    let skin =
-        pemlight_gpu::skin::GpuSkin::new(&ctx, &pipeline, "report", &s.deformer, &p, &n).unwrap();
+    let (p, n) = (
+        buffer("report positions", bytes),
+        buffer("report normals", bytes),
+    );
+    let t = buffer("report tangents", bytes / 3 * 4);
+    let skin = pemlight_gpu::skin::GpuSkin::new(
+        &ctx,
+        &pipeline,
+        "report",
+        &s.deformer,
+        s.tangents.as_deref(),
+        pemlight_gpu::skin::SkinOutputs {
+            positions: &p,
+            normals: &n,
+            tangents: &t,
+        },
+    )
+    .unwrap();
     let runs = 50;
     let poses: Vec<_> = (0..runs)
         .map(

@@ -210,6 +210,34 @@ impl GpuMesh {
         })
     }
 
+    /// Replaces the tangents (same vertex count), for the next frame.
+    pub fn update_tangents(
+        &mut self,
+        queue: &wgpu::Queue,
+        index: usize,
+        tangents: &[glam::Vec4],
+    ) -> Result<(), RenderError> {
+        let bad = |reason: String| RenderError::Mesh {
+            index,
+            name: self.name.clone(),
+            reason: format!("update_tangents: {reason}"),
+        };
+        if tangents.len() != self.vertex_count {
+            return Err(bad(format!(
+                "{} tangents, but the mesh has {} vertices",
+                tangents.len(),
+                self.vertex_count
+            )));
+        }
+        if let Some(i) = tangents.iter().position(|t| !t.is_finite()) {
+            return Err(bad(format!("tangent {i} is {} (not finite)", tangents[i])));
+        }
+        if self.vertex_count > 0 {
+            queue.write_buffer(&self.tangents, 0, bytemuck::cast_slice(tangents));
+        }
+        Ok(())
+    }
+
     /// Replaces positions and normals (same vertex count), for the next frame.
     pub fn update(
         &mut self,

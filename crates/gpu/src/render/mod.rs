@@ -467,6 +467,25 @@ impl Renderer {
         mesh.update(&self.queue, index, positions, normals)
     }
 
+    /// Replaces the tangents of mesh `index` for the next frame (a normal-mapped mesh whose
+    /// vertices [`Renderer::update_mesh`] moved: a sequence frame's tangents,
+    /// `pemlight_core::scene::MeshUpdate::Vertices`).
+    ///
+    /// Errors: [`RenderError::NoSuchMesh`]; [`RenderError::Mesh`] for a count that differs
+    /// from the mesh's vertices or a non-finite tangent.
+    pub fn update_tangents(
+        &mut self,
+        index: usize,
+        tangents: &[glam::Vec4],
+    ) -> Result<(), RenderError> {
+        let meshes = self.meshes.len();
+        let mesh = self
+            .meshes
+            .get_mut(index)
+            .ok_or(RenderError::NoSuchMesh { index, meshes })?;
+        mesh.update_tangents(&self.queue, index, tangents)
+    }
+
     /// The options the renderer was made with.
     pub fn options(&self) -> &RendererOptions {
         &self.options

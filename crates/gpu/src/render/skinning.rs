@@ -51,7 +51,8 @@ pub(crate) struct MeshSkins {
 
 impl Renderer {
     /// Uploads `deformer` as the skin of mesh `index` (replacing one it had): its bind pose,
-    /// joints, weights and morph displacements. The mesh keeps what it shows until
+    /// joints, weights and morph displacements, and the bind-pose `tangents` of a mesh whose
+    /// normal texture needs them. The mesh keeps what it shows until
     /// [`Renderer::pose_mesh`].
     ///
     /// Errors: [`RenderError::NoSuchMesh`]; [`RenderError::Mesh`] when the deformer's vertex
@@ -61,6 +62,7 @@ impl Renderer {
         ctx: &GpuContext,
         index: usize,
         deformer: &Deformer,
+        tangents: Option<&pemlight_core::scene::tangents::BindTangents>,
     ) -> Result<(), RenderError> {
         let meshes = self.meshes.len();
         let mesh = self
@@ -87,8 +89,12 @@ impl Renderer {
             pipeline,
             &format!("mesh {index}"),
             deformer,
-            &mesh.positions,
-            &mesh.normals,
+            tangents,
+            crate::skin::SkinOutputs {
+                positions: &mesh.positions,
+                normals: &mesh.normals,
+                tangents: &mesh.tangents,
+            },
         )?;
         if self.skins.skins.len() <= index {
             self.skins.skins.resize_with(index + 1, || None);
@@ -145,7 +151,7 @@ impl Renderer {
     /// Errors: as [`Renderer::add_skin`], naming the mesh.
     pub fn add_scene_skins(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<(), RenderError> {
         for s in &scene.motion.skinned {
-            self.add_skin(ctx, s.mesh, &s.deformer)?;
+            self.add_skin(ctx, s.mesh, &s.deformer, s.tangents.as_deref())?;
         }
         Ok(())
     }
@@ -176,18 +182,30 @@ impl Renderer {
                     mesh,
                     positions,
                     normals,
-                    ..
+                    tangents,
                 } if turned => {
                     let p: Vec<Vec3> = positions.iter().map(|&p| rotation * p).collect();
                     let n: Vec<Vec3> = normals.iter().map(|&n| rotation * n).collect();
-                    self.update_mesh(*mesh, &p, &n)?
+                    self.update_mesh(*mesh, &p, &n)?;
+                    if let Some(t) = tangents {
+                        let t: Vec<glam::Vec4> = t
+                            .iter()
+                            .map(|t| (rotation * t.truncate()).extend(t.w))
+                            .collect();
+                        self.update_tangents(*mesh, &t)?;
+                    }
                 }
                 MeshUpdate::Vertices {
                     mesh,
                     positions,
                     normals,
-                    ..
-                } => self.update_mesh(*mesh, positions, normals)?,
+                    tangents,
+                } => {
+                    self.update_mesh(*mesh, positions, normals)?;
+                    if let Some(t) = tangents {
+                        self.update_tangents(*mesh, t)?;
+                    }
+                }
             }
         }
         Ok(())

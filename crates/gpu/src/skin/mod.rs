@@ -18,6 +18,7 @@ use crate::plumbing::{
 use crate::readback::read_buffer;
 use glam::Vec3;
 use pemlight_core::anim::{Deformer, Pose};
+use pemlight_core::scene::tangents::BindTangents;
 
 /// WGSL source of the skinning kernel.
 pub const SKIN_WGSL: &str = include_str!("skin.wgsl");
@@ -55,13 +56,15 @@ pub struct SkinVertex {
     pub joints: [u32; 4],
     /// Four weights, non-negative, summing to 1.
     pub weights: [f32; 4],
+    /// Bind-pose tangent (xyz) and handedness (w); zero for a mesh without tangents.
+    pub tangent: [f32; 4],
 }
 
 /// The compute pipeline and its bind group layout, made once per device user (the
 /// renderer keeps one for all its skinned meshes).
 pub struct SkinPipeline {
     /// The layout of every mesh's bind group.
-    layout: BindLayout<7>,
+    layout: BindLayout<8>,
     pipeline: wgpu::ComputePipeline,
 }
 
@@ -75,13 +78,14 @@ pub fn skin_layout() -> LayoutBuilder {
         .storage()
         .storage_mut()
         .storage_mut()
+        .storage_mut()
 }
 
 impl SkinPipeline {
     /// Compiles `skin.wgsl` and makes the pipeline.
     pub fn new(ctx: &GpuContext) -> Result<SkinPipeline, GpuError> {
         let module = shader_module(ctx, "skin shader", SKIN_WGSL)?;
-        let layout = skin_layout().build::<7>(ctx)?;
+        let layout = skin_layout().build::<8>(ctx)?;
         let pipeline = compute_pipeline(
             ctx,
             "skin pipeline",
@@ -114,8 +118,9 @@ impl std::fmt::Debug for GpuSkin {
     }
 }
 
-/// The kernel's per-vertex input of `deformer`.
-pub fn skin_vertices_of(deformer: &Deformer) -> Vec<SkinVertex> {
+/// The kernel's per-vertex input of `deformer` with its bind-pose `tangents` (zero where
+/// there are none).
+pub fn skin_vertices_of(deformer: &Deformer, tangents: Option<&BindTangents>) -> Vec<SkinVertex> {
     (0..deformer.positions.len())
         .map(|v| SkinVertex {
             position: deformer.positions[v].to_array(),
@@ -124,22 +129,28 @@ pub fn skin_vertices_of(deformer: &Deformer) -> Vec<SkinVertex> {
             _pad1: 0,
             joints: deformer.joints[v],
             weights: deformer.weights[v],
+            tangent: tangents
+                .and_then(|t| t.tangents.get(v))
+                .map_or([0.0; 4], |t| t.to_array()),
         })
         .collect()
 }
 
-/// The morph displacements as the kernel reads them: per target, per vertex, `(Δp, 0)` and
-/// `(Δn, 0)` (zeros for a target without normal displacements); one zero element when there
-/// are no targets (a binding cannot be empty).
-pub fn morph_deltas_of(deformer: &Deformer) -> Vec<[f32; 4]> {
+/// The morph displacements as the kernel reads them: per target, per vertex, `(Δp, 0)`,
+/// `(Δn, 0)` and `(Δt, 0)` (zeros for a target without normal or tangent displacements);
+/// one zero element when there are no targets (a binding cannot be empty).
+pub fn morph_deltas_of(deformer: &Deformer, tangents: Option<&BindTangents>) -> Vec<[f32; 4]> {
     let n = deformer.positions.len();
-    let mut out = Vec::with_capacity(deformer.targets.len() * n * 2);
-    for t in &deformer.targets {
+    let mut out = Vec::with_capacity(deformer.targets.len() * n * 3);
+    for (k, t) in deformer.targets.iter().enumerate() {
+        let dt = tangents.and_then(|b| b.targets.get(k));
         for v in 0..n {
             let p = t.positions[v];
             let d = t.normals.get(v).copied().unwrap_or(Vec3::ZERO);
+            let e = dt.and_then(|d| d.get(v)).copied().unwrap_or(Vec3::ZERO);
             out.push([p.x, p.y, p.z, 0.0]);
             out.push([d.x, d.y, d.z, 0.0]);
+            out.push([e.x, e.y, e.z, 0.0]);
         }
     }
     if out.is_empty() {
@@ -148,10 +159,22 @@ pub fn morph_deltas_of(deformer: &Deformer) -> Vec<[f32; 4]> {
     out
 }
 
+/// The vertex buffers a skin writes: tightly packed `vec3<f32>` positions and normals and
+/// `vec4<f32>` tangents, one per vertex, usage `STORAGE`.
+#[derive(Clone, Copy, Debug)]
+pub struct SkinOutputs<'a> {
+    /// Posed positions.
+    pub positions: &'a wgpu::Buffer,
+    /// Posed unit normals.
+    pub normals: &'a wgpu::Buffer,
+    /// Posed tangents (zero where the mesh has none).
+    pub tangents: &'a wgpu::Buffer,
+}
+
 impl GpuSkin {
-    /// Uploads `deformer` and binds it to `positions` and `normals` (tightly packed
-    /// `vec3<f32>` per vertex, usage `STORAGE`, at least `12 · vertices` bytes each). `label`
-    /// names every object.
+    /// Uploads `deformer` with its bind-pose `tangents` and binds it to `out` (positions and
+    /// normals of at least `12 · vertices` bytes each, tangents of at least `16 · vertices`).
+    /// `label` names every object.
     ///
     /// Errors: [`GpuError::InvalidInput`] for no vertices, more vertices than one dispatch
     /// row reaches (`WORKGROUP · max_compute_workgroups_per_dimension`) or data beyond the
@@ -161,9 +184,14 @@ impl GpuSkin {
         pipeline: &SkinPipeline,
         label: &str,
         deformer: &Deformer,
-        positions: &wgpu::Buffer,
-        normals: &wgpu::Buffer,
+        tangents: Option<&BindTangents>,
+        out: SkinOutputs<'_>,
     ) -> Result<GpuSkin, GpuError> {
+        let SkinOutputs {
+            positions,
+            normals,
+            tangents: out_tangents,
+        } = out;
         let n = deformer.positions.len();
         let invalid = |reason: String| GpuError::InvalidInput {
             parameter: "skin",
@@ -177,15 +205,21 @@ impl GpuSkin {
             )));
         }
         let out_bytes = 12 * n as u64;
-        if positions.size() < out_bytes || normals.size() < out_bytes {
+        if positions.size() < out_bytes
+            || normals.size() < out_bytes
+            || out_tangents.size() < 16 * n as u64
+        {
             return Err(invalid(format!(
-                "output buffers of {} and {} bytes for {n} vertices ({out_bytes} bytes each)",
+                "output buffers of {}, {} and {} bytes for {n} vertices ({out_bytes}, \
+                 {out_bytes} and {} bytes needed)",
                 positions.size(),
-                normals.size()
+                normals.size(),
+                out_tangents.size(),
+                16 * n as u64
             )));
         }
-        let vertices = skin_vertices_of(deformer);
-        let deltas = morph_deltas_of(deformer);
+        let vertices = skin_vertices_of(deformer, tangents);
+        let deltas = morph_deltas_of(deformer, tangents);
         let joint_count = deformer.joint_nodes.len().max(1);
         let max_binding = ctx
             .info
@@ -239,11 +273,11 @@ impl GpuSkin {
             bytemuck::cast_slice(&vec![0f32; params.target_count.max(1) as usize]),
             storage,
         )?;
-        let output = |buffer| {
+        let output = |buffer, bytes| {
             wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                 buffer,
                 offset: 0,
-                size: wgpu::BufferSize::new(out_bytes),
+                size: wgpu::BufferSize::new(bytes),
             })
         };
         let bind_group = pipeline.layout.bind(
@@ -255,8 +289,9 @@ impl GpuSkin {
                 delta_buf.as_entire_binding(),
                 joints.as_entire_binding(),
                 morph_weights.as_entire_binding(),
-                output(positions),
-                output(normals),
+                output(positions, out_bytes),
+                output(normals, out_bytes),
+                output(out_tangents, 16 * n as u64),
             ],
         )?;
         Ok(GpuSkin {
@@ -350,41 +385,56 @@ impl GpuSkin {
     }
 }
 
-/// Poses `deformer` in `pose` on the device into buffers of its own and reads the
-/// positions and normals back (tests, benchmarks; the renderer writes its vertex buffers
-/// instead, `Renderer::pose_mesh`).
+/// What [`skin_on_gpu`] reads back: posed positions, normals and tangents.
+pub type Posed = (Vec<Vec3>, Vec<Vec3>, Vec<glam::Vec4>);
+
+/// Poses `deformer` (with its bind-pose `tangents`) in `pose` on the device into buffers of
+/// its own and reads the positions, normals and tangents back (tests, benchmarks; the
+/// renderer writes its vertex buffers instead, `Renderer::pose_mesh`).
 pub fn skin_on_gpu(
     ctx: &GpuContext,
     deformer: &Deformer,
+    tangents: Option<&BindTangents>,
     pose: &Pose,
-) -> Result<(Vec<Vec3>, Vec<Vec3>), GpuError> {
+) -> Result<Posed, GpuError> {
     let pipeline = SkinPipeline::new(ctx)?;
-    let bytes = 12 * deformer.positions.len().max(1) as u64;
-    let make = |what: &str| {
+    let n = deformer.positions.len().max(1) as u64;
+    let make = |what: &str, bytes: u64| {
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
         buffer(ctx, what, bytes.div_ceil(4) * 4, usage)
     };
-    let positions = make("skinned positions")?;
-    let normals = make("skinned normals")?;
+    let positions = make("skinned positions", 12 * n)?;
+    let normals = make("skinned normals", 12 * n)?;
+    let out_tangents = make("skinned tangents", 16 * n)?;
     let skin = GpuSkin::new(
         ctx,
         &pipeline,
         "skin_on_gpu",
         deformer,
-        &positions,
-        &normals,
+        tangents,
+        SkinOutputs {
+            positions: &positions,
+            normals: &normals,
+            tangents: &out_tangents,
+        },
     )?;
     skin.dispatch(ctx, &pipeline, pose)?;
     let read = |buffer: &wgpu::Buffer, what: &str| -> Result<Vec<Vec3>, GpuError> {
-        let raw = read_buffer(ctx, buffer, bytes, what)?;
+        let raw = read_buffer(ctx, buffer, 12 * n, what)?;
         let floats: Vec<f32> = bytemuck::pod_collect_to_vec(&raw);
         Ok(floats
             .chunks_exact(3)
             .map(|c| Vec3::new(c[0], c[1], c[2]))
             .collect())
     };
+    let raw = read_buffer(ctx, &out_tangents, 16 * n, "skinned tangents")?;
+    let floats: Vec<f32> = bytemuck::pod_collect_to_vec(&raw);
     Ok((
         read(&positions, "skinned positions")?,
         read(&normals, "skinned normals")?,
+        floats
+            .chunks_exact(4)
+            .map(|c| glam::Vec4::new(c[0], c[1], c[2], c[3]))
+            .collect(),
     ))
 }
