@@ -478,3 +478,42 @@ fn an_alpha_mask_cuts_geometry_and_shadows() {
         "the opaque card shows"
     );
 }
+
+/// A texture wider than the device's largest 2-D texture is refused when the renderer is
+/// made, naming the mesh, the slot, the texture and the limit (a request larger than the
+/// device allows: an error, not a device loss).
+#[test]
+fn a_texture_beyond_the_device_is_refused_by_name() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = lighting(&ctx, CubeMap::filled(FACE, Rgb::ONE), 6);
+    let max = ctx.device.limits().max_texture_dimension_2d as usize;
+    let wide = Texture::new(
+        "wide.png",
+        max + 1,
+        1,
+        vec![[255; 4]; max + 1],
+        ColorSpace::Srgb,
+    )
+    .expect("a CPU texture of any size");
+    let mut q = textured_quad(gltf(0.5, 0.0, 0.5));
+    q.name = "shirt".into();
+    q.textures.base_color = Some(TextureRef::new(Arc::new(wide)));
+    let cam = camera(Vec3::new(0.0, 0.0, 2.2), Vec3::ZERO, 50.0);
+    let e = Renderer::new(
+        &ctx,
+        &scene(vec![q], cam),
+        &lighting,
+        options(ShadowMode::Regions),
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    for needle in [
+        "shirt",
+        "base colour",
+        "wide.png",
+        "max_texture_dimension_2d",
+    ] {
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}
