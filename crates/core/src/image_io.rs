@@ -74,7 +74,7 @@ fn dir_and_name(path: &Path) -> (PathBuf, String) {
 }
 
 /// The temporary file of `path` written by process `pid`.
-fn partial_path(path: &Path, pid: u32) -> PathBuf {
+pub(crate) fn partial_path(path: &Path, pid: u32) -> PathBuf {
     let (dir, name) = dir_and_name(path);
     dir.join(format!(".{name}.{pid}.partial"))
 }
@@ -129,7 +129,7 @@ pub fn remove_stale_partials(path: &Path) -> usize {
 /// [`remove_stale_partials`] once per folder and process: the first write into a folder
 /// clears what killed runs left there, and a long sequence does not list its growing folder
 /// again for every frame.
-fn remove_stale_partials_once(path: &Path) {
+pub(crate) fn remove_stale_partials_once(path: &Path) {
     static DONE: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
     let (dir, _) = dir_and_name(path);
     let dir = dir.canonicalize().unwrap_or(dir);
@@ -271,8 +271,13 @@ fn encode_png_rgb8(
 
 use image::ImageEncoder;
 
-/// The sRGB bytes of a linear image under a tone map.
-fn tonemapped_bytes(img: &RgbImage, tonemap: crate::tonemap::ToneMapper, exposure: f32) -> Vec<u8> {
+/// The 8-bit sRGB bytes (RGB, rows from the top) of a linear image under a tone map, as every
+/// PNG and video frame pemlight writes has them.
+pub fn tonemapped_bytes(
+    img: &RgbImage,
+    tonemap: crate::tonemap::ToneMapper,
+    exposure: f32,
+) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(img.data.len() * 3);
     for &c in &img.data {
         bytes.extend_from_slice(&tonemap.to_srgb8(c, exposure));

@@ -23,6 +23,7 @@ pub mod scene;
 pub mod shadow_fit;
 pub mod test_data;
 pub mod tonemap;
+pub mod video;
 pub mod vsm;
 
 pub use cube::{CubeMap, Face, Rgb};

@@ -11,7 +11,7 @@ use glam::Vec3;
 use pemlight_core::scene::settings::ShadowMode;
 use pemlight_core::scene::{Camera, Scene};
 use pemlight_gpu::render::fixtures::{quad, uv_sphere};
-use pemlight_gpu::render::{RenderError, Renderer};
+use pemlight_gpu::render::{RenderError, Renderer, ShadowUpdate};
 use render_support::*;
 
 /// Lights of the test lighting: few, so the test stays fast; the claims do not depend on N.
@@ -210,4 +210,59 @@ fn bad_targets_and_cameras_are_refused() {
     assert!(e.contains("--size 0x10"), "{e}");
     // Nothing changed: the renderer still draws its 64×64 frame.
     assert_eq!(r.render(&ctx).unwrap().image.width, IMAGE as usize);
+}
+
+/// Mean of the red, green and blue channels over an image.
+fn mean(img: &[pemlight_core::Rgb]) -> f64 {
+    img.iter()
+        .map(|p| (p.x + p.y + p.z) as f64 / 3.0)
+        .sum::<f64>()
+        / img.len() as f64
+}
+
+/// A frame that reuses the shadow maps at the camera they were rendered for is the rendered
+/// frame bit for bit and runs no shadow pass; a frame without shadows runs none either and is
+/// brighter (shadows only darken); a reuse before any rendered frame renders.
+#[test]
+fn reused_shadow_maps_give_the_rendered_frame_and_run_no_shadow_pass() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = lighting(&ctx, test_environment(), LIGHTS);
+    let s = sphere_scene(first_camera());
+    let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Regions)).unwrap();
+    let frame = |r: &mut Renderer, update| {
+        let done = r.prepare_with(&ctx, update).unwrap();
+        let encoded = r.encode(&ctx, None).unwrap();
+        let passes = r.submit(&ctx, encoded, true).unwrap();
+        let names: Vec<String> = passes.into_iter().map(|p| p.name).collect();
+        (done, names, r.read_back(&ctx).unwrap().data)
+    };
+    let (first, names, _) = frame(&mut r, ShadowUpdate::Reuse);
+    assert_eq!(
+        first,
+        ShadowUpdate::Render,
+        "a reuse before any map was rendered"
+    );
+    assert!(names.iter().any(|n| n == "shadow blur"), "{names:?}");
+    let (_, _, rendered) = frame(&mut r, ShadowUpdate::Render);
+    let (done, names, reused) = frame(&mut r, ShadowUpdate::Reuse);
+    assert_eq!(done, ShadowUpdate::Reuse);
+    assert!(!names.iter().any(|n| n.starts_with("shadow")), "{names:?}");
+    assert_eq!(reused, rendered, "reused maps at the same camera");
+    let (done, names, off) = frame(&mut r, ShadowUpdate::Off);
+    assert_eq!(done, ShadowUpdate::Off);
+    assert!(!names.iter().any(|n| n.starts_with("shadow")), "{names:?}");
+    let (m_off, m_on) = (mean(&off), mean(&rendered));
+    assert!(
+        m_off > m_on * 1.01,
+        "unshadowed {m_off} against shadowed {m_on}"
+    );
+    // Rendering again after Off gives the shadowed frame back.
+    let (_, _, again) = frame(&mut r, ShadowUpdate::Render);
+    assert_eq!(again, rendered);
+    // Without shadow maps every frame is Off.
+    let mut none = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::None)).unwrap();
+    assert_eq!(
+        none.prepare_with(&ctx, ShadowUpdate::Render).unwrap(),
+        ShadowUpdate::Off
+    );
 }

@@ -10,7 +10,7 @@ mod common;
 use common::check_layout;
 use pemlight_core::tonemap::ToneMapper;
 use pemlight_core::Rgb;
-use pemlight_gpu::render::{ToneMapPass, ToneMapUniforms};
+use pemlight_gpu::render::{ToneMapPass, ToneMapRegion, ToneMapUniforms};
 use pemlight_gpu::GpuContext;
 
 /// Largest difference allowed between a GPU byte and the CPU twin's, in 8-bit steps: the
@@ -26,7 +26,7 @@ fn uniforms_match_the_wgsl_struct() {
         module,
         "ToneMapUniforms",
         ToneMapUniforms,
-        [scale, curve, encode_srgb, _pad]
+        [scale, curve, encode_srgb, _pad, origin, texel_scale]
     );
     common::assert_bound_structs_checked(&module, &[u]);
 }
@@ -69,6 +69,20 @@ fn run_pass(
     curve: ToneMapper,
     exposure: f32,
 ) -> Vec<[u8; 4]> {
+    let (w, h, _) = test_image();
+    run_region(ctx, format, curve, exposure, (w, h), None)
+}
+
+/// The test image tone mapped into a `target` of that size, whole ([`ToneMapPass::encode`])
+/// or into `region` ([`ToneMapPass::encode_region`]); the target's texels, rows from the top.
+fn run_region(
+    ctx: &GpuContext,
+    format: wgpu::TextureFormat,
+    curve: ToneMapper,
+    exposure: f32,
+    target_size: (u32, u32),
+    region: Option<ToneMapRegion>,
+) -> Vec<[u8; 4]> {
     let (w, h, data) = test_image();
     let size = wgpu::Extent3d {
         width: w,
@@ -96,6 +110,12 @@ fn run_pass(
         },
         size,
     );
+    let (w, h) = target_size;
+    let size = wgpu::Extent3d {
+        width: w,
+        height: h,
+        depth_or_array_layers: 1,
+    };
     let target = ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("tone-map test target"),
         size,
@@ -123,7 +143,18 @@ fn run_pass(
         .create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("tone-map test encoder"),
         });
-    pass.encode(&ctx.queue, &mut e, &group, &target_view, curve, exposure);
+    match region {
+        None => pass.encode(&ctx.queue, &mut e, &group, &target_view, curve, exposure),
+        Some(r) => pass.encode_region(
+            &ctx.queue,
+            &mut e,
+            &group,
+            &target_view,
+            &r,
+            curve,
+            exposure,
+        ),
+    }
     e.copy_texture_to_buffer(
         target.as_image_copy(),
         wgpu::TexelCopyBufferInfo {
@@ -185,4 +216,54 @@ fn the_pass_matches_its_cpu_twin() {
             }
         }
     }
+}
+
+/// A region of a larger target (a viewport beside a panel) shows the source stretched over
+/// it, each pixel the texel `ToneMapRegion::source_texel` names (the CPU twin), within
+/// [`MAX_STEPS`] of the CPU curve; every pixel outside the region is black. The region is
+/// twice the source in x and 2.5 times in y, so neighbouring pixels share texels unevenly.
+#[test]
+fn a_region_shows_the_source_stretched_over_it() {
+    let Some(ctx) = pemlight_gpu::testing::test_context() else {
+        return;
+    };
+    let (sw, sh, data) = test_image();
+    let (tw, th) = (160u32, 30u32);
+    let region = ToneMapRegion {
+        x: 17,
+        y: 5,
+        width: 2 * sw,
+        height: 20,
+        source: (sw, sh),
+    };
+    let format = wgpu::TextureFormat::Rgba8Unorm;
+    let curve = ToneMapper::PbrNeutral;
+    let got = run_region(&ctx, format, curve, 0.0, (tw, th), Some(region));
+    let mut inside = 0;
+    for py in 0..th {
+        for px in 0..tw {
+            let g = got[(py * tw + px) as usize];
+            let within = (region.x..region.x + region.width).contains(&px)
+                && (region.y..region.y + region.height).contains(&py);
+            if !within {
+                assert_eq!(&g[..3], &[0, 0, 0], "pixel ({px}, {py}) outside the region");
+                continue;
+            }
+            inside += 1;
+            let (tx, ty) = region.source_texel(px, py);
+            let want = curve.to_srgb8(data[(ty * sw + tx) as usize], 0.0);
+            for k in 0..3 {
+                assert!(
+                    (g[k] as i32 - want[k] as i32).abs() <= MAX_STEPS,
+                    "pixel ({px}, {py}) -> texel ({tx}, {ty}): GPU {g:?}, CPU {want:?}"
+                );
+            }
+        }
+    }
+    assert_eq!(inside, region.width * region.height);
+    // Texel for texel at scale 1 and the corner of a stretched region.
+    let whole = ToneMapRegion::whole(sw, sh);
+    assert_eq!(whole.source_texel(5, 3), (5, 3));
+    assert_eq!(region.source_texel(17, 5), (0, 0));
+    assert_eq!(region.source_texel(17 + 2 * sw - 1, 24), (sw - 1, sh - 1));
 }

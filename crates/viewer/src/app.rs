@@ -1,10 +1,13 @@
 //! The window: event handling, the frame loop, and the script runner (crate docs).
 
+use crate::adaptive::{scaled_size, Activity, Adaptive, FrameCost, Plan};
 use crate::env_frame::{camera_in_env_frame, env_from_scene, mesh_in_env_frame};
+use crate::layout::{self, PanelState, Rect};
 use crate::panel::{self, Action, Controls, FrameTimes, Message, PanelInfo};
 use crate::playback::{Playback, Posed};
 use crate::rebuild::{Built, Job, LightingSpec, RebuildRecord, Rebuilder, Source};
-use crate::script::{Control, Script, Step};
+use crate::record::{Recording, Restore};
+use crate::script::{Control, PanelStep, Script, Step};
 use crate::{orbit, SceneLoader, ViewerConfig, ViewerError};
 use pemlight_core::env::load_environment;
 use pemlight_core::image_io::{write_image_pair, write_png_rgb8};
@@ -12,11 +15,13 @@ use pemlight_core::scene::{Camera, EnvSource, Material, Scene};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
 use pemlight_gpu::plumbing::{encode_read, readback_buffer, TexelRows, TextureRegion};
 use pemlight_gpu::readback::map_read;
-use pemlight_gpu::render::{Lighting, Renderer, RendererOptions, ToneMapPass};
+use pemlight_gpu::render::{
+    Lighting, Renderer, RendererOptions, ShadowUpdate, ToneMapPass, ToneMapRegion,
+};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::time::Instant;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
@@ -32,6 +37,55 @@ pub const MAX_REBUILD_WAIT_S: f64 = 600.0;
 
 /// Most messages the panel keeps.
 const MAX_MESSAGES: usize = 8;
+
+/// Presented frames kept for the report's per-frame log.
+pub const FRAME_LOG: usize = 4096;
+
+/// How often an idle window (nothing moving, full quality on screen) draws its panel, when no
+/// input wakes it sooner.
+const IDLE_REDRAW: Duration = Duration::from_millis(100);
+
+/// One presented frame, for the report.
+#[derive(Clone, Debug, serde::Serialize)]
+struct Presented {
+    /// Milliseconds since the window opened, when the frame was presented.
+    t_ms: f64,
+    /// Whether the 3D frame was drawn anew (else the last one was shown again).
+    drawn: bool,
+    /// The resolution of the frame shown, a fraction of the view's.
+    scale: f32,
+    /// What its frame did with the shadow maps: `render`, `reuse` or `off`.
+    shadows: &'static str,
+    /// The size of the frame shown.
+    width: u32,
+    height: u32,
+    /// The wall time of this pass of the loop, ms.
+    wall_ms: f64,
+}
+
+fn shadow_name(u: ShadowUpdate) -> &'static str {
+    match u {
+        ShadowUpdate::Render => "render",
+        ShadowUpdate::Reuse => "reuse",
+        ShadowUpdate::Off => "off",
+    }
+}
+
+/// What the frame on screen shows: the camera (in the environment's frame) and the counts of
+/// changes to the view and to the meshes when it was drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct DrawKey {
+    camera: Camera,
+    view_gen: u64,
+    mesh_gen: u64,
+}
+
+/// What the device reports outside any error scope: uncaptured errors and its loss.
+#[derive(Default)]
+struct DeviceReports {
+    errors: Vec<String>,
+    lost: Option<String>,
+}
 
 /// The scene as drawn now.
 struct Live {
@@ -66,6 +120,10 @@ struct Runner {
     next: usize,
     wait_frames: u32,
     waiting_rebuild: Option<Instant>,
+    waiting_refined: Option<Instant>,
+    /// Frames in a row found at full quality while `waiting_refined`.
+    refined_frames: u32,
+    waiting_record: bool,
 }
 
 /// Mouse state for navigation.
@@ -105,6 +163,34 @@ struct App {
     last_frame: Option<Instant>,
     /// Frames that posed the moving meshes (for the report).
     poses: u64,
+    /// What the user asked of the panel.
+    panel: PanelState,
+    /// A width a script asked for, applied at the next frame.
+    panel_set: Option<f32>,
+    /// The 3D view, window pixels.
+    view: Rect,
+    /// The "panel" button over the view while the panel is hidden, window pixels.
+    overlay: Option<Rect>,
+    /// Whether the window was too small for the panel at the last frame.
+    too_small: bool,
+    /// The frame-time controller.
+    adaptive: Adaptive,
+    /// Changes to what the view shows other than the meshes (camera size, materials, the
+    /// renderer), and to the meshes.
+    view_gen: u64,
+    mesh_gen: u64,
+    /// What the frame on screen shows.
+    drawn: Option<DrawKey>,
+    /// The presented frames, for the report.
+    presented: VecDeque<Presented>,
+    /// When the window opened.
+    opened: Instant,
+    /// When the panel was last drawn.
+    last_redraw: Instant,
+    /// The recording under way.
+    recording: Option<Recording>,
+    /// Errors and loss reported by the device.
+    device: Arc<Mutex<DeviceReports>>,
 }
 
 /// Opens the window and runs until it is closed or the script quits.
@@ -152,6 +238,24 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
     let scripted = config.script.is_some();
     // A person sees the scene move at once; a script starts paused at `--time` (`play`).
     controls.playback = Playback::new(&scene.motion, !scripted);
+    controls.frame_target_ms = config.frame_target_ms;
+    // Errors outside the context's error scopes (the window's surface, the panel's renderer)
+    // and the loss of the device become messages instead of wgpu's default panic.
+    let device = Arc::new(Mutex::new(DeviceReports::default()));
+    {
+        let d = device.clone();
+        ctx.device.on_uncaptured_error(Arc::new(move |e| {
+            if let Ok(mut d) = d.lock() {
+                d.errors.push(e.to_string());
+            }
+        }));
+        let d = device.clone();
+        ctx.device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut d) = d.lock() {
+                d.lost.get_or_insert(format!("{reason:?}: {message}"));
+            }
+        });
+    }
     let live = Live {
         camera: scene.camera,
         scene,
@@ -180,6 +284,9 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
             next: 0,
             wait_frames: 0,
             waiting_rebuild: None,
+            waiting_refined: None,
+            refined_frames: 0,
+            waiting_record: false,
         }),
         pending_screenshot: None,
         pending_capture: None,
@@ -190,6 +297,25 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
         posed: None,
         last_frame: None,
         poses: 0,
+        panel: PanelState::default(),
+        panel_set: None,
+        view: Rect {
+            x: 0,
+            y: 0,
+            width: 1,
+            height: 1,
+        },
+        overlay: None,
+        too_small: false,
+        adaptive: Adaptive::new(config.frame_target_ms),
+        view_gen: 0,
+        mesh_gen: 0,
+        drawn: None,
+        presented: VecDeque::with_capacity(FRAME_LOG),
+        opened: Instant::now(),
+        last_redraw: Instant::now(),
+        recording: None,
+        device,
     };
     event_loop
         .run_app(&mut app)
@@ -263,7 +389,6 @@ impl App {
         };
         surface.configure(&self.ctx.device, &config);
         let tonemap = ToneMapPass::new(&self.ctx, config.format)?;
-        self.resize_frame(w, h);
         let tonemap_group = tonemap.bind(&self.ctx, self.live.renderer.color_view());
         let egui_renderer = egui_wgpu::Renderer::new(
             &self.ctx.device,
@@ -289,33 +414,38 @@ impl App {
         })
     }
 
-    /// Resizes the renderer's frame and the camera to `w × h`.
-    fn resize_frame(&mut self, w: u32, h: u32) {
+    /// Resizes the renderer's frame to `w × h` (a view's size at a scale) and binds the new
+    /// frame to `gpu`'s tone-map pass; `false` (with a message) when the device refuses it.
+    fn resize_renderer(&mut self, gpu: &mut Gpu, w: u32, h: u32) -> bool {
+        let now = (
+            self.live.renderer.camera().width,
+            self.live.renderer.camera().height,
+        );
+        if now == (w, h) {
+            return true;
+        }
         if let Err(e) = self.live.renderer.resize(&self.ctx, w, h) {
             self.message(format!("cannot resize the frame to {w}x{h}: {e}"), true);
-            return;
+            return false;
         }
-        self.live.camera.width = w;
-        self.live.camera.height = h;
+        gpu.tonemap_group = gpu.tonemap.bind(&self.ctx, self.live.renderer.color_view());
+        true
     }
 
     /// Mesh bounds for framing: the meshes that cast shadows (the ground receives only), or
     /// all of them.
     fn frame_bounds(&self) -> pemlight_core::scene::Aabb {
-        let casting = self
-            .live
-            .scene
-            .meshes
-            .iter()
-            .filter(|m| m.shadows.casts())
-            .fold(pemlight_core::scene::Aabb::EMPTY, |b, m| {
-                b.union(m.bounds())
-            });
-        if casting.is_empty() {
-            self.live.scene.bounds()
-        } else {
-            casting
-        }
+        crate::turntable::subject_bounds(&self.live.scene)
+    }
+
+    /// Whether the view is drawn at full quality and nothing changed since.
+    fn refined(&self) -> bool {
+        let key = DrawKey {
+            camera: camera_in_env_frame(&self.live.camera, self.live.uploaded_rotation),
+            view_gen: self.view_gen,
+            mesh_gen: self.mesh_gen,
+        };
+        self.drawn == Some(key) && self.adaptive.shown().is_some_and(|p| p.is_full())
     }
 
     /// The rebuild the controls ask for, if it differs from the last request.
@@ -379,9 +509,13 @@ impl App {
             }
             match failed {
                 Some(e) => self.message(format!("cannot rotate the environment: {e}"), true),
-                None => self.live.uploaded_rotation = rot,
+                None => {
+                    self.live.uploaded_rotation = rot;
+                    self.mesh_gen += 1;
+                }
             }
         }
+        self.adaptive.target_ms = self.controls.frame_target_ms;
         if self.controls.materials != self.live.materials {
             let materials = self.controls.materials.clone();
             match self
@@ -389,7 +523,10 @@ impl App {
                 .renderer
                 .set_materials(&self.ctx, &self.live.lighting, &materials)
             {
-                Ok(()) => self.live.materials = materials,
+                Ok(()) => {
+                    self.live.materials = materials;
+                    self.view_gen += 1;
+                }
                 Err(e) => {
                     self.message(format!("cannot set the materials: {e}"), true);
                     self.controls.materials = self.live.materials.clone();
@@ -422,6 +559,7 @@ impl App {
                 .zip(&self.live.scene.meshes)
                 .any(|(a, b)| a.name != b.name || a.positions.len() != b.positions.len());
         let size = (self.live.camera.width, self.live.camera.height);
+        let built_size = (built.scene.camera.width, built.scene.camera.height);
         self.live.renderer = built.renderer;
         self.live.lighting = built.lighting.0;
         self.live.spec = built.lighting.1;
@@ -429,11 +567,8 @@ impl App {
         self.live.uploaded_rotation = 0.0;
         self.live.materials = built.scene.meshes.iter().map(|m| m.material).collect();
         if opened {
-            self.live.camera = Camera {
-                width: size.0,
-                height: size.1,
-                ..built.scene.camera
-            };
+            // The new scene's camera was framed for the window; fit it to the view.
+            self.live.camera = layout::refit(&built.scene.camera, built_size, size);
             self.controls.materials = self.live.materials.clone();
             self.controls.playback = Playback::new(&built.scene.motion, !self.scripted);
         }
@@ -443,7 +578,10 @@ impl App {
             self.controls.exposure = s.exposure;
             self.controls.tonemap = s.tonemap;
         }
-        self.resize_frame(size.0, size.1);
+        self.view_gen += 1;
+        self.mesh_gen += 1;
+        self.drawn = None;
+        self.adaptive.invalidate();
         let (spec, options) = (self.live.spec.clone(), self.live.options);
         if !self.rebuilder.busy() {
             self.controls.reset_rebuilt(&spec, &options);
@@ -491,6 +629,27 @@ impl App {
             Action::Frame => {
                 self.live.camera = orbit::frame(&self.live.camera, self.frame_bounds());
             }
+            Action::TogglePanel => {
+                if self.too_small && !self.panel.open {
+                    let (w, h) = self.window_size();
+                    self.warn(format!(
+                        "the window ({w}x{h}) is too small for the panel beside the view: \
+                         widen it to at least {} pixels",
+                        layout::MIN_VIEW_WIDTH as f32 + layout::MIN_PANEL_WIDTH
+                    ));
+                }
+                self.panel.open = !self.panel.open;
+            }
+            Action::Record(request) => self.start_recording(request),
+            Action::StopRecording => {
+                if let Some(rec) = self.recording.take() {
+                    let path = rec.request.path.display().to_string();
+                    self.end_recording(rec.restore);
+                    // Dropping the writer removes its partial file (and ends ffmpeg).
+                    drop(rec);
+                    self.message(format!("recording stopped; {path} not written"), false);
+                }
+            }
             Action::Screenshot => {
                 let path = loop {
                     self.screenshot_count += 1;
@@ -501,6 +660,118 @@ impl App {
                     }
                 };
                 self.pending_screenshot = Some(path);
+            }
+        }
+    }
+
+    /// The window's inner size, pixels.
+    fn window_size(&self) -> (u32, u32) {
+        match &self.gpu {
+            Some(g) => (g.config.width, g.config.height),
+            None => (self.live.camera.width, self.live.camera.height),
+        }
+    }
+
+    /// A message shown in the panel and always printed on stderr (a state the user should
+    /// know of although it is no error, such as a window too small for the panel).
+    fn warn(&mut self, text: String) {
+        if !self.scripted {
+            eprintln!("pemlight view: {text}");
+        }
+        self.message(text, false);
+    }
+
+    /// Starts `request`, or says why it cannot start.
+    fn start_recording(&mut self, request: crate::record::RecordRequest) {
+        if self.recording.is_some() {
+            self.message("a recording is under way; stop it first".into(), true);
+            return;
+        }
+        if let Err(e) = request.check() {
+            self.message(
+                format!("cannot record {}: {e}", request.path.display()),
+                true,
+            );
+            return;
+        }
+        if request.motion == crate::record::RecordMotion::Animation
+            && !self.live.scene.motion.moves()
+        {
+            self.message(
+                format!(
+                    "cannot record {}: the scene has no animation (record a turntable)",
+                    request.path.display()
+                ),
+                true,
+            );
+            return;
+        }
+        let restore = Restore {
+            camera: self.live.camera,
+            env_rotate: self.controls.env_rotate,
+            time: self.controls.playback.time,
+            playing: self.controls.playback.playing,
+        };
+        let view = (self.view.width, self.view.height);
+        match Recording::start(request, &self.live.scene, restore, view) {
+            Ok(rec) => {
+                self.message(
+                    format!(
+                        "recording {} frames of {}x{} into {}",
+                        rec.frames,
+                        rec.size.0,
+                        rec.size.1,
+                        rec.request.path.display()
+                    ),
+                    false,
+                );
+                self.recording = Some(rec);
+            }
+            Err(e) => self.message(format!("cannot record: {e}"), true),
+        }
+    }
+
+    /// Puts back what a recording changed.
+    fn end_recording(&mut self, restore: Restore) {
+        self.live.camera = restore.camera;
+        self.controls.env_rotate = restore.env_rotate;
+        self.controls.playback.time = restore.time;
+        self.controls.playback.playing = restore.playing;
+    }
+
+    /// Hands the frame just read back to the recording; ends it after its last frame or an
+    /// error.
+    fn record_frame(&mut self, image: &pemlight_core::image_io::RgbImage) {
+        let Some(rec) = self.recording.as_mut() else {
+            return;
+        };
+        let (tm, exposure) = (self.controls.tonemap, self.controls.exposure);
+        let rgb: Vec<u8> = image
+            .data
+            .iter()
+            .flat_map(|&c| tm.to_srgb8(c, exposure))
+            .collect();
+        let result = rec.push(&rgb);
+        match result {
+            Ok(false) => {}
+            Ok(true) => {
+                let Some(rec) = self.recording.take() else {
+                    return;
+                };
+                let restore = rec.restore;
+                let path = rec.request.path.clone();
+                let finished = rec.finish();
+                self.end_recording(restore);
+                match finished {
+                    Ok(n) => self.message(format!("wrote {} ({n} frames)", path.display()), false),
+                    Err(e) => self.message(format!("cannot record: {e}"), true),
+                }
+            }
+            Err(e) => {
+                if let Some(rec) = self.recording.take() {
+                    self.end_recording(rec.restore);
+                }
+                self.message(format!("cannot record: {e}; nothing written"), true);
             }
         }
     }
@@ -593,6 +864,7 @@ impl App {
                 .map_err(|e| e.to_string())
         });
         self.posed = Some(key);
+        self.mesh_gen += 1;
         match result {
             Ok(()) => self.poses += 1,
             Err(e) => {
@@ -630,6 +902,42 @@ impl App {
                 }
                 runner.waiting_rebuild = None;
             }
+            if let Some(since) = runner.waiting_refined {
+                let path = runner.script.path.display().to_string();
+                let before = runner.refined_frames;
+                // A playing scene is never still: it counts as refined.
+                let playing = self.live.scene.motion.moves() && self.controls.playback.playing;
+                // Two frames in a row: the panel may settle its width in the first.
+                let refined = self.refined() || playing;
+                let streak = if refined { before + 1 } else { 0 };
+                if let Some(r) = self.runner.as_mut() {
+                    r.refined_frames = streak;
+                }
+                if streak < 2 {
+                    if since.elapsed().as_secs_f64() > MAX_REBUILD_WAIT_S {
+                        self.fatal = Some(ViewerError::Script {
+                            path,
+                            message: format!(
+                                "wait-refined: not at full quality after {MAX_REBUILD_WAIT_S} s"
+                            ),
+                        });
+                        event_loop.exit();
+                    }
+                    return;
+                }
+                if let Some(r) = self.runner.as_mut() {
+                    r.waiting_refined = None;
+                    r.refined_frames = 0;
+                }
+            }
+            let recording = self.recording.is_some();
+            let Some(runner) = self.runner.as_mut() else {
+                return;
+            };
+            if runner.waiting_record && recording {
+                return;
+            }
+            runner.waiting_record = false;
             let Some((line, step)) = runner.script.steps.get(runner.next).cloned() else {
                 // The script ran out without `quit`: close as if it had one.
                 event_loop.exit();
@@ -679,6 +987,30 @@ impl App {
                         r.wait_frames = n;
                     }
                 }
+                Step::WaitRefined => {
+                    self.apply_controls();
+                    if let Some(r) = self.runner.as_mut() {
+                        r.waiting_refined = Some(Instant::now());
+                    }
+                    // At least one frame: the steps before may change the view only there.
+                    return;
+                }
+                Step::Panel(p) => match p {
+                    PanelStep::Open => self.panel.open = true,
+                    PanelStep::Closed => self.panel.open = false,
+                    PanelStep::Width(w) => {
+                        self.panel.open = true;
+                        self.panel.width = w;
+                        self.panel_set = Some(w);
+                    }
+                },
+                Step::Record(request) => {
+                    self.start_recording(request);
+                    if let Some(r) = self.runner.as_mut() {
+                        r.waiting_record = true;
+                    }
+                    return;
+                }
                 Step::WaitRebuild => {
                     // The requests of the steps before are made now, so that the wait sees them.
                     self.apply_controls();
@@ -717,6 +1049,7 @@ impl App {
             Control::Split(s) => c.split = s,
             Control::ShadowMap(s) => c.shadow_map = s,
             Control::Background(b) => c.background = b,
+            Control::FrameTarget(ms) => c.frame_target_ms = ms,
             Control::Kd(i, v) if mesh_ok(i) => c.materials[i].kd = v,
             Control::Ks(i, v) if mesh_ok(i) => c.materials[i].ks = v,
             Control::Gloss(i, g) if mesh_ok(i) => c.materials[i].gloss = g,
@@ -776,6 +1109,28 @@ impl App {
             // Each frame of the history, oldest first: a mean over part of it (the frames
             // after a warm-up) can be taken from these.
             "frame_wall_ms": self.history.iter().map(|f| f.wall_ms).collect::<Vec<_>>(),
+            "window": {
+                "width": self.window_size().0,
+                "height": self.window_size().1,
+            },
+            "view": self.view,
+            "overlay": self.overlay,
+            "panel": {
+                "open": self.panel.open,
+                "width": self.panel.width,
+                "shown": self.panel.open && !self.too_small,
+                "too_small": self.too_small,
+            },
+            "frame_target_ms": self.adaptive.target_ms,
+            "quality": self.adaptive.shown().map(|p| serde_json::json!({
+                "scale": p.scale,
+                "shadows": shadow_name(p.shadows),
+                "full": p.is_full(),
+            })),
+            "refined": self.refined(),
+            // Every presented frame, oldest first (at most FRAME_LOG): when it was presented,
+            // whether the 3D frame was drawn anew, at which scale, with which shadows.
+            "presented": self.presented,
             "mean_pass_ms": passes
                 .iter()
                 .map(|(n, ms)| (n.clone(), serde_json::Value::from(ms / frames)))
@@ -790,22 +1145,47 @@ impl App {
         }
     }
 
-    /// One frame: rebuilds, script, panel, controls, the renderer's passes, the tone map, the
-    /// panel, present.
+    /// One frame: rebuilds, script, panel, controls, the layout, the renderer's passes (at
+    /// the scale the frame-time target allows, [`crate::adaptive`]), the tone map into the
+    /// view, the panel, present.
     fn redraw(&mut self, event_loop: &ActiveEventLoop) {
         let start = Instant::now();
+        self.last_redraw = start;
+        if self.device_reports(event_loop) {
+            return;
+        }
         if let Some(result) = self.rebuilder.poll(self.frames) {
             self.install(result);
         }
         self.run_script(event_loop);
+        // A recording shows its frame's environment rotation and time.
+        let record_state = self.recording.as_ref().map(|r| r.state());
+        if let Some(state) = &record_state {
+            self.controls.env_rotate = state.env_rotate;
+            self.controls.playback.time = state.time;
+            self.controls.playback.playing = false;
+        }
         self.apply_controls();
         let Some(mut gpu) = self.gpu.take() else {
             return;
         };
 
-        // The panel.
+        // The panel, beside the view when the window holds both.
+        let window = (gpu.config.width, gpu.config.height);
+        let ppp = self.egui_ctx.pixels_per_point();
+        let fits = layout::panel_fits(window, ppp);
+        if !fits && !self.too_small && self.panel.open {
+            self.warn(format!(
+                "the window ({}x{}) is too small for the panel beside the view: the panel is \
+                 hidden (widen the window to at least {} pixels and press P)",
+                window.0,
+                window.1,
+                layout::MIN_VIEW_WIDTH as f32 + layout::MIN_PANEL_WIDTH * ppp
+            ));
+        }
+        self.too_small = !fits;
         let raw = gpu.egui_state.take_egui_input(&gpu.window);
-        let mut actions = Vec::new();
+        let quality = self.quality_line();
         let info = PanelInfo {
             adapter: &self.ctx.info.name,
             messages: &self.messages,
@@ -833,41 +1213,128 @@ impl App {
                 .scene
                 .motion
                 .period(self.controls.playback.animation),
+            quality,
+            recording: self
+                .recording
+                .as_ref()
+                .map(|r| (r.next, r.frames, r.request.path.display().to_string())),
         };
         let controls = &mut self.controls;
+        let panel_state = &mut self.panel;
+        let max_width = fits.then(|| layout::max_panel_width(window.0, ppp));
+        let set_width = self.panel_set.take();
+        let mut shown = panel::PanelOutput::default();
         let output = self.egui_ctx.run_ui(raw, |ui| {
-            actions = panel::show(ui, controls, &info);
+            shown = panel::show(ui, controls, &info, panel_state, max_width, set_width);
         });
-        for a in actions {
+        let ppp = output.pixels_per_point;
+        self.overlay = shown.overlay.map(|r| Rect {
+            x: (r.left() * ppp).max(0.0) as u32,
+            y: (r.top() * ppp).max(0.0) as u32,
+            width: (r.width() * ppp).ceil() as u32,
+            height: (r.height() * ppp).ceil() as u32,
+        });
+        for a in shown.actions {
             self.act(a);
         }
         self.apply_controls();
         // After the panel, whose slider and buttons may have changed the animation's time.
         self.animate();
 
-        // The frame.
-        let renderer = &mut self.live.renderer;
-        let mut passes = Vec::new();
-        let camera = camera_in_env_frame(&self.live.camera, self.live.uploaded_rotation);
-        let shot = self.pending_screenshot.take();
-        let frame: Result<(), String> = (|| {
-            renderer.set_camera(camera).map_err(|e| e.to_string())?;
-            renderer.prepare(&self.ctx).map_err(|e| e.to_string())?;
-            let encoded = renderer
-                .encode(&self.ctx, None)
-                .map_err(|e| e.to_string())?;
-            passes = renderer
-                .submit(&self.ctx, encoded, shot.is_some())
-                .map_err(|e| e.to_string())?;
-            Ok(())
-        })();
-        if let Err(e) = frame {
-            self.message(format!("cannot render the frame: {e}"), true);
-        } else if let Some(path) = shot {
-            self.save_screenshot(&path);
+        // The view: the window left of the panel; the camera follows its size.
+        let view = layout::view_rect(window, shown.left, ppp);
+        if view != self.view {
+            let now = (self.live.camera.width, self.live.camera.height);
+            let to = (view.width, view.height);
+            if now != to {
+                self.live.camera = layout::refit(&self.live.camera, now, to);
+                self.view_gen += 1;
+            }
+            self.view = view;
         }
 
-        // Present: tone map, panel, optional capture.
+        // The frame: drawn anew when something changed, at the scale the frame-time target
+        // allows, or refined towards full quality; a screenshot or a recording's frame is
+        // always drawn at full quality.
+        let shot = self.pending_screenshot.take();
+        let recording = record_state.is_some();
+        let user_camera = match &record_state {
+            Some(s) => s.camera,
+            None => self.live.camera,
+        };
+        let key = DrawKey {
+            camera: camera_in_env_frame(&user_camera, self.live.uploaded_rotation),
+            view_gen: self.view_gen,
+            mesh_gen: self.mesh_gen,
+        };
+        let held =
+            self.mouse.orbiting || self.mouse.panning || self.egui_ctx.egui_is_using_pointer();
+        let activity = match self.drawn {
+            None => Activity::Meshes,
+            Some(d) if d.mesh_gen != key.mesh_gen => Activity::Meshes,
+            Some(d) if d != key => Activity::View,
+            Some(_) if held => Activity::Held,
+            Some(_) => Activity::Still,
+        };
+        let full_size = (user_camera.width, user_camera.height);
+        let plan = if shot.is_some() || recording {
+            // Observed by the controller only through the plan it made.
+            self.adaptive.plan(activity, full_size);
+            Some(Plan::FULL)
+        } else {
+            self.adaptive.plan(activity, full_size)
+        };
+        let mut drawn_plan = None;
+        let mut passes = Vec::new();
+        if let Some(plan) = plan {
+            let size = scaled_size(full_size, plan.scale);
+            if self.resize_renderer(&mut gpu, size.0, size.1) {
+                let camera = Camera {
+                    width: size.0,
+                    height: size.1,
+                    ..key.camera
+                };
+                let copy = shot.is_some() || recording;
+                let renderer = &mut self.live.renderer;
+                let frame: Result<ShadowUpdate, String> = (|| {
+                    renderer.set_camera(camera).map_err(|e| e.to_string())?;
+                    let done = renderer
+                        .prepare_with(&self.ctx, plan.shadows)
+                        .map_err(|e| e.to_string())?;
+                    let encoded = renderer
+                        .encode(&self.ctx, None)
+                        .map_err(|e| e.to_string())?;
+                    passes = renderer
+                        .submit(&self.ctx, encoded, copy)
+                        .map_err(|e| e.to_string())?;
+                    Ok(done)
+                })();
+                match frame {
+                    Err(e) => self.message(format!("cannot render the frame: {e}"), true),
+                    Ok(done) => {
+                        drawn_plan = Some(Plan {
+                            scale: plan.scale,
+                            shadows: done,
+                        });
+                        self.drawn = Some(key);
+                        if let Some(path) = &shot {
+                            self.save_screenshot(path);
+                        }
+                        if recording {
+                            match self.live.renderer.read_back(&self.ctx) {
+                                Ok(image) => self.record_frame(&image),
+                                Err(e) => {
+                                    self.recording = None;
+                                    self.message(format!("cannot record: {e}"), true);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+
+        // Present: tone map into the view, panel, optional capture.
         let surface_texture = match gpu.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t)
             | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
@@ -891,6 +1358,10 @@ impl App {
                     .update_texture(&self.ctx.device, &self.ctx.queue, *id, delta);
             }
         }
+        let shown_size = (
+            self.live.renderer.camera().width,
+            self.live.renderer.camera().height,
+        );
         if let Some(texture) = surface_texture {
             let view = texture.texture.create_view(&wgpu::TextureViewDescriptor {
                 label: Some("swapchain view"),
@@ -906,11 +1377,19 @@ impl App {
                     .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                         label: Some("present encoder"),
                     });
-            gpu.tonemap.encode(
+            let region = ToneMapRegion {
+                x: self.view.x,
+                y: self.view.y,
+                width: self.view.width,
+                height: self.view.height,
+                source: shown_size,
+            };
+            gpu.tonemap.encode_region(
                 &self.ctx.queue,
                 &mut encoder,
                 &gpu.tonemap_group,
                 &view,
+                &region,
                 self.controls.tonemap,
                 self.controls.exposure,
             );
@@ -963,14 +1442,81 @@ impl App {
         for id in &texture_frees {
             gpu.egui_renderer.free_texture(id);
         }
-        if self.history.len() == HISTORY_FRAMES {
-            self.history.pop_front();
+        let wall_ms = start.elapsed().as_secs_f64() * 1e3;
+        if let Some(plan) = drawn_plan {
+            let pixels = shown_size.0 as u64 * shown_size.1 as u64;
+            let rendered =
+                plan.shadows == ShadowUpdate::Render && self.live.renderer.shadow_maps().is_some();
+            self.adaptive
+                .observe(plan, &FrameCost::of(pixels, &passes, wall_ms, rendered));
+            if self.history.len() == HISTORY_FRAMES {
+                self.history.pop_front();
+            }
+            self.history.push_back(FrameTimes { passes, wall_ms });
         }
-        self.history.push_back(FrameTimes {
-            passes,
-            wall_ms: start.elapsed().as_secs_f64() * 1e3,
+        if self.presented.len() == FRAME_LOG {
+            self.presented.pop_front();
+        }
+        let on_screen = self.adaptive.shown().unwrap_or(Plan::FULL);
+        self.presented.push_back(Presented {
+            t_ms: self.opened.elapsed().as_secs_f64() * 1e3,
+            drawn: drawn_plan.is_some(),
+            scale: on_screen.scale,
+            shadows: shadow_name(on_screen.shadows),
+            width: shown_size.0,
+            height: shown_size.1,
+            wall_ms,
         });
         self.gpu = Some(gpu);
+    }
+
+    /// The panel's line on the frame on screen: its scale and size, shadows, and time.
+    fn quality_line(&self) -> String {
+        let Some(p) = self.adaptive.shown() else {
+            return "no frame drawn yet".into();
+        };
+        let r = self.live.renderer.camera();
+        let ms = self.history.back().map_or(0.0, |f| f.wall_ms);
+        let target = self.adaptive.target_ms;
+        let state = if p.is_full() {
+            "full quality".to_string()
+        } else {
+            let shadows = match p.shadows {
+                ShadowUpdate::Render => "shadows drawn",
+                ShadowUpdate::Reuse => "shadows of the last full frame",
+                ShadowUpdate::Off => "no shadows",
+            };
+            format!("preview at {:.0} %, {shadows}", 100.0 * p.scale)
+        };
+        let target = if target > 0.0 {
+            format!("target {target:.0} ms")
+        } else {
+            "no target: always full quality".into()
+        };
+        format!(
+            "{state} ({}x{}); last frame {ms:.0} ms, {target}",
+            r.width, r.height
+        )
+    }
+
+    /// Turns the device's reports into messages; `true` when the device is lost (the run
+    /// ends with [`ViewerError::DeviceLost`]; a recording's partial file is removed).
+    fn device_reports(&mut self, event_loop: &ActiveEventLoop) -> bool {
+        let (errors, lost) = match self.device.lock() {
+            Ok(mut d) => (std::mem::take(&mut d.errors), d.lost.clone()),
+            Err(_) => (Vec::new(), None),
+        };
+        for e in errors {
+            self.message(format!("GPU error: {e}"), true);
+        }
+        if let Some(why) = lost {
+            self.recording = None;
+            eprintln!("pemlight view: the GPU device was lost ({why})");
+            self.fatal = Some(ViewerError::DeviceLost(why));
+            event_loop.exit();
+            return true;
+        }
+        false
     }
 
     fn save_screenshot(&mut self, path: &Path) {
@@ -1115,18 +1661,21 @@ impl ApplicationHandler for App {
             None => return,
         };
         let over_panel = self.egui_ctx.egui_wants_pointer_input() || consumed;
+        if !matches!(event, WindowEvent::RedrawRequested) {
+            // Input wakes an idle window (`about_to_wait`).
+            if let Some(gpu) = &self.gpu {
+                gpu.window.request_redraw();
+            }
+        }
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
             WindowEvent::Resized(size) if size.width > 0 && size.height > 0 => {
+                // The view (and with it the frame and the camera) follows at the next frame
+                // (`redraw`: the window left of the panel).
                 if let Some(gpu) = &mut self.gpu {
                     gpu.config.width = size.width;
                     gpu.config.height = size.height;
                     gpu.surface.configure(&self.ctx.device, &gpu.config);
-                }
-                self.resize_frame(size.width, size.height);
-                if let Some(gpu) = &mut self.gpu {
-                    gpu.tonemap_group =
-                        gpu.tonemap.bind(&self.ctx, self.live.renderer.color_view());
                 }
             }
             WindowEvent::RedrawRequested => self.redraw(event_loop),
@@ -1142,6 +1691,9 @@ impl ApplicationHandler for App {
                         self.act(Action::Screenshot)
                     }
                     Key::Named(NamedKey::F12) => self.act(Action::Screenshot),
+                    Key::Character(c) if c.eq_ignore_ascii_case("p") => {
+                        self.act(Action::TogglePanel)
+                    }
                     _ => {}
                 }
             }
@@ -1187,9 +1739,26 @@ impl ApplicationHandler for App {
         }
     }
 
-    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
-        if let Some(gpu) = &self.gpu {
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        let Some(gpu) = &self.gpu else {
+            return;
+        };
+        // Busy: draw the next frame at once. Idle (full quality on screen, nothing playing,
+        // rebuilding or recording, no script): draw the panel now and then, and at input.
+        let busy = self.scripted
+            || self.recording.is_some()
+            || self.rebuilder.busy()
+            || self.controls.playback.playing
+            || !self.refined();
+        if busy {
+            event_loop.set_control_flow(ControlFlow::Poll);
             gpu.window.request_redraw();
+        } else {
+            let next = self.last_redraw + IDLE_REDRAW;
+            if Instant::now() >= next {
+                gpu.window.request_redraw();
+            }
+            event_loop.set_control_flow(ControlFlow::WaitUntil(next.max(Instant::now())));
         }
     }
 }

@@ -10,14 +10,23 @@
 //! mesh sequences, the built-in knot) plays ([`playback`]): its moving meshes are posed every
 //! frame, skinned ones on the GPU. A script ([`script`]) drives the same
 //! window without a person, for tests under Xvfb.
+//!
+//! The 3D view is the window beside the panel ([`layout`]); while it changes, frames are drawn
+//! at a reduced resolution that holds a frame-time target, then refined to full quality
+//! ([`adaptive`]). Turntables and animations are recorded as videos ([`record`],
+//! [`turntable`], [`pemlight_core::video`]).
 
+pub mod adaptive;
 mod app;
 pub mod env_frame;
+pub mod layout;
 pub mod orbit;
 mod panel;
 pub mod playback;
 pub mod rebuild;
+pub mod record;
 pub mod script;
+pub mod turntable;
 
 pub use app::run;
 pub use rebuild::SceneLoader;
@@ -45,6 +54,9 @@ pub struct ViewerConfig {
     pub script: Option<script::Script>,
     /// Opens dropped mesh and scene files.
     pub loader: Arc<SceneLoader>,
+    /// The frame-time target of interaction frames, ms (0: always full quality;
+    /// [`adaptive`]).
+    pub frame_target_ms: f64,
 }
 
 /// Why the viewer could not run (errors in the window, such as a bad dropped file, are shown
@@ -71,6 +83,9 @@ pub enum ViewerError {
         /// Why.
         message: String,
     },
+    /// The GPU device was lost (a driver reset, a removed GPU): nothing more can be drawn.
+    #[error("the GPU device was lost ({0}); restart pemlight view")]
+    DeviceLost(String),
     /// A scripted run that could not finish (a step that failed, a rebuild that never ended).
     #[error("--script {path}: {message}")]
     Script {

@@ -1,9 +1,16 @@
-//! The control panel (egui): a file to open, the animation (only for a scene that moves),
-//! display, environment, lights and shadows, materials, the frame-time graph by pass, and
-//! messages (errors in red).
+//! The control panel (egui), on the right of the window beside the 3D view
+//! ([`crate::layout`]): a file to open, the animation (only for a scene that moves),
+//! display, the view's frame-time target and quality ([`crate::adaptive`]), environment,
+//! lights and shadows, materials, recording ([`crate::record`]), the frame-time graph by
+//! pass, and messages (errors in red). It can be resized by its edge and hidden (its "hide"
+//! button, the `P` key); hidden, a "panel" button in the view's corner shows it again.
 
+use crate::adaptive::MAX_TARGET_MS;
+use crate::layout::{PanelState, MIN_PANEL_WIDTH};
 use crate::playback::{Playback, MAX_SPEED, PANEL_FPS_RANGE};
 use crate::rebuild::LightingSpec;
+use crate::record::{RecordMotion, RecordRequest, MAX_RECORD_FPS, MAX_RECORD_S};
+use crate::turntable::TurntableMode;
 use pemlight_core::median_cut::SplitMode;
 use pemlight_core::scene::settings::ShadowMode;
 use pemlight_core::scene::{EnvSource, Material, RenderSettings};
@@ -48,6 +55,10 @@ pub struct Controls {
     pub playback: Playback,
     /// The text of the "open a file" field.
     pub open_path: String,
+    /// The frame-time target, ms (0: every frame at full quality).
+    pub frame_target_ms: f64,
+    /// The recording the "record" button starts.
+    pub record: RecordRequest,
 }
 
 impl Controls {
@@ -76,6 +87,13 @@ impl Controls {
             materials: materials.to_vec(),
             playback: Playback::new(&Default::default(), false),
             open_path: String::new(),
+            frame_target_ms: crate::adaptive::DEFAULT_TARGET_MS,
+            record: RecordRequest {
+                path: "turntable.gif".into(),
+                motion: RecordMotion::Turntable(TurntableMode::Camera),
+                seconds: 4.0,
+                fps: 12.0,
+            },
         };
         c.reset_rebuilt(spec, options);
         c
@@ -105,6 +123,12 @@ pub enum Action {
     Frame,
     /// Save a screenshot.
     Screenshot,
+    /// Start a recording.
+    Record(RecordRequest),
+    /// Stop the recording under way (nothing is written).
+    StopRecording,
+    /// Show or hide the panel.
+    TogglePanel,
 }
 
 /// A line of the message area.
@@ -147,6 +171,95 @@ pub struct PanelInfo<'a> {
     pub animations: Vec<(&'a str, f32)>,
     /// The length of the time slider, seconds (the motion's period), if any.
     pub period: Option<f32>,
+    /// How the frame on screen was drawn: a line for the panel.
+    pub quality: String,
+    /// The recording under way: frames done, frames in all, the file.
+    pub recording: Option<(usize, usize, String)>,
+}
+
+/// What [`show`] drew besides the actions.
+#[derive(Clone, Debug, Default)]
+pub struct PanelOutput {
+    /// The buttons pressed.
+    pub actions: Vec<Action>,
+    /// The panel's left edge, logical points (`None`: hidden).
+    pub left: Option<f32>,
+    /// The "panel" button over the view while the panel is hidden, logical points.
+    pub overlay: Option<egui::Rect>,
+}
+
+/// Room a field leaves for the "open" button beside it, logical points.
+const OPEN_BUTTON_WIDTH: f32 = 80.0;
+
+/// A one-line text field as wide as the panel leaves it (less `beside` for a button), so
+/// that a path never widens the panel over the view.
+fn path_field(ui: &mut egui::Ui, text: &mut String, beside: f32) -> egui::Response {
+    // The field's frame and the spacing take a few points beyond its text width.
+    let width = (ui.available_width() - beside - 2.0 * ui.spacing().item_spacing.x).max(40.0);
+    ui.add(egui::TextEdit::singleline(text).desired_width(width))
+}
+
+/// The panel's frame-time target and quality lines.
+fn quality_controls(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) {
+    ui.add(
+        egui::Slider::new(&mut c.frame_target_ms, 0.0..=MAX_TARGET_MS)
+            .logarithmic(true)
+            .smallest_positive(10.0)
+            .text("target (ms)"),
+    )
+    .on_hover_text(
+        "while the view moves, draw at a reduced resolution to take about this long per \
+         frame, then refine to full quality; 0: always full quality",
+    );
+    ui.label(&info.quality);
+}
+
+/// The recording controls.
+fn record_controls(
+    ui: &mut egui::Ui,
+    c: &mut Controls,
+    info: &PanelInfo<'_>,
+    out: &mut Vec<Action>,
+) {
+    if let Some((done, total, path)) = &info.recording {
+        ui.horizontal(|ui| {
+            ui.add(
+                egui::ProgressBar::new(*done as f32 / (*total).max(1) as f32)
+                    .text(format!("{done}/{total} → {path}")),
+            );
+        });
+        if ui.button("stop recording").clicked() {
+            out.push(Action::StopRecording);
+        }
+        return;
+    }
+    let r = &mut c.record;
+    ui.label("file (.gif, .mp4):");
+    let mut text = r.path.display().to_string();
+    if path_field(ui, &mut text, 0.0).changed() {
+        r.path = text.into();
+    }
+    let names = [
+        RecordMotion::Turntable(TurntableMode::Camera),
+        RecordMotion::Turntable(TurntableMode::Environment),
+        RecordMotion::Animation,
+    ];
+    egui::ComboBox::from_label("motion")
+        .selected_text(r.motion.to_string())
+        .show_ui(ui, |ui| {
+            for m in names {
+                ui.selectable_value(&mut r.motion, m, m.to_string());
+            }
+        });
+    ui.add(
+        egui::Slider::new(&mut r.seconds, 0.5..=MAX_RECORD_S)
+            .logarithmic(true)
+            .text("seconds"),
+    );
+    ui.add(egui::Slider::new(&mut r.fps, 1.0..=MAX_RECORD_FPS).text("fps"));
+    if ui.button("record").clicked() {
+        out.push(Action::Record(r.clone()));
+    }
 }
 
 /// The animation controls: play / pause, the time, the speed, the animation and the
@@ -267,20 +380,65 @@ fn named<T: serde::Serialize>(v: &T) -> String {
         .unwrap_or_default()
 }
 
-/// Draws the panel; returns the buttons pressed.
-pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Action> {
+/// Draws the panel as `panel` asks when the window holds it (`max_width`: the widest it may
+/// be, logical points; `None`: the window is too small, [`crate::layout::panel_fits`]), or the
+/// "panel" button over the view; `set_width` forces its width this frame (a script's
+/// `panel WIDTH`). The user's resizing is kept in `panel.width`.
+pub fn show(
+    ui: &mut egui::Ui,
+    c: &mut Controls,
+    info: &PanelInfo<'_>,
+    panel: &mut PanelState,
+    max_width: Option<f32>,
+    set_width: Option<f32>,
+) -> PanelOutput {
     let mut actions = Vec::new();
-    egui::Panel::right("controls")
-        .default_size(300.0)
+    let Some(max_width) = max_width.filter(|_| panel.open) else {
+        let label = if max_width.is_none() {
+            "panel (P): the window is too small"
+        } else {
+            "panel (P)"
+        };
+        let area = egui::Area::new(egui::Id::unique("show the panel"))
+            .anchor(egui::Align2::RIGHT_TOP, [-4.0, 4.0])
+            .order(egui::Order::Foreground)
+            .show(ui.ctx(), |ui| {
+                if ui.button(label).clicked() {
+                    actions.push(Action::TogglePanel);
+                }
+            });
+        return PanelOutput {
+            actions,
+            left: None,
+            overlay: Some(area.response.rect),
+        };
+    };
+    let width = panel
+        .width
+        .clamp(MIN_PANEL_WIDTH, max_width.max(MIN_PANEL_WIDTH));
+    let mut side = egui::Panel::right("controls")
+        .resizable(true)
+        .default_size(width)
+        .size_range(MIN_PANEL_WIDTH..=max_width.max(MIN_PANEL_WIDTH));
+    if let Some(w) = set_width {
+        side = side.exact_size(w.clamp(MIN_PANEL_WIDTH, max_width.max(MIN_PANEL_WIDTH)));
+    }
+    let shown = side
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                ui.heading("pemlight");
+                ui.horizontal(|ui| {
+                    ui.heading("pemlight");
+                    if ui.button("hide (P)").clicked() {
+                        actions.push(Action::TogglePanel);
+                    }
+                });
                 ui.label(format!(
                     "{}×{}, {} triangles, {}",
                     info.size.0, info.size.1, info.triangles, info.adapter
                 ));
                 ui.label(
-                    "drag: orbit · right drag: pan · wheel: zoom · F: frame · S/F12: screenshot",
+                    "drag: orbit · right drag: pan · wheel: zoom · F: frame · S/F12: screenshot \
+                     · P: panel",
                 );
                 if let Some((what, secs)) = info.progress {
                     ui.horizontal(|ui| {
@@ -299,7 +457,7 @@ pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Ac
 
                 ui.label("open a file: .hdr/.exr, .obj/.ply/.gltf/.glb, a sequence folder or %d pattern, .toml");
                 ui.horizontal(|ui| {
-                    ui.text_edit_singleline(&mut c.open_path);
+                    path_field(ui, &mut c.open_path, OPEN_BUTTON_WIDTH);
                     if ui.button("open…").clicked() {
                         actions.push(Action::Open(c.open_path.clone()));
                     }
@@ -327,6 +485,7 @@ pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Ac
                                 }
                             });
                         ui.checkbox(&mut c.background, "background");
+                        quality_controls(ui, c, info);
                         ui.horizontal(|ui| {
                             if ui.button("frame (F)").clicked() {
                                 actions.push(Action::Frame);
@@ -342,7 +501,7 @@ pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Ac
                     .show(ui, |ui| {
                         ui.label(format!("now: {}", c.env));
                         ui.horizontal(|ui| {
-                            ui.text_edit_singleline(&mut c.env_path);
+                            path_field(ui, &mut c.env_path, OPEN_BUTTON_WIDTH);
                             if ui.button("open").clicked() {
                                 actions.push(Action::OpenEnv(c.env_path.clone()));
                             }
@@ -421,10 +580,19 @@ pub fn show(ui: &mut egui::Ui, c: &mut Controls, info: &PanelInfo<'_>) -> Vec<Ac
                     }
                 });
 
+                egui::CollapsingHeader::new("Record")
+                    .default_open(info.recording.is_some())
+                    .show(ui, |ui| record_controls(ui, c, info, &mut actions));
+
                 egui::CollapsingHeader::new("Frame time by pass")
                     .default_open(true)
                     .show(ui, |ui| frame_graph(ui, info.history));
             });
         });
-    actions
+    panel.width = shown.response.rect.width();
+    PanelOutput {
+        actions,
+        left: Some(shown.response.rect.left()),
+        overlay: None,
+    }
 }

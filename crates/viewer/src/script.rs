@@ -22,11 +22,15 @@
 //! | `time SECONDS` | show the animation at this time (wrapped over its length) |
 //! | `animation NAME\|INDEX` | play another of the scene's glTF animations |
 //! | `speed X` | seconds of animation per second of wall clock (negative: backwards) |
+//! | `panel open\|closed\|WIDTH` | show or hide the panel, or show it WIDTH logical points wide |
+//! | `set frame-target MS` | the frame-time target of interaction frames (0: always full quality) |
+//! | `record FILE camera\|environment\|animation SECONDS [FPS]` | record a `.gif` or `.mp4` (12 fps by default) and wait until it is written |
 //! | `wait N` | draw N frames |
 //! | `wait-rebuild` | draw frames until no rebuild is running |
+//! | `wait-refined` | draw frames until the view is drawn at full quality |
 //! | `screenshot FILE` | the linear frame as FILE.png and FILE.exr (the `S` key) |
 //! | `capture FILE.png` | the window as presented: tone mapped, with the panel |
-//! | `report FILE.json` | frames, rebuilds (with the frames presented while each ran), frame times (the mean and each frame's), messages, playback |
+//! | `report FILE.json` | frames, rebuilds (with the frames presented while each ran), frame times (the mean and each frame's), messages, playback, the layout (window, view, panel), and each presented frame's time, scale and shadows |
 //! | `quit` | close the window |
 
 use glam::Vec3;
@@ -65,6 +69,19 @@ pub enum Control {
     Gloss(usize, f32),
     /// Frames per second of the scene's mesh sequences.
     SequenceFps(f32),
+    /// The frame-time target, ms.
+    FrameTarget(f64),
+}
+
+/// What a `panel` step asks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PanelStep {
+    /// Show it.
+    Open,
+    /// Hide it.
+    Closed,
+    /// Show it this wide, logical points.
+    Width(f32),
 }
 
 /// One step of a script (module docs).
@@ -100,6 +117,12 @@ pub enum Step {
     Wait(u32),
     /// Draw frames until no rebuild runs.
     WaitRebuild,
+    /// Draw frames until the view is at full quality.
+    WaitRefined,
+    /// Show, hide or resize the panel.
+    Panel(PanelStep),
+    /// Record a video and wait for it.
+    Record(crate::record::RecordRequest),
     /// Save the linear frame (PNG and EXR).
     Screenshot(PathBuf),
     /// Save the presented window (PNG).
@@ -193,6 +216,14 @@ fn parse_control(words: &[&str]) -> Result<Control, String> {
             }
             Control::SequenceFps(f)
         }
+        "frame-target" => {
+            let ms: f64 = number(arg, "frame-target")?;
+            let max = crate::adaptive::MAX_TARGET_MS;
+            if !(ms.is_finite() && (0.0..=max).contains(&ms)) {
+                return Err(format!("frame-target {ms}: must be in [0, {max}] ms"));
+            }
+            Control::FrameTarget(ms)
+        }
         "background" => Control::Background(match arg {
             Some("on") => true,
             Some("off") => false,
@@ -210,7 +241,8 @@ fn parse_control(words: &[&str]) -> Result<Control, String> {
         other => {
             return Err(format!(
                 "unknown control `{other}` (exposure, tonemap, env-rotate, env-scale, shadows, \
-                 lights, split, shadow-map, background, kd, ks, gloss, sequence-fps)"
+                 lights, split, shadow-map, background, kd, ks, gloss, sequence-fps, \
+                 frame-target)"
             ))
         }
     };
@@ -319,6 +351,45 @@ fn parse_step(line: &str) -> Result<Option<Step>, String> {
             arity(0)?;
             Step::WaitRebuild
         }
+        "wait-refined" => {
+            arity(0)?;
+            Step::WaitRefined
+        }
+        "panel" => {
+            arity(1)?;
+            Step::Panel(match words[1] {
+                "open" => PanelStep::Open,
+                "closed" => PanelStep::Closed,
+                w => {
+                    let width: f32 = number(Some(w), "panel width (or open, closed)")?;
+                    if !(width.is_finite() && width > 0.0) {
+                        return Err(format!("panel {w}: the width must be positive"));
+                    }
+                    PanelStep::Width(width)
+                }
+            })
+        }
+        "record" => {
+            if !(4..=5).contains(&words.len()) {
+                return Err(
+                    "`record` takes FILE camera|environment|animation SECONDS [FPS]".into(),
+                );
+            }
+            let request = crate::record::RecordRequest {
+                path: PathBuf::from(words[1]),
+                motion: words[2].parse()?,
+                seconds: number(Some(words[3]), "seconds")?,
+                fps: match words.get(4) {
+                    Some(w) => number(Some(w), "fps")?,
+                    None => 12.0,
+                },
+            };
+            request.check()?;
+            if pemlight_core::video::VideoFormat::of(&request.path).is_none() {
+                return Err(format!("record {}: a .gif or an .mp4 file", words[1]));
+            }
+            Step::Record(request)
+        }
         "screenshot" => Step::Screenshot(path("a file")?),
         "capture" => Step::Capture(path("a .png file")?),
         "report" => Step::Report(path("a .json file")?),
@@ -329,8 +400,8 @@ fn parse_step(line: &str) -> Result<Option<Step>, String> {
         other => {
             return Err(format!(
                 "unknown step `{other}` (camera, orbit, pan, zoom, frame, set, env, open, drop, \
-                 play, pause, time, animation, speed, wait, wait-rebuild, screenshot, capture, \
-                 report, quit)"
+                 play, pause, time, animation, speed, panel, record, wait, wait-rebuild, \
+                 wait-refined, screenshot, capture, report, quit)"
             ))
         }
     };
@@ -444,6 +515,38 @@ mod tests {
                 Step::Open(PathBuf::from("a/b.obj")),
             ]
         );
+    }
+
+    #[test]
+    fn view_and_record_steps_parse() {
+        let steps = parse(
+            "panel closed\npanel open\npanel 420\nset frame-target 250\nwait-refined\n\
+             record out/spin.gif camera 4\nrecord walk.mp4 animation 2 8\n",
+        )
+        .unwrap();
+        assert_eq!(steps[0], Step::Panel(PanelStep::Closed));
+        assert_eq!(steps[2], Step::Panel(PanelStep::Width(420.0)));
+        assert_eq!(steps[3], Step::Set(Control::FrameTarget(250.0)));
+        assert_eq!(steps[4], Step::WaitRefined);
+        match &steps[6] {
+            Step::Record(r) => {
+                assert_eq!(r.motion, crate::record::RecordMotion::Animation);
+                assert_eq!((r.seconds, r.fps), (2.0, 8.0));
+            }
+            s => panic!("{s:?}"),
+        }
+        for (bad, want) in [
+            ("panel sideways", "panel width"),
+            ("panel -3", "positive"),
+            ("set frame-target -1", "frame-target"),
+            ("record a.gif dance 4", "nothing to record"),
+            ("record a.png camera 4", ".gif"),
+            ("record a.gif camera 0", "length"),
+            ("record a.gif camera", "takes FILE"),
+        ] {
+            let e = parse(bad).unwrap_err();
+            assert!(e.contains("line 1") && e.contains(want), "{bad}: {e}");
+        }
     }
 
     #[test]

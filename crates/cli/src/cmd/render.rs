@@ -14,6 +14,14 @@
 //! OBJ/PLY frames, `--sequence-fps`) uploads its frame's vertices. The shadow maps are
 //! refitted to the moved meshes every frame.
 //!
+//! `--out` may also name a video, `.gif` (animated GIF, written by a crate: no external tool)
+//! or `.mp4` (H.264 through an installed ffmpeg, checked before anything is rendered): every
+//! frame is streamed into it as it is rendered ([`pemlight_core::video`]), and nothing is at
+//! `--out` until the video is complete. `--turntable SECONDS` turns the camera about the
+//! subject (`--turntable-mode environment`: the environment about +Y) once in SECONDS
+//! ([`pemlight_viewer::turntable`]), over `SECONDS × --fps` frames unless `--frames` says
+//! otherwise; the scene's animation plays along.
+//!
 //! `--json` writes the render statistics (`RenderStats`: adapter and backend, N, resolution,
 //! triangles, per-pass times from GPU timestamps where the device has them, else labelled
 //! wall-clock times, and bytes per resource category), plus the time spent building the
@@ -30,9 +38,11 @@ use pemlight_core::env::load_environment;
 use pemlight_core::image_io::write_image_pair;
 use pemlight_core::scene::file::MAX_TIME_S;
 use pemlight_core::scene::{MeshUpdate, RenderSettings, Scene};
+use pemlight_core::video::{VideoFormat, VideoSpec, VideoWriter};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
 use pemlight_gpu::render::{FrameTotals, Lighting, Renderer, RendererOptions, ShadowStrategy};
 use pemlight_gpu::PemFormat;
+use pemlight_viewer::turntable::{Turntable, TurntableMode, MAX_TURNTABLE_S};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -49,11 +59,20 @@ pub struct RenderArgs {
     pub scene: SceneArgs,
     /// Output image, `.png` or `.exr`; the other format is written beside it. With
     /// `--frames` > 1, a pattern with `%d` or `%0Nd` for the frame index (`seq_%04d.png`).
+    /// Or a video of all the frames: `.gif` (animated GIF) or `.mp4` (H.264, needs ffmpeg).
     #[arg(long, default_value = "render.png", value_name = "FILE")]
     pub out: PathBuf,
-    /// Number of frames to render (a sequence of the scene over time).
-    #[arg(long, default_value_t = 1, value_name = "K")]
-    pub frames: usize,
+    /// Number of frames to render (a sequence of the scene over time). Default: 1, or a
+    /// turntable's SECONDS × --fps.
+    #[arg(long, value_name = "K")]
+    pub frames: Option<usize>,
+    /// A turntable: one revolution in SECONDS (of the camera about the subject, or of the
+    /// environment, `--turntable-mode`), frame k at k / --fps seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub turntable: Option<f32>,
+    /// What turns in a turntable: `camera` (the default) or `environment`.
+    #[arg(long, default_value = "camera", value_name = "MODE")]
+    pub turntable_mode: TurntableMode,
     /// Frames per second of a sequence: frame k shows time `--time + k / fps`.
     #[arg(long, default_value_t = 24.0, value_name = "F")]
     pub fps: f32,
@@ -155,28 +174,52 @@ fn frame_paths(out: &Path, pattern: &Option<OutPattern>, k: usize) -> (PathBuf, 
     (path.with_extension("png"), path.with_extension("exr"))
 }
 
+/// What `--out` names.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Output {
+    /// A PNG and its EXR per frame (a pattern for more than one frame).
+    Images(Option<OutPattern>),
+    /// One video of every frame.
+    Video(VideoFormat),
+}
+
+/// The number of frames: `--frames`, else a turntable's seconds × fps, else 1.
+fn frame_count(args: &RenderArgs) -> usize {
+    match (args.frames, args.turntable) {
+        (Some(k), _) => k,
+        (None, Some(s)) if s.is_finite() && s > 0.0 => {
+            pemlight_viewer::turntable::frame_count(s, args.fps)
+        }
+        _ => 1,
+    }
+}
+
 /// Checks the flags of the render itself (the scene flags are checked by
-/// `SceneArgs::resolve`); returns the output pattern.
-fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
+/// `SceneArgs::resolve`); returns what `--out` names.
+fn check_args(args: &RenderArgs) -> anyhow::Result<Output> {
+    let video = VideoFormat::of(&args.out);
     let ext = args
         .out
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    if !matches!(ext.as_deref(), Some("png" | "exr")) {
+    if video.is_none() && !matches!(ext.as_deref(), Some("png" | "exr")) {
         bail!(
-            "--out {}: name a .png or .exr file (both are written, one beside the other)",
+            "--out {}: name a .png or .exr file (both are written, one beside the other), or              a .gif or .mp4 video",
             args.out.display()
         );
     }
-    if args.frames == 0 {
+    if let Some(s) = args.turntable {
+        if !(s.is_finite() && s > 0.0 && s <= MAX_TURNTABLE_S) {
+            bail!("--turntable {s}: one revolution takes a time in (0, {MAX_TURNTABLE_S}] s");
+        }
+    }
+    let frames = frame_count(args);
+    if frames == 0 {
         bail!("--frames 0: render at least one frame");
     }
-    if args.frames > MAX_FRAMES {
-        bail!(
-            "--frames {}: at most {MAX_FRAMES} frames in one sequence",
-            args.frames
-        );
+    if frames > MAX_FRAMES {
+        bail!("--frames {frames}: at most {MAX_FRAMES} frames in one sequence");
     }
     if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= MAX_FPS) {
         bail!(
@@ -188,22 +231,36 @@ fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
     if !(t0.is_finite() && t0.abs() <= MAX_TIME_S) {
         bail!("--time {t0}: must be finite and within ±{MAX_TIME_S} s");
     }
-    let t_end = t0 as f64 + (args.frames - 1) as f64 / args.fps as f64;
+    let t_end = t0 as f64 + (frames - 1) as f64 / args.fps as f64;
     if t_end.abs() > MAX_TIME_S as f64 {
         bail!(
-            "--frames {} at --fps {}: the last frame's time {t_end} s is beyond the animation's \
-             ±{MAX_TIME_S} s",
-            args.frames,
+            "--frames {frames} at --fps {}: the last frame's time {t_end} s is beyond the \
+             animation's ±{MAX_TIME_S} s",
             args.fps
         );
     }
+    if let Some(format) = video {
+        check_output_dir(&args.out, "--out")?;
+        if format == VideoFormat::Mp4 {
+            // Before the scene and the device: a missing ffmpeg costs no work.
+            pemlight_core::video::ffmpeg_h264().map_err(|reason| {
+                pemlight_core::video::VideoError::NoFfmpeg {
+                    path: args.out.clone(),
+                    reason,
+                }
+            })?;
+        }
+        if let Some(p) = &args.json {
+            check_output_dir(p, "--json")?;
+        }
+        return Ok(Output::Video(format));
+    }
     let text = args.out.to_string_lossy();
     let pattern = parse_pattern(&text).map_err(|e| anyhow::anyhow!("--out {text}: {e}"))?;
-    if args.frames > 1 && pattern.is_none() {
+    if frames > 1 && pattern.is_none() {
         bail!(
-            "--out {text}: with --frames {} name a pattern with %d or %0Nd for the frame \
-             index, such as seq_%04d.png",
-            args.frames
+            "--out {text}: with {frames} frames name a pattern with %d or %0Nd for the frame \
+             index, such as seq_%04d.png, or a .gif or .mp4 video"
         );
     }
     let (png, _) = frame_paths(&args.out, &pattern, 0);
@@ -211,7 +268,7 @@ fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
     if let Some(p) = &args.json {
         check_output_dir(p, "--json")?;
     }
-    Ok(pattern)
+    Ok(Output::Images(pattern))
 }
 
 fn print_summary(ctx: &GpuContext, renderer: &Renderer, lighting: &Lighting, totals: &FrameTotals) {
@@ -362,11 +419,26 @@ fn resident_kib() -> Option<u64> {
 }
 
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
-    let pattern = check_args(args)?;
+    let output = check_args(args)?;
+    let frames = frame_count(args);
     let step = Step::start(args.quiet, "loading the scene");
     let (scene, settings): (Scene, RenderSettings) = args.scene.resolve()?;
     let t0 = args.scene.time.unwrap_or(0.0);
     drop(step);
+    let spec = VideoSpec {
+        width: scene.camera.width,
+        height: scene.camera.height,
+        fps: args.fps,
+    };
+    if let Output::Video(_) = output {
+        // The size the video holds (H.264's even sides), before any work.
+        pemlight_core::video::check_video(&args.out, &spec).map_err(|e| {
+            anyhow::Error::new(e).context(format!(
+                "--size {}x{}",
+                scene.camera.width, scene.camera.height
+            ))
+        })?;
+    }
     let step = Step::start(args.quiet, "loading the environment");
     let (cube, _report) = load_environment(&scene.env.source, &settings.env_options(&scene))
         .with_context(|| format!("cannot load the environment {}", scene.env.source))?;
@@ -415,11 +487,11 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     drop(step);
     // One frame (its shadow maps and blur can take seconds on a software device) shows a
     // spinner, a sequence a bar.
-    let single = (args.frames == 1).then(|| Step::start(args.quiet, "rendering the frame"));
-    let bar = if args.quiet || args.frames == 1 {
+    let single = (frames == 1).then(|| Step::start(args.quiet, "rendering the frame"));
+    let bar = if args.quiet || frames == 1 {
         indicatif::ProgressBar::hidden()
     } else {
-        indicatif::ProgressBar::new(args.frames as u64)
+        indicatif::ProgressBar::new(frames as u64)
     };
     if let Ok(style) =
         indicatif::ProgressStyle::with_template("render {bar:40} {pos}/{len} frames, {eta} left")
@@ -444,10 +516,32 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     }
     // Each frame is written as soon as it is rendered and only its times are kept, so that
     // memory stays flat however long the sequence.
+    let turntable = args
+        .turntable
+        .map(|s| Turntable::of(&scene, args.turntable_mode, s));
+    if let Some(t) = &turntable {
+        println!(
+            "turntable: {} over {} s, {frames} frames at {} fps",
+            t.mode, t.seconds, args.fps
+        );
+    }
+    // A video is streamed frame by frame into its temporary file; dropped on an error, it
+    // leaves nothing.
+    let mut video = match output {
+        Output::Video(_) => Some(
+            VideoWriter::create(&args.out, spec)
+                .with_context(|| format!("--out {}", args.out.display()))?,
+        ),
+        Output::Images(_) => None,
+    };
+    let pattern = match &output {
+        Output::Images(p) => p.clone(),
+        Output::Video(_) => None,
+    };
     let mut totals = FrameTotals::new();
     let mut written = Written::default();
     let mut resident = ResidentSamples::default();
-    for k in 0..args.frames {
+    for k in 0..frames {
         let t = t0 + k as f32 / args.fps;
         let mut updates = scene
             .pose(scene.motion.selected, t)
@@ -457,29 +551,59 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             // own (loaded at --time).
             updates.retain(|u| matches!(u, MeshUpdate::Skinned { .. }));
         }
-        renderer
-            .apply_motion(&ctx, &updates, glam::Quat::IDENTITY)
-            .with_context(|| format!("frame {k} (t = {t} s)"))?;
+        match &turntable {
+            Some(tt) => pemlight_viewer::turntable::set_frame(
+                &ctx,
+                &mut renderer,
+                &scene,
+                &updates,
+                &tt.camera(&scene.camera, k, args.fps),
+                tt.env_rotation(k, args.fps),
+                tt.mode == TurntableMode::Environment && k > 0,
+            ),
+            None => renderer.apply_motion(&ctx, &updates, glam::Quat::IDENTITY),
+        }
+        .with_context(|| format!("frame {k} (t = {t} s)"))?;
         let frame = renderer
             .render(&ctx)
             .with_context(|| format!("cannot render frame {k}"))?;
-        let (png, exr) = frame_paths(&args.out, &pattern, k);
-        write_image_pair(
-            &png,
-            &exr,
-            &frame.image,
-            settings.tonemap,
-            settings.exposure,
-        )
-        .with_context(|| format!("cannot write {} and {}", exr.display(), png.display()))?;
+        match video.as_mut() {
+            Some(v) => {
+                let rgb = pemlight_core::image_io::tonemapped_bytes(
+                    &frame.image,
+                    settings.tonemap,
+                    settings.exposure,
+                );
+                v.push_rgb8(&rgb)
+                    .with_context(|| format!("--out {}: frame {k}", args.out.display()))?;
+            }
+            None => {
+                let (png, exr) = frame_paths(&args.out, &pattern, k);
+                write_image_pair(
+                    &png,
+                    &exr,
+                    &frame.image,
+                    settings.tonemap,
+                    settings.exposure,
+                )
+                .with_context(|| format!("cannot write {} and {}", exr.display(), png.display()))?;
+                written.push(png);
+                written.push(exr);
+            }
+        }
         totals.add(&frame);
         drop(frame);
-        written.push(png);
-        written.push(exr);
-        resident.after_frame(k + 1, args.frames);
+        resident.after_frame(k + 1, frames);
         bar.inc(1);
     }
     bar.finish_and_clear();
+    if let Some(v) = video.take() {
+        let n = v
+            .finish()
+            .with_context(|| format!("--out {}", args.out.display()))?;
+        println!("video: {n} frames of {}x{}", spec.width, spec.height);
+        written.push(args.out.clone());
+    }
     drop(single);
 
     print_summary(&ctx, &renderer, &lighting, &totals);
@@ -547,6 +671,20 @@ mod tests {
     fn bad_flags_name_the_flag() {
         let err = |a: &[&str]| check_args(&args(a)).unwrap_err().to_string();
         assert!(err(&["--frames", "0"]).contains("--frames 0"));
+        assert!(err(&["--turntable", "0"]).contains("--turntable 0"));
+        assert!(err(&["--turntable", "inf"]).contains("--turntable inf"));
+        let e = err(&["--turntable", "2", "--out", "spin.png"]);
+        assert!(e.contains("48 frames") && e.contains(".gif"), "{e}");
+        assert!(err(&["--out", "/no/such/folder/x.gif"]).contains("does not exist"));
+        assert_eq!(
+            check_args(&args(&["--turntable", "2", "--out", "a.gif"])).unwrap(),
+            Output::Video(VideoFormat::Gif)
+        );
+        assert_eq!(frame_count(&args(&["--turntable", "2", "--fps", "6"])), 12);
+        assert_eq!(
+            frame_count(&args(&["--turntable", "2", "--frames", "5"])),
+            5
+        );
         assert!(err(&["--fps", "0"]).contains("--fps 0"));
         assert!(err(&["--out", "x.jpg"]).contains("--out x.jpg"));
         let e = err(&["--frames", "3", "--out", "seq.png"]);

@@ -32,6 +32,11 @@ pub struct ViewArgs {
     /// Which graphics API to use.
     #[arg(long, value_enum, default_value_t = BackendArg::Any)]
     pub backend: BackendArg,
+    /// Frame-time target while the view moves, ms: frames are drawn at a reduced resolution
+    /// chosen to take about this long, then refined to full quality when the view is still;
+    /// 0 draws every frame at full quality.
+    #[arg(long, default_value_t = pemlight_viewer::adaptive::DEFAULT_TARGET_MS, value_name = "MS")]
+    pub frame_target: f64,
 }
 
 fn parse_strategy(s: &str) -> Result<ShadowStrategy, String> {
@@ -44,6 +49,13 @@ fn parse_pem_format(s: &str) -> Result<PemFormat, String> {
 }
 
 pub fn run(args: &ViewArgs) -> anyhow::Result<()> {
+    let max = pemlight_viewer::adaptive::MAX_TARGET_MS;
+    if !(args.frame_target.is_finite() && (0.0..=max).contains(&args.frame_target)) {
+        anyhow::bail!(
+            "--frame-target {}: must be a time in [0, {max}] ms (0: always full quality)",
+            args.frame_target
+        );
+    }
     // The script is checked before anything else, so that a typo costs no build.
     let script = match &args.script {
         Some(p) => Some(Script::load(p)?),
@@ -70,6 +82,7 @@ pub fn run(args: &ViewArgs) -> anyhow::Result<()> {
         backend: args.backend.into(),
         script,
         loader: Arc::new(loader),
+        frame_target_ms: args.frame_target,
     })
     .context("pemlight view")
 }

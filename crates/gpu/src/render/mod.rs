@@ -44,8 +44,29 @@ pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
 pub use skinning::rotate_pose;
 pub use stats::{FrameTotals, MemoryReport, RenderStats};
-pub use target::{tone_map_layout, EncodedFrame, ToneMapPass, ToneMapUniforms, TONEMAP_WGSL};
+pub use target::{
+    tone_map_layout, EncodedFrame, ToneMapPass, ToneMapRegion, ToneMapUniforms, TONEMAP_WGSL,
+};
 pub use timing::{PassTime, TimeSource};
+
+/// What a frame does with the shadow maps ([`Renderer::prepare_with`]). A viewer that must
+/// answer a drag quickly on a slow device draws its interaction frames with the maps of an
+/// earlier frame, or without shadows, and its final still frame with [`ShadowUpdate::Render`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ShadowUpdate {
+    /// Fit the light views to the meshes and the camera, render and blur the maps (every
+    /// frame of [`Renderer::render`]).
+    #[default]
+    Render,
+    /// Keep the maps and the light views of the last [`ShadowUpdate::Render`] frame: no
+    /// shadow pass runs. Exact while neither the meshes nor the camera moved; otherwise the
+    /// shadows are those of the last rendered maps (a moved mesh's shadow lags, and
+    /// receivers that came into view outside the old light views are lit unshadowed).
+    /// Without an earlier rendered frame it renders.
+    Reuse,
+    /// No shadow pass, and every light unshadowed (`--no-visibility` for one frame).
+    Off,
+}
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
@@ -187,6 +208,11 @@ pub struct Renderer {
     memory: MemoryReport,
     /// Skinned meshes ([`Renderer::add_skin`], [`Renderer::pose_mesh`]).
     skins: skinning::MeshSkins,
+    /// The light views and tiles of the last frame that rendered the shadow maps, which a
+    /// [`ShadowUpdate::Reuse`] frame shades with.
+    last_fits: Option<Vec<(Mat4, shadow::LightShadow)>>,
+    /// What the prepared frame does with the shadow maps.
+    frame_shadows: ShadowUpdate,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -431,6 +457,8 @@ impl Renderer {
             env_face_size: lighting.cube.size as u32,
             memory,
             skins: Default::default(),
+            last_fits: None,
+            frame_shadows: ShadowUpdate::Render,
         })
     }
 
@@ -515,8 +543,28 @@ impl Renderer {
     }
 
     /// The first step of a frame: fits the light views to the meshes as they are now and the
-    /// camera's frustum, and writes the frame's uniforms and lights.
+    /// camera's frustum, and writes the frame's uniforms and lights
+    /// ([`Renderer::prepare_with`] [`ShadowUpdate::Render`]).
     pub fn prepare(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
+        self.prepare_with(ctx, ShadowUpdate::Render).map(|_| ())
+    }
+
+    /// [`Renderer::prepare`] with a choice of what the frame does with the shadow maps;
+    /// [`Renderer::encode`] then encodes the shadow passes only for
+    /// [`ShadowUpdate::Render`]. Returns what the frame does: a `Reuse` without an earlier
+    /// rendered frame renders, and without shadow maps (`--shadows none`, `--no-visibility`)
+    /// every choice is `Off`.
+    pub fn prepare_with(
+        &mut self,
+        ctx: &GpuContext,
+        update: ShadowUpdate,
+    ) -> Result<ShadowUpdate, RenderError> {
+        let update = match (&self.shadows, update, &self.last_fits) {
+            (None, _, _) => ShadowUpdate::Off,
+            (Some(_), ShadowUpdate::Reuse, None) => ShadowUpdate::Render,
+            (Some(_), u, _) => u,
+        };
+        self.frame_shadows = update;
         let bounds = self.bounds();
         let camera = self.camera;
         let (near, far) = depth_range(&camera, bounds);
@@ -536,8 +584,13 @@ impl Renderer {
             depth_range: 1.0,
             contact: false,
         };
-        let fits: Vec<(Mat4, shadow::LightShadow)> = match &mut self.shadows {
-            Some(s) => {
+        let kept = match update {
+            ShadowUpdate::Render => None,
+            _ => self.last_fits.clone(),
+        };
+        let fits: Vec<(Mat4, shadow::LightShadow)> = match (&mut self.shadows, kept) {
+            (Some(_), Some(kept)) => kept,
+            (Some(s), None) if update == ShadowUpdate::Render => {
                 let dirs: Vec<(Vec3, f64)> = self
                     .lights
                     .iter()
@@ -545,12 +598,15 @@ impl Renderer {
                     .collect();
                 let fit_meshes: Vec<_> = self.meshes.iter().map(GpuMesh::fit_mesh).collect();
                 let frustum = Hexahedron::from_clip(clip_from_world);
-                s.update(ctx, &dirs, &fit_meshes, Some(&frustum))
+                let fits: Vec<_> = s
+                    .update(ctx, &dirs, &fit_meshes, Some(&frustum))
                     .into_iter()
                     .map(|(f, shadow)| (f.light_from_world, shadow))
-                    .collect()
+                    .collect();
+                self.last_fits = Some(fits.clone());
+                fits
             }
-            None => vec![(Mat4::IDENTITY, unshadowed); self.lights.len()],
+            _ => vec![(Mat4::IDENTITY, unshadowed); self.lights.len()],
         };
         let gpu_lights: Vec<GpuLight> = self
             .lights
@@ -589,7 +645,8 @@ impl Renderer {
             depth_bias: shadow::DEPTH_BIAS,
             shadow_map_size: s.map_size,
             env_face_size: self.env_face_size,
-            visibility: (s.visibility && self.shadows.is_some()) as u32,
+            visibility: (s.visibility && self.shadows.is_some() && update != ShadowUpdate::Off)
+                as u32,
             _pad0: 0,
             _pad1: 0,
             _pad2: 0,
@@ -601,11 +658,12 @@ impl Renderer {
             0,
             bytemuck::cast_slice(&gpu_lights),
         );
-        Ok(())
+        Ok(update)
     }
 
     /// The second step of a frame: encodes its passes (one command buffer per category of
-    /// passes) drawing into `target`, a view of a texture of the camera's size in
+    /// passes; the shadow passes only when the prepared frame renders the shadow maps,
+    /// [`Renderer::prepare_with`]) drawing into `target`, a view of a texture of the camera's size in
     /// [`Renderer::color_format`] with `RENDER_ATTACHMENT` usage (a caller's offscreen
     /// texture), or into the renderer's own colour target when `None`.
     ///
@@ -633,7 +691,11 @@ impl Renderer {
         let mut categories: Vec<(&'static str, usize, wgpu::CommandBuffer)> = Vec::new();
         ctx.checked("frame encoding", 0, || {
             let mut k = 0u32;
-            if let Some(sh) = &self.shadows {
+            let shadows = match self.frame_shadows {
+                ShadowUpdate::Render => self.shadows.as_ref(),
+                ShadowUpdate::Reuse | ShadowUpdate::Off => None,
+            };
+            if let Some(sh) = shadows {
                 let mut e = encoder("shadow depth encoder");
                 let pages = sh.encode_depth(&mut e, &self.meshes, ts, k);
                 categories.push(("shadow render", pages, e.finish()));

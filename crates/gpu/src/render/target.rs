@@ -280,6 +280,62 @@ pub struct ToneMapUniforms {
     pub encode_srgb: u32,
     /// Padding to 16 bytes.
     pub _pad: u32,
+    /// The top-left corner of the drawn region in the target, pixels
+    /// ([`ToneMapRegion::x`], [`ToneMapRegion::y`]).
+    pub origin: [f32; 2],
+    /// Source texels per target pixel along x and y (1 draws texel for texel).
+    pub texel_scale: [f32; 2],
+}
+
+/// Where [`ToneMapPass::encode_region`] draws: a rectangle of the target, and the size of
+/// the source frame it shows there. A source smaller than the rectangle (a frame drawn at a
+/// reduced resolution) is stretched over it, each target pixel showing the source texel its
+/// centre falls in (nearest: the preview's blocks stay visible as blocks).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ToneMapRegion {
+    /// Left edge in the target, pixels.
+    pub x: u32,
+    /// Top edge in the target, pixels.
+    pub y: u32,
+    /// Width in the target, pixels (≥ 1).
+    pub width: u32,
+    /// Height in the target, pixels (≥ 1).
+    pub height: u32,
+    /// The source frame's width and height, texels (≥ 1 each).
+    pub source: (u32, u32),
+}
+
+impl ToneMapRegion {
+    /// The whole of a `width × height` target, texel for texel.
+    pub fn whole(width: u32, height: u32) -> ToneMapRegion {
+        ToneMapRegion {
+            x: 0,
+            y: 0,
+            width,
+            height,
+            source: (width, height),
+        }
+    }
+
+    /// The source texel that target pixel `(px, py)` (inside the region) shows: the CPU twin
+    /// of the pass's lookup.
+    pub fn source_texel(&self, px: u32, py: u32) -> (u32, u32) {
+        let (sx, sy) = self.texel_scale();
+        let tx = ((px - self.x) as f32 + 0.5) * sx;
+        let ty = ((py - self.y) as f32 + 0.5) * sy;
+        (
+            (tx as u32).min(self.source.0.max(1) - 1),
+            (ty as u32).min(self.source.1.max(1) - 1),
+        )
+    }
+
+    /// Source texels per target pixel.
+    fn texel_scale(&self) -> (f32, f32) {
+        (
+            self.source.0 as f32 / self.width.max(1) as f32,
+            self.source.1 as f32 / self.height.max(1) as f32,
+        )
+    }
 }
 
 /// WGSL of the tone-map pass.
@@ -369,13 +425,31 @@ impl ToneMapPass {
         })
     }
 
-    /// The uniforms for `curve` at `exposure` stops on this pass's target format.
+    /// The uniforms for `curve` at `exposure` stops on this pass's target format, drawing
+    /// texel for texel from the target's corner.
     pub fn uniforms(&self, curve: ToneMapper, exposure: f32) -> ToneMapUniforms {
         ToneMapUniforms {
             scale: exposure.exp2(),
             curve: Self::curve_code(curve),
             encode_srgb: (!self.target_format.is_srgb()) as u32,
             _pad: 0,
+            origin: [0.0, 0.0],
+            texel_scale: [1.0, 1.0],
+        }
+    }
+
+    /// The uniforms of [`ToneMapPass::uniforms`] drawing `region`.
+    pub fn region_uniforms(
+        &self,
+        curve: ToneMapper,
+        exposure: f32,
+        region: &ToneMapRegion,
+    ) -> ToneMapUniforms {
+        let (sx, sy) = region.texel_scale();
+        ToneMapUniforms {
+            origin: [region.x as f32, region.y as f32],
+            texel_scale: [sx, sy],
+            ..self.uniforms(curve, exposure)
         }
     }
 
@@ -404,11 +478,35 @@ impl ToneMapPass {
         curve: ToneMapper,
         exposure: f32,
     ) {
+        let size = target.texture().size();
+        let region = ToneMapRegion::whole(size.width, size.height);
+        self.encode_region(queue, encoder, source, target, &region, curve, exposure);
+    }
+
+    /// [`ToneMapPass::encode`] into `region` of `target` (a viewport beside a panel), the
+    /// source (of `region.source`'s size) stretched over it; the rest of the target is
+    /// cleared to black. A region reaching past the target is clipped to it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode_region(
+        &self,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        source: &wgpu::BindGroup,
+        target: &wgpu::TextureView,
+        region: &ToneMapRegion,
+        curve: ToneMapper,
+        exposure: f32,
+    ) {
         queue.write_buffer(
             &self.uniforms,
             0,
-            bytemuck::bytes_of(&self.uniforms(curve, exposure)),
+            bytemuck::bytes_of(&self.region_uniforms(curve, exposure, region)),
         );
+        let size = target.texture().size();
+        let x = region.x.min(size.width);
+        let y = region.y.min(size.height);
+        let w = region.width.min(size.width - x);
+        let h = region.height.min(size.height - y);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("tone-map pass"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -425,6 +523,11 @@ impl ToneMapPass {
             occlusion_query_set: None,
             multiview_mask: None,
         });
+        if w == 0 || h == 0 {
+            return;
+        }
+        pass.set_viewport(x as f32, y as f32, w as f32, h as f32, 0.0, 1.0);
+        pass.set_scissor_rect(x, y, w, h);
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, source, &[]);
         pass.draw(0..3, 0..1);

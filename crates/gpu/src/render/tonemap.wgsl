@@ -11,6 +11,11 @@ struct ToneMapUniforms {
     // 0: an *Srgb target encodes it.
     encode_srgb: u32,
     _pad: u32,
+    // The drawn region's top-left corner in the target, pixels.
+    origin: vec2<f32>,
+    // Source texels per target pixel (1: texel for texel; below 1: a smaller frame stretched
+    // over the region, nearest texel).
+    texel_scale: vec2<f32>,
 }
 
 const CURVE_NEUTRAL: u32 = 0u;
@@ -77,7 +82,10 @@ fn srgb_encode(v: vec3<f32>) -> vec3<f32> {
 
 @fragment
 fn fs_tonemap(in: VsOut) -> @location(0) vec4<f32> {
-    let texel = vec2<i32>(floor(in.position.xy));
+    // Twin: `ToneMapRegion::source_texel`.
+    let last = vec2<i32>(textureDimensions(hdr)) - vec2<i32>(1);
+    let at = (in.position.xy - params.origin) * params.texel_scale;
+    let texel = clamp(vec2<i32>(floor(at)), vec2<i32>(0), last);
     let raw = textureLoad(hdr, texel, 0).rgb;
     // Negative (and, where the hardware keeps them, non-finite) values are black, as on the CPU.
     let finite = all(abs(raw) <= vec3<f32>(3.0e38));
