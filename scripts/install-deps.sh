@@ -3,7 +3,9 @@
 # the Vulkan loader, and Mesa's software Vulkan driver (lavapipe) when no Vulkan driver is
 # present, so that everything runs without a GPU; a C++ compiler and pkg-config for the build;
 # the X11 client libraries the viewer's window loads (libX11-xcb, libxkbcommon-x11) and Xvfb,
-# the virtual X server its tests run on without a display.
+# the virtual X server its tests run on without a display; ffmpeg, which writes the MP4
+# (H.264) videos of `pemlight render --out x.mp4` and the viewer's recordings (GIFs need no
+# external tool, so a machine without ffmpeg loses only MP4).
 #
 # Idempotent: it installs only what is missing, and when nothing is missing it runs no apt
 # command at all (no `apt-get update`). Before installing it prints the packages it was
@@ -17,7 +19,8 @@
 #   PEMLIGHT_DEPS_ICD_DIRS      colon-separated folders searched for Vulkan ICD manifests
 #                               (*.json); default: the Vulkan loader's system folders
 #   PEMLIGHT_DEPS_LDCONFIG      the `ldconfig` to ask for libvulkan.so.1
-#   PEMLIGHT_DEPS_PATH          the PATH in which c++, pkg-config, Xvfb and cargo are looked for
+#   PEMLIGHT_DEPS_PATH          the PATH in which c++, pkg-config, Xvfb, ffmpeg and cargo are
+#                               looked for
 #   PEMLIGHT_DEPS_APT_GET       the apt-get to run (default apt-get)
 #   PEMLIGHT_DEPS_SUDO          the command prefix for apt-get (default: sudo unless root;
 #                               set it empty to run apt-get directly)
@@ -104,6 +107,11 @@ if ! have_command Xvfb; then
   need+=(xvfb)
   why+=("xvfb (no Xvfb on PATH; the viewer's tests need an X server)")
 fi
+# MP4 videos are encoded by ffmpeg (H.264); its tests skip without it.
+if ! have_command ffmpeg; then
+  need+=(ffmpeg)
+  why+=("ffmpeg (no ffmpeg on PATH; MP4 videos are written through it)")
+fi
 
 if [ "$dry_run" = 1 ]; then
   if ((${#need[@]})); then
@@ -154,7 +162,7 @@ if ((${#need[@]})); then
   $sudo "$apt_get" install -y -qq --no-upgrade --no-install-recommends "${need[@]}"
   say "done: ${#new[@]} package(s) installed, ${#upgraded[@]} upgraded"
 else
-  say "dependencies present (Vulkan loader, driver $found_icd, c++, pkg-config, X11 libraries, Xvfb); installing nothing"
+  say "dependencies present (Vulkan loader, driver $found_icd, c++, pkg-config, X11 libraries, Xvfb, ffmpeg); installing nothing"
 fi
 have_command cargo || {
   say "cargo not found; install Rust (https://rustup.rs) first"

@@ -34,14 +34,17 @@ for f in with without; do
   chmod +x "$bin/ldconfig-$f"
 done
 # The tools whose presence is probed on PEMLIGHT_DEPS_PATH.
-for t in c++ pkg-config cargo Xvfb; do
+for t in c++ pkg-config cargo Xvfb ffmpeg; do
   printf '#!/bin/sh\nexit 0\n' >"$bin/tools/$t"
   chmod +x "$bin/tools/$t"
 done
-# The same tools without Xvfb.
-mkdir -p "$bin/no-xvfb"
-for t in c++ pkg-config cargo; do
+# The same tools without Xvfb, and without ffmpeg.
+mkdir -p "$bin/no-xvfb" "$bin/no-ffmpeg"
+for t in c++ pkg-config cargo ffmpeg; do
   cp "$bin/tools/$t" "$bin/no-xvfb/$t"
+done
+for t in c++ pkg-config cargo Xvfb; do
+  cp "$bin/tools/$t" "$bin/no-ffmpeg/$t"
 done
 # An ldconfig whose cache has the Vulkan loader but not the X11 libraries of the viewer.
 {
@@ -104,14 +107,17 @@ expect "loader absent -> libvulkan1" \
   libvulkan1 "$usr:$missing2" "$without" "$tools"
 expect "no ldconfig at all -> libvulkan1 and the X11 libraries" \
   "libvulkan1 libx11-xcb1 libxkbcommon-x11-0" "$usr:$missing2" "$tmp/no-such-ldconfig" "$tools"
-expect "no c++, no pkg-config, no Xvfb -> g++ pkg-config xvfb" \
-  "g++ pkg-config xvfb" "$usr:$missing2" "$with" "$tmp/empty-path"
+expect "no c++, no pkg-config, no Xvfb, no ffmpeg -> g++ pkg-config xvfb ffmpeg" \
+  "g++ pkg-config xvfb ffmpeg" "$usr:$missing2" "$with" "$tmp/empty-path"
+expect "no ffmpeg -> ffmpeg" \
+  ffmpeg "$usr:$missing2" "$with" "$bin/no-ffmpeg"
 expect "no Xvfb -> xvfb" \
   xvfb "$usr:$missing2" "$with" "$bin/no-xvfb"
 expect "no X11 libraries of the viewer -> libx11-xcb1 libxkbcommon-x11-0" \
   "libx11-xcb1 libxkbcommon-x11-0" "$usr:$missing2" "$bin/ldconfig-no-x11" "$tools"
 expect "nothing at all -> everything" \
-  "libvulkan1 mesa-vulkan-drivers g++ pkg-config xvfb" "$missing1:$missing2" "$without" "$tmp/empty-path"
+  "libvulkan1 mesa-vulkan-drivers g++ pkg-config xvfb ffmpeg" "$missing1:$missing2" "$without" \
+  "$tmp/empty-path"
 
 # Repeated runs give the same answer: 20 runs each with the loader present and absent.
 name="20 runs with a long ldconfig cache give the same answer (no SIGPIPE)"
