@@ -2,7 +2,11 @@
 //! lavapipe): a scripted screenshot after an orbit is the frame `pemlight render` draws with
 //! the same camera and settings; an environment swap keeps frames coming while the lights and
 //! PEMs are rebuilt; the window shows something (the frame and the panel, not a blank image);
-//! bad dropped files show an error and keep the scene.
+//! bad dropped files show an error and keep the scene; the subject lies inside the view beside
+//! the panel at several window sizes, panel open and closed; a window too small for the
+//! panel hides it and says so; the viewer records a turntable as a GIF; interaction frames
+//! are drawn at a reduced resolution and refined to full quality (timings reported by an
+//! ignored test, never asserted).
 //!
 //! The X server: `DISPLAY` when it is set (scripts/test.sh starts Xvfb when it is not), else an
 //! Xvfb this test starts when the binary is installed. Without either the tests print why and
@@ -91,7 +95,7 @@ fn display() -> Option<Display> {
                 &format!(":{n}"),
                 "-screen",
                 "0",
-                "1280x800x24",
+                "1920x1080x24",
                 "-nolisten",
                 "tcp",
             ])
@@ -395,7 +399,8 @@ fn an_environment_swap_keeps_frames_coming_and_bad_files_keep_the_scene() {
 }
 
 /// The window shows the frame and the panel: the capture of what is presented is no blank
-/// image, and its left part (where the panel is not) is the tone-mapped frame.
+/// image, the view (the window left of the panel, as the report gives it) is the tone-mapped
+/// frame, and the panel is drawn beside it.
 #[test]
 fn the_window_draws_the_frame_and_the_panel() {
     let Some(display) = display() else { return };
@@ -407,7 +412,7 @@ fn the_window_draws_the_frame_and_the_panel() {
         &display,
         dir.path(),
         &format!(
-            "wait 3\ncapture {}\nscreenshot {}\nreport {}\nquit\n",
+            "wait-refined\ncapture {}\nscreenshot {}\nreport {}\nquit\n",
             window.display(),
             frame.display(),
             report_path.display()
@@ -415,11 +420,15 @@ fn the_window_draws_the_frame_and_the_panel() {
         &["--size", "640x360"],
     );
     ok(&out, "pemlight view");
+    let r = report(&report_path);
+    let v = view_of(&r);
     let w = image::open(&window)
         .expect("the capture is a PNG")
         .to_rgb8();
     let f = image::open(frame.with_extension("png")).unwrap().to_rgb8();
     assert_eq!(w.dimensions(), (640, 360));
+    assert_eq!(f.dimensions(), (v.2, v.3), "the frame is the view's size");
+    assert!(v.2 < 640 && v.2 >= 160, "{r:#}");
     let distinct = |img: &image::RgbImage| {
         img.pixels()
             .map(|p| p.0)
@@ -429,37 +438,366 @@ fn the_window_draws_the_frame_and_the_panel() {
     // A blank (or single-colour) window has one colour; the scene alone has thousands.
     assert!(distinct(&w) > 500, "window colours: {}", distinct(&w));
     assert!(distinct(&f) > 500, "frame colours: {}", distinct(&f));
-    // Left of the panel the window is the tone-mapped frame (the same curve as the PNG), to
-    // within the hardware sRGB encoder's step.
-    let mut off = 0usize;
+    // The view is the tone-mapped frame (the same curve as the PNG), to within the
+    // hardware sRGB encoder's step.
+    let off = view_mismatch(&w, &f, v, None);
+    assert!(off < v.2 * v.3 / 100, "{off} pixels differ from the frame");
+    // The panel is drawn beside the view: the rest of the window is neither black nor the
+    // frame.
+    let mut panel = 0u32;
     for y in 0..360 {
-        for x in 0..200 {
-            let (a, b) = (w.get_pixel(x, y).0, f.get_pixel(x, y).0);
-            if (0..3).any(|k| (a[k] as i32 - b[k] as i32).abs() > 1) {
-                off += 1;
-            }
-        }
-    }
-    assert!(off < 200 * 360 / 100, "{off} pixels differ from the frame");
-    // The panel is drawn: the right part differs from the frame.
-    let mut panel = 0usize;
-    for y in 0..360 {
-        for x in 400..640 {
-            let (a, b) = (w.get_pixel(x, y).0, f.get_pixel(x, y).0);
-            if (0..3).any(|k| (a[k] as i32 - b[k] as i32).abs() > 8) {
+        for x in v.2..640 {
+            if w.get_pixel(x, y).0.iter().any(|&c| c > 8) {
                 panel += 1;
             }
         }
     }
     assert!(
-        panel > 240 * 360 / 4,
-        "the panel is not drawn ({panel} pixels differ)"
+        panel > (640 - v.2) * 360 / 4,
+        "the panel is not drawn ({panel} pixels)"
     );
-    let r = report(&report_path);
     eprintln!(
-        "viewer at 640x360: {:.1} ms per frame, passes {}",
+        "viewer at 640x360 (view {}x{}): {:.1} ms per frame, passes {}",
+        v.2,
+        v.3,
         r["mean_frame_ms"].as_f64().unwrap(),
         r["mean_pass_ms"]
+    );
+}
+
+/// The view rectangle of a report: (x, y, width, height).
+fn view_of(r: &serde_json::Value) -> (u32, u32, u32, u32) {
+    let g = |k: &str| r["view"][k].as_u64().unwrap() as u32;
+    (g("x"), g("y"), g("width"), g("height"))
+}
+
+/// Pixels of the view `v` of the window capture `w` that differ from the frame PNG `f` by
+/// more than one 8-bit step (the hardware sRGB encoder's rounding), leaving out `skip` (the
+/// "panel" button over the view).
+fn view_mismatch(
+    w: &image::RgbImage,
+    f: &image::RgbImage,
+    v: (u32, u32, u32, u32),
+    skip: Option<(u32, u32, u32, u32)>,
+) -> u32 {
+    let mut off = 0;
+    for y in 0..v.3 {
+        for x in 0..v.2 {
+            let (wx, wy) = (v.0 + x, v.1 + y);
+            if let Some((sx, sy, sw, sh)) = skip {
+                if wx >= sx && wx < sx + sw && wy >= sy && wy < sy + sh {
+                    continue;
+                }
+            }
+            let (a, b) = (w.get_pixel(wx, wy).0, f.get_pixel(x, y).0);
+            if (0..3).any(|k| (a[k] as i32 - b[k] as i32).abs() > 1) {
+                off += 1;
+            }
+        }
+    }
+    off
+}
+
+/// The scene of the layout tests: the built-in knot alone (no ground, no background:
+/// every pixel the knot does not cover is black) and cheap to draw at 1600×900 on lavapipe
+/// (four unshadowed lights, one sample a pixel).
+const SUBJECT: [&str; 10] = [
+    "--no-ground",
+    "--no-background",
+    "--shadows",
+    "none",
+    "--lights",
+    "4",
+    "--face",
+    "32",
+    "--msaa",
+    "1",
+];
+
+/// Where the subject lies in a frame: the bounding box (min x, min y, max x, max y) of its
+/// pixels (any channel above zero) and their count.
+fn subject_pixels(img: &RgbImage) -> ((usize, usize, usize, usize), usize) {
+    let mut b = (usize::MAX, usize::MAX, 0, 0);
+    let mut n = 0;
+    for y in 0..img.height {
+        for x in 0..img.width {
+            if img.get(x, y).max_element() > 0.0 {
+                n += 1;
+                b = (b.0.min(x), b.1.min(y), b.2.max(x), b.3.max(y));
+            }
+        }
+    }
+    (b, n)
+}
+
+/// The subject is inside the visible view at 640×360, 960×540 and 1600×900, panel open and
+/// closed (and after an orbit): the frame is the view's size (the window left of the panel,
+/// or all of it), the knot's pixels stay clear of the frame's edges (nothing of it is cut),
+/// they are a good share of the frame (it is framed, not a speck), and the window shows the
+/// frame there (nothing covers it but, with the panel hidden, its small button, under which
+/// no pixel of the subject lies).
+#[test]
+fn the_subject_lies_inside_the_view_at_every_size_panel_open_and_closed() {
+    let Some(display) = display() else { return };
+    for (w, h) in [(640u32, 360u32), (960, 540), (1600, 900)] {
+        let dir = tempfile::tempdir().unwrap();
+        let f = |n: &str| dir.path().join(n).display().to_string();
+        let script = format!(
+            "wait-refined\nscreenshot {s0}\ncapture {c0}\nreport {r0}\n\
+             orbit 120 10\nwait-refined\nscreenshot {s1}\ncapture {c1}\nreport {r1}\n\
+             panel closed\nwait-refined\nscreenshot {s2}\ncapture {c2}\nreport {r2}\nquit\n",
+            s0 = f("open.png"),
+            c0 = f("open_window.png"),
+            r0 = f("open.json"),
+            s1 = f("orbit.png"),
+            c1 = f("orbit_window.png"),
+            r1 = f("orbit.json"),
+            s2 = f("closed.png"),
+            c2 = f("closed_window.png"),
+            r2 = f("closed.json"),
+        );
+        let size = format!("{w}x{h}");
+        let script_path = dir.path().join("script.txt");
+        std::fs::write(&script_path, &script).unwrap();
+        let mut args = vec!["view", "--size", &size];
+        args.extend_from_slice(&SUBJECT);
+        args.extend_from_slice(&["--script", script_path.to_str().unwrap()]);
+        let out = pemlight(&args, Some(&display));
+        ok(&out, &format!("pemlight view at {size}"));
+        for state in ["open", "orbit", "closed"] {
+            let r = report(&dir.path().join(format!("{state}.json")));
+            let v = view_of(&r);
+            let shown = r["panel"]["shown"].as_bool().unwrap();
+            assert_eq!(shown, state != "closed", "{state} at {size}: {r:#}");
+            assert_eq!((v.0, v.1, v.3), (0, 0, h), "{state} at {size}");
+            if shown {
+                let panel = r["panel"]["width"].as_f64().unwrap() as u32;
+                assert!(
+                    v.2 + panel <= w + 1 && v.2 + panel + 1 >= w,
+                    "{state}: {r:#}"
+                );
+            } else {
+                assert_eq!(v.2, w, "{state} at {size}");
+            }
+            let frame = load(&dir.path().join(format!("{state}.exr")));
+            assert_eq!((frame.width as u32, frame.height as u32), (v.2, v.3));
+            let (b, n) = subject_pixels(&frame);
+            let (fw, fh) = (frame.width, frame.height);
+            eprintln!(
+                "{size} {state}: view {}x{}, subject {n} pixels in x {}..={}, y {}..={}",
+                v.2, v.3, b.0, b.2, b.1, b.3
+            );
+            assert!(
+                n * 20 > fw * fh,
+                "{state} at {size}: the subject covers {n} of {} pixels",
+                fw * fh
+            );
+            assert!(
+                b.0 >= 1 && b.1 >= 1 && b.2 + 2 <= fw && b.3 + 2 <= fh,
+                "{state} at {size}: the subject touches the view's edge: {b:?} in {fw}x{fh}"
+            );
+            let window = image::open(dir.path().join(format!("{state}_window.png")))
+                .unwrap()
+                .to_rgb8();
+            let png = image::open(dir.path().join(format!("{state}.png")))
+                .unwrap()
+                .to_rgb8();
+            assert_eq!(window.dimensions(), (w, h));
+            let overlay = (!shown).then(|| {
+                let g = |k: &str| r["overlay"][k].as_u64().unwrap() as u32;
+                (g("x"), g("y"), g("width"), g("height"))
+            });
+            if let Some((ox, oy, ow, oh)) = overlay {
+                assert!(
+                    ox + ow <= w && oy + oh <= h && ow * oh < w * h / 50,
+                    "{r:#}"
+                );
+                for y in oy..oy + oh {
+                    for x in ox..ox + ow {
+                        assert!(
+                            frame.get(x as usize, y as usize).max_element() == 0.0,
+                            "{size}: the subject lies under the panel button at ({x}, {y})"
+                        );
+                    }
+                }
+            }
+            let off = view_mismatch(&window, &png, v, overlay);
+            assert!(
+                off < v.2 * v.3 / 100,
+                "{state} at {size}: {off} pixels of the view are not the frame"
+            );
+        }
+    }
+}
+
+/// A window too small for the panel beside a view hides the panel and says so (on stderr
+/// and in the messages), `panel open` cannot show it there, and the view is the whole
+/// window; nothing fails or panics.
+#[test]
+fn a_window_too_small_for_the_panel_hides_it_and_says_so() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let report_path = dir.path().join("report.json");
+    let shot = dir.path().join("shot.png");
+    let script = format!(
+        "wait 2\npanel open\nwait 2\nscreenshot {}\nreport {}\nquit\n",
+        shot.display(),
+        report_path.display()
+    );
+    let out = view(&display, dir.path(), &script, &["--size", "300x200"]);
+    ok(&out, "pemlight view at 300x200");
+    let r = report(&report_path);
+    assert_eq!(r["panel"]["too_small"], true, "{r:#}");
+    assert_eq!(r["panel"]["shown"], false, "{r:#}");
+    assert_eq!(view_of(&r), (0, 0, 300, 200), "{r:#}");
+    let said = r["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|m| m.as_str().unwrap().contains("too small for the panel"));
+    assert!(said, "{r:#}");
+    assert!(stderr_text(&out).contains("too small for the panel"));
+    assert!(r["errors"].as_array().unwrap().is_empty(), "{r:#}");
+    let frame = load(&shot.with_extension("exr"));
+    assert_eq!((frame.width, frame.height), (300, 200));
+}
+
+fn stderr_text(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The viewer records a camera turntable of its view as a GIF (a script's `record`, the
+/// panel's button): one frame per 1/fps of the revolution at the view's size, the first the
+/// view itself, frames differing as the camera turns; the camera is back where it was
+/// afterwards. A recording into a folder that cannot hold files fails with a message naming
+/// it, leaves nothing and keeps the viewer running.
+#[test]
+fn the_viewer_records_a_turntable() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let gif = dir.path().join("spin.gif");
+    let before = dir.path().join("before.png");
+    let after = dir.path().join("after.png");
+    let report_path = dir.path().join("report.json");
+    let script = format!(
+        "wait-refined\nscreenshot {before}\nrecord {gif} camera 1 4\n\
+         record /proc/pemlight-spin.gif camera 1 4\nwait-refined\nscreenshot {after}\n\
+         report {r}\nquit\n",
+        before = before.display(),
+        gif = gif.display(),
+        after = after.display(),
+        r = report_path.display(),
+    );
+    let out = view(&display, dir.path(), &script, &[]);
+    ok(&out, "pemlight view (record)");
+    let r = report(&report_path);
+    let errors: Vec<&str> = r["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e.as_str().unwrap())
+        .collect();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(errors[0].contains("/proc/pemlight-spin.gif"), "{errors:?}");
+    assert!(!Path::new("/proc/pemlight-spin.gif").exists());
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = options
+        .read_info(std::fs::File::open(&gif).unwrap())
+        .unwrap();
+    let v = view_of(&r);
+    assert_eq!((d.width() as u32, d.height() as u32), (v.2, v.3));
+    let mut frames = Vec::new();
+    while let Some(f) = d.read_next_frame().unwrap() {
+        frames.push(f.buffer.to_vec());
+    }
+    assert_eq!(frames.len(), 4);
+    let first = image::open(before.with_extension("png"))
+        .unwrap()
+        .to_rgba8();
+    let steps = |a: &[u8], b: &[u8]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (*x as i32 - *y as i32).unsigned_abs() as f64)
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    // Frame 0 is the view (GIF quantisation: a few steps, see video_cli.rs); a quarter
+    // turn later the picture differs by far more.
+    let (same, turned) = (
+        steps(&frames[0], first.as_raw()),
+        steps(&frames[1], &frames[0]),
+    );
+    eprintln!("recorded frame 0 against the view: {same:.2} steps; frame 1 against 0: {turned:.2}");
+    assert!(same <= 3.0, "{same}");
+    assert!(turned > 6.0, "{turned}");
+    let back = image::open(after.with_extension("png")).unwrap().to_rgba8();
+    assert_eq!(
+        back.as_raw(),
+        first.as_raw(),
+        "the camera did not come back"
+    );
+}
+
+/// The interaction frame interval and the time to full quality while orbiting (`--ignored`:
+/// a measurement, printed, never asserted): ten scripted orbit steps, then still until full
+/// quality. `PEMLIGHT_ORBIT_FLAGS` replaces the scene flags (for instance the empty string
+/// for the default scene: 960×540, 64 lights, 512² shadow maps).
+#[test]
+#[ignore]
+fn orbiting_reports_the_frame_interval_and_the_time_to_full_quality() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let report_path = dir.path().join("report.json");
+    let mut script = String::from("wait-refined\n");
+    for _ in 0..10 {
+        script += "orbit 6 0\n";
+    }
+    script += &format!("wait-refined\nreport {}\nquit\n", report_path.display());
+    let flags = std::env::var("PEMLIGHT_ORBIT_FLAGS")
+        .unwrap_or_else(|_| "--size 640x360 --lights 16 --shadow-map 256".to_string());
+    let script_path = dir.path().join("script.txt");
+    std::fs::write(&script_path, script).unwrap();
+    let mut args = vec!["view"];
+    args.extend(flags.split_whitespace());
+    args.extend_from_slice(&["--script", script_path.to_str().unwrap()]);
+    let out = pemlight(&args, Some(&display));
+    ok(&out, "pemlight view (orbit)");
+    let r = report(&report_path);
+    print_orbit(&r);
+}
+
+/// Prints the presented frames of an orbit report: the interval between frames drawn while
+/// the view moved, and the time from the last moving frame to the first full-quality one.
+fn print_orbit(r: &serde_json::Value) {
+    let frames = r["presented"].as_array().unwrap();
+    let drawn: Vec<(f64, f64, String)> = frames
+        .iter()
+        .filter(|f| f["drawn"].as_bool().unwrap())
+        .map(|f| {
+            (
+                f["t_ms"].as_f64().unwrap(),
+                f["scale"].as_f64().unwrap(),
+                f["shadows"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let moving: Vec<&(f64, f64, String)> = drawn.iter().skip(1).take(10).collect();
+    let gaps: Vec<f64> = moving.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    let last = moving.last().map_or(0.0, |m| m.0);
+    let full = drawn
+        .iter()
+        .find(|d| d.0 > last && d.1 >= 1.0 && d.2 == "render")
+        .map_or(f64::NAN, |d| d.0);
+    eprintln!(
+        "orbit: {} frames drawn while moving, at scales {:?} ({:?}); interval between them          {:.0}..{:.0} ms (mean {:.0}); full quality {:.0} ms after the last moving frame",
+        moving.len(),
+        moving.iter().map(|m| m.1).collect::<Vec<_>>(),
+        moving.iter().map(|m| m.2.as_str()).collect::<Vec<_>>(),
+        gaps.iter().copied().fold(f64::INFINITY, f64::min),
+        gaps.iter().copied().fold(0.0, f64::max),
+        gaps.iter().sum::<f64>() / gaps.len().max(1) as f64,
+        full - last
     );
 }
 

@@ -1312,9 +1312,15 @@ impl App {
                 match frame {
                     Err(e) => self.message(format!("cannot render the frame: {e}"), true),
                     Ok(done) => {
+                        // Without shadow maps (`--shadows none`) every frame is `Off`: the
+                        // plan's choice is what it would have done.
+                        let shadows = match self.live.renderer.shadow_maps() {
+                            Some(_) => done,
+                            None => plan.shadows,
+                        };
                         drawn_plan = Some(Plan {
                             scale: plan.scale,
-                            shadows: done,
+                            shadows,
                         });
                         self.drawn = Some(key);
                         if let Some(path) = &shot {
