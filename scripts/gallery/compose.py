@@ -1,11 +1,20 @@
 """Compose labelled side-by-side panels from pemlight renders (used by scripts/gallery.sh).
 
 usage: compose.py OUT.png TITLE LABEL=IMAGE.png [LABEL=IMAGE.png ...]
-Each image is placed left to right under its label; the title goes on top.
+Each image is placed left to right under its label; the title goes on top. IMAGE may be
+`ANIMATION.gif#K`: frame K of an animated GIF (a turntable recorded by the viewer).
 """
 import sys
 
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image, ImageDraw, ImageFont, ImageSequence
+
+
+def load(path: str) -> Image.Image:
+    if "#" in path:
+        path, k = path.rsplit("#", 1)
+        frames = ImageSequence.Iterator(Image.open(path))
+        return [f.convert("RGB") for f in frames][int(k)]
+    return Image.open(path).convert("RGB")
 
 
 def main() -> None:
@@ -13,7 +22,7 @@ def main() -> None:
     panels = []
     for pair in pairs:
         label, path = pair.split("=", 1)
-        panels.append((label, Image.open(path).convert("RGB")))
+        panels.append((label, load(path)))
     font = ImageFont.load_default(size=16)
     pad, head, title_h = 4, 22, 26
     w = sum(im.width for _, im in panels) + pad * (len(panels) + 1)

@@ -751,7 +751,8 @@ fn orbiting_reports_the_frame_interval_and_the_time_to_full_quality() {
     let report_path = dir.path().join("report.json");
     let mut script = String::from("wait-refined\n");
     for _ in 0..10 {
-        script += "orbit 6 0\n";
+        // One orbit step per frame, as a drag moves the camera between frames.
+        script += "orbit 6 0\nwait 1\n";
     }
     script += &format!("wait-refined\nreport {}\nquit\n", report_path.display());
     let flags = std::env::var("PEMLIGHT_ORBIT_FLAGS")

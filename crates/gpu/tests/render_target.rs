@@ -11,7 +11,7 @@ use glam::Vec3;
 use pemlight_core::scene::settings::ShadowMode;
 use pemlight_core::scene::{Camera, Scene};
 use pemlight_gpu::render::fixtures::{quad, uv_sphere};
-use pemlight_gpu::render::{RenderError, Renderer, ShadowUpdate};
+use pemlight_gpu::render::{FrameOptions, RenderError, Renderer, ShadowUpdate};
 use render_support::*;
 
 /// Lights of the test lighting: few, so the test stays fast; the claims do not depend on N.
@@ -229,8 +229,12 @@ fn reused_shadow_maps_give_the_rendered_frame_and_run_no_shadow_pass() {
     let lighting = lighting(&ctx, test_environment(), LIGHTS);
     let s = sphere_scene(first_camera());
     let mut r = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::Regions)).unwrap();
-    let frame = |r: &mut Renderer, update| {
-        let done = r.prepare_with(&ctx, update).unwrap();
+    let frame = |r: &mut Renderer, shadows| {
+        let options = FrameOptions {
+            shadows,
+            single_sample: false,
+        };
+        let done = r.prepare_with(&ctx, options).unwrap().shadows;
         let encoded = r.encode(&ctx, None).unwrap();
         let passes = r.submit(&ctx, encoded, true).unwrap();
         let names: Vec<String> = passes.into_iter().map(|p| p.name).collect();
@@ -262,7 +266,52 @@ fn reused_shadow_maps_give_the_rendered_frame_and_run_no_shadow_pass() {
     // Without shadow maps every frame is Off.
     let mut none = Renderer::new(&ctx, &s, &lighting, options(ShadowMode::None)).unwrap();
     assert_eq!(
-        none.prepare_with(&ctx, ShadowUpdate::Render).unwrap(),
+        none.prepare_with(&ctx, FrameOptions::default())
+            .unwrap()
+            .shadows,
         ShadowUpdate::Off
     );
+}
+
+/// A single-sample frame of a multisampled renderer is the frame of a single-sample
+/// renderer bit for bit (the same shader and sample count, drawn straight into the colour
+/// target), and differs from the multisampled frame (the edges are not box-filtered); the
+/// next ordinary frame is the multisampled one again, also after a resize.
+#[test]
+fn single_sample_frames_are_the_frames_of_a_single_sample_renderer() {
+    let Some(ctx) = ctx() else { return };
+    let lighting = lighting(&ctx, test_environment(), LIGHTS);
+    let s = sphere_scene(first_camera());
+    let mut four = options(ShadowMode::Regions);
+    four.msaa = 4;
+    let mut one = four;
+    one.msaa = 1;
+    let mut r = Renderer::new(&ctx, &s, &lighting, four).unwrap();
+    let mut want = Renderer::new(&ctx, &s, &lighting, one).unwrap();
+    let want = want.render(&ctx).unwrap().image.data;
+    let multisampled = r.render(&ctx).unwrap().image.data;
+    let single = |r: &mut Renderer| {
+        let frame = FrameOptions {
+            shadows: ShadowUpdate::Render,
+            single_sample: true,
+        };
+        assert!(r.prepare_with(&ctx, frame).unwrap().single_sample);
+        let encoded = r.encode(&ctx, None).unwrap();
+        r.submit(&ctx, encoded, true).unwrap();
+        r.read_back(&ctx).unwrap().data
+    };
+    assert_eq!(single(&mut r), want);
+    assert_ne!(
+        want, multisampled,
+        "the test cannot tell the sample counts apart"
+    );
+    assert_eq!(r.render(&ctx).unwrap().image.data, multisampled);
+    // After a resize the single-sample depth follows the new size.
+    r.resize(&ctx, 40, 30).unwrap();
+    let mut cam = first_camera();
+    cam.width = 40;
+    cam.height = 30;
+    r.set_camera(cam).unwrap();
+    let mut small = Renderer::new(&ctx, &sphere_scene(cam), &lighting, one).unwrap();
+    assert_eq!(single(&mut r), small.render(&ctx).unwrap().image.data);
 }

@@ -3,22 +3,28 @@
 //! While the view changes (a drag, a scripted orbit, an edit, a playing animation) the viewer
 //! draws at a reduced resolution, chosen from the measured cost of earlier frames so that a
 //! frame takes about the target ([`Adaptive::target_ms`], `--frame-target`, default
-//! [`DEFAULT_TARGET_MS`]); the frame is stretched over the view (blocks of pixels). When only
-//! the view moved, such a frame also keeps the shadow maps of the last full frame
-//! ([`ShadowUpdate::Reuse`]): on a software rasteriser their blur alone can take seconds.
+//! [`DEFAULT_TARGET_MS`]); the frame is stretched over the view (blocks of pixels). Such a
+//! frame has one sample per pixel whatever `--msaa` ([`FrameOptions::single_sample`]: on a
+//! software rasteriser a small frame of a detailed mesh costs mostly the shading of every
+//! triangle that covers a sample, ten times the single-sample cost for the built-in knot at
+//! 41×34 on lavapipe). When only the view moved, it also keeps the shadow maps of the last
+//! full frame ([`ShadowUpdate::Reuse`]): on a software rasteriser their blur alone can take
+//! seconds.
 //! When the meshes moved and the shadow passes alone would exceed the target, it draws without
 //! shadows ([`ShadowUpdate::Off`]). Once the view is still, the next frame is drawn at full
 //! quality (the whole resolution, the shadow maps rendered again), after which nothing is
 //! drawn again until something changes (the panel keeps being drawn).
-//! A target of 0 turns this off: every change is drawn at once at full quality.
+//! A target of 0 turns this off: every change is drawn at once at full quality, and so does a
+//! device whose full frame is within the target.
 //!
 //! The cost model is linear in the frame's pixels: `frame = other + shadows + pixels ·
-//! per_pixel`, with `per_pixel` from the depth pre-pass and shading passes of the last frame
+//! per_pixel`, with `per_pixel` (one for single-sample previews, one for full frames) from
+//! the depth pre-pass and shading passes of the last such frame
 //! (GPU timestamps where the device has them), `shadows` from its shadow passes and `other`
 //! (the panel, the tone map, presenting, posing) the rest of its wall time; each is a mean
 //! over recent frames that weighs the newest by [`SMOOTHING`].
 
-use pemlight_gpu::render::{PassTime, ShadowUpdate};
+use pemlight_gpu::render::{FrameOptions, PassTime, ShadowUpdate};
 
 /// The frame-time target when none is given, ms.
 pub const DEFAULT_TARGET_MS: f64 = 100.0;
@@ -27,8 +33,12 @@ pub const DEFAULT_TARGET_MS: f64 = 100.0;
 pub const MAX_TARGET_MS: f64 = 10_000.0;
 
 /// The resolutions a reduced frame may take, as a fraction of the view's width and height,
-/// finest first: each is half or three quarters of the one before.
-pub const SCALES: [f32; 9] = [1.0, 0.75, 0.5, 0.375, 0.25, 0.1875, 0.125, 0.09375, 0.0625];
+/// finest first: each is half or three quarters of the one before, down to 1/32 (a 660×540
+/// view previewed at 21×17: on lavapipe the default scene's 64 lights take 0.3–0.4 s even
+/// at 1/16).
+pub const SCALES: [f32; 11] = [
+    1.0, 0.75, 0.5, 0.375, 0.25, 0.1875, 0.125, 0.09375, 0.0625, 0.046875, 0.03125,
+];
 
 /// Fewest pixels along a reduced frame's shorter side.
 pub const MIN_SIDE: u32 = 8;
@@ -57,18 +67,29 @@ pub struct Plan {
     pub scale: f32,
     /// What the frame does with the shadow maps.
     pub shadows: ShadowUpdate,
+    /// One sample per pixel (a preview).
+    pub single_sample: bool,
 }
 
 impl Plan {
-    /// Full quality: the whole resolution, shadow maps rendered.
+    /// Full quality: the whole resolution, shadow maps rendered, every sample.
     pub const FULL: Plan = Plan {
         scale: 1.0,
         shadows: ShadowUpdate::Render,
+        single_sample: false,
     };
 
     /// Whether this is full quality.
     pub fn is_full(&self) -> bool {
-        self.scale >= 1.0 && self.shadows == ShadowUpdate::Render
+        self.scale >= 1.0 && self.shadows == ShadowUpdate::Render && !self.single_sample
+    }
+
+    /// The renderer's options of a frame of this plan.
+    pub fn frame(&self) -> FrameOptions {
+        FrameOptions {
+            shadows: self.shadows,
+            single_sample: self.single_sample,
+        }
     }
 }
 
@@ -127,6 +148,8 @@ pub struct Adaptive {
     /// The frame-time target, ms; 0: every frame at full quality.
     pub target_ms: f64,
     per_pixel_ms: Option<f64>,
+    /// The same for single-sample previews.
+    preview_pixel_ms: Option<f64>,
     shadow_ms: Option<f64>,
     other_ms: Option<f64>,
     /// What the frame on screen was drawn with (`None`: nothing drawn yet).
@@ -148,6 +171,7 @@ impl Adaptive {
         Adaptive {
             target_ms,
             per_pixel_ms: None,
+            preview_pixel_ms: None,
             shadow_ms: None,
             other_ms: None,
             shown: None,
@@ -160,10 +184,19 @@ impl Adaptive {
         self.shown
     }
 
-    /// The estimated time of a frame of `pixels` pixels that renders the shadow maps or not,
-    /// ms (`None` before any frame was measured).
+    /// The estimated time of a full-sample frame of `pixels` pixels that renders the shadow
+    /// maps or not, ms (`None` before any frame was measured).
     pub fn estimate_ms(&self, pixels: u64, shadows: bool) -> Option<f64> {
-        let per = self.per_pixel_ms?;
+        self.estimate(pixels, shadows, false)
+    }
+
+    /// [`Adaptive::estimate_ms`] of a single-sample frame when `single_sample` (before any
+    /// was measured, at the full frames' cost: an overestimate).
+    fn estimate(&self, pixels: u64, shadows: bool, single_sample: bool) -> Option<f64> {
+        let per = match single_sample {
+            true => self.preview_pixel_ms.or(self.per_pixel_ms)?,
+            false => self.per_pixel_ms?,
+        };
         let shadow = if shadows {
             self.shadow_ms.unwrap_or(0.0)
         } else {
@@ -196,13 +229,21 @@ impl Adaptive {
                 Some(Plan::FULL)
             }
             Activity::View | Activity::Meshes => {
+                // A device that draws the full frame within the target draws nothing less.
+                let full = view.0 as u64 * view.1 as u64;
+                if self
+                    .estimate_ms(full, true)
+                    .is_some_and(|ms| ms <= self.target_ms)
+                {
+                    return Some(Plan::FULL);
+                }
                 let shadows = if activity == Activity::View {
                     self.kept_shadows()
                 } else {
                     // Render the maps when they fit the target beside the smallest frame.
                     let smallest = scaled_size(view, SCALES[SCALES.len() - 1]);
                     let px = smallest.0 as u64 * smallest.1 as u64;
-                    match self.estimate_ms(px, true) {
+                    match self.estimate(px, true, true) {
                         Some(ms) if ms <= self.target_ms => ShadowUpdate::Render,
                         _ => ShadowUpdate::Off,
                     }
@@ -213,11 +254,15 @@ impl Adaptive {
                     .copied()
                     .find(|&s| {
                         let (w, h) = scaled_size(view, s);
-                        self.estimate_ms(w as u64 * h as u64, render)
+                        self.estimate(w as u64 * h as u64, render, true)
                             .is_some_and(|ms| ms <= self.target_ms)
                     })
                     .unwrap_or(SCALES[SCALES.len() - 1]);
-                Some(Plan { scale, shadows })
+                Some(Plan {
+                    scale,
+                    shadows,
+                    single_sample: true,
+                })
             }
         }
     }
@@ -236,7 +281,12 @@ impl Adaptive {
     /// maps renders them) at the measured `cost`.
     pub fn observe(&mut self, plan: Plan, cost: &FrameCost) {
         if cost.pixels > 0 {
-            self.per_pixel_ms = mean(self.per_pixel_ms, cost.pixel_ms / cost.pixels as f64);
+            let per = cost.pixel_ms / cost.pixels as f64;
+            if plan.single_sample {
+                self.preview_pixel_ms = mean(self.preview_pixel_ms, per);
+            } else {
+                self.per_pixel_ms = mean(self.per_pixel_ms, per);
+            }
         }
         if cost.rendered_shadows {
             self.shadow_ms = mean(self.shadow_ms, cost.shadow_ms);
@@ -282,6 +332,7 @@ mod tests {
         assert_eq!(a.plan(Activity::Still, VIEW), None);
         let p = a.plan(Activity::View, VIEW).unwrap();
         assert_eq!(p.shadows, ShadowUpdate::Reuse);
+        assert!(p.single_sample);
         let (w, h) = scaled_size(VIEW, p.scale);
         let ms = 10.0 + 0.01 * (w * h) as f64;
         assert!(ms <= 100.0, "{p:?}: {ms} ms");
@@ -318,6 +369,11 @@ mod tests {
             slow.plan(Activity::View, VIEW).unwrap().shadows,
             ShadowUpdate::Off
         );
+        // A fast device: every frame at full quality.
+        let mut fast = Adaptive::new(100.0);
+        fast.observe(Plan::FULL, &cost(px, 1e-5, 5.0, 5.0, true));
+        assert_eq!(fast.plan(Activity::View, VIEW), Some(Plan::FULL));
+        assert_eq!(fast.plan(Activity::Meshes, VIEW), Some(Plan::FULL));
         let mut off = Adaptive::new(0.0);
         off.observe(Plan::FULL, &cost(px, 1.0, 5000.0, 5.0, true));
         assert_eq!(off.plan(Activity::View, VIEW), Some(Plan::FULL));
@@ -329,6 +385,7 @@ mod tests {
         assert_eq!(scaled_size((640, 360), 1.0), (640, 360));
         assert_eq!(scaled_size((640, 360), 0.5), (320, 180));
         assert_eq!(scaled_size((640, 360), 0.0625), (40, 23));
+        assert_eq!(scaled_size((640, 360), 0.03125), (20, 11));
         assert_eq!(scaled_size((100, 40), 0.0625), (20, 8));
         assert_eq!(scaled_size((5, 5), 0.0625), (5, 5));
     }

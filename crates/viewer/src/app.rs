@@ -56,11 +56,15 @@ struct Presented {
     scale: f32,
     /// What its frame did with the shadow maps: `render`, `reuse` or `off`.
     shadows: &'static str,
+    /// Whether it had one sample per pixel (a preview).
+    single_sample: bool,
     /// The size of the frame shown.
     width: u32,
     height: u32,
     /// The wall time of this pass of the loop, ms.
     wall_ms: f64,
+    /// The time of each category of the renderer's passes when the frame was drawn, ms.
+    pass_ms: Vec<(String, f64)>,
 }
 
 fn shadow_name(u: ShadowUpdate) -> &'static str {
@@ -233,6 +237,8 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
     };
     let mut renderer = Renderer::new(&ctx, &scene, &lighting, options)?;
     renderer.add_scene_skins(&ctx, &scene)?;
+    // The previews' pipelines now, not at the first drag.
+    warm_up_previews(&ctx, &mut renderer)?;
     let materials: Vec<Material> = scene.meshes.iter().map(|m| m.material).collect();
     let mut controls = Controls::new(settings, &spec, &options, &materials);
     let scripted = config.script.is_some();
@@ -561,6 +567,9 @@ impl App {
         let size = (self.live.camera.width, self.live.camera.height);
         let built_size = (built.scene.camera.width, built.scene.camera.height);
         self.live.renderer = built.renderer;
+        if let Err(e) = warm_up_previews(&self.ctx, &mut self.live.renderer) {
+            self.message(format!("cannot build the preview pipelines: {e}"), true);
+        }
         self.live.lighting = built.lighting.0;
         self.live.spec = built.lighting.1;
         self.live.options = built.options;
@@ -1125,6 +1134,7 @@ impl App {
             "quality": self.adaptive.shown().map(|p| serde_json::json!({
                 "scale": p.scale,
                 "shadows": shadow_name(p.shadows),
+                "single_sample": p.single_sample,
                 "full": p.is_full(),
             })),
             "refined": self.refined(),
@@ -1296,10 +1306,10 @@ impl App {
                 };
                 let copy = shot.is_some() || recording;
                 let renderer = &mut self.live.renderer;
-                let frame: Result<ShadowUpdate, String> = (|| {
+                let frame: Result<pemlight_gpu::render::FrameOptions, String> = (|| {
                     renderer.set_camera(camera).map_err(|e| e.to_string())?;
                     let done = renderer
-                        .prepare_with(&self.ctx, plan.shadows)
+                        .prepare_with(&self.ctx, plan.frame())
                         .map_err(|e| e.to_string())?;
                     let encoded = renderer
                         .encode(&self.ctx, None)
@@ -1308,19 +1318,23 @@ impl App {
                         .submit(&self.ctx, encoded, copy)
                         .map_err(|e| e.to_string())?;
                     Ok(done)
-                })();
+                })(
+                );
                 match frame {
                     Err(e) => self.message(format!("cannot render the frame: {e}"), true),
                     Ok(done) => {
                         // Without shadow maps (`--shadows none`) every frame is `Off`: the
                         // plan's choice is what it would have done.
                         let shadows = match self.live.renderer.shadow_maps() {
-                            Some(_) => done,
+                            Some(_) => done.shadows,
                             None => plan.shadows,
                         };
                         drawn_plan = Some(Plan {
                             scale: plan.scale,
                             shadows,
+                            // A single-sample renderer's frames are single-sample anyway.
+                            single_sample: plan.single_sample
+                                && self.live.renderer.options().msaa > 1,
                         });
                         self.drawn = Some(key);
                         if let Some(path) = &shot {
@@ -1449,6 +1463,7 @@ impl App {
             gpu.egui_renderer.free_texture(id);
         }
         let wall_ms = start.elapsed().as_secs_f64() * 1e3;
+        let pass_ms: Vec<(String, f64)> = passes.iter().map(|p| (p.name.clone(), p.ms)).collect();
         if let Some(plan) = drawn_plan {
             let pixels = shown_size.0 as u64 * shown_size.1 as u64;
             let rendered =
@@ -1469,9 +1484,11 @@ impl App {
             drawn: drawn_plan.is_some(),
             scale: on_screen.scale,
             shadows: shadow_name(on_screen.shadows),
+            single_sample: on_screen.single_sample,
             width: shown_size.0,
             height: shown_size.1,
             wall_ms,
+            pass_ms,
         });
         self.gpu = Some(gpu);
     }
@@ -1486,6 +1503,8 @@ impl App {
         let target = self.adaptive.target_ms;
         let state = if p.is_full() {
             "full quality".to_string()
+        } else if p.single_sample && p.scale >= 1.0 {
+            "preview, one sample a pixel".to_string()
         } else {
             let shadows = match p.shadows {
                 ShadowUpdate::Render => "shadows drawn",
@@ -1553,6 +1572,34 @@ impl App {
             ),
         }
     }
+}
+
+/// Builds the single-sample pipelines of the previews and draws one tiny preview frame, so
+/// that the driver has compiled what the first drag needs (on lavapipe the pipelines take
+/// about 0.4 s and the first draw with them another 0.2 s, which the first preview frame
+/// would otherwise wait for). The renderer is left at its size and camera.
+fn warm_up_previews(
+    ctx: &GpuContext,
+    renderer: &mut Renderer,
+) -> Result<(), pemlight_gpu::render::RenderError> {
+    renderer.build_single_sample(ctx)?;
+    let camera = *renderer.camera();
+    let side = crate::adaptive::MIN_SIDE;
+    renderer.resize(ctx, side, side)?;
+    renderer.set_camera(Camera {
+        width: side,
+        height: side,
+        ..camera
+    })?;
+    let frame = pemlight_gpu::render::FrameOptions {
+        shadows: ShadowUpdate::Off,
+        single_sample: true,
+    };
+    renderer.prepare_with(ctx, frame)?;
+    let encoded = renderer.encode(ctx, None)?;
+    renderer.submit(ctx, encoded, false)?;
+    renderer.resize(ctx, camera.width, camera.height)?;
+    renderer.set_camera(camera)
 }
 
 /// What keeps `path` from being an environment file, checked before a rebuild starts (the

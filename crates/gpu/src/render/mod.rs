@@ -68,6 +68,20 @@ pub enum ShadowUpdate {
     Off,
 }
 
+/// What one frame does ([`Renderer::prepare_with`]): with the shadow maps, and with its
+/// samples. [`FrameOptions::default`] is the frame of [`Renderer::render`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameOptions {
+    /// The shadow maps.
+    pub shadows: ShadowUpdate,
+    /// One sample per pixel whatever [`RendererOptions::msaa`]: the depth pre-pass and the
+    /// shading draw straight into the frame's colour target (the pipelines for it are built
+    /// at the first such frame). A preview's: on a software rasteriser a small frame of a
+    /// detailed mesh costs mostly the shading of every triangle that covers a sample, which
+    /// one sample per pixel cuts by the sample count or more.
+    pub single_sample: bool,
+}
+
 use crate::context::GpuContext;
 use crate::error::GpuError;
 use crate::plumbing::{encode_read, texture, TexelRows, TextureRegion, TextureSpec};
@@ -211,8 +225,11 @@ pub struct Renderer {
     /// The light views and tiles of the last frame that rendered the shadow maps, which a
     /// [`ShadowUpdate::Reuse`] frame shades with.
     last_fits: Option<Vec<(Mat4, shadow::LightShadow)>>,
-    /// What the prepared frame does with the shadow maps.
-    frame_shadows: ShadowUpdate,
+    /// What the prepared frame does.
+    frame: FrameOptions,
+    /// The single-sample depth target of [`FrameOptions::single_sample`] frames at the
+    /// frame's size (made at the first, dropped by a resize).
+    depth_single: Option<wgpu::TextureView>,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -458,7 +475,8 @@ impl Renderer {
             memory,
             skins: Default::default(),
             last_fits: None,
-            frame_shadows: ShadowUpdate::Render,
+            frame: FrameOptions::default(),
+            depth_single: None,
         })
     }
 
@@ -546,25 +564,54 @@ impl Renderer {
     /// camera's frustum, and writes the frame's uniforms and lights
     /// ([`Renderer::prepare_with`] [`ShadowUpdate::Render`]).
     pub fn prepare(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
-        self.prepare_with(ctx, ShadowUpdate::Render).map(|_| ())
+        self.prepare_with(ctx, FrameOptions::default()).map(|_| ())
     }
 
-    /// [`Renderer::prepare`] with a choice of what the frame does with the shadow maps;
-    /// [`Renderer::encode`] then encodes the shadow passes only for
+    /// Builds the single-sample pipelines that the first [`FrameOptions::single_sample`]
+    /// frame of a multisampled renderer would build (shader compilation: half a second on
+    /// lavapipe), so that a viewer's first preview frame is as quick as the next ones.
+    pub fn build_single_sample(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
+        self.shading.ensure_single(ctx)
+    }
+
+    /// [`Renderer::prepare`] with a choice of what the frame does with the shadow maps and
+    /// its samples; [`Renderer::encode`] then encodes the shadow passes only for
     /// [`ShadowUpdate::Render`]. Returns what the frame does: a `Reuse` without an earlier
-    /// rendered frame renders, and without shadow maps (`--shadows none`, `--no-visibility`)
-    /// every choice is `Off`.
+    /// rendered frame renders, without shadow maps (`--shadows none`, `--no-visibility`)
+    /// every choice is `Off`, and a single-sample renderer's frames are never
+    /// `single_sample` (they are anyway).
     pub fn prepare_with(
         &mut self,
         ctx: &GpuContext,
-        update: ShadowUpdate,
-    ) -> Result<ShadowUpdate, RenderError> {
-        let update = match (&self.shadows, update, &self.last_fits) {
+        frame: FrameOptions,
+    ) -> Result<FrameOptions, RenderError> {
+        let update = match (&self.shadows, frame.shadows, &self.last_fits) {
             (None, _, _) => ShadowUpdate::Off,
             (Some(_), ShadowUpdate::Reuse, None) => ShadowUpdate::Render,
             (Some(_), u, _) => u,
         };
-        self.frame_shadows = update;
+        let single_sample = frame.single_sample && self.options.msaa > 1;
+        if single_sample {
+            self.shading.ensure_single(ctx)?;
+            if self.depth_single.is_none() {
+                let (w, h) = (self.camera.width, self.camera.height);
+                let spec = TextureSpec::new(
+                    shade::CAMERA_DEPTH_FORMAT,
+                    [w, h, 1],
+                    wgpu::TextureUsages::RENDER_ATTACHMENT,
+                );
+                let t = texture(ctx, "frame single-sample depth", &spec)
+                    .map_err(|e| frame_alloc_error(e, w, h))?;
+                self.depth_single = Some(t.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some("frame single-sample depth view"),
+                    ..Default::default()
+                }));
+            }
+        }
+        self.frame = FrameOptions {
+            shadows: update,
+            single_sample,
+        };
         let bounds = self.bounds();
         let camera = self.camera;
         let (near, far) = depth_range(&camera, bounds);
@@ -658,7 +705,7 @@ impl Renderer {
             0,
             bytemuck::cast_slice(&gpu_lights),
         );
-        Ok(update)
+        Ok(self.frame)
     }
 
     /// The second step of a frame: encodes its passes (one command buffer per category of
@@ -691,7 +738,7 @@ impl Renderer {
         let mut categories: Vec<(&'static str, usize, wgpu::CommandBuffer)> = Vec::new();
         ctx.checked("frame encoding", 0, || {
             let mut k = 0u32;
-            let shadows = match self.frame_shadows {
+            let shadows = match self.frame.shadows {
                 ShadowUpdate::Render => self.shadows.as_ref(),
                 ShadowUpdate::Reuse | ShadowUpdate::Off => None,
             };
@@ -705,18 +752,28 @@ impl Renderer {
                 categories.push(("shadow blur", batches, e.finish()));
                 k += 1;
             }
+            // A single-sample frame draws straight into the colour target, with its own depth.
+            let single = match (&self.depth_single, self.frame.single_sample) {
+                (Some(depth), true) => Some(depth),
+                _ => None,
+            };
+            let depth = single.unwrap_or(&self.depth_view);
             let mut e = encoder("depth pre-pass encoder");
             self.shading
-                .encode_prepass(&mut e, &self.depth_view, &meshes, ts, k);
+                .encode_prepass(&mut e, depth, &meshes, ts, k, single.is_some());
             categories.push(("depth pre-pass", 1, e.finish()));
             k += 1;
             let mut e = encoder("shading encoder");
             let target = shade::ShadeTarget {
                 color: color_view,
-                multisampled: self.multisampled.as_ref(),
-                depth: &self.depth_view,
+                multisampled: match single {
+                    Some(_) => None,
+                    None => self.multisampled.as_ref(),
+                },
+                depth,
             };
-            self.shading.encode_shading(&mut e, &target, &meshes, ts, k);
+            self.shading
+                .encode_shading(&mut e, &target, &meshes, ts, k, single.is_some());
             categories.push(("shading", self.shading.pass_count(), e.finish()));
         })?;
         Ok(EncodedFrame { categories })

@@ -352,9 +352,16 @@ pub(crate) struct Shading {
     global_group: wgpu::BindGroup,
     range_group: wgpu::BindGroup,
     mesh_layout: BindLayout<3>,
-    prepass: wgpu::RenderPipeline,
-    background: wgpu::RenderPipeline,
-    shade: wgpu::RenderPipeline,
+    /// The pipelines at the renderer's sample count.
+    pipelines: ShadePipelines,
+    /// The same with one sample per pixel, for single-sample frames of a multisampled
+    /// renderer ([`Shading::ensure_single`]); `None` until the first.
+    single: Option<ShadePipelines>,
+    /// What the pipelines are built from.
+    module: wgpu::ShaderModule,
+    layout: wgpu::PipelineLayout,
+    mode: RenderMode,
+    samples: u32,
     /// Format of the colour target.
     pub color_format: wgpu::TextureFormat,
     /// Bytes of the environment texture.
@@ -540,90 +547,7 @@ impl Shading {
             [range_uniforms.binding()],
         )?;
 
-        let buffers = vertex_layouts().map(Some);
-        let depth = |compare, write| wgpu::DepthStencilState {
-            format: CAMERA_DEPTH_FORMAT,
-            depth_write_enabled: Some(write),
-            depth_compare: Some(compare),
-            stencil: Default::default(),
-            bias: Default::default(),
-        };
-        let primitive = wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            // Two-sided surfaces: garments are open shells (docs/design.md "Conventions").
-            cull_mode: None,
-            ..Default::default()
-        };
-        let blend = match mode {
-            RenderMode::Single => None,
-            RenderMode::PaperMultipass => Some(wgpu::BlendState {
-                color: wgpu::BlendComponent {
-                    src_factor: wgpu::BlendFactor::One,
-                    dst_factor: wgpu::BlendFactor::One,
-                    operation: wgpu::BlendOperation::Add,
-                },
-                alpha: wgpu::BlendComponent::REPLACE,
-            }),
-        };
-        let targets = [Some(wgpu::ColorTargetState {
-            format: color_format,
-            blend,
-            write_mask: wgpu::ColorWrites::ALL,
-        })];
-        let pipeline = |label: &str,
-                        vs: &str,
-                        fs: Option<&str>,
-                        buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-                        depth_state: wgpu::DepthStencilState| {
-            ctx.checked(label, 0, || {
-                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some(label),
-                    layout: Some(&layout),
-                    vertex: wgpu::VertexState {
-                        module: &module,
-                        entry_point: Some(vs),
-                        compilation_options: Default::default(),
-                        buffers,
-                    },
-                    primitive,
-                    depth_stencil: Some(depth_state),
-                    multisample: wgpu::MultisampleState {
-                        count: samples,
-                        mask: !0,
-                        alpha_to_coverage_enabled: false,
-                    },
-                    fragment: fs.map(|fs| wgpu::FragmentState {
-                        module: &module,
-                        entry_point: Some(fs),
-                        compilation_options: Default::default(),
-                        targets: &targets,
-                    }),
-                    multiview_mask: None,
-                    cache: None,
-                })
-            })
-        };
-        let prepass = pipeline(
-            "depth pre-pass pipeline",
-            "vs_mesh",
-            None,
-            &buffers,
-            depth(wgpu::CompareFunction::Less, true),
-        )?;
-        let shade = pipeline(
-            "shading pipeline",
-            "vs_mesh",
-            Some("fs_shade"),
-            &buffers,
-            depth(wgpu::CompareFunction::Equal, false),
-        )?;
-        let background = pipeline(
-            "background pipeline",
-            "vs_background",
-            Some("fs_background"),
-            &[],
-            depth(wgpu::CompareFunction::LessEqual, false),
-        )?;
+        let pipelines = build_pipelines(ctx, &module, &layout, mode, color_format, samples)?;
         Ok(Shading {
             frame_buffer,
             lights_buffer,
@@ -631,9 +555,12 @@ impl Shading {
             global_group,
             range_group,
             mesh_layout,
-            prepass,
-            background,
-            shade,
+            pipelines,
+            single: None,
+            module,
+            layout,
+            mode,
+            samples,
             color_format,
             env_bytes,
             range_uniforms,
@@ -643,6 +570,31 @@ impl Shading {
             no_glossy,
             draw_background,
         })
+    }
+
+    /// Builds the single-sample pipelines of a multisampled shading (once; nothing for a
+    /// single-sample one, whose own pipelines are single-sample).
+    pub fn ensure_single(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
+        if self.samples > 1 && self.single.is_none() {
+            self.single = Some(build_pipelines(
+                ctx,
+                &self.module,
+                &self.layout,
+                self.mode,
+                self.color_format,
+                1,
+            )?);
+        }
+        Ok(())
+    }
+
+    /// The pipelines of a frame with `single_sample` (the renderer's own when it is
+    /// single-sample, or before [`Shading::ensure_single`]).
+    fn pipelines(&self, single_sample: bool) -> &ShadePipelines {
+        match (&self.single, single_sample) {
+            (Some(p), true) => p,
+            _ => &self.pipelines,
+        }
     }
 
     /// The bind group of one mesh: its uniforms, kd texture and prefiltered glossy cube
@@ -681,7 +633,9 @@ impl Shading {
         self.ranges.len()
     }
 
-    /// Records the depth pre-pass (timestamp category `k`).
+    /// Records the depth pre-pass (timestamp category `k`), single-sample when
+    /// `single_sample` (into a single-sample `depth`).
+    #[allow(clippy::too_many_arguments)]
     pub fn encode_prepass(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -689,6 +643,7 @@ impl Shading {
         meshes: &[(&GpuMesh, &wgpu::BindGroup)],
         ts: Option<&Timestamps>,
         k: u32,
+        single_sample: bool,
     ) {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("depth pre-pass"),
@@ -705,7 +660,7 @@ impl Shading {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&self.prepass);
+        pass.set_pipeline(&self.pipelines(single_sample).prepass);
         pass.set_bind_group(0, &self.global_group, &[]);
         pass.set_bind_group(2, &self.range_group, &[0]);
         for (mesh, group) in meshes {
@@ -719,7 +674,9 @@ impl Shading {
     }
 
     /// Records the shading passes (timestamp category `k`): the background (when the
-    /// shading was made with it) and every mesh, once per light range.
+    /// shading was made with it) and every mesh, once per light range; single-sample when
+    /// `single_sample` (into a target without a multisampled colour).
+    #[allow(clippy::too_many_arguments)]
     pub fn encode_shading(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -727,7 +684,9 @@ impl Shading {
         meshes: &[(&GpuMesh, &wgpu::BindGroup)],
         ts: Option<&Timestamps>,
         k: u32,
+        single_sample: bool,
     ) {
+        let pipelines = self.pipelines(single_sample);
         let passes = self.ranges.len();
         for p in 0..passes {
             let last = p + 1 == passes;
@@ -770,11 +729,11 @@ impl Shading {
             if p == 0 && self.draw_background {
                 if let Some((_, group)) = meshes.first() {
                     pass.set_bind_group(1, *group, &[]);
-                    pass.set_pipeline(&self.background);
+                    pass.set_pipeline(&pipelines.background);
                     pass.draw(0..3, 0..1);
                 }
             }
-            pass.set_pipeline(&self.shade);
+            pass.set_pipeline(&pipelines.shade);
             for (mesh, group) in meshes {
                 if mesh.index_count == 0 {
                     continue;
@@ -785,6 +744,115 @@ impl Shading {
             }
         }
     }
+}
+
+/// The depth pre-pass, shading and background pipelines of `mode` into `color_format`
+/// targets with `samples` samples per pixel.
+fn build_pipelines(
+    ctx: &GpuContext,
+    module: &wgpu::ShaderModule,
+    layout: &wgpu::PipelineLayout,
+    mode: RenderMode,
+    color_format: wgpu::TextureFormat,
+    samples: u32,
+) -> Result<ShadePipelines, RenderError> {
+    let device = &ctx.device;
+    let buffers = vertex_layouts().map(Some);
+    let depth = |compare, write| wgpu::DepthStencilState {
+        format: CAMERA_DEPTH_FORMAT,
+        depth_write_enabled: Some(write),
+        depth_compare: Some(compare),
+        stencil: Default::default(),
+        bias: Default::default(),
+    };
+    let primitive = wgpu::PrimitiveState {
+        topology: wgpu::PrimitiveTopology::TriangleList,
+        // Two-sided surfaces: garments are open shells (docs/design.md "Conventions").
+        cull_mode: None,
+        ..Default::default()
+    };
+    let blend = match mode {
+        RenderMode::Single => None,
+        RenderMode::PaperMultipass => Some(wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent::REPLACE,
+        }),
+    };
+    let targets = [Some(wgpu::ColorTargetState {
+        format: color_format,
+        blend,
+        write_mask: wgpu::ColorWrites::ALL,
+    })];
+    let pipeline = |label: &str,
+                    vs: &str,
+                    fs: Option<&str>,
+                    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+                    depth_state: wgpu::DepthStencilState| {
+        ctx.checked(label, 0, || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                primitive,
+                depth_stencil: Some(depth_state),
+                multisample: wgpu::MultisampleState {
+                    count: samples,
+                    mask: !0,
+                    alpha_to_coverage_enabled: false,
+                },
+                fragment: fs.map(|fs| wgpu::FragmentState {
+                    module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })
+    };
+    let prepass = pipeline(
+        "depth pre-pass pipeline",
+        "vs_mesh",
+        None,
+        &buffers,
+        depth(wgpu::CompareFunction::Less, true),
+    )?;
+    let shade = pipeline(
+        "shading pipeline",
+        "vs_mesh",
+        Some("fs_shade"),
+        &buffers,
+        depth(wgpu::CompareFunction::Equal, false),
+    )?;
+    let background = pipeline(
+        "background pipeline",
+        "vs_background",
+        Some("fs_background"),
+        &[],
+        depth(wgpu::CompareFunction::LessEqual, false),
+    )?;
+    Ok(ShadePipelines {
+        prepass,
+        shade,
+        background,
+    })
+}
+
+/// The pipelines of one sample count.
+struct ShadePipelines {
+    prepass: wgpu::RenderPipeline,
+    background: wgpu::RenderPipeline,
+    shade: wgpu::RenderPipeline,
 }
 
 fn bind_vertices(pass: &mut wgpu::RenderPass<'_>, mesh: &GpuMesh) {

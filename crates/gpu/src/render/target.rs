@@ -149,6 +149,7 @@ impl Renderer {
         let frame_bytes = t.bytes();
         self.color_view = t.color_view;
         self.depth_view = t.depth_view;
+        self.depth_single = None;
         self.multisampled = t.multisampled;
         self.color = t.color;
         self.readback = t.readback;
