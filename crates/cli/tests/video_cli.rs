@@ -329,9 +329,9 @@ fn an_environment_turntable_turns_the_light() {
     assert_eq!(frames.len(), 4);
     let t = builtin_turntable(TurntableMode::Environment);
     let unturned = still(dir.path(), &t, 0);
-    for k in 1..4 {
+    for (k, frame) in frames.iter().enumerate().skip(1) {
         let turned = still(dir.path(), &t, k);
-        let (near, far) = (steps(&frames[k], &turned), steps(&frames[k], &unturned));
+        let (near, far) = (steps(frame, &turned), steps(frame, &unturned));
         eprintln!("frame {k}: {near:.2} steps from --env-rotate, {far:.2} from unturned");
         assert!(near < 0.5 * far, "frame {k}: {near} against {far}");
     }

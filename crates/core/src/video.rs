@@ -175,7 +175,7 @@ pub fn check_video(path: &Path, spec: &VideoSpec) -> Result<VideoFormat, VideoEr
             }
         }
         VideoFormat::Mp4 => {
-            if spec.width % 2 != 0 || spec.height % 2 != 0 {
+            if !spec.width.is_multiple_of(2) || !spec.height.is_multiple_of(2) {
                 return Err(bad(format!(
                     "H.264 in MP4 (yuv420p) needs an even width and height, not {}x{}",
                     spec.width, spec.height

@@ -1288,7 +1288,7 @@ impl App {
         };
         let full_size = (user_camera.width, user_camera.height);
         let plan = if shot.is_some() || recording {
-            // Observed by the controller only through the plan it made.
+            // The controller still learns whether the meshes moved (its maps go stale).
             self.adaptive.plan(activity, full_size);
             Some(Plan::FULL)
         } else {
