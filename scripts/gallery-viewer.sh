@@ -5,7 +5,7 @@
 # and a turntable recorded by the viewer (`record`) as a strip of its frames
 # (docs/gallery/viewer.png, viewer_cesium_man.png, turntable.png). Needs the test data
 # ($PEMLIGHT_DATA, docs/data.md); composes the strip with the pinned Pillow of
-# scripts/gallery.sh's venv.
+# scripts/gallery.sh's venv. The dev build is enough: lavapipe's own code does the work.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${PEMLIGHT_DATA:-../shared/data}"
@@ -17,8 +17,12 @@ if [[ ! -x "$venv/bin/python" ]]; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install -q -r scripts/gallery/requirements.txt
 fi
-cargo build -p pemlight
-bin="${CARGO_TARGET_DIR:-target}/debug/pemlight"
+# PEMLIGHT_BIN names a pemlight binary to use instead of building one.
+bin="${PEMLIGHT_BIN:-}"
+if [ -z "$bin" ]; then
+  cargo build -p pemlight
+  bin="${CARGO_TARGET_DIR:-target}/debug/pemlight"
+fi
 tmp="$(mktemp -d)"
 xvfb_pid=""
 trap 'rm -rf "$tmp"; [ -z "$xvfb_pid" ] || kill "$xvfb_pid" 2>/dev/null || true' EXIT
