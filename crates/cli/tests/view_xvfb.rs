@@ -741,8 +741,9 @@ fn the_viewer_records_a_turntable() {
 
 /// The interaction frame interval and the time to full quality while orbiting (`--ignored`:
 /// a measurement, printed, never asserted): ten scripted orbit steps, then still until full
-/// quality. `PEMLIGHT_ORBIT_FLAGS` replaces the scene flags (for instance the empty string
-/// for the default scene: 960×540, 64 lights, 512² shadow maps).
+/// quality. `PEMLIGHT_ORBIT_FLAGS` replaces the scene flags (default `--size 640x360 --lights
+/// 16 --shadow-map 256`); the default scene's two full frames take longer on lavapipe than a
+/// run may here ([`RUN_TIMEOUT_S`]), so the README measures it with `pemlight view --script`.
 #[test]
 #[ignore]
 fn orbiting_reports_the_frame_interval_and_the_time_to_full_quality() {
