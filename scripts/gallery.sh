@@ -53,3 +53,25 @@ echo "wrote docs/gallery/cesium_man_walk.png"
   --methods regions64,paper64,lights --thumb 120 --out "$tmp/against_reference" --quiet
 cp "$tmp/against_reference/grid.png" docs/gallery/against_reference.png
 echo "wrote docs/gallery/against_reference.png"
+
+# glTF materials beside the reference: CesiumMan and the Fox (base-colour textures), the
+# fabric t-shirt (glTF model with sheen and a woven normal texture, scenes/fabric_tshirt.toml,
+# which finds the t-shirt in ../shared/data), the reference (box filter, 256 spp) first, the
+# default method second.
+materials() { # name scene-flags...
+  local name=$1; shift
+  "$bin" reference "$@" --spp 256 --out "$tmp/${name}_ref.exr" --quiet 2>/dev/null
+  "$bin" render "$@" --lights 64 --out "$tmp/${name}_regions.png" 2>/dev/null
+  "$bin" compare "$tmp/${name}_ref.exr" "$tmp/${name}_regions.exr" --json "$tmp/${name}.json" \
+    >/dev/null
+  flip=$(python3 -c "import json,sys; print('%.3f' % json.load(open(sys.argv[1]))['flip'])" \
+    "$tmp/${name}.json")
+  panels+=("$name reference=$tmp/${name}_ref.png" "$name regions64 (FLIP $flip)=$tmp/${name}_regions.png")
+}
+panels=()
+materials cesium --mesh "$data/mesh/CesiumMan.glb" --env "$data/env/park.hdr" --size 200x260
+materials fox --mesh "$data/mesh/Fox.glb" --env "$data/env/park.hdr" --size 260x200
+materials fabric --scene scenes/fabric_tshirt.toml --env "$data/env/studio.hdr" --size 240x240
+"$venv/bin/python" scripts/gallery/compose.py docs/gallery/materials.png \
+  "glTF materials: reference (256 spp) and the default method, N = 64 (lavapipe)" "${panels[@]}"
+echo "wrote docs/gallery/materials.png"

@@ -45,8 +45,43 @@ pub use lighting::{Lighting, WEIGHTING};
 pub use shadow::ShadowStrategy;
 pub use skinning::rotate_pose;
 pub use stats::{FrameTotals, MemoryReport, RenderStats};
-pub use target::{tone_map_layout, EncodedFrame, ToneMapPass, ToneMapUniforms, TONEMAP_WGSL};
+pub use target::{
+    tone_map_layout, EncodedFrame, ToneMapPass, ToneMapRegion, ToneMapUniforms, TONEMAP_WGSL,
+};
 pub use timing::{PassTime, TimeSource};
+
+/// What a frame does with the shadow maps ([`Renderer::prepare_with`]). A viewer that must
+/// answer a drag quickly on a slow device draws its interaction frames with the maps of an
+/// earlier frame, or without shadows, and its final still frame with [`ShadowUpdate::Render`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ShadowUpdate {
+    /// Fit the light views to the meshes and the camera, render and blur the maps (every
+    /// frame of [`Renderer::render`]).
+    #[default]
+    Render,
+    /// Keep the maps and the light views of the last [`ShadowUpdate::Render`] frame: no
+    /// shadow pass runs. Exact while neither the meshes nor the camera moved; otherwise the
+    /// shadows are those of the last rendered maps (a moved mesh's shadow lags, and
+    /// receivers that came into view outside the old light views are lit unshadowed).
+    /// Without an earlier rendered frame it renders.
+    Reuse,
+    /// No shadow pass, and every light unshadowed (`--no-visibility` for one frame).
+    Off,
+}
+
+/// What one frame does ([`Renderer::prepare_with`]): with the shadow maps, and with its
+/// samples. [`FrameOptions::default`] is the frame of [`Renderer::render`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameOptions {
+    /// The shadow maps.
+    pub shadows: ShadowUpdate,
+    /// One sample per pixel whatever [`RendererOptions::msaa`]: the depth pre-pass and the
+    /// shading draw straight into the frame's colour target (the pipelines for it are built
+    /// at the first such frame). A preview's: on a software rasteriser a small frame of a
+    /// detailed mesh costs mostly the shading of every triangle that covers a sample, which
+    /// one sample per pixel cuts by the sample count or more.
+    pub single_sample: bool,
+}
 
 use crate::context::GpuContext;
 use crate::error::GpuError;
@@ -188,6 +223,14 @@ pub struct Renderer {
     memory: MemoryReport,
     /// Skinned meshes ([`Renderer::add_skin`], [`Renderer::pose_mesh`]).
     skins: skinning::MeshSkins,
+    /// The light views and tiles of the last frame that rendered the shadow maps, which a
+    /// [`ShadowUpdate::Reuse`] frame shades with.
+    last_fits: Option<Vec<(Mat4, shadow::LightShadow)>>,
+    /// What the prepared frame does.
+    frame: FrameOptions,
+    /// The single-sample depth target of [`FrameOptions::single_sample`] frames at the
+    /// frame's size (made at the first, dropped by a resize).
+    depth_single: Option<wgpu::TextureView>,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -444,6 +487,9 @@ impl Renderer {
             env_face_size: lighting.cube.size as u32,
             memory,
             skins: Default::default(),
+            last_fits: None,
+            frame: FrameOptions::default(),
+            depth_single: None,
         })
     }
 
@@ -547,8 +593,57 @@ impl Renderer {
     }
 
     /// The first step of a frame: fits the light views to the meshes as they are now and the
-    /// camera's frustum, and writes the frame's uniforms and lights.
+    /// camera's frustum, and writes the frame's uniforms and lights
+    /// ([`Renderer::prepare_with`] [`ShadowUpdate::Render`]).
     pub fn prepare(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
+        self.prepare_with(ctx, FrameOptions::default()).map(|_| ())
+    }
+
+    /// Builds the single-sample pipelines that the first [`FrameOptions::single_sample`]
+    /// frame of a multisampled renderer would build (shader compilation: half a second on
+    /// lavapipe), so that a viewer's first preview frame is as quick as the next ones.
+    pub fn build_single_sample(&mut self, ctx: &GpuContext) -> Result<(), RenderError> {
+        self.shading.ensure_single(ctx)
+    }
+
+    /// [`Renderer::prepare`] with a choice of what the frame does with the shadow maps and
+    /// its samples; [`Renderer::encode`] then encodes the shadow passes only for
+    /// [`ShadowUpdate::Render`]. Returns what the frame does: a `Reuse` without an earlier
+    /// rendered frame renders, without shadow maps (`--shadows none`, `--no-visibility`)
+    /// every choice is `Off`, and a single-sample renderer's frames are never
+    /// `single_sample` (they are anyway).
+    pub fn prepare_with(
+        &mut self,
+        ctx: &GpuContext,
+        frame: FrameOptions,
+    ) -> Result<FrameOptions, RenderError> {
+        let update = match (&self.shadows, frame.shadows, &self.last_fits) {
+            (None, _, _) => ShadowUpdate::Off,
+            (Some(_), ShadowUpdate::Reuse, None) => ShadowUpdate::Render,
+            (Some(_), u, _) => u,
+        };
+        let single_sample = frame.single_sample && self.options.msaa > 1;
+        if single_sample {
+            self.shading.ensure_single(ctx)?;
+            if self.depth_single.is_none() {
+                let (w, h) = (self.camera.width, self.camera.height);
+                let spec = TextureSpec::new(
+                    shade::CAMERA_DEPTH_FORMAT,
+                    [w, h, 1],
+                    wgpu::TextureUsages::RENDER_ATTACHMENT,
+                );
+                let t = texture(ctx, "frame single-sample depth", &spec)
+                    .map_err(|e| frame_alloc_error(e, w, h))?;
+                self.depth_single = Some(t.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some("frame single-sample depth view"),
+                    ..Default::default()
+                }));
+            }
+        }
+        self.frame = FrameOptions {
+            shadows: update,
+            single_sample,
+        };
         let bounds = self.bounds();
         let camera = self.camera;
         let (near, far) = depth_range(&camera, bounds);
@@ -568,8 +663,13 @@ impl Renderer {
             depth_range: 1.0,
             contact: false,
         };
-        let fits: Vec<(Mat4, shadow::LightShadow)> = match &mut self.shadows {
-            Some(s) => {
+        let kept = match update {
+            ShadowUpdate::Render => None,
+            _ => self.last_fits.clone(),
+        };
+        let fits: Vec<(Mat4, shadow::LightShadow)> = match (&mut self.shadows, kept) {
+            (Some(_), Some(kept)) => kept,
+            (Some(s), None) if update == ShadowUpdate::Render => {
                 let dirs: Vec<(Vec3, f64)> = self
                     .lights
                     .iter()
@@ -577,12 +677,15 @@ impl Renderer {
                     .collect();
                 let fit_meshes: Vec<_> = self.meshes.iter().map(GpuMesh::fit_mesh).collect();
                 let frustum = Hexahedron::from_clip(clip_from_world);
-                s.update(ctx, &dirs, &fit_meshes, Some(&frustum))
+                let fits: Vec<_> = s
+                    .update(ctx, &dirs, &fit_meshes, Some(&frustum))
                     .into_iter()
                     .map(|(f, shadow)| (f.light_from_world, shadow))
-                    .collect()
+                    .collect();
+                self.last_fits = Some(fits.clone());
+                fits
             }
-            None => vec![(Mat4::IDENTITY, unshadowed); self.lights.len()],
+            _ => vec![(Mat4::IDENTITY, unshadowed); self.lights.len()],
         };
         let gpu_lights: Vec<GpuLight> = self
             .lights
@@ -613,7 +716,8 @@ impl Renderer {
             camera_up: up.to_array(),
             aspect: camera.width as f32 / camera.height as f32,
             camera_forward: forward.to_array(),
-            visibility: (s.visibility && self.shadows.is_some()) as u32,
+            visibility: (s.visibility && self.shadows.is_some() && update != ShadowUpdate::Off)
+                as u32,
             image_size: [camera.width as f32, camera.height as f32],
             diffuse_level: self.diffuse_level,
             bleed: s.bleed_reduction,
@@ -629,11 +733,12 @@ impl Renderer {
             0,
             bytemuck::cast_slice(&gpu_lights),
         );
-        Ok(())
+        Ok(self.frame)
     }
 
     /// The second step of a frame: encodes its passes (one command buffer per category of
-    /// passes) drawing into `target`, a view of a texture of the camera's size in
+    /// passes; the shadow passes only when the prepared frame renders the shadow maps,
+    /// [`Renderer::prepare_with`]) drawing into `target`, a view of a texture of the camera's size in
     /// [`Renderer::color_format`] with `RENDER_ATTACHMENT` usage (a caller's offscreen
     /// texture), or into the renderer's own colour target when `None`.
     ///
@@ -661,7 +766,11 @@ impl Renderer {
         let mut categories: Vec<(&'static str, usize, wgpu::CommandBuffer)> = Vec::new();
         ctx.checked("frame encoding", 0, || {
             let mut k = 0u32;
-            if let Some(sh) = &self.shadows {
+            let shadows = match self.frame.shadows {
+                ShadowUpdate::Render => self.shadows.as_ref(),
+                ShadowUpdate::Reuse | ShadowUpdate::Off => None,
+            };
+            if let Some(sh) = shadows {
                 let mut e = encoder("shadow depth encoder");
                 let pages = sh.encode_depth(&mut e, &self.meshes, &self.mesh_groups, ts, k);
                 categories.push(("shadow render", pages, e.finish()));
@@ -671,18 +780,28 @@ impl Renderer {
                 categories.push(("shadow blur", batches, e.finish()));
                 k += 1;
             }
+            // A single-sample frame draws straight into the colour target, with its own depth.
+            let single = match (&self.depth_single, self.frame.single_sample) {
+                (Some(depth), true) => Some(depth),
+                _ => None,
+            };
+            let depth = single.unwrap_or(&self.depth_view);
             let mut e = encoder("depth pre-pass encoder");
             self.shading
-                .encode_prepass(&mut e, &self.depth_view, &meshes, ts, k);
+                .encode_prepass(&mut e, depth, &meshes, ts, k, single.is_some());
             categories.push(("depth pre-pass", 1, e.finish()));
             k += 1;
             let mut e = encoder("shading encoder");
             let target = shade::ShadeTarget {
                 color: color_view,
-                multisampled: self.multisampled.as_ref(),
-                depth: &self.depth_view,
+                multisampled: match single {
+                    Some(_) => None,
+                    None => self.multisampled.as_ref(),
+                },
+                depth,
             };
-            self.shading.encode_shading(&mut e, &target, &meshes, ts, k);
+            self.shading
+                .encode_shading(&mut e, &target, &meshes, ts, k, single.is_some());
             categories.push(("shading", self.shading.pass_count(), e.finish()));
         })?;
         Ok(EncodedFrame { categories })
