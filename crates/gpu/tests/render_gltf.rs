@@ -499,15 +499,15 @@ fn a_texture_beyond_the_device_is_refused_by_name() {
     q.name = "shirt".into();
     q.textures.base_color = Some(TextureRef::new(Arc::new(wide)));
     let cam = camera(Vec3::new(0.0, 0.0, 2.2), Vec3::ZERO, 50.0);
-    let e = Renderer::new(
+    let e = match Renderer::new(
         &ctx,
         &scene(vec![q], cam),
         &lighting,
         options(ShadowMode::Regions),
-    )
-    .err()
-    .expect("refused")
-    .to_string();
+    ) {
+        Ok(_) => panic!("a texture beyond the device's limit was accepted"),
+        Err(e) => e.to_string(),
+    };
     for needle in [
         "shirt",
         "base colour",
