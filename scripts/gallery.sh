@@ -4,6 +4,10 @@
 # (docs/gallery/*.png). Needs the test data (the
 # data folder given by $PEMLIGHT_DATA, docs/data.md); creates its own venv
 # (scripts/gallery/.venv) with the pinned Pillow that composes the panels.
+#
+#   bash scripts/gallery.sh                 every picture
+#   bash scripts/gallery.sh materials walk  only the sections named (shadows, walk,
+#                                           against_reference, materials)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data="${PEMLIGHT_DATA:-../shared/data}"
@@ -20,6 +24,15 @@ bin=target/release/pemlight
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 mkdir -p docs/gallery
+sections=("$@")
+[[ ${#sections[@]} -gt 0 ]] || sections=(shadows walk against_reference materials)
+for s in "${sections[@]}"; do
+  case "$s" in
+    shadows | walk | against_reference | materials) ;;
+    *) echo "error: gallery section '$s' unknown (shadows, walk, against_reference, materials)" >&2; exit 2 ;;
+  esac
+done
+wants() { [[ " ${sections[*]} " == *" $1 "* ]]; }
 render() { # name mesh size extra...
   local name=$1 mesh=$2 size=$3; shift 3
   local panels=()
@@ -32,9 +45,12 @@ render() { # name mesh size extra...
     "$name, park.hdr, N = 64, $* (lavapipe)" "${panels[@]}"
   echo "wrote docs/gallery/$name.png"
 }
-render dragon mesh/dragon_vrip_res3.ply 480x300 --gloss 0.95
-render polo mesh/polo.obj 300x340 --gloss 0.95
+if wants shadows; then
+  render dragon mesh/dragon_vrip_res3.ply 480x300 --gloss 0.95
+  render polo mesh/polo.obj 300x340 --gloss 0.95
+fi
 
+if wants walk; then
 # An animated figure: CesiumMan's walk under park.hdr, six frames a third of a second apart
 # (skinned on the GPU, shadow maps refitted every frame), as one strip.
 "$bin" render --mesh "$data/mesh/CesiumMan.glb" --env "$data/env/park.hdr" --lights 64 \
@@ -46,14 +62,18 @@ done
 "$venv/bin/python" scripts/gallery/compose.py docs/gallery/cesium_man_walk.png \
   "CesiumMan walking, park.hdr, N = 64, skinned on the GPU (lavapipe)" "${panels[@]}"
 echo "wrote docs/gallery/cesium_man_walk.png"
+fi
 
+if wants against_reference; then
 # The default method beside the reference and the paper's pipeline: dragon and teapot under
 # both environments at g = 0, 0.9 and 1 (an eval run; its grid is the picture).
 "$bin" eval --scenes dragon,teapot --envs sunny,studio --gloss 0,0.9,1 \
   --methods regions64,paper64,lights --thumb 120 --out "$tmp/against_reference" --quiet
 cp "$tmp/against_reference/grid.png" docs/gallery/against_reference.png
 echo "wrote docs/gallery/against_reference.png"
+fi
 
+if wants materials; then
 # glTF materials beside the reference: CesiumMan and the Fox (base-colour textures), the
 # fabric t-shirt (glTF model with sheen and a woven normal texture, scenes/fabric_tshirt.toml,
 # which finds the t-shirt in ../shared/data), the reference (box filter, 256 spp) first, the
@@ -66,7 +86,7 @@ materials() { # name scene-flags...
     >/dev/null
   flip=$(python3 -c "import json,sys; print('%.3f' % json.load(open(sys.argv[1]))['flip'])" \
     "$tmp/${name}.json")
-  panels+=("$name reference=$tmp/${name}_ref.png" "$name regions64 (FLIP $flip)=$tmp/${name}_regions.png")
+  panels+=("$name: reference=$tmp/${name}_ref.png" "regions64, FLIP $flip=$tmp/${name}_regions.png")
 }
 panels=()
 materials cesium --mesh "$data/mesh/CesiumMan.glb" --env "$data/env/park.hdr" --size 200x260
@@ -75,3 +95,4 @@ materials fabric --scene scenes/fabric_tshirt.toml --env "$data/env/studio.hdr" 
 "$venv/bin/python" scripts/gallery/compose.py docs/gallery/materials.png \
   "glTF materials: reference (256 spp) and the default method, N = 64 (lavapipe)" "${panels[@]}"
 echo "wrote docs/gallery/materials.png"
+fi

@@ -1098,3 +1098,106 @@ fn dropped_meshes_replace_the_scene_and_corrupt_ones_keep_it() {
     assert_eq!(rebuilds.len(), 3, "{r:#}");
     assert!(rebuilds[0]["error"].is_null(), "{r:#}");
 }
+
+/// Materials live: a script turns the knot into a glTF material and edits it, makes an
+/// edit and undoes it, edits the ground (the paper's model), orbits and saves the scene;
+/// `pemlight render --scene SAVED` with no other flag draws the viewer's screenshot, and
+/// the undone edit is not in it. The frame of the scene before the edits differs (the test
+/// can fail).
+#[test]
+fn a_saved_scene_renders_as_the_view_after_material_edits_and_undo() {
+    let Some(display) = display() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let saved = dir.path().join("saved.toml");
+    let shot = dir.path().join("view.png");
+    let out = view(
+        &display,
+        dir.path(),
+        &format!(
+            "set roughness 0 0.3\nset metallic 0 1\nset base-color 0 0.9,0.6,0.2\n\
+             set roughness 0 0.9\nundo\nset kd 1 0.2,0.3,0.4\norbit 25 -6\nwait 2\n\
+             save-scene {}\nscreenshot {}\nquit\n",
+            saved.display(),
+            shot.display()
+        ),
+        &[],
+    );
+    ok(&out, "pemlight view");
+    let text = std::fs::read_to_string(&saved).expect("the saved scene");
+    let doc: toml::Table = text.parse().expect("the saved scene is TOML");
+    let parts = doc["part"].as_array().expect("[[part]] tables");
+    let knot = parts[0]["material"].as_table().unwrap();
+    assert_eq!(knot["model"].as_str(), Some("gltf"));
+    // The undone roughness (0.9) is not saved; the one before it is.
+    assert_eq!(knot["roughness"].as_float().map(|r| r as f32), Some(0.3));
+    assert_eq!(knot["metallic"].as_float().map(|r| r as f32), Some(1.0));
+
+    let rendered = dir.path().join("render.png");
+    ok(
+        &pemlight(
+            &[
+                "render",
+                "--scene",
+                saved.to_str().unwrap(),
+                "--out",
+                rendered.to_str().unwrap(),
+                "--quiet",
+            ],
+            None,
+        ),
+        "pemlight render --scene SAVED",
+    );
+    let v = load(&shot.with_extension("exr"));
+    let r = load(&rendered.with_extension("exr"));
+    assert_eq!((v.width, v.height), (r.width, r.height), "the frame's size");
+    let c =
+        pemlight_reference::compare::compare(&r, &v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
+    let max_abs = v
+        .data
+        .iter()
+        .zip(&r.data)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0f32, f32::max);
+    eprintln!(
+        "viewer against render --scene SAVED: mean FLIP {:.2e}, max |Δ| {max_abs:.2e}",
+        c.flip
+    );
+    assert!(
+        c.flip <= MAX_MEAN_FLIP,
+        "mean FLIP {} > {MAX_MEAN_FLIP}",
+        c.flip
+    );
+    assert!(max_abs <= MAX_ABS, "max |Δ| {max_abs} > {MAX_ABS}");
+
+    // The same camera without the material edits: another picture.
+    let plain = dir.path().join("plain.toml");
+    let without: String = text
+        .split("[[part]]")
+        .next()
+        .expect("the text before the parts")
+        .to_string();
+    std::fs::write(&plain, without).unwrap();
+    let before = dir.path().join("plain.png");
+    ok(
+        &pemlight(
+            &[
+                "render",
+                "--scene",
+                plain.to_str().unwrap(),
+                "--out",
+                before.to_str().unwrap(),
+                "--quiet",
+            ],
+            None,
+        ),
+        "pemlight render --scene (no parts)",
+    );
+    let b = load(&before.with_extension("exr"));
+    let edited =
+        pemlight_reference::compare::compare(&b, &v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
+    assert!(
+        edited.flip > 10.0 * MAX_MEAN_FLIP,
+        "the material edits changed nothing: FLIP {}",
+        edited.flip
+    );
+}

@@ -8,10 +8,12 @@ use crate::playback::{Playback, Posed};
 use crate::rebuild::{Built, Job, LightingSpec, RebuildRecord, Rebuilder, Source};
 use crate::record::{Recording, Restore};
 use crate::script::{Control, PanelStep, Script, Step};
+use crate::undo::MaterialHistory;
 use crate::{orbit, SceneLoader, ViewerConfig, ViewerError};
 use pemlight_core::env::load_environment;
 use pemlight_core::image_io::{write_image_pair, write_png_rgb8};
-use pemlight_core::scene::{Camera, EnvSource, Material, Scene};
+use pemlight_core::scene::save::{self, Shown};
+use pemlight_core::scene::{Camera, EnvSource, Material, RenderSettings, Scene};
 use pemlight_gpu::context::{ContextOptions, GpuContext};
 use pemlight_gpu::plumbing::{encode_read, readback_buffer, TexelRows, TextureRegion};
 use pemlight_gpu::readback::map_read;
@@ -195,6 +197,21 @@ struct App {
     recording: Option<Recording>,
     /// Errors and loss reported by the device.
     device: Arc<Mutex<DeviceReports>>,
+    /// The materials before each change, for undo.
+    material_history: MaterialHistory,
+    /// The keyboard's modifiers (Ctrl+Z: undo).
+    modifiers: winit::keyboard::ModifiersState,
+    /// What made the pending change of the materials, when not the panel.
+    material_change: Option<MaterialChange>,
+}
+
+/// What changed the materials, for [`MaterialHistory`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum MaterialChange {
+    /// A script's `set` step: a change of its own.
+    Script,
+    /// An undo: no change to record.
+    Undo,
 }
 
 /// Opens the window and runs until it is closed or the script quits.
@@ -322,6 +339,9 @@ pub fn run(config: ViewerConfig) -> Result<(), ViewerError> {
         last_redraw: Instant::now(),
         recording: None,
         device,
+        material_history: MaterialHistory::default(),
+        modifiers: Default::default(),
+        material_change: None,
     };
     event_loop
         .run_app(&mut app)
@@ -530,10 +550,19 @@ impl App {
                 .set_materials(&self.ctx, &self.live.lighting, &materials)
             {
                 Ok(()) => {
-                    self.live.materials = materials;
+                    let before = std::mem::replace(&mut self.live.materials, materials);
+                    match self.material_change.take() {
+                        Some(MaterialChange::Undo) => {}
+                        Some(MaterialChange::Script) => {
+                            self.material_history
+                                .changed(&before, Instant::now(), false)
+                        }
+                        None => self.material_history.changed(&before, Instant::now(), true),
+                    }
                     self.view_gen += 1;
                 }
                 Err(e) => {
+                    self.material_change = None;
                     self.message(format!("cannot set the materials: {e}"), true);
                     self.controls.materials = self.live.materials.clone();
                 }
@@ -579,6 +608,7 @@ impl App {
             // The new scene's camera was framed for the window; fit it to the view.
             self.live.camera = layout::refit(&built.scene.camera, built_size, size);
             self.controls.materials = self.live.materials.clone();
+            self.material_history.clear();
             self.controls.playback = Playback::new(&built.scene.motion, !self.scripted);
         }
         self.live.scene = built.scene;
@@ -657,6 +687,26 @@ impl App {
                     // Dropping the writer removes its partial file (and ends ffmpeg).
                     drop(rec);
                     self.message(format!("recording stopped; {path} not written"), false);
+                }
+            }
+            Action::Undo => match self.material_history.undo() {
+                Some(before) => {
+                    self.controls.materials = before;
+                    self.material_change = Some(MaterialChange::Undo);
+                    let left = self.material_history.len();
+                    self.message(
+                        format!("undo: the materials before the last change ({left} more)"),
+                        false,
+                    );
+                }
+                None => self.message("nothing to undo".into(), false),
+            },
+            Action::SaveScene(text) => {
+                let text = text.trim();
+                if text.is_empty() {
+                    self.message("name a .toml file to save the scene to".into(), true);
+                } else {
+                    self.save_scene(Path::new(text));
                 }
             }
             Action::Screenshot => {
@@ -1036,6 +1086,8 @@ impl App {
                     return;
                 }
                 Step::Report(p) => self.write_report(&p),
+                Step::Undo => self.act(Action::Undo),
+                Step::SaveScene(p) => self.save_scene(&p),
                 Step::Quit => {
                     event_loop.exit();
                     return;
@@ -1045,6 +1097,7 @@ impl App {
     }
 
     fn set_control(&mut self, control: Control, line: usize) {
+        let is_material = control.mesh().is_some();
         let c = &mut self.controls;
         let meshes = c.materials.len();
         let mesh_ok = |i: usize| i < meshes;
@@ -1062,6 +1115,14 @@ impl App {
             Control::Kd(i, v) if mesh_ok(i) => phong_mut(&mut c.materials[i]).kd = v,
             Control::Ks(i, v) if mesh_ok(i) => phong_mut(&mut c.materials[i]).ks = v,
             Control::Gloss(i, g) if mesh_ok(i) => phong_mut(&mut c.materials[i]).gloss = g,
+            Control::BaseColor(i, v) if mesh_ok(i) => pbr_mut(&mut c.materials[i]).base_color = v,
+            Control::Metallic(i, x) if mesh_ok(i) => pbr_mut(&mut c.materials[i]).metallic = x,
+            Control::Roughness(i, x) if mesh_ok(i) => pbr_mut(&mut c.materials[i]).roughness = x,
+            Control::SheenColor(i, v) if mesh_ok(i) => pbr_mut(&mut c.materials[i]).sheen_color = v,
+            Control::SheenRoughness(i, x) if mesh_ok(i) => {
+                pbr_mut(&mut c.materials[i]).sheen_roughness = x
+            }
+            Control::Emissive(i, v) if mesh_ok(i) => pbr_mut(&mut c.materials[i]).emissive = v,
             Control::SequenceFps(f) => match c.playback.sequence_fps.as_mut() {
                 Some(fps) => *fps = f,
                 None => {
@@ -1069,10 +1130,59 @@ impl App {
                     self.message(msg, true);
                 }
             },
-            Control::Kd(i, _) | Control::Ks(i, _) | Control::Gloss(i, _) => {
+            other => {
+                let i = other.mesh().unwrap_or(meshes);
                 let msg = format!("script line {line}: no mesh {i} (the scene has {meshes})");
                 self.message(msg, true);
+                return;
             }
+        }
+        if is_material {
+            self.material_change = Some(MaterialChange::Script);
+        }
+    }
+
+    /// The settings the view is drawn with, as a scene file's `[render]` and `[shadows]`
+    /// say them.
+    fn shown_settings(&self) -> RenderSettings {
+        let (spec, o) = (&self.live.spec, &self.live.options);
+        RenderSettings {
+            lights: spec.lights,
+            split: spec.split,
+            filter: spec.filter,
+            shadows: o.shadows,
+            mode: o.mode,
+            pems_per_pass: o.pems_per_pass,
+            background: o.background,
+            msaa: o.msaa,
+            exposure: self.controls.exposure,
+            tonemap: self.controls.tonemap,
+            sanitize: spec.env_options.sanitize,
+        }
+    }
+
+    /// Writes the scene file of the view ([`pemlight_core::scene::save`]).
+    fn save_scene(&mut self, path: &Path) {
+        let settings = self.shown_settings();
+        let shown = Shown {
+            scene: &self.live.scene,
+            materials: &self.live.materials,
+            camera: &self.live.camera,
+            env: &self.live.spec.env,
+            env_rotate_deg: self.live.spec.env_options.rotate_deg + self.controls.env_rotate,
+            env_scale: self.live.spec.env_options.scale,
+            settings: &settings,
+        };
+        let saved = save::describe(&shown).and_then(|d| save::save_scene(path, &d));
+        match saved {
+            Ok(()) => self.message(
+                format!(
+                    "saved the scene as {0}: `pemlight render --scene {0}` draws this view",
+                    path.display()
+                ),
+                false,
+            ),
+            Err(e) => self.message(format!("cannot save the scene: {e}"), true),
         }
     }
 
@@ -1733,6 +1843,7 @@ impl ApplicationHandler for App {
             }
             WindowEvent::RedrawRequested => self.redraw(event_loop),
             WindowEvent::DroppedFile(path) => self.open(path),
+            WindowEvent::ModifiersChanged(m) => self.modifiers = m.state(),
             WindowEvent::KeyboardInput { event, .. } => {
                 if event.state != ElementState::Pressed || self.egui_ctx.egui_wants_keyboard_input()
                 {
@@ -1746,6 +1857,11 @@ impl ApplicationHandler for App {
                     Key::Named(NamedKey::F12) => self.act(Action::Screenshot),
                     Key::Character(c) if c.eq_ignore_ascii_case("p") => {
                         self.act(Action::TogglePanel)
+                    }
+                    Key::Character(c)
+                        if c.eq_ignore_ascii_case("z") && self.modifiers.control_key() =>
+                    {
+                        self.act(Action::Undo)
                     }
                     _ => {}
                 }
@@ -1818,6 +1934,24 @@ impl ApplicationHandler for App {
 
 /// The Phong parameters of `m`, which a Phong control turns it into (a glTF material becomes
 /// Phong's matte default first).
+/// The glTF material of `m`, made from the paper's as a scene file's `model = "gltf"`
+/// makes it (its diffuse colour as a dielectric's base colour, its lobe's roughness).
+fn pbr_mut(m: &mut pemlight_core::scene::Material) -> &mut pemlight_core::scene::Pbr {
+    use pemlight_core::scene::{Material, Pbr};
+    if let Material::Phong(q) = *m {
+        *m = Material::Pbr(Pbr {
+            base_color: q.kd.clamp(glam::Vec3::ZERO, glam::Vec3::ONE),
+            metallic: 0.0,
+            roughness: pemlight_core::scene::file::roughness_from_gloss(q.gloss),
+            ..Pbr::default()
+        });
+    }
+    match m {
+        Material::Pbr(p) => p,
+        Material::Phong(_) => unreachable!("made glTF above"),
+    }
+}
+
 fn phong_mut(m: &mut pemlight_core::scene::Material) -> &mut pemlight_core::scene::Phong {
     use pemlight_core::scene::Material;
     if !matches!(m, Material::Phong(_)) {

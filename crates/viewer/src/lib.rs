@@ -14,7 +14,9 @@
 //! The 3D view is the window beside the panel ([`layout`]); while it changes, frames are drawn
 //! at a reduced resolution that holds a frame-time target, then refined to full quality
 //! ([`adaptive`]). Turntables and animations are recorded as videos ([`record`],
-//! [`turntable`], [`pemlight_core::video`]).
+//! [`turntable`], [`pemlight_core::video`]). Materials are edited live, with undo
+//! ([`undo`]), and "save scene" writes the scene file of the view
+//! ([`pemlight_core::scene::save`]).
 
 pub mod adaptive;
 mod app;
@@ -27,6 +29,7 @@ pub mod rebuild;
 pub mod record;
 pub mod script;
 pub mod turntable;
+pub mod undo;
 
 pub use app::run;
 pub use rebuild::SceneLoader;

@@ -1,7 +1,7 @@
 //! The control panel (egui), on the right of the window beside the 3D view
 //! ([`crate::layout`]): a file to open, the animation (only for a scene that moves),
 //! display, the view's frame-time target and quality ([`crate::adaptive`]), environment,
-//! lights and shadows, materials, recording ([`crate::record`]), the frame-time graph by
+//! lights and shadows, materials (either model, with undo and "save scene"), recording ([`crate::record`]), the frame-time graph by
 //! pass, and messages (errors in red). It can be resized by its edge and hidden (its "hide"
 //! button, the `P` key); hidden, a "panel" button in the view's corner shows it again.
 
@@ -59,6 +59,8 @@ pub struct Controls {
     pub frame_target_ms: f64,
     /// The recording the "record" button starts.
     pub record: RecordRequest,
+    /// The text of the "save scene" field.
+    pub save_path: String,
 }
 
 impl Controls {
@@ -94,6 +96,7 @@ impl Controls {
                 seconds: 4.0,
                 fps: 12.0,
             },
+            save_path: "scene.toml".into(),
         };
         c.reset_rebuilt(spec, options);
         c
@@ -129,6 +132,10 @@ pub enum Action {
     StopRecording,
     /// Show or hide the panel.
     TogglePanel,
+    /// Put the materials back as they were before the last change.
+    Undo,
+    /// Write the scene file of the view to the file the text names.
+    SaveScene(String),
 }
 
 /// A line of the message area.
@@ -301,6 +308,73 @@ fn animation_controls(ui: &mut egui::Ui, p: &mut Playback, info: &PanelInfo<'_>)
 }
 
 /// Colour of pass category `name` in the graph.
+/// A linear RGB colour button (egui's picker works in linear RGB for `[f32; 3]`).
+fn rgb_button(ui: &mut egui::Ui, label: &str, v: &mut glam::Vec3) {
+    let mut a = v.to_array();
+    ui.label(label);
+    if ui.color_edit_button_rgb(&mut a).changed() {
+        *v = glam::Vec3::from_array(a);
+    }
+}
+
+/// Every mesh's material, of either model (the glTF factors multiply its textures), the
+/// undo button and "save scene".
+fn material_controls(
+    ui: &mut egui::Ui,
+    c: &mut Controls,
+    info: &PanelInfo<'_>,
+    actions: &mut Vec<Action>,
+) {
+    ui.horizontal(|ui| {
+        if ui.button("undo (Ctrl+Z)").clicked() {
+            actions.push(Action::Undo);
+        }
+    });
+    for (i, m) in c.materials.iter_mut().enumerate() {
+        let name = info.mesh_names.get(i).copied().unwrap_or("mesh");
+        match m {
+            Material::Phong(m) => {
+                ui.label(format!("{i}: {name} (the paper's model)"));
+                ui.horizontal(|ui| {
+                    rgb_button(ui, "kd", &mut m.kd);
+                    rgb_button(ui, "ks", &mut m.ks);
+                });
+                ui.add(egui::Slider::new(&mut m.gloss, 0.0..=1.0).text("g"));
+            }
+            Material::Pbr(p) => {
+                ui.label(format!("{i}: {name} (glTF)"));
+                ui.horizontal(|ui| {
+                    rgb_button(ui, "base colour", &mut p.base_color);
+                    rgb_button(ui, "sheen", &mut p.sheen_color);
+                });
+                ui.add(egui::Slider::new(&mut p.metallic, 0.0..=1.0).text("metallic"));
+                ui.add(egui::Slider::new(&mut p.roughness, 0.0..=1.0).text("roughness"));
+                ui.add(
+                    egui::Slider::new(&mut p.sheen_roughness, 0.0..=1.0).text("sheen roughness"),
+                );
+                ui.horizontal(|ui| {
+                    // Emission in [0, 1] per channel here; brighter emission from a file or a
+                    // scene key is kept until it is edited.
+                    let mut e = p.emissive.min(glam::Vec3::ONE);
+                    let before = e;
+                    rgb_button(ui, "emissive", &mut e);
+                    if e != before {
+                        p.emissive = e;
+                    }
+                });
+            }
+        }
+    }
+    ui.separator();
+    ui.label("save scene: a scene file `pemlight render --scene` draws as this view");
+    ui.horizontal(|ui| {
+        path_field(ui, &mut c.save_path, OPEN_BUTTON_WIDTH);
+        if ui.button("save").clicked() {
+            actions.push(Action::SaveScene(c.save_path.clone()));
+        }
+    });
+}
+
 fn pass_colour(name: &str) -> egui::Color32 {
     match name {
         "shadow render" => egui::Color32::from_rgb(230, 120, 50),
@@ -561,27 +635,7 @@ pub fn show(
                     });
 
                 egui::CollapsingHeader::new("Materials").show(ui, |ui| {
-                    for (i, m) in c.materials.iter_mut().enumerate() {
-                        let name = info.mesh_names.get(i).copied().unwrap_or("mesh");
-                        ui.label(format!("{i}: {name}"));
-                        let pemlight_core::scene::Material::Phong(m) = m else {
-                            ui.label("glTF material");
-                            continue;
-                        };
-                        ui.horizontal(|ui| {
-                            let mut kd = m.kd.to_array();
-                            ui.label("kd");
-                            if ui.color_edit_button_rgb(&mut kd).changed() {
-                                m.kd = glam::Vec3::from_array(kd);
-                            }
-                            let mut ks = m.ks.to_array();
-                            ui.label("ks");
-                            if ui.color_edit_button_rgb(&mut ks).changed() {
-                                m.ks = glam::Vec3::from_array(ks);
-                            }
-                        });
-                        ui.add(egui::Slider::new(&mut m.gloss, 0.0..=1.0).text("g"));
-                    }
+                    material_controls(ui, c, info, &mut actions)
                 });
 
                 egui::CollapsingHeader::new("Record")

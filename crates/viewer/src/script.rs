@@ -14,7 +14,10 @@
 //! | `set env-rotate DEG` / `set env-scale X` | environment rotation (nothing rebuilt) and radiance scale (rebuilds) |
 //! | `set shadows regions\|paper\|none\|ao\|lights` | shadow mode (rebuilds the renderer) |
 //! | `set lights N` / `set split S` / `set shadow-map S` / `set background on\|off` | rebuilds |
-//! | `set kd I R,G,B` / `set ks I R,G,B` / `set gloss I G` | material of mesh I (no rebuild) |
+//! | `set kd I R,G,B` / `set ks I R,G,B` / `set gloss I G` | the paper's material of mesh I (no rebuild) |
+//! | `set base-color I R,G,B` / `set metallic I X` / `set roughness I X` / `set sheen-color I R,G,B` / `set sheen-roughness I X` / `set emissive I R,G,B` | glTF's material of mesh I (no rebuild) |
+//! | `undo` | the materials as they were before the last change |
+//! | `save-scene FILE.toml` | a scene file that `pemlight render --scene` draws as the view is drawn |
 //! | `env FILE\|default` | swap the environment (rebuilt off the render thread) |
 //! | `set sequence-fps F` | the rate of the scene's mesh sequences, frames per second |
 //! | `open FILE` / `drop FILE` | what dropping FILE on the window does: an environment (`.hdr`, `.exr`), a mesh, a mesh sequence (a folder or a `%d` pattern) or a scene file |
@@ -67,10 +70,40 @@ pub enum Control {
     Ks(usize, Vec3),
     /// Glossiness of a mesh.
     Gloss(usize, f32),
+    /// glTF base colour of a mesh, linear.
+    BaseColor(usize, Vec3),
+    /// glTF metallic factor of a mesh.
+    Metallic(usize, f32),
+    /// glTF perceptual roughness of a mesh.
+    Roughness(usize, f32),
+    /// glTF sheen colour of a mesh, linear.
+    SheenColor(usize, Vec3),
+    /// glTF sheen roughness of a mesh.
+    SheenRoughness(usize, f32),
+    /// glTF emitted radiance of a mesh, linear.
+    Emissive(usize, Vec3),
     /// Frames per second of the scene's mesh sequences.
     SequenceFps(f32),
     /// The frame-time target, ms.
     FrameTarget(f64),
+}
+
+impl Control {
+    /// The mesh a material control sets, if it is one.
+    pub fn mesh(&self) -> Option<usize> {
+        match *self {
+            Control::Kd(i, _)
+            | Control::Ks(i, _)
+            | Control::Gloss(i, _)
+            | Control::BaseColor(i, _)
+            | Control::Metallic(i, _)
+            | Control::Roughness(i, _)
+            | Control::SheenColor(i, _)
+            | Control::SheenRoughness(i, _)
+            | Control::Emissive(i, _) => Some(i),
+            _ => None,
+        }
+    }
 }
 
 /// What a `panel` step asks.
@@ -117,6 +150,10 @@ pub enum Step {
     Wait(u32),
     /// Draw frames until no rebuild runs.
     WaitRebuild,
+    /// Undo the last change of the materials.
+    Undo,
+    /// Write the scene file of the view.
+    SaveScene(PathBuf),
     /// Draw frames until the view is at full quality.
     WaitRefined,
     /// Show, hide or resize the panel.
@@ -238,18 +275,48 @@ fn parse_control(words: &[&str]) -> Result<Control, String> {
                 _ => Control::Gloss(mesh, finite(number(value, "gloss")?, "gloss")?),
             }
         }
+        "base-color" | "metallic" | "roughness" | "sheen-color" | "sheen-roughness"
+        | "emissive" => {
+            let mesh: usize = number(arg, "mesh index")?;
+            let value = words.get(2).copied();
+            let unit = |v: Option<&str>| -> Result<f32, String> {
+                let x: f32 = number(v, name)?;
+                if !(0.0..=1.0).contains(&x) {
+                    return Err(format!("{name} {x} must be in [0, 1]"));
+                }
+                Ok(x)
+            };
+            let unit_rgb = |v: Option<&str>| -> Result<Vec3, String> {
+                let c = rgb(v)?;
+                if !c.cmpge(Vec3::ZERO).all() || !c.cmple(Vec3::ONE).all() {
+                    return Err(format!("{name} {c} must be in [0, 1]"));
+                }
+                Ok(c)
+            };
+            match name {
+                "base-color" => Control::BaseColor(mesh, unit_rgb(value)?),
+                "metallic" => Control::Metallic(mesh, unit(value)?),
+                "roughness" => Control::Roughness(mesh, unit(value)?),
+                "sheen-color" => Control::SheenColor(mesh, unit_rgb(value)?),
+                "sheen-roughness" => Control::SheenRoughness(mesh, unit(value)?),
+                _ => {
+                    let c = rgb(value)?;
+                    if !(c.is_finite() && c.cmpge(Vec3::ZERO).all()) {
+                        return Err(format!("emissive {c} must be finite and ≥ 0"));
+                    }
+                    Control::Emissive(mesh, c)
+                }
+            }
+        }
         other => {
             return Err(format!(
                 "unknown control `{other}` (exposure, tonemap, env-rotate, env-scale, shadows, \
-                 lights, split, shadow-map, background, kd, ks, gloss, sequence-fps, \
-                 frame-target)"
+                 lights, split, shadow-map, background, kd, ks, gloss, base-color, metallic, \
+                 roughness, sheen-color, sheen-roughness, emissive, sequence-fps, frame-target)"
             ))
         }
     };
-    let expected = match c {
-        Control::Kd(..) | Control::Ks(..) | Control::Gloss(..) => 3,
-        _ => 2,
-    };
+    let expected = if c.mesh().is_some() { 3 } else { 2 };
     if words.len() > expected {
         return Err(format!("`set {name}` takes {} value(s)", expected - 1));
     }
@@ -390,6 +457,11 @@ fn parse_step(line: &str) -> Result<Option<Step>, String> {
             }
             Step::Record(request)
         }
+        "undo" => {
+            arity(0)?;
+            Step::Undo
+        }
+        "save-scene" => Step::SaveScene(path("a .toml file")?),
         "screenshot" => Step::Screenshot(path("a file")?),
         "capture" => Step::Capture(path("a .png file")?),
         "report" => Step::Report(path("a .json file")?),
@@ -400,8 +472,8 @@ fn parse_step(line: &str) -> Result<Option<Step>, String> {
         other => {
             return Err(format!(
                 "unknown step `{other}` (camera, orbit, pan, zoom, frame, set, env, open, drop, \
-                 play, pause, time, animation, speed, panel, record, wait, wait-rebuild, \
-                 wait-refined, screenshot, capture, report, quit)"
+                 play, pause, time, animation, speed, panel, record, undo, save-scene, wait, \
+                 wait-rebuild, wait-refined, screenshot, capture, report, quit)"
             ))
         }
     };
@@ -450,6 +522,42 @@ mod tests {
         Script::parse(Path::new("s.txt"), text)
             .map(|s| s.steps.into_iter().map(|(_, s)| s).collect())
             .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn gltf_material_steps_parse_and_check_their_ranges() {
+        let steps = parse(
+            "set base-color 0 0.5,0.25,1\nset metallic 1 1\nset roughness 0 0.3\n\
+             set sheen-color 2 0.5\nset sheen-roughness 0 0\nset emissive 0 4,0,0\nundo\n\
+             save-scene out/my scene.toml\n",
+        )
+        .unwrap();
+        assert_eq!(
+            steps,
+            vec![
+                Step::Set(Control::BaseColor(0, Vec3::new(0.5, 0.25, 1.0))),
+                Step::Set(Control::Metallic(1, 1.0)),
+                Step::Set(Control::Roughness(0, 0.3)),
+                Step::Set(Control::SheenColor(2, Vec3::splat(0.5))),
+                Step::Set(Control::SheenRoughness(0, 0.0)),
+                Step::Set(Control::Emissive(0, Vec3::new(4.0, 0.0, 0.0))),
+                Step::Undo,
+                Step::SaveScene(PathBuf::from("out/my scene.toml")),
+            ]
+        );
+        for (bad, needle) in [
+            ("set roughness 0 1.5", "roughness 1.5 must be in [0, 1]"),
+            ("set metallic 0 -0.1", "metallic -0.1 must be in [0, 1]"),
+            ("set base-color 0 2,0,0", "base-color"),
+            ("set emissive 0 -1,0,0", "emissive"),
+            ("set roughness 0", "roughness"),
+            ("set roughness 0 0.5 7", "takes 2 value(s)"),
+            ("undo now", "`undo` takes 0 argument(s)"),
+            ("save-scene", "`save-scene` needs a .toml file"),
+        ] {
+            let e = parse(bad).expect_err(bad);
+            assert!(e.contains(needle), "{bad}: {e}");
+        }
     }
 
     #[test]

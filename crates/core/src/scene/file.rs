@@ -99,7 +99,7 @@ use crate::pem::FilterKind;
 use crate::tonemap::ToneMapper;
 use glam::{EulerRot, Mat4, Quat, Vec3};
 use serde::de::Error as _;
-use serde::{Deserialize, Deserializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::path::{Path, PathBuf};
 
 /// Largest accepted image side and shadow-map size, pixels.
@@ -164,6 +164,15 @@ impl<'de> Deserialize<'de> for ScalarOr3 {
     }
 }
 
+impl Serialize for ScalarOr3 {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            ScalarOr3::Scalar(v) => v.serialize(s),
+            ScalarOr3::Triple(t) => t.serialize(s),
+        }
+    }
+}
+
 /// `"auto"` or a value.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum AutoOr<T> {
@@ -203,6 +212,23 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for AutoOr<T> {
     }
 }
 
+impl<T: Serialize> Serialize for AutoOr<T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            AutoOr::Auto => s.serialize_str("auto"),
+            AutoOr::Value(v) => v.serialize(s),
+        }
+    }
+}
+
+/// Writes a filter by the name [`de_filter`] reads.
+fn ser_filter<S: Serializer>(f: &Option<FilterKind>, s: S) -> Result<S::Ok, S::Error> {
+    match f {
+        Some(f) => s.serialize_str(&f.to_string()),
+        None => s.serialize_none(),
+    }
+}
+
 /// Deserializes a filter name through [`FilterKind`]'s `FromStr` (one list of names).
 fn de_filter<'de, D: Deserializer<'de>>(d: D) -> Result<Option<FilterKind>, D::Error> {
     let s = String::deserialize(d)?;
@@ -213,7 +239,7 @@ fn de_filter<'de, D: Deserializer<'de>>(d: D) -> Result<Option<FilterKind>, D::E
 
 /// A scene file (module docs). Build one in code with `SceneDesc::default()` and struct
 /// update syntax.
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneDesc {
     /// `[environment]`.
@@ -234,13 +260,17 @@ pub struct SceneDesc {
     /// `[shadows]`.
     #[serde(default)]
     pub shadows: ShadowDesc,
+    /// `[[part]]` entries: material keys and shadow role of one mesh of the built scene, by
+    /// its place in the scene's list (what `pemlight view`'s "save scene" writes).
+    #[serde(default, rename = "part", skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<PartDesc>,
     /// The file this came from, for messages (set by [`load_scene`]).
     #[serde(skip)]
     pub source: Option<PathBuf>,
 }
 
 /// `[environment]`.
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvDesc {
     /// A path relative to the scene file, or `"default"`.
@@ -258,7 +288,7 @@ pub struct EnvDesc {
 }
 
 /// `[[mesh]]`.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshDesc {
     /// The mesh file, relative to the scene file.
@@ -276,8 +306,27 @@ pub struct MeshDesc {
     pub fps: Option<f32>,
 }
 
+/// `[[part]]`: one mesh of the built scene, by its index in the scene's list of meshes (the
+/// meshes of every `[[mesh]]` entry in order, a glTF file's primitives in the file's order,
+/// the ground last). Applied after the entries' own tables and before the flags, so that a
+/// flag still wins; textures belong to the entries' tables and are refused here.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartDesc {
+    /// Index in the scene's meshes.
+    pub index: usize,
+    /// The mesh's name there: a part whose mesh has another name is an error, so that a
+    /// scene file saved for another version of a mesh file is not applied to the wrong part.
+    pub name: String,
+    /// Material keys replacing the mesh's (no textures).
+    #[serde(default)]
+    pub material: MaterialDesc,
+    /// Shadow role.
+    pub shadows: Option<ShadowRole>,
+}
+
 /// A mesh's `transform`: `world_from_object = T · R · S`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TransformDesc {
     /// Translation, metres.
@@ -292,7 +341,7 @@ pub struct TransformDesc {
 
 /// A `material` table: each key that is set replaces the file's value (module docs, "The
 /// `material` table").
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialDesc {
     /// `"phong"` or `"gltf"`: the model the mesh is drawn with (default: its file's).
@@ -343,6 +392,12 @@ pub struct MaterialDesc {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScalarOr2(pub [f32; 2]);
 
+impl Serialize for ScalarOr2 {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.0.serialize(s)
+    }
+}
+
 impl<'de> Deserialize<'de> for ScalarOr2 {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         #[derive(Deserialize)]
@@ -362,7 +417,7 @@ impl<'de> Deserialize<'de> for ScalarOr2 {
 }
 
 /// `[ground]`.
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GroundDesc {
     /// Whether to add it (default true).
@@ -380,7 +435,7 @@ pub struct GroundDesc {
 }
 
 /// `[camera]`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraDesc {
     /// Eye position or `"auto"`.
@@ -398,7 +453,7 @@ pub struct CameraDesc {
 }
 
 /// `[render]`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RenderDesc {
     /// Number of lights / PEMs.
@@ -406,7 +461,12 @@ pub struct RenderDesc {
     /// Median-cut scheme.
     pub split: Option<SplitMode>,
     /// PEM filter.
-    #[serde(default, deserialize_with = "de_filter")]
+    #[serde(
+        default,
+        deserialize_with = "de_filter",
+        serialize_with = "ser_filter",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub filter: Option<FilterKind>,
     /// Single or multi-pass.
     pub mode: Option<RenderMode>,
@@ -423,7 +483,7 @@ pub struct RenderDesc {
 }
 
 /// `[shadows]`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShadowDesc {
     /// Lighting and visibility mode.
@@ -524,7 +584,7 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 /// Optional values from the command line; each one that is set wins over the scene file.
 /// Paths are used as given (relative to the working directory).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Overrides {
     /// `--mesh`: replaces the file's meshes by this one (identity transform).
     pub mesh: Option<PathBuf>,
@@ -1587,6 +1647,16 @@ pub fn build_scene(
         ground.shadows = o.ground_shadow_role.or(gd.shadows).unwrap_or_default();
         meshes.push(ground);
     }
+    apply_parts(
+        &desc.parts,
+        &mut meshes,
+        ground_on,
+        &flags,
+        o,
+        &n,
+        base_dir,
+        &mut texture_files,
+    )?;
 
     let camera = resolve_camera(&desc.camera, o, &n, sphere)?;
     let mut scene = Scene::new(meshes, camera, env);
@@ -1594,6 +1664,77 @@ pub fn build_scene(
     scene.sources = sources;
     scene.motion = motion;
     Ok((scene, settings))
+}
+
+/// Applies the `[[part]]` tables to the built meshes (the ground, last when `ground_on`,
+/// takes no material flags, as in its own table).
+#[allow(clippy::too_many_arguments)]
+fn apply_parts(
+    parts: &[PartDesc],
+    meshes: &mut [Mesh],
+    ground_on: bool,
+    flags: &MaterialFlags,
+    o: &Overrides,
+    n: &Namer,
+    base_dir: &Path,
+    files: &mut super::texture_file::TextureFiles,
+) -> Result<(), SceneError> {
+    let count = meshes.len();
+    for (k, part) in parts.iter().enumerate() {
+        let key = format!("part[{k}]");
+        let Some(mesh) = meshes.get_mut(part.index) else {
+            return Err(invalid(
+                n.key(&format!("{key}.index")),
+                format!("{}: the scene has {count} meshes", part.index),
+            ));
+        };
+        if mesh.name != part.name {
+            return Err(invalid(
+                n.key(&format!("{key}.name")),
+                format!(
+                    "\"{}\", but mesh {} of the scene is \"{}\" (the scene file was saved for \
+                     other mesh files)",
+                    part.name, part.index, mesh.name
+                ),
+            ));
+        }
+        let m = &part.material;
+        let textures = [
+            ("base_color_texture", m.base_color_texture.is_some()),
+            (
+                "metallic_roughness_texture",
+                m.metallic_roughness_texture.is_some(),
+            ),
+            ("normal_texture", m.normal_texture.is_some()),
+            ("occlusion_texture", m.occlusion_texture.is_some()),
+            ("emissive_texture", m.emissive_texture.is_some()),
+            ("sheen_color_texture", m.sheen_color_texture.is_some()),
+            ("uv_scale", m.uv_scale.is_some()),
+        ];
+        if let Some((name, _)) = textures.iter().find(|(_, set)| *set) {
+            return Err(invalid(
+                n.key(&format!("{key}.material.{name}")),
+                "textures belong to the [[mesh]] entry's own material table",
+            ));
+        }
+        let is_ground = ground_on && part.index + 1 == count;
+        let none = MaterialFlags::default();
+        let f = if is_ground { &none } else { flags };
+        // A part's colour keeps the entry's textures (a `kd` there drops a base-colour
+        // texture, a flat colour being asked for; a part only sets the factors).
+        let textures = mesh.textures.clone();
+        apply_material(mesh, m, f, n, &format!("{key}.material"), base_dir, files)?;
+        mesh.textures = textures;
+        let role = if is_ground {
+            o.ground_shadow_role
+        } else {
+            o.shadow_role
+        };
+        if let Some(r) = role.or(part.shadows) {
+            mesh.shadows = r;
+        }
+    }
+    Ok(())
 }
 
 /// Resolves the camera: explicit parts from flags or file, automatic parts framing the
@@ -1694,8 +1835,13 @@ pub fn resolve_scene(
     scene_file: Option<&Path>,
     overrides: &Overrides,
 ) -> Result<(Scene, RenderSettings), SceneError> {
-    match scene_file {
-        Some(path) => load_scene(path, overrides),
-        None => build_scene(SceneDesc::default(), Path::new("."), overrides),
-    }
+    let (mut scene, settings) = match scene_file {
+        Some(path) => load_scene(path, overrides)?,
+        None => build_scene(SceneDesc::default(), Path::new("."), overrides)?,
+    };
+    scene.origin = Some(super::save::SceneOrigin {
+        file: scene_file.map(Path::to_path_buf),
+        overrides: overrides.clone(),
+    });
+    Ok((scene, settings))
 }

@@ -19,6 +19,7 @@ pub mod mtl;
 pub mod obj;
 pub mod ply;
 pub mod procedural;
+pub mod save;
 pub mod sequence;
 pub mod settings;
 pub mod surface;
@@ -31,6 +32,8 @@ pub mod texture_file;
 mod anim_tests;
 #[cfg(test)]
 mod loader_tests;
+#[cfg(test)]
+mod save_tests;
 #[cfg(test)]
 mod tests;
 
@@ -412,6 +415,9 @@ pub struct Scene {
     /// What moves: rigs, skinned and morphed meshes, sequences, the animations
     /// ([`motion`]); empty for a static scene.
     pub motion: Motion,
+    /// The scene file and flags it was built from ([`resolve_scene`]; `None` for scenes
+    /// built in code), for [`save::describe`].
+    pub origin: Option<save::SceneOrigin>,
 }
 
 impl Scene {
@@ -425,6 +431,7 @@ impl Scene {
             face_size: 256,
             sources: Vec::new(),
             motion: Motion::default(),
+            origin: None,
         }
     }
 

@@ -994,9 +994,10 @@ fn documented_example_parses_and_builds() {
     assert_eq!(s.env.source, EnvSource::File(dir.path().join("park.hdr")));
     assert_eq!(s.env.rotate_deg, 90.0);
     assert_eq!(s.meshes.len(), 4, "three meshes and the ground");
+    // The [[part]] table's kd replaces the entry's.
     assert_eq!(
         s.meshes[0].material.as_phong().unwrap().kd,
-        Vec3::new(0.7, 0.2, 0.1)
+        Vec3::new(0.6, 0.2, 0.1)
     );
     assert_eq!(
         s.meshes[0].material.as_phong().unwrap().ks,
