@@ -9,6 +9,14 @@
 //! so are joint indices beyond the skin's joints, negative or non-finite weights, a vertex
 //! whose four weights are all zero, and a node with two parents. Weights that do not sum to 1
 //! are divided by their sum and counted in the report (`joint weights normalised`).
+//!
+//! The `gltf` crate's validation does not look at animation channel targets, and its
+//! getters unwrap them: [`check_channels`] checks every channel's `target.path`, `target.node`
+//! and sampler (with its accessors) against the document first, naming the element as the
+//! JSON does (`animations[0].channels[0].target.node 9: the file has no nodes`). Per-vertex
+//! reads check their indices against what the reader returned instead of indexing blindly.
+//! A skin's inverse bind matrices are held to [`crate::anim::MAX_JOINT_SCALE`] (a larger one
+//! would overflow the normal transform, [`crate::anim::Deformer::check_pose`]).
 
 use crate::anim::{
     Animation, Channel, Deformer, Interpolation, Local, MorphTarget, Property, Rig, Sampler,
@@ -45,21 +53,75 @@ pub fn has_motion(document: &gltf::Document) -> bool {
             .any(|m| m.primitives().any(|p| p.morph_targets().count() > 0))
 }
 
-/// The node hierarchy, rest transforms and animations of `document`, under `root`.
+/// Checks what the `gltf` crate's getters of animation channels unwrap: every channel's
+/// `target.path` is one of the four properties, its `target.node` and `sampler` exist, and
+/// that sampler's `input` and `output` accessors exist. Errors name the element by its JSON
+/// path. Allocates nothing but the message; one pass over the channels.
+pub fn check_channels(root: &gltf::json::Root) -> Result<(), String> {
+    use gltf::json::validation::Checked;
+    let (nodes, accessors) = (root.nodes.len(), root.accessors.len());
+    let count = |n: usize, what: &str| match n {
+        0 => format!("the file has no {what}s"),
+        1 => format!("the file has 1 {what} (index 0)"),
+        n => format!("the file has {n} {what}s (0 to {})", n - 1),
+    };
+    for (a, anim) in root.animations.iter().enumerate() {
+        for (c, ch) in anim.channels.iter().enumerate() {
+            let at = format!("animations[{a}].channels[{c}]");
+            if matches!(ch.target.path, Checked::Invalid) {
+                return Err(format!(
+                    "{at}.target.path: not one of {}",
+                    gltf::json::animation::VALID_PROPERTIES.join(", ")
+                ));
+            }
+            let node = ch.target.node.value();
+            if node >= nodes {
+                return Err(format!("{at}.target.node {node}: {}", count(nodes, "node")));
+            }
+            let s = ch.sampler.value();
+            let Some(sampler) = anim.samplers.get(s) else {
+                return Err(format!(
+                    "{at}.sampler {s}: animations[{a}] has {} sampler(s)",
+                    anim.samplers.len()
+                ));
+            };
+            for (field, index) in [("input", sampler.input), ("output", sampler.output)] {
+                if index.value() >= accessors {
+                    return Err(format!(
+                        "animations[{a}].samplers[{s}].{field} {}: {}",
+                        index.value(),
+                        count(accessors, "accessor")
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The node hierarchy, rest transforms and animations of `document`, under `root`. The
+/// animation channels are checked first ([`check_channels`]).
 pub fn read_rig(document: &gltf::Document, buffers: Buffers, root: Mat4) -> Result<Rig, String> {
+    check_channels(document.as_json())?;
     let n = document.nodes().count();
     let mut parents = vec![None; n];
     for node in document.nodes() {
         for child in node.children() {
             let c = child.index();
-            if let Some(p) = parents[c] {
+            let Some(slot) = parents.get_mut(c) else {
+                return Err(format!(
+                    "nodes[{}].children: node {c}, but the file has {n} nodes",
+                    node.index()
+                ));
+            };
+            if let Some(p) = *slot {
                 return Err(format!(
                     "node {c} is a child of both node {p} and node {} (glTF nodes have one \
                      parent)",
                     node.index()
                 ));
             }
-            parents[c] = Some(node.index());
+            *slot = Some(node.index());
         }
     }
     let mut rest = Vec::with_capacity(n);
@@ -235,7 +297,17 @@ pub fn read_deformer(
     let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| d.0.as_slice());
     let reader = primitive.reader(get);
     let file_count = primitive.get(&Semantic::Positions).map_or(0, |a| a.count());
-    let pick = |v: &[[f32; 4]]| kept.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+    // The kept vertices' entries of a per-vertex array read from the file (`what` names
+    // it); an error when the reader returned fewer elements than the file's vertices.
+    fn pick<T: Copy>(v: &[T], kept: &[u32], what: &str) -> Result<Vec<T>, String> {
+        kept.iter()
+            .map(|&i| {
+                v.get(i as usize).copied().ok_or_else(|| {
+                    format!("{what}: {} elements read, vertex {i} has none", v.len())
+                })
+            })
+            .collect()
+    }
     let count_check = |a: &gltf::Accessor, what: &str| {
         if a.count() == file_count {
             Ok(())
@@ -255,6 +327,7 @@ pub fn read_deformer(
         (Some(skin), Some(ja), Some(wa)) => Some((skin, ja, wa)),
         _ => None,
     };
+    let skin_index = skinned.as_ref().map(|(skin, _, _)| skin.index());
     let (joints, weights, joint_nodes, inverse_bind) = match skinned {
         Some((skin, ja, wa)) => {
             expect(&ja, &[D::U8, D::U16], Dimensions::Vec4, "JOINTS_0")?;
@@ -271,8 +344,10 @@ pub fn read_deformer(
                 .ok_or("WEIGHTS_0 cannot be read")?
                 .into_f32()
                 .collect();
-            let joints: Vec<[u32; 4]> =
-                kept.iter().map(|&i| j[i as usize].map(u32::from)).collect();
+            let joints: Vec<[u32; 4]> = pick(&j, kept, "JOINTS_0")?
+                .into_iter()
+                .map(|j| j.map(u32::from))
+                .collect();
             let joint_nodes: Vec<usize> = skin.joints().map(|n| n.index()).collect();
             let what = format!("skin {}", skin.index());
             let inverse_bind = match skin.inverse_bind_matrices() {
@@ -299,7 +374,12 @@ pub fn read_deformer(
                 }
                 None => vec![Mat4::IDENTITY; joint_nodes.len()],
             };
-            (joints, pick(&w), joint_nodes, inverse_bind)
+            (
+                joints,
+                pick(&w, kept, "WEIGHTS_0")?,
+                joint_nodes,
+                inverse_bind,
+            )
         }
         None => (
             vec![[0; 4]; kept.len()],
@@ -320,12 +400,17 @@ pub fn read_deformer(
         }
     }
     for (k, (p, n, _)) in reader.read_morph_targets().enumerate() {
-        let take = |v: Option<Vec<[f32; 3]>>| -> Vec<Vec3> {
-            v.map(|v| kept.iter().map(|&i| Vec3::from(v[i as usize])).collect())
-                .unwrap_or_default()
+        let take = |v: Option<Vec<[f32; 3]>>, part: &str| -> Result<Vec<Vec3>, String> {
+            match v {
+                Some(v) => Ok(pick(&v, kept, &format!("morph target {k} {part}"))?
+                    .into_iter()
+                    .map(Vec3::from)
+                    .collect()),
+                None => Ok(Vec::new()),
+            }
         };
-        let p = take(p.map(Iterator::collect));
-        let n = take(n.map(Iterator::collect));
+        let p = take(p.map(Iterator::collect), "POSITION")?;
+        let n = take(n.map(Iterator::collect), "NORMAL")?;
         let p = if p.is_empty() {
             vec![Vec3::ZERO; kept.len()]
         } else {
@@ -350,6 +435,9 @@ pub fn read_deformer(
         morph_node: node.index(),
         joint_bounds: Vec::new(),
     };
-    let normalised = d.finish()?;
+    let normalised = d.finish().map_err(|e| match skin_index {
+        Some(s) => format!("skin {s}: {e}"),
+        None => e,
+    })?;
     Ok((d, normalised))
 }
