@@ -15,6 +15,22 @@
 //!    `p' = M·(p, 1)`, `n' = normalise(sign(det A)·cof(A)·n)` with `A` the linear part of `M`
 //!    (the cofactor matrix is `det A · A⁻ᵀ`, the normal transform, without a division).
 //!
+//! **Range.** The normal transform multiplies two entries of `A` (the cofactors) and then
+//! squares the result (the length), so in `f32` it overflows to a zero or NaN normal once the
+//! entries pass about 10⁹; this happens on the GPU kernel as on the CPU. A pose is therefore
+//! drawable only when [`Pose::check`] holds: the joint matrices' linear parts and the morph
+//! weights keep `cof(A)·n` finite ([`MAX_NORMAL_PRODUCT`]) and the posed bounds are finite.
+//! [`Deformer::finish`] refuses inverse bind matrices beyond [`MAX_JOINT_SCALE`] and normal
+//! displacements longer than [`MAX_NORMAL_DISPLACEMENT`], the loaders refuse a rest pose that
+//! fails the check (`scene::load`), and [`crate::scene::Scene::pose`] every other pose that
+//! does, each naming the file. Such poses are refused rather than repaired: the renderer
+//! poses on the GPU with the kernel above, and the CPU twin must give what it gives.
+//!
+//! **Cost.** [`Rig::pose`] is `O(nodes + Σ channels · log keys)` (a binary search per
+//! channel); [`Deformer::pose`] and [`Pose::check`] are `O(joints · 8 + targets)`, independent
+//! of the vertex count; [`skin_vertices`] is `O(vertices · (4 + targets))`. All are linear in
+//! what the file holds, which the loaders bound by the file's size.
+//!
 //! A mesh that is not skinned but whose node (or an ancestor) is animated is a [`Deformer`]
 //! with one joint, its own node, and an identity inverse bind matrix: one code path for all.
 //!
@@ -481,6 +497,26 @@ pub struct Deformer {
     pub joint_bounds: Vec<(Aabb, Vec<Vec3>)>,
 }
 
+/// Largest magnitude of an entry of an inverse bind matrix's linear part (2³⁰ ≈ 1.07·10⁹):
+/// with all entries of a joint matrix at most `L`, the cofactors are at most `2L²`, and
+/// [`MAX_NORMAL_PRODUCT`] allows `L²` up to 2⁶⁰, so no single matrix beyond this can ever be
+/// posed. Real files stay near 1 (metres to millimetres: 10³).
+pub const MAX_JOINT_SCALE: f32 = (1u64 << 30) as f32;
+
+/// Longest accepted normal displacement of a morph target: 16. Displacements between unit
+/// normals are at most 2 long; the margin is for exporters that store unnormalised normals.
+/// A longer one makes the morphed normal so long that its square overflows.
+pub const MAX_NORMAL_DISPLACEMENT: f32 = 16.0;
+
+/// Bound on `L²·(1 + D·W)` for a drawable pose, 2⁶⁰ (≈ 1.15·10¹⁸): `L` the largest magnitude
+/// of an entry of the joint matrices' linear parts, `D` = [`MAX_NORMAL_DISPLACEMENT`], `W` the
+/// sum of the morph weights' magnitudes. The morphed normal `n` is at most `1 + D·W` long, the
+/// blended linear part has entries at most `L` (the weights sum to 1), each cofactor column is
+/// at most `2√3·L²` long, so `|cof(A)·n| ≤ 6L²|n| ≤ 6·2⁶⁰` and its squared length, which the
+/// length is computed from, at most `36·2¹²⁰ ≈ 4.8·10³⁷`, below `f32::MAX` (3.4·10³⁸) with a
+/// factor 7 to spare for the GPU's order of operations.
+pub const MAX_NORMAL_PRODUCT: f32 = (1u64 << 60) as f32;
+
 /// Everything that changes per frame for one mesh.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pose {
@@ -492,10 +528,50 @@ pub struct Pose {
     pub bounds: Aabb,
 }
 
+impl Pose {
+    /// Whether this pose can be drawn (module docs, "Range"): finite joint matrices whose
+    /// linear parts and morph weights keep `L²·(1 + D·W)` within [`MAX_NORMAL_PRODUCT`], and
+    /// finite, non-empty bounds (they hold every posed vertex, so the positions are finite
+    /// too). `Err` says which limit and by how much. `O(joints · 16 + targets)`.
+    pub fn check(&self) -> Result<(), String> {
+        let mut largest = 0.0f32;
+        for (i, m) in self.joint_matrices.iter().enumerate() {
+            if !m.is_finite() {
+                return Err(format!("joint matrix {i} is not finite"));
+            }
+            for c in [m.x_axis, m.y_axis, m.z_axis] {
+                largest = largest.max(c.truncate().abs().max_element());
+            }
+        }
+        if let Some(i) = self.morph_weights.iter().position(|w| !w.is_finite()) {
+            return Err(format!("morph weight {i} is not finite"));
+        }
+        let w: f32 = self.morph_weights.iter().map(|w| w.abs()).sum();
+        let product = largest * largest * (1.0 + MAX_NORMAL_DISPLACEMENT * w);
+        if !(product <= MAX_NORMAL_PRODUCT) {
+            return Err(format!(
+                "the joint matrices scale by up to {largest:e} with morph weights summing to \
+                 {w:e} in magnitude: (scale)²·(1 + {MAX_NORMAL_DISPLACEMENT}·weights) = \
+                 {product:e} exceeds 2^60, beyond which the normal transform overflows f32"
+            ));
+        }
+        let b = &self.bounds;
+        if b.is_empty() || !(b.min.is_finite() && b.max.is_finite()) {
+            return Err(format!(
+                "the posed vertices reach beyond f32 (bounds {:?} to {:?})",
+                b.min, b.max
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Deformer {
     /// Checks the per-vertex data against the joints and fills [`Deformer::joint_bounds`].
     /// `Err` names the first bad vertex: a joint index beyond the joints, a weight that is
-    /// negative or not finite, weights summing to 0, or attribute counts that differ.
+    /// negative or not finite, weights summing to 0, or attribute counts that differ; or the
+    /// first inverse bind matrix with an entry of its linear part beyond [`MAX_JOINT_SCALE`],
+    /// or normal displacement longer than [`MAX_NORMAL_DISPLACEMENT`] (module docs, "Range").
     /// Weights that do not sum to 1 are normalised (exporters round them); returns how many
     /// vertices were.
     pub fn finish(&mut self) -> Result<usize, String> {
@@ -518,6 +594,19 @@ impl Deformer {
         if let Some(i) = self.inverse_bind.iter().position(|m| !m.is_finite()) {
             return Err(format!("inverse bind matrix {i} is not finite"));
         }
+        for (i, m) in self.inverse_bind.iter().enumerate() {
+            let largest = [m.x_axis, m.y_axis, m.z_axis]
+                .iter()
+                .map(|c| c.truncate().abs().max_element())
+                .fold(0.0f32, f32::max);
+            if largest > MAX_JOINT_SCALE {
+                return Err(format!(
+                    "inverse bind matrix {i} has an entry of {largest:e} in its linear part, \
+                     beyond 2^30 ({MAX_JOINT_SCALE:e}): the normal transform would overflow \
+                     f32 (zero normals)"
+                ));
+            }
+        }
         for (k, t) in self.targets.iter().enumerate() {
             let bad_count =
                 t.positions.len() != n || !(t.normals.is_empty() || t.normals.len() == n);
@@ -536,6 +625,19 @@ impl Deformer {
                 .position(|d| !d.is_finite())
             {
                 return Err(format!("morph target {k}: displacement {v} is not finite"));
+            }
+            if let Some((v, d)) = t
+                .normals
+                .iter()
+                .enumerate()
+                .find(|(_, d)| !(d.length() <= MAX_NORMAL_DISPLACEMENT))
+            {
+                return Err(format!(
+                    "morph target {k}: normal displacement {v} is {:e} long, beyond \
+                     {MAX_NORMAL_DISPLACEMENT} (displacements between unit normals are at \
+                     most 2)",
+                    d.length()
+                ));
             }
         }
         let mut normalised = 0;
@@ -634,7 +736,9 @@ impl Deformer {
 pub const WEIGHT_SUM_TOLERANCE: f32 = 1.0 / 256.0;
 
 /// The normal of the cofactor transform `sign(det A)·cof(A)·n`, normalised; +Y where it has
-/// no length (a joint scaled to nothing). `A`'s columns are `a`, `b`, `c`.
+/// no length (a joint scaled to nothing). `A`'s columns are `a`, `b`, `c`. Unit for every
+/// pose that passes [`Pose::check`]; beyond it (entries of `A` past about 10⁹) the length
+/// overflows and the result is zero or NaN, as on the GPU (module docs, "Range").
 pub fn transform_normal(a: Vec3, b: Vec3, c: Vec3, n: Vec3) -> Vec3 {
     let cof = Mat3::from_cols(b.cross(c), c.cross(a), a.cross(b));
     let det = a.dot(b.cross(c));

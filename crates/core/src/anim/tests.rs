@@ -394,3 +394,76 @@ fn moving_nodes_follow_the_hierarchy() {
     rig.animations[0].channels[0].property = Property::Weights;
     assert_eq!(rig.moving_nodes(), vec![false, false]);
 }
+
+/// The range of the normal transform (module docs, "Range"): at the limit of
+/// [`Pose::check`] — entries ±2³⁰ arranged so that every cofactor reaches 2L², and a morphed
+/// normal as long as the limit allows — the normal is still unit; at entries of 10¹⁰ it is
+/// not (the squared length overflows), and the check refuses that pose. The normal's
+/// length is exact to a few f32 roundings (1e-5).
+#[test]
+fn normals_stay_unit_within_the_checked_range() {
+    let l = MAX_JOINT_SCALE;
+    let signs = Mat3::from_cols(
+        Vec3::new(1.0, -1.0, 1.0),
+        Vec3::new(1.0, 1.0, -1.0),
+        Vec3::new(-1.0, 1.0, 1.0),
+    );
+    let pose = |scale: f32, weights: Vec<f32>| Pose {
+        joint_matrices: vec![Mat4::from_mat3(signs * scale)],
+        morph_weights: weights,
+        bounds: Aabb {
+            min: Vec3::ZERO,
+            max: Vec3::ONE,
+        },
+    };
+    // All at the limit: L² = 2⁶⁰ with no morph weight, or L = 2¹⁵ with W such that
+    // L²·(1 + 16·W) = 2⁶⁰ and a normal of that length.
+    let w_max =
+        ((MAX_NORMAL_PRODUCT / (32768.0f32 * 32768.0) - 1.0) / MAX_NORMAL_DISPLACEMENT) * 0.999;
+    for (scale, w) in [(l, 0.0f32), (32768.0, w_max)] {
+        let p = pose(scale, vec![w]);
+        assert!(p.check().is_ok(), "{scale}, {w}: {:?}", p.check());
+        let a = signs * scale;
+        let n = Vec3::new(0.6, 0.0, 0.8) * (1.0 + MAX_NORMAL_DISPLACEMENT * w);
+        let got = transform_normal(a.x_axis, a.y_axis, a.z_axis, n);
+        assert!((got.length() - 1.0).abs() < 1e-5, "{scale}, {w}: {got}");
+    }
+    // Beyond it the normal collapses (what the check is for), and the check says so.
+    let a = signs * 1e10;
+    let got = transform_normal(a.x_axis, a.y_axis, a.z_axis, Vec3::new(0.6, 0.0, 0.8));
+    assert!(!((got.length() - 1.0).abs() < 1e-3), "{got}");
+    let e = pose(1e10, Vec::new()).check().unwrap_err();
+    assert!(e.contains("2^60"), "{e}");
+    let e = pose(1.0, vec![1e30]).check().unwrap_err();
+    assert!(e.contains("morph weights"), "{e}");
+    assert!(pose(1.0, vec![f32::NAN]).check().is_err());
+    let mut p = pose(1.0, Vec::new());
+    p.bounds.max.x = f32::INFINITY;
+    assert!(p.check().unwrap_err().contains("beyond f32"));
+}
+
+/// `finish` refuses an inverse bind matrix beyond 2³⁰ and a normal displacement longer than
+/// 16 (either would overflow the normal transform in every pose), and accepts both limits.
+#[test]
+fn huge_inverse_bind_matrices_and_normal_displacements_are_refused() {
+    let mut d = two_joint_deformer(vec![[1.0, 0.0, 0.0, 0.0]]);
+    d.inverse_bind[1] = Mat4::from_scale(Vec3::new(1.0, 1e37, 1.0));
+    let e = d.finish().unwrap_err();
+    assert!(
+        e.contains("inverse bind matrix 1") && e.contains("1e37"),
+        "{e}"
+    );
+    d.inverse_bind[1] = Mat4::from_scale(Vec3::splat(MAX_JOINT_SCALE));
+    d.finish().unwrap();
+    d.targets = vec![MorphTarget {
+        positions: vec![Vec3::ZERO],
+        normals: vec![Vec3::new(0.0, 0.0, 17.0)],
+    }];
+    let e = d.finish().unwrap_err();
+    assert!(
+        e.contains("morph target 0") && e.contains("normal displacement 0"),
+        "{e}"
+    );
+    d.targets[0].normals[0].z = MAX_NORMAL_DISPLACEMENT;
+    d.finish().unwrap();
+}

@@ -150,6 +150,17 @@ pub fn load_mesh_motion(
             super::gltf_file::load_gltf_motion(path, world_from_object, &mut report)?
         }
     };
+    // A skinned mesh was posed at rest by the loader; a rest pose beyond the range of the
+    // normal transform (`crate::anim`, "Range") would have given it zero normals.
+    if let Some(m) = &motion {
+        let rest = m.rig.pose(None, 0.0);
+        for (mesh, d) in &m.deformed {
+            d.pose(&rest).check().map_err(|message| SceneError::Gltf {
+                path: path.to_path_buf(),
+                message: format!("skinned mesh {mesh} in its rest pose: {message}"),
+            })?;
+        }
+    }
     if meshes.is_empty() {
         return Err(SceneError::NoTriangles {
             path: path.to_path_buf(),

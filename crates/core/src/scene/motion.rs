@@ -35,6 +35,8 @@ pub struct SkinnedMesh {
     pub rig: usize,
     /// Its bind pose, joints, weights and morph targets.
     pub deformer: Arc<Deformer>,
+    /// The glTF file it comes from (for errors).
+    pub file: PathBuf,
 }
 
 /// A scene mesh that is a sequence of frame files.
@@ -124,6 +126,7 @@ impl Motion {
                 mesh: first_mesh + m,
                 rig,
                 deformer: Arc::new(d),
+                file: file.to_path_buf(),
             });
         }
         self.rigs.push(Arc::new(motion.rig));
@@ -131,7 +134,9 @@ impl Motion {
 
     /// How every moving mesh changes at time `t` (seconds) under `animation` (an index into
     /// [`Motion::animations`]; `None`: every rig at rest). Sequence frames are read from
-    /// their files (errors name the file).
+    /// their files (errors name the file). A skinned pose that cannot be drawn
+    /// ([`Pose::check`]: joint matrices scaling beyond the range of the normal transform) is
+    /// an error naming the glTF file, the mesh and the time.
     pub fn pose(&self, animation: Option<usize>, t: f32) -> Result<Vec<MeshUpdate>, SceneError> {
         let chosen = animation.and_then(|a| self.animations.get(a));
         let nodes: Vec<_> = self
@@ -145,10 +150,18 @@ impl Motion {
             .collect();
         let mut out = Vec::new();
         for s in &self.skinned {
-            out.push(MeshUpdate::Skinned {
-                mesh: s.mesh,
-                pose: s.deformer.pose(&nodes[s.rig]),
-            });
+            let Some(rig) = nodes.get(s.rig) else {
+                return Err(SceneError::Gltf {
+                    path: s.file.clone(),
+                    message: format!("skinned mesh {}: no rig {}", s.mesh, s.rig),
+                });
+            };
+            let pose = s.deformer.pose(rig);
+            pose.check().map_err(|message| SceneError::Gltf {
+                path: s.file.clone(),
+                message: format!("skinned mesh {} at t = {t} s: {message}", s.mesh),
+            })?;
+            out.push(MeshUpdate::Skinned { mesh: s.mesh, pose });
         }
         for s in &self.sequences {
             let (positions, normals) = s.sequence.load_frame(s.sequence.frame_at(t))?;
