@@ -330,7 +330,13 @@ pub fn check_not_black(cube: &CubeMap, what: &str) -> Result<(), EnvError> {
 ///   [`equirect_to_cube`].
 ///
 /// Fails on a bad `--face`, `--env-scale` or `--env-rotate`, on any input error of
-/// [`EnvError`], and when the result is black ([`check_not_black`]).
+/// [`EnvError`], and when the source or the result is black ([`check_not_black`]; a black
+/// file is refused before it is resampled).
+///
+/// Cost: the decode is linear in the file's pixels, which [`MAX_PIXELS`] bounds before
+/// anything is allocated (and the file's bytes times its compression's largest ratio,
+/// `decode`); the resampling is one pass over the source plus at most 36 (equirect) or 81
+/// (faces) samples per cube texel ([`resample`], module docs), so `O(source + 6R²)`.
 pub fn load_environment(
     source: &EnvSource,
     opts: &EnvOptions,
@@ -363,6 +369,8 @@ pub fn load_environment(
         }
         EnvSource::File(path) if path.is_dir() => {
             let (faces, replaced) = load_cube_faces(path, opts.sanitize)?;
+            // A black source resamples to a black cube: refused before the resampling work.
+            check_not_black(&faces, &path.display().to_string())?;
             let layout = SourceLayout::CubeFaces { size: faces.size };
             let cube = if faces.size == size && opts.rotate_deg == 0.0 {
                 let mut cube = faces;
@@ -375,6 +383,11 @@ pub fn load_environment(
         }
         EnvSource::File(path) => {
             let (img, replaced) = load_equirect(path, opts.sanitize)?;
+            if !img.data.iter().any(|c| c.max_element() > 0.0) {
+                return Err(EnvError::AllBlack {
+                    what: path.display().to_string(),
+                });
+            }
             let layout = SourceLayout::Equirect {
                 width: img.width,
                 height: img.height,

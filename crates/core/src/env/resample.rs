@@ -8,6 +8,17 @@
 //! [`supersampling`]), so every source texel contributes and none is skipped, and the
 //! power `Σ L·Ω` of the map is kept up to the bilinear reconstruction error.
 //!
+//! **Cost bounded by the output.** `k` grows with the ratio of target to source texel size,
+//! so a source far finer than the target (a 32768 × 32 image read into 256² faces: `k = 82`,
+//! 2.6·10⁹ samples) would cost the product of both sizes. A source more than twice as fine
+//! as the target needs is therefore first box-filtered, area-weighted and power-preserving,
+//! to the finest size the target can use ([`equirect_source_size`],
+//! [`cube_source_size`]): one pass over the source texels, after which `k` is at most 6 (an
+//! equirectangular source) or 9 (a cube), whatever the input. Every resampling here costs
+//! `O(source texels + k_max² · target texels)`; [`equirect_to_cube_cost`] and
+//! [`resample_cube_cost`] give the figures. Sources within those sizes are read directly, as
+//! before the bound existed, so ordinary maps give the same texels bit for bit.
+//!
 //! Rotation about +Y follows [`crate::cube::rotate_y`]: a map rotated by θ shows at
 //! `R(θ)·d` what the original shows at `d`, so a target direction `d` reads the source at
 //! `R(−θ)·d` ([`source_from_target`]).
@@ -47,6 +58,195 @@ pub fn supersampling(target_texel: f64, source_texel: f64) -> usize {
     } else {
         2
     }
+}
+
+/// The largest equirectangular source [`equirect_to_cube`] reads directly for faces of
+/// `face_size` R: `min(W, 8R) × min(H, 4R)`. At 8R × 4R a source texel spans `π/(4R)` =
+/// 0.785/R radians, less than the smallest cube texel (`(2/R)·√2/3` = 0.943/R at a face
+/// corner, [`cube_texel_min_angle`]), so the box filter to that size removes only detail
+/// that no cube texel can hold, and [`supersampling`] then gives `k ≤ ⌈2·(2/R)/(0.785/R)⌉ = 6`.
+pub fn equirect_source_size(width: usize, height: usize, face_size: usize) -> (usize, usize) {
+    (
+        width.min(face_size.saturating_mul(8)).max(1),
+        height.min(face_size.saturating_mul(4)).max(1),
+    )
+}
+
+/// The largest face size [`resample_cube`] reads directly for target faces of `face_size` R:
+/// `min(S, 2R)`. A source face of 2R has corner texels of `(1/R)·√2/3` radians, and
+/// [`supersampling`] of the largest target texel against it gives `k ≤ ⌈4·3/√2⌉ = 9`.
+pub fn cube_source_size(size: usize, face_size: usize) -> usize {
+    size.min(face_size.saturating_mul(2)).max(1)
+}
+
+/// The work of one resampling: how many source texels the box filter reads (0 when the
+/// source is read directly), the size it filters to, the sub-samples per axis `k`, and the
+/// bilinear samples taken, `6R²·k²`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ResampleCost {
+    /// Source texels read by the box filter (0: no filter).
+    pub filtered_texels: usize,
+    /// The source size sampled: `(width, height)`, or `(S, S)` for a cube face.
+    pub sampled_size: (usize, usize),
+    /// Sub-samples per axis and target texel.
+    pub k: usize,
+    /// Bilinear samples of the source in all.
+    pub samples: usize,
+}
+
+/// The work [`equirect_to_cube`] does for a `width × height` source and faces of
+/// `face_size` (module docs): at most `width·height` texels filtered and `36·6R²` samples.
+pub fn equirect_to_cube_cost(width: usize, height: usize, face_size: usize) -> ResampleCost {
+    let (w, h) = equirect_source_size(width, height, face_size);
+    let source = (TAU / w as f64).min(PI / h as f64);
+    let k = supersampling(cube_texel_max_angle(face_size.max(1)), source);
+    ResampleCost {
+        filtered_texels: if (w, h) == (width, height) {
+            0
+        } else {
+            width.saturating_mul(height)
+        },
+        sampled_size: (w, h),
+        k,
+        samples: 6usize
+            .saturating_mul(face_size.saturating_mul(face_size))
+            .saturating_mul(k * k),
+    }
+}
+
+/// The work [`resample_cube`] does for source faces of `size` and target faces of
+/// `face_size` (module docs): at most `6·size²` texels filtered and `81·6R²` samples.
+pub fn resample_cube_cost(size: usize, face_size: usize) -> ResampleCost {
+    let s = cube_source_size(size, face_size);
+    let k = supersampling(
+        cube_texel_max_angle(face_size.max(1)),
+        cube_texel_min_angle(s),
+    );
+    ResampleCost {
+        filtered_texels: if s == size {
+            0
+        } else {
+            6usize.saturating_mul(size.saturating_mul(size))
+        },
+        sampled_size: (s, s),
+        k,
+        samples: 6usize
+            .saturating_mul(face_size.saturating_mul(face_size))
+            .saturating_mul(k * k),
+    }
+}
+
+/// The pieces of a box filter from `from` cells to `to ≤ from` cells along one axis: for
+/// each target cell, `(source cell, overlap)` with the overlap in units of `1/(from·to)` of
+/// the axis (a source cell is `to` units long, a target cell `from`), so the overlaps of a
+/// target cell sum to `from` and those of a source cell to `to`, exactly.
+fn box_pieces(from: usize, to: usize) -> Vec<Vec<(usize, usize)>> {
+    (0..to)
+        .map(|t| {
+            let (lo, hi) = (t * from, (t + 1) * from);
+            (lo / to..hi.div_ceil(to))
+                .filter_map(|i| {
+                    let overlap = hi.min((i + 1) * to).saturating_sub(lo.max(i * to));
+                    (overlap > 0).then_some((i, overlap))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `img` box-filtered to `width × height` (each at most the source's), area-weighted: a
+/// column's texels by their overlap, a row's by the solid angle `cos θ₀ − cos θ₁` of the
+/// band of latitude they share, so the map's power `Σ L·Ω` is kept exactly (up to
+/// rounding). Costs one pass over the source's texels and one over `width × height`.
+fn box_filter_equirect(img: &RgbImage, width: usize, height: usize) -> RgbImage {
+    let columns = box_pieces(img.width, width);
+    let scale = 1.0 / img.width as f64;
+    let mut narrow = RgbImage::filled(width, img.height, Rgb::ZERO);
+    narrow
+        .data
+        .par_chunks_mut(width)
+        .zip(img.data.par_chunks(img.width))
+        .for_each(|(out, row)| {
+            for (o, pieces) in out.iter_mut().zip(&columns) {
+                let mut sum = glam::DVec3::ZERO;
+                for &(i, w) in pieces {
+                    sum += row[i].as_dvec3() * w as f64;
+                }
+                *o = (sum * scale).as_vec3();
+            }
+        });
+    let rows = box_pieces(img.height, height);
+    let units = (img.height * height) as f64;
+    let band =
+        |lo: usize, hi: usize| (PI * lo as f64 / units).cos() - (PI * hi as f64 / units).cos();
+    let mut out = RgbImage::filled(width, height, Rgb::ZERO);
+    out.data
+        .par_chunks_mut(width)
+        .zip(&rows)
+        .enumerate()
+        .for_each(|(t, (line, pieces))| {
+            // The solid-angle weight of each piece: its band of latitude.
+            let lo = t * img.height;
+            let weights: Vec<(usize, f64)> = pieces
+                .iter()
+                .map(|&(j, w)| {
+                    let start = lo.max(j * height);
+                    (j, band(start, start + w))
+                })
+                .collect();
+            let total: f64 = weights.iter().map(|w| w.1).sum();
+            let mut sum = vec![glam::DVec3::ZERO; width];
+            for &(j, w) in &weights {
+                let source = &narrow.data[j * width..(j + 1) * width];
+                for (acc, c) in sum.iter_mut().zip(source) {
+                    *acc += c.as_dvec3() * w;
+                }
+            }
+            for (o, acc) in line.iter_mut().zip(&sum) {
+                *o = if total > 0.0 {
+                    (*acc / total).as_vec3()
+                } else {
+                    Rgb::ZERO
+                };
+            }
+        });
+    out
+}
+
+/// `src` box-filtered to faces of `size ≤ src.size`, each target texel the mean of the
+/// source texels it overlaps weighted by their exact solid angle times the overlapping
+/// fraction of their area (exactly power-preserving when `size` divides `src.size`, to
+/// second order in the texel size otherwise). Costs `O(6·(src.size + size)²)`.
+fn box_filter_cube(src: &CubeMap, size: usize) -> CubeMap {
+    let pieces = box_pieces(src.size, size);
+    let omega = crate::cube::face_solid_angles(src.size);
+    let s = src.size;
+    let mut out = CubeMap::filled(size, Rgb::ZERO);
+    out.data
+        .par_chunks_mut(size)
+        .enumerate()
+        .for_each(|(row, texels)| {
+            let face = Face::ALL[row / size];
+            let y = row % size;
+            let face_data = src.face(face);
+            for (x, texel) in texels.iter_mut().enumerate() {
+                let mut sum = glam::DVec3::ZERO;
+                let mut weight = 0.0f64;
+                for &(sy, wy) in &pieces[y] {
+                    for &(sx, wx) in &pieces[x] {
+                        let w = omega[sy * s + sx] * (wx * wy) as f64;
+                        sum += face_data[sy * s + sx].as_dvec3() * w;
+                        weight += w;
+                    }
+                }
+                *texel = if weight > 0.0 {
+                    (sum / weight).as_vec3()
+                } else {
+                    Rgb::ZERO
+                };
+            }
+        });
+    out
 }
 
 /// The rotation that takes a direction of the rotated (target) map to the direction of the
@@ -171,11 +371,27 @@ pub(super) fn fill_cube_supersampled(
 /// equirectangular texel `min(2π/W, π/H)` (its size at the equator; towards the poles the
 /// image oversamples the sphere in `u`, so its content there is smooth along a row). An
 /// empty image or a face size of 0 gives a black (or empty) cube.
+///
+/// Cost: a source larger than [`equirect_source_size`] (8R × 4R) is first box-filtered to
+/// it, one pass over its texels; then at most 36 samples per cube texel
+/// ([`equirect_to_cube_cost`]).
 pub fn equirect_to_cube(img: &RgbImage, face_size: usize, rotate_deg: f32, scale: f32) -> CubeMap {
     let mut cube = CubeMap::filled(face_size, Rgb::ZERO);
-    if img.width == 0 || img.height == 0 || face_size == 0 {
+    if img.width == 0
+        || img.height == 0
+        || face_size == 0
+        || img.data.len() != img.width * img.height
+    {
         return cube;
     }
+    let (w, h) = equirect_source_size(img.width, img.height, face_size);
+    let filtered;
+    let img = if (w, h) == (img.width, img.height) {
+        img
+    } else {
+        filtered = box_filter_equirect(img, w, h);
+        &filtered
+    };
     let source = (TAU / img.width as f64).min(PI / img.height as f64);
     let k = supersampling(cube_texel_max_angle(face_size), source);
     let q = source_from_target(rotate_deg);
@@ -193,11 +409,23 @@ pub fn equirect_to_cube(img: &RgbImage, face_size: usize, rotate_deg: f32, scale
 /// Area-correct like [`equirect_to_cube`], with seamless bilinear samples of `src`
 /// ([`sample_cube_seamless`]) and `k` from [`supersampling`] of
 /// the largest target texel against the smallest source texel ([`cube_texel_min_angle`]).
+///
+/// Cost: source faces larger than [`cube_source_size`] (2R) are first box-filtered to it,
+/// one pass over their texels; then at most 81 samples per target texel
+/// ([`resample_cube_cost`]).
 pub fn resample_cube(src: &CubeMap, face_size: usize, rotate_deg: f32, scale: f32) -> CubeMap {
     let mut cube = CubeMap::filled(face_size, Rgb::ZERO);
-    if src.size == 0 || face_size == 0 {
+    if src.size == 0 || face_size == 0 || src.data.len() != 6 * src.size * src.size {
         return cube;
     }
+    let s = cube_source_size(src.size, face_size);
+    let filtered;
+    let src = if s == src.size {
+        src
+    } else {
+        filtered = box_filter_cube(src, s);
+        &filtered
+    };
     let k = supersampling(
         cube_texel_max_angle(face_size),
         cube_texel_min_angle(src.size),
@@ -216,16 +444,21 @@ pub fn resample_cube(src: &CubeMap, face_size: usize, rotate_deg: f32, scale: f3
 ///
 /// Area-correct: each pixel averages a `k × k` stratified grid over its `(u, v)` rectangle,
 /// weighted by `sin θ` (the solid-angle density of the lat-long parametrisation), of
-/// seamless bilinear cube samples ([`sample_cube_seamless`]); `k` from [`supersampling`] of the largest pixel `max(2π/W, π/H)` against
-/// the smallest cube texel. A zero size gives an empty image.
+/// seamless bilinear cube samples ([`sample_cube_seamless`]); per axis, `kx` from
+/// [`supersampling`] of the pixel's width `2π/W` and `ky` of its height `π/H` against the
+/// smallest cube texel (the same `k` for both when pixels are square). A zero size gives an
+/// empty image.
+///
+/// Cost: `W·H·kx·ky` samples, about `W·H·(2 + 13.4·S/W)·(2 + 6.7·S/H)` for faces of `S`: the
+/// output plus a few samples per cube texel, never the product of the two (one `k` for both
+/// axes from the larger of the two would make a 10⁶ × 1 image cost 10⁶ times a face).
 pub fn cube_to_equirect(cube: &CubeMap, width: usize, height: usize) -> RgbImage {
     let mut out = RgbImage::filled(width, height, Rgb::ZERO);
     if width == 0 || height == 0 || cube.size == 0 {
         return out;
     }
-    let target = (TAU / width as f64).max(PI / height as f64);
-    let k = supersampling(target, cube_texel_min_angle(cube.size));
-    let step = 1.0 / k as f32;
+    let (kx, ky) = cube_to_equirect_k(cube.size, width, height);
+    let (step_x, step_y) = (1.0 / kx as f32, 1.0 / ky as f32);
     let (w, h) = (width as f32, height as f32);
     out.data
         .par_chunks_mut(width)
@@ -234,11 +467,11 @@ pub fn cube_to_equirect(cube: &CubeMap, width: usize, height: usize) -> RgbImage
             for (x, px) in row.iter_mut().enumerate() {
                 let mut sum = Vec3::ZERO;
                 let mut weight = 0.0f32;
-                for j in 0..k {
-                    let v = (y as f32 + (j as f32 + 0.5) * step) / h;
+                for j in 0..ky {
+                    let v = (y as f32 + (j as f32 + 0.5) * step_y) / h;
                     let s = (std::f32::consts::PI * v).sin();
-                    for i in 0..k {
-                        let u = (x as f32 + (i as f32 + 0.5) * step) / w;
+                    for i in 0..kx {
+                        let u = (x as f32 + (i as f32 + 0.5) * step_x) / w;
                         sum += s * sample_cube_seamless(cube, equirect_direction(u, v));
                         weight += s;
                     }
@@ -247,6 +480,16 @@ pub fn cube_to_equirect(cube: &CubeMap, width: usize, height: usize) -> RgbImage
             }
         });
     out
+}
+
+/// The sub-samples per axis `(kx, ky)` of [`cube_to_equirect`] from faces of `size` to a
+/// `width × height` image.
+pub fn cube_to_equirect_k(size: usize, width: usize, height: usize) -> (usize, usize) {
+    let texel = cube_texel_min_angle(size.max(1));
+    (
+        supersampling(TAU / width.max(1) as f64, texel),
+        supersampling(PI / height.max(1) as f64, texel),
+    )
 }
 
 /// Face coordinates `(a, b)` of the centre of texel `(x, y)` on a face of `size`.
@@ -557,6 +800,122 @@ mod tests {
         .abs()
         .max_element();
         assert!(clamp_jump > 10.0 * SEAM_TOL, "{clamp_jump}");
+    }
+
+    /// Sources of every shape, however fine, cost at most 36 (equirect) or 81 (cube)
+    /// samples per target texel after one pass over their texels; the hostile file's
+    /// 32768 × 32 at 256² faces took k = 82 (2.6·10⁹ samples) before the bound.
+    #[test]
+    fn resampling_work_is_bounded_by_the_output() {
+        let old_k = supersampling(cube_texel_max_angle(256), TAU / 32768.0);
+        assert_eq!(old_k, 82, "the unbounded k this guards against");
+        let c = equirect_to_cube_cost(32768, 32, 256);
+        assert_eq!(c.sampled_size, (2048, 32));
+        assert!(c.k <= 6 && c.samples <= 36 * 6 * 256 * 256, "{c:?}");
+        assert_eq!(c.filtered_texels, 32768 * 32);
+        for (w, h) in [
+            (1 << 15, 1),
+            (1, 1 << 15),
+            (1 << 14, 1 << 13),
+            (3, 5),
+            (23170, 11585),
+        ] {
+            for r in [1, 2, 7, 16, 256, 8192] {
+                let c = equirect_to_cube_cost(w, h, r);
+                assert!(c.k <= 6, "{w}x{h} at {r}: {c:?}");
+                assert!(c.sampled_size.0 <= 8 * r && c.sampled_size.1 <= 4 * r);
+                assert!(c.filtered_texels <= w * h);
+            }
+        }
+        for (s, r) in [(6688, 1), (8192, 4), (256, 32), (257, 2), (1, 8192)] {
+            let c = resample_cube_cost(s, r);
+            assert!(c.k <= 9 && c.sampled_size.0 <= 2 * r, "{s} -> {r}: {c:?}");
+        }
+        // Ordinary maps are read directly (the same texels as before the bound).
+        assert_eq!(equirect_to_cube_cost(1024, 512, 128).filtered_texels, 0);
+        assert_eq!(resample_cube_cost(256, 128).filtered_texels, 0);
+        // cube_to_equirect: one k per axis, so a 10⁶ × 1 strip costs 2 × 54 samples per
+        // pixel from 8² faces, not 54².
+        assert_eq!(cube_to_equirect_k(8, 1_000_000, 1), (2, 54));
+        assert_eq!(cube_to_equirect_k(64, 64, 32), (14, 14));
+    }
+
+    /// The box filter keeps the power `Σ L·Ω` of an equirect map (to f32 storage rounding,
+    /// 1e-6 relative, with margin) for sizes that do and do not divide the source; a filter
+    /// that ignored the rows' solid angles would be off by percents (the rows near the poles
+    /// hold little solid angle).
+    #[test]
+    fn the_equirect_box_filter_keeps_the_power() {
+        const REL_TOL: f64 = 1e-5;
+        let power = |img: &RgbImage| {
+            let (w, h) = (img.width, img.height);
+            let mut p = 0.0f64;
+            for y in 0..h {
+                let band =
+                    (PI * y as f64 / h as f64).cos() - (PI * (y + 1) as f64 / h as f64).cos();
+                for x in 0..w {
+                    p += img.get(x, y).x as f64 * band * TAU / w as f64;
+                }
+            }
+            p
+        };
+        let img = equirect_of(300, 70, |d| {
+            Rgb::splat(1.0 + 3.0 * d.y.max(0.0).powi(3) + d.x * d.x)
+        });
+        for (w, h) in [(150, 35), (64, 13), (7, 3), (1, 1), (300, 70)] {
+            let f = box_filter_equirect(&img, w, h);
+            let rel = power(&f) / power(&img) - 1.0;
+            assert!(rel.abs() < REL_TOL, "{w}x{h}: {rel}");
+        }
+        // A constant stays constant.
+        let flat = box_filter_equirect(&RgbImage::filled(97, 41, Rgb::splat(2.5)), 10, 9);
+        assert!(flat.data.iter().all(|c| (c.x - 2.5).abs() < 1e-6));
+    }
+
+    /// The hostile shape, scaled down so that a test builds it: a 16384 × 4 map with one
+    /// bright texel read into 4² faces is filtered to 32 × 4 (k = 6, not 2608 as before the
+    /// bound) and keeps its power within the tolerance of a spike resampled at k = 6: the
+    /// midpoint rule on the bilinear tent at spacing s ≤ 1/3 source texel errs by at most
+    /// s²/2 per axis (`SPIKE_POWER_REL_TOL`'s argument), 11 % for both; the spike is also
+    /// smeared over the whole filtered texel first, which only adds texels to the tent.
+    #[test]
+    fn a_wide_map_is_read_at_the_cost_of_its_faces() {
+        const WIDE_POWER_REL_TOL: f64 = 0.12;
+        let (w, h) = (16384, 4);
+        let mut img = RgbImage::filled(w, h, Rgb::splat(0.01));
+        *img.get_mut(5000, 1) = Rgb::splat(1e4);
+        let c = equirect_to_cube_cost(w, h, 4);
+        assert_eq!((c.sampled_size, c.k), ((32, 4), 6));
+        let cube = equirect_to_cube(&img, 4, 0.0, 1.0);
+        let mut want = 0.0f64;
+        for y in 0..h {
+            let band = (PI * y as f64 / h as f64).cos() - (PI * (y + 1) as f64 / h as f64).cos();
+            for x in 0..w {
+                want += img.get(x, y).x as f64 * band * TAU / w as f64;
+            }
+        }
+        let got = cube.total_power()[0];
+        assert!(
+            (got / want - 1.0).abs() < WIDE_POWER_REL_TOL,
+            "{got} vs {want}"
+        );
+    }
+
+    /// Cube faces far larger than the target are box-filtered first (k ≤ 9) and keep the
+    /// power exactly when the sizes divide (the pieces partition each face), here a spike
+    /// of 64² faces read into 4² faces, then resampled: within `SPIKE_POWER_REL_TOL`.
+    #[test]
+    fn large_cube_faces_are_filtered_before_resampling() {
+        let mut src = CubeMap::filled(64, Rgb::ZERO);
+        *src.get_mut(Face::NegY, 40, 9) = Rgb::ONE;
+        let f = box_filter_cube(&src, 8);
+        let rel = f.total_power()[0] / src.total_power()[0] - 1.0;
+        assert!(rel.abs() < 1e-5, "{rel}");
+        let c = resample_cube_cost(64, 4);
+        assert_eq!((c.sampled_size, c.k), ((8, 8), 9));
+        let dst = resample_cube(&src, 4, 0.0, 1.0);
+        let rel = dst.total_power()[0] / src.total_power()[0] - 1.0;
+        assert!(rel.abs() < SPIKE_POWER_REL_TOL, "{rel}");
     }
 
     #[test]
