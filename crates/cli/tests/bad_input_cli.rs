@@ -23,6 +23,29 @@ const MEMORY_BUDGET_KIB: u64 = 256 * 1024;
 /// are left to the core test, which checks their normals.
 const LOADS: [&str; 1] = ["bad-gltf-65dde217842efa22.glb"];
 
+/// What the message must say besides the file's name, for the files whose refusal names an
+/// element of the file (the JSON path of a glTF element, the skin) or a property of the
+/// whole map: a refusal for some other reason would leave the fault untested.
+const ELEMENTS: [(&str, &str); 5] = [
+    (
+        "panic-gltf-anim-target-path.gltf",
+        "animations[0].channels[0].target.path: not one of",
+    ),
+    (
+        "panic-gltf-anim-target-node.gltf",
+        "animations[0].channels[0].target.node 9: the file has no nodes",
+    ),
+    // The accessor's component type must be checked before the gltf crate reads it.
+    ("panic-gltf-texcoord-i8.gltf", "TEXCOORD_0"),
+    (
+        "bad-gltf-skin-huge-ibm-zero-normal.gltf",
+        "skin 0: inverse bind matrix 1",
+    ),
+    // Valid and black: refused as black, within the budget (it used to be resampled for
+    // more than ten minutes first).
+    ("hang-exr-wide-32768x32-rle.exr", "black everywhere"),
+];
+
 fn bad_input() -> Option<PathBuf> {
     let dir = std::env::var_os("PEMLIGHT_DATA")
         .map(PathBuf::from)
@@ -48,7 +71,11 @@ fn every_bad_input_file_fails_cleanly() {
         .filter(|n| n != "README.md" && !LOADS.contains(&n.as_str()))
         .collect();
     names.sort();
-    assert!(names.len() >= 14, "bad-input holds only {names:?}");
+    assert!(names.len() >= 19, "bad-input holds only {names:?}");
+    for (n, _) in ELEMENTS {
+        assert!(names.iter().any(|m| m == n), "{n} is missing from the data");
+    }
+    let mut failures = Vec::new();
     for name in names {
         let file = dir.join(&name);
         let out = tempfile::tempdir().unwrap();
@@ -85,15 +112,27 @@ fn every_bad_input_file_fails_cleanly() {
             .expect("sh runs");
         let took = start.elapsed();
         let err = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{name}: {err}");
-        assert!(err.starts_with("error: "), "{name}: {err}");
-        assert!(
-            err.contains(&name),
-            "{name}: the message should name it: {err}"
-        );
-        assert!(!err.contains("panicked"), "{name}: {err}");
-        assert!(took < TIME_BUDGET, "{name}: took {took:?}");
         let left: Vec<_> = std::fs::read_dir(out.path()).unwrap().collect();
-        assert!(left.is_empty(), "{name}: output left behind: {left:?}");
+        let element = ELEMENTS.iter().find(|(n, _)| *n == name).map(|e| e.1);
+        let faults = [
+            (output.status.code() != Some(2), "exit status not 2"),
+            (!err.starts_with("error: "), "no `error:` line first"),
+            (!err.contains(&name), "the message does not name the file"),
+            (err.contains("panicked"), "a panic"),
+            (
+                element.is_some_and(|e| !err.contains(e)),
+                "the message does not name the element",
+            ),
+            (took >= TIME_BUDGET, "over the time budget"),
+            (!left.is_empty(), "output left behind"),
+        ];
+        for (_, what) in faults.iter().filter(|f| f.0) {
+            failures.push(format!(
+                "{name}: {what} (exit {:?}, {took:?}, expected {element:?}): {err}",
+                output.status.code()
+            ));
+        }
     }
+    // Every file is tried, so that one report names every file that fails.
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

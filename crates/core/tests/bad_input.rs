@@ -179,6 +179,76 @@ fn oom_hdr_2p28_without_pixels() {
     env_fails("oom-hdr-2p28.hdr");
 }
 
+#[test]
+fn panic_gltf_animation_target_path() {
+    if let Some(e) = mesh_fails("panic-gltf-anim-target-path.gltf") {
+        let e = e.to_string();
+        assert!(
+            e.contains("animations[0].channels[0].target.path: not one of"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn panic_gltf_animation_target_node() {
+    if let Some(e) = mesh_fails("panic-gltf-anim-target-node.gltf") {
+        let e = e.to_string();
+        assert!(
+            e.contains("animations[0].channels[0].target.node 9: the file has no nodes"),
+            "{e}"
+        );
+    }
+}
+
+/// TEXCOORD_0 of component type BYTE: the accessor's type must be checked before the
+/// `gltf` crate reads it (glTF allows unsigned byte or short, normalised, and float).
+#[test]
+fn panic_gltf_texcoord_of_bytes() {
+    if let Some(e) = mesh_fails("panic-gltf-texcoord-i8.gltf") {
+        assert!(e.to_string().contains("TEXCOORD_0"), "{e}");
+    }
+}
+
+/// The skin's inverse bind matrix scales by about 10³⁷: posed, its normals overflowed to
+/// zero. Refused, naming the skin (`pemlight_core::anim`, "Range").
+#[test]
+fn bad_gltf_skin_with_a_huge_inverse_bind_matrix() {
+    if let Some(e) = mesh_fails("bad-gltf-skin-huge-ibm-zero-normal.gltf") {
+        let e = e.to_string();
+        assert!(
+            e.contains("skin 0") && e.contains("inverse bind matrix"),
+            "{e}"
+        );
+    }
+}
+
+/// A valid 32768 × 32 map, black everywhere: reading it into the default faces of 256² cost
+/// k = 82 sub-samples per axis and texel (more than ten minutes) before the black map could
+/// be refused; the source is now box-filtered to 2048 × 32 first and k is 6
+/// (`pemlight_core::env::resample`, module docs), so the refusal comes within the budget.
+#[test]
+fn hang_exr_wide_map_resamples_within_the_budget() {
+    use pemlight_core::env::{
+        load_environment, resample::equirect_to_cube_cost, EnvError, EnvOptions,
+    };
+    use pemlight_core::scene::EnvSource;
+    let name = "hang-exr-wide-32768x32-rle.exr";
+    let Some((path, result)) = timed(name, |p| {
+        load_environment(&EnvSource::File(p.to_path_buf()), &EnvOptions::default())
+    }) else {
+        return;
+    };
+    match result {
+        Err(e @ EnvError::AllBlack { .. }) => {
+            assert!(e.to_string().contains(&*path.to_string_lossy()), "{e}")
+        }
+        other => panic!("{name}: {other:?}"),
+    }
+    let cost = equirect_to_cube_cost(32768, 32, EnvOptions::default().face_size);
+    assert!(cost.k <= 6, "{cost:?}");
+}
+
 /// Every file of the folder is covered by a test above (a new file must get its own).
 #[test]
 fn every_bad_input_file_has_a_test() {

@@ -25,12 +25,15 @@ struct Knobs {
     interpolation: &'static str,
     joint_of_top: u16,
     weight_of_top: f32,
+    /// Scale of joint 1's inverse bind matrix (1: the bind pose above).
+    ibm_scale: f32,
 }
 
 const GOOD: Knobs = Knobs {
     interpolation: "LINEAR",
     joint_of_top: 1,
     weight_of_top: 1.0,
+    ibm_scale: 1.0,
 };
 
 /// A quad of four vertices, (0,0,0) and (1,0,0) bound to joint 0 (node 0 at the origin),
@@ -52,7 +55,10 @@ fn skinned_gltf(k: Knobs) -> String {
         .flat_map(|x| x.to_le_bytes())
         .collect();
     let mut ibm = Mat4::IDENTITY.to_cols_array().to_vec();
-    ibm.extend(Mat4::from_translation(-Vec3::Y).to_cols_array());
+    ibm.extend(
+        (Mat4::from_scale(Vec3::splat(k.ibm_scale)) * Mat4::from_translation(-Vec3::Y))
+            .to_cols_array(),
+    );
     let ibm = f32s(&ibm);
     let times = f32s(&[0.0, 1.0]);
     let q = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
@@ -259,6 +265,102 @@ fn bad_skins_are_errors_naming_the_file() {
     let (m, report) = load_mesh_file(&path, Mat4::IDENTITY).unwrap();
     assert_eq!(report.weights_normalised, 2);
     assert!(close(m[0].positions[2], Vec3::new(0.0, 2.0, 0.0)));
+}
+
+/// Animation channel targets that the `gltf` crate's validation leaves unchecked (and its
+/// getters unwrap): an invalid `path` and a `node` out of range are errors naming the file
+/// and the element by its JSON path.
+#[test]
+fn bad_channel_targets_are_errors_naming_the_element() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = r#""target": {"node": 1, "path": "rotation"}"#;
+    let cases = [
+        (
+            r#""target": {"node": 9, "path": "rotation"}"#,
+            "animations[0].channels[0].target.node 9: the file has 3 nodes (0 to 2)",
+        ),
+        (
+            r#""target": {"node": 1, "path": "colour"}"#,
+            "animations[0].channels[0].target.path: not one of translation, rotation, scale, weights",
+        ),
+    ];
+    for (replacement, expected) in cases {
+        let text = skinned_gltf(GOOD).replace(target, replacement);
+        assert_ne!(text, skinned_gltf(GOOD));
+        let path = write(dir.path(), "target.gltf", &text);
+        let e = load_mesh_file(&path, Mat4::IDENTITY)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("target.gltf") && e.contains(expected), "{e}");
+    }
+    // No nodes at all (the hostile file's case), checked without the gltf crate's getters.
+    let root: gltf::json::Root = serde_json::from_str(
+        r#"{"asset": {"version": "2.0"}, "accessors": [], "animations": [{"channels":
+            [{"sampler": 0, "target": {"node": 9, "path": "scale"}}], "samplers":
+            [{"input": 0, "output": 0}]}]}"#,
+    )
+    .unwrap();
+    let e = super::gltf_anim::check_channels(&root).unwrap_err();
+    assert_eq!(
+        e,
+        "animations[0].channels[0].target.node 9: the file has no nodes"
+    );
+}
+
+/// A skin whose inverse bind matrix scales by 10³⁷ (the hostile file's) would pose to zero
+/// normals: it is refused, naming the file, the skin and the matrix; 10⁶ still loads, with
+/// unit normals.
+#[test]
+fn a_huge_inverse_bind_matrix_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = Knobs {
+        ibm_scale: 1e37,
+        ..GOOD
+    };
+    let path = write(dir.path(), "huge.gltf", &skinned_gltf(k));
+    let e = load_mesh_file(&path, Mat4::IDENTITY)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("huge.gltf") && e.contains("skin 0") && e.contains("inverse bind matrix 1"),
+        "{e}"
+    );
+    let k = Knobs {
+        ibm_scale: 1e6,
+        ..GOOD
+    };
+    let path = write(dir.path(), "large.gltf", &skinned_gltf(k));
+    let (m, _) = load_mesh_file(&path, Mat4::IDENTITY).unwrap();
+    for n in &m[0].normals {
+        assert!((n.length() - 1.0).abs() < 1e-5, "{n}");
+    }
+}
+
+/// An animation that scales a joint beyond the normal transform's range at some time: the
+/// pose at that time is an error naming the file and the time; earlier poses are fine.
+#[test]
+fn a_pose_beyond_the_normal_range_is_an_error_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write(dir.path(), "grow.gltf", &skinned_gltf(GOOD));
+    let mut scene = scene_of(&path, 0.0, None).unwrap();
+    // Replace the rig's animation by one that scales the knee from 1 to 10¹² over a second.
+    let rig = std::sync::Arc::make_mut(&mut scene.motion.rigs[0]);
+    rig.animations[0].channels[0] = crate::anim::Channel {
+        node: 1,
+        property: crate::anim::Property::Scale,
+        sampler: crate::anim::Sampler {
+            times: vec![0.0, 1.0],
+            values: vec![1.0, 1.0, 1.0, 1e12, 1e12, 1e12],
+            width: 3,
+            interpolation: crate::anim::Interpolation::Linear,
+        },
+    };
+    assert!(scene.pose(Some(0), 0.0).is_ok());
+    let e = scene.pose(Some(0), 0.99).unwrap_err().to_string();
+    assert!(
+        e.contains("grow.gltf") && e.contains("t = 0.99 s") && e.contains("2^60"),
+        "{e}"
+    );
 }
 
 /// A corrupt animation (a key-time accessor of the wrong type) is an error naming the file.
