@@ -79,13 +79,42 @@ pub fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
 
 /// Fails early, before any work, when an output's folder does not exist, so that a long run
 /// does not end in a write error.
+///
+/// **The rule for output paths** (every command, every flag that names a file to write): the
+/// folder an output goes into must exist; pemlight never creates missing folders on its way,
+/// so that a typo in a path is an error rather than a new tree of folders. A flag that names
+/// an output *folder* (`lobes --png`, `eval --out`) may name one that does not exist yet:
+/// that folder is the output and is created, but its parent must exist
+/// ([`check_output_folder`], [`create_output_folder`]).
 pub fn check_output_dir(path: &Path, flag: &str) -> anyhow::Result<()> {
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => anyhow::bail!(
-            "{flag} {}: folder {} does not exist",
+            "{flag} {}: folder {} does not exist (pemlight does not create missing folders)",
             path.display(),
             dir.display()
         ),
+        _ => Ok(()),
+    }
+}
+
+/// Fails early when `dir`, an output folder, cannot be made by [`create_output_folder`]: it
+/// exists and is not a folder, or its parent does not exist (the rule of
+/// [`check_output_dir`]).
+pub fn check_output_folder(dir: &Path, flag: &str) -> anyhow::Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!("{flag} {}: exists and is not a folder", dir.display());
+    }
+    check_output_dir(dir, flag)
+}
+
+/// Creates the output folder `dir` (one level: its parent must exist), or keeps it when it
+/// exists.
+pub fn create_output_folder(dir: &Path, flag: &str) -> anyhow::Result<()> {
+    check_output_folder(dir, flag)?;
+    match std::fs::create_dir(dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
+            Err(e).with_context(|| format!("{flag}: cannot create folder {}", dir.display()))
+        }
         _ => Ok(()),
     }
 }

@@ -5,7 +5,7 @@
 //! image under `images/`. Every flag and input file is checked, and every scene and
 //! environment loaded, before the output folder is created.
 
-use super::common::{write_json, write_text};
+use super::common::{check_output_folder, create_output_folder, write_json, write_text};
 use super::info::BackendArg;
 use anyhow::Context;
 use glam::Vec3;
@@ -159,6 +159,8 @@ fn keep_image(
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let plan = EvalPlan::resolve(&args.request(), &data_dir())?;
     let s = &plan.settings;
+    // The output folder may be new, its parent must exist (`check_output_dir`'s rule).
+    check_output_folder(&s.out, "--out")?;
     // Load everything before any output exists, so that a bad file writes nothing.
     let inputs = EvalInputs::load(&plan)?;
     let ctx = GpuContext::new(&ContextOptions {
@@ -166,12 +168,10 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     })
     .context("no GPU adapter for pemlight eval")?;
 
-    std::fs::create_dir_all(&s.out)
-        .with_context(|| format!("cannot create --out {}", s.out.display()))?;
+    create_output_folder(&s.out, "--out")?;
     let images_dir = s.out.join("images");
     if s.keep_images {
-        std::fs::create_dir_all(&images_dir)
-            .with_context(|| format!("cannot create {}", images_dir.display()))?;
+        create_output_folder(&images_dir, "--keep-images")?;
     }
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()

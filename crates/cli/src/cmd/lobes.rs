@@ -3,6 +3,7 @@
 //! tables (and with `--fit` the table to store as `pemlight_core::pem::FITTED_TAPS`), and
 //! writes the JSON tables (`--json`) and the two figures (`--png`).
 
+use super::common::{check_output_dir, check_output_folder, create_output_folder};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use pemlight_core::image_io::write_png_rgb8;
@@ -25,7 +26,8 @@ pub struct LobesArgs {
     /// Write the calibration tables of every filter as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Write `lobes_s1.png` (Fig. 4) and `error_vs_s.png` (Fig. 5) into this folder.
+    /// Write `lobes_s1.png` (Fig. 4) and `error_vs_s.png` (Fig. 5) into this folder (made
+    /// if missing; its parent must exist).
     #[arg(long)]
     pub png: Option<PathBuf>,
     /// Fit one symmetric normalised 5-tap set per level minimising the worst E(s) over
@@ -48,6 +50,14 @@ pub struct LobesArgs {
 
 /// Runs `pemlight lobes`.
 pub fn run(args: &LobesArgs) -> Result<()> {
+    // The output paths first (the rule of `check_output_dir`): a missing folder is an error
+    // before the study runs, never created.
+    if let Some(p) = &args.json {
+        check_output_dir(p, "--json")?;
+    }
+    if let Some(dir) = &args.png {
+        check_output_folder(dir, "--png")?;
+    }
     let settings = LobesSettings::resolve(&LobesRequest {
         face: args.face,
         filters: args.filters.clone(),
@@ -113,8 +123,7 @@ pub fn run(args: &LobesArgs) -> Result<()> {
         println!("wrote {}", path.display());
     }
     if let Some(dir) = &args.png {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("--png: cannot create folder {}", dir.display()))?;
+        create_output_folder(dir, "--png")?;
         let calibrations: Vec<_> = results.iter().map(|(c, _)| c).collect();
         let lobes_png = dir.join("lobes_s1.png");
         write_plot(

@@ -206,6 +206,16 @@ fn check_args(args: &RenderArgs) -> anyhow::Result<Option<OutPattern>> {
             args.frames
         );
     }
+    // Every frame goes into one folder that must exist (`check_output_dir`'s rule): a frame
+    // index in a folder name would need folders made on the way.
+    if let Some(p) = &pattern {
+        if p.tail.contains('/') || p.tail.contains(std::path::MAIN_SEPARATOR) {
+            bail!(
+                "--out {text}: the frame index must be in the file name, not in a folder \
+                 (pemlight does not create folders)"
+            );
+        }
+    }
     let (png, _) = frame_paths(&args.out, &pattern, 0);
     check_output_dir(&png, "--out")?;
     if let Some(p) = &args.json {
