@@ -548,7 +548,8 @@ impl Pose {
         }
         let w: f32 = self.morph_weights.iter().map(|w| w.abs()).sum();
         let product = largest * largest * (1.0 + MAX_NORMAL_DISPLACEMENT * w);
-        if !(product <= MAX_NORMAL_PRODUCT) {
+        // NaN cannot arise (every input is finite), but is refused too.
+        if product.is_nan() || product > MAX_NORMAL_PRODUCT {
             return Err(format!(
                 "the joint matrices scale by up to {largest:e} with morph weights summing to \
                  {w:e} in magnitude: (scale)²·(1 + {MAX_NORMAL_DISPLACEMENT}·weights) = \
@@ -630,7 +631,7 @@ impl Deformer {
                 .normals
                 .iter()
                 .enumerate()
-                .find(|(_, d)| !(d.length() <= MAX_NORMAL_DISPLACEMENT))
+                .find(|(_, d)| d.length().is_nan() || d.length() > MAX_NORMAL_DISPLACEMENT)
             {
                 return Err(format!(
                     "morph target {k}: normal displacement {v} is {:e} long, beyond \

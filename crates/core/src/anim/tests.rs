@@ -431,7 +431,8 @@ fn normals_stay_unit_within_the_checked_range() {
     // Beyond it the normal collapses (what the check is for), and the check says so.
     let a = signs * 1e10;
     let got = transform_normal(a.x_axis, a.y_axis, a.z_axis, Vec3::new(0.6, 0.0, 0.8));
-    assert!(!((got.length() - 1.0).abs() < 1e-3), "{got}");
+    let off = (got.length() - 1.0).abs();
+    assert!(off.is_nan() || off >= 1e-3, "{got}");
     let e = pose(1e10, Vec::new()).check().unwrap_err();
     assert!(e.contains("2^60"), "{e}");
     let e = pose(1.0, vec![1e30]).check().unwrap_err();
