@@ -1072,9 +1072,16 @@ pub fn build_scene(
         )?;
         let height = gd.height.and_then(AutoOr::value);
         if let Some(h) = height {
-            check(h.is_finite(), &n.key("ground.height"), || {
-                format!("must be finite or \"auto\", found {h}")
-            })?;
+            check(
+                h.is_finite() && h.abs() <= MAX_CAMERA_COORDINATE,
+                &n.key("ground.height"),
+                || {
+                    format!(
+                        "must be \"auto\" or a height within ±{MAX_CAMERA_COORDINATE:e} m, \
+                         found {h}"
+                    )
+                },
+            )?;
         }
         let mut material = ground_material();
         apply_material(
@@ -1089,6 +1096,29 @@ pub fn build_scene(
         } else {
             ground_plane(bounds, height, size, material)
         };
+        // The side is `size` times the meshes' diagonal: bounded like a camera coordinate,
+        // so that the corners (and the shadow fit's boxes around them) stay finite.
+        let reach = ground
+            .positions
+            .iter()
+            .map(|p| {
+                if p.is_finite() {
+                    p.abs().max_element()
+                } else {
+                    f32::INFINITY
+                }
+            })
+            .fold(0.0f32, f32::max);
+        check(
+            reach <= MAX_CAMERA_COORDINATE,
+            &n.key("ground.size"),
+            || {
+                format!(
+                    "the ground ({size} × the meshes' diagonal) reaches {reach:e} m, beyond \
+                 ±{MAX_CAMERA_COORDINATE:e} m"
+                )
+            },
+        )?;
         ground.shadows = o.ground_shadow_role.or(gd.shadows).unwrap_or_default();
         meshes.push(ground);
     }

@@ -2021,3 +2021,33 @@ fn the_material_lobe_is_the_model_lobe() {
     assert_eq!(m(1.0).phong_exponent(), f32::INFINITY);
     assert_eq!(m(1.0).lobe(), crate::model::Lobe::Mirror);
 }
+
+/// Found by the structure-aware fuzzer: `ground.size = 3.4e38` made a ground with infinite
+/// corners, which the renderers then refused without naming the key. The ground's reach and
+/// `ground.height` are bounded like a camera coordinate (10⁹ m), naming the key.
+#[test]
+fn a_ground_beyond_f32_names_its_key() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "t.ply", tetra_ply_ascii(None));
+    for (table, key) in [
+        ("[ground]\nsize = 3.4e38\n", "ground.size"),
+        ("[ground]\nsize = 1e12\n", "ground.size"),
+        ("[ground]\nheight = 1e30\n", "ground.height"),
+    ] {
+        let path = write(
+            dir.path(),
+            "s.toml",
+            format!("[[mesh]]\npath = \"t.ply\"\n{table}"),
+        );
+        let msg = load_scene(&path, &Overrides::default())
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains(key) && msg.contains("s.toml"), "{msg}");
+    }
+    let path = write(
+        dir.path(),
+        "s.toml",
+        "[[mesh]]\npath = \"t.ply\"\n[ground]\nsize = 1e6\n",
+    );
+    load_scene(&path, &Overrides::default()).unwrap();
+}
