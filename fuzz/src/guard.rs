@@ -26,6 +26,14 @@ static RUNNING: AtomicBool = AtomicBool::new(false);
 static BUDGET: AtomicUsize = AtomicUsize::new(usize::MAX);
 /// When the current run started, ms since [`EPOCH`].
 static STARTED_MS: AtomicU64 = AtomicU64::new(0);
+/// Whether the guarded work is the harness's own (a mutator or a header probe), which gets
+/// [`HARNESS_FACTOR`] times the time limit: generating a file of a megapixel in the
+/// instrumented build takes a good part of a second, and only a loop that never ends should
+/// be reported there.
+static HARNESS: AtomicBool = AtomicBool::new(false);
+
+/// How many time limits the harness's own work may take.
+const HARNESS_FACTOR: u64 = 10;
 /// The input being run.
 static INPUT_PTR: AtomicPtr<u8> = AtomicPtr::new(std::ptr::null_mut());
 static INPUT_LEN: AtomicUsize = AtomicUsize::new(0);
@@ -197,12 +205,20 @@ pub fn install(artifacts: &std::path::Path, target: &str, budget: usize, hang: D
             std::thread::sleep(Duration::from_millis(20));
             if RUNNING.load(Ordering::Relaxed) {
                 let started = STARTED_MS.load(Ordering::Relaxed);
-                if now_ms().saturating_sub(started) > limit_ms {
-                    finding(
-                        b"pemlight-fuzz: hang: a run took longer than the time limit\n",
-                        |a| &a.hang,
-                        EXIT_HANG,
-                    );
+                let harness = HARNESS.load(Ordering::Relaxed);
+                let limit = if harness {
+                    limit_ms * HARNESS_FACTOR
+                } else {
+                    limit_ms
+                };
+                if now_ms().saturating_sub(started) > limit {
+                    let msg: &[u8] = if harness {
+                        b"pemlight-fuzz: hang: the harness (a mutator or a header probe) took \
+                          ten times the time limit on the saved input\n"
+                    } else {
+                        b"pemlight-fuzz: hang: a run took longer than the time limit\n"
+                    };
+                    finding(msg, |a| &a.hang, EXIT_HANG);
                 }
             }
         })
@@ -213,8 +229,16 @@ fn now_ms() -> u64 {
     EPOCH.get().map_or(0, |e| e.elapsed().as_millis() as u64)
 }
 
+/// Marks the start of the harness's own work on `input` (mutating it, probing its header):
+/// the budget applies, and ten times the time limit.
+pub fn begin_harness(input: &[u8]) {
+    begin(input);
+    HARNESS.store(true, Ordering::SeqCst);
+}
+
 /// Marks the start of a run of `input` (its memory must stay valid until [`end`]).
 pub fn begin(input: &[u8]) {
+    HARNESS.store(false, Ordering::SeqCst);
     INPUT_PTR.store(input.as_ptr().cast_mut(), Ordering::Relaxed);
     INPUT_LEN.store(input.len(), Ordering::Relaxed);
     BASE.store(LIVE.load(Ordering::Relaxed), Ordering::Relaxed);
