@@ -9,7 +9,9 @@
 #
 # Environment: PEMLIGHT_FUZZ_JOBS (2) targets at a time; PEMLIGHT_FUZZ_CORPUS=DIR keeps each
 # target's new inputs in DIR/TARGET and starts from them next time (long runs);
-# PEMLIGHT_FUZZ_ARGS extra options of `pemlight-fuzz run` (--max-len, --budget-mib, --hang-ms).
+# PEMLIGHT_FUZZ_ARGS extra options of `pemlight-fuzz run` (--max-len, --budget-mib, --hang-ms,
+# --mutator bytes for the byte-level mutator alone, --keep-going to record every distinct
+# panic of a long run instead of stopping at the first).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-60}"
@@ -53,7 +55,8 @@ for t in "${targets[@]}"; do
   else
     failed=1
     echo "pemlight-fuzz $t: FAILED (exit $rc)" >&2
-    grep -v '^pemlight-fuzz [a-z-]*: [0-9]* runs,' "$logs/$t.err" | tail -20 >&2 || true
+    cat "$logs/$t.out" >&2
+    grep -v '^pemlight-fuzz [a-z-]*: [0-9]* runs,' "$logs/$t.err" | grep -v '^ ' | tail -20 >&2 || true
   fi
 done
 exit "$failed"

@@ -4,7 +4,9 @@
 //! ```text
 //! pemlight-fuzz run TARGET [--seconds S] [--runs N] [--corpus DIR] [--artifacts DIR]
 //!                          [--max-len BYTES] [--budget-mib M] [--hang-ms T] [--seed X]
+//!                          [--mutator structured|bytes] [--keep-going]
 //! pemlight-fuzz replay TARGET FILE...
+//! pemlight-fuzz sample TARGET N DIR
 //! pemlight-fuzz seeds DIR
 //! pemlight-fuzz targets
 //! ```
@@ -16,11 +18,24 @@
 //! live before it are findings: the input is saved as `ARTIFACTS/{crash,hang,alloc}-TARGET`
 //! and the process exits with status 71, 72 or 73. `replay` runs given inputs once under the
 //! same checks (to reproduce a finding, or as a regression check). Targets: [`TARGETS`].
+//!
+//! Mutation is structure-aware by default ([`structured`]: four in five mutants edit the
+//! parsed structure of the format and write it back consistently; the rest, and every base
+//! that does not parse, get the byte-level edits of [`mutate`], with the format's dictionary
+//! from `fuzz/dict/`). `--mutator bytes` uses the byte-level edits alone, as before the
+//! structure-aware ones existed, for comparison. The closing line counts the runs whose input
+//! got past the format's header ([`targets::Target::past_header`]) and those that loaded.
+//! `--keep-going` (for long runs) records a panic as a finding, saved as
+//! `crash-TARGET-LOCATION` once per distinct panic location, and goes on; the run still
+//! fails at the end (status 71) when it found any. Hangs, aborts and allocations over the
+//! budget always end the run.
 
 mod coverage;
+mod dict;
 mod guard;
 mod mutate;
 mod seeds;
+mod structured;
 mod targets;
 
 use mutate::{Mutator, Rng};
@@ -55,13 +70,18 @@ struct Options {
     budget_mib: usize,
     hang_ms: u64,
     seed: u64,
+    /// Byte-level mutation only (`--mutator bytes`).
+    bytes_only: bool,
+    keep_going: bool,
 }
 
 fn usage() -> String {
     format!(
         "usage: pemlight-fuzz run TARGET [--seconds S] [--runs N] [--corpus DIR] \
-         [--artifacts DIR] [--max-len BYTES] [--budget-mib M] [--hang-ms T] [--seed X]\n       \
-         pemlight-fuzz replay TARGET FILE...\n       pemlight-fuzz seeds DIR\n       \
+         [--artifacts DIR] [--max-len BYTES] [--budget-mib M] [--hang-ms T] [--seed X] \
+         [--mutator structured|bytes] [--keep-going]\n       \
+         pemlight-fuzz replay TARGET FILE...\n       pemlight-fuzz sample TARGET N DIR\n       \
+         pemlight-fuzz seeds DIR\n       \
          pemlight-fuzz targets\ntargets: {}",
         TARGETS.join(", ")
     )
@@ -77,6 +97,8 @@ fn parse_options(args: &[String]) -> Result<(Options, Vec<String>), String> {
         budget_mib: DEFAULT_BUDGET_MIB,
         hang_ms: DEFAULT_HANG_MS,
         seed: 0x5eed,
+        bytes_only: false,
+        keep_going: false,
     };
     let mut rest = Vec::new();
     let mut it = args.iter();
@@ -101,6 +123,14 @@ fn parse_options(args: &[String]) -> Result<(Options, Vec<String>), String> {
             "--budget-mib" => o.budget_mib = (num(a, value(a)?)? as usize).max(1),
             "--hang-ms" => o.hang_ms = (num(a, value(a)?)? as u64).max(1),
             "--seed" => o.seed = num(a, value(a)?)? as u64,
+            "--mutator" => {
+                o.bytes_only = match value(a)?.as_str() {
+                    "bytes" => true,
+                    "structured" => false,
+                    v => return Err(format!("--mutator {v}: expected structured or bytes")),
+                }
+            }
+            "--keep-going" => o.keep_going = true,
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             s => rest.push(s.to_string()),
         }
@@ -129,29 +159,115 @@ fn seeds_dir(target: &str) -> PathBuf {
         .join(target)
 }
 
-/// Runs `input` on `target` under the guards and returns what the loader said; a panic is a
-/// finding (saved, exit 71).
-fn execute(target: &Target, input: &[u8], artifacts: &Path) -> String {
+/// Set while a header probe runs: its parsers' panics are not findings and are not printed.
+pub static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Where the last panic happened (`file:line`), set by the panic hook of [`install_hook`].
+static LAST_PANIC: std::sync::Mutex<String> = std::sync::Mutex::new(String::new());
+
+/// A panic hook that records the panic's location and prints each distinct location and
+/// message once (a long run with `--keep-going` meets the same panic many times).
+fn install_hook() {
+    let seen = std::sync::Mutex::new(std::collections::HashSet::<String>::new());
+    std::panic::set_hook(Box::new(move |info| {
+        if QUIET.load(std::sync::atomic::Ordering::Relaxed) {
+            return;
+        }
+        let at = info.location().map_or("unknown".to_string(), |l| {
+            format!("{}:{}", l.file(), l.line())
+        });
+        let message = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        if seen.lock().is_ok_and(|mut s| s.insert(at.clone())) {
+            eprintln!("pemlight-fuzz: panicked at {at}: {message}");
+            if std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+                eprintln!("{}", std::backtrace::Backtrace::force_capture());
+            }
+        }
+        if let Ok(mut last) = LAST_PANIC.lock() {
+            *last = at;
+        }
+    }));
+}
+
+/// What one run of a target said, and whether it panicked (where).
+enum Ran {
+    Said(String),
+    Panicked(String),
+}
+
+/// Runs `input` on `target` under the guards; a panic is returned with its location (the
+/// caller saves the input: [`crash`]).
+fn execute_once(target: &Target, input: &[u8]) -> Ran {
     guard::begin(input);
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| target.run(input)));
     guard::end();
     match result {
-        Ok(Ok(said)) => said,
+        Ok(Ok(said)) => Ran::Said(said),
         Ok(Err(e)) => {
             eprintln!("pemlight-fuzz: cannot write the input to the scratch folder: {e}");
             std::process::exit(2);
         }
-        Err(_) => {
-            let path = artifacts.join(format!("crash-{}", target.name()));
-            let _ = std::fs::write(&path, input);
-            eprintln!(
-                "pemlight-fuzz: crash: {} panicked on an input of {} bytes, saved as {}",
-                target.name(),
-                input.len(),
-                path.display()
-            );
+        Err(_) => Ran::Panicked(LAST_PANIC.lock().map(|s| s.clone()).unwrap_or_default()),
+    }
+}
+
+/// Saves a crashing input as `ARTIFACTS/crash-TARGET` (or `crash-TARGET-SUFFIX`) and says so.
+fn crash(target: &Target, input: &[u8], artifacts: &Path, suffix: Option<&str>) -> PathBuf {
+    let name = match suffix {
+        Some(s) => format!("crash-{}-{s}", target.name()),
+        None => format!("crash-{}", target.name()),
+    };
+    let path = artifacts.join(name);
+    let _ = std::fs::write(&path, input);
+    eprintln!(
+        "pemlight-fuzz: crash: {} panicked on an input of {} bytes, saved as {}",
+        target.name(),
+        input.len(),
+        path.display()
+    );
+    path
+}
+
+/// Runs `input` on `target` under the guards and returns what the loader said; a panic is a
+/// finding (saved, exit 71).
+fn execute(target: &Target, input: &[u8], artifacts: &Path) -> String {
+    match execute_once(target, input) {
+        Ran::Said(said) => said,
+        Ran::Panicked(_) => {
+            crash(target, input, artifacts, None);
             std::process::exit(guard::EXIT_CRASH);
         }
+    }
+}
+
+/// A file-name-safe short form of a panic location (`gltf-1.4.1/src/mesh/mod.rs:430` →
+/// `mesh-mod.rs-430`).
+fn location_tag(at: &str) -> String {
+    let tail: Vec<&str> = at.rsplit(['/', '\\']).take(2).collect();
+    let tag: String = tail
+        .iter()
+        .rev()
+        .cloned()
+        .collect::<Vec<_>>()
+        .join("-")
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    if tag.is_empty() {
+        "unknown".into()
+    } else {
+        tag
     }
 }
 
@@ -180,7 +296,8 @@ fn fuzz(name: &str, o: &Options) -> Result<(), String> {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         initial.extend(read_dir_files(dir).into_iter().map(|(_, b)| b));
     }
-    let mutator = Mutator::new(&initial, o.max_len);
+    let tokens = dict::tokens(name);
+    let mutator = Mutator::new(&initial, &tokens, o.max_len);
     let mut virgin = coverage::Virgin::new();
     let mut corpus: Vec<Vec<u8>> = Vec::new();
     coverage::clear();
@@ -195,6 +312,8 @@ fn fuzz(name: &str, o: &Options) -> Result<(), String> {
     let start = Instant::now();
     let mut last_report = start;
     let mut runs = 0u64;
+    let (mut past_header, mut loaded, mut structured_runs) = (0u64, 0u64, 0u64);
+    let mut crashes: std::collections::BTreeMap<String, (u64, PathBuf)> = Default::default();
     let deadline = o.seconds.map(Duration::from_secs_f64);
     loop {
         if o.runs.is_some_and(|n| runs >= n) || deadline.is_some_and(|d| start.elapsed() >= d) {
@@ -207,8 +326,56 @@ fn fuzz(name: &str, o: &Options) -> Result<(), String> {
             rng.below(corpus.len())
         };
         let other = &corpus[rng.below(corpus.len())];
-        let input = mutator.mutate(&mut rng, &corpus[pick], other);
-        let _ = execute(&target, &input, &o.artifacts);
+        // The guards cover the mutators and the header probe too (a harness that loops
+        // forever or allocates without bound is caught like a loader; the base is saved).
+        guard::begin_harness(&corpus[pick]);
+        let structured = if o.bytes_only || rng.below(5) == 0 {
+            None
+        } else {
+            // A base that does not parse (a byte-level mutant) is replaced by a seed, which
+            // does; a mutator's own panic (a bug of the harness, not of a loader) falls back
+            // to byte mutation.
+            let seed = &corpus[rng.below(kept_initial.max(1))];
+            let attempt = |base: &[u8], rng: &mut Rng| {
+                QUIET.store(true, std::sync::atomic::Ordering::Relaxed);
+                let m = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    structured::mutate(name, rng, base, other, &tokens)
+                }))
+                .ok()
+                .flatten();
+                QUIET.store(false, std::sync::atomic::Ordering::Relaxed);
+                m
+            };
+            attempt(&corpus[pick], &mut rng)
+                .or_else(|| attempt(seed, &mut rng))
+                .filter(|m| m.len() <= o.max_len)
+                .map(|m| {
+                    if rng.below(8) == 0 {
+                        mutator.light(&mut rng, &m)
+                    } else {
+                        m
+                    }
+                })
+        };
+        structured_runs += structured.is_some() as u64;
+        let input = structured.unwrap_or_else(|| mutator.mutate(&mut rng, &corpus[pick], other));
+        guard::begin_harness(&input);
+        past_header += target.past_header(&input) as u64;
+        guard::end();
+        match execute_once(&target, &input) {
+            Ran::Said(said) => loaded += (said == "loaded") as u64,
+            Ran::Panicked(at) => {
+                if !o.keep_going {
+                    crash(&target, &input, &o.artifacts, None);
+                    std::process::exit(guard::EXIT_CRASH);
+                }
+                let entry = crashes.entry(at.clone()).or_insert_with(|| {
+                    let p = crash(&target, &input, &o.artifacts, Some(&location_tag(&at)));
+                    (0, p)
+                });
+                entry.0 += 1;
+            }
+        }
         runs += 1;
         if virgin.absorb() {
             if let Some(dir) = &o.corpus {
@@ -228,15 +395,38 @@ fn fuzz(name: &str, o: &Options) -> Result<(), String> {
         }
     }
     let secs = start.elapsed().as_secs_f64();
+    let share = |n: u64| 100.0 * n as f64 / runs.max(1) as f64;
+    let findings = if crashes.is_empty() {
+        "no findings".to_string()
+    } else {
+        let list: Vec<String> = crashes
+            .iter()
+            .map(|(at, (n, p))| format!("{at} ({n}×, {})", p.display()))
+            .collect();
+        format!("{} distinct panic(s): {}", crashes.len(), list.join("; "))
+    };
     println!(
-        "pemlight-fuzz {name}: {runs} runs in {secs:.0} s ({:.0}/s), corpus {} ({kept_initial} \
-         from seeds and earlier runs), {} edges of {}, no findings",
+        "pemlight-fuzz {name}: {runs} runs in {secs:.0} s ({:.0}/s), {} mutator, {:.1} % \
+         structured; past the header {past_header} ({:.1} %), loaded {loaded} ({:.1} %); corpus \
+         {} ({kept_initial} from seeds and earlier runs), {} edges of {}, {findings}",
         runs as f64 / secs.max(1e-9),
+        if o.bytes_only {
+            "byte"
+        } else {
+            "structure-aware"
+        },
+        share(structured_runs),
+        share(past_header),
+        share(loaded),
         corpus.len(),
         virgin.edges,
         coverage::guards()
     );
-    Ok(())
+    if crashes.is_empty() {
+        Ok(())
+    } else {
+        std::process::exit(guard::EXIT_CRASH)
+    }
 }
 
 fn replay(name: &str, files: &[String], o: &Options) -> Result<(), String> {
@@ -251,10 +441,62 @@ fn replay(name: &str, files: &[String], o: &Options) -> Result<(), String> {
     for f in files {
         let input = std::fs::read(f).map_err(|e| format!("{f}: {e}"))?;
         let t = Instant::now();
+        let past = target.past_header(&input);
         let said = execute(&target, &input, &o.artifacts);
-        println!("{f}: {said} ({:.1} ms)", t.elapsed().as_secs_f64() * 1e3);
+        println!(
+            "{f}: {said} (past the header: {past}, {:.1} ms)",
+            t.elapsed().as_secs_f64() * 1e3
+        );
     }
     Ok(())
+}
+
+/// Writes `n` structure-aware mutants of `target`'s seeds (or of the file `base`) into `dir`
+/// (`sample-K`), to look at what the mutators make or to time the loader on them with
+/// `replay`; a mutant that takes more than a second to make is named on stderr.
+fn sample(name: &str, n: usize, dir: &Path, base: Option<&String>) -> Result<(), String> {
+    let seeds: Vec<Vec<u8>> = match base {
+        Some(f) => vec![std::fs::read(f).map_err(|e| format!("{f}: {e}"))?],
+        None => read_dir_files(&seeds_dir(name))
+            .into_iter()
+            .map(|(_, b)| b)
+            .collect(),
+    };
+    if seeds.is_empty() {
+        return Err(format!("no seeds in {}", seeds_dir(name).display()));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let tokens = dict::tokens(name);
+    let mut rng = Rng::new(0x5eed);
+    let mut written = 0;
+    for _ in 0..n.saturating_mul(4) {
+        let base = &seeds[rng.below(seeds.len())];
+        let other = &seeds[rng.below(seeds.len())];
+        QUIET.store(true, std::sync::atomic::Ordering::Relaxed);
+        let t = Instant::now();
+        let m = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            structured::mutate(name, &mut rng, base, other, &tokens)
+        }))
+        .ok()
+        .flatten();
+        QUIET.store(false, std::sync::atomic::Ordering::Relaxed);
+        if t.elapsed() > Duration::from_secs(1) {
+            eprintln!(
+                "sample-{written}: took {:.1} s to make",
+                t.elapsed().as_secs_f64()
+            );
+        }
+        if let Some(m) = m {
+            std::fs::write(dir.join(format!("sample-{written}")), m).map_err(|e| e.to_string())?;
+            written += 1;
+            if written == n {
+                return Ok(());
+            }
+        }
+    }
+    Err(format!(
+        "{name}: only {written} of {n} mutants made (no structure-aware mutator?)"
+    ))
 }
 
 /// FNV-1a of an input, its file name in the corpus.
@@ -275,12 +517,21 @@ fn scratch_dir() -> PathBuf {
 }
 
 fn main() -> ExitCode {
+    install_hook();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("targets") => {
             println!("{}", TARGETS.join("\n"));
             Ok(())
         }
+        Some("sample") => match (
+            args.get(1),
+            args.get(2).and_then(|n| n.parse().ok()),
+            args.get(3),
+        ) {
+            (Some(t), Some(n), Some(dir)) => sample(t, n, Path::new(dir), args.get(4)),
+            _ => Err(usage()),
+        },
         Some("seeds") => match args.get(1) {
             Some(dir) => seeds::write_all(Path::new(dir)),
             None => Err(usage()),

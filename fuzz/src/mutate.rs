@@ -71,10 +71,11 @@ pub struct Mutator {
 }
 
 impl Mutator {
-    /// A mutator whose dictionary holds the words of `seeds` (runs of 2 to 24 letters,
-    /// digits, `_`, `-` or `.`, also with their quotes).
-    pub fn new(seeds: &[Vec<u8>], max_len: usize) -> Mutator {
-        let mut dictionary: Vec<Vec<u8>> = Vec::new();
+    /// A mutator whose dictionary holds the format's `tokens` (`fuzz/dict/`) and the words
+    /// of `seeds` (runs of 2 to 24 letters, digits, `_`, `-` or `.`, also with their
+    /// quotes).
+    pub fn new(seeds: &[Vec<u8>], tokens: &[Vec<u8>], max_len: usize) -> Mutator {
+        let mut dictionary: Vec<Vec<u8>> = tokens.to_vec();
         for s in seeds {
             let mut i = 0;
             while i < s.len() {
@@ -109,6 +110,14 @@ impl Mutator {
         for _ in 0..stack {
             self.one(rng, &mut d, other);
         }
+        d.truncate(self.max_len);
+        d
+    }
+
+    /// `base` with one byte-level edit (on top of a structure-aware mutant).
+    pub fn light(&self, rng: &mut Rng, base: &[u8]) -> Vec<u8> {
+        let mut d = base.to_vec();
+        self.one(rng, &mut d, &[]);
         d.truncate(self.max_len);
         d
     }
@@ -229,7 +238,7 @@ mod tests {
     #[test]
     fn mutants_stay_within_the_length_bound_and_vary() {
         let seed = b"ply\nformat ascii 1.0\nelement vertex 3\n".to_vec();
-        let m = Mutator::new(std::slice::from_ref(&seed), 48);
+        let m = Mutator::new(std::slice::from_ref(&seed), &[], 48);
         assert!(m.dictionary.iter().any(|w| w == b"vertex"));
         let mut rng = Rng::new(7);
         let mut distinct = std::collections::HashSet::new();

@@ -230,6 +230,184 @@ fn gltf(dir: &Path) -> std::io::Result<()> {
     std::fs::write(dir.join("binary.glb"), glb)
 }
 
+fn f32s(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// A glTF whose buffer holds `parts` one after the other, one buffer view each (the
+/// `bufferViews` entries), as a `data:` URI; `body` is the JSON between `{` and the buffer.
+fn embedded_gltf(body: &str, parts: &[Vec<u8>]) -> String {
+    let mut bin = Vec::new();
+    let mut views = Vec::new();
+    for part in parts {
+        views.push(format!(
+            r#"{{"buffer":0,"byteOffset":{},"byteLength":{}}}"#,
+            bin.len(),
+            part.len()
+        ));
+        bin.extend_from_slice(part);
+        while !bin.len().is_multiple_of(4) {
+            bin.push(0);
+        }
+    }
+    format!(
+        r#"{{{body},
+"buffers":[{{"uri":"data:application/octet-stream;base64,{}","byteLength":{}}}],
+"bufferViews":[{}]}}"#,
+        base64(&bin),
+        bin.len(),
+        views.join(",")
+    )
+}
+
+/// A skinned, morphed and animated glTF: a quad of four vertices on two joints (node 0 and
+/// its child node 1, one metre up, with the inverse bind matrices of that bind pose), one
+/// morph target moving a vertex and turning its normal, and two animations: "bend" turns
+/// node 1 about +Z (LINEAR), "grow" scales it (CUBICSPLINE) and drives the morph weight
+/// (STEP). Every accessor kind the animation and skin readers check is there to mutate.
+pub fn skinned_gltf() -> String {
+    let positions = f32s(&[0., 0., 0., 1., 0., 0., 0., 2., 0., 1., 2., 0.]);
+    let normals = f32s(&[0., 0., 1., 0., 0., 1., 0., 0., 1., 0., 0., 1.]);
+    let joints: Vec<u8> = vec![0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0];
+    let weights = f32s(&[
+        1., 0., 0., 0., 0.5, 0.5, 0., 0., 1., 0., 0., 0., 1., 0., 0., 0.,
+    ]);
+    let indices: Vec<u8> = [0u16, 1, 2, 1, 3, 2]
+        .iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let mut ibm = Vec::new();
+    ibm.extend_from_slice(&[
+        1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.,
+    ]);
+    ibm.extend_from_slice(&[
+        1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., 0., 0., -1., 0., 1.,
+    ]);
+    let ibm = f32s(&ibm);
+    let times = f32s(&[0.0, 1.0]);
+    let (s, c) = (
+        std::f32::consts::FRAC_PI_4.sin(),
+        std::f32::consts::FRAC_PI_4.cos(),
+    );
+    let rotations = f32s(&[0., 0., 0., 1., 0., 0., s, c]);
+    let scales = f32s(&[
+        0., 0., 0., 1., 1., 1., 0., 0., 0., 0., 0., 0., 1.5, 1.5, 1.5, 0., 0., 0.,
+    ]);
+    let morph_weights = f32s(&[0.0, 1.0]);
+    let morph_positions = f32s(&[0., 0., 0., 0., 0., 0., 0., 0., 0.5, 0., 0., 0.]);
+    let morph_normals = f32s(&[0., 0., 0., 0., 0., 0., 0.5, 0., -0.2, 0., 0., 0.]);
+    let body = r#""asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,2]}],
+"nodes":[{"name":"hip","children":[1]},{"name":"knee","translation":[0,1,0]},
+{"name":"body","mesh":0,"skin":0,"weights":[0.25]}],
+"meshes":[{"name":"quad","primitives":[{"attributes":{"POSITION":0,"NORMAL":1,"JOINTS_0":2,
+"WEIGHTS_0":3},"indices":4,"targets":[{"POSITION":11,"NORMAL":12}]}],"weights":[0]}],
+"skins":[{"joints":[0,1],"inverseBindMatrices":5}],
+"animations":[{"name":"bend","channels":[{"sampler":0,"target":{"node":1,"path":"rotation"}}],
+"samplers":[{"input":6,"output":7,"interpolation":"LINEAR"}]},
+{"name":"grow","channels":[{"sampler":0,"target":{"node":1,"path":"scale"}},
+{"sampler":1,"target":{"node":2,"path":"weights"}}],
+"samplers":[{"input":6,"output":8,"interpolation":"CUBICSPLINE"},
+{"input":6,"output":9,"interpolation":"STEP"}]}],
+"accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,2,0]},
+{"bufferView":1,"componentType":5126,"count":4,"type":"VEC3"},
+{"bufferView":2,"componentType":5121,"count":4,"type":"VEC4"},
+{"bufferView":3,"componentType":5126,"count":4,"type":"VEC4"},
+{"bufferView":4,"componentType":5123,"count":6,"type":"SCALAR"},
+{"bufferView":5,"componentType":5126,"count":2,"type":"MAT4"},
+{"bufferView":6,"componentType":5126,"count":2,"type":"SCALAR","min":[0],"max":[1]},
+{"bufferView":7,"componentType":5126,"count":2,"type":"VEC4"},
+{"bufferView":8,"componentType":5126,"count":6,"type":"VEC3"},
+{"bufferView":9,"componentType":5126,"count":2,"type":"SCALAR"},
+{"bufferView":0,"componentType":5126,"count":1,"type":"VEC3"},
+{"bufferView":10,"componentType":5126,"count":4,"type":"VEC3"},
+{"bufferView":11,"componentType":5126,"count":4,"type":"VEC3"}]"#;
+    embedded_gltf(
+        body,
+        &[
+            positions,
+            normals,
+            joints,
+            weights,
+            indices,
+            ibm,
+            times,
+            rotations,
+            scales,
+            morph_weights,
+            morph_positions,
+            morph_normals,
+        ],
+    )
+}
+
+/// A textured glTF triangle: POSITION, NORMAL, TEXCOORD_0 (floats) and TEXCOORD_1
+/// (normalised unsigned shorts), a material with a base-colour texture (an embedded 2×2 PNG
+/// with a sampler and a texture transform) and a normal texture.
+pub fn textured_gltf() -> String {
+    use image::ImageEncoder;
+    let mut png = Vec::new();
+    let _ = image::codecs::png::PngEncoder::new(&mut png).write_image(
+        &[
+            255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255, 255, 255, 128,
+        ],
+        2,
+        2,
+        image::ExtendedColorType::Rgba8,
+    );
+    let positions = f32s(&[0., 0., 0., 1., 0., 0., 0., 1., 0.]);
+    let normals = f32s(&[0., 0., 1., 0., 0., 1., 0., 0., 1.]);
+    let uv0 = f32s(&[0., 0., 1., 0., 0., 1.]);
+    let uv1: Vec<u8> = [0u16, 0, 65535, 0, 0, 65535]
+        .iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    let body = format!(
+        r#""asset":{{"version":"2.0"}},"extensionsUsed":["KHR_texture_transform"],
+"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1,"TEXCOORD_0":2,
+"TEXCOORD_1":3}},"material":0}}]}}],
+"materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0,"texCoord":0,
+"extensions":{{"KHR_texture_transform":{{"offset":[0.5,0],"scale":[2,2],"rotation":0.3}}}}}},
+"metallicFactor":0.2,"roughnessFactor":0.6}},"normalTexture":{{"index":0,"texCoord":1,
+"scale":0.5}},"alphaMode":"MASK","alphaCutoff":0.4}}],
+"textures":[{{"source":0,"sampler":0}}],
+"samplers":[{{"magFilter":9729,"minFilter":9987,"wrapS":33648,"wrapT":10497}}],
+"images":[{{"uri":"data:image/png;base64,{}"}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+{{"bufferView":1,"componentType":5126,"count":3,"type":"VEC3"}},
+{{"bufferView":2,"componentType":5126,"count":3,"type":"VEC2"}},
+{{"bufferView":3,"componentType":5123,"normalized":true,"count":3,"type":"VEC2"}}]"#,
+        base64(&png)
+    );
+    embedded_gltf(&body, &[positions, normals, uv0, uv1])
+}
+
+/// A 16×8 Radiance HDR (run-length encoded scanlines), for the scene target's folder.
+pub fn small_hdr() -> Vec<u8> {
+    let (w, h) = (16, 8);
+    let mut out = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+    for y in 0..h {
+        out.extend_from_slice(&[2, 2, 0, w as u8]);
+        let px = rgbe(pixel(1, y));
+        for c in px {
+            out.extend_from_slice(&[128 + w as u8, c]);
+        }
+    }
+    out
+}
+
+/// An OBJ with a material library (`mtllib in.mtl`), carried after the obj target's marker
+/// line (`structured::obj::MTL_MARKER`).
+fn obj_with_mtl() -> String {
+    format!(
+        "mtllib in.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\n\
+usemtl shiny\nf 1/1/1 2/2/1 3/3/1\nusemtl matte\nf 1/1 3/3 4/2\n{}\nnewmtl shiny\nKa 0 0 0\n\
+Kd 0.8 0.1 0.1\nKs 0.5 0.5 0.5\nNs 200\nd 1\nillum 2\nmap_Kd -o 0.5 0 0 tex.png\n\
+newmtl matte\nKd 0.2 0.6 0.2\nNs 1\nTr 0.1\nPr 0.7\nPm 0.1\n",
+        crate::structured::obj::MTL_MARKER
+    )
+}
+
 fn scene(dir: &Path) -> std::io::Result<()> {
     std::fs::write(
         dir.join("example.toml"),
@@ -242,6 +420,12 @@ transform = { translate = [0.0, 1.0, 0.0], rotate_deg = [10.0, 20.0, 30.0], scal
 material = { kd = 0.5, ks = [0.1, 0.2, 0.3], gloss = 0.9 }\n\n[ground]\nheight = -1.0\nsize = 3.0\n\n\
 [camera]\norigin = [0.0, 1.0, 5.0]\ntarget = \"auto\"\nfov_y_deg = 30.0\nwidth = 64\nheight = 48\n\n\
 [render]\nlights = 8\nsplit = \"paper\"\nfilter = \"gauss:1.5\"\n\n[shadows]\nmode = \"ao\"\nmap_size = 64\n",
+    )?;
+    std::fs::write(
+        dir.join("motion.toml"),
+        "[environment]\nfile = \"env.hdr\"\nface_size = 16\n\n[[mesh]]\npath = \"m.gltf\"\n\
+transform = { quaternion = [0.0, 0.0, 0.0, 1.0], scale = 0.5 }\n\n[[mesh]]\npath = \"seq/f%d.obj\"\n\
+fps = 2.0\nshadows = \"caster\"\n\n[camera]\nup = [0.0, 0.0, 1.0]\n",
     )?;
     std::fs::write(
         dir.join("builtin.toml"),
@@ -263,7 +447,11 @@ pub fn write_all(dir: &Path) -> Result<(), String> {
     let obj = sub("obj")?;
     std::fs::write(obj.join("cube.obj"), OBJ_CUBE).map_err(io)?;
     std::fs::write(obj.join("triangle.obj"), OBJ_TRIANGLE).map_err(io)?;
+    std::fs::write(obj.join("with_mtl.obj"), obj_with_mtl()).map_err(io)?;
     ply(&sub("ply")?).map_err(io)?;
-    gltf(&sub("gltf")?).map_err(io)?;
+    let gltf_dir = sub("gltf")?;
+    gltf(&gltf_dir).map_err(io)?;
+    std::fs::write(gltf_dir.join("skinned.gltf"), skinned_gltf()).map_err(io)?;
+    std::fs::write(gltf_dir.join("textured.gltf"), textured_gltf()).map_err(io)?;
     scene(&sub("scene")?).map_err(io)
 }
