@@ -6,7 +6,8 @@
 //! duplicated; an accessor's component type, shape, count or offset changed and its buffer
 //! view and buffer grown to hold it (the buffers stay consistent, so the change reaches the
 //! readers instead of the layout check); a value in a buffer overwritten through an accessor
-//! (an inverse bind matrix entry of 10³⁷, a NaN weight, a joint index past the skin). The
+//! (an inverse bind matrix entry of 10³⁷, a NaN weight, a joint index past the skin); an
+//! embedded PNG texture edited by the PNG mutator ([`super::png`]). The
 //! buffers are re-encoded (base64 or the GLB's BIN chunk) with their lengths.
 
 use super::{float, int_near, pick, words};
@@ -376,6 +377,34 @@ fn mutate_data(rng: &mut Rng, doc: &mut Doc) {
     }
 }
 
+/// Mutates an embedded texture: a PNG image's `data:` URI decoded, edited by the PNG
+/// mutator ([`super::png`]: its header, its chunks or a fresh file of an edge shape) and
+/// encoded again.
+fn mutate_image(rng: &mut Rng, doc: &mut Doc) {
+    let Some(images) = doc.json.get_mut("images").and_then(Value::as_array_mut) else {
+        return;
+    };
+    let n = images.len();
+    if n == 0 {
+        return;
+    }
+    let Some(uri) = images[rng.below(n)].get_mut("uri").filter(|u| {
+        u.as_str()
+            .is_some_and(|u| u.starts_with("data:image/png;base64,"))
+    }) else {
+        return;
+    };
+    let png = uri
+        .as_str()
+        .and_then(|u| u.split_once(";base64,"))
+        .and_then(|(_, tail)| base64::decode(tail).ok())
+        .unwrap_or_default();
+    let tokens = crate::dict::tokens("png-faces");
+    if let Some(m) = super::png::mutate(rng, &png, &tokens) {
+        *uri = Value::from(format!("data:image/png;base64,{}", base64::encode(m)));
+    }
+}
+
 /// A mutant of the glTF `base` (module docs), or `None` when it does not parse.
 pub fn mutate(rng: &mut Rng, base: &[u8], other: &[u8], tokens: &[Vec<u8>]) -> Option<Vec<u8>> {
     let mut doc = parse(base)?;
@@ -384,7 +413,7 @@ pub fn mutate(rng: &mut Rng, base: &[u8], other: &[u8], tokens: &[Vec<u8>]) -> O
     for _ in 0..1 + rng.below(4) {
         let near = lengths(&doc.json);
         let all = pointers(&doc.json);
-        match rng.below(12) {
+        match rng.below(13) {
             0..=2 => {
                 if let Some(v) = pick(rng, &all)
                     .cloned()
@@ -488,7 +517,8 @@ pub fn mutate(rng: &mut Rng, base: &[u8], other: &[u8], tokens: &[Vec<u8>]) -> O
                 }
             }
             8 | 9 => mutate_accessor(rng, &mut doc, &words),
-            _ => mutate_data(rng, &mut doc),
+            10 | 11 => mutate_data(rng, &mut doc),
+            _ => mutate_image(rng, &mut doc),
         }
     }
     Some(write(&doc))

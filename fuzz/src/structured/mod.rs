@@ -1,15 +1,17 @@
 //! Structure-aware mutation: each format's input is parsed into its structure (a glTF's JSON
 //! tree, accessor tables and buffers; an EXR's attributes, offset table and chunks; an HDR's
 //! header lines, resolution and scanlines; a scene's TOML tables; an OBJ's statements and its
-//! MTL library), one to four edits are made to the structure, and it is written back
-//! consistently (lengths, offsets, base64 buffers recomputed), so that most mutants get past
-//! the parser into the loader. A base that does not parse (a byte-level mutant) gives `None`
-//! and the caller falls back to byte mutation.
+//! MTL library; a PNG's chunks, for cube faces and glTF textures), one to four edits are made
+//! to the structure, and it is written back consistently (lengths, offsets, CRCs, base64
+//! buffers recomputed), so that most mutants get past the parser into the loader. A base
+//! that does not parse (a byte-level mutant) gives `None` and the caller falls back to byte
+//! mutation.
 
 pub mod exr;
 pub mod gltf;
 pub mod hdr;
 pub mod obj;
+pub mod png;
 pub mod scene;
 
 use crate::mutate::Rng;
@@ -30,6 +32,7 @@ pub fn mutate(
         "hdr" => hdr::mutate(rng, base, tokens),
         "scene" => scene::mutate(rng, base, other, tokens),
         "obj" => obj::mutate(rng, base, other, tokens),
+        "png-faces" => png::mutate(rng, base, tokens),
         _ => None,
     }
 }
