@@ -833,13 +833,22 @@ fn read_primitive(
         };
         kd_texture = Some(TextureRef::new(tex));
     }
-    let uv_accessor_ok = primitive
-        .get(&Semantic::TexCoords(uv_set))
-        .is_some_and(|a| {
-            a.dimensions() == Dimensions::Vec2
-                && matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::F32)
-        });
-    let uvs = match reader.read_tex_coords(uv_set).filter(|_| uv_accessor_ok) {
+    // The accessor's type is checked before the `gltf` crate reads it: its reader panics
+    // (`unreachable!`) on any type but unsigned byte, unsigned short and float.
+    if let Some(a) = primitive.get(&Semantic::TexCoords(uv_set)) {
+        if a.dimensions() != Dimensions::Vec2
+            || !matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::F32)
+        {
+            return Err(gerr(format!(
+                "{label}: TEXCOORD_{uv_set} (accessor {}) is {:?} {:?}, expected float, \
+                 unsigned byte or unsigned short VEC2",
+                a.index(),
+                a.data_type(),
+                a.dimensions()
+            )));
+        }
+    }
+    let uvs = match reader.read_tex_coords(uv_set) {
         Some(t) => {
             let t: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
             (t.len() == positions.len()).then_some(t)
