@@ -839,7 +839,7 @@ fn out_of_range_values_name_the_key_or_the_flag() {
     let e = load_scene(&path, &Overrides::default()).unwrap_err();
     let msg = e.to_string();
     assert!(
-        msg.contains("mesh[0].material.as_phong().unwrap().gloss") && msg.contains("s.toml"),
+        msg.contains("mesh[0].material.gloss") && msg.contains("s.toml"),
         "{msg}"
     );
     // The same bad value from the flag names the flag.
