@@ -80,9 +80,11 @@ pub fn generate(rng: &mut Rng) -> Option<Vec<u8>> {
     if rng.below(2) == 0 {
         h = w; // cube faces are square
     }
-    // Flat content deflates about a thousandfold: 2²⁰ samples stay within an input of a few
-    // kilobytes.
-    while w as usize * h as usize * channels * bytes > 1 << 20 {
+    // Flat content deflates about a thousandfold, so 2¹⁸ samples stay within an input of a
+    // few kilobytes; and the cube-face target decodes the file six times: six faces of 2²⁰
+    // samples (1000² grey) took a second to load in the fuzz build, over the time limit on
+    // a loaded machine, a cost bounded by the input's pixels and not a hang.
+    while w as usize * h as usize * channels * bytes > 1 << 18 {
         if (rng.below(2) == 0 && w > 1) || h == 1 {
             w /= 2;
         } else {
