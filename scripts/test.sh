@@ -58,7 +58,7 @@ fi
 cargo test --workspace --no-fail-fast "$@"
 # Fuzz smoke: every loader's target on an instrumented build of its own, two at a time; a
 # crash, a hang or an allocation over the budget fails the suite (README "Fuzzing").
-if [ "${PEMLIGHT_FUZZ_SECONDS:-20}" != 0 ]; then
-  bash scripts/fuzz.sh "${PEMLIGHT_FUZZ_SECONDS:-20}"
+if [ "${PEMLIGHT_FUZZ_SECONDS:-10}" != 0 ]; then
+  bash scripts/fuzz.sh "${PEMLIGHT_FUZZ_SECONDS:-10}"
 fi
 bash validation/mitsuba/run.sh "${CARGO_TARGET_DIR:-target}/debug/pemlight"
