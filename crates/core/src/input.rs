@@ -86,8 +86,10 @@ pub const DEFLATE_MAX_RATIO: usize = 1032;
 /// allocated: its rows are at least `1 + ⌈width · channels · depth / 8⌉` bytes each (a filter
 /// byte and the samples; channels and bit depth from the IHDR chunk when it is where the
 /// PNG specification puts it, else 1-bit grey) after inflating, which deflate shrinks by at
-/// most [`DEFLATE_MAX_RATIO`]. (Interlacing only adds bytes.)
+/// most [`DEFLATE_MAX_RATIO`]. (Interlacing only adds bytes.) Also checks every `PLTE`
+/// chunk ([`check_png_palette`]). `O(chunks)`.
 pub fn check_png_size(width: usize, height: usize, bytes: &[u8]) -> Result<(), String> {
+    check_png_palette(bytes)?;
     let bits_per_pixel = match bytes.get(12..26) {
         Some([b'I', b'H', b'D', b'R', .., depth, colour]) => {
             let channels = match colour {
@@ -108,6 +110,29 @@ pub fn check_png_size(width: usize, height: usize, bytes: &[u8]) -> Result<(), S
             "the header declares {width}x{height} pixels, at least {raw} bytes of rows, which \
              {len} bytes cannot hold even at deflate's largest ratio"
         ));
+    }
+    Ok(())
+}
+
+/// Checks that every `PLTE` chunk of a PNG holds 1 to 256 entries of 3 bytes (its length a
+/// multiple of 3, at most 768), as the PNG specification requires: the `png` crate's palette
+/// expansion indexes past its slice on any other length (a panic, found by the fuzzer). Walks
+/// the chunk list once, by the lengths it declares, up to `IDAT` or the end of the bytes.
+pub fn check_png_palette(bytes: &[u8]) -> Result<(), String> {
+    let mut at = 8usize;
+    while let Some(head) = bytes.get(at..at.saturating_add(8)) {
+        let len = u32::from_be_bytes([head[0], head[1], head[2], head[3]]) as usize;
+        match &head[4..8] {
+            b"PLTE" if len == 0 || !len.is_multiple_of(3) || len > 768 => {
+                return Err(format!(
+                    "the PLTE chunk is {len} bytes, not 1 to 256 entries of 3 bytes"
+                ));
+            }
+            // The palette precedes the image data: nothing after it needs walking.
+            b"IDAT" | b"IEND" => break,
+            _ => {}
+        }
+        at = at.saturating_add(12).saturating_add(len);
     }
     Ok(())
 }
@@ -261,6 +286,26 @@ mod tests {
         padded.resize(200_000, 0);
         assert!(check_png_size(4096, 16384, &padded).is_ok());
         assert!(check_png_size(2, 1, &png_declaring(2, 1)).is_ok());
+    }
+
+    #[test]
+    fn png_palettes_must_hold_whole_entries() {
+        let with_plte = |len: usize| {
+            // After the IHDR chunk (8 + 25 bytes), before IDAT, as the specification
+            // places it (the CRC is left zero: it is not what is checked).
+            let png = png_declaring(2, 1);
+            let mut plte = (len as u32).to_be_bytes().to_vec();
+            plte.extend_from_slice(b"PLTE");
+            plte.resize(12 + len, 0);
+            [&png[..33], &plte, &png[33..]].concat()
+        };
+        for ok in [3, 6, 768] {
+            assert!(check_png_palette(&with_plte(ok)).is_ok(), "{ok}");
+        }
+        for bad in [0, 1, 2, 4, 771] {
+            let e = check_png_size(2, 1, &with_plte(bad)).unwrap_err();
+            assert!(e.contains("PLTE"), "{bad}: {e}");
+        }
     }
 
     #[test]
