@@ -392,7 +392,12 @@ pub fn read_deformer(
     let mut targets = Vec::new();
     for (k, t) in primitive.morph_targets().enumerate() {
         let what = format!("morph target {k}");
-        for (a, part) in [(t.positions(), "POSITION"), (t.normals(), "NORMAL")] {
+        // TANGENT too: the reader reads it as three floats whatever its type.
+        for (a, part) in [
+            (t.positions(), "POSITION"),
+            (t.normals(), "NORMAL"),
+            (t.tangents(), "TANGENT"),
+        ] {
             if let Some(a) = a {
                 expect(&a, &[D::F32], Dimensions::Vec3, &format!("{what} {part}"))?;
                 count_check(&a, &format!("{what} {part}"))?;
