@@ -42,6 +42,8 @@ pub struct SkinnedMesh {
     /// Its bind-pose tangents, where a normal texture needs them (posed by
     /// [`super::tangents::skin_tangents`]).
     pub tangents: Option<Arc<BindTangents>>,
+    /// The glTF file it comes from (for errors).
+    pub file: PathBuf,
 }
 
 /// A scene mesh that is a sequence of frame files.
@@ -154,6 +156,7 @@ impl Motion {
                 rig,
                 deformer: Arc::new(d),
                 tangents: t,
+                file: file.to_path_buf(),
             });
         }
         self.rigs.push(Arc::new(motion.rig));
@@ -161,7 +164,9 @@ impl Motion {
 
     /// How every moving mesh changes at time `t` (seconds) under `animation` (an index into
     /// [`Motion::animations`]; `None`: every rig at rest). Sequence frames are read from
-    /// their files (errors name the file).
+    /// their files (errors name the file). A skinned pose that cannot be drawn
+    /// ([`Pose::check`]: joint matrices scaling beyond the range of the normal transform) is
+    /// an error naming the glTF file, the mesh and the time.
     pub fn pose(&self, animation: Option<usize>, t: f32) -> Result<Vec<MeshUpdate>, SceneError> {
         let chosen = animation.and_then(|a| self.animations.get(a));
         let nodes: Vec<_> = self
@@ -175,10 +180,18 @@ impl Motion {
             .collect();
         let mut out = Vec::new();
         for s in &self.skinned {
-            out.push(MeshUpdate::Skinned {
-                mesh: s.mesh,
-                pose: s.deformer.pose(&nodes[s.rig]),
-            });
+            let Some(rig) = nodes.get(s.rig) else {
+                return Err(SceneError::Gltf {
+                    path: s.file.clone(),
+                    message: format!("skinned mesh {}: no rig {}", s.mesh, s.rig),
+                });
+            };
+            let pose = s.deformer.pose(rig);
+            pose.check().map_err(|message| SceneError::Gltf {
+                path: s.file.clone(),
+                message: format!("skinned mesh {} at t = {t} s: {message}", s.mesh),
+            })?;
+            out.push(MeshUpdate::Skinned { mesh: s.mesh, pose });
         }
         for s in &self.sequences {
             let frame = s
