@@ -1,7 +1,8 @@
 //! The named data of the studies: where the data folder is ([`DATA_ENV`], default
 //! [`DEFAULT_DATA_DIR`]), the files the named scenes and environments stand for (the paper's
-//! teapot and dragon, the garment, the sunny and studio skies), and the loading of a bench
-//! scene ([`load_bench_scene`]), which the quality matrix shares for its data meshes.
+//! teapot and dragon, the garment, the t-shirt of the fabric, the sunny and studio skies),
+//! the loading of a bench scene ([`load_bench_scene`]), which the quality matrix shares for
+//! its data meshes, and the textured fabric ([`fabric_scene`]).
 //! docs/data.md says what the folder holds and how to get it.
 
 use anyhow::{bail, Context};
@@ -26,6 +27,100 @@ pub const STUDIO_ENV: &str = "env/studio.hdr";
 pub const GARMENT_MESH: &str = "mesh/polo.obj";
 /// Scale from the garment's centimetres to the world's metres (docs/design.md "Conventions").
 pub const GARMENT_SCALE: f32 = 0.01;
+/// The t-shirt inside the data folder (an open shell with texture coordinates, units cm):
+/// the mesh of the fabric ([`fabric_scene`]).
+pub const TSHIRT_MESH: &str = "mesh/tshirt.obj";
+/// How often the weave's tile repeats across the t-shirt's texture coordinates
+/// (`uv_scale` of `scenes/fabric_tshirt.toml`).
+pub const FABRIC_UV_SCALE: f32 = 24.0;
+
+/// Base colour of the fabric, linear: a red cotton (`scenes/fabric_tshirt.toml`).
+pub const FABRIC_BASE_COLOR: [f32; 3] = [0.55, 0.08, 0.07];
+/// Roughness of the fabric: a matte woven surface (cloth assets use 0.8–1).
+pub const FABRIC_ROUGHNESS: f32 = 0.85;
+/// Sheen colour of the fabric, linear: a lighter tint of the base colour, near Filament's
+/// cloth default √(base colour) = (0.74, 0.28, 0.26).
+pub const FABRIC_SHEEN_COLOR: [f32; 3] = [0.6, 0.35, 0.33];
+/// Sheen roughness of the fabric: between a velvet's narrow rim at grazing angles (about
+/// 0.3) and a soft haze over the whole surface (0.7 and more).
+pub const FABRIC_SHEEN_ROUGHNESS: f32 = 0.5;
+
+/// The fabric, `scenes/fabric_tshirt.toml` without its file: the t-shirt `tshirt` (the
+/// data's [`TSHIRT_MESH`]) scaled to metres, in glTF's model as the red cotton with sheen of
+/// that file, its normal texture the procedural plain weave
+/// ([`pemlight_core::scene::test_assets::fabric_weave_normal_map`] at
+/// [`FABRIC_WEAVE`](pemlight_core::scene::test_assets::FABRIC_WEAVE), the texels of the
+/// committed `scenes/fabric_weave.png`, made here so that no file beside the binary is
+/// needed) repeated [`FABRIC_UV_SCALE`] times, tangents generated the MikkTSpace way, on the
+/// default ground, framed by the automatic camera at `size`.
+pub fn fabric_scene(tshirt: &Path, size: (u32, u32)) -> anyhow::Result<Scene> {
+    use pemlight_core::scene::file::{
+        build_scene, MaterialDesc, MeshDesc, ScalarOr3, SceneDesc, TransformDesc,
+    };
+    use pemlight_core::scene::test_assets::{fabric_weave_normal_map, FABRIC_WEAVE};
+    use pemlight_core::scene::texture::{ColorSpace, TexTransform, Texture, TextureRef};
+    use pemlight_core::scene::{tangents, ModelKind};
+    let desc = SceneDesc {
+        meshes: vec![MeshDesc {
+            path: tshirt.to_path_buf(),
+            transform: TransformDesc {
+                scale: Some(ScalarOr3::Scalar(GARMENT_SCALE)),
+                ..TransformDesc::default()
+            },
+            material: MaterialDesc {
+                model: Some(ModelKind::Gltf),
+                base_color: Some(ScalarOr3::Triple(FABRIC_BASE_COLOR)),
+                metallic: Some(0.0),
+                roughness: Some(FABRIC_ROUGHNESS),
+                sheen_color: Some(ScalarOr3::Triple(FABRIC_SHEEN_COLOR)),
+                sheen_roughness: Some(FABRIC_SHEEN_ROUGHNESS),
+                normal_scale: Some(1.0),
+                ..MaterialDesc::default()
+            },
+            shadows: None,
+            fps: None,
+        }],
+        ..SceneDesc::default()
+    };
+    let overrides = Overrides {
+        size: Some(size),
+        ..Overrides::default()
+    };
+    let (mut scene, _) = build_scene(desc, Path::new("."), &overrides)
+        .with_context(|| format!("cannot load the fabric ({})", tshirt.display()))?;
+    let (side, threads, strength) = FABRIC_WEAVE;
+    let weave = Texture::new(
+        "the fabric weave (scenes/fabric_weave.png, made in memory)",
+        side,
+        side,
+        fabric_weave_normal_map(side, threads, strength),
+        ColorSpace::Linear,
+    )
+    .map_err(anyhow::Error::msg)?;
+    let mesh = scene
+        .meshes
+        .first_mut()
+        .context("the fabric scene has its t-shirt")?;
+    if mesh.uvs.is_empty() {
+        bail!(
+            "{}: the fabric needs texture coordinates, and the mesh has none",
+            tshirt.display()
+        );
+    }
+    mesh.textures.normal = Some(TextureRef {
+        transform: TexTransform {
+            scale: glam::Vec2::splat(FABRIC_UV_SCALE),
+            ..TexTransform::IDENTITY
+        },
+        ..TextureRef::new(std::sync::Arc::new(weave))
+    });
+    mesh.tangents = tangents::generate(&mesh.positions, &mesh.normals, &mesh.uvs, &mesh.indices)
+        .with_context(|| format!("cannot make the tangents of {}", tshirt.display()))?
+        .tangents;
+    mesh.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", tshirt.display()))?;
+    Ok(scene)
+}
 
 /// The data folder: [`DATA_ENV`] when set and not empty, else [`DEFAULT_DATA_DIR`].
 pub fn data_dir() -> PathBuf {
@@ -209,5 +304,43 @@ mod tests {
                 .unwrap_err()
         );
         assert!(e.contains("no.obj"), "{e}");
+    }
+
+    /// The fabric is the t-shirt with the committed weave as its normal texture (repeated
+    /// 24 times), tangents for it, the red cotton with sheen, and the ground last.
+    #[test]
+    fn the_fabric_is_the_normal_mapped_tshirt() {
+        let Some(data) = pemlight_core::test_data::require(
+            "pemlight-study::data::tests::the_fabric_is_the_normal_mapped_tshirt",
+            &[TSHIRT_MESH],
+        ) else {
+            return;
+        };
+        let scene = fabric_scene(&data.join(TSHIRT_MESH), (32, 24)).unwrap();
+        assert_eq!(scene.meshes.len(), 2, "the t-shirt and the ground");
+        let shirt = &scene.meshes[0];
+        let normal = shirt.textures.normal.as_ref().expect("a normal texture");
+        assert_eq!(normal.transform.scale, glam::Vec2::splat(FABRIC_UV_SCALE));
+        let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/fabric_weave.png");
+        let png = image::open(&committed).unwrap().to_rgba8();
+        let level = &normal.texture.levels[0];
+        assert_eq!((level.width as u32, level.height as u32), png.dimensions());
+        assert!(
+            png.pixels().zip(&level.texels).all(|(a, b)| a.0 == *b),
+            "the weave is scenes/fabric_weave.png"
+        );
+        assert_eq!(shirt.tangents.len(), shirt.positions.len());
+        let p = shirt.material.as_pbr().expect("glTF's model");
+        assert_eq!(p.base_color, glam::Vec3::from(FABRIC_BASE_COLOR));
+        assert_eq!(p.sheen_color, glam::Vec3::from(FABRIC_SHEEN_COLOR));
+        assert_eq!(
+            (p.roughness, p.sheen_roughness),
+            (FABRIC_ROUGHNESS, FABRIC_SHEEN_ROUGHNESS)
+        );
+        assert_eq!(
+            scene.meshes[1].material,
+            pemlight_core::scene::procedural::ground_material()
+        );
+        assert_eq!((scene.camera.width, scene.camera.height), (32, 24));
     }
 }
