@@ -30,9 +30,48 @@ pub const GARMENT_SCALE: f32 = 0.01;
 /// The t-shirt inside the data folder (an open shell with texture coordinates, units cm):
 /// the mesh of the fabric ([`fabric_scene`]).
 pub const TSHIRT_MESH: &str = "mesh/tshirt.obj";
-/// How often the weave's tile repeats across the t-shirt's texture coordinates
-/// (`uv_scale` of `scenes/fabric_tshirt.toml`).
-pub const FABRIC_UV_SCALE: f32 = 24.0;
+
+/// The weave of the fabric ([`fabric_scene`]): a tile of the procedural plain weave
+/// ([`pemlight_core::scene::test_assets::fabric_weave_normal_map`]) and how often it repeats
+/// across the t-shirt's texture coordinates (one unit of which spans about 115 cm of cloth).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FabricWeave {
+    /// Texels per side of the tile.
+    pub side: usize,
+    /// Threads each way per tile.
+    pub threads: u32,
+    /// Slope of the threads' flanks (1: about 45°).
+    pub strength: f32,
+    /// Repeats of the tile per unit of texture coordinates (`uv_scale`).
+    pub uv_scale: f32,
+}
+
+impl FabricWeave {
+    /// `scenes/fabric_tshirt.toml`'s: the committed `scenes/fabric_weave.png` (128², 8
+    /// threads, [`FABRIC_WEAVE`](pemlight_core::scene::test_assets::FABRIC_WEAVE)) 24 times,
+    /// threads of about 6 mm: a cotton for close views. At the eval's 160×120 about two
+    /// threads fall in a pixel, so the texture is minified some 30 times there.
+    pub const ASSET: FabricWeave = FabricWeave {
+        side: pemlight_core::scene::test_assets::FABRIC_WEAVE.0,
+        threads: pemlight_core::scene::test_assets::FABRIC_WEAVE.1,
+        strength: pemlight_core::scene::test_assets::FABRIC_WEAVE.2,
+        uv_scale: 24.0,
+    };
+    /// The eval's: the same weave and slopes on a 32² tile (4 texels a thread) 2.5 times,
+    /// threads of about 6 cm, a coarse knit: at the eval's 160×120 a texel covers about
+    /// 0.8 pixel, so the texture is magnified and both renderers read its first level (the
+    /// reference point-samples level 0 at the pixel centre, docs/design.md "Ground truth";
+    /// the GPU filters the level of the pixel's footprint). With the asset's weave they would
+    /// not: measured on the t-shirt under studio, unshadowed, regions256 against the
+    /// reference at 160×120, relative MSE 0.62 with [`FabricWeave::ASSET`], 0.0027 with this
+    /// weave and without a normal map alike (docs/eval/materials/README.md).
+    pub const EVAL: FabricWeave = FabricWeave {
+        side: 32,
+        threads: 8,
+        strength: 0.6,
+        uv_scale: 2.5,
+    };
+}
 
 /// Base colour of the fabric, linear: a red cotton (`scenes/fabric_tshirt.toml`).
 pub const FABRIC_BASE_COLOR: [f32; 3] = [0.55, 0.08, 0.07];
@@ -47,17 +86,15 @@ pub const FABRIC_SHEEN_ROUGHNESS: f32 = 0.5;
 
 /// The fabric, `scenes/fabric_tshirt.toml` without its file: the t-shirt `tshirt` (the
 /// data's [`TSHIRT_MESH`]) scaled to metres, in glTF's model as the red cotton with sheen of
-/// that file, its normal texture the procedural plain weave
-/// ([`pemlight_core::scene::test_assets::fabric_weave_normal_map`] at
-/// [`FABRIC_WEAVE`](pemlight_core::scene::test_assets::FABRIC_WEAVE), the texels of the
-/// committed `scenes/fabric_weave.png`, made here so that no file beside the binary is
-/// needed) repeated [`FABRIC_UV_SCALE`] times, tangents generated the MikkTSpace way, on the
-/// default ground, framed by the automatic camera at `size`.
-pub fn fabric_scene(tshirt: &Path, size: (u32, u32)) -> anyhow::Result<Scene> {
+/// that file, its normal texture the procedural plain weave `weave` (made here, so that no
+/// file beside the binary is needed; [`FabricWeave::ASSET`] gives the texels of the committed
+/// `scenes/fabric_weave.png` and that file's repeats), tangents generated the MikkTSpace
+/// way, on the default ground, framed by the automatic camera at `size`.
+pub fn fabric_scene(tshirt: &Path, size: (u32, u32), weave: FabricWeave) -> anyhow::Result<Scene> {
     use pemlight_core::scene::file::{
         build_scene, MaterialDesc, MeshDesc, ScalarOr3, SceneDesc, TransformDesc,
     };
-    use pemlight_core::scene::test_assets::{fabric_weave_normal_map, FABRIC_WEAVE};
+    use pemlight_core::scene::test_assets::fabric_weave_normal_map;
     use pemlight_core::scene::texture::{ColorSpace, TexTransform, Texture, TextureRef};
     use pemlight_core::scene::{tangents, ModelKind};
     let desc = SceneDesc {
@@ -88,9 +125,14 @@ pub fn fabric_scene(tshirt: &Path, size: (u32, u32)) -> anyhow::Result<Scene> {
     };
     let (mut scene, _) = build_scene(desc, Path::new("."), &overrides)
         .with_context(|| format!("cannot load the fabric ({})", tshirt.display()))?;
-    let (side, threads, strength) = FABRIC_WEAVE;
+    let FabricWeave {
+        side,
+        threads,
+        strength,
+        uv_scale,
+    } = weave;
     let weave = Texture::new(
-        "the fabric weave (scenes/fabric_weave.png, made in memory)",
+        format!("the fabric weave ({side}², {threads} threads, made in memory)"),
         side,
         side,
         fabric_weave_normal_map(side, threads, strength),
@@ -109,7 +151,7 @@ pub fn fabric_scene(tshirt: &Path, size: (u32, u32)) -> anyhow::Result<Scene> {
     }
     mesh.textures.normal = Some(TextureRef {
         transform: TexTransform {
-            scale: glam::Vec2::splat(FABRIC_UV_SCALE),
+            scale: glam::Vec2::splat(uv_scale),
             ..TexTransform::IDENTITY
         },
         ..TextureRef::new(std::sync::Arc::new(weave))
@@ -306,8 +348,9 @@ mod tests {
         assert!(e.contains("no.obj"), "{e}");
     }
 
-    /// The fabric is the t-shirt with the committed weave as its normal texture (repeated
-    /// 24 times), tangents for it, the red cotton with sheen, and the ground last.
+    /// The fabric is the t-shirt with the weave as its normal texture (the asset's: the
+    /// committed PNG, repeated 24 times), tangents for it, the red cotton with sheen, and the
+    /// ground last; the eval's weave is the same generator on a smaller tile.
     #[test]
     fn the_fabric_is_the_normal_mapped_tshirt() {
         let Some(data) = pemlight_core::test_data::require(
@@ -316,11 +359,18 @@ mod tests {
         ) else {
             return;
         };
-        let scene = fabric_scene(&data.join(TSHIRT_MESH), (32, 24)).unwrap();
+        let eval = fabric_scene(&data.join(TSHIRT_MESH), (32, 24), FabricWeave::EVAL).unwrap();
+        let normal = eval.meshes[0].textures.normal.as_ref().unwrap();
+        assert_eq!(normal.transform.scale, glam::Vec2::splat(2.5));
+        assert_eq!(
+            normal.texture.levels[0].texels,
+            pemlight_core::scene::test_assets::fabric_weave_normal_map(32, 8, 0.6)
+        );
+        let scene = fabric_scene(&data.join(TSHIRT_MESH), (32, 24), FabricWeave::ASSET).unwrap();
         assert_eq!(scene.meshes.len(), 2, "the t-shirt and the ground");
         let shirt = &scene.meshes[0];
         let normal = shirt.textures.normal.as_ref().expect("a normal texture");
-        assert_eq!(normal.transform.scale, glam::Vec2::splat(FABRIC_UV_SCALE));
+        assert_eq!(normal.transform.scale, glam::Vec2::splat(24.0));
         let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/fabric_weave.png");
         let png = image::open(&committed).unwrap().to_rgba8();
         let level = &normal.texture.levels[0];
