@@ -1,7 +1,7 @@
 //! `pemlight eval --quick` end to end: the markdown table, the JSON and the CSV are
-//! well-formed, hold exactly one cell per (scene, environment, g, method) with finite metrics,
-//! and report the references' noise floor; the grid is a PNG of the expected shape. And a bad
-//! flag fails naming it, before writing anything.
+//! well-formed, hold exactly one cell per (scene, environment, material case, method) with
+//! finite metrics and the case's fields, and report the references' noise floor; the grid is
+//! a PNG of the expected shape. And a bad flag fails naming it, before writing anything.
 //!
 //! The run needs a GPU adapter (lavapipe in CI). Without one the test prints why and passes,
 //! unless `PEMLIGHT_REQUIRE_GPU` is set (`pemlight_gpu::testing::test_context`). `--quick`
@@ -118,30 +118,43 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
         strings(&s["envs"]),
         strings(&s["methods"]),
     );
-    let gloss: Vec<f64> = s["gloss"]
+    let labels: Vec<String> = s["cases"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|g| g.as_f64().unwrap())
+        .map(|c| c["label"].as_str().unwrap().to_string())
         .collect();
     assert_eq!(scenes, ["built-in"]);
     assert_eq!(envs, ["default"]);
-    assert_eq!(gloss.len(), 2);
+    // One Phong case and one glTF case.
+    assert_eq!(labels, ["phong:g=0.9", "gltf:r=0.25,m=1"]);
     assert_eq!(methods, ["regions6", "paper6", "none", "ao"]);
     let cells = v["cells"].as_array().unwrap();
-    let cases = scenes.len() * envs.len() * gloss.len() * methods.len();
+    let cases = scenes.len() * envs.len() * labels.len() * methods.len();
     assert_eq!(cells.len(), cases);
     let mut seen = HashSet::new();
     for c in cells {
         let key = (
             c["scene"].as_str().unwrap().to_string(),
             c["env"].as_str().unwrap().to_string(),
-            c["gloss"].as_f64().unwrap().to_bits(),
+            c["case"].as_str().unwrap().to_string(),
             c["method"].as_str().unwrap().to_string(),
         );
         assert!(scenes.contains(&key.0) && envs.contains(&key.1), "{c}");
-        assert!(gloss.iter().any(|g| g.to_bits() == key.2), "{c}");
+        assert!(labels.contains(&key.2), "{c}");
         assert!(methods.contains(&key.3), "{c}");
+        // The case's fields beside the cell.
+        if key.2 == "phong:g=0.9" {
+            assert_eq!(c["model"], "phong", "{c}");
+            assert_eq!(c["gloss"].as_f64(), Some(0.9), "{c}");
+            assert!(c["roughness"].is_null() && c["metallic"].is_null(), "{c}");
+        } else {
+            assert_eq!(c["model"], "gltf", "{c}");
+            assert!(c["gloss"].is_null(), "{c}");
+            assert_eq!(c["roughness"].as_f64(), Some(0.25), "{c}");
+            assert_eq!(c["metallic"].as_f64(), Some(1.0), "{c}");
+        }
+        assert_eq!(c["sheen"], false, "{c}");
         assert!(seen.insert(key), "a case appears twice: {c}");
         // The built-in knot is in view above its ground: both regions have pixels, the
         // object fewer than the whole mask.
@@ -152,19 +165,19 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
             "{c}"
         );
     }
-    // The noise floor: one reference row per (scene, environment, g), finite.
+    // The noise floor: one reference row per (scene, environment, case), finite.
     let refs = v["references"].as_array().unwrap();
-    assert_eq!(refs.len(), scenes.len() * envs.len() * gloss.len());
+    assert_eq!(refs.len(), scenes.len() * envs.len() * labels.len());
     for r in refs {
         finite_metrics(&r["noise"]);
         finite_metrics(&r["object_noise"]);
     }
     assert!(v["reference_rays_per_second"].as_f64().unwrap() > 0.0);
-    // A summary per g for each of the two regions.
-    assert_eq!(v["summary"].as_array().unwrap().len(), 2 * gloss.len());
+    // A summary per case for each of the two regions.
+    assert_eq!(v["summary"].as_array().unwrap().len(), 2 * labels.len());
 
-    // Markdown: per scene × environment a table for each region, a row per g, noise floor
-    // + methods, each cell two numbers.
+    // Markdown: per scene × environment a table for each region, a row per case, noise
+    // floor + methods, each cell two numbers.
     let md = std::fs::read_to_string(run.join("table.md")).unwrap();
     assert!(md.contains("noise floor"), "{md}");
     for (scene, env, region) in scenes.iter().flat_map(|s| {
@@ -173,9 +186,9 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
     }) {
         {
             let rows = table_rows(&md, &format!("{scene} · {env} · {region}"));
-            assert_eq!(rows.len(), gloss.len(), "{scene} · {env}:\n{md}");
-            for (row, g) in rows.iter().zip(&gloss) {
-                assert_eq!(number(&row[0]), *g, "{row:?}");
+            assert_eq!(rows.len(), labels.len(), "{scene} · {env}:\n{md}");
+            for (row, label) in rows.iter().zip(&labels) {
+                assert_eq!(&row[0], label, "{row:?}");
                 assert_eq!(row.len(), 2 + methods.len(), "{row:?}");
                 for cell in &row[1..] {
                     let (flip, rel) = cell
@@ -188,8 +201,8 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
         }
     }
     for region in ["whole hit mask", "object only"] {
-        let summary = table_rows(&md, &format!("Which method wins at each g: {region}"));
-        assert_eq!(summary.len(), gloss.len(), "{md}");
+        let summary = table_rows(&md, &format!("Which method wins per case: {region}"));
+        assert_eq!(summary.len(), labels.len(), "{md}");
         for row in &summary {
             assert!(
                 methods.contains(&row[1]) && methods.contains(&row[2]),
@@ -204,7 +217,12 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
     for key in [
         "scene",
         "env",
+        "case",
+        "model",
         "gloss",
+        "roughness",
+        "metallic",
+        "sheen",
         "method",
         "flip",
         "rel_mse",
@@ -217,8 +235,8 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
     assert_eq!(rows.len(), cases);
     assert!(rows.iter().all(|r| r.len() == header.len()));
 
-    // The grid: a PNG with one row per g and one column per method plus the reference, so
-    // wider than that many thumbnails side by side.
+    // The grid: a PNG with one row per case and one column per method plus the reference,
+    // so wider than that many thumbnails side by side.
     let png = std::fs::read(run.join("grid.png")).unwrap();
     assert_eq!(png[..8], PNG_SIGNATURE);
     let img = image::load_from_memory(&png).unwrap();
@@ -231,7 +249,7 @@ fn quick_eval_writes_one_cell_per_case_with_finite_metrics() {
         img.width()
     );
     assert!(
-        img.height() > thumb_h * gloss.len() as u32,
+        img.height() > thumb_h * labels.len() as u32,
         "{}",
         img.height()
     );
@@ -253,4 +271,36 @@ fn unknown_method_names_the_flag_and_writes_nothing() {
         !dir.path().join("run").exists(),
         "an output folder was created"
     );
+}
+
+/// A bad material case is refused before any work: exit status 2, the flag and the bad
+/// token named, no output folder.
+#[test]
+fn bad_material_case_names_the_flag_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    for (args, expected) in [
+        (
+            &["--materials", "gltf:r=0.5", "gltf:r=0.5,m=3"][..],
+            "--materials gltf:r=0.5,m=3: 'm=3'",
+        ),
+        (
+            &["--materials", "velvet:r=1"][..],
+            "--materials velvet:r=1: unknown model 'velvet'",
+        ),
+        (
+            &["--grid-materials", "gltf:rough=1"][..],
+            "--grid-materials gltf:rough=1: unknown key 'rough'",
+        ),
+    ] {
+        let mut all = vec!["eval", "--quick", "--out", "run"];
+        all.extend_from_slice(args);
+        let out = pemlight(dir.path(), &all);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        let e = stderr(&out);
+        assert!(e.contains(expected), "{args:?}: {e}");
+        assert!(
+            !dir.path().join("run").exists(),
+            "an output folder was created"
+        );
+    }
 }

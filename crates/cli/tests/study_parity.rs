@@ -148,7 +148,7 @@ fn quick_eval_gives_the_library_report() {
     assert_eq!(
         renders.0,
         2 * 2 + 2 * 4,
-        "two references and four methods per g"
+        "two references and four methods per case"
     );
 
     let timing = |k: &str| {

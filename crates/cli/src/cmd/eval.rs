@@ -1,5 +1,6 @@
 //! `pemlight eval`: the quality matrix of `pemlight_study::eval` (every method of the
-//! real-time renderer against the CPU reference over scenes × environments × glossiness).
+//! real-time renderer against the CPU reference over scenes × environments × material
+//! cases).
 //! This module holds the flags, the progress bar and the output files: `table.md`,
 //! `results.json`, `results.csv` and `grid.png` in `--out`, and with `--keep-images` every
 //! image under `images/`. Every flag and input file is checked, and every scene and
@@ -24,23 +25,36 @@ use std::path::{Path, PathBuf};
 /// `QUICK` under `--quick`, else its documented default.
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    /// Scenes: `garment`, `dragon`, `teapot` (from the data folder, $PEMLIGHT_DATA, default
-    /// ../shared/data), `built-in`, or mesh files; comma separated.
-    /// Default: garment,dragon,teapot (built-in with --quick).
+    /// Scenes: `garment`, `dragon`, `teapot`, `fabric` (the t-shirt with a woven normal map;
+    /// from the data folder, $PEMLIGHT_DATA, default ../shared/data), `built-in`, or mesh
+    /// files; comma separated. Default: garment,teapot,dragon,fabric (garment,dragon,teapot
+    /// with --gloss alone; built-in with --quick).
     #[arg(long, value_name = "NAME|FILE,…", value_delimiter = ',')]
     pub scenes: Option<Vec<String>>,
     /// Environments: `sunny` (env/park.hdr), `studio` (env/studio.hdr), `default` (built-in)
     /// or files; comma separated. Default: sunny,studio (default with --quick).
     #[arg(long, value_name = "NAME|FILE,…", value_delimiter = ',')]
     pub envs: Option<Vec<String>>,
-    /// Glossiness values g in [0, 1] (1 is a mirror), comma separated.
-    /// Default: 0,0.5,0.9,0.95,0.99,1 (0,0.9 with --quick).
+    /// Phong rows: glossiness values g in [0, 1] (1 is a mirror), comma separated, each the
+    /// case phong:g=G with --kd and --ks. Given without --materials, the scenes and methods
+    /// left out are the Phong matrix's (`--gloss 0,0.5,0.9,0.95,0.99,1` is the Phong matrix
+    /// of docs/eval/table.md).
     #[arg(long, value_name = "G,…", value_delimiter = ',')]
     pub gloss: Option<Vec<f32>>,
+    /// Material cases, space separated, each MODEL[:KEY=VALUE,…]: `phong` (keys g, kd, ks),
+    /// `gltf` (r roughness, m metallic, c base colour, sc sheen colour, sr sheen roughness)
+    /// or `sheen` (the gltf keys with a cloth's defaults); colours R/G/B or a grey X, every
+    /// value in [0, 1]. Such as `phong:g=0.9 gltf:r=0.5,m=1 sheen`. Every mesh but the ground
+    /// gets the case's material and keeps its textures. Default: roughness
+    /// 0,0.1,0.25,0.5,0.75,1 of gltf with m=0 then m=1, then sheen (phong:g=0.9
+    /// gltf:r=0.25,m=1 with --quick; none when --gloss is given).
+    #[arg(long, value_name = "CASE", num_args = 1..)]
+    pub materials: Option<Vec<String>>,
     /// Methods: `regionsN` (the default method), `paperN` (the paper's pipeline; also
     /// `pemN`), N ≥ 1, `none`, `ao`, `lights`; comma separated. Default:
-    /// regions6,regions24,regions64,regions256,paper64,paper256,none,ao,lights
-    /// (regions6,paper6,none,ao with --quick).
+    /// regions64,regions256,paper64,lights (with --gloss alone
+    /// regions6,regions24,regions64,regions256,paper64,paper256,none,ao,lights;
+    /// regions6,paper6,none,ao with --quick).
     #[arg(long, value_name = "M,…", value_delimiter = ',')]
     pub methods: Option<Vec<String>>,
     /// Number of lights N of the baselines `none`, `ao` and `lights`. Default: 64.
@@ -66,16 +80,23 @@ pub struct EvalArgs {
     /// Default: 512.
     #[arg(long, value_name = "MIB")]
     pub shadow_budget: Option<u32>,
-    /// Diffuse albedo of the meshes (not the ground), `R,G,B` or a grey `X`. Default: 0.3.
+    /// Diffuse albedo of the meshes (not the ground) in the Phong cases that give none,
+    /// `R,G,B` or a grey `X`. Default: 0.3.
     #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
     pub kd: Option<Vec3>,
-    /// Glossy weight of the meshes (not the ground), `R,G,B` or a grey `X`. Default: 0.5.
+    /// Glossy weight of the meshes (not the ground) in the Phong cases that give none,
+    /// `R,G,B` or a grey `X`. Default: 0.5.
     #[arg(long, value_name = "R,G,B|X", value_parser = parse_rgb_or_scalar)]
     pub ks: Option<Vec3>,
     /// The g values shown as rows of grid.png (those among --gloss).
-    /// Default: 0,0.9,1 (all of --gloss when none of them is among it).
+    /// Default: 0,0.9,1 among --gloss.
     #[arg(long, value_name = "G,…", value_delimiter = ',')]
     pub grid_gloss: Option<Vec<f32>>,
+    /// The cases shown as rows of grid.png (each one of the rows), space separated.
+    /// Default: gltf:r=0.25,m=0 gltf:r=0,m=1 gltf:r=0.5,m=1 sheen among --materials (every
+    /// row when neither these nor the --grid-gloss defaults are among the rows).
+    #[arg(long, value_name = "CASE", num_args = 1..)]
+    pub grid_materials: Option<Vec<String>>,
     /// Width of a grid thumbnail in pixels. Default: 96.
     #[arg(long, value_name = "W")]
     pub thumb: Option<u32>,
@@ -89,8 +110,9 @@ pub struct EvalArgs {
     /// image of the shading model) and every method with every region fully visible.
     #[arg(long)]
     pub no_visibility: bool,
-    /// A smoke-sized run: the built-in scene and environment, g = 0,0.9, methods
-    /// regions6,paper6,none,ao, 40x30, 16 spp, faces of 32, shadow maps of 64.
+    /// A smoke-sized run: the built-in scene and environment, the cases phong:g=0.9 and
+    /// gltf:r=0.25,m=1, methods regions6,paper6,none,ao, 40x30, 16 spp, faces of 32, shadow
+    /// maps of 64.
     #[arg(long)]
     pub quick: bool,
     /// Samples per pixel of the methods' multisampling (`render --msaa`): 1, 2, 4 or 8.
@@ -120,6 +142,7 @@ impl EvalArgs {
             scenes: self.scenes.clone(),
             envs: self.envs.clone(),
             gloss: self.gloss.clone(),
+            materials: self.materials.clone(),
             methods: self.methods.clone(),
             baseline_lights: self.baseline_lights,
             size: self.size,
@@ -131,6 +154,7 @@ impl EvalArgs {
             kd: self.kd,
             ks: self.ks,
             grid_gloss: self.grid_gloss.clone(),
+            grid_materials: self.grid_materials.clone(),
             thumb: self.thumb,
             out: self.out.clone(),
             keep_images: self.keep_images,
@@ -228,11 +252,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 fn print_summary(report: &EvalReport) {
     let s = &report.settings;
     println!(
-        "eval: {} cells ({} scenes × {} environments × {} g × {} methods) in {:.0} s on {} ({})",
+        "eval: {} cells ({} scenes × {} environments × {} material cases × {} methods) in \
+         {:.0} s on {} ({})",
         report.cells.len(),
         s.scenes.len(),
         s.envs.len(),
-        s.gloss.len(),
+        s.cases.len(),
         s.methods.len(),
         report.timing.total_s,
         report.device.name,
@@ -265,8 +290,8 @@ fn print_summary(report: &EvalReport) {
                 .find(|m| m.method == g.winner_flip)
                 .map_or(f64::NAN, |m| m.mean_flip);
             println!(
-                "    g = {:<5} winner {} (mean FLIP {}), by relMSE {}",
-                g.gloss,
+                "    {:<16} winner {} (mean FLIP {}), by relMSE {}",
+                g.case.case,
                 g.winner_flip,
                 flip_text(best),
                 g.winner_rel_mse

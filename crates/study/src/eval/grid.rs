@@ -1,5 +1,5 @@
 //! The image grid of the quality matrix: a thumbnail of every reference and method of the
-//! rows of `--grid-gloss`, with the hit-mask FLIP under each.
+//! rows of `--grid-materials` and `--grid-gloss`, with the hit-mask FLIP under each.
 
 use super::report::flip_text;
 use super::{EVAL_EXPOSURE, EVAL_TONEMAP};
@@ -34,14 +34,17 @@ pub fn thumb_of(img: &pemlight_core::image_io::RgbImage) -> Thumb {
 /// the FLIP under it; `None` for the reference).
 #[derive(Clone, Debug)]
 pub struct GridRow {
-    /// Scene, environment and g.
+    /// Scene, environment and the case's label.
     pub label: [String; 3],
     /// The reference, then the methods in column order.
     pub images: Vec<(Thumb, Option<f64>)>,
 }
 
-/// Grid geometry, pixels.
+/// Grid geometry, pixels: the label column at least this wide, wider for long labels
+/// ([`GRID_LABEL_CHAR_W`] per character of the longest).
 const GRID_LABEL_W: u32 = 112;
+/// A generous width of one character of the 13-pixel labels (DejaVu Sans averages about 7).
+const GRID_LABEL_CHAR_W: u32 = 8;
 const GRID_TITLE_H: u32 = 26;
 const GRID_HEADER_H: u32 = 20;
 const GRID_CAPTION_H: u32 = 15;
@@ -61,14 +64,21 @@ pub fn grid_image(
         .and_then(|r| r.images.first())
         .map_or((1, 1), |(t, _)| (t.width, t.height));
     let thumb_h = ((thumb_w as f64 * src_h as f64 / src_w as f64).round() as u32).max(1);
+    let longest = rows
+        .iter()
+        .flat_map(|r| r.label.iter())
+        .map(|l| l.chars().count() as u32)
+        .max()
+        .unwrap_or(0);
+    let label_w = GRID_LABEL_W.max(12 + GRID_LABEL_CHAR_W * longest);
     let cell_w = thumb_w + GRID_GAP;
     let cell_h = thumb_h + GRID_CAPTION_H + GRID_GAP;
-    let width = GRID_LABEL_W + cell_w * columns.len() as u32 + GRID_GAP;
+    let width = label_w + cell_w * columns.len() as u32 + GRID_GAP;
     let height = GRID_TITLE_H + GRID_HEADER_H + cell_h * rows.len() as u32 + GRID_GAP;
     let mut buf = vec![255u8; width as usize * height as usize * 3];
     let origin = |r: usize, c: usize| {
         (
-            GRID_LABEL_W + cell_w * c as u32,
+            label_w + cell_w * c as u32,
             GRID_TITLE_H + GRID_HEADER_H + cell_h * r as u32,
         )
     };

@@ -1,18 +1,43 @@
 //! The quality matrix (`pemlight eval`). Every method of the real-time
 //! renderer is compared with the CPU Monte Carlo reference (docs/design.md "Ground truth") over
-//! scenes × environments × glossiness g, and the result is written as a markdown table, JSON,
-//! CSV and an image grid.
+//! scenes × environments × material cases, and the result is written as a markdown table,
+//! JSON, CSV and an image grid.
 //!
 //! **The matrix.** Scenes (`--scenes`): `garment` (`mesh/polo.obj`, an open shell in
 //! centimetres, scaled by [`GARMENT_SCALE`](crate::data::GARMENT_SCALE) to metres, shaded two-sided as every surface, no
 //! ground), `dragon` (`mesh/dragon_vrip_res3.ply`) and `teapot` (`mesh/teapot.obj`), both on
-//! the default ground plane exactly as `pemlight bench` loads them, `built-in` (the knot on its
-//! ground), or any mesh file (on the default ground). Each is framed by the automatic camera
-//! at `--size`. Environments (`--envs`): `sunny` ([`SUNNY_ENV`]), `studio` ([`STUDIO_ENV`]),
-//! `default` (the built-in procedural one) or a file; named data comes from the folder of
-//! `PEMLIGHT_DATA` (default `../shared/data`). Every mesh but the ground gets the material
-//! `kd = --kd`, `ks = --ks` and the glossiness g of the row (`--gloss`); the ground stays the
-//! default matte grey. Methods (`--methods`): `regionsN` (the default method, N regions;
+//! the default ground plane exactly as `pemlight bench` loads them, `fabric`
+//! ([`fabric_scene`](crate::data::fabric_scene): the t-shirt `mesh/tshirt.obj` of
+//! `scenes/fabric_tshirt.toml` with a woven tangent-space normal map, on the default ground;
+//! its weave is [`FabricWeave::EVAL`](crate::data::FabricWeave::EVAL), coarse enough that the
+//! eval's pixels resolve it: with the asset's fine weave the references and the methods would
+//! differ by how they filter a minified texture rather than by their light),
+//! `built-in` (the knot on its ground), or any mesh file (on the default ground). Each is
+//! framed by the automatic camera at `--size`. Environments (`--envs`): `sunny`
+//! ([`SUNNY_ENV`]), `studio` ([`STUDIO_ENV`]), `default` (the built-in procedural one) or a
+//! file; named data comes from the folder of `PEMLIGHT_DATA` (default `../shared/data`).
+//!
+//! **Material cases** (the rows, [`cases`]): each gives every mesh but the ground its
+//! material; the ground stays the default matte grey. `--materials` lists cases written
+//! `MODEL[:KEY=VALUE,…]`: `phong:g=0.9` (the paper's model; `kd`, `ks` default to `--kd`,
+//! `--ks`), `gltf:r=0.5,m=1` (glTF's metallic-roughness: `r` roughness, `m` metallic, `c`
+//! base colour, `sc`, `sr` sheen), `sheen` (a cloth: a rough red dielectric with sheen);
+//! [`cases`] documents the keys and their defaults. A mesh keeps its textures, which multiply
+//! the case's factors (the fabric's normal map acts in every case). `--gloss G,…` adds the
+//! Phong cases `phong:g=G` before them. A case's label (its canonical spelling) names its row
+//! in the tables, the grid and the files, and `results.csv`/`.json` carry its fields (model,
+//! gloss, roughness, metallic, sheen) beside every cell.
+//!
+//! **The default matrix** is the glTF sweep ([`DEFAULT_MATERIALS`]): roughness 0, 0.1, 0.25,
+//! 0.5, 0.75, 1 × metallic 0, 1 (a slate-blue dielectric, a gold-like metal) and the cloth,
+//! on garment, teapot, dragon and fabric, under sunny and studio, with regions64, regions256,
+//! paper64 and lights ([`DEFAULT_METHODS`]). **The Phong matrix** (docs/eval/table.md, the
+//! paper's model) stays one flag away: `--gloss` given without `--materials` makes the scenes
+//! and methods left out the Phong matrix's ([`PHONG_SCENES`], [`PHONG_METHODS`]), so
+//! `pemlight eval --gloss 0,0.5,0.9,0.95,0.99,1` is exactly that matrix (its command in
+//! docs/eval/table.md spells every flag out and also still runs as it did).
+//!
+//! Methods (`--methods`): `regionsN` (the default method, N regions;
 //! suffixes `-nocontact`, `-bounded`, `-global`, `-horizon` switch its parts for ablations), `paperN`
 //! (the paper, N regions and PEMs with their variance shadow maps; `pemN` is accepted), and
 //! the baselines `none` (unshadowed PEMs), `ao` (ambient
@@ -20,12 +45,12 @@
 //! three with N = `--baseline-lights` (default [`BASELINE_LIGHTS`] = 64).
 //!
 //! **Per environment** the cube map is loaded once at `--face`; the reference renderer and
-//! every GPU method see that same cube. For each scene and g the reference is rendered twice,
+//! every GPU method see that same cube. For each scene and case the reference is rendered twice,
 //! with seeds `--seed` and `--seed + 1` (`--spp` samples per pixel each); the first is the
 //! reference, and the difference of the two is the **noise floor** of the row. For each
 //! number of lights needed, one [`Lighting`](pemlight_gpu::render::Lighting) (median cut, GPU PEMs, calibration) is built and
 //! shared by all scenes and methods of that N; per scene and method one [`Renderer`](pemlight_gpu::render::Renderer) is made
-//! and reused across g through [`Renderer::set_materials`](pemlight_gpu::render::Renderer::set_materials) (the PEMs, lights and shadow maps
+//! and reused across the cases through [`Renderer::set_materials`](pemlight_gpu::render::Renderer::set_materials) (the PEMs, lights and shadow maps
 //! do not depend on the materials).
 //!
 //! **Metrics** per cell: mean LDR-FLIP of the tone-mapped images and the relative MSE of the
@@ -34,7 +59,8 @@
 //! two regions ([`ImageRegion`]): the reference's hit mask (the pixels at least half covered by
 //! meshes, the ground included: `pemlight_reference::Aovs::hit`, at least half of the
 //! reference's primary rays hit a mesh; the background is left out), and the object alone
-//! (those pixels whose centre ray hits a mesh other than the ground: where g acts).
+//! (those pixels whose centre ray hits a mesh other than the ground: where the case's
+//! material acts).
 //!
 //! **Anti-aliasing**: like with like. By default the methods render one sample per pixel
 //! ([`EVAL_MSAA`] = 1) and the references send every sample through the pixel centre
@@ -48,17 +74,23 @@
 //! the relative MSE that is about twice a reference's own variance against the truth, which
 //! every cell's relative MSE also contains once.
 //!
-//! **Outputs** in `--out DIR`: `table.md` (the summaries of which method wins at each g over
-//! all scenes, per region; then per scene × environment a table per region: rows g, columns
-//! the noise floor and the methods, cells "FLIP / relMSE", the lowest of each metric among the
-//! methods in bold), `results.json`, `results.csv` (one row per cell, with its row's noise
-//! floor) and `grid.png` (thumbnails: rows scene × environment × the g of `--grid-gloss`,
-//! columns the reference and the methods, the hit-mask FLIP under each). `--keep-images` also
-//! writes every image (EXR and PNG, and a FLIP error PNG per cell) under `DIR/images/`.
+//! **Outputs** in `--out DIR`: `table.md` (the legend of the cases; the summaries of which
+//! method wins in each case over all scenes, per region; the default method at the
+//! baselines' N against `lights`, case by case, when both are among the methods; the cell of
+//! the largest FLIP of each method; then per scene × environment a table per region: rows the
+//! cases, columns the noise floor and the methods, cells "FLIP / relMSE", the lowest of each
+//! metric among the methods in bold), `results.json`, `results.csv` (one row per cell, with
+//! its case's fields and its row's noise floor) and `grid.png` (thumbnails: rows scene ×
+//! environment × the cases of `--grid-materials` and `--grid-gloss`, columns the reference
+//! and the methods, the hit-mask FLIP under each). `--keep-images` also writes every image
+//! (EXR and PNG, and a FLIP error PNG per cell) under `DIR/images/`, named
+//! `scene_env_case_method` with the case's [`MaterialCase::tag`] (`g0.9` for a `--gloss`
+//! value, as before).
 //!
 //! `--quick` is the smoke-sized run the CLI test uses: [`QUICK`] (the built-in scene and
-//! environment, g ∈ {0, 0.9}, methods regions6, paper6, none, ao, 40×30 pixels, 16 spp,
-//! faces of 32², shadow maps of 64²). `--no-visibility` measures the lighting alone: the
+//! environment, the cases `phong:g=0.9` and `gltf:r=0.25,m=1`, methods regions6, paper6,
+//! none, ao, 40×30 pixels, 16 spp, faces of 32², shadow maps of 64²; `--quick --gloss 0,0.9`
+//! is the quick run of the Phong matrix). `--no-visibility` measures the lighting alone: the
 //! references without shadow rays and every method with every region visible. Flags given
 //! explicitly win over it.
 //!
@@ -74,6 +106,7 @@
 
 use crate::data::{
     DATA_ENV, DEFAULT_DATA_DIR, DRAGON_MESH, GARMENT_MESH, STUDIO_ENV, SUNNY_ENV, TEAPOT_MESH,
+    TSHIRT_MESH,
 };
 use crate::limits::{check_range, MAX_SPP, MAX_THREADS};
 use anyhow::bail;
@@ -91,26 +124,58 @@ use pemlight_reference::PixelFilter;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
+pub mod cases;
 mod grid;
 mod report;
 mod run;
 
+pub use cases::{CaseError, CaseFields, MaterialCase};
 pub use grid::{grid_image, GridRow, Thumb};
 pub use report::{
-    csv_rows, csv_text, flip_text, markdown, sig3, summarise, Cell, Device, EvalCsvRow, EvalReport,
-    GlossSummary, ImageRegion, MethodSummary, Metrics, ReferenceRow, Timing,
+    csv_rows, csv_text, flip_text, markdown, sig3, summarise, CaseSummary, Cell, Device,
+    EvalCsvRow, EvalReport, ImageRegion, MethodSummary, Metrics, ReferenceRow, Timing,
 };
 pub use run::{run, EvalInputs, EvalOutput, EvalProgress};
 
-/// Default `--scenes`.
-pub const DEFAULT_SCENES: [&str; 3] = ["garment", "dragon", "teapot"];
+/// Default `--scenes`: the garment, the paper's dragon and teapot, and the textured fabric.
+pub const DEFAULT_SCENES: [&str; 4] = ["garment", "teapot", "dragon", "fabric"];
 /// Default `--envs`.
 pub const DEFAULT_ENVS: [&str; 2] = ["sunny", "studio"];
-/// Default `--gloss`: glossiness values from diffuse to mirror, denser where lobes narrow.
+/// Default `--materials`: the glTF sweep, roughness (0, 0.1, 0.25, 0.5, 0.75, 1) of a
+/// dielectric then of a metal (their default base colours, [`cases::DIELECTRIC_COLOR`] and
+/// [`cases::METAL_COLOR`]), then the cloth with sheen ([`cases`] module docs).
+pub const DEFAULT_MATERIALS: [&str; 13] = [
+    "gltf:r=0,m=0",
+    "gltf:r=0.1,m=0",
+    "gltf:r=0.25,m=0",
+    "gltf:r=0.5,m=0",
+    "gltf:r=0.75,m=0",
+    "gltf:r=1,m=0",
+    "gltf:r=0,m=1",
+    "gltf:r=0.1,m=1",
+    "gltf:r=0.25,m=1",
+    "gltf:r=0.5,m=1",
+    "gltf:r=0.75,m=1",
+    "gltf:r=1,m=1",
+    "sheen",
+];
+/// Default `--grid-materials` (those among the rows): a glossy dielectric, the mirror metal,
+/// a glossy metal and the cloth.
+pub const DEFAULT_GRID_MATERIALS: [&str; 4] =
+    ["gltf:r=0.25,m=0", "gltf:r=0,m=1", "gltf:r=0.5,m=1", "sheen"];
+/// Default `--methods`: the default method at the baseline N and at 256, the paper's
+/// pipeline and the directional lights at the baseline N.
+pub const DEFAULT_METHODS: [&str; 4] = ["regions64", "regions256", "paper64", "lights"];
+/// The Phong matrix's rows (`--gloss`): glossiness values from diffuse to mirror, denser
+/// where lobes narrow. Not a default any more: `--gloss` gives these rows (module docs,
+/// "The Phong matrix").
 pub const DEFAULT_GLOSS: [f32; 6] = [0.0, 0.5, 0.9, 0.95, 0.99, 1.0];
-/// Default `--methods`: the default method (`regionsN`) over N, the paper's pipeline at the
-/// baseline N and at 256, and the three baselines.
-pub const DEFAULT_METHODS: [&str; 9] = [
+/// `--scenes` left out when the rows are Phong only (`--gloss` without `--materials`): the
+/// Phong matrix's.
+pub const PHONG_SCENES: [&str; 3] = ["garment", "dragon", "teapot"];
+/// `--methods` left out when the rows are Phong only: the Phong matrix's, the default method
+/// over N, the paper's pipeline at the baseline N and at 256, and the three baselines.
+pub const PHONG_METHODS: [&str; 9] = [
     "regions6",
     "regions24",
     "regions64",
@@ -169,8 +234,8 @@ pub struct QuickEval {
     pub scenes: &'static [&'static str],
     /// Environments.
     pub envs: &'static [&'static str],
-    /// Glossiness values.
-    pub gloss: &'static [f32],
+    /// Material cases ([`cases`]).
+    pub materials: &'static [&'static str],
     /// Methods.
     pub methods: &'static [&'static str],
     /// Image size.
@@ -187,7 +252,7 @@ pub struct QuickEval {
 pub const QUICK: QuickEval = QuickEval {
     scenes: &["built-in"],
     envs: &["default"],
-    gloss: &[0.0, 0.9],
+    materials: &["phong:g=0.9", "gltf:r=0.25,m=1"],
     methods: &["regions6", "paper6", "none", "ao"],
     size: (40, 30),
     spp: 16,
@@ -203,8 +268,10 @@ pub struct EvalRequest {
     pub scenes: Option<Vec<String>>,
     /// `--envs`: `sunny`, `studio`, `default` or files.
     pub envs: Option<Vec<String>>,
-    /// `--gloss`: glossiness values in [0, 1].
+    /// `--gloss`: glossiness values in [0, 1], each the Phong case `phong:g=G`.
     pub gloss: Option<Vec<f32>>,
+    /// `--materials`: material cases ([`cases`]).
+    pub materials: Option<Vec<String>>,
     /// `--methods`: [`Method::parse`] values.
     pub methods: Option<Vec<String>>,
     /// `--baseline-lights`.
@@ -227,6 +294,8 @@ pub struct EvalRequest {
     pub ks: Option<Vec3>,
     /// `--grid-gloss`.
     pub grid_gloss: Option<Vec<f32>>,
+    /// `--grid-materials`.
+    pub grid_materials: Option<Vec<String>>,
     /// `--thumb`.
     pub thumb: Option<u32>,
     /// `--out`.
@@ -384,6 +453,9 @@ pub enum SceneChoice {
         /// The mesh file.
         path: PathBuf,
     },
+    /// The fabric of the data folder ([`crate::data::fabric_scene`]): the t-shirt with the
+    /// woven normal map, on the ground.
+    Fabric(PathBuf),
     /// The built-in knot on its ground.
     BuiltIn,
     /// A mesh file, on the default ground.
@@ -403,6 +475,7 @@ impl SceneChoice {
                 name: "teapot",
                 path: data.join(TEAPOT_MESH),
             },
+            "fabric" => SceneChoice::Fabric(data.join(TSHIRT_MESH)),
             "built-in" => SceneChoice::BuiltIn,
             other => SceneChoice::File(PathBuf::from(other)),
         }
@@ -413,6 +486,7 @@ impl SceneChoice {
         match self {
             SceneChoice::Garment(_) => "garment".into(),
             SceneChoice::Data { name, .. } => name.to_string(),
+            SceneChoice::Fabric(_) => "fabric".into(),
             SceneChoice::BuiltIn => "built-in".into(),
             SceneChoice::File(p) => stem(p),
         }
@@ -421,16 +495,20 @@ impl SceneChoice {
     /// The file it needs, if any.
     fn file(&self) -> Option<&Path> {
         match self {
-            SceneChoice::Garment(p) | SceneChoice::Data { path: p, .. } | SceneChoice::File(p) => {
-                Some(p)
-            }
+            SceneChoice::Garment(p)
+            | SceneChoice::Data { path: p, .. }
+            | SceneChoice::Fabric(p)
+            | SceneChoice::File(p) => Some(p),
             SceneChoice::BuiltIn => None,
         }
     }
 
     /// Whether the value named data in the data folder (rather than a file of the user's).
     fn is_data(&self) -> bool {
-        matches!(self, SceneChoice::Garment(_) | SceneChoice::Data { .. })
+        matches!(
+            self,
+            SceneChoice::Garment(_) | SceneChoice::Data { .. } | SceneChoice::Fabric(_)
+        )
     }
 }
 
@@ -496,9 +574,15 @@ pub struct EvalSettings {
     pub envs: Vec<String>,
     /// Environment sources (paths or `default`), one per name.
     pub env_sources: Vec<String>,
-    /// Glossiness values, ascending.
+    /// The `--gloss` values, ascending (the first rows, `phong:g=G`).
     #[serde(serialize_with = "decimals")]
     pub gloss: Vec<f32>,
+    /// The labels of the `--materials` cases, in the order given (the rows after those of
+    /// `--gloss`; a case equal to one of those is dropped).
+    pub materials: Vec<String>,
+    /// Every row of the matrix in table order: the cases of `--gloss`, then those of
+    /// `--materials`.
+    pub cases: Vec<MaterialCase>,
     /// Method names, in column order.
     pub methods: Vec<String>,
     /// N of the baselines `none`, `ao`, `lights`.
@@ -549,9 +633,12 @@ pub struct EvalSettings {
     pub exposure: f32,
     /// ε of the relative MSE.
     pub rel_mse_epsilon: f64,
-    /// Rows of the image grid.
+    /// The `--grid-gloss` values of the image grid.
     #[serde(serialize_with = "decimals")]
     pub grid_gloss: Vec<f32>,
+    /// The labels of the `--grid-materials` cases of the image grid (as the rows label
+    /// them).
+    pub grid_materials: Vec<String>,
     /// Thumbnail width.
     pub thumb: u32,
     /// Output folder.
@@ -609,31 +696,115 @@ fn strings(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
 
+/// The rows of the image grid: the `--grid-gloss` values (each among `--gloss`) and the
+/// labels of the `--grid-materials` cases (each equal to a row). Left out, both come from
+/// the defaults among the rows ([`DEFAULT_GRID_GLOSS`] among `--gloss`,
+/// [`DEFAULT_GRID_MATERIALS`] among the `--materials` cases), and every row when none of
+/// them is.
+fn grid_rows(
+    req: &EvalRequest,
+    gloss: &[f32],
+    materials: &[String],
+    cases: &[MaterialCase],
+    kd: Vec3,
+    ks: Vec3,
+) -> anyhow::Result<(Vec<f32>, Vec<String>)> {
+    let given = req.grid_gloss.is_some() || req.grid_materials.is_some();
+    let grid_gloss = match &req.grid_gloss {
+        Some(v) => {
+            let v = check_gloss(v, "--grid-gloss")?;
+            if let Some(g) = v.iter().find(|g| !gloss.contains(g)) {
+                bail!("--grid-gloss {g}: not among the --gloss values {gloss:?}");
+            }
+            v
+        }
+        None if given => Vec::new(),
+        None => DEFAULT_GRID_GLOSS
+            .iter()
+            .copied()
+            .filter(|g| gloss.contains(g))
+            .collect(),
+    };
+    // The label of the row of the same material as `c`.
+    let row_of = |c: &MaterialCase| {
+        cases
+            .iter()
+            .find(|k| k.material == c.material)
+            .map(|k| k.label.clone())
+    };
+    let grid_materials = match &req.grid_materials {
+        Some(values) => {
+            if values.is_empty() {
+                bail!("--grid-materials: give at least one material case");
+            }
+            let mut out: Vec<String> = Vec::new();
+            for v in values {
+                let c = MaterialCase::parse(v, kd, ks, "--grid-materials")?;
+                let Some(label) = row_of(&c) else {
+                    bail!(
+                        "--grid-materials {v}: not among the rows ({})",
+                        cases
+                            .iter()
+                            .map(|c| c.label.as_str())
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    );
+                };
+                if !out.contains(&label) {
+                    out.push(label);
+                }
+            }
+            out
+        }
+        None if given => Vec::new(),
+        None => DEFAULT_GRID_MATERIALS
+            .iter()
+            .filter_map(|v| MaterialCase::parse(v, kd, ks, "--grid-materials").ok())
+            .filter_map(|c| row_of(&c))
+            .filter(|label| materials.contains(label))
+            .collect(),
+    };
+    if grid_gloss.is_empty() && grid_materials.is_empty() {
+        return Ok((gloss.to_vec(), materials.to_vec()));
+    }
+    Ok((grid_gloss, grid_materials))
+}
+
 impl EvalPlan {
     /// The settings of `req`: each flag given, else the [`QUICK`] value under `--quick`,
     /// else the default; `data` resolves the named scenes and environments. Checks every
     /// value and that every input file exists, naming the flag (and the file).
     pub fn resolve(req: &EvalRequest, data: &Path) -> anyhow::Result<EvalPlan> {
         let q = req.quick;
-        let scene_values = req
-            .scenes
-            .clone()
-            .unwrap_or_else(|| strings(if q { QUICK.scenes } else { &DEFAULT_SCENES }));
+        // Phong rows alone: the Phong matrix's scenes and methods (module docs).
+        let phong = req.gloss.is_some() && req.materials.is_none();
+        let scene_values = req.scenes.clone().unwrap_or_else(|| {
+            strings(match (q, phong) {
+                (true, _) => QUICK.scenes,
+                (false, true) => &PHONG_SCENES,
+                (false, false) => &DEFAULT_SCENES,
+            })
+        });
         let env_values = req
             .envs
             .clone()
             .unwrap_or_else(|| strings(if q { QUICK.envs } else { &DEFAULT_ENVS }));
-        let method_values = req
-            .methods
-            .clone()
-            .unwrap_or_else(|| strings(if q { QUICK.methods } else { &DEFAULT_METHODS }));
-        let gloss_values = req.gloss.clone().unwrap_or_else(|| {
-            if q {
-                QUICK.gloss.to_vec()
-            } else {
-                DEFAULT_GLOSS.to_vec()
-            }
+        let method_values = req.methods.clone().unwrap_or_else(|| {
+            strings(match (q, phong) {
+                (true, _) => QUICK.methods,
+                (false, true) => &PHONG_METHODS,
+                (false, false) => &DEFAULT_METHODS,
+            })
         });
+        // Neither --gloss nor --materials: the default cases.
+        let material_values = match (&req.gloss, &req.materials) {
+            (None, None) => Some(strings(if q {
+                QUICK.materials
+            } else {
+                &DEFAULT_MATERIALS
+            })),
+            (_, m) => m.clone(),
+        };
 
         let methods: Vec<Method> = method_values
             .iter()
@@ -643,7 +814,10 @@ impl EvalPlan {
         if methods.is_empty() {
             bail!("--methods: give at least one method");
         }
-        let gloss = check_gloss(&gloss_values, "--gloss")?;
+        let gloss = match &req.gloss {
+            Some(v) => check_gloss(v, "--gloss")?,
+            None => Vec::new(),
+        };
         let msaa = req.msaa.unwrap_or(EVAL_MSAA);
         if !pemlight_core::scene::settings::MSAA_COUNTS.contains(&msaa) {
             bail!("--msaa {msaa}: the sample count must be 1, 2, 4 or 8");
@@ -700,27 +874,26 @@ impl EvalPlan {
                 bail!("{flag} {v}: every channel must lie in [0, 1]");
             }
         }
-        let grid_gloss = match &req.grid_gloss {
-            Some(v) => {
-                let v = check_gloss(v, "--grid-gloss")?;
-                if let Some(g) = v.iter().find(|g| !gloss.contains(g)) {
-                    bail!("--grid-gloss {g}: not among the --gloss values {gloss:?}");
-                }
-                v
+        // The rows: the cases of --gloss, then those of --materials (a repeated material
+        // dropped).
+        let mut cases: Vec<MaterialCase> = gloss
+            .iter()
+            .map(|&g| MaterialCase::phong(g, kd, ks))
+            .collect();
+        let mut materials = Vec::new();
+        if let Some(values) = &material_values {
+            if values.is_empty() {
+                bail!("--materials: give at least one material case");
             }
-            None => {
-                let v: Vec<f32> = DEFAULT_GRID_GLOSS
-                    .iter()
-                    .copied()
-                    .filter(|g| gloss.contains(g))
-                    .collect();
-                if v.is_empty() {
-                    gloss.clone()
-                } else {
-                    v
+            for v in values {
+                let c = MaterialCase::parse(v, kd, ks, "--materials")?;
+                if !cases.iter().any(|k| k.material == c.material) {
+                    materials.push(c.label.clone());
+                    cases.push(c);
                 }
             }
-        };
+        }
+        let (grid_gloss, grid_materials) = grid_rows(req, &gloss, &materials, &cases, kd, ks)?;
         let thumb = req.thumb.unwrap_or(DEFAULT_THUMB);
         if thumb == 0 || thumb > width.max(1) * 4 {
             bail!(
@@ -754,7 +927,7 @@ impl EvalPlan {
                 }
                 bail!(
                     "--scenes {value}: no such file (the named scenes are garment, dragon, \
-                     teapot and built-in)",
+                     teapot, fabric and built-in)",
                 );
             }
         }
@@ -808,6 +981,8 @@ impl EvalPlan {
             envs: env_names,
             env_sources: envs.iter().map(EnvChoice::source_text).collect(),
             gloss,
+            materials,
+            cases,
             methods: methods.iter().map(|m| m.name()).collect(),
             baseline_lights,
             width,
@@ -832,6 +1007,7 @@ impl EvalPlan {
             exposure: EVAL_EXPOSURE,
             rel_mse_epsilon: REL_MSE_EPSILON,
             grid_gloss,
+            grid_materials,
             thumb,
             out: req
                 .out
@@ -869,13 +1045,25 @@ impl EvalSettings {
             }
         };
         let scenes: Vec<String> = self.scenes.clone();
+        // The rows: --gloss and --materials, each where it gives any (the cases are
+        // written without spaces, so they need no quotes).
+        let rows = |flag_gloss: &str, g: &[f32], flag_cases: &str, m: &[String]| {
+            let mut out = String::new();
+            if !g.is_empty() {
+                out.push_str(&format!(" {flag_gloss} {}", gloss(g)));
+            }
+            if !m.is_empty() {
+                out.push_str(&format!(" {flag_cases} {}", m.join(" ")));
+            }
+            out
+        };
         let mut cmd = format!(
-            "pemlight eval --scenes {} --envs {} --gloss {} --methods {} --baseline-lights {} \
+            "pemlight eval --scenes {} --envs {}{} --methods {} --baseline-lights {} \
              --size {}x{} --spp {} --msaa {} --pixel-filter {} --seed {} --face {} \
-             --shadow-map {} --kd {} --ks {} --grid-gloss {} --thumb {} --out {}",
+             --shadow-map {} --kd {} --ks {}{} --thumb {} --out {}",
             list(&scenes),
             self.env_arg_list(),
-            gloss(&self.gloss),
+            rows("--gloss", &self.gloss, "--materials", &self.materials),
             list(&self.methods),
             self.baseline_lights,
             self.width,
@@ -888,7 +1076,12 @@ impl EvalSettings {
             self.shadow_map,
             rgb(self.kd),
             rgb(self.ks),
-            gloss(&self.grid_gloss),
+            rows(
+                "--grid-gloss",
+                &self.grid_gloss,
+                "--grid-materials",
+                &self.grid_materials
+            ),
             self.thumb,
             self.out.display()
         );
@@ -902,6 +1095,18 @@ impl EvalSettings {
             cmd.push_str(&format!(" --shadow-budget {}", self.shadow_budget_mib));
         }
         cmd
+    }
+
+    /// Whether row `i` of [`EvalSettings::cases`] is a row of the image grid.
+    pub fn in_grid(&self, i: usize) -> bool {
+        let Some(case) = self.cases.get(i) else {
+            return false;
+        };
+        self.grid_materials.contains(&case.label)
+            || self
+                .gloss
+                .get(i)
+                .is_some_and(|g| self.grid_gloss.contains(g))
     }
 
     /// `--envs` as given: the names of named environments, else the source.
@@ -972,15 +1177,19 @@ mod tests {
         let p = resolve(&quick(), data).unwrap();
         assert_eq!(p.settings.scenes, ["built-in"]);
         assert_eq!(p.settings.envs, ["default"]);
-        assert_eq!(p.settings.gloss, QUICK.gloss);
+        let labels: Vec<&str> = p.settings.cases.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels, QUICK.materials);
+        assert_eq!(p.settings.materials, QUICK.materials);
+        assert!(p.settings.gloss.is_empty());
         assert_eq!(p.settings.methods, QUICK.methods);
         assert_eq!((p.settings.width, p.settings.height), QUICK.size);
         assert_eq!(p.settings.spp, QUICK.spp);
         assert_eq!(p.settings.seeds, [DEFAULT_SEED, DEFAULT_SEED + 1]);
         assert_eq!(
-            p.settings.grid_gloss, QUICK.gloss,
-            "grid rows among --gloss"
+            p.settings.grid_materials, QUICK.materials,
+            "none of the default grid cases is a row: every row"
         );
+        assert!((0..2).all(|i| p.settings.in_grid(i)));
         let req = EvalRequest {
             gloss: Some(vec![1.0, 0.5, 0.5]),
             methods: Some(strings(&["lights", "pem12", "lights"])),
@@ -989,6 +1198,12 @@ mod tests {
         };
         let p = resolve(&req, data).unwrap();
         assert_eq!(p.settings.gloss, [0.5, 1.0]);
+        let labels: Vec<&str> = p.settings.cases.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            ["phong:g=0.5", "phong:g=1"],
+            "--gloss alone: no other case"
+        );
         assert_eq!(p.methods, [Method::Lights, Method::Pem(12)]);
         assert_eq!(p.settings.spp, 3);
         assert_eq!(
@@ -996,9 +1211,71 @@ mod tests {
             [1.0],
             "the defaults' g among --gloss"
         );
+        assert!(!p.settings.in_grid(0) && p.settings.in_grid(1));
     }
 
-    /// The defaults are the documented matrix, and named data resolves in the data folder.
+    /// `--gloss` and `--materials` together: the Phong rows first, then the cases in the order
+    /// given, a repeated material dropped; `--grid-materials` names any row, canonically.
+    #[test]
+    fn gloss_and_materials_make_the_rows_together() {
+        let data = Path::new("/no/data");
+        let req = EvalRequest {
+            gloss: Some(vec![0.9]),
+            materials: Some(strings(&[
+                "sheen",
+                "phong:g=0.9",
+                "gltf:m=1,r=0.5",
+                "gltf:r=0.5,m=1",
+                "phong:g=0.9,kd=0.1",
+            ])),
+            grid_materials: Some(strings(&["gltf:r=0.50,m=1", "phong:g=0.9"])),
+            ..quick()
+        };
+        let p = resolve(&req, data).unwrap();
+        let labels: Vec<&str> = p.settings.cases.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            [
+                "phong:g=0.9",
+                "sheen",
+                "gltf:r=0.5,m=1",
+                "phong:g=0.9,kd=0.1"
+            ]
+        );
+        assert_eq!(
+            p.settings.materials,
+            ["sheen", "gltf:r=0.5,m=1", "phong:g=0.9,kd=0.1"]
+        );
+        assert_eq!(p.settings.grid_materials, ["gltf:r=0.5,m=1", "phong:g=0.9"]);
+        assert!(p.settings.grid_gloss.is_empty());
+        let grid: Vec<bool> = (0..4).map(|i| p.settings.in_grid(i)).collect();
+        assert_eq!(grid, [true, false, true, false]);
+        let cmd = p.settings.command();
+        assert!(
+            cmd.contains(
+                " --gloss 0.9 --materials sheen gltf:r=0.5,m=1 phong:g=0.9,kd=0.1 --methods "
+            ),
+            "{cmd}"
+        );
+        assert!(
+            cmd.contains(" --grid-materials gltf:r=0.5,m=1 phong:g=0.9 --thumb "),
+            "{cmd}"
+        );
+        assert!(!cmd.contains("--grid-gloss"), "{cmd}");
+        // The command resolves to the same rows.
+        let again = EvalRequest {
+            gloss: Some(vec![0.9]),
+            materials: Some(p.settings.materials.clone()),
+            grid_materials: Some(p.settings.grid_materials.clone()),
+            ..quick()
+        };
+        let q = resolve(&again, data).unwrap();
+        assert_eq!(q.settings.cases, p.settings.cases);
+        assert_eq!(q.settings.grid_materials, p.settings.grid_materials);
+    }
+
+    /// The defaults are the documented matrix, and named data resolves in the data folder;
+    /// `--gloss` alone gives the Phong matrix.
     #[test]
     fn defaults_are_the_documented_matrix() {
         let dir = tempfile::tempdir().unwrap();
@@ -1006,6 +1283,7 @@ mod tests {
             GARMENT_MESH,
             DRAGON_MESH,
             TEAPOT_MESH,
+            TSHIRT_MESH,
             SUNNY_ENV,
             STUDIO_ENV,
         ] {
@@ -1016,7 +1294,25 @@ mod tests {
         let p = resolve(&EvalRequest::default(), dir.path()).unwrap();
         assert_eq!(p.settings.scenes, DEFAULT_SCENES);
         assert_eq!(p.settings.envs, DEFAULT_ENVS);
-        assert_eq!(p.settings.gloss, DEFAULT_GLOSS);
+        assert!(p.settings.gloss.is_empty());
+        assert_eq!(p.settings.materials, DEFAULT_MATERIALS);
+        assert_eq!(p.settings.cases.len(), 13);
+        // Roughness × metallic, then the cloth.
+        let rm: Vec<(f32, f32)> = p.settings.cases[..12]
+            .iter()
+            .map(|c| {
+                let f = c.fields();
+                assert!(!f.sheen && f.model == pemlight_core::scene::ModelKind::Gltf);
+                (f.roughness.unwrap(), f.metallic.unwrap())
+            })
+            .collect();
+        let r = [0.0, 0.1, 0.25, 0.5, 0.75, 1.0];
+        let expected: Vec<(f32, f32)> = [0.0, 1.0]
+            .iter()
+            .flat_map(|&m| r.iter().map(move |&r| (r, m)))
+            .collect();
+        assert_eq!(rm, expected);
+        assert!(p.settings.cases[12].fields().sheen);
         assert_eq!(p.settings.methods, DEFAULT_METHODS);
         assert_eq!(p.settings.baseline_lights, 64);
         assert_eq!(
@@ -1024,19 +1320,58 @@ mod tests {
             SceneChoice::Garment(dir.path().join(GARMENT_MESH))
         );
         assert_eq!(
+            p.scenes[3],
+            SceneChoice::Fabric(dir.path().join(TSHIRT_MESH))
+        );
+        assert_eq!(
             p.envs[0].source,
             EnvSource::File(dir.path().join(SUNNY_ENV))
         );
-        assert_eq!(p.settings.grid_gloss, DEFAULT_GRID_GLOSS);
+        assert_eq!(p.settings.grid_materials, DEFAULT_GRID_MATERIALS);
+        assert!(p.settings.grid_gloss.is_empty());
         let cmd = p.settings.command();
         assert!(
-            cmd.starts_with("pemlight eval --scenes garment,dragon,teapot --envs sunny,studio"),
+            cmd.starts_with(
+                "pemlight eval --scenes garment,teapot,dragon,fabric --envs sunny,studio \
+                 --materials gltf:r=0,m=0 gltf:r=0.1,m=0 "
+            ),
             "{cmd}"
         );
-        assert!(cmd.contains("--gloss 0,0.5,0.9,0.95,0.99,1"), "{cmd}");
+        assert!(
+            cmd.contains(" gltf:r=1,m=1 sheen --methods regions64,regions256,paper64,lights "),
+            "{cmd}"
+        );
+        assert!(!cmd.contains("--gloss"), "{cmd}");
+        assert!(
+            cmd.contains(
+                " --grid-materials gltf:r=0.25,m=0 gltf:r=0,m=1 gltf:r=0.5,m=1 sheen --thumb 96 "
+            ),
+            "{cmd}"
+        );
         assert_eq!(p.settings.msaa, 1);
         assert_eq!(p.settings.pixel_filter, PixelFilter::Center);
         assert!(cmd.contains("--msaa 1 --pixel-filter center"), "{cmd}");
+
+        // --gloss alone: the Phong matrix of docs/eval/table.md, command and all.
+        let phong = EvalRequest {
+            gloss: Some(DEFAULT_GLOSS.to_vec()),
+            out: Some("docs/eval".into()),
+            ..EvalRequest::default()
+        };
+        let p = resolve(&phong, dir.path()).unwrap();
+        assert_eq!(p.settings.scenes, PHONG_SCENES);
+        assert_eq!(p.settings.methods, PHONG_METHODS);
+        assert!(p.settings.materials.is_empty());
+        assert_eq!(p.settings.grid_gloss, DEFAULT_GRID_GLOSS);
+        assert_eq!(
+            p.settings.command(),
+            "pemlight eval --scenes garment,dragon,teapot --envs sunny,studio --gloss \
+             0,0.5,0.9,0.95,0.99,1 --methods \
+             regions6,regions24,regions64,regions256,paper64,paper256,none,ao,lights \
+             --baseline-lights 64 --size 160x120 --spp 1024 --msaa 1 --pixel-filter center \
+             --seed 1 --face 128 --shadow-map 128 --kd 0.3 --ks 0.5 --grid-gloss 0,0.9,1 \
+             --thumb 96 --out docs/eval"
+        );
     }
 
     #[test]
@@ -1080,9 +1415,55 @@ mod tests {
         assert!(e.contains("--kd"), "{e}");
         let e = err(EvalRequest {
             grid_gloss: Some(vec![0.5]),
+            gloss: Some(vec![0.9]),
             ..quick()
         });
         assert!(e.contains("--grid-gloss 0.5"), "{e}");
+        let e = err(EvalRequest {
+            materials: Some(strings(&["gltf:r=0.5", "gltf:r=2,m=1"])),
+            ..quick()
+        });
+        assert!(
+            e.starts_with("--materials gltf:r=2,m=1: ") && e.contains("'r=2'"),
+            "{e}"
+        );
+        let e = err(EvalRequest {
+            materials: Some(strings(&["velvet"])),
+            ..quick()
+        });
+        assert!(
+            e.contains("--materials velvet") && e.contains("'velvet'"),
+            "{e}"
+        );
+        let e = err(EvalRequest {
+            grid_materials: Some(strings(&["gltf:r=0.75,m=1"])),
+            ..quick()
+        });
+        assert!(
+            e.contains("--grid-materials gltf:r=0.75,m=1: not among the rows"),
+            "{e}"
+        );
+        let e = err(EvalRequest {
+            grid_materials: Some(strings(&["gltf:x=1"])),
+            ..quick()
+        });
+        assert!(
+            e.contains("--grid-materials gltf:x=1") && e.contains("'x'"),
+            "{e}"
+        );
+        let e = err(EvalRequest {
+            materials: Some(Vec::new()),
+            ..quick()
+        });
+        assert!(e.contains("--materials"), "{e}");
+        let e = err(EvalRequest {
+            scenes: Some(strings(&["fabric"])),
+            ..EvalRequest::default()
+        });
+        assert!(
+            e.contains("--scenes fabric") && e.contains("/no/data/mesh/tshirt.obj"),
+            "{e}"
+        );
         let e = err(EvalRequest {
             thumb: Some(0),
             ..quick()

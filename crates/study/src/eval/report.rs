@@ -1,8 +1,11 @@
 //! The report of the quality matrix: the metrics of each cell and reference row, the
-//! summaries of which method wins at each g, and the report's markdown and CSV forms.
+//! summaries of which method wins in each material case, and the report's markdown and CSV
+//! forms.
 
-use super::{decimal, EvalSettings};
+use super::cases::{CaseFields, MaterialCase};
+use super::EvalSettings;
 use anyhow::Context;
+use pemlight_core::scene::Material;
 use pemlight_reference::compare::Comparison;
 use serde::Serialize;
 
@@ -40,8 +43,8 @@ pub enum ImageRegion {
     /// The reference's hit mask: every pixel whose primary ray hits a mesh, the ground
     /// included (the geometry mask).
     Mask,
-    /// The pixels of the meshes other than the ground: where g acts. Scenes without a
-    /// ground (the garment) have the same numbers in both regions.
+    /// The pixels of the meshes other than the ground: where the case's material acts.
+    /// Scenes without a ground (the garment) have the same numbers in both regions.
     Object,
 }
 
@@ -74,17 +77,17 @@ impl ImageRegion {
     }
 }
 
-/// A reference row: the reference of one (scene, environment, g) and its noise floor (the
-/// metrics between the references of the two seeds).
+/// A reference row: the reference of one (scene, environment, material case) and its noise
+/// floor (the metrics between the references of the two seeds).
 #[derive(Clone, Debug, Serialize)]
 pub struct ReferenceRow {
     /// Scene name.
     pub scene: String,
     /// Environment name.
     pub env: String,
-    /// Glossiness.
-    #[serde(serialize_with = "decimal")]
-    pub gloss: f32,
+    /// The material case (its label and fields, flattened into the JSON object).
+    #[serde(flatten)]
+    pub case: CaseFields,
     /// Noise floor over the hit mask.
     pub noise: Metrics,
     /// Noise floor over the object alone.
@@ -104,9 +107,9 @@ pub struct Cell {
     pub scene: String,
     /// Environment name.
     pub env: String,
-    /// Glossiness.
-    #[serde(serialize_with = "decimal")]
-    pub gloss: f32,
+    /// The material case (its label and fields, flattened into the JSON object).
+    #[serde(flatten)]
+    pub case: CaseFields,
     /// Method name.
     pub method: String,
     /// Lights the method rendered with.
@@ -117,7 +120,8 @@ pub struct Cell {
     pub object: Option<Metrics>,
 }
 
-/// A method's standing at one g over all scenes and environments, in one region.
+/// A method's standing in one material case over all scenes and environments, in one
+/// region.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct MethodSummary {
     /// Method name.
@@ -130,14 +134,14 @@ pub struct MethodSummary {
     pub wins: usize,
 }
 
-/// Which method wins at one g, in one region.
+/// Which method wins in one material case, in one region.
 #[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct GlossSummary {
+pub struct CaseSummary {
     /// The pixels the metrics cover.
     pub region: ImageRegion,
-    /// Glossiness.
-    #[serde(serialize_with = "decimal")]
-    pub gloss: f32,
+    /// The material case (its label and fields, flattened into the JSON object).
+    #[serde(flatten)]
+    pub case: CaseFields,
     /// The method of the lowest mean FLIP.
     pub winner_flip: String,
     /// The method of the lowest mean relative MSE.
@@ -146,9 +150,9 @@ pub struct GlossSummary {
     pub pairs: usize,
     /// Every method, in column order.
     pub methods: Vec<MethodSummary>,
-    /// The largest noise-floor FLIP at this g.
+    /// The largest noise-floor FLIP in this case.
     pub max_noise_flip: f64,
-    /// The largest noise-floor relative MSE at this g.
+    /// The largest noise-floor relative MSE in this case.
     pub max_noise_rel_mse: f64,
 }
 
@@ -204,31 +208,33 @@ pub struct EvalReport {
     pub settings: EvalSettings,
     /// Reference rays per second over all references (rays / render seconds).
     pub reference_rays_per_second: f64,
-    /// One row per (scene, environment, g).
+    /// One row per (scene, environment, material case).
     pub references: Vec<ReferenceRow>,
-    /// One cell per (scene, environment, g, method).
+    /// One cell per (scene, environment, material case, method).
     pub cells: Vec<Cell>,
-    /// Which method wins at each g, over the hit mask then over the object alone.
-    pub summary: Vec<GlossSummary>,
+    /// Which method wins in each material case, over the hit mask then over the object
+    /// alone.
+    pub summary: Vec<CaseSummary>,
     /// Where the time went.
     pub timing: Timing,
 }
 
-/// Summarises `cells` per g of `gloss` over all (scene, environment) pairs in `region`,
-/// with the methods in the order of `methods`. Cells without pixels in the region are left
-/// out of the means.
+/// Summarises `cells` per material case of `cases` over all (scene, environment) pairs in
+/// `region`, with the methods in the order of `methods`. Cells without pixels in the region
+/// are left out of the means.
 pub fn summarise(
-    gloss: &[f32],
+    cases: &[MaterialCase],
     methods: &[String],
     cells: &[Cell],
     references: &[ReferenceRow],
     region: ImageRegion,
-) -> Vec<GlossSummary> {
+) -> Vec<CaseSummary> {
     let mut out = Vec::new();
-    for &g in gloss {
+    for case in cases {
+        let label = &case.label;
         let at: Vec<(&Cell, &Metrics)> = cells
             .iter()
-            .filter(|c| c.gloss == g)
+            .filter(|c| c.case.case == *label)
             .filter_map(|c| region.of_cell(c).map(|m| (c, m)))
             .collect();
         let mut pairs: Vec<(&str, &str)> = Vec::new();
@@ -280,12 +286,12 @@ pub fn summarise(
         };
         let noise: Vec<&Metrics> = references
             .iter()
-            .filter(|r| r.gloss == g)
+            .filter(|r| r.case.case == *label)
             .filter_map(|r| region.of_reference(r))
             .collect();
-        out.push(GlossSummary {
+        out.push(CaseSummary {
             region,
-            gloss: g,
+            case: case.fields(),
             winner_flip: argmin(|s| s.mean_flip),
             winner_rel_mse: argmin(|s| s.mean_rel_mse),
             pairs: pairs.len(),
@@ -334,8 +340,9 @@ fn serde_name<T: Serialize>(v: &T) -> String {
         .unwrap_or_default()
 }
 
-/// The markdown report: how to read it, the summaries (hit mask, object only), then per
-/// scene × environment one table for each region.
+/// The markdown report: how to read it, the material cases, the summaries (hit mask,
+/// object only), the default method against the lights, the largest cell of each method,
+/// then per scene × environment one table for each region.
 pub fn markdown(report: &EvalReport) -> String {
     use std::fmt::Write;
     let s = &report.settings;
@@ -348,9 +355,10 @@ pub fn markdown(report: &EvalReport) -> String {
          Mrays/s over all references. {}×{} pixels, anti-aliasing: the methods {} sample(s) \
          per pixel (`--msaa`), the references pixel filter {} (`--pixel-filter`); environment \
          faces of {}², shadow maps of \
-         {}² ({}, blurred: {}), PEM filter {}, {} median cut. Meshes: kd = {}, ks = {}, \
-         glossiness g of the row; the ground plane, where the scene has one, stays matte \
-         (kd = {}). The baselines none, ao and lights use N = {}. Environments: {}.\n",
+         {}² ({}, blurred: {}), PEM filter {}, {} median cut. Meshes: every mesh but the \
+         ground gets the material case of the row (below), keeping its textures; the ground \
+         plane, where the scene has one, stays matte (kd = {}). The baselines none, ao and \
+         lights use N = {}. Environments: {}.\n",
         report.device.name,
         report.device.backend,
         s.spp,
@@ -367,8 +375,6 @@ pub fn markdown(report: &EvalReport) -> String {
         s.blur,
         s.filter,
         serde_name(&s.split),
-        rgb_text(s.kd),
-        rgb_text(s.ks),
         rgb_text(s.ground.as_phong().map_or([0.0; 3], |p| p.kd.to_array())),
         s.baseline_lights,
         s.envs
@@ -384,8 +390,8 @@ pub fn markdown(report: &EvalReport) -> String {
          image: the reference's **hit mask** (pixels at least half covered by meshes, the \
          ground included: at least half of the reference's primary rays hit one, with the \
          centre filter the centre ray; the background is left out), and the **object only** \
-         (those of its pixels whose centre ray hits a mesh other than the ground: where g \
-         acts). FLIP is LDR-FLIP of the tone-mapped images ({}, exposure {}), the \
+         (those of its pixels whose centre ray hits a mesh other than the ground: where the \
+         material acts). FLIP is LDR-FLIP of the tone-mapped images ({}, exposure {}), the \
          relative MSE is `mean((t − r)² / (r² + {}))` on linear radiance, both as \
          `pemlight compare` computes them. Lower is better; the lowest FLIP and the lowest \
          relative MSE of each row are in bold. The **noise floor** compares the reference with \
@@ -397,25 +403,24 @@ pub fn markdown(report: &EvalReport) -> String {
         s.rel_mse_epsilon
     );
 
+    cases_table(&mut md, &s.cases);
+
     for region in ImageRegion::ALL {
-        let rows: Vec<&GlossSummary> = report
+        let rows: Vec<&CaseSummary> = report
             .summary
             .iter()
             .filter(|g| g.region == region)
             .collect();
-        let _ = writeln!(
-            md,
-            "## Which method wins at each g: {}\n",
-            region.describe()
-        );
+        let _ = writeln!(md, "## Which method wins per case: {}\n", region.describe());
         let _ = writeln!(
             md,
             "Mean FLIP / mean relative MSE over the {} scene × environment pairs, and (in \
              parentheses) in how many pairs the method has the lowest FLIP.\n",
             rows.first().map_or(0, |g| g.pairs)
         );
-        let mut header = "| g | winner (FLIP) | winner (relMSE) | noise floor (max) |".to_string();
-        let mut rule = "|---:|:---|:---|---:|".to_string();
+        let mut header =
+            "| case | winner (FLIP) | winner (relMSE) | noise floor (max) |".to_string();
+        let mut rule = "|:---|:---|:---|---:|".to_string();
         for m in &s.methods {
             let _ = write!(header, " {m} |");
             rule.push_str("---:|");
@@ -434,7 +439,7 @@ pub fn markdown(report: &EvalReport) -> String {
                 .fold(f64::INFINITY, f64::min);
             let mut line = format!(
                 "| {} | {} | {} | {} / {} |",
-                g.gloss,
+                g.case.case,
                 g.winner_flip,
                 g.winner_rel_mse,
                 flip_text(g.max_noise_flip),
@@ -453,6 +458,9 @@ pub fn markdown(report: &EvalReport) -> String {
         }
         let _ = writeln!(md);
     }
+
+    default_against_lights(&mut md, report);
+    largest_cells(&mut md, report);
 
     for env in &s.envs {
         for scene in &s.scenes {
@@ -485,18 +493,192 @@ pub fn markdown(report: &EvalReport) -> String {
     md
 }
 
-/// One scene × environment table of `region`: rows g, columns the noise floor and methods.
+/// The legend of the rows: each case's label and the factors it gives the meshes.
+fn cases_table(md: &mut String, cases: &[MaterialCase]) {
+    use std::fmt::Write;
+    let _ = writeln!(md, "## Material cases\n");
+    let _ = writeln!(
+        md,
+        "The rows (`--gloss` values are the cases `phong:g=G`; `--materials`, module docs of \
+         `pemlight_study::eval::cases`). Colours are linear RGB. A glTF case gives base colour, \
+         metallic, roughness (perceptual, α = r²) and sheen; every texture of a mesh (the \
+         fabric's normal map) multiplies them.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| case | model | base colour / kd | metallic / ks | roughness / g | sheen colour | \
+         sheen roughness |\n|:---|:---|:---|:---|---:|:---|---:|"
+    );
+    for c in cases {
+        let line = match &c.material {
+            Material::Phong(p) => format!(
+                "| {} | phong | {} | {} | g = {} | – | – |",
+                c.label,
+                rgb_text(p.kd.to_array()),
+                rgb_text(p.ks.to_array()),
+                p.gloss
+            ),
+            Material::Pbr(p) => {
+                let sheen = p.point().has_sheen();
+                format!(
+                    "| {} | gltf | {} | {} | {} | {} | {} |",
+                    c.label,
+                    rgb_text(p.base_color.to_array()),
+                    p.metallic,
+                    p.roughness,
+                    if sheen {
+                        rgb_text(p.sheen_color.to_array())
+                    } else {
+                        "–".into()
+                    },
+                    if sheen {
+                        p.sheen_roughness.to_string()
+                    } else {
+                        "–".into()
+                    }
+                )
+            }
+        };
+        let _ = writeln!(md, "{line}");
+    }
+    let _ = writeln!(md);
+}
+
+/// The default method at the baselines' N against the directional lights of the same
+/// regions, per case (the summary's two columns side by side, with which is lower), when
+/// both are among the methods.
+fn default_against_lights(md: &mut String, report: &EvalReport) {
+    use std::fmt::Write;
+    let s = &report.settings;
+    let ours = format!("regions{}", s.baseline_lights);
+    if !s.methods.contains(&ours) || !s.methods.iter().any(|m| m == "lights") {
+        return;
+    }
+    let _ = writeln!(md, "## The default method against the lights\n");
+    let _ = writeln!(
+        md,
+        "{ours} and lights share the N = {} regions and their shadow maps; the means are \
+         those of the summary above. *lower* says whether {ours} has the lower mean FLIP and \
+         the lower mean relative MSE.\n",
+        s.baseline_lights
+    );
+    for region in ImageRegion::ALL {
+        let _ = writeln!(md, "*{}:*\n", region.describe());
+        let _ = writeln!(
+            md,
+            "| case | model | roughness | metallic | sheen | {ours} | lights | lower (FLIP, \
+             relMSE) |\n|:---|:---|---:|---:|:---|---:|---:|:---|"
+        );
+        let (mut wins, mut rows) = (0, 0);
+        for g in report.summary.iter().filter(|g| g.region == region) {
+            let find = |name: &str| g.methods.iter().find(|m| m.method == name);
+            let (Some(a), Some(b)) = (find(&ours), find("lights")) else {
+                continue;
+            };
+            let yes = |x: bool| if x { "yes" } else { "**no**" };
+            let (f, r) = (a.mean_flip < b.mean_flip, a.mean_rel_mse < b.mean_rel_mse);
+            rows += 1;
+            wins += usize::from(f);
+            let opt = |x: Option<f32>| x.map_or("–".to_string(), |x| x.to_string());
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} / {} | {} / {} | {}, {} |",
+                g.case.case,
+                g.case.model.name(),
+                opt(g.case.roughness),
+                opt(g.case.metallic),
+                if g.case.sheen { "yes" } else { "–" },
+                bold_if(flip_text(a.mean_flip), f),
+                bold_if(sig3(a.mean_rel_mse), r),
+                bold_if(flip_text(b.mean_flip), !f),
+                bold_if(sig3(b.mean_rel_mse), !r),
+                yes(f),
+                yes(r)
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\n{ours} has the lower mean FLIP in {wins} of {rows} cases.\n"
+        );
+    }
+}
+
+/// Per method, the cell of the largest FLIP over every scene, environment and case, in
+/// each region.
+fn largest_cells(md: &mut String, report: &EvalReport) {
+    use std::fmt::Write;
+    let s = &report.settings;
+    let _ = writeln!(md, "## The largest FLIP of each method\n");
+    let _ = writeln!(
+        md,
+        "The cell of the largest FLIP over all {} scenes × {} environments × {} cases, with its \
+         relative MSE and that cell's noise floor.\n",
+        s.scenes.len(),
+        s.envs.len(),
+        s.cases.len()
+    );
+    let mut header = "| method |".to_string();
+    let mut rule = "|:---|".to_string();
+    for region in ImageRegion::ALL {
+        let _ = write!(header, " {}: largest FLIP / relMSE | at | noise floor |", {
+            match region {
+                ImageRegion::Mask => "hit mask",
+                ImageRegion::Object => "object",
+            }
+        });
+        rule.push_str("---:|:---|---:|");
+    }
+    let _ = writeln!(md, "{header}\n{rule}");
+    for m in &s.methods {
+        let mut line = format!("| {m} |");
+        for region in ImageRegion::ALL {
+            let worst = report
+                .cells
+                .iter()
+                .filter(|c| c.method == *m)
+                .filter_map(|c| region.of_cell(c).map(|x| (c, x)))
+                .max_by(|a, b| a.1.flip.total_cmp(&b.1.flip));
+            match worst {
+                Some((c, x)) => {
+                    let noise = report
+                        .references
+                        .iter()
+                        .find(|r| r.scene == c.scene && r.env == c.env && r.case == c.case)
+                        .and_then(|r| region.of_reference(r))
+                        .map_or("–".to_string(), |n| flip_text(n.flip));
+                    let _ = write!(
+                        line,
+                        " {} / {} | {} · {} · {} | {} |",
+                        flip_text(x.flip),
+                        sig3(x.rel_mse),
+                        c.scene,
+                        c.env,
+                        c.case.case,
+                        noise
+                    );
+                }
+                None => line.push_str(" – | – | – |"),
+            }
+        }
+        let _ = writeln!(md, "{line}");
+    }
+    let _ = writeln!(md);
+}
+
+/// One scene × environment table of `region`: rows the cases, columns the noise floor and
+/// methods.
 fn scene_table(md: &mut String, report: &EvalReport, scene: &str, env: &str, region: ImageRegion) {
     use std::fmt::Write;
     let s = &report.settings;
-    let mut header = "| g | noise floor |".to_string();
-    let mut rule = "|---:|---:|".to_string();
+    let mut header = "| case | noise floor |".to_string();
+    let mut rule = "|:---|---:|".to_string();
     for m in &s.methods {
         let _ = write!(header, " {m} |");
         rule.push_str("---:|");
     }
     let _ = writeln!(md, "{header}\n{rule}");
-    for &g in &s.gloss {
+    for case in &s.cases {
+        let label = &case.label;
         let row: Vec<Option<&Metrics>> = s
             .methods
             .iter()
@@ -504,7 +686,9 @@ fn scene_table(md: &mut String, report: &EvalReport, scene: &str, env: &str, reg
                 report
                     .cells
                     .iter()
-                    .find(|c| c.scene == scene && c.env == env && c.gloss == g && c.method == *m)
+                    .find(|c| {
+                        c.scene == scene && c.env == env && c.case.case == *label && c.method == *m
+                    })
                     .and_then(|c| region.of_cell(c))
             })
             .collect();
@@ -521,12 +705,12 @@ fn scene_table(md: &mut String, report: &EvalReport, scene: &str, env: &str, reg
         let noise = report
             .references
             .iter()
-            .find(|r| r.scene == scene && r.env == env && r.gloss == g)
+            .find(|r| r.scene == scene && r.env == env && r.case.case == *label)
             .and_then(|r| region.of_reference(r))
             .map_or("–".to_string(), |m| {
                 format!("{} / {}", flip_text(m.flip), sig3(m.rel_mse))
             });
-        let mut line = format!("| {g} | {noise} |");
+        let mut line = format!("| {label} | {noise} |");
         for m in &row {
             match m {
                 Some(m) => {
@@ -554,12 +738,21 @@ fn rgb_text(c: [f32; 3]) -> String {
 }
 
 /// One CSV row: a cell with its row's noise floor; the object columns are empty where no
-/// object pixel is visible.
+/// object pixel is visible, `gloss` is empty in a glTF case and `roughness`, `metallic` in a
+/// Phong one ([`CaseFields`]).
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalCsvRow {
     pub scene: String,
     pub env: String,
-    pub gloss: f32,
+    /// The case's label.
+    pub case: String,
+    /// `phong` or `gltf`.
+    pub model: String,
+    pub gloss: Option<f32>,
+    pub roughness: Option<f32>,
+    pub metallic: Option<f32>,
+    /// Whether the sheen layer is on.
+    pub sheen: bool,
     pub method: String,
     pub lights: usize,
     pub flip: f64,
@@ -586,13 +779,18 @@ pub fn csv_rows(report: &EvalReport) -> Vec<EvalCsvRow> {
             let r = report
                 .references
                 .iter()
-                .find(|r| r.scene == c.scene && r.env == c.env && r.gloss == c.gloss);
+                .find(|r| r.scene == c.scene && r.env == c.env && r.case == c.case);
             let noise = r.map(|r| &r.noise);
             let object_noise = r.and_then(|r| r.object_noise.as_ref());
             EvalCsvRow {
                 scene: c.scene.clone(),
                 env: c.env.clone(),
-                gloss: c.gloss,
+                case: c.case.case.clone(),
+                model: c.case.model.name().to_string(),
+                gloss: c.case.gloss,
+                roughness: c.case.roughness,
+                metallic: c.case.metallic,
+                sheen: c.case.sheen,
                 method: c.method.clone(),
                 lights: c.lights,
                 flip: c.mask.flip,
@@ -655,11 +853,20 @@ mod tests {
 
     /// A cell whose object metrics are those of the mask scaled by 2 (a different ordering
     /// would need more hand-made data than this test is about).
+    /// The Phong case of a `--gloss` value g.
+    fn case(g: f32) -> MaterialCase {
+        MaterialCase::phong(g, glam::Vec3::splat(0.3), glam::Vec3::splat(0.5))
+    }
+
     fn cell(scene: &str, g: f32, method: &str, flip: f64, rel_mse: f64) -> Cell {
+        cell_of(&case(g), scene, method, flip, rel_mse)
+    }
+
+    fn cell_of(c: &MaterialCase, scene: &str, method: &str, flip: f64, rel_mse: f64) -> Cell {
         Cell {
             scene: scene.into(),
             env: "sunny".into(),
-            gloss: g,
+            case: c.fields(),
             method: method.into(),
             lights: 6,
             mask: metrics(flip, rel_mse),
@@ -668,10 +875,14 @@ mod tests {
     }
 
     fn reference(scene: &str, g: f32, noise: f64) -> ReferenceRow {
+        reference_of(&case(g), scene, noise)
+    }
+
+    fn reference_of(c: &MaterialCase, scene: &str, noise: f64) -> ReferenceRow {
         ReferenceRow {
             scene: scene.into(),
             env: "sunny".into(),
-            gloss: g,
+            case: c.fields(),
             noise: metrics(noise, noise / 10.0),
             object_noise: None,
             rays: 1,
@@ -698,7 +909,13 @@ mod tests {
             reference("b", 0.0, 0.03),
             reference("a", 1.0, 0.02),
         ];
-        let s = summarise(&[0.0, 1.0], &methods, &cells, &refs, ImageRegion::Mask);
+        let s = summarise(
+            &[case(0.0), case(1.0)],
+            &methods,
+            &cells,
+            &refs,
+            ImageRegion::Mask,
+        );
         assert_eq!(s.len(), 2);
         let g0 = &s[0];
         assert_eq!(g0.pairs, 2);
@@ -723,7 +940,7 @@ mod tests {
         // out of its means and pairs, and the references have no object noise here.
         cells[2].object = None;
         cells[3].object = None;
-        let o = summarise(&[0.0], &methods, &cells, &refs, ImageRegion::Object);
+        let o = summarise(&[case(0.0)], &methods, &cells, &refs, ImageRegion::Object);
         assert_eq!(o[0].region, ImageRegion::Object);
         assert_eq!(o[0].pairs, 1);
         assert_eq!(o[0].methods[0].mean_flip, 0.2);
@@ -731,31 +948,23 @@ mod tests {
         assert_eq!(o[0].max_noise_flip, 0.0);
     }
 
-    /// The lowest FLIP and the lowest relative MSE of a row are bold, each on its own; the
-    /// JSON writes glossiness as the decimals given.
-    #[test]
-    fn markdown_bolds_the_best_of_each_metric() {
-        let request = EvalRequest {
-            quick: true,
-            methods: Some(vec!["paper6".into(), "ao".into()]),
-            ..EvalRequest::default()
-        };
+    /// A report of `cells` and `references` with the settings of `request` on scene `a`
+    /// under sunny.
+    fn report_of(
+        request: EvalRequest,
+        cells: Vec<Cell>,
+        references: Vec<ReferenceRow>,
+    ) -> EvalReport {
         let mut settings = EvalPlan::resolve(&request, Path::new("/unused"))
             .unwrap()
             .settings;
         settings.scenes = vec!["a".into()];
         settings.envs = vec!["sunny".into()];
-        settings.gloss = vec![0.9];
-        let cells = vec![
-            cell("a", 0.9, "paper6", 0.10, 0.5),
-            cell("a", 0.9, "ao", 0.20, 0.1),
-        ];
-        let references = vec![reference("a", 0.9, 0.01)];
         let summary = ImageRegion::ALL
             .iter()
-            .flat_map(|&r| summarise(&settings.gloss, &settings.methods, &cells, &references, r))
+            .flat_map(|&r| summarise(&settings.cases, &settings.methods, &cells, &references, r))
             .collect();
-        let report = EvalReport {
+        EvalReport {
             command: settings.command(),
             device: Device {
                 name: "test device".into(),
@@ -769,32 +978,75 @@ mod tests {
             references,
             cells,
             timing: Timing::default(),
+        }
+    }
+
+    /// The lowest FLIP and the lowest relative MSE of a row are bold, each on its own; the
+    /// rows are the cases' labels; the JSON writes glossiness as the decimals given.
+    #[test]
+    fn markdown_bolds_the_best_of_each_metric() {
+        let request = EvalRequest {
+            quick: true,
+            gloss: Some(vec![0.9]),
+            methods: Some(vec!["paper6".into(), "ao".into()]),
+            ..EvalRequest::default()
         };
+        let cells = vec![
+            cell("a", 0.9, "paper6", 0.10, 0.5),
+            cell("a", 0.9, "ao", 0.20, 0.1),
+        ];
+        let references = vec![reference("a", 0.9, 0.01)];
+        let report = report_of(request, cells, references);
         let md = markdown(&report);
         let rows: Vec<&str> = md
             .lines()
-            .filter(|l| l.starts_with("| 0.9 | 0.010 / 0.00100 |"))
+            .filter(|l| l.starts_with("| phong:g=0.9 | 0.010 / 0.00100 |"))
             .collect();
         assert_eq!(
             rows,
-            ["| 0.9 | 0.010 / 0.00100 | **0.100** / 0.500 | 0.200 / **0.100** |"],
+            ["| phong:g=0.9 | 0.010 / 0.00100 | **0.100** / 0.500 | 0.200 / **0.100** |"],
             "{md}"
         );
         // The object table: its own numbers, and no object noise floor.
         assert!(
-            md.contains("| 0.9 | – | **0.200** / 1.00 | 0.400 / **0.200** |"),
+            md.contains("| phong:g=0.9 | – | **0.200** / 1.00 | 0.400 / **0.200** |"),
             "{md}"
         );
         assert!(md.contains("## a · sunny · whole hit mask"), "{md}");
         assert!(md.contains("## a · sunny · object only"), "{md}");
-        assert!(md.contains("| 0.9 | paper6 | ao |"), "{md}");
+        assert!(md.contains("| phong:g=0.9 | paper6 | ao |"), "{md}");
+        // The legend of the cases.
+        assert!(
+            md.contains("| phong:g=0.9 | phong | 0.3 | 0.5 | g = 0.9 | – | – |"),
+            "{md}"
+        );
+        // Without regions64 and lights, no comparison of the two; the largest cells.
+        assert!(
+            !md.contains("## The default method against the lights"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| ao | 0.200 / 0.100 | a · sunny · phong:g=0.9 | 0.010 |"),
+            "{md}"
+        );
         let rows = csv_rows(&report);
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[1].noise_flip, Some(0.01));
         assert_eq!(rows[1].object_flip, Some(0.4));
+        assert_eq!(
+            (rows[1].case.as_str(), rows[1].model.as_str(), rows[1].gloss),
+            ("phong:g=0.9", "phong", Some(0.9))
+        );
+        assert_eq!(
+            (rows[1].roughness, rows[1].metallic, rows[1].sheen),
+            (None, None, false)
+        );
         let json = serde_json::to_value(&report).unwrap();
         assert_eq!(json["cells"][0]["gloss"], serde_json::json!(0.9));
+        assert_eq!(json["cells"][0]["case"], serde_json::json!("phong:g=0.9"));
+        assert_eq!(json["cells"][0]["model"], serde_json::json!("phong"));
         assert_eq!(json["settings"]["gloss"], serde_json::json!([0.9]));
+        assert_eq!(json["summary"][0]["case"], serde_json::json!("phong:g=0.9"));
 
         // A scene whose object is its whole mask (no ground) gets a note, not a second
         // copy of the same table.
@@ -804,6 +1056,93 @@ mod tests {
         }
         let md = markdown(&report);
         assert!(md.contains("No ground in this scene"), "{md}");
-        assert_eq!(md.matches("| 0.9 | 0.010 / 0.00100 |").count(), 1, "{md}");
+        assert_eq!(
+            md.matches("| phong:g=0.9 | 0.010 / 0.00100 |").count(),
+            1,
+            "{md}"
+        );
+    }
+
+    /// glTF cases: the default method against the lights says which is lower per case, the
+    /// largest FLIP of each method names its cell, and the CSV carries the case's fields.
+    #[test]
+    fn markdown_compares_the_default_method_with_the_lights() {
+        let materials = vec!["gltf:r=0.5,m=1".to_string(), "sheen".to_string()];
+        let request = EvalRequest {
+            quick: true,
+            materials: Some(materials.clone()),
+            methods: Some(vec![
+                "regions64".into(),
+                "regions256".into(),
+                "lights".into(),
+            ]),
+            ..EvalRequest::default()
+        };
+        let metal =
+            MaterialCase::parse(&materials[0], glam::Vec3::ONE, glam::Vec3::ONE, "x").unwrap();
+        let cloth = MaterialCase::parse("sheen", glam::Vec3::ONE, glam::Vec3::ONE, "x").unwrap();
+        let cells = vec![
+            cell_of(&metal, "a", "regions64", 0.05, 0.1),
+            cell_of(&metal, "a", "regions256", 0.03, 0.05),
+            cell_of(&metal, "a", "lights", 0.07, 0.08),
+            cell_of(&cloth, "a", "regions64", 0.06, 0.2),
+            cell_of(&cloth, "a", "regions256", 0.045, 0.1),
+            cell_of(&cloth, "a", "lights", 0.04, 0.3),
+        ];
+        let references = vec![
+            reference_of(&metal, "a", 0.01),
+            reference_of(&cloth, "a", 0.02),
+        ];
+        let report = report_of(request, cells, references);
+        let md = markdown(&report);
+        assert!(
+            md.contains("## The default method against the lights"),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "| gltf:r=0.5,m=1 | gltf | 0.5 | 1 | – | **0.050** / 0.100 | 0.070 / **0.0800** \
+                 | yes, **no** |"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "| sheen | gltf | 0.85 | 0 | yes | 0.060 / **0.200** | **0.040** / 0.300 | \
+                 **no**, yes |"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains("regions64 has the lower mean FLIP in 1 of 2 cases."),
+            "{md}"
+        );
+        assert!(
+            md.contains("| regions256 | 0.045 / 0.100 | a · sunny · sheen | 0.020 |"),
+            "{md}"
+        );
+        assert!(md.contains("| sheen | lights | regions256 |"), "{md}");
+        assert!(
+            md.contains("| gltf:r=0.5,m=1 | gltf | (0.9, 0.69, 0.3) | 1 | 0.5 | – | – |"),
+            "{md}"
+        );
+        let rows = csv_rows(&report);
+        assert_eq!(
+            (rows[3].case.as_str(), rows[3].model.as_str(), rows[3].gloss),
+            ("sheen", "gltf", None)
+        );
+        assert_eq!(
+            (rows[3].roughness, rows[3].metallic, rows[3].sheen),
+            (Some(0.85), Some(0.0), true)
+        );
+        let csv = csv_text(&report).unwrap();
+        assert!(
+            csv.starts_with("scene,env,case,model,gloss,roughness,metallic,sheen,method,"),
+            "{csv}"
+        );
+        assert!(
+            csv.contains("a,sunny,sheen,gltf,,0.85,0.0,true,regions64,"),
+            "{csv}"
+        );
     }
 }

@@ -2,15 +2,15 @@
 //! references and their noise floor, the GPU methods, the comparisons (module docs of
 //! [`super`]).
 
+use super::cases::MaterialCase;
 use super::grid::{grid_image, thumb_of, GridRow, Thumb};
 use super::report::summarise;
 use super::report::{
-    Cell, Device, EvalReport, GlossSummary, ImageRegion, Metrics, ReferenceRow, Timing,
+    CaseSummary, Cell, Device, EvalReport, ImageRegion, Metrics, ReferenceRow, Timing,
 };
 use super::{EvalPlan, Method, RegionsVariant, SceneChoice, EVAL_EXPOSURE, EVAL_TONEMAP};
-use crate::data::{load_bench_scene, SceneSpec, GARMENT_SCALE};
+use crate::data::{fabric_scene, load_bench_scene, FabricWeave, SceneSpec, GARMENT_SCALE};
 use anyhow::Context;
-use glam::Vec3;
 use pemlight_core::env::{load_environment, EnvOptions};
 use pemlight_core::image_io::RgbImage;
 use pemlight_core::median_cut::SplitMode;
@@ -29,7 +29,7 @@ use std::time::Instant;
 #[derive(Clone, Debug)]
 struct EvalScene {
     name: String,
-    /// The scene with every mesh's material as loaded; [`EvalScene::with_gloss`] sets them.
+    /// The scene with every mesh's material as loaded; [`EvalScene::with_case`] sets them.
     scene: Scene,
     /// Whether the last mesh is the ground plane (which keeps its own material).
     ground: bool,
@@ -40,9 +40,10 @@ struct EvalScene {
 }
 
 impl EvalScene {
-    /// The materials of the meshes at glossiness `g`: `kd`, `ks`, `g` on every mesh, the
-    /// ground (the last mesh, when there is one) keeping its own.
-    fn materials(&self, kd: Vec3, ks: Vec3, g: f32) -> Vec<Material> {
+    /// The materials of the meshes in `case` ([`MaterialCase::material_for`] of each mesh's
+    /// own), the ground (the last mesh, when there is one) keeping its own. The meshes keep
+    /// their textures.
+    fn materials(&self, case: &MaterialCase) -> Vec<Material> {
         let n = self.scene.meshes.len();
         self.scene
             .meshes
@@ -52,16 +53,16 @@ impl EvalScene {
                 if self.ground && i + 1 == n {
                     m.material
                 } else {
-                    Material::phong(kd, ks, g)
+                    case.material_for(&m.material)
                 }
             })
             .collect()
     }
 
     /// The scene with [`EvalScene::materials`] applied.
-    fn with_gloss(&self, kd: Vec3, ks: Vec3, g: f32) -> Scene {
+    fn with_case(&self, case: &MaterialCase) -> Scene {
         let mut s = self.scene.clone();
-        for (m, mat) in s.meshes.iter_mut().zip(self.materials(kd, ks, g)) {
+        for (m, mat) in s.meshes.iter_mut().zip(self.materials(case)) {
             m.material = mat;
         }
         s
@@ -107,6 +108,10 @@ fn load_eval_scene(choice: &SceneChoice, size: (u32, u32)) -> anyhow::Result<Eva
                 .with_context(|| format!("cannot load --scenes {name}"))?;
             (s.scene, true)
         }
+        SceneChoice::Fabric(path) => (
+            fabric_scene(path, size, FabricWeave::EVAL).context("cannot load --scenes fabric")?,
+            true,
+        ),
         SceneChoice::BuiltIn => {
             let (scene, _) =
                 resolve_scene(None, &overrides).context("cannot build the built-in scene")?;
@@ -146,11 +151,6 @@ fn object_pixels(scene: &Scene, ground: bool) -> anyhow::Result<Vec<bool>> {
     Ok(out)
 }
 
-/// File-name part of a g value (`0.95` → `g0.95`).
-fn gloss_tag(g: f32) -> String {
-    format!("g{g}")
-}
-
 /// The comparison of `test` with `reference` over the hit mask, and the metrics over the
 /// object ([`ImageRegion`]; `None` when no object pixel is visible).
 fn compare_regions(
@@ -180,10 +180,10 @@ fn compare_regions(
     Ok((whole, object))
 }
 
-/// The reference of one (scene, environment, g), kept for the GPU cells.
+/// The reference of one (scene, environment, case), kept for the GPU cells.
 struct RefEntry {
     scene: usize,
-    gloss: usize,
+    case: usize,
     image: ReferenceImage,
 }
 
@@ -246,7 +246,8 @@ pub enum EvalProgress<'a> {
     /// One render finished.
     Rendered,
     /// A reference or a method's frame, when the settings keep images: the file stem
-    /// (`scene_env_gG_method`, `…_reference`, `…_reference2`) and the image.
+    /// (`scene_env_case_method`, `…_reference`, `…_reference2`, with the case's
+    /// [`MaterialCase::tag`]) and the image.
     Image {
         /// File stem.
         name: String,
@@ -287,18 +288,18 @@ pub fn run(
         ..Timing::default()
     };
 
-    let (kd, ks) = (Vec3::from(s.kd), Vec3::from(s.ks));
-    let n_refs = plan.envs.len() * scenes.len() * s.gloss.len();
+    let cases = &s.cases;
+    let n_refs = plan.envs.len() * scenes.len() * cases.len();
     let n_cells = n_refs * plan.methods.len();
     progress(EvalProgress::Start {
         renders: 2 * n_refs + n_cells,
     })?;
     tracing::info!(
-        "eval: {} scenes × {} environments × {} g × {} methods = {n_cells} cells, {} \
-         references of {} spp at {}×{}",
+        "eval: {} scenes × {} environments × {} material cases × {} methods = {n_cells} \
+         cells, {} references of {} spp at {}×{}",
         scenes.len(),
         plan.envs.len(),
-        s.gloss.len(),
+        cases.len(),
         plan.methods.len(),
         2 * n_refs,
         s.spp,
@@ -320,16 +321,17 @@ pub fn run(
 
     let defaults = RenderSettings::default();
     for (env, cube) in plan.envs.iter().zip(cubes) {
-        // References: two seeds per (scene, g).
+        // References: two seeds per (scene, case).
         let mut refs: Vec<RefEntry> = Vec::new();
         for (si, scene) in scenes.iter().enumerate() {
-            for (gi, &g) in s.gloss.iter().enumerate() {
+            for (ci, case) in cases.iter().enumerate() {
+                let label = &case.label;
                 progress(EvalProgress::Step(format!(
-                    "reference {} · {} · g = {g}",
+                    "reference {} · {} · {label}",
                     scene.name, env.name
                 )))?;
                 let t = Instant::now();
-                let lit = scene.with_gloss(kd, ks, g);
+                let lit = scene.with_case(case);
                 let renderer =
                     pemlight_reference::Renderer::new(&lit, cube).with_context(|| {
                         format!(
@@ -350,7 +352,7 @@ pub fn run(
                         })
                         .with_context(|| {
                             format!(
-                                "cannot render the reference of {} · {} · g = {g}",
+                                "cannot render the reference of {} · {} · {label}",
                                 scene.name, env.name
                             )
                         });
@@ -362,7 +364,7 @@ pub fn run(
                 timing.reference_s += t.elapsed().as_secs_f64();
                 let t = Instant::now();
                 let what = format!(
-                    "{} · {} · g = {g} (seed {})",
+                    "{} · {} · {label} (seed {})",
                     scene.name, env.name, s.seeds[1]
                 );
                 let (noise, object_noise) =
@@ -378,7 +380,7 @@ pub fn run(
                 references.push(ReferenceRow {
                     scene: scene.name.clone(),
                     env: env.name.clone(),
-                    gloss: g,
+                    case: case.fields(),
                     noise,
                     object_noise,
                     rays: r,
@@ -386,7 +388,7 @@ pub fn run(
                     rays_per_second: r as f64 / sec.max(1e-9),
                 });
                 if s.keep_images {
-                    let base = format!("{}_{}_{}", scene.name, env.name, gloss_tag(g));
+                    let base = format!("{}_{}_{}", scene.name, env.name, case.tag());
                     for (suffix, r) in [("reference", &first), ("reference2", &second)] {
                         progress(EvalProgress::Image {
                             name: format!("{base}_{suffix}"),
@@ -396,7 +398,7 @@ pub fn run(
                 }
                 refs.push(RefEntry {
                     scene: si,
-                    gloss: gi,
+                    case: ci,
                     image: first,
                 });
             }
@@ -406,17 +408,17 @@ pub fn run(
         let row_base = grid_rows.len();
         let mut row_of = std::collections::HashMap::new();
         for (si, scene) in scenes.iter().enumerate() {
-            for (gi, &g) in s.gloss.iter().enumerate() {
-                if !s.grid_gloss.contains(&g) {
+            for (ci, case) in cases.iter().enumerate() {
+                if !s.in_grid(ci) {
                     continue;
                 }
                 let r = refs
                     .iter()
-                    .find(|r| r.scene == si && r.gloss == gi)
+                    .find(|r| r.scene == si && r.case == ci)
                     .context("every reference was rendered")?;
-                row_of.insert((si, gi), grid_rows.len());
+                row_of.insert((si, ci), grid_rows.len());
                 grid_rows.push(GridRow {
-                    label: [scene.name.clone(), env.name.clone(), format!("g = {g}")],
+                    label: [scene.name.clone(), env.name.clone(), case.label.clone()],
                     images: vec![(thumb_of(&r.image.image), None)],
                 });
             }
@@ -458,7 +460,7 @@ pub fn run(
                         msaa: s.msaa,
                         ..RendererOptions::default()
                     };
-                    let first = scene.with_gloss(kd, ks, s.gloss[0]);
+                    let first = scene.with_case(&cases[0]);
                     let mut renderer = Renderer::new(ctx, &first, &lighting, options)
                         .with_context(|| {
                             format!(
@@ -469,17 +471,18 @@ pub fn run(
                             )
                         })?;
                     timing.gpu_s += t.elapsed().as_secs_f64();
-                    for (gi, &g) in s.gloss.iter().enumerate() {
+                    for (ci, case) in cases.iter().enumerate() {
                         let what = format!(
-                            "{} · {} · g = {g} · {}",
+                            "{} · {} · {} · {}",
                             scene.name,
                             env.name,
+                            case.label,
                             method.name()
                         );
                         progress(EvalProgress::Step(what.clone()))?;
                         let t = Instant::now();
                         renderer
-                            .set_materials(ctx, &lighting, &scene.materials(kd, ks, g))
+                            .set_materials(ctx, &lighting, &scene.materials(case))
                             .with_context(|| format!("cannot set the materials of {what}"))?;
                         let frame = renderer
                             .render(ctx)
@@ -488,7 +491,7 @@ pub fn run(
                         let t = Instant::now();
                         let reference = refs
                             .iter()
-                            .find(|r| r.scene == si && r.gloss == gi)
+                            .find(|r| r.scene == si && r.case == ci)
                             .context("every reference was rendered")?;
                         let (c, object) =
                             compare_regions(&reference.image, &frame.image, &scene.object, &what)?;
@@ -498,7 +501,7 @@ pub fn run(
                                 "{}_{}_{}_{}",
                                 scene.name,
                                 env.name,
-                                gloss_tag(g),
+                                case.tag(),
                                 method.name()
                             );
                             progress(EvalProgress::Image {
@@ -513,22 +516,22 @@ pub fn run(
                         let cell = Cell {
                             scene: scene.name.clone(),
                             env: env.name.clone(),
-                            gloss: g,
+                            case: case.fields(),
                             method: method.name(),
                             lights: n,
                             mask: Metrics::of(&c),
                             object,
                         };
-                        env_cells.push((si, gi, mi, cell, thumb_of(&frame.image)));
+                        env_cells.push((si, ci, mi, cell, thumb_of(&frame.image)));
                         progress(EvalProgress::Rendered)?;
                     }
                 }
             }
         }
-        // Cells in table order (scene, g, method), whatever order the N loop made them in.
-        env_cells.sort_by_key(|(si, gi, mi, _, _)| (*si, *gi, *mi));
-        for (si, gi, _, cell, thumb) in env_cells {
-            if let Some(&r) = row_of.get(&(si, gi)) {
+        // Cells in table order (scene, case, method), whatever order the N loop made them in.
+        env_cells.sort_by_key(|(si, ci, mi, _, _)| (*si, *ci, *mi));
+        for (si, ci, _, cell, thumb) in env_cells {
+            if let Some(&r) = row_of.get(&(si, ci)) {
                 grid_rows[r].images.push((thumb, Some(cell.mask.flip)));
             }
             cells.push(cell);
@@ -540,9 +543,9 @@ pub fn run(
     }
 
     let reference_rays_per_second = rays as f64 / ray_seconds.max(1e-9);
-    let summary: Vec<GlossSummary> = ImageRegion::ALL
+    let summary: Vec<CaseSummary> = ImageRegion::ALL
         .iter()
-        .flat_map(|&region| summarise(&s.gloss, &s.methods, &cells, &references, region))
+        .flat_map(|&region| summarise(cases, &s.methods, &cells, &references, region))
         .collect();
     timing.total_s = inputs.start.elapsed().as_secs_f64();
     let report = EvalReport {
