@@ -542,6 +542,12 @@ impl App {
             }
         }
         self.adaptive.target_ms = self.controls.frame_target_ms;
+        self.apply_materials();
+    }
+
+    /// Gives the renderer the panel's materials if they changed, recording the change for
+    /// undo ([`MaterialHistory`]).
+    fn apply_materials(&mut self) {
         if self.controls.materials != self.live.materials {
             let materials = self.controls.materials.clone();
             match self
@@ -689,10 +695,15 @@ impl App {
                     self.message(format!("recording stopped; {path} not written"), false);
                 }
             }
-            Action::Undo => match self.material_history.undo() {
+            Action::Undo => match {
+                // A panel edit not yet drawn is recorded first, so that it is what goes.
+                self.apply_materials();
+                self.material_history.undo()
+            } {
                 Some(before) => {
                     self.controls.materials = before;
                     self.material_change = Some(MaterialChange::Undo);
+                    self.apply_materials();
                     let left = self.material_history.len();
                     self.message(
                         format!("undo: the materials before the last change ({left} more)"),
@@ -1138,7 +1149,10 @@ impl App {
             }
         }
         if is_material {
+            // Applied now: a script's steps may run several to a frame, and each is a
+            // change of its own.
             self.material_change = Some(MaterialChange::Script);
+            self.apply_materials();
         }
     }
 
