@@ -639,6 +639,23 @@ impl App {
         // Rotation and materials are applied to the new renderer by the next apply_controls.
     }
 
+    /// Puts the materials back as they were before the last change.
+    fn undo_materials(&mut self) {
+        match self.material_history.undo() {
+            Some(before) => {
+                self.controls.materials = before;
+                self.material_change = Some(MaterialChange::Undo);
+                self.apply_materials();
+                let left = self.material_history.len();
+                self.message(
+                    format!("undo: the materials before the last change ({left} more)"),
+                    false,
+                );
+            }
+            None => self.message("nothing to undo".into(), false),
+        }
+    }
+
     fn act(&mut self, action: Action) {
         match action {
             Action::Open(text) => {
@@ -695,23 +712,12 @@ impl App {
                     self.message(format!("recording stopped; {path} not written"), false);
                 }
             }
-            Action::Undo => match {
+            Action::Undo => {
                 // A panel edit not yet drawn is recorded first, so that it is what goes.
                 self.apply_materials();
-                self.material_history.undo()
-            } {
-                Some(before) => {
-                    self.controls.materials = before;
-                    self.material_change = Some(MaterialChange::Undo);
-                    self.apply_materials();
-                    let left = self.material_history.len();
-                    self.message(
-                        format!("undo: the materials before the last change ({left} more)"),
-                        false,
-                    );
-                }
-                None => self.message("nothing to undo".into(), false),
-            },
+                self.undo_materials();
+            }
+
             Action::SaveScene(text) => {
                 let text = text.trim();
                 if text.is_empty() {
