@@ -84,6 +84,13 @@ impl Target {
         if name == "scene" {
             scene_folder(&t.dir).map_err(|e| e.to_string())?;
         }
+        if name == "obj" {
+            // The texture the MTL seeds and mutants name (`map_Kd tex.png`): the material
+            // library's texture paths are read, so that they are fuzzed too.
+            let png = pemlight_core::scene::test_assets::png_rgba(2, 2, &[[200, 40, 40, 255]; 4])
+                .map_err(|e| e.to_string())?;
+            std::fs::write(t.dir.join("tex.png"), png).map_err(|e| e.to_string())?;
+        }
         Ok(t)
     }
 
