@@ -257,7 +257,7 @@ fn skin_kernel_matches_its_rust_side() {
         module,
         "SkinVertex",
         SkinVertex,
-        [position, _pad0, normal, _pad1, joints, weights]
+        [position, _pad0, normal, _pad1, joints, weights, tangent]
     );
     common::assert_bound_structs_checked(&module, &[params, vertex]);
     assert_eq!(
