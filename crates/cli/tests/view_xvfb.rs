@@ -208,6 +208,26 @@ fn camera_flag(c: &Camera) -> String {
     format!("{}:{}:{}", v(c.origin), v(c.target), v(c.up))
 }
 
+/// Asserts that the viewer's frame `v` is `render`'s frame `r` (same size, mean FLIP within
+/// [`MAX_MEAN_FLIP`], every channel within [`MAX_ABS`]); `what` names the pair in the log.
+fn assert_same_frame(r: &RgbImage, v: &RgbImage, what: &str) {
+    assert_eq!((v.width, v.height), (r.width, r.height), "the frame's size");
+    let c = pemlight_reference::compare::compare(r, v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
+    let max_abs = v
+        .data
+        .iter()
+        .zip(&r.data)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0f32, f32::max);
+    eprintln!("{what}: mean FLIP {:.2e}, max |Δ| {max_abs:.2e}", c.flip);
+    assert!(
+        c.flip <= MAX_MEAN_FLIP,
+        "mean FLIP {} > {MAX_MEAN_FLIP}",
+        c.flip
+    );
+    assert!(max_abs <= MAX_ABS, "max |Δ| {max_abs} > {MAX_ABS}");
+}
+
 /// A scripted orbit, then a screenshot: the frame of `pemlight render` with that camera.
 #[test]
 fn a_scripted_screenshot_is_the_frame_of_render() {
@@ -251,24 +271,7 @@ fn a_scripted_screenshot_is_the_frame_of_render() {
     let v = load(&shot.with_extension("exr"));
     let r = load(&rendered.with_extension("exr"));
     assert_eq!((v.width, v.height), (320, 180), "the screenshot's size");
-    let c =
-        pemlight_reference::compare::compare(&r, &v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
-    let max_abs = v
-        .data
-        .iter()
-        .zip(&r.data)
-        .map(|(a, b)| (*a - *b).abs().max_element())
-        .fold(0.0f32, f32::max);
-    eprintln!(
-        "viewer against render: mean FLIP {:.2e}, max |Δ| {max_abs:.2e}",
-        c.flip
-    );
-    assert!(
-        c.flip <= MAX_MEAN_FLIP,
-        "mean FLIP {} > {MAX_MEAN_FLIP}",
-        c.flip
-    );
-    assert!(max_abs <= MAX_ABS, "max |Δ| {max_abs} > {MAX_ABS}");
+    assert_same_frame(&r, &v, "viewer against render");
     // The orbit moved the camera: the frame of the start camera differs (the test can fail).
     let before = dir.path().join("before.png");
     let mut args = vec!["render"];
@@ -1149,25 +1152,7 @@ fn a_saved_scene_renders_as_the_view_after_material_edits_and_undo() {
     );
     let v = load(&shot.with_extension("exr"));
     let r = load(&rendered.with_extension("exr"));
-    assert_eq!((v.width, v.height), (r.width, r.height), "the frame's size");
-    let c =
-        pemlight_reference::compare::compare(&r, &v, None, ToneMapper::PbrNeutral, 0.0).unwrap();
-    let max_abs = v
-        .data
-        .iter()
-        .zip(&r.data)
-        .map(|(a, b)| (*a - *b).abs().max_element())
-        .fold(0.0f32, f32::max);
-    eprintln!(
-        "viewer against render --scene SAVED: mean FLIP {:.2e}, max |Δ| {max_abs:.2e}",
-        c.flip
-    );
-    assert!(
-        c.flip <= MAX_MEAN_FLIP,
-        "mean FLIP {} > {MAX_MEAN_FLIP}",
-        c.flip
-    );
-    assert!(max_abs <= MAX_ABS, "max |Δ| {max_abs} > {MAX_ABS}");
+    assert_same_frame(&r, &v, "viewer against render --scene SAVED");
 
     // The same camera without the material edits: another picture.
     let plain = dir.path().join("plain.toml");

@@ -1959,12 +1959,7 @@ impl ApplicationHandler for App {
 fn pbr_mut(m: &mut pemlight_core::scene::Material) -> &mut pemlight_core::scene::Pbr {
     use pemlight_core::scene::{Material, Pbr};
     if let Material::Phong(q) = *m {
-        *m = Material::Pbr(Pbr {
-            base_color: q.kd.clamp(glam::Vec3::ZERO, glam::Vec3::ONE),
-            metallic: 0.0,
-            roughness: pemlight_core::scene::file::roughness_from_gloss(q.gloss),
-            ..Pbr::default()
-        });
+        *m = Material::Pbr(Pbr::from_phong(&q));
     }
     match m {
         Material::Pbr(p) => p,

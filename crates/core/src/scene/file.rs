@@ -1246,14 +1246,7 @@ fn apply_material(
         ModelKind::Gltf => {
             let mut p = match &mesh.material {
                 Material::Pbr(p) => *p,
-                // The paper's material as glTF's: its diffuse colour as a dielectric's base
-                // colour, its lobe's roughness (roughness_from_gloss).
-                Material::Phong(q) => Pbr {
-                    base_color: q.kd.clamp(Vec3::ZERO, Vec3::ONE),
-                    metallic: 0.0,
-                    roughness: roughness_from_gloss(q.gloss),
-                    ..Pbr::default()
-                },
+                Material::Phong(q) => Pbr::from_phong(q),
             };
             let rgb =
                 |flag: Option<Vec3>, fname: &str, v: Option<ScalarOr3>, name: &str, cur: Vec3| {

@@ -115,6 +115,18 @@ impl Default for Pbr {
 }
 
 impl Pbr {
+    /// The paper's material as glTF's (what `model = "gltf"` makes of a Phong mesh): its
+    /// diffuse colour as a dielectric's base colour, its lobe's roughness
+    /// ([`super::file::roughness_from_gloss`]).
+    pub fn from_phong(q: &Phong) -> Pbr {
+        Pbr {
+            base_color: q.kd.clamp(Vec3::ZERO, Vec3::ONE),
+            metallic: 0.0,
+            roughness: super::file::roughness_from_gloss(q.gloss),
+            ..Pbr::default()
+        }
+    }
+
     /// A dielectric or metal of one colour without sheen, emission or textures.
     pub fn new(base_color: Vec3, metallic: f32, roughness: f32) -> Pbr {
         Pbr {
