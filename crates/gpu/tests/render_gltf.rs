@@ -42,8 +42,12 @@ fn gltf(base: f32, metallic: f32, roughness: f32) -> Material {
     Material::Pbr(Pbr::new(Vec3::splat(base), metallic, roughness))
 }
 
-/// White-furnace tolerance, relative. Every lobe of the regions method is its tabulated
-/// albedo times a quotient that is exactly the (constant) radiance, so what remains is f32
+/// White-furnace tolerance, relative. The diffuse lobe and the split sum shared out by the
+/// PEMs are their tabulated albedo times a quotient that is exactly the (constant) radiance
+/// (the roughness values lie below the wide-lobe band at N = 24; the wide lobes' quadrature
+/// meets the furnace only to its sampling error, `pemlight_core::regions::pbr`, tested on
+/// the CPU, and the GPU follows its twin, `unshadowed_gltf_regions_match_the_cpu_twin`), so
+/// what remains is f32
 /// rounding of sums over 24 regions (10⁻⁵), the half-float store of the GGX ladder (1 is
 /// exact in half floats) and the table lookup, the same arithmetic on both sides: 10⁻³.
 const FURNACE_TOL: f32 = 1e-3;
@@ -51,26 +55,18 @@ const FURNACE_TOL: f32 = 1e-3;
 /// Under L ≡ 1 with nothing in the way, every pixel of a glTF sphere is what the BRDF's lobes
 /// reflect of a white environment: `(1 − m) c E_d(μ) + F0·A(μ, r) + B(μ, r)`, the tables of
 /// `pemlight_core::model::tables` at the pixel's `μ = n·v`, for roughness from the mirror to
-/// 1, dielectric and metal; with sheen `c_s E_s(μ)` more, the specular lobe scaled by
-/// `1 − max₃(c_s) E_s(μ)`.
+/// the wide-lobe band, dielectric and metal.
 #[test]
 fn white_furnace_gives_every_lobes_albedo() {
     let Some(ctx) = ctx() else { return };
     let lighting = lighting(&ctx, CubeMap::filled(FACE, Rgb::ONE), 24);
     let cam = camera(Vec3::new(0.0, 0.0, 4.0), Vec3::ZERO, 40.0);
     let tables = albedo_tables();
-    // The sheen on a black base: its scaling of the base touches only the specular lobe,
-    // which leaves about the mirror direction (n·l = μ, so s_v exactly).
-    let mut sheen = Pbr::new(Vec3::ZERO, 0.0, 0.5);
-    sheen.sheen_color = Vec3::new(0.9, 0.7, 0.5);
-    sheen.sheen_roughness = 0.5;
     let cases = [
         gltf(0.8, 0.0, 0.0),
-        gltf(0.8, 0.0, 0.3),
-        gltf(0.5, 1.0, 0.5),
-        gltf(0.7, 0.0, 0.7),
-        gltf(0.9, 1.0, 1.0),
-        Material::Pbr(sheen),
+        gltf(0.8, 0.0, 0.2),
+        gltf(0.5, 1.0, 0.1),
+        gltf(0.9, 1.0, 0.25),
     ];
     for material in cases {
         let p = *material.as_pbr().unwrap();
@@ -86,7 +82,7 @@ fn white_furnace_gives_every_lobes_albedo() {
                 let ng = geometric_normal(&s.meshes[0], &hit);
                 let v = (cam.origin - pos).normalize();
                 let (n, _) = shading_frame(normal, ng, v);
-                let px = PbrPixel::new(n, v, p.point(), tables);
+                let px = PbrPixel::new(n, v, p.point(), 24, tables);
                 let expect = p.point().diffuse_color() * px.diffuse_albedo
                     + px.specular_albedo * px.sheen_view_scaling
                     + p.sheen_color * px.sheen_albedo;
@@ -238,7 +234,8 @@ fn textured_quad(material: Material) -> Mesh {
 /// albedo texel by texel, the occlusion texture darkens to `ao` (nothing else darkens in a
 /// furnace), emission adds. Tolerance: FURNACE_TOL of the pixel plus the hardware's 8 bits of
 /// bilinear weight, 2⁻⁹ of the texels' range for each of the four textures a pixel's value
-/// follows (at most 1 each in a white furnace): 2⁻⁷ absolute.
+/// follows (at most 1 each in a white furnace): 2⁻⁷ absolute. The roughness texels (G, at
+/// most 80/255) stay below the wide-lobe band at N = 12, where the furnace is exact.
 #[test]
 fn textures_are_read_as_their_twin_reads_them() {
     let Some(ctx) = ctx() else { return };
@@ -259,9 +256,9 @@ fn textures_are_read_as_their_twin_reads_them() {
     q.textures.metallic_roughness = Some(texture(
         [
             [0, 60, 0, 0],
-            [0, 255, 255, 0],
-            [0, 128, 60, 0],
-            [0, 200, 255, 0],
+            [0, 80, 255, 0],
+            [0, 30, 60, 0],
+            [0, 70, 255, 0],
         ],
         ColorSpace::Linear,
     ));
@@ -296,7 +293,7 @@ fn textures_are_read_as_their_twin_reads_them() {
             let (pos, normal) = surface_at(mesh, &hit);
             let v = (cam.origin - pos).normalize();
             let (n, _) = shading_frame(normal, geometric_normal(mesh, &hit), v);
-            let px = PbrPixel::new(n, v, point, tables);
+            let px = PbrPixel::new(n, v, point, 12, tables);
             let lit = point.diffuse_color() * px.diffuse_albedo + px.specular_albedo;
             let expect = lit * occlusion + emissive;
             let got = frame.image.get(i as usize, j as usize);

@@ -55,6 +55,8 @@ pub struct RegionLight {
     /// `Φ_R = ∫_R ω dω`, the region's vector solid angle: `n·Φ_R` is the cosine integral of
     /// a region wholly above n's horizon under unit radiance ([`RegionTerms::unit`]).
     pub vector_solid_angle: Vec3,
+    /// `Ω_R`, the region's solid angle (steradians).
+    pub solid_angle: f32,
     /// The region's spherical quadrilaterals: one per face it covers (one, except for
     /// whole-face regions of N < 6), unit corner directions in order around the rectangle.
     pub quads: Vec<[Vec3; 4]>,
@@ -191,6 +193,7 @@ pub fn region_lights(cube: &CubeMap, lights: &LightSet) -> Vec<RegionLight> {
                 vector_irradiance: d.map(|v| v.as_vec3()),
                 mean_radiance: Rgb::from_array(light.power.map(|p| (p / omega) as f32)),
                 vector_solid_angle: phi_sum.as_vec3(),
+                solid_angle: omega as f32,
                 quads,
                 cells,
                 direction: light.direction,

@@ -20,13 +20,28 @@
 //!   equivalent Phong exponent, and `s_v = 1 − max₃(c_s) E_s(μ)` the sheen's scaling (the
 //!   specular lobe leaves about the mirror direction, where `n·l = μ`). `r = 0` reads the
 //!   environment itself: the mirror.
-//! - **Specular, wide lobes** (roughness from [`WIDE_START`] to [`WIDE_END`], blended in):
-//!   a lobe several regions wide is served better by the regions themselves:
-//!   `(F0·A + B) · Σ VIS_i q_i D_i / Σ q_i D¹_i` with `q_i = D(n·h_i) V(μ, n·l_i)`, the lobe's
-//!   density at the region's light — a quadrature whose nodes are the regions, normalised
-//!   like the diffuse term (exact under a constant environment).
-//! - **Sheen**: the same quadrature with the Charlie lobe, `c_s · E_s(μ) · Σ VIS_i q_i D_i /
-//!   Σ q_i D¹_i`, `q_i = D_c V_c` at `l_i`.
+//! - **Specular, wide lobes** (`α` from [`WIDE_START`] to [`WIDE_END`] times the regions'
+//!   mean angular size `√(4π/N)`, blended in, [`wide_weight`]): a lobe several regions wide
+//!   is served better by the regions themselves than by the split sum, whose lobe about r
+//!   (n = v = r) is not the lobe of rough GGX at an oblique view:
+//!   `Q = π Σ VIS_i F(v·h_i) q_i D_i` with `q_i = D(n·h_i) V(μ, c̄_i)`, the lobe at the
+//!   region's light — a quadrature whose nodes are the regions, each region's light `π D_i`
+//!   (its irradiance at n) weighted by the BRDF there, as a directional light of the
+//!   region's power would be but with the region's own horizon clipping; `c̄_i` is the
+//!   region's mean cosine ([`region_cosine`]). It is *not* normalised by the same sum
+//!   under unit radiance as the diffuse term is: median cut cuts the dark part of an
+//!   environment into a few large regions, where the point-sampled lobe is far from its
+//!   mean over the region, and a normaliser taken under unit radiance is dominated by them
+//!   (against the reference on the studio environment, rough gold came out up to twice too
+//!   bright in places and the sheen 10–20 % too dark); weighted by their real radiance, the
+//!   dark regions weigh what their light weighs. The price is the white furnace, which the
+//!   quadrature then meets only to its sampling error: small where the lobe is wide
+//!   against the regions (N = 256, r ≥ 0.7: within 2 %), large at the band's start at
+//!   grazing views (N = 64, r = 0.4: 31 % on average, three times at worst) —
+//!   `tests::white_furnace_holds_for_every_lobe` states the bounds. Tried and measured
+//!   worse on the eval: the residual `E − S` lit by the split sum (exact in the furnace).
+//! - **Sheen**: the same quadrature with the Charlie lobe, `c_s · π Σ VIS_i q_i D_i`,
+//!   `q_i = D_c V_c` at `l_i` and `c̄_i`.
 //!
 //! The occlusion texture multiplies what the shadow maps cannot see, never what they
 //! already darken: each lobe is `min(shadowed, ao · unshadowed)`
@@ -40,10 +55,11 @@ use crate::model::tables::AlbedoTables;
 use crate::model::{ggx, sheen};
 use glam::Vec3;
 
-/// Roughness where the wide-lobe quadrature starts to blend in.
-pub const WIDE_START: f32 = 0.6;
-/// Roughness from which the specular lobe is the quadrature alone.
-pub const WIDE_END: f32 = 0.85;
+/// GGX `α`, in units of the regions' mean angular size `√(4π/N)` (radians), where the
+/// wide-lobe quadrature starts to blend in ([`wide_weight`]).
+pub const WIDE_START: f32 = 0.1;
+/// GGX `α`, in the same units, from which the specular lobe is the quadrature alone.
+pub const WIDE_END: f32 = 0.25;
 
 /// The least `n·l` at which a region's light direction is evaluated: a region whose light
 /// lies below the horizon may still straddle it, and its part above is lit at grazing
@@ -77,17 +93,33 @@ pub struct PbrPixel {
     pub wide: f32,
 }
 
-/// The blend weight of the wide-lobe quadrature at roughness `r`: 0 below [`WIDE_START`], 1
-/// from [`WIDE_END`], smoothstep between (so that a roughness texture crossing the band
-/// shows no seam).
-pub fn wide_weight(r: f32) -> f32 {
-    let t = ((r - WIDE_START) / (WIDE_END - WIDE_START)).clamp(0.0, 1.0);
+/// The blend weight of the wide-lobe quadrature at roughness `r` with `regions` regions: in
+/// units of the regions' mean angular size `s = √(4π/N)`, 0 for `α = r²` below
+/// [`WIDE_START`]`·s`, 1 from [`WIDE_END`]`·s`, smoothstep between (so that a roughness
+/// texture crossing the band shows no seam).
+///
+/// The quadrature's error grows as its lobe narrows against the regions (its nodes), the
+/// split sum's as the lobe widens (its lobe about r is that of n = v = r); measured against
+/// the brute-force lobe integral (`regions::pbr::tests`), they cross near `α = 0.43 s` at
+/// both N = 64 and N = 256, so the band is set in units of `s` and the crossing lies in its
+/// middle. N = 64 blends from r = 0.37 to 0.52, N = 256 from r = 0.26 to 0.36.
+pub fn wide_weight(r: f32, regions: usize) -> f32 {
+    let size = (4.0 * std::f32::consts::PI / regions.max(1) as f32).sqrt();
+    let alpha = r * r;
+    let t = ((alpha - WIDE_START * size) / ((WIDE_END - WIDE_START) * size)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
 impl PbrPixel {
-    /// The pixel's constants for material `point` at normal `n`, view `v`.
-    pub fn new(n: Vec3, v: Vec3, point: PbrPoint, tables: &AlbedoTables) -> PbrPixel {
+    /// The pixel's constants for material `point` at normal `n`, view `v`, lit by `regions`
+    /// regions.
+    pub fn new(
+        n: Vec3,
+        v: Vec3,
+        point: PbrPoint,
+        regions: usize,
+        tables: &AlbedoTables,
+    ) -> PbrPixel {
         let mu = n.dot(v).clamp(1e-4, 1.0);
         let t = tables.diffuse_fresnel(mu);
         let e_sheen = tables.sheen(mu, point.sheen_roughness);
@@ -103,7 +135,7 @@ impl PbrPixel {
             sheen_view_scaling: (1.0 - smax * e_sheen).clamp(0.0, 1.0),
             alpha: (point.roughness * point.roughness).max(1e-4),
             sheen_alpha: sheen::alpha(point.sheen_roughness) as f32,
-            wide: wide_weight(point.roughness),
+            wide: wide_weight(point.roughness, regions),
         }
     }
 }
@@ -114,6 +146,8 @@ impl PbrPixel {
 pub struct RegionWeights {
     /// `1 − F_d(v·h)`, the diffuse lobe's Fresnel weight at `l`.
     pub fresnel: f32,
+    /// `(1 − v·h)⁵`, Schlick's Fresnel factor at `l`.
+    pub schlick: f32,
     /// The specular density `D V` at `l` (the wide-lobe quadrature; 0 where the lobe has
     /// none of it).
     pub specular: f32,
@@ -123,9 +157,41 @@ pub struct RegionWeights {
     pub scaling: f32,
 }
 
-/// The weights of the region whose light points along `l` (unit) at pixel `px`.
-pub fn region_weights(px: &PbrPixel, l: Vec3, tables: &AlbedoTables) -> RegionWeights {
-    let nl = px.n.dot(l).max(MIN_NL);
+/// The cosine `n·l` at which a region's lobe weights are evaluated: the radiance-weighted
+/// mean of `n·ω` over the region's part above the horizon,
+/// `c̄ = π ΣD / (ΣL̄ · Ω · a)` (sums over the channels; `D` the region's diffuse term, `L̄`
+/// its mean radiance, `Ω` its solid angle, `a` its fraction above the horizon, the power
+/// above taken as `a` of the whole), in [[`MIN_NL`], 1]. A region without light uses the
+/// same mean under unit radiance, `π D¹ / (Ω a)`.
+///
+/// The lobes' weights `q = D·V` carry the masking term's `1/(n·l)`, which the region's
+/// cosine-weighted light `D` cancels: `π q(l) D ≈ ∫_R f (n·ω) L dω` holds when the cosine in
+/// `q` is the one `D` averages. The cosine at the region's light direction is not, for a
+/// region that is large or straddles the horizon: its light may lie at grazing incidence
+/// (or below, clamped) while its light comes in well above, and the weight would be many
+/// times too large.
+pub fn region_cosine(terms: &RegionTerms, mean_radiance: Rgb, solid_angle: f32) -> f32 {
+    let footprint = solid_angle * terms.above;
+    if footprint <= 0.0 {
+        return MIN_NL;
+    }
+    let power = mean_radiance.element_sum() * footprint;
+    let c = if power > 0.0 {
+        std::f32::consts::PI * terms.diffuse.element_sum() / power
+    } else {
+        std::f32::consts::PI * terms.unit / footprint
+    };
+    if c.is_finite() {
+        c.clamp(MIN_NL, 1.0)
+    } else {
+        MIN_NL
+    }
+}
+
+/// The weights of the region whose light points along `l` (unit) at pixel `px`, with `nl`
+/// the region's cosine ([`region_cosine`]).
+pub fn region_weights(px: &PbrPixel, l: Vec3, nl: f32, tables: &AlbedoTables) -> RegionWeights {
+    let nl = nl.clamp(MIN_NL, 1.0);
     let h = (px.v + l).normalize_or(px.n);
     let vh = px.v.dot(h).clamp(0.0, 1.0);
     let nh = px.n.dot(h);
@@ -154,6 +220,7 @@ pub fn region_weights(px: &PbrPixel, l: Vec3, tables: &AlbedoTables) -> RegionWe
     };
     RegionWeights {
         fresnel: fd,
+        schlick: x,
         specular,
         sheen: sheen_density,
         scaling,
@@ -188,15 +255,33 @@ impl Quadrature {
     }
 }
 
+/// One lobe's quadrature over the regions' light: `π Σ VIS_i f_i D_i` and `π Σ f_i D_i`
+/// (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LightSums {
+    /// With the regions' visibility.
+    pub seen: Rgb,
+    /// Without.
+    pub all: Rgb,
+}
+
+impl LightSums {
+    fn add(&mut self, f: Rgb, vis: f32, t: &RegionTerms) {
+        let light = t.diffuse * f * std::f32::consts::PI;
+        self.seen += light * vis;
+        self.all += light;
+    }
+}
+
 /// Running sums of a pixel's regions (the shader's accumulators).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PbrSums {
     /// The diffuse lobe.
     pub diffuse: Quadrature,
     /// The wide specular lobe.
-    pub specular: Quadrature,
+    pub specular: LightSums,
     /// The sheen.
-    pub sheen: Quadrature,
+    pub sheen: LightSums,
     /// The PEM shares of the specular lobe, with the regions' visibility.
     pub shares: ShareSums,
     /// The same with every visibility 1.
@@ -215,6 +300,8 @@ pub struct PbrRegion {
     pub weight: Rgb,
     /// Its mean radiance `L̄_i`.
     pub mean_radiance: Rgb,
+    /// Its solid angle `Ω_i`.
+    pub solid_angle: f32,
     /// Its visibility.
     pub visibility: f32,
 }
@@ -222,13 +309,20 @@ pub struct PbrRegion {
 impl PbrSums {
     /// Adds one region.
     pub fn add(&mut self, px: &PbrPixel, reg: &PbrRegion, tables: &AlbedoTables) {
-        let w = region_weights(px, reg.direction, tables);
         let t = &reg.terms;
+        let nl = region_cosine(t, reg.mean_radiance, reg.solid_angle);
+        let w = region_weights(px, reg.direction, nl, tables);
         let vis = reg.visibility;
         self.diffuse.add(w.fresnel * w.scaling, w.fresnel, vis, t);
-        self.specular
-            .add(w.specular * w.scaling, w.specular, vis, t);
-        self.sheen.add(w.sheen, w.sheen, vis, t);
+        if w.specular > 0.0 {
+            let f0 = px.point.f0();
+            let fresnel = f0 + (Rgb::ONE - f0) * w.schlick;
+            self.specular
+                .add(fresnel * (w.specular * w.scaling), vis, t);
+        }
+        if w.sheen > 0.0 {
+            self.sheen.add(px.point.sheen_color * w.sheen, vis, t);
+        }
         let share = Share {
             visibility: vis,
             above: t.above,
@@ -247,19 +341,16 @@ impl PbrSums {
     pub fn finish(&self, px: &PbrPixel, lobe: Rgb) -> PbrTerms {
         let (d_seen, d_all) = self.diffuse.means();
         let diffuse_colour = px.point.diffuse_color() * px.diffuse_albedo;
-        let (q_seen, q_all) = self.specular.means();
         let shared = self.shares.glossy(lobe, 1.0) * px.sheen_view_scaling;
         let shared_all = self.shares_unshadowed.glossy(lobe, 1.0) * px.sheen_view_scaling;
-        let mix = |a: Rgb, b: Rgb| a * (1.0 - px.wide) + b * px.wide;
-        let (s_seen, s_all) = self.sheen.means();
-        let sheen_colour = px.point.sheen_color * px.sheen_albedo;
+        let mix = |a: Rgb, b: Rgb| px.specular_albedo * a * (1.0 - px.wide) + b * px.wide;
         PbrTerms {
             diffuse: [diffuse_colour * d_seen, diffuse_colour * d_all],
             specular: [
-                px.specular_albedo * mix(shared, q_seen),
-                px.specular_albedo * mix(shared_all, q_all),
+                mix(shared, self.specular.seen),
+                mix(shared_all, self.specular.all),
             ],
-            sheen: [sheen_colour * s_seen, sheen_colour * s_all],
+            sheen: [self.sheen.seen, self.sheen.all],
         }
     }
 }

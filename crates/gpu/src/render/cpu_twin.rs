@@ -151,7 +151,7 @@ pub fn shade_gltf_regions_unshadowed(
     use pemlight_core::regions::pbr::{PbrPixel, PbrRegion, PbrSums};
     let (n, r) = shading_frame(normal, ng, v);
     let tables = pemlight_core::model::tables::albedo_tables();
-    let px = PbrPixel::new(n, v, point, tables);
+    let px = PbrPixel::new(n, v, point, l.regions.len(), tables);
     let level = pemlight_core::model::tables::lookup_row(l.share_levels, point.roughness);
     let shares = px.wide < 1.0;
     let mut sums = PbrSums::default();
@@ -167,6 +167,7 @@ pub fn shade_gltf_regions_unshadowed(
                     Rgb::ZERO
                 },
                 mean_radiance: reg.mean_radiance,
+                solid_angle: reg.solid_angle,
                 visibility: 1.0,
             },
             tables,

@@ -46,7 +46,8 @@ pub struct GpuRegion {
     /// The face (layer index) of quadrilateral q in bits 3q to 3q + 2.
     pub faces: u32,
     /// `Φ_R = ∫_R ω dω`, the region's vector solid angle (xyz,
-    /// [`pemlight_core::regions::RegionLight::vector_solid_angle`]; w = 0).
+    /// [`pemlight_core::regions::RegionLight::vector_solid_angle`]) and its solid angle
+    /// `Ω_R` (w, [`pemlight_core::regions::RegionLight::solid_angle`]).
     pub solid: [f32; 4],
 }
 
@@ -174,7 +175,7 @@ pub fn region_data(regions: &[RegionLight]) -> RegionData {
                     r.vector_solid_angle.x,
                     r.vector_solid_angle.y,
                     r.vector_solid_angle.z,
-                    0.0,
+                    r.solid_angle,
                 ],
             }
         })

@@ -56,6 +56,7 @@ fn sums(
                 direction: reg.direction,
                 weight: weight(i),
                 mean_radiance: reg.mean_radiance,
+                solid_angle: reg.solid_angle,
                 visibility: vis(i),
             },
             t,
@@ -69,11 +70,12 @@ fn regions_of(cube: &CubeMap, n: usize) -> Vec<RegionLight> {
     region_lights(cube, &set)
 }
 
-/// The white furnace of every lobe: under a constant environment of radiance L with
-/// nothing in the way, the diffuse lobe gives `(1 − m) c E_d(μ) L`, the specular lobe
-/// `(F0·A + B) L` at every roughness (shares, quadrature and their blend) and the sheen
-/// `c_s E_s(μ) L` — the tabulated albedos, whatever the regions, to f32 rounding of sums over
-/// 24 regions (10⁻⁵ relative).
+/// The white furnace: under a constant environment of radiance L with nothing in the way,
+/// the diffuse lobe gives `(1 − m) c E_d(μ) L` and the specular lobe's split sum shared out by
+/// the PEMs `(F0·A + B) L` — the tabulated albedos, whatever the regions and the PEM weights,
+/// to f32 rounding of sums over 24 regions (10⁻⁵ relative). The roughness values lie below
+/// the wide-lobe band at N = 24 (`wide = 0`), where nothing else takes part; the quadrature's
+/// furnace is [`white_furnace_of_the_quadrature_lobes`].
 #[test]
 fn white_furnace_holds_for_every_lobe() {
     let l = 1.7f32;
@@ -82,14 +84,10 @@ fn white_furnace_holds_for_every_lobe() {
     let t = albedo_tables();
     for n in directions(12) {
         for v in views(n) {
-            for (c, m, r) in [
-                (0.8, 0.0, 0.05),
-                (0.5, 1.0, 0.4),
-                (0.9, 0.0, 0.7),
-                (0.3, 0.5, 1.0),
-            ] {
+            for (c, m, r) in [(0.8, 0.0, 0.05), (0.5, 1.0, 0.15), (0.3, 0.5, 0.2)] {
                 let p = point(c, m, r);
-                let px = PbrPixel::new(n, v, p, t);
+                let px = PbrPixel::new(n, v, p, regions.len(), t);
+                assert_eq!(px.wide, 0.0, "r = {r} lies below the band at N = 24");
                 let s = sums(&px, &regions, |_| 1.0, |i| Rgb::splat(1.0 + i as f32));
                 let terms = s.finish(&px, Rgb::splat(l));
                 let close = |got: Rgb, want: Rgb, what: &str| {
@@ -108,17 +106,51 @@ fn white_furnace_holds_for_every_lobe() {
                 assert_eq!(terms.diffuse[0], terms.diffuse[1]);
                 assert_eq!(terms.specular[0], terms.specular[1]);
             }
-            let mut p = point(0.5, 0.0, 0.5);
-            p.sheen_color = Vec3::new(0.9, 0.6, 0.3);
-            p.sheen_roughness = 0.6;
-            let px = PbrPixel::new(n, v, p, t);
-            let terms = sums(&px, &regions, |_| 1.0, |_| Rgb::ONE).finish(&px, Rgb::splat(l));
-            let want = p.sheen_color * px.sheen_albedo * l;
-            assert!(
-                (terms.sheen[0] - want).abs().max_element() <= 1e-5 * want.max_element(),
-                "sheen, n = {n}, v = {v}: {} against {want}",
-                terms.sheen[0]
-            );
+        }
+    }
+}
+
+/// The white furnace of the quadrature lobes (the wide specular lobe and the sheen, module
+/// docs): not exact, since each region's part of the lobe is taken at one direction, but
+/// within 5 % of the tabulated albedo for every normal and view from the normal to 80° at
+/// N = 256 for metal of GGX r ≥ 0.7 and sheen roughness 0.6: the lobes' densities vary by a
+/// few percent across a region of about 0.22 rad there (measured: 2 % at worst; a
+/// dielectric's Fresnel factor, steep at grazing views, adds to it: 7 % at 80°). The diffuse
+/// lobe stays exact beside them (10⁻⁵) where no sheen scales it.
+#[test]
+fn white_furnace_of_the_quadrature_lobes() {
+    const QUADRATURE_FURNACE_TOL: f32 = 0.05;
+    let l = 1.7f32;
+    let cube = CubeMap::filled(32, Rgb::splat(l));
+    let regions = regions_of(&cube, 256);
+    let t = albedo_tables();
+    let mut sheen = point(0.5, 0.0, 0.5);
+    sheen.sheen_color = Vec3::new(0.9, 0.6, 0.3);
+    sheen.sheen_roughness = 0.6;
+    for n in directions(12) {
+        for v in views(n) {
+            for p in [point(0.9, 1.0, 0.7), point(0.5, 1.0, 1.0), sheen] {
+                let px = PbrPixel::new(n, v, p, regions.len(), t);
+                let terms = sums(&px, &regions, |_| 1.0, |_| Rgb::ONE).finish(&px, Rgb::splat(l));
+                let rel = |got: Rgb, want: Rgb| ((got - want).abs() / want).max_element();
+                let want = p.diffuse_color() * px.diffuse_albedo * l;
+                let err = (terms.diffuse[0] - want).abs().max_element();
+                // (The sheen scales the base layer region by region: its diffuse is not E_d.)
+                assert!(
+                    p.has_sheen() || err <= 1e-5 * want.max_element().max(1e-3),
+                    "diffuse, {p:?}"
+                );
+                let (got, want) = if p.has_sheen() {
+                    (terms.sheen[0], p.sheen_color * px.sheen_albedo * l)
+                } else {
+                    assert_eq!(px.wide, 1.0);
+                    (terms.specular[0], px.specular_albedo * l)
+                };
+                assert!(
+                    rel(got, want) <= QUADRATURE_FURNACE_TOL,
+                    "{p:?}, n = {n}, v = {v}: {got} against {want}"
+                );
+            }
         }
     }
 }
@@ -145,7 +177,7 @@ fn one_region_at_a_time_sums_to_all_regions() {
     let mut p = point(0.7, 0.0, 0.9);
     p.sheen_color = Vec3::splat(0.5);
     p.sheen_roughness = 0.4;
-    let px = PbrPixel::new(n, v, p, t);
+    let px = PbrPixel::new(n, v, p, regions.len(), t);
     let lobe = Rgb::splat(3.0);
     let all = sums(&px, &regions, |_| 1.0, |_| Rgb::ONE).finish(&px, lobe);
     let mut parts = PbrTerms::default();
@@ -224,7 +256,7 @@ fn unshadowed_diffuse_is_the_lobe_integral() {
     let (mut worst, mut total, mut count) = (0.0f64, 0.0f64, 0);
     for n in directions(10) {
         for v in views(n).into_iter().take(3) {
-            let px = PbrPixel::new(n, v, p, t);
+            let px = PbrPixel::new(n, v, p, regions.len(), t);
             let terms = sums(&px, &regions, |_| 1.0, |_| Rgb::ONE).finish(&px, Rgb::ONE);
             let want = brute(&cube, n, |l| {
                 let h = (v + l).normalize();
@@ -256,7 +288,7 @@ fn unshadowed_wide_specular_is_the_lobe_integral() {
     let (mut worst, mut total, mut count) = (0.0f64, 0.0f64, 0);
     for n in directions(10) {
         for v in views(n).into_iter().take(3) {
-            let px = PbrPixel::new(n, v, p, t);
+            let px = PbrPixel::new(n, v, p, regions.len(), t);
             let terms = sums(&px, &regions, |_| 1.0, |_| Rgb::ONE).finish(&px, Rgb::ONE);
             let (nd, vd) = (n.as_dvec3(), v.as_dvec3());
             let want = brute(&cube, n, |l| brdf(&p, nd, vd, l.as_dvec3()).specular.x);

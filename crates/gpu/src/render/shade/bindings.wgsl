@@ -110,7 +110,7 @@ struct GpuRegion {
     cell_grid: u32,
     // Face of quadrilateral q in bits 3q to 3q + 2.
     faces: u32,
-    // ∫_R ω dω, the region's vector solid angle (xyz; w = 0).
+    // ∫_R ω dω, the region's vector solid angle (xyz), and its solid angle (w).
     solid: vec4<f32>,
 }
 

@@ -38,7 +38,7 @@ fn shade_pixel(surface: Surface) -> vec3<f32> {
 }
 
 fn shade_gltf_lights(surface: Surface) -> vec3<f32> {
-    let px = pbr_pixel(surface.n, surface.v, surface.gltf);
+    let px = pbr_pixel(surface.n, surface.v, surface.gltf, frame.n_lights);
     let first = range.first_light;
     let last = min(first + range.light_count, frame.n_lights);
     let shadowed = frame.visibility == 1u;

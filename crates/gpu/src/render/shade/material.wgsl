@@ -24,9 +24,10 @@ const TABLE_SIZE: u32 = 32u;
 const DIELECTRIC_F0: f32 = 0.04;
 // The least n·l a region's light is evaluated at (regions::pbr::MIN_NL).
 const MIN_NL: f32 = 0.02;
-// The wide-lobe quadrature's roughness band (regions::pbr::WIDE_START, WIDE_END).
-const WIDE_START: f32 = 0.6;
-const WIDE_END: f32 = 0.85;
+// The wide-lobe quadrature's band of GGX α in units of the regions' mean angular size
+// √(4π/N) (regions::pbr::WIDE_START, WIDE_END).
+const WIDE_START: f32 = 0.1;
+const WIDE_END: f32 = 0.25;
 // The sheen's smallest α (model::sheen::MIN_ALPHA).
 const SHEEN_MIN_ALPHA: f32 = 1e-3;
 
@@ -325,7 +326,8 @@ fn f0_of(p: GltfPoint) -> vec3<f32> {
     return mix(vec3<f32>(DIELECTRIC_F0), p.base_color, p.metallic);
 }
 
-fn pbr_pixel(n: vec3<f32>, v: vec3<f32>, p: GltfPoint) -> PbrPixel {
+// `regions`: the N of the regions that light the pixel (the wide-lobe band's unit).
+fn pbr_pixel(n: vec3<f32>, v: vec3<f32>, p: GltfPoint, regions: u32) -> PbrPixel {
     var px: PbrPixel;
     px.n = n;
     px.v = v;
@@ -341,15 +343,32 @@ fn pbr_pixel(n: vec3<f32>, v: vec3<f32>, p: GltfPoint) -> PbrPixel {
     px.sheen_view_scaling = clamp(1.0 - px.sheen_max * px.sheen_albedo, 0.0, 1.0);
     px.alpha = max(p.roughness * p.roughness, 1e-4);
     px.sheen_alpha = max(p.sheen_roughness * p.sheen_roughness, SHEEN_MIN_ALPHA);
-    let w = clamp((p.roughness - WIDE_START) / (WIDE_END - WIDE_START), 0.0, 1.0);
+    let size = sqrt(4.0 * PI / f32(max(regions, 1u)));
+    let w = clamp((p.roughness * p.roughness - WIDE_START * size)
+                  / ((WIDE_END - WIDE_START) * size), 0.0, 1.0);
     px.wide = w * w * (3.0 - 2.0 * w);
     return px;
 }
 
 // What each lobe takes of the light of a region along l (twin:
-// regions::pbr::region_weights): (Fresnel weight, GGX density, sheen density, scaling).
-fn region_weights(px: PbrPixel, l: vec3<f32>) -> vec4<f32> {
-    let nl = max(dot(px.n, l), MIN_NL);
+// regions::pbr::RegionWeights).
+struct RegionWeights {
+    // 1 − F_d(v·h), the diffuse lobe's Fresnel weight.
+    fresnel: f32,
+    // (1 − v·h)⁵, Schlick's Fresnel factor.
+    schlick: f32,
+    // The GGX density D V (0 where the lobe has no wide part).
+    specular: f32,
+    // The Charlie density D_c V_c (0 without sheen).
+    sheen: f32,
+    // The sheen's albedo scaling of the base layer (1 without sheen).
+    scaling: f32,
+}
+
+// The weights of the region whose light points along l, at the region's cosine nl (twin:
+// regions::pbr::region_weights).
+fn region_weights(px: PbrPixel, l: vec3<f32>, cosine: f32) -> RegionWeights {
+    let nl = clamp(cosine, MIN_NL, 1.0);
     var h = px.v + l;
     let hl = length(h);
     if (hl > 0.0) {
@@ -362,19 +381,21 @@ fn region_weights(px: PbrPixel, l: vec3<f32>) -> vec4<f32> {
     let a1 = 1.0 - vh;
     let a2 = a1 * a1;
     let x = a2 * a2 * a1;
-    let fd = 1.0 - (DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * x);
-    var scaling = 1.0;
-    var sheen = 0.0;
+    var w: RegionWeights;
+    w.fresnel = 1.0 - (DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * x);
+    w.schlick = x;
+    w.scaling = 1.0;
+    w.sheen = 0.0;
     if (px.sheen_max > 0.0) {
         let e = albedo_lookup(TABLE_SHEEN, nl, px.p.sheen_roughness);
-        scaling = clamp(1.0 - px.sheen_max * max(px.sheen_albedo, e), 0.0, 1.0);
-        sheen = charlie_d(px.sheen_alpha, nh) * charlie_vis(px.sheen_alpha, px.mu, nl);
+        w.scaling = clamp(1.0 - px.sheen_max * max(px.sheen_albedo, e), 0.0, 1.0);
+        w.sheen = charlie_d(px.sheen_alpha, nh) * charlie_vis(px.sheen_alpha, px.mu, nl);
     }
-    var spec = 0.0;
+    w.specular = 0.0;
     if (px.wide > 0.0) {
-        spec = ggx_d(px.alpha, nh) * ggx_vis(px.alpha, px.mu, nl);
+        w.specular = ggx_d(px.alpha, nh) * ggx_vis(px.alpha, px.mu, nl);
     }
-    return vec4<f32>(fd, spec, sheen, scaling);
+    return w;
 }
 
 // The three lobes of the glTF BRDF for light along l, each a BRDF value times n·l (twin:

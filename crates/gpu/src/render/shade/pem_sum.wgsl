@@ -50,7 +50,7 @@ fn pem_sum(surface: Surface, shadowed: bool) -> vec3<f32> {
 }
 
 fn pem_sum_gltf(surface: Surface, shadowed: bool) -> vec3<f32> {
-    let px = pbr_pixel(surface.n, surface.v, surface.gltf);
+    let px = pbr_pixel(surface.n, surface.v, surface.gltf, frame.n_lights);
     let first = range.first_light;
     let last = min(first + range.light_count, frame.n_lights);
     let level = small_lookup(ROW_PAPER_LEVEL, px.p.roughness);

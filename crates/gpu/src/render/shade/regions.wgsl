@@ -88,16 +88,40 @@ fn shade_pixel(surface: Surface) -> vec3<f32> {
     return surface.kd * diffuse + mesh.ks * glossy;
 }
 
+// The radiance-weighted mean cosine of region i's part above the horizon, π ΣD / (ΣL̄ Ω a),
+// or under unit radiance π D¹ / (Ω a) for a dark region, in [MIN_NL, 1] (twin:
+// regions::pbr::region_cosine).
+fn region_cosine(i: u32, t: UnitTerms) -> f32 {
+    let reg = regions[i];
+    let footprint = reg.solid.w * t.above;
+    if (footprint <= 0.0) {
+        return MIN_NL;
+    }
+    let power = (reg.red.w + reg.green.w + reg.blue.w) * footprint;
+    var c = PI * t.unit / footprint;
+    if (power > 0.0) {
+        c = PI * (t.diffuse.x + t.diffuse.y + t.diffuse.z) / power;
+    }
+    return clamp(c, MIN_NL, 1.0);
+}
+
+// π F(v·h) q at a region: what its light D_i is weighted by in the wide specular lobe.
+fn specular_weight(px: PbrPixel, f0: vec3<f32>, q: RegionWeights) -> vec3<f32> {
+    return (f0 + (vec3<f32>(1.0) - f0) * q.schlick) * (q.specular * q.scaling * PI);
+}
+
 // The regions method for a glTF material (pemlight_core::regions::pbr, whose module docs
 // give the terms; twin: regions::pbr::{PbrSums::add, PbrSums::finish, PbrTerms::occluded}):
 // the diffuse lobe, the wide specular lobe and the sheen as quadratures over the regions
-// (each region's light weighted by the lobe's density at its light direction, normalised by
-// the same sum under unit radiance, times the lobe's tabulated albedo), the rest of the
+// (the diffuse lobe: each region's light weighted by its Fresnel weight, normalised by the
+// same sum under unit radiance, times the lobe's tabulated albedo; the wide specular lobe and
+// the sheen: each region's light π D_i weighted by the BRDF at its light direction, not
+// normalised), the rest of the
 // specular lobe as the split sum shared out by the PEMs, each region's share weighted by its
 // visibility; the occlusion texture darkens only what the shadow maps do not; emission is
 // added unshadowed.
 fn shade_gltf_regions(surface: Surface) -> vec3<f32> {
-    let px = pbr_pixel(surface.n, surface.v, surface.gltf);
+    let px = pbr_pixel(surface.n, surface.v, surface.gltf, frame.n_lights);
     let n = surface.n;
     let r = surface.r;
     let first = range.first_light;
@@ -105,16 +129,16 @@ fn shade_gltf_regions(surface: Surface) -> vec3<f32> {
     let shadowed = frame.visibility == 1u;
     let shares = px.wide < 1.0;
     let level = small_lookup(ROW_SHARE_LEVEL, px.p.roughness);
-    // Quadratures: Σ VIS q D, Σ q D, Σ q' D¹ of the diffuse, wide specular and sheen lobes.
+    // Quadratures: Σ VIS q D, Σ q D, Σ q' D¹ of the diffuse lobe; π Σ VIS f D and π Σ f D of
+    // the wide specular lobe (q) and the sheen (c).
     var d_seen = vec3<f32>(0.0);
     var d_all = vec3<f32>(0.0);
     var d_unit = 0.0;
     var q_seen = vec3<f32>(0.0);
     var q_all = vec3<f32>(0.0);
-    var q_unit = 0.0;
     var c_seen = vec3<f32>(0.0);
     var c_all = vec3<f32>(0.0);
-    var c_unit = 0.0;
+    let f0 = f0_of(px.p);
     // Share sums of shared_glossy, with the visibilities and (seen_all) without.
     var seen = vec3<f32>(0.0);
     var visible = vec3<f32>(0.0);
@@ -140,38 +164,37 @@ fn shade_gltf_regions(surface: Surface) -> vec3<f32> {
             seen += vis * t.above * w;
             visible += vis * w;
             if (lit) {
-                let q = region_weights(px, lights[i].direction);
-                let qd = q.x * q.w;
-                let qs = q.y * q.w;
+                let q = region_weights(px, lights[i].direction, region_cosine(i, t));
+                let qd = q.fresnel * q.scaling;
                 d_seen += t.diffuse * (qd * vis);
                 d_all += t.diffuse * qd;
-                d_unit += q.x * t.unit;
-                q_seen += t.diffuse * (qs * vis);
-                q_all += t.diffuse * qs;
-                q_unit += q.y * t.unit;
-                c_seen += t.diffuse * (q.z * vis);
-                c_all += t.diffuse * q.z;
-                c_unit += q.z * t.unit;
+                d_unit += q.fresnel * t.unit;
+                if (q.specular > 0.0) {
+                    let f = specular_weight(px, f0, q);
+                    q_seen += t.diffuse * f * vis;
+                    q_all += t.diffuse * f;
+                }
+                if (q.sheen > 0.0) {
+                    let f = px.p.sheen_color * (q.sheen * PI);
+                    c_seen += t.diffuse * f * vis;
+                    c_all += t.diffuse * f;
+                }
             }
         }
     }
     if (first != 0u || last != frame.n_lights) {
-        // A pass of the paper's multi-pass mode covers some of the lights: the quadratures'
-        // normalisers and the shares are over all N (the occlusion texture's min is then
-        // taken per pass).
+        // A pass of the paper's multi-pass mode covers some of the lights: the diffuse
+        // quadrature's normaliser and the shares are over all N (the occlusion texture's min
+        // is then taken per pass).
         d_unit = 0.0;
-        q_unit = 0.0;
-        c_unit = 0.0;
         total = vec3<f32>(0.0);
         above_unit = vec3<f32>(0.0);
         total_unit = vec3<f32>(0.0);
         for (var i = 0u; i < frame.n_lights; i++) {
             let t = region_terms_unit(i, n);
             if (t.unit > 0.0) {
-                let q = region_weights(px, lights[i].direction);
-                d_unit += q.x * t.unit;
-                q_unit += q.y * t.unit;
-                c_unit += q.z * t.unit;
+                let q = region_weights(px, lights[i].direction, region_cosine(i, t));
+                d_unit += q.fresnel * t.unit;
             }
             if (shares) {
                 let w = pem(r, i, level);
@@ -184,19 +207,10 @@ fn shade_gltf_regions(surface: Surface) -> vec3<f32> {
         }
     }
     let diffuse_colour = px.p.base_color * (1.0 - px.p.metallic) * px.diffuse_albedo;
-    let sheen_colour = px.p.sheen_color * px.sheen_albedo;
     var diffuse = array<vec3<f32>, 2>(vec3<f32>(0.0), vec3<f32>(0.0));
     if (d_unit > 0.0) {
         diffuse = array<vec3<f32>, 2>(diffuse_colour * d_seen / d_unit,
                                       diffuse_colour * d_all / d_unit);
-    }
-    var sheen = array<vec3<f32>, 2>(vec3<f32>(0.0), vec3<f32>(0.0));
-    if (c_unit > 0.0) {
-        sheen = array<vec3<f32>, 2>(sheen_colour * c_seen / c_unit, sheen_colour * c_all / c_unit);
-    }
-    var wide = array<vec3<f32>, 2>(vec3<f32>(0.0), vec3<f32>(0.0));
-    if (q_unit > 0.0) {
-        wide = array<vec3<f32>, 2>(q_seen / q_unit, q_all / q_unit);
     }
     var shared_lobe = array<vec3<f32>, 2>(vec3<f32>(0.0), vec3<f32>(0.0));
     if (shares) {
@@ -207,9 +221,9 @@ fn shade_gltf_regions(surface: Surface) -> vec3<f32> {
             shared_glossy(u, 1.0, seen_all, total, total, above_unit, total_unit)
                 * px.sheen_view_scaling);
     }
-    let spec_seen = px.specular_albedo * mix(shared_lobe[0], wide[0], px.wide);
-    let spec_all = px.specular_albedo * mix(shared_lobe[1], wide[1], px.wide);
+    let spec_seen = mix(px.specular_albedo * shared_lobe[0], q_seen, px.wide);
+    let spec_all = mix(px.specular_albedo * shared_lobe[1], q_all, px.wide);
     let ao = px.p.occlusion;
     return occluded(diffuse[0], diffuse[1], ao) + occluded(spec_seen, spec_all, ao)
-        + occluded(sheen[0], sheen[1], ao) + px.p.emissive;
+        + occluded(c_seen, c_all, ao) + px.p.emissive;
 }
