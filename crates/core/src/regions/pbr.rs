@@ -38,8 +38,10 @@
 //!   quadrature then meets only to its sampling error: small where the lobe is wide
 //!   against the regions (N = 256, r ≥ 0.7: within 2 %), large at the band's start at
 //!   grazing views (N = 64, r = 0.4: 31 % on average, three times at worst) —
-//!   `tests::white_furnace_holds_for_every_lobe` states the bounds. Tried and measured
-//!   worse on the eval: the residual `E − S` lit by the split sum (exact in the furnace).
+//!   `tests::white_furnace_of_the_quadrature_lobes` states the bound. Tried and measured
+//!   worse: exact-furnace variants adding the residual `E − S` (`S` the sum under unit
+//!   radiance) lit by the split sum's `U(r)` (a synthetic sky) or by the smaller of `U(r)`
+//!   and the quadrature's own mean (the studio eval).
 //! - **Sheen**: the same quadrature with the Charlie lobe, `c_s · π Σ VIS_i q_i D_i`,
 //!   `q_i = D_c V_c` at `l_i` and `c̄_i`.
 //!
@@ -99,10 +101,13 @@ pub struct PbrPixel {
 /// texture crossing the band shows no seam).
 ///
 /// The quadrature's error grows as its lobe narrows against the regions (its nodes), the
-/// split sum's as the lobe widens (its lobe about r is that of n = v = r); measured against
-/// the brute-force lobe integral (`regions::pbr::tests`), they cross near `α = 0.43 s` at
-/// both N = 64 and N = 256, so the band is set in units of `s` and the crossing lies in its
-/// middle. N = 64 blends from r = 0.37 to 0.52, N = 256 from r = 0.26 to 0.36.
+/// split sum's as the lobe widens (its lobe about r is that of n = v = r), so the band is
+/// set in units of `s`: against the brute-force lobe integral on a synthetic sky the two
+/// errors crossed near `α = 0.43 s` at both N = 64 and N = 256. Against the reference on the
+/// studio environment (teapot and garment, gold r = 0.1–0.5) the quadrature did better
+/// lower still, and a band from 0.1 s to 0.25 s did best of the three tried (0.05–0.15,
+/// 0.1–0.25, 0.3–0.6); blended, the two estimates' errors partly cancel. N = 64 blends from
+/// r = 0.21 to 0.33, N = 256 from r = 0.15 to 0.24.
 pub fn wide_weight(r: f32, regions: usize) -> f32 {
     let size = (4.0 * std::f32::consts::PI / regions.max(1) as f32).sqrt();
     let alpha = r * r;
