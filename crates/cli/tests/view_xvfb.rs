@@ -189,7 +189,18 @@ fn view(display: &Display, dir: &Path, text: &str, extra: &[&str]) -> Output {
     }
     args.extend_from_slice(extra);
     args.extend_from_slice(&["--script", script.to_str().unwrap()]);
-    pemlight(&args, Some(display))
+    let out = pemlight(&args, Some(display));
+    // The shared X server may refuse a connection for a moment while other tests' windows
+    // open and close (seen once in CI: "Failed to open connection to X server", every other
+    // window of the run opened): the viewer never started, so one more try after a pause
+    // tests the same thing. Any other failure is returned as it is.
+    if !out.status.success()
+        && String::from_utf8_lossy(&out.stderr).contains("Failed to open connection to X server")
+    {
+        std::thread::sleep(Duration::from_secs(1));
+        return pemlight(&args, Some(display));
+    }
+    out
 }
 
 fn load(path: &Path) -> RgbImage {
