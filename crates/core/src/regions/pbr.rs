@@ -194,9 +194,8 @@ pub fn region_cosine(terms: &RegionTerms, mean_radiance: Rgb, solid_angle: f32) 
 }
 
 /// The weights of the region whose light points along `l` (unit) at pixel `px`, with `nl`
-/// the region's cosine ([`region_cosine`]).
+/// the region's cosine (in [[`MIN_NL`], 1], as [`region_cosine`] gives it).
 pub fn region_weights(px: &PbrPixel, l: Vec3, nl: f32, tables: &AlbedoTables) -> RegionWeights {
-    let nl = nl.clamp(MIN_NL, 1.0);
     let h = (px.v + l).normalize_or(px.n);
     let vh = px.v.dot(h).clamp(0.0, 1.0);
     let nh = px.n.dot(h);

@@ -365,10 +365,9 @@ struct RegionWeights {
     scaling: f32,
 }
 
-// The weights of the region whose light points along l, at the region's cosine nl (twin:
-// regions::pbr::region_weights).
-fn region_weights(px: PbrPixel, l: vec3<f32>, cosine: f32) -> RegionWeights {
-    let nl = clamp(cosine, MIN_NL, 1.0);
+// The weights of the region whose light points along l, at the region's cosine nl (in
+// [MIN_NL, 1], as region_cosine gives it; twin: regions::pbr::region_weights).
+fn region_weights(px: PbrPixel, l: vec3<f32>, nl: f32) -> RegionWeights {
     var h = px.v + l;
     let hl = length(h);
     if (hl > 0.0) {
